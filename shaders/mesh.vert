@@ -1,0 +1,47 @@
+#version 450
+// Normal mapping, vertex stage: the lesson's tangent-space matrix mTbn, built in view space.
+//
+// naga rejects a mat3 varying, so mTbn travels as its three columns (tangent, bitangent, normal)
+// and the fragment shader rebuilds it.
+
+layout(set = 0, binding = 0) uniform FrameUniforms {
+    mat4 modelViewProjection;
+    mat4 modelView;
+    mat4 normalMatrix;      // inverse transpose of modelView: keeps normals perpendicular under scale
+    vec4 lightDirection;    // view space, towards the light
+    vec4 lightColor;
+    vec4 ambientColor;
+    vec4 materialColor;
+    vec4 specularColor;     // w = shininess exponent
+    uint useNormalTexture;  // a uint: naga rejects bool in a uniform block
+    float tangentSign;      // -1 when the model matrix mirrors (det < 0), else +1
+    float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
+    float padding;
+} frame;
+
+layout(location = 0) in vec3 vposition;
+layout(location = 1) in vec3 vnormal;
+layout(location = 2) in vec2 vtexcoord;
+layout(location = 3) in vec4 vtangent;   // xyz = MikkTSpace tangent, w = handedness (+1 or -1)
+
+layout(location = 0) out vec3 viewPosition;
+layout(location = 1) out vec2 texcoord;
+layout(location = 2) out vec3 mTbnTangent;
+layout(location = 3) out vec3 mTbnBitangent;
+layout(location = 4) out vec3 mTbnNormal;
+
+void main() {
+    vec3 normal = normalize(mat3(frame.normalMatrix) * vnormal);
+    // A tangent is a direction: w = 0 keeps the translation out, and it follows the surface, so it
+    // takes the model-view itself (not the inverse transpose, which is for normals).
+    vec3 tangent = normalize((frame.modelView * vec4(vtangent.xyz, 0.0)).xyz);
+    // MikkTSpace: bitangent = sign * cross(N, T); a mirroring model matrix flips the sign once more.
+    vec3 bitangent = (vtangent.w * frame.tangentSign) * cross(normal, tangent);
+
+    mTbnTangent = tangent;
+    mTbnBitangent = bitangent;
+    mTbnNormal = normal;
+    viewPosition = (frame.modelView * vec4(vposition, 1.0)).xyz;
+    texcoord = vtexcoord;
+    gl_Position = frame.modelViewProjection * vec4(vposition, 1.0);
+}

@@ -1,0 +1,562 @@
+//! The one owner of the Vulkan instance, debug messenger, physical device, device, queue and
+//! memory allocator. Every other GPU object is created from a `&mut Context` and destroyed
+//! through it before the context drops; `Drop for Context` writes the teardown order down.
+
+use std::{
+    ffi::{c_void, CStr},
+    fmt,
+    mem::ManuallyDrop,
+    str::FromStr,
+    sync::{Arc, Mutex},
+};
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+
+use crate::error::{Error, Result, VkResultExt};
+
+const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// Environment variable naming the Vulkan loader library to open instead of `libvulkan.so.1`.
+pub const LOADER_ENV: &str = "RELIEF_VULKAN_LOADER";
+
+/// Which physical device to use.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum DeviceSelector {
+    /// The first hardware GPU if there is one, else the first device (lavapipe on a CPU machine).
+    #[default]
+    Default,
+    /// The device at this index in `relief devices`.
+    Index(usize),
+    /// The first device whose name contains this text, ignoring case.
+    Name(String),
+}
+
+impl FromStr for DeviceSelector {
+    type Err = std::convert::Infallible;
+    fn from_str(text: &str) -> std::result::Result<Self, Self::Err> {
+        Ok(match text.parse::<usize>() {
+            Ok(index) => DeviceSelector::Index(index),
+            Err(_) => DeviceSelector::Name(text.to_owned()),
+        })
+    }
+}
+
+/// What a device is, as `relief devices` prints it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DeviceInfo {
+    pub index: usize,
+    pub name: String,
+    pub device_type: String,
+    /// Vulkan version the device supports, e.g. "1.3.230".
+    pub api_version: String,
+    /// Driver name and version string, e.g. "llvmpipe: Mesa 22.3.6 (LLVM 15.0.6)". Goldens record it.
+    pub driver: String,
+    /// Whether relief can run on it (Vulkan 1.3 with a graphics queue), or why not.
+    pub usable: std::result::Result<(), String>,
+}
+
+impl fmt::Display for DeviceInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}: {} ({}, Vulkan {}, {})",
+            self.index, self.name, self.device_type, self.api_version, self.driver
+        )?;
+        if let Err(why) = &self.usable {
+            write!(f, " [unusable: {why}]")?;
+        }
+        Ok(())
+    }
+}
+
+/// Warnings and errors the validation layer reported, collected by the debug messenger.
+#[derive(Debug, Default)]
+pub struct ValidationLog {
+    messages: Mutex<Vec<String>>,
+}
+
+impl ValidationLog {
+    /// Every warning and error so far, oldest first.
+    pub fn messages(&self) -> Vec<String> {
+        match self.messages.lock() {
+            Ok(messages) => messages.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        }
+    }
+
+    pub(crate) fn push(&self, message: String) {
+        match self.messages.lock() {
+            Ok(mut messages) => messages.push(message),
+            Err(poisoned) => poisoned.into_inner().push(message),
+        }
+    }
+}
+
+/// Creation parameters for a [`Context`].
+#[derive(Clone, Debug, Default)]
+pub struct ContextDesc {
+    pub device: DeviceSelector,
+    /// Enable `VK_LAYER_KHRONOS_validation` with synchronization validation.
+    pub validation: bool,
+}
+
+struct Messenger {
+    loader: ash::ext::debug_utils::Instance,
+    raw: vk::DebugUtilsMessengerEXT,
+}
+
+/// Instance, device, queue and allocator, owned together.
+pub struct Context {
+    // Kept alive for the instance's function pointers; never used after creation otherwise.
+    _entry: ash::Entry,
+    instance: ash::Instance,
+    messenger: Option<Messenger>,
+    log: Arc<ValidationLog>,
+    pub(crate) physical_device: vk::PhysicalDevice,
+    pub(crate) info: DeviceInfo,
+    pub(crate) limits: vk::PhysicalDeviceLimits,
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) queue_family: u32,
+    debug_names: Option<ash::ext::debug_utils::Device>,
+    allocator: ManuallyDrop<Allocator>,
+}
+
+/// Opens the Vulkan loader: `$RELIEF_VULKAN_LOADER` if set, else the system's `libvulkan.so.1`.
+fn load_entry() -> Result<ash::Entry> {
+    let entry = match std::env::var_os(LOADER_ENV) {
+        // SAFETY: loading a shared library runs its initialisers; the Vulkan loader's are sound,
+        // and a path the user names is theirs to trust.
+        Some(path) => unsafe { ash::Entry::load_from(&path) }
+            .map_err(|e| Error::LoaderMissing(format!("{}: {e}", path.to_string_lossy()))),
+        // SAFETY: as above, for the system loader.
+        None => unsafe { ash::Entry::load() }.map_err(|e| Error::LoaderMissing(e.to_string())),
+    }?;
+    Ok(entry)
+}
+
+/// Keeps warnings and errors from the validation layer in the [`ValidationLog`].
+unsafe extern "system" fn on_validation_message(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user_data: *mut c_void,
+) -> vk::Bool32 {
+    if user_data.is_null() || data.is_null() {
+        return vk::FALSE;
+    }
+    // SAFETY: user_data is the `Arc<ValidationLog>` pointer given at creation; the context keeps
+    // that Arc alive until after the messenger and the instance are destroyed.
+    let log = unsafe { &*(user_data as *const ValidationLog) };
+    // SAFETY: the layer passes a valid callback-data struct for the duration of the call.
+    let message = unsafe { (*data).message_as_c_str() }
+        .map(|m| m.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let level = if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+        "error"
+    } else {
+        "warning"
+    };
+    log.push(format!("[{level}] {message}"));
+    vk::FALSE
+}
+
+fn messenger_desc(log: &Arc<ValidationLog>) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
+    vk::DebugUtilsMessengerCreateInfoEXT::default()
+        .message_severity(
+            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+        )
+        .message_type(
+            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+        )
+        .pfn_user_callback(Some(on_validation_message))
+        .user_data(Arc::as_ptr(log) as *mut c_void)
+}
+
+fn create_instance(
+    entry: &ash::Entry,
+    validation: bool,
+    log: &Arc<ValidationLog>,
+) -> Result<ash::Instance> {
+    // SAFETY: a plain query on a loaded entry.
+    let layers = unsafe { entry.enumerate_instance_layer_properties() }
+        .during("vkEnumerateInstanceLayerProperties")?;
+    let has_layer = layers
+        .iter()
+        .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER));
+    if validation && !has_layer {
+        return Err(Error::ValidationLayerMissing);
+    }
+    let app_info = vk::ApplicationInfo::default()
+        .application_name(c"relief")
+        .engine_name(c"relief")
+        .api_version(vk::API_VERSION_1_3);
+    let layer_names = [VALIDATION_LAYER.as_ptr()];
+    let extension_names = [ash::ext::debug_utils::NAME.as_ptr()];
+    let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+    let mut validation_features =
+        vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
+    let mut messenger_info = messenger_desc(log);
+    let mut create_info = vk::InstanceCreateInfo::default().application_info(&app_info);
+    if validation {
+        // The messenger chained here also hears instance creation and destruction.
+        create_info = create_info
+            .enabled_layer_names(&layer_names)
+            .enabled_extension_names(&extension_names)
+            .push_next(&mut validation_features)
+            .push_next(&mut messenger_info);
+    }
+    // SAFETY: every pointer in create_info refers to locals that outlive the call.
+    unsafe { entry.create_instance(&create_info, None) }.map_err(|result| match result {
+        vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
+            Error::NoDevice(" (the Vulkan loader found no driver)".into())
+        }
+        result => Error::Vulkan {
+            op: "vkCreateInstance",
+            result,
+        },
+    })
+}
+
+fn version_string(version: u32) -> String {
+    format!(
+        "{}.{}.{}",
+        vk::api_version_major(version),
+        vk::api_version_minor(version),
+        vk::api_version_patch(version)
+    )
+}
+
+fn graphics_queue_family(
+    instance: &ash::Instance,
+    physical_device: vk::PhysicalDevice,
+) -> Option<u32> {
+    // SAFETY: physical_device was enumerated from this live instance.
+    let families = unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
+    families
+        .iter()
+        .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
+        .and_then(|i| u32::try_from(i).ok())
+}
+
+fn describe(
+    instance: &ash::Instance,
+    index: usize,
+    physical_device: vk::PhysicalDevice,
+) -> DeviceInfo {
+    let mut driver = vk::PhysicalDeviceDriverProperties::default();
+    let mut properties = vk::PhysicalDeviceProperties2::default().push_next(&mut driver);
+    // SAFETY: physical_device belongs to this live instance; the instance is Vulkan 1.3, so
+    // vkGetPhysicalDeviceProperties2 and the driver-properties struct (core 1.2) are available.
+    unsafe { instance.get_physical_device_properties2(physical_device, &mut properties) };
+    let properties = properties.properties;
+    let name = properties
+        .device_name_as_c_str()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|_| "unnamed device".into());
+    let driver_name = driver
+        .driver_name_as_c_str()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let driver_info = driver
+        .driver_info_as_c_str()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let device_type = match properties.device_type {
+        vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",
+        vk::PhysicalDeviceType::INTEGRATED_GPU => "integrated GPU",
+        vk::PhysicalDeviceType::VIRTUAL_GPU => "virtual GPU",
+        vk::PhysicalDeviceType::CPU => "CPU",
+        _ => "other",
+    };
+    let usable = if properties.api_version < vk::API_VERSION_1_3 {
+        Err("needs Vulkan 1.3 (dynamic rendering, synchronization2)".to_owned())
+    } else if graphics_queue_family(instance, physical_device).is_none() {
+        Err("no graphics queue".to_owned())
+    } else {
+        Ok(())
+    };
+    DeviceInfo {
+        index,
+        name,
+        device_type: device_type.to_owned(),
+        api_version: version_string(properties.api_version),
+        driver: format!("{driver_name}: {driver_info}"),
+        usable,
+    }
+}
+
+fn enumerate(instance: &ash::Instance) -> Result<Vec<(vk::PhysicalDevice, DeviceInfo)>> {
+    // SAFETY: a plain query on a live instance.
+    let physical_devices =
+        unsafe { instance.enumerate_physical_devices() }.during("vkEnumeratePhysicalDevices")?;
+    Ok(physical_devices
+        .into_iter()
+        .enumerate()
+        .map(|(index, pd)| (pd, describe(instance, index, pd)))
+        .collect())
+}
+
+/// Lists the Vulkan devices the loader sees, in the order `--device INDEX` uses.
+///
+/// # Errors
+/// [`Error::LoaderMissing`] without a loader, [`Error::NoDevice`] when it finds no driver.
+pub fn list_devices() -> Result<Vec<DeviceInfo>> {
+    let entry = load_entry()?;
+    let log = Arc::new(ValidationLog::default());
+    let instance = create_instance(&entry, false, &log)?;
+    let devices = enumerate(&instance);
+    // SAFETY: nothing was created from the instance; physical devices need no destruction.
+    unsafe { instance.destroy_instance(None) };
+    Ok(devices?.into_iter().map(|(_, info)| info).collect())
+}
+
+fn choose(
+    devices: &[(vk::PhysicalDevice, DeviceInfo)],
+    selector: &DeviceSelector,
+) -> Result<(vk::PhysicalDevice, DeviceInfo)> {
+    let available = || {
+        devices
+            .iter()
+            .map(|(_, d)| format!("{}: {}", d.index, d.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let found = match selector {
+        DeviceSelector::Default => devices
+            .iter()
+            .find(|(_, d)| d.device_type.ends_with("GPU") && d.usable.is_ok())
+            .or_else(|| devices.iter().find(|(_, d)| d.usable.is_ok()))
+            .or_else(|| devices.first()),
+        DeviceSelector::Index(index) => devices.get(*index),
+        DeviceSelector::Name(name) => {
+            let wanted = name.to_lowercase();
+            devices
+                .iter()
+                .find(|(_, d)| d.name.to_lowercase().contains(&wanted))
+        }
+    };
+    let Some((physical_device, info)) = found else {
+        if devices.is_empty() {
+            return Err(Error::NoDevice(String::new()));
+        }
+        let wanted = match selector {
+            DeviceSelector::Index(i) => i.to_string(),
+            DeviceSelector::Name(n) => n.clone(),
+            DeviceSelector::Default => String::new(),
+        };
+        return Err(Error::DeviceNotFound {
+            wanted,
+            available: available(),
+        });
+    };
+    if let Err(why) = &info.usable {
+        return Err(Error::Unsupported(format!("device {}: {why}", info.name)));
+    }
+    Ok((*physical_device, info.clone()))
+}
+
+impl Context {
+    /// Opens the loader, creates the instance (with validation if asked), picks a device and
+    /// creates it with one graphics queue and a memory allocator.
+    ///
+    /// # Errors
+    /// A missing loader, layer or device, or a failed Vulkan call, each as its own [`Error`].
+    pub fn new(desc: &ContextDesc) -> Result<Self> {
+        let entry = load_entry()?;
+        let log = Arc::new(ValidationLog::default());
+        let instance = create_instance(&entry, desc.validation, &log)?;
+        // From here on, a failure must destroy what was made: `Partial` does that on drop.
+        let mut partial = Partial {
+            instance: Some(instance),
+            messenger: None,
+            device: None,
+        };
+        let instance = partial.instance.as_ref().expect("just set");
+        if desc.validation {
+            let loader = ash::ext::debug_utils::Instance::new(&entry, instance);
+            // SAFETY: the create info's user_data points into `log`, which the context keeps.
+            let raw = unsafe { loader.create_debug_utils_messenger(&messenger_desc(&log), None) }
+                .during("vkCreateDebugUtilsMessengerEXT")?;
+            partial.messenger = Some(Messenger { loader, raw });
+        }
+        let devices = enumerate(instance)?;
+        let (physical_device, info) = choose(&devices, &desc.device)?;
+        let queue_family = graphics_queue_family(instance, physical_device).ok_or_else(|| {
+            Error::Unsupported(format!("device {}: no graphics queue", info.name))
+        })?;
+        // SAFETY: physical_device belongs to this live instance.
+        let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
+
+        let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
+        let mut features = vk::PhysicalDeviceFeatures2::default().push_next(&mut features13);
+        // SAFETY: as above; the instance is 1.3, so the 1.3 feature struct is valid to chain.
+        unsafe { instance.get_physical_device_features2(physical_device, &mut features) };
+        if features13.dynamic_rendering == vk::FALSE || features13.synchronization2 == vk::FALSE {
+            return Err(Error::Unsupported(format!(
+                "device {}: needs dynamicRendering and synchronization2",
+                info.name
+            )));
+        }
+        let priorities = [1.0];
+        let queue_infos = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
+            .dynamic_rendering(true)
+            .synchronization2(true);
+        let device_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_infos)
+            .push_next(&mut enable13);
+        // SAFETY: the physical device is live and supports every feature enabled above.
+        let device = unsafe { instance.create_device(physical_device, &device_info, None) }
+            .during("vkCreateDevice")?;
+        partial.device = Some(device.clone());
+        // SAFETY: queue 0 of queue_family was requested in device_info.
+        let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: device.clone(),
+            physical_device,
+            debug_settings: Default::default(),
+            buffer_device_address: false,
+            allocation_sizes: Default::default(),
+        })
+        .map_err(|source| Error::Allocation {
+            name: "allocator".into(),
+            source,
+        })?;
+        let debug_names = partial
+            .messenger
+            .is_some()
+            .then(|| ash::ext::debug_utils::Device::new(instance, &device));
+        let (instance, messenger) = partial.release();
+        Ok(Context {
+            _entry: entry,
+            instance,
+            messenger,
+            log,
+            physical_device,
+            info,
+            limits,
+            device,
+            queue,
+            queue_family,
+            debug_names,
+            allocator: ManuallyDrop::new(allocator),
+        })
+    }
+
+    /// The device in use.
+    pub fn device_info(&self) -> &DeviceInfo {
+        &self.info
+    }
+
+    /// The validation layer's warnings and errors; shared, so it can be read after teardown.
+    pub fn validation_log(&self) -> Arc<ValidationLog> {
+        Arc::clone(&self.log)
+    }
+
+    pub(crate) fn instance(&self) -> &ash::Instance {
+        &self.instance
+    }
+
+    pub(crate) fn allocator(&mut self) -> &mut Allocator {
+        &mut self.allocator
+    }
+
+    /// Gives an object a name that validation messages will show. A no-op without validation.
+    pub(crate) fn set_name<H: vk::Handle>(&self, handle: H, name: &str) {
+        let Some(debug_names) = &self.debug_names else {
+            return;
+        };
+        let Ok(name) = std::ffi::CString::new(name) else {
+            return;
+        };
+        let info = vk::DebugUtilsObjectNameInfoEXT::default()
+            .object_handle(handle)
+            .object_name(&name);
+        // SAFETY: the handle is a live object of this device; naming is externally synchronised
+        // by `&self` being the only path to the device's objects.
+        if let Err(e) = unsafe { debug_names.set_debug_utils_object_name(&info) } {
+            self.log
+                .push(format!("[relief] naming {name:?} failed: {e}"));
+        }
+    }
+}
+
+impl Drop for Context {
+    /// Teardown order: wait for the GPU; check that no allocation is live (gpu-allocator frees
+    /// leaks silently, so they are reported to the validation log here); drop the allocator,
+    /// which frees its memory blocks on the device; destroy the device (the validation layer
+    /// reports any object still alive, VUID-vkDestroyDevice-device-00378); destroy the messenger,
+    /// which must outlive the device to hear those reports; destroy the instance.
+    fn drop(&mut self) {
+        // SAFETY: the device is live; every submission's fence was waited on by its owner.
+        if let Err(e) = unsafe { self.device.device_wait_idle() } {
+            self.log
+                .push(format!("[relief] vkDeviceWaitIdle at teardown: {e}"));
+        }
+        let report = self.allocator.generate_report();
+        for leak in &report.allocations {
+            self.log.push(format!(
+                "[error] gpu-allocator: allocation {:?} ({} bytes) still live at teardown",
+                leak.name, leak.size
+            ));
+        }
+        // SAFETY: the allocator is dropped exactly once, here, and never used again.
+        unsafe { ManuallyDrop::drop(&mut self.allocator) };
+        // SAFETY: the GPU is idle and the allocator, the last user of the device, is gone.
+        unsafe { self.device.destroy_device(None) };
+        if let Some(messenger) = self.messenger.take() {
+            // SAFETY: the messenger belongs to this instance and nothing uses it any more.
+            unsafe {
+                messenger
+                    .loader
+                    .destroy_debug_utils_messenger(messenger.raw, None)
+            };
+        }
+        // SAFETY: every child of the instance (device, messenger) is destroyed above.
+        unsafe { self.instance.destroy_instance(None) };
+    }
+}
+
+/// What `Context::new` has created so far; destroys it in order if creation fails midway.
+struct Partial {
+    instance: Option<ash::Instance>,
+    messenger: Option<Messenger>,
+    device: Option<ash::Device>,
+}
+
+impl Partial {
+    fn release(mut self) -> (ash::Instance, Option<Messenger>) {
+        self.device = None;
+        let instance = self.instance.take().expect("instance set before release");
+        (instance, self.messenger.take())
+    }
+}
+
+impl Drop for Partial {
+    fn drop(&mut self) {
+        if let Some(device) = self.device.take() {
+            // SAFETY: creation failed after the device; nothing else was made on it.
+            unsafe { device.destroy_device(None) };
+        }
+        if let Some(instance) = self.instance.take() {
+            if let Some(messenger) = self.messenger.take() {
+                // SAFETY: the messenger is a child of this instance and unused.
+                unsafe {
+                    messenger
+                        .loader
+                        .destroy_debug_utils_messenger(messenger.raw, None)
+                };
+            }
+            // SAFETY: its children are destroyed above.
+            unsafe { instance.destroy_instance(None) };
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! Images with one view each (colour targets, depth targets, textures with mip chains), and
+//! the sampler the textures share.
+
+use ash::vk;
+use gpu_allocator::{
+    vulkan::{Allocation, AllocationCreateDesc, AllocationScheme},
+    MemoryLocation,
+};
+
+use super::context::Context;
+use crate::error::{Error, Result, VkResultExt};
+
+/// Creation parameters for an [`Image`].
+pub struct ImageDesc<'a> {
+    pub name: &'a str,
+    pub width: u32,
+    pub height: u32,
+    pub format: vk::Format,
+    pub usage: vk::ImageUsageFlags,
+    pub aspect: vk::ImageAspectFlags,
+    pub mip_levels: u32,
+}
+
+/// A 2D image in device memory with a view over all its mip levels.
+pub struct Image {
+    pub raw: vk::Image,
+    pub view: vk::ImageView,
+    pub width: u32,
+    pub height: u32,
+    pub aspect: vk::ImageAspectFlags,
+    pub mip_levels: u32,
+    allocation: Option<Allocation>,
+}
+
+impl Image {
+    /// # Errors
+    /// A failed image creation, allocation, bind or view creation.
+    pub fn create(context: &mut Context, desc: &ImageDesc<'_>) -> Result<Self> {
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(desc.format)
+            .extent(vk::Extent3D {
+                width: desc.width,
+                height: desc.height,
+                depth: 1,
+            })
+            .mip_levels(desc.mip_levels)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(desc.usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        // SAFETY: the device is live and info is fully initialised.
+        let raw = unsafe { context.device.create_image(&info, None) }.during("vkCreateImage")?;
+        let mut image = Image {
+            raw,
+            view: vk::ImageView::null(),
+            width: desc.width,
+            height: desc.height,
+            aspect: desc.aspect,
+            mip_levels: desc.mip_levels,
+            allocation: None,
+        };
+        if let Err(e) = image.bind_and_view(context, desc) {
+            image.destroy(context);
+            return Err(e);
+        }
+        Ok(image)
+    }
+
+    fn bind_and_view(&mut self, context: &mut Context, desc: &ImageDesc<'_>) -> Result<()> {
+        // SAFETY: raw was just created on this device.
+        let requirements = unsafe { context.device.get_image_memory_requirements(self.raw) };
+        let allocation = context
+            .allocator()
+            .allocate(&AllocationCreateDesc {
+                name: desc.name,
+                requirements,
+                location: MemoryLocation::GpuOnly,
+                linear: false,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            })
+            .map_err(|source| Error::Allocation {
+                name: desc.name.to_owned(),
+                source,
+            })?;
+        let allocation = self.allocation.insert(allocation);
+        // SAFETY: memory and offset come from an allocation made for these requirements.
+        unsafe {
+            context
+                .device
+                .bind_image_memory(self.raw, allocation.memory(), allocation.offset())
+        }
+        .during("vkBindImageMemory")?;
+        let view_info = vk::ImageViewCreateInfo::default()
+            .image(self.raw)
+            .view_type(vk::ImageViewType::TYPE_2D)
+            .format(desc.format)
+            .subresource_range(self.all_levels());
+        // SAFETY: the image is live and bound to memory.
+        self.view = unsafe { context.device.create_image_view(&view_info, None) }
+            .during("vkCreateImageView")?;
+        context.set_name(self.raw, desc.name);
+        context.set_name(self.view, desc.name);
+        Ok(())
+    }
+
+    /// The subresource range covering every mip level.
+    pub fn all_levels(&self) -> vk::ImageSubresourceRange {
+        vk::ImageSubresourceRange {
+            aspect_mask: self.aspect,
+            base_mip_level: 0,
+            level_count: self.mip_levels,
+            base_array_layer: 0,
+            layer_count: 1,
+        }
+    }
+
+    /// Destroys the view and the image and frees the memory. The GPU must be done with them.
+    pub fn destroy(mut self, context: &mut Context) {
+        if self.view != vk::ImageView::null() {
+            // SAFETY: the caller guarantees no pending GPU work uses the view.
+            unsafe { context.device.destroy_image_view(self.view, None) };
+        }
+        // SAFETY: as above, for the image.
+        unsafe { context.device.destroy_image(self.raw, None) };
+        if let Some(allocation) = self.allocation.take() {
+            if let Err(e) = context.allocator().free(allocation) {
+                context
+                    .validation_log()
+                    .push(format!("[relief] freeing an image: {e}"));
+            }
+        }
+    }
+}
+
+/// The trilinear, repeating sampler every texture uses.
+///
+/// # Errors
+/// A failed `vkCreateSampler`.
+pub fn create_sampler(context: &Context) -> Result<vk::Sampler> {
+    let info = vk::SamplerCreateInfo::default()
+        .mag_filter(vk::Filter::LINEAR)
+        .min_filter(vk::Filter::LINEAR)
+        .mipmap_mode(vk::SamplerMipmapMode::LINEAR)
+        .address_mode_u(vk::SamplerAddressMode::REPEAT)
+        .address_mode_v(vk::SamplerAddressMode::REPEAT)
+        .address_mode_w(vk::SamplerAddressMode::REPEAT)
+        .max_lod(vk::LOD_CLAMP_NONE);
+    // SAFETY: the device is live and info is fully initialised.
+    let sampler =
+        unsafe { context.device.create_sampler(&info, None) }.during("vkCreateSampler")?;
+    context.set_name(sampler, "texture sampler");
+    Ok(sampler)
+}

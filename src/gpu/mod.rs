@@ -1,0 +1,10 @@
+//! Explicit Vulkan on ash: one file per concept. Nothing here knows about OBJ files.
+
+pub mod buffer;
+pub mod command;
+pub mod context;
+pub mod frame;
+pub mod image;
+pub mod pipeline;
+pub mod shader;
+pub mod texture;

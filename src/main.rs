@@ -1,0 +1,382 @@
+//! The `relief` command line: a thin driver over the library.
+
+use std::{
+    path::{Path, PathBuf},
+    process::ExitCode,
+    time::Instant,
+};
+
+use anyhow::{bail, Context as _};
+use clap::{Parser, Subcommand, ValueEnum};
+use glam::Vec3;
+use relief::{DeviceSelector, FrameDesc, LoadedObj, NormalY, Renderer, RendererDesc};
+
+#[derive(Parser)]
+#[command(
+    name = "relief",
+    version,
+    about = "Headless normal-mapped mesh renderer on Vulkan",
+    long_about = "Headless normal-mapped mesh renderer on Vulkan.\n\nWith no subcommand, relief \
+                  runs `render`: `relief` alone renders the built-in brick cube to frame.png.",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    render: RenderArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a mesh (or, with no MODEL, the built-in brick cube) to a PNG. The default command.
+    Render(RenderArgs),
+    /// List the Vulkan devices, with the index and name `--device` takes.
+    Devices,
+    /// Time frames (render + readback into host memory) and print the medians.
+    Bench(BenchArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Size {
+    width: u32,
+    height: u32,
+}
+
+fn parse_size(text: &str) -> Result<Size, String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{text:?} is not WIDTHxHEIGHT, e.g. 512x512"))?;
+    let side = |s: &str| {
+        s.trim()
+            .parse::<u32>()
+            .map_err(|e| format!("{s:?} in {text:?}: {e}"))
+    };
+    Ok(Size {
+        width: side(w)?,
+        height: side(h)?,
+    })
+}
+
+fn parse_vec3(text: &str) -> Result<Vec3, String> {
+    let parts: Vec<f32> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{text:?} is not X,Y,Z: {e}"))?;
+    match parts[..] {
+        [x, y, z] if parts.iter().all(|c| c.is_finite()) => Ok(Vec3::new(x, y, z)),
+        _ => Err(format!("{text:?} is not three finite numbers X,Y,Z")),
+    }
+}
+
+fn parse_rgb8(text: &str) -> Result<[u8; 4], String> {
+    let parts: Vec<u8> = text
+        .split(',')
+        .map(|p| p.trim().parse::<u8>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{text:?} is not R,G,B bytes (0-255): {e}"))?;
+    match parts[..] {
+        [r, g, b] => Ok([r, g, b, 255]),
+        _ => Err(format!("{text:?} is not three bytes R,G,B")),
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum NormalYArg {
+    /// Green is +V (OpenGL, Blender, glTF): the default.
+    Up,
+    /// Green is −V (DirectX).
+    Down,
+}
+
+#[derive(clap::Args)]
+struct DeviceArgs {
+    /// Vulkan device: an index or part of a name from `relief devices`. Default: the first
+    /// hardware GPU, else the first device (lavapipe on a machine without a GPU).
+    #[arg(long, value_name = "NAME|INDEX")]
+    device: Option<DeviceSelector>,
+    /// Enable VK_LAYER_KHRONOS_validation with synchronization validation; any warning or
+    /// error it reports is printed and makes the exit status non-zero.
+    #[arg(long)]
+    validate: bool,
+}
+
+#[derive(clap::Args)]
+struct SceneArgs {
+    /// OBJ file to render. Without it, the built-in default scene (a brick cube).
+    model: Option<PathBuf>,
+    /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
+    #[arg(long, value_name = "PATH")]
+    normal_map: Option<PathBuf>,
+    /// Albedo texture (sRGB) to use instead of the MTL's map_Kd.
+    #[arg(long, value_name = "PATH")]
+    albedo: Option<PathBuf>,
+    /// Shade with the interpolated vertex normal (useNormalTexture = 0).
+    #[arg(long)]
+    no_normal_map: bool,
+    /// Normal map green-channel convention.
+    #[arg(long, value_enum, value_name = "up|down", default_value = "up")]
+    normal_y: NormalYArg,
+    /// Camera position, world space. Default: framing the mesh from above, right and front.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    eye: Option<Vec3>,
+    /// Point the camera looks at. Default: the centre of the mesh's bounds.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    target: Option<Vec3>,
+    /// Vertical field of view in degrees.
+    #[arg(long, value_name = "DEGREES", default_value_t = 35.0)]
+    fov: f32,
+    /// Direction towards the directional light, world space.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true, default_value = "-0.55,0.75,0.45")]
+    light_dir: Vec3,
+    /// Light colour and intensity, linear.
+    #[arg(long, value_parser = parse_vec3, value_name = "R,G,B", default_value = "1,1,1")]
+    light_color: Vec3,
+    /// Ambient light, linear, as a fraction of the albedo.
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.08)]
+    ambient: f32,
+    /// Background colour as sRGB bytes.
+    #[arg(long, value_parser = parse_rgb8, value_name = "R,G,B", default_value = "24,26,31")]
+    background: [u8; 4],
+    #[command(flatten)]
+    gpu: DeviceArgs,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Frame size.
+    #[arg(long, value_parser = parse_size, value_name = "WxH", default_value = "512x512")]
+    size: Size,
+    /// Output PNG. Written whole or not at all.
+    #[arg(long, short, value_name = "PATH", default_value = "frame.png")]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Frame sizes to time, comma-separated.
+    #[arg(long, value_parser = parse_size, value_delimiter = ',', value_name = "WxH,...", default_value = "512x512,1024x1024")]
+    sizes: Vec<Size>,
+    /// Timed frames per size.
+    #[arg(long, default_value_t = 200)]
+    frames: usize,
+    /// Untimed frames first, per size.
+    #[arg(long, default_value_t = 20)]
+    warmup: usize,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let command = cli.command.unwrap_or(Command::Render(cli.render));
+    let result = match command {
+        Command::Render(args) => render(&args),
+        Command::Devices => devices(),
+        Command::Bench(args) => bench(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let chain: Vec<String> = e.chain().map(ToString::to_string).collect();
+            eprintln!("relief: error: {}", chain.join(": "));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn devices() -> anyhow::Result<()> {
+    for device in relief::list_devices()? {
+        println!("{device}");
+    }
+    Ok(())
+}
+
+/// A renderer with the scene loaded, and the frame that shows it.
+struct Loaded {
+    renderer: Renderer,
+    frame: FrameDesc,
+}
+
+fn load_scene(args: &SceneArgs, width: u32, height: u32) -> anyhow::Result<Loaded> {
+    let LoadedObj {
+        mesh,
+        mut material,
+        warnings,
+    } = match &args.model {
+        Some(path) => relief::load_obj(path)?,
+        None => relief::default_scene()?,
+    };
+    for warning in warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    if let Some(path) = &args.albedo {
+        material.albedo = Some(relief::scene::TextureSource::File(path.clone()));
+    }
+    if let Some(path) = &args.normal_map {
+        material.normal_map = Some(relief::scene::TextureSource::File(path.clone()));
+    }
+    material.normal_y = match args.normal_y {
+        NormalYArg::Up => NormalY::Up,
+        NormalYArg::Down => NormalY::Down,
+    };
+    let mut renderer = Renderer::new(&RendererDesc {
+        device: args.gpu.device.clone().unwrap_or_default(),
+        validation: args.gpu.validate,
+    })?;
+    let mesh_handle = renderer.upload_mesh(&mesh)?;
+    let material_handle = renderer.upload_material(&material)?;
+    let mut frame = FrameDesc::framing(&mesh, width, height);
+    frame.draw = Some((mesh_handle, material_handle));
+    frame.use_normal_map = !args.no_normal_map;
+    frame.background = args.background;
+    frame.light.direction = args.light_dir;
+    frame.light.color = args.light_color;
+    frame.light.ambient = Vec3::splat(args.ambient);
+    let (min, max) = mesh.bounds();
+    if args.fov != frame.camera.fov_y_degrees {
+        frame.camera.fov_y_degrees = args.fov;
+    }
+    if let Some(target) = args.target {
+        frame.camera.target = target;
+    }
+    if let Some(eye) = args.eye {
+        frame.camera.eye = eye;
+    }
+    if args.eye.is_some() || args.target.is_some() {
+        // Keep the whole mesh between the planes from wherever the camera now is.
+        let center = (min + max) * 0.5;
+        let radius = ((max - min).length() * 0.5).max(1e-3);
+        let distance = (frame.camera.eye - center).length();
+        frame.camera.far = distance + radius * 1.5;
+        frame.camera.near = (distance - radius * 1.5).max(frame.camera.far * 1e-4);
+    }
+    Ok(Loaded { renderer, frame })
+}
+
+/// Reports validation messages; an error if there were any.
+fn check_validation(log: &relief::ValidationLog) -> anyhow::Result<()> {
+    let messages = log.messages();
+    for message in &messages {
+        eprintln!("relief: validation: {message}");
+    }
+    if !messages.is_empty() {
+        bail!(
+            "the validation layer reported {} message(s)",
+            messages.len()
+        );
+    }
+    Ok(())
+}
+
+fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    let format = image::ImageFormat::from_path(&args.out)
+        .ok()
+        .filter(|f| *f == image::ImageFormat::Png)
+        .with_context(|| format!("{}: the output must be a .png file", args.out.display()))?;
+    let Loaded {
+        mut renderer,
+        frame,
+    } = load_scene(&args.scene, args.size.width, args.size.height)?;
+    let log = renderer.validation_log();
+    let image = renderer.render(&frame)?;
+    drop(renderer);
+    check_validation(&log)?;
+    write_atomically(&args.out, |file| {
+        image
+            .write_to(&mut std::io::BufWriter::new(file), format)
+            .map_err(anyhow::Error::from)
+    })?;
+    println!(
+        "wrote {} ({}x{})",
+        args.out.display(),
+        image.width(),
+        image.height()
+    );
+    Ok(())
+}
+
+/// Writes through a temporary file in the same directory and renames it into place, so that
+/// a failure never leaves a partial file at `path`.
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&std::fs::File) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?;
+    let temporary = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = std::fs::File::create(&temporary)
+        .map_err(anyhow::Error::from)
+        .and_then(|file| {
+            write(&file)?;
+            file.sync_all()?;
+            Ok(())
+        })
+        .and_then(|()| std::fs::rename(&temporary, path).map_err(anyhow::Error::from));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    result.with_context(|| format!("writing {}", path.display()))
+}
+
+fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let first = args.sizes.first().context("--sizes is empty")?;
+    let Loaded {
+        mut renderer,
+        mut frame,
+    } = load_scene(&args.scene, first.width, first.height)?;
+    let log = renderer.validation_log();
+    println!(
+        "device: {} ({})",
+        renderer.device_info().name,
+        renderer.device_info().driver
+    );
+    println!("frame = record + submit + fence wait + copy of the readback into host memory");
+    println!(
+        "{:>11} {:>7} {:>10} {:>10} {:>10} {:>10}",
+        "size", "frames", "median ms", "p10 ms", "p90 ms", "fps"
+    );
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        for _ in 0..args.warmup {
+            renderer.render(&frame)?;
+        }
+        let mut times: Vec<f64> = (0..args.frames)
+            .map(|_| {
+                let start = Instant::now();
+                renderer
+                    .render(&frame)
+                    .map(|_| start.elapsed().as_secs_f64() * 1e3)
+            })
+            .collect::<relief::Result<_>>()?;
+        times.sort_by(f64::total_cmp);
+        let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "{:>11} {:>7} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
+            format!("{}x{}", size.width, size.height),
+            times.len(),
+            at(0.5),
+            at(0.1),
+            at(0.9),
+            1e3 / at(0.5)
+        );
+    }
+    drop(renderer);
+    check_validation(&log)
+}

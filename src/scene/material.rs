@@ -1,0 +1,144 @@
+//! Materials and textures as plain data: where the pixels come from, and how they decode.
+
+use std::{
+    borrow::Cow,
+    io::Cursor,
+    path::{Path, PathBuf},
+};
+
+use image::RgbaImage;
+
+use crate::error::{Error, Result};
+
+/// Where a texture's encoded bytes (PNG, JPEG) come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TextureSource {
+    File(PathBuf),
+    /// Bytes in memory, with a name for messages.
+    Memory {
+        name: String,
+        bytes: Cow<'static, [u8]>,
+    },
+    /// Already decoded pixels (top row first).
+    Pixels {
+        name: String,
+        image: RgbaImage,
+    },
+}
+
+impl TextureSource {
+    /// A name for messages: the path, or the given name.
+    pub fn name(&self) -> PathBuf {
+        match self {
+            TextureSource::File(path) => path.clone(),
+            TextureSource::Memory { name, .. } | TextureSource::Pixels { name, .. } => {
+                PathBuf::from(name)
+            }
+        }
+    }
+
+    /// Decodes the texture to RGBA8, refusing images wider or taller than `max_side` before any
+    /// pixel is decoded (image's default limits cap only the allocation, not the size).
+    ///
+    /// # Errors
+    /// [`Error::Texture`] naming the file: unreadable, undecodable, or too large.
+    pub fn decode(&self, max_side: u32) -> Result<RgbaImage> {
+        let fail = |message: String| Error::Texture {
+            path: self.name(),
+            message,
+        };
+        let image = match self {
+            TextureSource::Pixels { image, .. } => image.clone(),
+            TextureSource::File(path) => {
+                let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+                decode_bytes(&bytes, max_side).map_err(fail)?
+            }
+            TextureSource::Memory { bytes, .. } => decode_bytes(bytes, max_side).map_err(fail)?,
+        };
+        let (width, height) = image.dimensions();
+        if width == 0 || height == 0 || width > max_side || height > max_side {
+            return Err(fail(format!(
+                "{width}x{height} texture; the device takes at most {max_side}x{max_side}"
+            )));
+        }
+        Ok(image)
+    }
+}
+
+fn decode_bytes(bytes: &[u8], max_side: u32) -> std::result::Result<RgbaImage, String> {
+    let reader = || {
+        image::ImageReader::new(Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| e.to_string())
+    };
+    let header = reader()?;
+    if header.format().is_none() {
+        return Err("not a PNG or JPEG image".into());
+    }
+    // Only the header is read here, so an oversized image is refused before it is decoded.
+    let (width, height) = header.into_dimensions().map_err(|e| e.to_string())?;
+    if width > max_side || height > max_side {
+        return Err(format!(
+            "{width}x{height} texture; the device takes at most {max_side}x{max_side}"
+        ));
+    }
+    let mut decoder = reader()?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(max_side);
+    limits.max_image_height = Some(max_side);
+    // Room for RGBA16 pixels of this size plus the decoder's own buffers.
+    limits.max_alloc = Some(u64::from(width) * u64::from(height) * 8 + (64 << 20));
+    decoder.limits(limits);
+    let decoded = decoder.decode().map_err(|e| e.to_string())?;
+    Ok(decoded.to_rgba8())
+}
+
+/// Which way a normal map's green channel points.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NormalY {
+    /// Green is +V (up in the image): OpenGL, Blender, glTF. The default.
+    #[default]
+    Up,
+    /// Green is −V: DirectX, Unreal.
+    Down,
+}
+
+/// A material: albedo and normal textures (optional) and Blinn-Phong parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialDesc {
+    /// Albedo texture, decoded as sRGB. White when absent.
+    pub albedo: Option<TextureSource>,
+    /// Tangent-space normal map, decoded as UNORM (never sRGB). Flat when absent.
+    pub normal_map: Option<TextureSource>,
+    pub normal_y: NormalY,
+    /// Linear colour multiplying the albedo (MTL `Kd`).
+    pub base_color: [f32; 3],
+    /// Linear specular colour (MTL `Ks`).
+    pub specular: [f32; 3],
+    /// Blinn-Phong exponent (MTL `Ns`).
+    pub shininess: f32,
+}
+
+impl Default for MaterialDesc {
+    fn default() -> Self {
+        MaterialDesc {
+            albedo: None,
+            normal_map: None,
+            normal_y: NormalY::Up,
+            base_color: [1.0; 3],
+            specular: [0.25; 3],
+            shininess: 32.0,
+        }
+    }
+}
+
+impl MaterialDesc {
+    /// A material whose textures are files.
+    pub fn with_files(albedo: Option<&Path>, normal_map: Option<&Path>) -> Self {
+        MaterialDesc {
+            albedo: albedo.map(|p| TextureSource::File(p.to_owned())),
+            normal_map: normal_map.map(|p| TextureSource::File(p.to_owned())),
+            ..MaterialDesc::default()
+        }
+    }
+}

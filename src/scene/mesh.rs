@@ -1,0 +1,311 @@
+//! Triangle meshes as the GPU draws them: welded vertices with MikkTSpace tangents.
+//!
+//! Meshes are built from unwelded triangles ("corners"): MikkTSpace must see the mesh before
+//! any index welding (mikktspace.h), so normals are made first, tangents second, and identical
+//! vertices are merged into an index list last.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+
+/// One vertex as the vertex shader reads it (48 bytes, interleaved).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Vertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    /// Texture coordinate in OBJ convention: v = 0 is the bottom row of the image.
+    pub uv: [f32; 2],
+    /// MikkTSpace tangent; w = ±1 is the handedness: bitangent = w · cross(normal, tangent).
+    pub tangent: [f32; 4],
+}
+
+/// An indexed triangle mesh.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub vertices: Vec<Vertex>,
+    pub indices: Vec<u32>,
+}
+
+/// Unwelded triangles: each run of three entries is one triangle.
+#[derive(Clone, Debug, Default)]
+pub struct Triangles {
+    pub positions: Vec<[f32; 3]>,
+    /// Per-corner normals; `None` means "generate smooth normals".
+    pub normals: Option<Vec<[f32; 3]>>,
+    pub uvs: Vec<[f32; 2]>,
+}
+
+impl Mesh {
+    /// Builds a mesh: smooth normals where none are given (or where a given one has no length),
+    /// MikkTSpace tangents, then welding.
+    ///
+    /// `triangles.positions.len()` must be a multiple of 3 and every array the same length.
+    pub fn from_triangles(triangles: &Triangles) -> Mesh {
+        let corner_count = triangles.positions.len() / 3 * 3;
+        let positions = &triangles.positions[..corner_count];
+        let mut normals = match &triangles.normals {
+            Some(normals) if normals.len() >= corner_count => normals[..corner_count].to_vec(),
+            _ => smooth_normals(positions),
+        };
+        repair_normals(positions, &mut normals);
+        let uvs: Vec<[f32; 2]> = (0..corner_count)
+            .map(|i| triangles.uvs.get(i).copied().unwrap_or([0.0, 0.0]))
+            .collect();
+        let mut geometry = TangentGeometry {
+            positions,
+            normals: &normals,
+            uvs: &uvs,
+            tangents: vec![[1.0, 0.0, 0.0, 1.0]; corner_count],
+        };
+        // The error type has no variants: generation cannot fail.
+        let _ = bevy_mikktspace::generate_tangents(&mut geometry);
+        let corners = (0..corner_count).map(|i| Vertex {
+            position: positions[i],
+            normal: normals[i],
+            uv: uvs[i],
+            tangent: geometry.tangents[i],
+        });
+        weld(corners)
+    }
+
+    /// Builds a mesh from indexed vertices (normals and uvs used, tangents regenerated).
+    pub fn from_indexed(vertices: &[Vertex], indices: &[u32]) -> Mesh {
+        let corner = |i: &u32| vertices[*i as usize];
+        let triangles = Triangles {
+            positions: indices.iter().map(|i| corner(i).position).collect(),
+            normals: Some(indices.iter().map(|i| corner(i).normal).collect()),
+            uvs: indices.iter().map(|i| corner(i).uv).collect(),
+        };
+        Mesh::from_triangles(&triangles)
+    }
+
+    /// The number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len() / 3
+    }
+
+    /// Axis-aligned bounds (min, max); both zero for an empty mesh.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut points = self.vertices.iter().map(|v| Vec3::from(v.position));
+        let Some(first) = points.next() else {
+            return (Vec3::ZERO, Vec3::ZERO);
+        };
+        points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)))
+    }
+}
+
+/// Area-weighted vertex normals, shared between corners at the same position, so that a mesh
+/// split at UV seams still shades smoothly across them.
+fn smooth_normals(positions: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let key = |p: &[f32; 3]| p.map(|c| (c + 0.0).to_bits());
+    let mut sums: HashMap<[u32; 3], Vec3> = HashMap::new();
+    for triangle in positions.chunks_exact(3) {
+        let face = face_normal_weighted(triangle);
+        for p in triangle {
+            *sums.entry(key(p)).or_insert(Vec3::ZERO) += face;
+        }
+    }
+    positions
+        .iter()
+        .map(|p| sums[&key(p)].normalize_or_zero().to_array())
+        .collect()
+}
+
+/// The face normal scaled by twice the triangle's area.
+fn face_normal_weighted(triangle: &[[f32; 3]]) -> Vec3 {
+    let [a, b, c] = [0, 1, 2].map(|i| Vec3::from(triangle[i]));
+    (b - a).cross(c - a)
+}
+
+/// Replaces normals that are zero, not finite, or unnormalised: zero or NaN ones by the face
+/// normal (or +Z for a zero-area face), others by their unit vector.
+fn repair_normals(positions: &[[f32; 3]], normals: &mut [[f32; 3]]) {
+    for (triangle, corner_normals) in positions.chunks_exact(3).zip(normals.chunks_exact_mut(3)) {
+        let face = face_normal_weighted(triangle).normalize_or(Vec3::Z);
+        for normal in corner_normals {
+            *normal = Vec3::from(*normal).normalize_or(face).to_array();
+        }
+    }
+}
+
+struct TangentGeometry<'a> {
+    positions: &'a [[f32; 3]],
+    normals: &'a [[f32; 3]],
+    uvs: &'a [[f32; 2]],
+    tangents: Vec<[f32; 4]>,
+}
+
+impl bevy_mikktspace::Geometry for TangentGeometry<'_> {
+    fn num_faces(&self) -> usize {
+        self.positions.len() / 3
+    }
+    fn num_vertices_of_face(&self, _face: usize) -> usize {
+        3
+    }
+    fn position(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.positions[face * 3 + vert]
+    }
+    fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.normals[face * 3 + vert]
+    }
+    fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
+        self.uvs[face * 3 + vert]
+    }
+    fn set_tangent(
+        &mut self,
+        tangent_space: Option<bevy_mikktspace::TangentSpace>,
+        face: usize,
+        vert: usize,
+    ) {
+        let index = face * 3 + vert;
+        let normal = Vec3::from(self.normals[index]);
+        let generated = tangent_space
+            .map(|t| t.tangent_encoded())
+            .filter(|t| t.iter().all(|c| c.is_finite()) && Vec3::from_slice(t).length() > 0.5);
+        // Degenerate UVs everywhere around a vertex leave no tangent: any unit vector
+        // perpendicular to the normal keeps the frame finite (the map then tilts arbitrarily,
+        // but only where the UVs could not say which way is which).
+        self.tangents[index] = generated.unwrap_or_else(|| {
+            let t = normal.any_orthonormal_vector();
+            [t.x, t.y, t.z, 1.0]
+        });
+    }
+}
+
+/// Merges bit-identical vertices into an index list, keeping first-seen order.
+fn weld(corners: impl Iterator<Item = Vertex>) -> Mesh {
+    let mut mesh = Mesh::default();
+    let mut seen: HashMap<[u32; 12], u32> = HashMap::new();
+    for vertex in corners {
+        let mut key = [0u32; 12];
+        let fields = vertex
+            .position
+            .iter()
+            .chain(&vertex.normal)
+            .chain(&vertex.uv)
+            .chain(&vertex.tangent);
+        for (slot, value) in key.iter_mut().zip(fields) {
+            *slot = (value + 0.0).to_bits(); // + 0.0 folds -0.0 into 0.0
+        }
+        let index = *seen.entry(key).or_insert_with(|| {
+            mesh.vertices.push(vertex);
+            (mesh.vertices.len() - 1) as u32
+        });
+        mesh.indices.push(index);
+    }
+    mesh
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad(mirror_u: bool) -> Triangles {
+        let u = |x: f32| if mirror_u { 1.0 - x } else { x };
+        let positions = vec![
+            [0., 0., 0.],
+            [1., 0., 0.],
+            [1., 1., 0.],
+            [0., 0., 0.],
+            [1., 1., 0.],
+            [0., 1., 0.],
+        ];
+        let uvs = positions
+            .iter()
+            .map(|p: &[f32; 3]| [u(p[0]), p[1]])
+            .collect();
+        Triangles {
+            positions,
+            normals: None,
+            uvs,
+        }
+    }
+
+    #[test]
+    fn tangents_follow_u_and_mirroring_flips_handedness() {
+        let plain = Mesh::from_triangles(&quad(false));
+        let mirrored = Mesh::from_triangles(&quad(true));
+        for v in &plain.vertices {
+            assert!(
+                (Vec3::from_slice(&v.tangent) - Vec3::X).length() < 1e-5,
+                "{v:?}"
+            );
+            assert_eq!(v.tangent[3], 1.0);
+            assert_eq!(v.normal, [0.0, 0.0, 1.0]);
+        }
+        for v in &mirrored.vertices {
+            assert!(
+                (Vec3::from_slice(&v.tangent) + Vec3::X).length() < 1e-5,
+                "{v:?}"
+            );
+            assert_eq!(v.tangent[3], -1.0);
+        }
+        assert_eq!(plain.vertices.len(), 4, "shared corners are welded");
+        assert_eq!(plain.indices.len(), 6);
+    }
+
+    #[test]
+    fn degenerate_uvs_and_normals_stay_finite() {
+        let triangles = Triangles {
+            positions: vec![
+                [0., 0., 0.],
+                [1., 0., 0.],
+                [0., 1., 0.],
+                [0., 0., 0.],
+                [0., 0., 0.],
+                [0., 0., 0.],
+            ],
+            normals: Some(vec![
+                [0.0; 3],
+                [f32::NAN, 0., 0.],
+                [0., 0., 2.],
+                [0.0; 3],
+                [0.0; 3],
+                [0.0; 3],
+            ]),
+            uvs: vec![[0.5, 0.5]; 6],
+        };
+        let mesh = Mesh::from_triangles(&triangles);
+        for v in &mesh.vertices {
+            let n = Vec3::from(v.normal);
+            assert!((n.length() - 1.0).abs() < 1e-5, "{v:?}");
+            assert!(v.tangent.iter().all(|c| c.is_finite()), "{v:?}");
+            assert!(
+                (Vec3::from_slice(&v.tangent).length() - 1.0).abs() < 1e-3,
+                "{v:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn smooth_normals_average_across_uv_seams() {
+        // Two faces of a roof sharing an edge, with different UVs on each side of the edge.
+        let positions = vec![
+            [0., 0., 0.],
+            [1., 0., 1.],
+            [0., 1., 0.],
+            [0., 1., 0.],
+            [1., 0., 1.],
+            [0., 1., 1.],
+        ];
+        let mut positions2 = positions.clone();
+        positions2[3..].copy_from_slice(&[[0., 1., 0.], [-1., 0., 1.], [0., 0., 0.]]);
+        let uvs = vec![
+            [0., 0.],
+            [1., 0.],
+            [0., 1.],
+            [0.5, 0.5],
+            [0.7, 0.2],
+            [0.1, 0.9],
+        ];
+        let normals = smooth_normals(&positions2);
+        let shared = normals[0];
+        assert_eq!(shared, normals[5], "same position, same normal");
+        let _ = Mesh::from_triangles(&Triangles {
+            positions: positions2,
+            normals: None,
+            uvs,
+        });
+    }
+}

@@ -1,0 +1,71 @@
+//! Plain scene data with no Vulkan in it: meshes with tangents, materials and textures, the
+//! camera and light, OBJ loading, and generated content. Tests of this module need no device.
+
+mod camera;
+mod material;
+mod mesh;
+mod obj;
+pub mod procedural;
+
+use std::path::{Path, PathBuf};
+
+pub use camera::{Camera, Light, DEFAULT_VIEW_DIRECTION};
+pub use material::{MaterialDesc, NormalY, TextureSource};
+pub use mesh::{Mesh, Triangles, Vertex};
+pub use obj::{load_obj, texture_file_name, LoadedObj};
+
+use crate::error::Result;
+
+/// The default scene's files, as `cargo run --example make_default_scene` writes them.
+pub const DEFAULT_SCENE_FILES: [(&str, &[u8]); 4] = [
+    ("cube.obj", include_bytes!("../../assets/cube.obj")),
+    ("cube.mtl", include_bytes!("../../assets/cube.mtl")),
+    (
+        "bricks-albedo.png",
+        include_bytes!("../../assets/bricks-albedo.png"),
+    ),
+    (
+        "bricks-normal.png",
+        include_bytes!("../../assets/bricks-normal.png"),
+    ),
+];
+
+struct Embedded;
+
+impl Embedded {
+    fn find(path: &Path) -> Option<&'static [u8]> {
+        let name = path.file_name()?.to_str()?;
+        DEFAULT_SCENE_FILES
+            .iter()
+            .find(|(file, _)| *file == name)
+            .map(|(_, bytes)| *bytes)
+    }
+}
+
+impl obj::FileSource for Embedded {
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        Embedded::find(path)
+            .map(<[u8]>::to_vec)
+            .ok_or_else(|| std::io::ErrorKind::NotFound.into())
+    }
+    fn texture(&self, path: PathBuf) -> TextureSource {
+        let name = path.display().to_string();
+        match Embedded::find(&path) {
+            Some(bytes) => TextureSource::Memory {
+                name,
+                bytes: bytes.into(),
+            },
+            // Not reachable with the files above; decoding will report the name.
+            None => TextureSource::File(path),
+        }
+    }
+}
+
+/// The default scene (a low-poly brick cube with albedo and normal map), from the copies
+/// embedded in the binary: it needs no files at run time.
+///
+/// # Errors
+/// Only if the embedded files are broken, which the tests rule out.
+pub fn default_scene() -> Result<LoadedObj> {
+    obj::load_obj_from(Path::new("assets/cube.obj"), &Embedded)
+}
