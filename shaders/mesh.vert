@@ -42,6 +42,9 @@ void main() {
     mTbnBitangent = bitangent;
     mTbnNormal = normal;
     viewPosition = (frame.modelView * vec4(vposition, 1.0)).xyz;
-    texcoord = vtexcoord;
+    // OBJ texture coordinates have v = 0 at the bottom of the image; Vulkan samples row 0
+    // (the top of the file) at v = 0. Flip for sampling only: the tangent frame was generated
+    // from the unflipped coordinates, so +V stays "up in the image", as the map was baked.
+    texcoord = vec2(vtexcoord.x, 1.0 - vtexcoord.y);
     gl_Position = frame.modelViewProjection * vec4(vposition, 1.0);
 }

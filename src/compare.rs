@@ -1,1 +1,152 @@
-//! Image comparison.
+//! Image comparison for tests, goldens and studies: exact bytes, per-channel difference, and
+//! FLIP (NVIDIA's perceptual difference, through the pure-Rust `flip-rs` port).
+//!
+//! Verdicts follow VK-GL-CTS: `Pass` for identical bytes, `QualityWarning` when the images
+//! differ but within tolerance, `Fail` otherwise.
+
+use std::path::Path;
+
+use image::{Rgba, RgbaImage};
+
+use crate::error::{Error, Result};
+
+/// How two images of the same size differ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Difference {
+    /// Largest absolute difference of any channel of any pixel (0-255).
+    pub max_channel: u8,
+    /// Pixels whose RGBA bytes differ at all.
+    pub differing_pixels: usize,
+    /// Mean FLIP error over the image (0 = identical, 1 = as different as can be).
+    pub flip_mean: f32,
+}
+
+/// CTS-style outcome of a comparison.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Pass,
+    QualityWarning,
+    Fail,
+}
+
+/// Largest per-channel difference between two images of equal size.
+///
+/// # Errors
+/// [`Error::InvalidInput`] when the sizes differ.
+pub fn max_channel_difference(a: &RgbaImage, b: &RgbaImage) -> Result<u8> {
+    same_size(a, b)?;
+    Ok(a.as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0))
+}
+
+fn same_size(a: &RgbaImage, b: &RgbaImage) -> Result<()> {
+    if a.dimensions() != b.dimensions() {
+        return Err(Error::InvalidInput(format!(
+            "images differ in size: {:?} and {:?}",
+            a.dimensions(),
+            b.dimensions()
+        )));
+    }
+    Ok(())
+}
+
+/// Mean FLIP error of `test` against `reference` (RGB, sRGB-encoded; alpha ignored), at the
+/// default viewing distance (0.7 m from a 0.7 m wide 3840-pixel monitor, 67 pixels a degree).
+///
+/// # Errors
+/// Images of different sizes.
+pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> Result<f32> {
+    same_size(reference, test)?;
+    let rgb = |image: &RgbaImage| {
+        let pixels = image.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+        flip_rs::RgbImage::new(image.width() as usize, image.height() as usize, pixels)
+    };
+    let flip_error = |e: flip_rs::FlipError| Error::InvalidInput(format!("FLIP: {e}"));
+    let map = flip_rs::ldr_flip(
+        &rgb(reference).map_err(flip_error)?,
+        &rgb(test).map_err(flip_error)?,
+        flip_rs::DEFAULT_PPD,
+    )
+    .map_err(flip_error)?;
+    Ok(map.statistics().mean)
+}
+
+/// Measures every [`Difference`] figure.
+///
+/// # Errors
+/// Images of different sizes.
+pub fn difference(reference: &RgbaImage, test: &RgbaImage) -> Result<Difference> {
+    let max_channel = max_channel_difference(reference, test)?;
+    let differing_pixels = reference
+        .pixels()
+        .zip(test.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    let flip_mean = if differing_pixels == 0 {
+        0.0
+    } else {
+        flip_mean(reference, test)?
+    };
+    Ok(Difference {
+        max_channel,
+        differing_pixels,
+        flip_mean,
+    })
+}
+
+/// Compares a frame with a golden: exact bytes required when `exact` (the golden was recorded
+/// on this driver), otherwise a FLIP mean of at most `flip_tolerance`.
+///
+/// # Errors
+/// Images of different sizes.
+pub fn against_golden(
+    actual: &RgbaImage,
+    golden: &RgbaImage,
+    exact: bool,
+    flip_tolerance: f32,
+) -> Result<(Verdict, Difference)> {
+    let difference = difference(golden, actual)?;
+    let verdict = if difference.differing_pixels == 0 {
+        Verdict::Pass
+    } else if !exact && difference.flip_mean <= flip_tolerance {
+        Verdict::QualityWarning
+    } else {
+        Verdict::Fail
+    };
+    Ok((verdict, difference))
+}
+
+/// Writes `actual`, `expected` and an amplified difference side by side as `<stem>-*.png` in
+/// `dir`, for a failed comparison to be looked at.
+///
+/// # Errors
+/// The files cannot be written.
+pub fn write_failure_images(
+    dir: &Path,
+    stem: &str,
+    actual: &RgbaImage,
+    expected: &RgbaImage,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_owned(),
+        source,
+    })?;
+    let diff = RgbaImage::from_fn(actual.width(), actual.height(), |x, y| {
+        let (a, e) = (actual.get_pixel(x, y), expected.get_pixel_checked(x, y));
+        let e = e.copied().unwrap_or(Rgba([0, 0, 0, 255]));
+        let d = |c: usize| a[c].abs_diff(e[c]).saturating_mul(8);
+        Rgba([d(0), d(1), d(2), 255])
+    });
+    for (suffix, image) in [("actual", actual), ("expected", expected), ("diff", &diff)] {
+        let path = dir.join(format!("{stem}-{suffix}.png"));
+        image.save(&path).map_err(|e| Error::Texture {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+    }
+    Ok(())
+}

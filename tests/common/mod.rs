@@ -1,0 +1,124 @@
+//! Shared test helpers: a renderer with validation on, and the check that it tore down clean.
+#![allow(dead_code)] // each test binary uses a different subset
+
+use std::sync::Arc;
+
+use glam::{Mat4, Vec3};
+use image::{Rgba, RgbaImage};
+use relief::{
+    scene::{Mesh, TextureSource, Triangles},
+    Camera, FrameDesc, Light, MaterialDesc, Renderer, RendererDesc, ValidationLog,
+};
+
+/// A renderer on the default device with VK_LAYER_KHRONOS_validation and synchronization
+/// validation; drop it with [`finish`] so the teardown is checked too.
+pub fn renderer() -> Renderer {
+    match Renderer::new(&RendererDesc {
+        device: Default::default(),
+        validation: true,
+    }) {
+        Ok(renderer) => renderer,
+        Err(e) => panic!("creating a validated renderer: {e}"),
+    }
+}
+
+/// Drops the renderer and fails if the validation layer (or the allocator check at teardown)
+/// reported anything during its whole life, leaked objects included.
+pub fn finish(renderer: Renderer) {
+    let log: Arc<ValidationLog> = renderer.validation_log();
+    drop(renderer);
+    let messages = log.messages();
+    assert!(
+        messages.is_empty(),
+        "validation messages:\n{}",
+        messages.join("\n")
+    );
+}
+
+/// Two triangles covering [x0,x1]×[y0,y1] at z = 0, facing +Z, with the given UV per corner
+/// (corners in the order (x0,y0), (x1,y0), (x1,y1), (x0,y1)).
+pub fn quad(x0: f32, x1: f32, y0: f32, y1: f32, uvs: [[f32; 2]; 4]) -> Triangles {
+    let corners = [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]];
+    let order = [0, 1, 2, 0, 2, 3];
+    Triangles {
+        positions: order.iter().map(|&i| corners[i]).collect(),
+        normals: Some(vec![[0.0, 0.0, 1.0]; 6]),
+        uvs: order.iter().map(|&i| uvs[i]).collect(),
+    }
+}
+
+/// A texture from pixels in memory.
+pub fn pixels(name: &str, image: RgbaImage) -> TextureSource {
+    TextureSource::Pixels {
+        name: name.into(),
+        image,
+    }
+}
+
+/// A uniform grey albedo, so that only lighting shows.
+pub fn grey_material(normal_map: Option<RgbaImage>) -> MaterialDesc {
+    MaterialDesc {
+        albedo: Some(pixels(
+            "grey",
+            RgbaImage::from_pixel(4, 4, Rgba([160, 160, 160, 255])),
+        )),
+        normal_map: normal_map.map(|m| pixels("normal map", m)),
+        ..MaterialDesc::default()
+    }
+}
+
+/// A frame looking straight at the XY plane from +Z, lit from `light`.
+pub fn front_view(width: u32, height: u32, light: Vec3) -> FrameDesc {
+    FrameDesc {
+        width,
+        height,
+        background: [0, 0, 0, 255],
+        camera: Camera {
+            eye: Vec3::new(0.0, 0.0, 3.0),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 40.0,
+            near: 0.5,
+            far: 10.0,
+        },
+        light: Light {
+            direction: light,
+            color: Vec3::ONE,
+            ambient: Vec3::splat(0.05),
+        },
+        model: Mat4::IDENTITY,
+        use_normal_map: true,
+        draw: None,
+    }
+}
+
+/// Uploads mesh and material and renders `frame` with them.
+pub fn render(
+    renderer: &mut Renderer,
+    mesh: &Mesh,
+    material: &MaterialDesc,
+    frame: FrameDesc,
+) -> RgbaImage {
+    let mesh = renderer.upload_mesh(mesh).expect("mesh upload");
+    let material = renderer.upload_material(material).expect("material upload");
+    renderer
+        .render(&FrameDesc {
+            draw: Some((mesh, material)),
+            ..frame
+        })
+        .expect("render")
+}
+
+/// Mean of (R+G+B)/3 over a rectangle of pixels.
+pub fn mean_brightness(image: &RgbaImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> f64 {
+    let mut sum = 0.0;
+    let mut count = 0.0;
+    for py in y {
+        for px in x.clone() {
+            let p = image.get_pixel(px, py);
+            sum += (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0;
+            count += 1.0;
+        }
+    }
+    sum / count
+}
