@@ -133,7 +133,7 @@ pub fn write_failure_images(
 ) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|source| Error::Io {
         path: dir.to_owned(),
-        source,
+        cause: source,
     })?;
     let diff = RgbaImage::from_fn(actual.width(), actual.height(), |x, y| {
         let (a, e) = (actual.get_pixel(x, y), expected.get_pixel_checked(x, y));

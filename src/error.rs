@@ -6,6 +6,9 @@ use std::path::PathBuf;
 use ash::vk;
 
 /// Everything that can go wrong in relief.
+///
+/// Each message is complete on one line (the underlying cause is part of it), so variants
+/// carry their cause as a plain field rather than as a `source()` chain that would repeat it.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The Vulkan loader library could not be opened.
@@ -38,10 +41,10 @@ pub enum Error {
     #[error("timed out waiting for {0}")]
     Timeout(&'static str),
     /// gpu-allocator could not place a resource.
-    #[error("GPU memory for {name}: {source}")]
+    #[error("GPU memory for {name}: {cause}")]
     Allocation {
         name: String,
-        source: gpu_allocator::AllocationError,
+        cause: gpu_allocator::AllocationError,
     },
     /// A mesh file (OBJ) could not be read or makes no sense.
     #[error("{}: {message}", path.display())]
@@ -50,10 +53,10 @@ pub enum Error {
     #[error("{}: {message}", path.display())]
     Texture { path: PathBuf, message: String },
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A frame size the device cannot render.
     #[error("frame size {width}x{height}: {reason}")]

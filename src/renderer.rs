@@ -619,7 +619,7 @@ impl Renderer {
 }
 
 fn vertex_bytes(vertices: &[Vertex]) -> Vec<u8> {
-    let mut bytes = Vec::with_capacity(vertices.len() * size_of::<Vertex>());
+    let mut bytes = Vec::with_capacity(size_of_val(vertices));
     for v in vertices {
         for value in v
             .position

@@ -51,7 +51,7 @@ impl Buffer {
                 unsafe { context.device.destroy_buffer(raw, None) };
                 return Err(Error::Allocation {
                     name: desc.name.to_owned(),
-                    source,
+                    cause: source,
                 });
             }
         };

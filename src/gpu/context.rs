@@ -428,7 +428,7 @@ impl Context {
         })
         .map_err(|source| Error::Allocation {
             name: "allocator".into(),
-            source,
+            cause: source,
         })?;
         let debug_names = partial
             .messenger

@@ -83,7 +83,7 @@ impl Image {
             })
             .map_err(|source| Error::Allocation {
                 name: desc.name.to_owned(),
-                source,
+                cause: source,
             })?;
         let allocation = self.allocation.insert(allocation);
         // SAFETY: memory and offset come from an allocation made for these requirements.

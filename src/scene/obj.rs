@@ -56,12 +56,13 @@ pub fn load_obj(path: &Path) -> Result<LoadedObj> {
 pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<LoadedObj> {
     let bytes = files.read(path).map_err(|source| Error::Io {
         path: path.to_owned(),
-        source,
+        cause: source,
     })?;
     let mesh_error = |message: String| Error::Mesh {
         path: path.to_owned(),
         message,
     };
+    check_face_indices(&bytes).map_err(mesh_error)?;
     let base = path.parent().unwrap_or(Path::new("")).to_owned();
     let warnings = RefCell::new(Vec::new());
     let mtl_failure: RefCell<Option<Error>> = RefCell::new(None);
@@ -92,7 +93,7 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
             Err(source) => {
                 mtl_failure.borrow_mut().get_or_insert(Error::Io {
                     path: mtl_path.clone(),
-                    source,
+                    cause: source,
                 });
                 Err(tobj::LoadError::OpenFileFailed)
             }
@@ -103,7 +104,6 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     // tobj 4.0.5 overflows on some malformed face indices (`f 3/-13/1`) and panics in debug
     // builds; that is malformed input, not a bug of ours, so it becomes an error here.
@@ -138,6 +138,47 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
         material,
         warnings,
     })
+}
+
+/// Checks that every face index refers to a `v`, `vt` or `vn` defined before it (OBJ indices
+/// are 1-based; negative ones count back from the last). tobj 4.0.5 does this too, but its
+/// arithmetic on out-of-range relative indices overflows first and panics in debug builds.
+fn check_face_indices(bytes: &[u8]) -> std::result::Result<(), String> {
+    let mut counts = [0i64; 3]; // v, vt, vn
+    for (number, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f") => {
+                for corner in words {
+                    for (kind, index) in corner.split('/').enumerate().take(3) {
+                        if index.is_empty() {
+                            continue;
+                        }
+                        let Ok(index) = index.parse::<i64>() else {
+                            return Err(format!(
+                                "line {}: face index {index:?} is not a number",
+                                number + 1
+                            ));
+                        };
+                        let count = counts[kind];
+                        if index == 0 || index > count || index < -count {
+                            let what = ["vertex", "texture coordinate", "normal"][kind];
+                            return Err(format!(
+                                "line {}: {what} index {index} is out of range ({count} defined before it)",
+                                number + 1
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// Concatenates every model's triangles; normals are kept only if every model has them.

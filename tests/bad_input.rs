@@ -1,0 +1,352 @@
+//! Bad input gives a one-line error naming the file or the cause and a non-zero exit, never
+//! a panic, a hang or a partial output file. One test per case; the CLI is run as a user runs it.
+
+mod common;
+
+use std::{
+    path::{Path, PathBuf},
+    process::{Command, Output},
+};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("bad-input")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn relief(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_relief"));
+    command.args(args);
+    for (key, value) in env {
+        command.env(key, value);
+    }
+    command.output().expect("run relief")
+}
+
+/// Runs `relief render ARGS --out DIR/out.png` and checks it failed cleanly with a message
+/// containing every one of `needles`; returns the message.
+fn fails_cleanly(dir: &Path, args: &[&str], env: &[(&str, &str)], needles: &[&str]) -> String {
+    let out = dir.join("out.png");
+    let out_arg = out.to_str().expect("utf-8 path");
+    let mut all = vec!["render"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out_arg]);
+    let output = relief(&all, env);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(
+        !output.status.success(),
+        "{args:?} succeeded; stderr: {stderr}"
+    );
+    assert_ne!(
+        output.status.code(),
+        Some(101),
+        "{args:?} panicked: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    let error_lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(
+        error_lines.len(),
+        1,
+        "{args:?}: want one error line, got: {stderr}"
+    );
+    for needle in needles {
+        assert!(
+            error_lines[0].contains(needle),
+            "{args:?}: {needle:?} not in {:?}",
+            error_lines[0]
+        );
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
+        .expect("read temp dir")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.contains("out.png"))
+        .collect();
+    assert!(leftovers.is_empty(), "{args:?} left {leftovers:?} behind");
+    error_lines[0].to_owned()
+}
+
+fn write(dir: &Path, name: &str, contents: &[u8]) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).expect("write fixture");
+    path.to_str().expect("utf-8 path").to_owned()
+}
+
+const TRIANGLE: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+
+fn png(width: u32, height: u32) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    image::RgbaImage::from_pixel(width, height, image::Rgba([128, 128, 255, 255]))
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .expect("encode png");
+    bytes
+}
+
+#[test]
+fn missing_obj() {
+    let dir = temp_dir("missing-obj");
+    let path = dir.join("nothing.obj");
+    fails_cleanly(
+        &dir,
+        &[path.to_str().unwrap()],
+        &[],
+        &["nothing.obj", "No such file"],
+    );
+}
+
+#[test]
+fn unreadable_obj() {
+    let dir = temp_dir("unreadable-obj");
+    let path = dir.join("a-directory.obj");
+    std::fs::create_dir_all(&path).unwrap();
+    fails_cleanly(&dir, &[path.to_str().unwrap()], &[], &["a-directory.obj"]);
+}
+
+#[test]
+fn malformed_obj() {
+    let dir = temp_dir("malformed-obj");
+    let cases = [
+        ("zero-index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"),
+        ("out-of-range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"),
+        ("garbage.obj", "v zero one two\nf 1 2 3\n"),
+        ("not-finite.obj", "v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+        ("huge.obj", "v 0 0 1e39\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+        ("no-faces.obj", "v 0 0 0\nv 1 0 0\nl 1 2\n"),
+        (
+            "overflowing-index.obj",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 3/-13/1 1/1/1 2/1/1\n",
+        ),
+    ];
+    for (name, text) in cases {
+        let path = write(&dir, name, text.as_bytes());
+        fails_cleanly(&dir, &[&path], &[], &[name]);
+    }
+}
+
+#[test]
+fn missing_mtl_is_a_warning() {
+    let dir = temp_dir("missing-mtl");
+    let obj = write(
+        &dir,
+        "model.obj",
+        format!("mtllib absent.mtl\n{TRIANGLE}").as_bytes(),
+    );
+    let out = dir.join("out.png");
+    let output = relief(
+        &[
+            "render",
+            &obj,
+            "--size",
+            "32x32",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("absent.mtl"),
+        "{stderr}"
+    );
+    assert!(out.exists());
+}
+
+#[test]
+fn malformed_mtl() {
+    let dir = temp_dir("malformed-mtl");
+    write(&dir, "broken.mtl", b"newmtl a\nKd 1 zero\n");
+    let obj = write(
+        &dir,
+        "model.obj",
+        format!("mtllib broken.mtl\nusemtl a\n{TRIANGLE}").as_bytes(),
+    );
+    fails_cleanly(&dir, &[&obj], &[], &["broken.mtl"]);
+}
+
+#[test]
+fn unreadable_mtl() {
+    let dir = temp_dir("unreadable-mtl");
+    std::fs::create_dir_all(dir.join("folder.mtl")).unwrap();
+    let obj = write(
+        &dir,
+        "model.obj",
+        format!("mtllib folder.mtl\n{TRIANGLE}").as_bytes(),
+    );
+    fails_cleanly(&dir, &[&obj], &[], &["folder.mtl"]);
+}
+
+#[test]
+fn missing_texture() {
+    let dir = temp_dir("missing-texture");
+    write(&dir, "m.mtl", b"newmtl a\nmap_Bump -bm 1.0 not-there.png\n");
+    let obj = write(
+        &dir,
+        "model.obj",
+        format!("mtllib m.mtl\nusemtl a\n{TRIANGLE}").as_bytes(),
+    );
+    fails_cleanly(&dir, &[&obj], &[], &["not-there.png"]);
+    let missing = dir.join("also-missing.png");
+    fails_cleanly(
+        &dir,
+        &["--albedo", missing.to_str().unwrap()],
+        &[],
+        &["also-missing.png"],
+    );
+}
+
+#[test]
+fn malformed_texture() {
+    let dir = temp_dir("malformed-texture");
+    let garbage = write(&dir, "garbage.png", b"this is not a png");
+    fails_cleanly(&dir, &["--normal-map", &garbage], &[], &["garbage.png"]);
+    let mut truncated = png(64, 64);
+    truncated.truncate(truncated.len() / 2);
+    let truncated = write(&dir, "truncated.png", &truncated);
+    fails_cleanly(&dir, &["--albedo", &truncated], &[], &["truncated.png"]);
+}
+
+#[test]
+fn texture_larger_than_the_device_allows() {
+    let dir = temp_dir("large-texture");
+    let renderer = common::renderer();
+    let max = renderer.max_image_side();
+    common::finish(renderer);
+    let wide = write(&dir, "wide.png", &png(max + 1, 1));
+    fails_cleanly(
+        &dir,
+        &["--normal-map", &wide],
+        &[],
+        &["wide.png", "at most"],
+    );
+}
+
+#[test]
+fn frame_size_zero_or_over_the_limit() {
+    let dir = temp_dir("size");
+    fails_cleanly(&dir, &["--size", "0x64"], &[], &["0x64"]);
+    fails_cleanly(&dir, &["--size", "20000x16"], &[], &["20000x16"]);
+    let output = relief(&["render", "--size", "big"], &[]);
+    assert_eq!(
+        output.status.code(),
+        Some(2),
+        "a malformed --size is a usage error"
+    );
+}
+
+#[test]
+fn no_vulkan_loader() {
+    let dir = temp_dir("no-loader");
+    fails_cleanly(
+        &dir,
+        &[],
+        &[(relief::LOADER_ENV, "/nonexistent/libvulkan.so.1")],
+        &["Vulkan loader", "libvulkan1"],
+    );
+}
+
+#[test]
+fn no_vulkan_device() {
+    let dir = temp_dir("no-device");
+    let env = [
+        ("VK_DRIVER_FILES", "/nonexistent/icd.json"),
+        ("VK_ICD_FILENAMES", "/nonexistent/icd.json"),
+    ];
+    fails_cleanly(&dir, &[], &env, &["no Vulkan device"]);
+    fails_cleanly(&dir, &["--device", "99"], &[], &["99"]);
+    fails_cleanly(&dir, &["--device", "no such gpu"], &[], &["no such gpu"]);
+}
+
+#[test]
+fn unwritable_output_leaves_nothing() {
+    let dir = temp_dir("output");
+    let out = dir.join("missing-dir").join("out.png");
+    let output = relief(
+        &["render", "--size", "16x16", "--out", out.to_str().unwrap()],
+        &[],
+    );
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("missing-dir"));
+    let jpg = dir.join("out.jpg");
+    let output = relief(&["render", "--out", jpg.to_str().unwrap()], &[]);
+    assert!(!output.status.success());
+    assert!(!jpg.exists());
+}
+
+/// Every file of tinyobjloader's edge-case suite loads and renders, or fails with a one-line
+/// error naming it; none may panic. Run in-process so a panic would fail the test here.
+#[test]
+fn tinyobjloader_models_render_or_fail_cleanly() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/tinyobjloader-models");
+    if !root.is_dir() {
+        eprintln!("skipped: {} is absent", root.display());
+        return;
+    }
+    let mut files = Vec::new();
+    for sub in ["models", "models-newer", "tests"] {
+        if let Ok(entries) = std::fs::read_dir(root.join(sub)) {
+            files.extend(
+                entries
+                    .filter_map(|e| e.ok())
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "obj")),
+            );
+        }
+    }
+    files.sort();
+    assert!(
+        files.len() > 30,
+        "expected the whole suite, found {} files",
+        files.len()
+    );
+    let mut renderer = common::renderer();
+    let (mut rendered, mut refused) = (0, 0);
+    for path in &files {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let outcome =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> relief::Result<()> {
+                let obj = relief::load_obj(path)?;
+                let mesh = renderer.upload_mesh(&obj.mesh)?;
+                let material = renderer.upload_material(&obj.material)?;
+                let frame = relief::FrameDesc {
+                    draw: Some((mesh, material)),
+                    ..relief::FrameDesc::framing(&obj.mesh, 48, 48)
+                };
+                renderer.render(&frame)?;
+                renderer.destroy_mesh(mesh)?;
+                renderer.destroy_material(material)
+            }));
+        match outcome {
+            Ok(Ok(())) => rendered += 1,
+            Ok(Err(e)) => {
+                let message = e.to_string();
+                assert!(
+                    !message.contains('\n'),
+                    "{name}: multi-line error {message:?}"
+                );
+                assert!(
+                    message.contains("tinyobjloader-models/"),
+                    "{name}: error names no file: {message}"
+                );
+                eprintln!("refused {name}: {message}");
+                refused += 1;
+            }
+            Err(_) => panic!("{name}: panicked"),
+        }
+    }
+    eprintln!("{rendered} rendered, {refused} refused");
+    assert!(
+        rendered > 20,
+        "most of the suite is valid OBJ; only {rendered} rendered"
+    );
+    common::finish(renderer);
+}

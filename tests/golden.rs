@@ -1,0 +1,114 @@
+//! The default scene against a committed golden: exact bytes when the driver is the one the
+//! golden was recorded on, FLIP mean within tolerance otherwise. A missing golden fails; this
+//! test never writes one (scripts/record-golden does, by hand).
+
+mod common;
+
+use std::{path::Path, process::Command};
+
+use image::RgbaImage;
+use relief::compare::{self, Verdict};
+
+/// FLIP mean allowed on another driver. testing.md's calibration: benign changes (±1 LSB, a
+/// 0.16-texel slide, a 0.5° light move) score ≤ 0.032; a flipped green channel or a flat map
+/// ≥ 0.249. The tests below check that the broken maps of this scene land above it.
+const FLIP_TOLERANCE: f32 = 0.05;
+
+const GOLDEN: &str = "tests/golden/default-512.png";
+const GOLDEN_DRIVER: &str = "tests/golden/default-512.driver";
+
+fn golden() -> (RgbaImage, String) {
+    let image = image::open(GOLDEN)
+        .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; record it with scripts/record-golden"))
+        .to_rgba8();
+    let driver = std::fs::read_to_string(GOLDEN_DRIVER)
+        .unwrap_or_else(|e| panic!("{GOLDEN_DRIVER}: {e}; record it with scripts/record-golden"));
+    (image, driver.trim().to_owned())
+}
+
+fn current_driver() -> String {
+    let renderer = common::renderer();
+    let info = renderer.device_info();
+    let driver = format!("{} | {}", info.name, info.driver);
+    common::finish(renderer);
+    driver
+}
+
+/// Renders the default scene through the CLI, as a user would, with validation on.
+fn render_cli(name: &str, extra: &[&str]) -> RgbaImage {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out = dir.join(format!("{name}.png"));
+    let output = Command::new(env!("CARGO_BIN_EXE_relief"))
+        .args(["render", "--validate", "--out"])
+        .arg(&out)
+        .args(extra)
+        .output()
+        .expect("run relief");
+    assert!(
+        output.status.success(),
+        "relief failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    image::open(&out).expect("relief wrote a PNG").to_rgba8()
+}
+
+#[test]
+fn default_scene_matches_golden() {
+    let (golden, recorded_on) = golden();
+    let actual = render_cli("default", &[]);
+    let driver = current_driver();
+    let exact = driver == recorded_on;
+    let (verdict, difference) =
+        compare::against_golden(&actual, &golden, exact, FLIP_TOLERANCE).expect("same size");
+    if verdict != Verdict::Pass {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-failures");
+        compare::write_failure_images(&dir, "default-512", &actual, &golden)
+            .expect("write failure images");
+        eprintln!("{verdict:?}: {difference:?}; images in {}", dir.display());
+    }
+    assert_ne!(
+        verdict,
+        Verdict::Fail,
+        "default scene differs from {GOLDEN} ({difference:?}); exact = {exact} (recorded on {recorded_on:?}, running on {driver:?})"
+    );
+}
+
+#[test]
+fn golden_tolerance_rejects_broken_normal_maps() {
+    let (golden, _) = golden();
+    for (name, flags) in [
+        ("no-normal-map", &["--no-normal-map"][..]),
+        ("green-flipped", &["--normal-y", "down"][..]),
+    ] {
+        let broken = render_cli(name, flags);
+        let (verdict, difference) =
+            compare::against_golden(&broken, &golden, false, FLIP_TOLERANCE).expect("same size");
+        eprintln!("{name} against the golden: {difference:?}");
+        assert_eq!(
+            verdict,
+            Verdict::Fail,
+            "{name} passed the tolerant comparison: {difference:?}"
+        );
+    }
+}
+
+#[test]
+fn frames_are_deterministic_within_a_process() {
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    let material = renderer.upload_material(&scene.material).expect("material");
+    let frame = relief::FrameDesc {
+        draw: Some((mesh, material)),
+        ..relief::FrameDesc::framing(&scene.mesh, 200, 150)
+    };
+    let first = renderer.render(&frame).expect("render");
+    for _ in 0..3 {
+        assert!(
+            renderer.render(&frame).expect("render") == first,
+            "a repeated frame differs"
+        );
+    }
+    common::finish(renderer);
+}
