@@ -1,6 +1,8 @@
 //! Compiles every GLSL shader in `shaders/` to SPIR-V with naga, at build time.
 //!
-//! The stage comes from the extension (`.vert`, `.frag`). Each module is validated with every
+//! The stage comes from the extension (`.vert`, `.frag`). Each shader is built once plain
+//! (`<name>.spv`) and once with `AUX_TARGETS` defined (`<name>.aux.spv`), the variant that
+//! also writes float normal and position targets for measurement. Each module is validated with every
 //! validation flag, so a shader that naga would translate into invalid SPIR-V fails the build here,
 //! with naga's message, file name, line and column, instead of failing in the driver at run time.
 //! The words are written little-endian to `OUT_DIR/<name>.spv`; `src/gpu/shader.rs` embeds them.
@@ -30,14 +32,17 @@ fn main() {
             _ => continue,
         };
         println!("cargo:rerun-if-changed={}", path.display());
-        match compile(&path, stage) {
-            Ok(words) => {
-                let name = path.file_name().expect("a file name").to_string_lossy();
-                let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-                let out = Path::new(&out_dir).join(format!("{name}.spv"));
-                fs::write(&out, bytes).unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+        for (suffix, defines) in [("", &[][..]), (".aux", &["AUX_TARGETS"][..])] {
+            match compile(&path, stage, defines) {
+                Ok(words) => {
+                    let name = path.file_name().expect("a file name").to_string_lossy();
+                    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+                    let out = Path::new(&out_dir).join(format!("{name}{suffix}.spv"));
+                    fs::write(&out, bytes)
+                        .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                }
+                Err(message) => failures.push(message),
             }
-            Err(message) => failures.push(message),
         }
     }
     if !failures.is_empty() {
@@ -53,11 +58,19 @@ fn main() {
 }
 
 /// Parses, validates and translates one shader; the error is naga's report with the file's path.
-fn compile(path: &Path, stage: ShaderStage) -> Result<Vec<u32>, String> {
-    let shown = path.display().to_string();
+fn compile(path: &Path, stage: ShaderStage, defines: &[&str]) -> Result<Vec<u32>, String> {
+    let shown = if defines.is_empty() {
+        path.display().to_string()
+    } else {
+        format!("{} (with {})", path.display(), defines.join(", "))
+    };
     let source = fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
+    let mut options = glsl::Options::from(stage);
+    for define in defines {
+        options.defines.insert((*define).to_owned(), "1".to_owned());
+    }
     let module = glsl::Frontend::default()
-        .parse(&glsl::Options::from(stage), &source)
+        .parse(&options, &source)
         .map_err(|e| e.emit_to_string_with_path(&source, &shown))?;
     let info = Validator::new(ValidationFlags::all(), Capabilities::all())
         .validate(&module)

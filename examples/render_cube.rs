@@ -25,7 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     renderer.render(&frame)?.save("with-map.png")?;
     let flat = FrameDesc {
-        use_normal_map: false,
+        method: relief::Method::Fragment,
         ..frame
     };
     renderer.render(&flat)?.save("without-map.png")?;

@@ -3,6 +3,9 @@
 //
 // When useNormalTexture is set, the normal map (sampled as UNORM, never sRGB) is mapped from [0,1]
 // to [-1,1] and N = normalize(mTbn * n) replaces the vertex normal in all the lighting.
+// shadingMethod picks where the frame comes from: the vertex tangents (2, the lesson's method) or
+// screen-space derivatives (3); 1 ignores the map, 0 uses the lighting from the vertex stage.
+// Built twice by build.rs: plain, and with AUX_TARGETS (float normal and position targets).
 
 layout(set = 0, binding = 0) uniform FrameUniforms {
     mat4 modelViewProjection;
@@ -16,8 +19,11 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     uint useNormalTexture;
     float tangentSign;
     float normalYSign;
-    float padding;
+    uint shadingMethod;
 } frame;
+
+const uint METHOD_VERTEX = 0u;
+const uint METHOD_DERIVATIVE = 3u;
 
 // naga does not take combined image samplers: one sampler, two textures.
 layout(set = 0, binding = 1) uniform sampler textureSampler;
@@ -29,14 +35,42 @@ layout(location = 1) in vec2 texcoord;
 layout(location = 2) in vec3 mTbnTangent;
 layout(location = 3) in vec3 mTbnBitangent;
 layout(location = 4) in vec3 mTbnNormal;
+layout(location = 5) in vec2 vertexLighting;
+#ifdef AUX_TARGETS
+layout(location = 6) in vec3 objectPosition;
+#endif
 
 layout(location = 0) out vec4 outColor;
+#ifdef AUX_TARGETS
+layout(location = 1) out vec4 outNormal;     // view-space shading normal, w = 1 where covered
+layout(location = 2) out vec4 outPosition;   // object-space position, w = 1 where covered
+#endif
+
+// Tangent frame from screen-space derivatives (Schüler 2013), no tangent attribute: T and B
+// are the directions of +u and +v on the surface, in the same convention the baker used.
+mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
+    vec3 dp1 = dFdx(p);
+    vec3 dp2 = dFdy(p);
+    vec2 duv1 = dFdx(uv);
+    vec2 duv2 = dFdy(uv);
+    vec3 dp2perp = cross(dp2, N);
+    vec3 dp1perp = cross(N, dp1);
+    vec3 T = dp2perp * duv1.x + dp1perp * duv2.x;
+    vec3 B = dp2perp * duv1.y + dp1perp * duv2.y;
+    // Degenerate UVs give T = B = 0: keep the scale finite and fall back to N.
+    float scale = inversesqrt(max(max(dot(T, T), dot(B, B)), 1e-30));
+    return mat3(T * scale, B * scale, N);
+}
 
 void main() {
-    mat3 mTbn = mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
     vec3 vertexNormal = normalize(mTbnNormal);
     vec3 N = vertexNormal;
     if (frame.useNormalTexture != 0u) {
+        mat3 mTbn = mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
+        if (frame.shadingMethod == METHOD_DERIVATIVE) {
+            // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
+            mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
+        }
         vec3 n = texture(sampler2D(normalTexture, textureSampler), texcoord).xyz * 2.0 - 1.0;
         n.y *= frame.normalYSign;
         N = normalize(mTbn * n);
@@ -50,9 +84,17 @@ void main() {
     float aboveHorizon = step(0.0, dot(vertexNormal, L));
     float diffuse = max(dot(N, L), 0.0);
     float specular = diffuse > 0.0 ? pow(max(dot(N, H), 0.0), frame.specularColor.w) : 0.0;
+    if (frame.shadingMethod == METHOD_VERTEX) {
+        diffuse = vertexLighting.x;
+        specular = vertexLighting.y;
+    }
 
     vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * frame.materialColor.rgb;
     vec3 color = frame.ambientColor.rgb * albedo
         + aboveHorizon * frame.lightColor.rgb * (albedo * diffuse + frame.specularColor.rgb * specular);
     outColor = vec4(color, 1.0);
+#ifdef AUX_TARGETS
+    outNormal = vec4(N, 1.0);
+    outPosition = vec4(objectPosition, 1.0);
+#endif
 }

@@ -2,7 +2,8 @@
 // Normal mapping, vertex stage: the lesson's tangent-space matrix mTbn, built in view space.
 //
 // naga rejects a mat3 varying, so mTbn travels as its three columns (tangent, bitangent, normal)
-// and the fragment shader rebuilds it.
+// and the fragment shader rebuilds it. Built twice by build.rs: plain, and with AUX_TARGETS
+// (object position passed on for the float normal target the study reads).
 
 layout(set = 0, binding = 0) uniform FrameUniforms {
     mat4 modelViewProjection;
@@ -16,8 +17,10 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     uint useNormalTexture;  // a uint: naga rejects bool in a uniform block
     float tangentSign;      // -1 when the model matrix mirrors (det < 0), else +1
     float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
-    float padding;
+    uint shadingMethod;     // 0 vertex (Gouraud), 1 fragment, 2 tangent, 3 derivative
 } frame;
+
+const uint METHOD_VERTEX = 0u;
 
 layout(location = 0) in vec3 vposition;
 layout(location = 1) in vec3 vnormal;
@@ -29,6 +32,10 @@ layout(location = 1) out vec2 texcoord;
 layout(location = 2) out vec3 mTbnTangent;
 layout(location = 3) out vec3 mTbnBitangent;
 layout(location = 4) out vec3 mTbnNormal;
+layout(location = 5) out vec2 vertexLighting;   // Gouraud: (diffuse, specular) at the vertex
+#ifdef AUX_TARGETS
+layout(location = 6) out vec3 objectPosition;
+#endif
 
 void main() {
     vec3 normal = normalize(mat3(frame.normalMatrix) * vnormal);
@@ -46,5 +53,17 @@ void main() {
     // (the top of the file) at v = 0. Flip for sampling only: the tangent frame was generated
     // from the unflipped coordinates, so +V stays "up in the image", as the map was baked.
     texcoord = vec2(vtexcoord.x, 1.0 - vtexcoord.y);
+
+    vertexLighting = vec2(0.0);
+    if (frame.shadingMethod == METHOD_VERTEX) {
+        vec3 L = normalize(frame.lightDirection.xyz);
+        vec3 H = normalize(L + normalize(-viewPosition));
+        float diffuse = max(dot(normal, L), 0.0);
+        float specular = diffuse > 0.0 ? pow(max(dot(normal, H), 0.0), frame.specularColor.w) : 0.0;
+        vertexLighting = vec2(diffuse, specular);
+    }
+#ifdef AUX_TARGETS
+    objectPosition = vposition;
+#endif
     gl_Position = frame.modelViewProjection * vec4(vposition, 1.0);
 }

@@ -28,10 +28,14 @@
 pub mod compare;
 mod error;
 mod gpu;
+mod method;
 mod renderer;
 pub mod scene;
 
 pub use error::{Error, Result};
 pub use gpu::context::{list_devices, DeviceInfo, ValidationLog, LOADER_ENV};
-pub use renderer::{DeviceSelector, FrameDesc, MaterialHandle, MeshHandle, Renderer, RendererDesc};
+pub use method::Method;
+pub use renderer::{
+    DeviceSelector, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Renderer, RendererDesc,
+};
 pub use scene::{default_scene, load_obj, Camera, Light, LoadedObj, MaterialDesc, Mesh, NormalY};

@@ -112,9 +112,15 @@ struct SceneArgs {
     /// Albedo texture (sRGB) to use instead of the MTL's map_Kd.
     #[arg(long, value_name = "PATH")]
     albedo: Option<PathBuf>,
-    /// Shade with the interpolated vertex normal (useNormalTexture = 0).
+    /// Shade with the interpolated vertex normal (useNormalTexture = 0); same as
+    /// `--method fragment`.
     #[arg(long)]
     no_normal_map: bool,
+    /// Shading method: vertex (Gouraud), fragment (vertex normal per pixel), tangent (normal
+    /// map with vertex tangents, the default), derivative (normal map with a screen-space
+    /// frame), geometry (per-pixel, no map: for dense meshes).
+    #[arg(long, default_value = "tangent", value_name = "METHOD")]
+    method: relief::Method,
     /// Normal map green-channel convention.
     #[arg(long, value_enum, value_name = "up|down", default_value = "up")]
     normal_y: NormalYArg,
@@ -231,7 +237,11 @@ fn load_scene(args: &SceneArgs, width: u32, height: u32) -> anyhow::Result<Loade
     let material_handle = renderer.upload_material(&material)?;
     let mut frame = FrameDesc::framing(&mesh, width, height);
     frame.draw = Some((mesh_handle, material_handle));
-    frame.use_normal_map = !args.no_normal_map;
+    frame.method = if args.no_normal_map {
+        relief::Method::Fragment
+    } else {
+        args.method
+    };
     frame.background = args.background;
     frame.light.direction = args.light_dir;
     frame.light.color = args.light_color;

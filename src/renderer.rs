@@ -7,7 +7,7 @@ use gpu_allocator::MemoryLocation;
 use image::RgbaImage;
 
 use crate::{
-    error::{Error, Result},
+    error::{Error, Result, VkResultExt},
     gpu::{
         buffer::{Buffer, BufferDesc},
         command::Commands,
@@ -17,8 +17,21 @@ use crate::{
         pipeline::{self, MeshPipeline},
         texture::upload_texture,
     },
+    method::Method,
     scene::{Camera, Light, MaterialDesc, Mesh, NormalY, Vertex},
 };
+
+/// A frame with the float targets read back, for measuring shading accuracy.
+#[derive(Clone, Debug)]
+pub struct MeasuredFrame {
+    pub color: RgbaImage,
+    /// View-space shading normal per pixel (row-major, top row first); w = 1 where covered.
+    pub normals: Vec<[f32; 4]>,
+    /// Object-space position per pixel; w = 1 where covered.
+    pub positions: Vec<[f32; 4]>,
+    /// GPU time of the frame's clear and draw from timestamp queries, when the queue has them.
+    pub gpu_ms: Option<f64>,
+}
 
 pub use crate::gpu::context::DeviceSelector;
 
@@ -44,8 +57,9 @@ pub struct FrameDesc {
     pub light: Light,
     /// Object to world.
     pub model: Mat4,
-    /// The lesson's `useNormalTexture`: sample the normal map, or shade with the vertex normal.
-    pub use_normal_map: bool,
+    /// Where the shading normal comes from. `Tangent` (the default) is the lesson's method;
+    /// `Fragment` is the lesson's `useNormalTexture = 0`.
+    pub method: Method,
     /// The mesh and material to draw; `None` renders only the background.
     pub draw: Option<(MeshHandle, MaterialHandle)>,
 }
@@ -61,7 +75,7 @@ impl FrameDesc {
             camera: Camera::framing(min, max, crate::scene::DEFAULT_VIEW_DIRECTION),
             light: Light::default(),
             model: Mat4::IDENTITY,
-            use_normal_map: true,
+            method: Method::default(),
             draw: None,
         }
     }
@@ -82,7 +96,7 @@ struct FrameUniforms {
     use_normal_texture: u32,
     tangent_sign: f32,
     normal_y_sign: f32,
-    padding: f32,
+    shading_method: u32,
 }
 
 impl FrameUniforms {
@@ -103,7 +117,7 @@ impl FrameUniforms {
             ambient_color: rgb(frame.light.ambient.to_array(), 0.0),
             material_color: rgb(material.base_color, 1.0),
             specular_color: rgb(material.specular, material.shininess),
-            use_normal_texture: u32::from(frame.use_normal_map),
+            use_normal_texture: u32::from(frame.method.uses_normal_map()),
             // A mirroring model matrix reverses the tangent frame's handedness.
             tangent_sign: if frame.model.determinant() < 0.0 {
                 -1.0
@@ -114,7 +128,7 @@ impl FrameUniforms {
                 NormalY::Up => 1.0,
                 NormalY::Down => -1.0,
             },
-            padding: 0.0,
+            shading_method: frame.method.shader_code(),
         }
     }
 
@@ -154,6 +168,9 @@ pub struct Renderer {
     flat_normal: Option<Image>,
     target: Option<RenderTarget>,
     depth_format: vk::Format,
+    /// Two timestamp queries around each frame's rendering; null when the queue has none.
+    timestamps: vk::QueryPool,
+    last_gpu_ms: Option<f64>,
     meshes: Vec<Option<GpuMesh>>,
     materials: Vec<Option<GpuMaterial>>,
 }
@@ -202,10 +219,20 @@ impl Renderer {
             flat_normal: None,
             target: None,
             depth_format,
+            timestamps: vk::QueryPool::null(),
+            last_gpu_ms: None,
             meshes: Vec::new(),
             materials: Vec::new(),
         };
         renderer.sampler = create_sampler(&renderer.context)?;
+        if renderer.context.timestamp_valid_bits > 0 {
+            let info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(2);
+            // SAFETY: the device is live.
+            renderer.timestamps = unsafe { renderer.context.device.create_query_pool(&info, None) }
+                .during("vkCreateQueryPool")?;
+        }
         renderer.uniforms = Some(Buffer::create(
             &mut renderer.context,
             &BufferDesc {
@@ -548,6 +575,41 @@ impl Renderer {
     /// A size of zero or over the device limit, an invalid camera, a destroyed handle, or a
     /// failed submission.
     pub fn render(&mut self, frame: &FrameDesc) -> Result<RgbaImage> {
+        self.render_frame(frame, false)?;
+        let target = self.target.as_ref().expect("render_frame made the target");
+        read_color(&target.color.readback, frame.width, frame.height)
+    }
+
+    /// Renders one frame with the float normal and position targets and reads all back.
+    ///
+    /// # Errors
+    /// As [`Renderer::render`].
+    pub fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
+        self.pipeline
+            .build_aux(&self.context, frame::COLOR_FORMAT, frame::AUX_FORMAT)?;
+        self.render_frame(frame, true)?;
+        let target = self.target.as_ref().expect("render_frame made the target");
+        let color = read_color(&target.color.readback, frame.width, frame.height)?;
+        let [normals, positions] = target
+            .aux
+            .as_ref()
+            .expect("made with the float targets")
+            .each_ref()
+            .map(|aux| read_floats(&aux.readback));
+        Ok(MeasuredFrame {
+            color,
+            normals: normals?,
+            positions: positions?,
+            gpu_ms: self.last_gpu_ms,
+        })
+    }
+
+    /// GPU time of the last frame's clear and draw, from timestamp queries.
+    pub fn last_gpu_ms(&self) -> Option<f64> {
+        self.last_gpu_ms
+    }
+
+    fn render_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<()> {
         let (width, height) = (frame.width, frame.height);
         let max = self.max_image_side();
         if width == 0 || height == 0 || width > max || height > max {
@@ -577,10 +639,9 @@ impl Renderer {
         let default_material = MaterialDesc::default();
         let material_desc = draw.map(|(_, m)| &m.desc).unwrap_or(&default_material);
         let uniforms = FrameUniforms::new(frame, material_desc);
-        let needs_target = self
-            .target
-            .as_ref()
-            .is_none_or(|t| t.width() != width || t.height() != height);
+        let needs_target = self.target.as_ref().is_none_or(|t| {
+            t.width() != width || t.height() != height || t.aux.is_some() != with_aux
+        });
         if needs_target {
             if let Some(old) = self.target.take() {
                 old.destroy(&mut self.context);
@@ -590,6 +651,7 @@ impl Renderer {
                 width,
                 height,
                 self.depth_format,
+                with_aux,
             )?);
         }
         let target = self.target.as_ref().expect("created above");
@@ -605,17 +667,58 @@ impl Renderer {
             index_count: mesh.index_count,
         });
         let clear = srgb_to_linear(frame.background);
+        let timestamps = (self.timestamps != vk::QueryPool::null()).then_some(self.timestamps);
         self.commands
             .submit_and_wait(&self.context, "rendering a frame", |device, cmd| {
-                frame::record_frame(device, cmd, target, clear, draw_call.as_ref());
+                frame::record_frame(device, cmd, target, clear, draw_call.as_ref(), timestamps);
             })?;
-        let bytes = target
-            .readback
-            .mapped()
-            .ok_or_else(|| Error::Unsupported("readback memory is not host-visible".into()))?;
-        RgbaImage::from_raw(width, height, bytes.to_vec())
-            .ok_or_else(|| Error::Unsupported("readback buffer has the wrong size".into()))
+        self.last_gpu_ms = match timestamps {
+            Some(pool) => {
+                let mut ticks = [0u64; 2];
+                // SAFETY: both queries were written by the submission just waited on.
+                unsafe {
+                    self.context.device.get_query_pool_results(
+                        pool,
+                        0,
+                        &mut ticks,
+                        vk::QueryResultFlags::TYPE_64,
+                    )
+                }
+                .during("vkGetQueryPoolResults")?;
+                let mask = if self.context.timestamp_valid_bits >= 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << self.context.timestamp_valid_bits) - 1
+                };
+                let elapsed = (ticks[1] & mask).wrapping_sub(ticks[0] & mask) & mask;
+                Some(elapsed as f64 * f64::from(self.context.limits.timestamp_period) * 1e-6)
+            }
+            None => None,
+        };
+        Ok(())
     }
+}
+
+fn read_color(readback: &Buffer, width: u32, height: u32) -> Result<RgbaImage> {
+    let bytes = readback
+        .mapped()
+        .ok_or_else(|| Error::Unsupported("readback memory is not host-visible".into()))?;
+    RgbaImage::from_raw(width, height, bytes.to_vec())
+        .ok_or_else(|| Error::Unsupported("readback buffer has the wrong size".into()))
+}
+
+fn read_floats(readback: &Buffer) -> Result<Vec<[f32; 4]>> {
+    let bytes = readback
+        .mapped()
+        .ok_or_else(|| Error::Unsupported("readback memory is not host-visible".into()))?;
+    Ok(bytes
+        .chunks_exact(16)
+        .map(|texel| {
+            let f =
+                |i: usize| f32::from_le_bytes([texel[i], texel[i + 1], texel[i + 2], texel[i + 3]]);
+            [f(0), f(4), f(8), f(12)]
+        })
+        .collect())
 }
 
 fn vertex_bytes(vertices: &[Vertex]) -> Vec<u8> {
@@ -677,8 +780,14 @@ impl Drop for Renderer {
         {
             image.destroy(&mut self.context);
         }
-        // SAFETY: no material's descriptor set refers to the sampler any more; null is a no-op.
-        unsafe { self.context.device.destroy_sampler(self.sampler, None) };
+        // SAFETY: no material's descriptor set refers to the sampler any more, no submission
+        // uses the query pool; destroying a null handle is a no-op.
+        unsafe {
+            self.context.device.destroy_sampler(self.sampler, None);
+            self.context
+                .device
+                .destroy_query_pool(self.timestamps, None);
+        }
         self.pipeline.destroy(&self.context);
         self.commands.destroy(&self.context);
     }

@@ -31,7 +31,7 @@ fn flat_normal_map_matches_no_normal_map() {
         &scene.mesh,
         &material,
         relief::FrameDesc {
-            use_normal_map: false,
+            method: relief::Method::Fragment,
             ..frame
         },
     );

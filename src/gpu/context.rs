@@ -119,6 +119,8 @@ pub struct Context {
     pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) queue_family: u32,
+    /// Valid bits of the queue's timestamps; 0 when it cannot time GPU work.
+    pub(crate) timestamp_valid_bits: u32,
     debug_names: Option<ash::ext::debug_utils::Device>,
     allocator: ManuallyDrop<Allocator>,
 }
@@ -391,6 +393,12 @@ impl Context {
         })?;
         // SAFETY: physical_device belongs to this live instance.
         let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
+        // SAFETY: as above.
+        let families =
+            unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
+        let timestamp_valid_bits = families
+            .get(queue_family as usize)
+            .map_or(0, |f| f.timestamp_valid_bits);
 
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
         let mut features = vk::PhysicalDeviceFeatures2::default().push_next(&mut features13);
@@ -446,6 +454,7 @@ impl Context {
             device,
             queue,
             queue_family,
+            timestamp_valid_bits,
             debug_names,
             allocator: ManuallyDrop::new(allocator),
         })

@@ -19,9 +19,13 @@ pub const NORMAL_BINDING: u32 = 3;
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
 
-/// The graphics pipeline that draws meshes, and the layouts and pool that go with it.
+/// The graphics pipelines that draw meshes (plain, and the measuring variant with float
+/// normal and position targets, built on first use), and the layouts and pool they share.
 pub struct MeshPipeline {
     pub raw: vk::Pipeline,
+    /// Null until [`MeshPipeline::build_aux`]; writes `frame::AUX_FORMAT` targets 1 and 2.
+    pub aux: vk::Pipeline,
+    depth_format: vk::Format,
     pub layout: vk::PipelineLayout,
     pub set_layout: vk::DescriptorSetLayout,
     pub descriptor_pool: vk::DescriptorPool,
@@ -50,11 +54,13 @@ impl MeshPipeline {
     ) -> Result<Self> {
         let mut pipeline = MeshPipeline {
             raw: vk::Pipeline::null(),
+            aux: vk::Pipeline::null(),
+            depth_format,
             layout: vk::PipelineLayout::null(),
             set_layout: vk::DescriptorSetLayout::null(),
             descriptor_pool: vk::DescriptorPool::null(),
         };
-        match pipeline.build(context, color_format, depth_format) {
+        match pipeline.build(context, color_format) {
             Ok(()) => Ok(pipeline),
             Err(e) => {
                 pipeline.destroy(context);
@@ -63,12 +69,7 @@ impl MeshPipeline {
         }
     }
 
-    fn build(
-        &mut self,
-        context: &Context,
-        color_format: vk::Format,
-        depth_format: vk::Format,
-    ) -> Result<()> {
+    fn build(&mut self, context: &Context, color_format: vk::Format) -> Result<()> {
         let device = &context.device;
         let fragment = vk::ShaderStageFlags::FRAGMENT;
         let bindings = [
@@ -114,9 +115,42 @@ impl MeshPipeline {
         self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
             .during("vkCreateDescriptorPool")?;
 
-        let vertex_module = shader::create_shader_module(context, "mesh.vert", shader::MESH_VERT)?;
+        self.raw = self.build_variant(context, shader::MESH, &[color_format])?;
+        context.set_name(self.raw, "mesh pipeline");
+        Ok(())
+    }
+
+    /// Builds the measuring variant once; later calls do nothing.
+    ///
+    /// # Errors
+    /// A failed shader module or pipeline creation.
+    pub fn build_aux(
+        &mut self,
+        context: &Context,
+        color_format: vk::Format,
+        aux_format: vk::Format,
+    ) -> Result<()> {
+        if self.aux == vk::Pipeline::null() {
+            self.aux = self.build_variant(
+                context,
+                shader::MESH_AUX,
+                &[color_format, aux_format, aux_format],
+            )?;
+            context.set_name(self.aux, "mesh pipeline with normal targets");
+        }
+        Ok(())
+    }
+
+    fn build_variant(
+        &self,
+        context: &Context,
+        variant: shader::Variant,
+        color_formats: &[vk::Format],
+    ) -> Result<vk::Pipeline> {
+        let device = &context.device;
+        let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
         let fragment_module =
-            match shader::create_shader_module(context, "mesh.frag", shader::MESH_FRAG) {
+            match shader::create_shader_module(context, variant.name, variant.fragment) {
                 Ok(module) => module,
                 Err(e) => {
                     // SAFETY: the module is not used by any pipeline yet.
@@ -124,21 +158,13 @@ impl MeshPipeline {
                     return Err(e);
                 }
             };
-        let result = self.build_pipeline(
-            context,
-            vertex_module,
-            fragment_module,
-            color_format,
-            depth_format,
-        );
+        let result = self.build_pipeline(context, vertex_module, fragment_module, color_formats);
         // SAFETY: pipeline creation has returned; modules are not needed after it.
         unsafe {
             device.destroy_shader_module(vertex_module, None);
             device.destroy_shader_module(fragment_module, None);
         }
-        self.raw = result?;
-        context.set_name(self.raw, "mesh pipeline");
-        Ok(())
+        result
     }
 
     fn build_pipeline(
@@ -146,8 +172,7 @@ impl MeshPipeline {
         context: &Context,
         vertex_module: vk::ShaderModule,
         fragment_module: vk::ShaderModule,
-        color_format: vk::Format,
-        depth_format: vk::Format,
+        color_formats: &[vk::Format],
     ) -> Result<vk::Pipeline> {
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
@@ -199,16 +224,20 @@ impl MeshPipeline {
             .depth_test_enable(true)
             .depth_write_enable(true)
             .depth_compare_op(vk::CompareOp::LESS);
-        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
-            .color_write_mask(vk::ColorComponentFlags::RGBA)];
+        let blend_attachments: Vec<_> = color_formats
+            .iter()
+            .map(|_| {
+                vk::PipelineColorBlendAttachmentState::default()
+                    .color_write_mask(vk::ColorComponentFlags::RGBA)
+            })
+            .collect();
         let blend =
             vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-        let color_formats = [color_format];
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
-            .color_attachment_formats(&color_formats)
-            .depth_attachment_format(depth_format);
+            .color_attachment_formats(color_formats)
+            .depth_attachment_format(self.depth_format);
         let info = vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)
@@ -238,6 +267,7 @@ impl MeshPipeline {
         // SAFETY: no pending work uses these objects; destroying a null handle is a no-op.
         unsafe {
             device.destroy_pipeline(self.raw, None);
+            device.destroy_pipeline(self.aux, None);
             device.destroy_descriptor_pool(self.descriptor_pool, None);
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_set_layout(self.set_layout, None);

@@ -5,10 +5,27 @@ use ash::vk;
 use super::context::Context;
 use crate::error::{Result, VkResultExt};
 
-/// `shaders/mesh.vert` as SPIR-V.
-pub const MESH_VERT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert.spv"));
-/// `shaders/mesh.frag` as SPIR-V.
-pub const MESH_FRAG: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag.spv"));
+/// A vertex and fragment shader pair.
+#[derive(Clone, Copy)]
+pub struct Variant {
+    pub name: &'static str,
+    pub vertex: &'static [u8],
+    pub fragment: &'static [u8],
+}
+
+/// `shaders/mesh.vert` and `mesh.frag`: the frame alone.
+pub const MESH: Variant = Variant {
+    name: "mesh",
+    vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert.spv")),
+    fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag.spv")),
+};
+
+/// The same with `AUX_TARGETS`: also writes the float normal and position targets.
+pub const MESH_AUX: Variant = Variant {
+    name: "mesh with normal targets",
+    vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert.aux.spv")),
+    fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag.aux.spv")),
+};
 
 /// Creates a shader module from SPIR-V bytes.
 ///

@@ -87,7 +87,7 @@ pub fn front_view(width: u32, height: u32, light: Vec3) -> FrameDesc {
             ambient: Vec3::splat(0.05),
         },
         model: Mat4::IDENTITY,
-        use_normal_map: true,
+        method: relief::Method::Tangent,
         draw: None,
     }
 }
