@@ -57,8 +57,11 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
     vec3 dp1perp = cross(N, dp1);
     vec3 T = dp2perp * duv1.x + dp1perp * duv2.x;
     vec3 B = dp2perp * duv1.y + dp1perp * duv2.y;
-    // Degenerate UVs give T = B = 0: keep the scale finite and fall back to N.
-    float scale = inversesqrt(max(max(dot(T, T), dot(B, B)), 1e-30));
+    // Schüler drops the system's determinant N·(dp1×dp2) for scale invariance, but its sign
+    // matters: Vulkan's framebuffer y points down, which makes it negative on front faces and
+    // would turn T and B around. Degenerate UVs give T = B = 0: keep the scale finite.
+    float orientation = dot(cross(dp1, dp2), N) < 0.0 ? -1.0 : 1.0;
+    float scale = orientation * inversesqrt(max(max(dot(T, T), dot(B, B)), 1e-30));
     return mat3(T * scale, B * scale, N);
 }
 

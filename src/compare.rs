@@ -75,6 +75,51 @@ pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> Result<f32> {
     Ok(map.statistics().mean)
 }
 
+/// Peak signal-to-noise ratio of `test` against `reference` over RGB, in dB; infinite when
+/// the images are identical.
+///
+/// # Errors
+/// Images of different sizes.
+pub fn psnr(reference: &RgbaImage, test: &RgbaImage) -> Result<f64> {
+    same_size(reference, test)?;
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for (a, b) in reference.pixels().zip(test.pixels()) {
+        for c in 0..3 {
+            let d = f64::from(a[c]) - f64::from(b[c]);
+            sum += d * d;
+            count += 1;
+        }
+    }
+    let mse = sum / count.max(1) as f64;
+    Ok(if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    })
+}
+
+/// Mean, 95th percentile and maximum of a set of angles in degrees (zeros when empty).
+pub fn angle_statistics(mut degrees: Vec<f32>) -> (f32, f32, f32) {
+    if degrees.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    degrees.sort_by(f32::total_cmp);
+    let mean = degrees.iter().map(|d| f64::from(*d)).sum::<f64>() / degrees.len() as f64;
+    let p95 = degrees[((degrees.len() - 1) as f64 * 0.95).round() as usize];
+    (mean as f32, p95, degrees[degrees.len() - 1])
+}
+
+/// The angle between two directions in degrees (they need not be unit length).
+pub fn angle_degrees(a: glam::Vec3, b: glam::Vec3) -> f32 {
+    let cos = a
+        .normalize_or_zero()
+        .dot(b.normalize_or_zero())
+        .clamp(-1.0, 1.0);
+    // acos loses precision near 0°, where the errors of interest live: use atan2 instead.
+    let sin = a.normalize_or_zero().cross(b.normalize_or_zero()).length();
+    sin.atan2(cos).to_degrees()
+}
+
 /// Measures every [`Difference`] figure.
 ///
 /// # Errors

@@ -25,12 +25,14 @@
 //! Modules: [`scene`] is plain data (meshes, materials, OBJ loading, camera) with no Vulkan;
 //! `gpu` is the Vulkan layer; [`Renderer`] ties them together; [`compare`] measures images.
 
+pub mod chart;
 pub mod compare;
 mod error;
 mod gpu;
 mod method;
 mod renderer;
 pub mod scene;
+pub mod study;
 
 pub use error::{Error, Result};
 pub use gpu::context::{list_devices, DeviceInfo, ValidationLog, LOADER_ENV};

@@ -35,6 +35,25 @@ enum Command {
     Devices,
     /// Time frames (render + readback into host memory) and print the medians.
     Bench(BenchArgs),
+    /// Speed against accuracy: every method on analytic surfaces, at rising tessellation and
+    /// normal-map size; writes DIR/study.csv and the charts.
+    Study(StudyArgs),
+}
+
+#[derive(clap::Args)]
+struct StudyArgs {
+    /// The small sweep (128² frames, maps up to 256², geometry up to 33k triangles): under a
+    /// minute; what CI runs. Without it, the full sweep (256², maps to 2048², 1M triangles).
+    #[arg(long)]
+    quick: bool,
+    /// Directory for study.csv, convergence.txt and the charts (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Bits per channel of the baked normal maps (UNORM).
+    #[arg(long, value_name = "8|16", default_value_t = 8, value_parser = parse_map_bits)]
+    map_bits: u8,
+    #[command(flatten)]
+    gpu: DeviceArgs,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -67,6 +86,14 @@ fn parse_vec3(text: &str) -> Result<Vec3, String> {
     match parts[..] {
         [x, y, z] if parts.iter().all(|c| c.is_finite()) => Ok(Vec3::new(x, y, z)),
         _ => Err(format!("{text:?} is not three finite numbers X,Y,Z")),
+    }
+}
+
+fn parse_map_bits(text: &str) -> Result<u8, String> {
+    match text {
+        "8" => Ok(8),
+        "16" => Ok(16),
+        _ => Err(format!("{text:?}: maps are 8 or 16 bits a channel")),
     }
 }
 
@@ -159,6 +186,11 @@ struct RenderArgs {
     /// Output PNG. Written whole or not at all.
     #[arg(long, short, value_name = "PATH", default_value = "frame.png")]
     out: PathBuf,
+    /// Instead of MODEL: on the analytic "bumps" surface, measure the study's configurations,
+    /// pick the cheapest (frame time) whose mean normal error is at most DEG, render it, and
+    /// say what it chose and what geometry alone would cost.
+    #[arg(long, value_name = "DEG", conflicts_with = "model")]
+    max_error: Option<f32>,
 }
 
 #[derive(clap::Args)]
@@ -183,6 +215,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(&args),
         Command::Devices => devices(),
         Command::Bench(args) => bench(&args),
+        Command::Study(args) => study(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -283,6 +316,9 @@ fn check_validation(log: &relief::ValidationLog) -> anyhow::Result<()> {
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    if let Some(max_error) = args.max_error {
+        return render_least_model(args, max_error);
+    }
     let format = image::ImageFormat::from_path(&args.out)
         .ok()
         .filter(|f| *f == image::ImageFormat::Png)
@@ -389,4 +425,151 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     }
     drop(renderer);
     check_validation(&log)
+}
+
+fn new_renderer(gpu: &DeviceArgs) -> anyhow::Result<Renderer> {
+    Ok(Renderer::new(&RendererDesc {
+        device: gpu.device.clone().unwrap_or_default(),
+        validation: gpu.validate,
+    })?)
+}
+
+fn progress_bar(length: usize) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(length as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+fn study(args: &StudyArgs) -> anyhow::Result<()> {
+    use relief::study;
+    let plan = study::Plan {
+        map_bits: args.map_bits,
+        ..if args.quick {
+            study::Plan::quick()
+        } else {
+            study::Plan::full()
+        }
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut renderer = new_renderer(&args.gpu)?;
+    let log = renderer.validation_log();
+    let total = plan.configs().len() + 2 * plan.scenes.len();
+    let bar = progress_bar(total);
+    let started = Instant::now();
+    let (rows, convergences) = study::run(&mut renderer, &plan, |message| {
+        bar.inc(1);
+        bar.set_message(message.to_owned());
+    })?;
+    bar.finish_and_clear();
+    drop(renderer);
+    check_validation(&log)?;
+    study::write_text(&args.out, "study.csv", &study::csv(&rows))?;
+    let mut convergence_text = String::new();
+    for c in &convergences {
+        let line = format!(
+            "{}: reference {}² cells vs {}² cells: FLIP mean {:.5} (bound {}), PSNR {:.2} dB, normal error of the coarser {:.4}°",
+            c.scene.name(), c.cells_high, c.cells_low, c.flip_mean, study::CONVERGENCE_FLIP_BOUND, c.psnr_db, c.normal_err_mean_deg
+        );
+        println!("convergence: {line}");
+        convergence_text.push_str(&line);
+        convergence_text.push('\n');
+    }
+    study::write_text(&args.out, "convergence.txt", &convergence_text)?;
+    for (i, &scene) in plan.scenes.iter().enumerate() {
+        let scene_rows: Vec<_> = rows
+            .iter()
+            .copied()
+            .filter(|r| r.config.scene == scene)
+            .collect();
+        let prefix = if i == 0 {
+            String::new()
+        } else {
+            format!("{}-", scene.name())
+        };
+        relief::chart::write_charts(&args.out, &prefix, scene.name(), &scene_rows)?;
+    }
+    println!(
+        "{} configurations in {:.1} s; wrote {}/study.csv, speed-accuracy.svg/.png, error-triangles.svg/.png",
+        rows.len(),
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
+    use relief::{scene::analytic::Surface, study};
+    if !(max_error.is_finite() && max_error > 0.0) {
+        bail!("--max-error must be a positive number of degrees");
+    }
+    let format = image::ImageFormat::from_path(&args.out)
+        .ok()
+        .filter(|f| *f == image::ImageFormat::Png)
+        .with_context(|| format!("{}: the output must be a .png file", args.out.display()))?;
+    let scene = Surface::Bumps;
+    let plan = study::Plan::least_model(scene);
+    let mut renderer = new_renderer(&args.scene.gpu)?;
+    let log = renderer.validation_log();
+    let bar = progress_bar(plan.configs().len() + 2);
+    let (rows, _) = study::run(&mut renderer, &plan, |message| {
+        bar.inc(1);
+        bar.set_message(message.to_owned());
+    })?;
+    bar.finish_and_clear();
+    let (chosen, geometry) = study::least_model(&rows, scene, max_error);
+    let describe = |r: &study::Row| {
+        format!(
+            "{} with {} triangles{}: mean normal error {:.3}°, {:.3} ms a frame, {} bytes",
+            r.config.method,
+            r.config.triangles(),
+            if r.config.map_size > 0 {
+                format!(" and a {}² map", r.config.map_size)
+            } else {
+                String::new()
+            },
+            r.normal_err_mean_deg,
+            r.wall_ms,
+            r.bytes
+        )
+    };
+    let Some(chosen) = chosen else {
+        let best = rows
+            .iter()
+            .map(|r| r.normal_err_mean_deg)
+            .fold(f32::MAX, f32::min);
+        bail!("no configuration reaches a mean normal error of {max_error}°; the best measured is {best:.3}°");
+    };
+    println!("chosen: {}", describe(chosen));
+    match geometry {
+        Some(g) => println!("geometry alone: {}", describe(g)),
+        None => println!("geometry alone: no tessellation measured reaches {max_error}°"),
+    }
+    let (mesh, map) = study::build(&chosen.config, plan.map_bits);
+    let mesh = renderer.upload_mesh(&mesh)?;
+    let material = renderer.upload_material(&study::material(map))?;
+    let frame = FrameDesc {
+        method: chosen.config.method,
+        draw: Some((mesh, material)),
+        ..study::frame(args.size.width, args.size.height)
+    };
+    let image = renderer.render(&frame)?;
+    drop(renderer);
+    check_validation(&log)?;
+    write_atomically(&args.out, |file| {
+        image
+            .write_to(&mut std::io::BufWriter::new(file), format)
+            .map_err(anyhow::Error::from)
+    })?;
+    println!(
+        "wrote {} ({}x{})",
+        args.out.display(),
+        image.width(),
+        image.height()
+    );
+    Ok(())
 }

@@ -18,7 +18,7 @@ use crate::{
         texture::upload_texture,
     },
     method::Method,
-    scene::{Camera, Light, MaterialDesc, Mesh, NormalY, Vertex},
+    scene::{Camera, Light, MaterialDesc, Mesh, NormalY, Texels, Vertex},
 };
 
 /// A frame with the float targets read back, for measuring shading accuracy.
@@ -244,10 +244,10 @@ impl Renderer {
         )?);
         let white = RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
         renderer.white =
-            Some(renderer.upload_image("white albedo", &white, vk::Format::R8G8B8A8_SRGB)?);
+            Some(renderer.upload_texels("white albedo", &Texels::Rgba8(white), true)?);
         let flat = RgbaImage::from_pixel(1, 1, image::Rgba([128, 128, 255, 255]));
         renderer.flat_normal =
-            Some(renderer.upload_image("flat normal map", &flat, vk::Format::R8G8B8A8_UNORM)?);
+            Some(renderer.upload_texels("flat normal map", &Texels::Rgba8(flat), false)?);
         Ok(renderer)
     }
 
@@ -399,29 +399,28 @@ impl Renderer {
             .as_ref()
             .map(|t| t.decode(max_side))
             .transpose()?;
-        let normal_pixels = desc
+        // Normal maps keep 16 bits where they have them: 8 bits cannot hold 0 (128 is +0.0039).
+        let normal_texels = desc
             .normal_map
             .as_ref()
-            .map(|t| t.decode(max_side))
+            .map(|t| t.decode_texels(max_side))
             .transpose()?;
-        let albedo = match &albedo_pixels {
+        let albedo = match albedo_pixels {
             Some(pixels) => {
-                Some(self.upload_image("albedo texture", pixels, vk::Format::R8G8B8A8_SRGB)?)
+                Some(self.upload_texels("albedo texture", &Texels::Rgba8(pixels), true)?)
             }
             None => None,
         };
-        let normal_map = match &normal_pixels {
-            Some(pixels) => {
-                match self.upload_image("normal map", pixels, vk::Format::R8G8B8A8_UNORM) {
-                    Ok(image) => Some(image),
-                    Err(e) => {
-                        albedo
-                            .into_iter()
-                            .for_each(|i| i.destroy(&mut self.context));
-                        return Err(e);
-                    }
+        let normal_map = match &normal_texels {
+            Some(texels) => match self.upload_texels("normal map", texels, false) {
+                Ok(image) => Some(image),
+                Err(e) => {
+                    albedo
+                        .into_iter()
+                        .for_each(|i| i.destroy(&mut self.context));
+                    return Err(e);
                 }
-            }
+            },
             None => None,
         };
         let mut material = GpuMaterial {
@@ -441,20 +440,22 @@ impl Renderer {
         Ok(MaterialHandle(self.materials.len() - 1))
     }
 
-    fn upload_image(
-        &mut self,
-        name: &str,
-        pixels: &RgbaImage,
-        format: vk::Format,
-    ) -> Result<Image> {
-        let (width, height) = pixels.dimensions();
+    /// Uploads texels: 8-bit ones as sRGB (colour) or UNORM (data), 16-bit ones as UNORM.
+    fn upload_texels(&mut self, name: &str, texels: &Texels, srgb: bool) -> Result<Image> {
+        let (width, height) = texels.dimensions();
+        let format = match (texels, srgb) {
+            (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
+            (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
+            (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
+        };
+        let bytes = texels.bytes();
         upload_texture(
             &mut self.context,
             &self.commands,
             name,
             width,
             height,
-            pixels.as_raw(),
+            &bytes,
             format,
         )
     }

@@ -104,6 +104,12 @@ fn mirrored_uv_halves_render_mirror_symmetric() {
 
 #[test]
 fn bump_lit_from_plus_v_is_bright_on_its_plus_v_side() {
+    for method in [relief::Method::Tangent, relief::Method::Derivative] {
+        bump_lit_from_plus_v(method);
+    }
+}
+
+fn bump_lit_from_plus_v(method: relief::Method) {
     let mut renderer = common::renderer();
     // One quad facing the camera; +V is world +Y, which is up in the image.
     let quad = common::quad(
@@ -115,7 +121,10 @@ fn bump_lit_from_plus_v_is_bright_on_its_plus_v_side() {
     );
     let mesh = Mesh::from_triangles(&quad);
     let material = common::grey_material(Some(bump_map(128)));
-    let frame = common::front_view(128, 128, Vec3::new(0.0, 1.0, 0.35));
+    let frame = relief::FrameDesc {
+        method,
+        ..common::front_view(128, 128, Vec3::new(0.0, 1.0, 0.35))
+    };
     let image = common::render(&mut renderer, &mesh, &material, frame);
     // The bump spans the middle of the frame; compare the band above its centre with the
     // band below it (rows grow downwards).
@@ -123,7 +132,7 @@ fn bump_lit_from_plus_v_is_bright_on_its_plus_v_side() {
     let lower = common::mean_brightness(&image, 44..84, 68..88);
     assert!(
         upper > lower + 20.0,
-        "the +V side should be brighter: upper {upper:.1}, lower {lower:.1}"
+        "{method}: the +V side should be brighter: upper {upper:.1}, lower {lower:.1}"
     );
     common::finish(renderer);
 }

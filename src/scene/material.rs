@@ -24,6 +24,44 @@ pub enum TextureSource {
         name: String,
         image: RgbaImage,
     },
+    /// Already decoded 16-bit pixels (top row first), for normal maps finer than 8 bits.
+    Pixels16 {
+        name: String,
+        image: Rgba16Image,
+    },
+}
+
+/// RGBA with 16 bits a channel.
+pub type Rgba16Image = image::ImageBuffer<image::Rgba<u16>, Vec<u16>>;
+
+/// Decoded texels at the depth they were stored with.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Texels {
+    Rgba8(RgbaImage),
+    Rgba16(Rgba16Image),
+}
+
+impl Texels {
+    pub fn dimensions(&self) -> (u32, u32) {
+        match self {
+            Texels::Rgba8(image) => image.dimensions(),
+            Texels::Rgba16(image) => image.dimensions(),
+        }
+    }
+
+    /// Tightly packed little-endian bytes, as the GPU reads them.
+    pub fn bytes(&self) -> Cow<'_, [u8]> {
+        match self {
+            Texels::Rgba8(image) => Cow::Borrowed(image.as_raw()),
+            Texels::Rgba16(image) => Cow::Owned(
+                image
+                    .as_raw()
+                    .iter()
+                    .flat_map(|c| c.to_le_bytes())
+                    .collect(),
+            ),
+        }
+    }
 }
 
 impl TextureSource {
@@ -31,9 +69,9 @@ impl TextureSource {
     pub fn name(&self) -> PathBuf {
         match self {
             TextureSource::File(path) => path.clone(),
-            TextureSource::Memory { name, .. } | TextureSource::Pixels { name, .. } => {
-                PathBuf::from(name)
-            }
+            TextureSource::Memory { name, .. }
+            | TextureSource::Pixels { name, .. }
+            | TextureSource::Pixels16 { name, .. } => PathBuf::from(name),
         }
     }
 
@@ -43,29 +81,41 @@ impl TextureSource {
     /// # Errors
     /// [`Error::Texture`] naming the file: unreadable, undecodable, or too large.
     pub fn decode(&self, max_side: u32) -> Result<RgbaImage> {
+        Ok(match self.decode_texels(max_side)? {
+            Texels::Rgba8(image) => image,
+            Texels::Rgba16(image) => image::DynamicImage::ImageRgba16(image).to_rgba8(),
+        })
+    }
+
+    /// Decodes the texture keeping 16 bits a channel where the file (or source) has them.
+    ///
+    /// # Errors
+    /// As [`TextureSource::decode`].
+    pub fn decode_texels(&self, max_side: u32) -> Result<Texels> {
         let fail = |message: String| Error::Texture {
             path: self.name(),
             message,
         };
-        let image = match self {
-            TextureSource::Pixels { image, .. } => image.clone(),
+        let texels = match self {
+            TextureSource::Pixels { image, .. } => Texels::Rgba8(image.clone()),
+            TextureSource::Pixels16 { image, .. } => Texels::Rgba16(image.clone()),
             TextureSource::File(path) => {
                 let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
                 decode_bytes(&bytes, max_side).map_err(fail)?
             }
             TextureSource::Memory { bytes, .. } => decode_bytes(bytes, max_side).map_err(fail)?,
         };
-        let (width, height) = image.dimensions();
+        let (width, height) = texels.dimensions();
         if width == 0 || height == 0 || width > max_side || height > max_side {
             return Err(fail(format!(
                 "{width}x{height} texture; the device takes at most {max_side}x{max_side}"
             )));
         }
-        Ok(image)
+        Ok(texels)
     }
 }
 
-fn decode_bytes(bytes: &[u8], max_side: u32) -> std::result::Result<RgbaImage, String> {
+fn decode_bytes(bytes: &[u8], max_side: u32) -> std::result::Result<Texels, String> {
     let reader = || {
         image::ImageReader::new(Cursor::new(bytes))
             .with_guessed_format()
@@ -90,7 +140,12 @@ fn decode_bytes(bytes: &[u8], max_side: u32) -> std::result::Result<RgbaImage, S
     limits.max_alloc = Some(u64::from(width) * u64::from(height) * 8 + (64 << 20));
     decoder.limits(limits);
     let decoded = decoder.decode().map_err(|e| e.to_string())?;
-    Ok(decoded.to_rgba8())
+    let sixteen_bit = decoded.color().bytes_per_pixel() / decoded.color().channel_count() > 1;
+    Ok(if sixteen_bit {
+        Texels::Rgba16(decoded.to_rgba16())
+    } else {
+        Texels::Rgba8(decoded.to_rgba8())
+    })
 }
 
 /// Which way a normal map's green channel points.

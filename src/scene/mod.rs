@@ -1,6 +1,7 @@
 //! Plain scene data with no Vulkan in it: meshes with tangents, materials and textures, the
 //! camera and light, OBJ loading, and generated content. Tests of this module need no device.
 
+pub mod analytic;
 mod camera;
 mod material;
 mod mesh;
@@ -10,7 +11,7 @@ pub mod procedural;
 use std::path::{Path, PathBuf};
 
 pub use camera::{Camera, Light, DEFAULT_VIEW_DIRECTION};
-pub use material::{MaterialDesc, NormalY, TextureSource};
+pub use material::{MaterialDesc, NormalY, Rgba16Image, Texels, TextureSource};
 pub use mesh::{Mesh, Triangles, Vertex};
 pub use obj::{load_obj, texture_file_name, LoadedObj};
 

@@ -1,0 +1,210 @@
+//! The study's charts, drawn with plotters as SVG and rasterised to PNG with resvg (with the
+//! DejaVu Sans font embedded, so no system fonts are needed).
+
+use std::{collections::BTreeMap, path::Path};
+
+use plotters::prelude::*;
+
+use crate::{
+    error::{Error, Result},
+    study::Row,
+    Method,
+};
+
+const SIZE: (u32, u32) = (960, 640);
+
+fn color(method: Method) -> RGBColor {
+    match method {
+        Method::Vertex => RGBColor(148, 103, 189),
+        Method::Fragment => RGBColor(255, 127, 14),
+        Method::Tangent => RGBColor(31, 119, 180),
+        Method::Derivative => RGBColor(44, 160, 44),
+        Method::Geometry => RGBColor(214, 39, 40),
+    }
+}
+
+/// Points on the lower-left envelope: each is better in y than every point cheaper in x.
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut sorted = points.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for p in sorted {
+        if front.last().is_none_or(|last| p.1 < last.1) {
+            front.push(p);
+        }
+    }
+    front
+}
+
+fn chart_error(e: impl std::fmt::Display) -> Error {
+    Error::InvalidInput(format!("drawing a chart: {e}"))
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo > hi {
+        (0.1, 1.0)
+    } else {
+        (lo / 1.5, hi * 1.5)
+    }
+}
+
+/// One chart: for each method, its points and the line through its own Pareto front; the
+/// overall front drawn over them in black.
+fn draw(
+    title: &str,
+    x_label: &str,
+    series: &BTreeMap<Method, Vec<(f64, f64)>>,
+    mark_front: bool,
+) -> Result<String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let (x0, x1) = range(series.values().flatten().map(|p| p.0));
+        let (y0, y1) = range(series.values().flatten().map(|p| p.1));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(chart_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("mean normal error (degrees)")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(chart_error)?;
+        for (&method, points) in series {
+            let style = color(method);
+            let points: Vec<_> = points
+                .iter()
+                .copied()
+                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+                .collect();
+            chart
+                .draw_series(LineSeries::new(
+                    pareto_front(&points),
+                    style.stroke_width(2),
+                ))
+                .map_err(chart_error)?
+                .label(method.name())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
+                });
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 3, style.filled())))
+                .map_err(chart_error)?;
+        }
+        if mark_front {
+            let all: Vec<_> = series
+                .values()
+                .flatten()
+                .copied()
+                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+                .collect();
+            let front = pareto_front(&all);
+            chart
+                .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(1)))
+                .map_err(chart_error)?
+                .label("Pareto front (all methods)")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
+                });
+            chart
+                .draw_series(
+                    front
+                        .iter()
+                        .map(|&p| Circle::new(p, 6, BLACK.stroke_width(1))),
+                )
+                .map_err(chart_error)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
+fn rasterise(svg: &str, path: &Path) -> Result<()> {
+    let mut options = resvg::usvg::Options::default();
+    options
+        .fontdb_mut()
+        .load_font_data(dejavu::sans::regular().to_vec());
+    options.fontdb_mut().set_sans_serif_family("DejaVu Sans");
+    options.font_family = "DejaVu Sans".into();
+    let tree = resvg::usvg::Tree::from_str(svg, &options).map_err(chart_error)?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| chart_error("empty chart"))?;
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    pixmap.save_png(path).map_err(|e| Error::Io {
+        path: path.to_owned(),
+        cause: std::io::Error::other(e.to_string()),
+    })
+}
+
+fn write_both(dir: &Path, stem: &str, svg: &str) -> Result<()> {
+    let svg_path = dir.join(format!("{stem}.svg"));
+    std::fs::write(&svg_path, svg).map_err(|cause| Error::Io {
+        path: svg_path,
+        cause,
+    })?;
+    rasterise(svg, &dir.join(format!("{stem}.png")))
+}
+
+/// Writes `<prefix>speed-accuracy.svg/.png` (error against frame time, per method, Pareto front marked)
+/// and `<prefix>error-triangles.svg/.png` (error against triangle count; for the mapped methods, the
+/// best map size at each count) for one scene's rows.
+///
+/// # Errors
+/// A chart that cannot be drawn or written.
+pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Result<()> {
+    let mut by_time: BTreeMap<Method, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut by_triangles: BTreeMap<Method, BTreeMap<u64, f64>> = BTreeMap::new();
+    for row in rows {
+        let error = f64::from(row.normal_err_mean_deg);
+        by_time
+            .entry(row.config.method)
+            .or_default()
+            .push((row.wall_ms, error));
+        let best = by_triangles
+            .entry(row.config.method)
+            .or_default()
+            .entry(row.config.triangles())
+            .or_insert(f64::MAX);
+        *best = best.min(error);
+    }
+    let speed = draw(
+        &format!("{scene}: normal error against frame time"),
+        "wall time per frame (ms, render + readback)",
+        &by_time,
+        true,
+    )?;
+    write_both(dir, &format!("{prefix}speed-accuracy"), &speed)?;
+    let by_triangles: BTreeMap<Method, Vec<(f64, f64)>> = by_triangles
+        .into_iter()
+        .map(|(m, points)| (m, points.into_iter().map(|(t, e)| (t as f64, e)).collect()))
+        .collect();
+    let triangles = draw(
+        &format!("{scene}: normal error against triangles"),
+        "triangles",
+        &by_triangles,
+        false,
+    )?;
+    write_both(dir, &format!("{prefix}error-triangles"), &triangles)
+}
