@@ -1,8 +1,7 @@
 //! Compiles every GLSL shader in `shaders/` to SPIR-V with naga, at build time.
 //!
-//! The stage comes from the extension (`.vert`, `.frag`). Each shader is built once plain
-//! (`<name>.spv`) and once with `AUX_TARGETS` defined (`<name>.aux.spv`), the variant that
-//! also writes float normal and position targets for measurement. Each module is validated with every
+//! The stage comes from the extension (`.vert`, `.frag`). Each shader is built in every
+//! variant of `VARIANTS` (`<name><suffix>.spv`). Each module is validated with every
 //! validation flag, so a shader that naga would translate into invalid SPIR-V fails the build here,
 //! with naga's message, file name, line and column, instead of failing in the driver at run time.
 //! The words are written little-endian to `OUT_DIR/<name>.spv`; `src/gpu/shader.rs` embeds them.
@@ -15,6 +14,19 @@ use naga::{
     valid::{Capabilities, ValidationFlags, Validator},
     ShaderStage,
 };
+
+/// Each shader's variants: output suffix and preprocessor definitions.
+const VARIANTS: [(&str, &[(&str, &str)]); 6] = [
+    // One per shading method, the method a constant (src/gpu/shader.rs says why).
+    (".vertex", &[("FIXED_METHOD", "0u")]),
+    (".fragment", &[("FIXED_METHOD", "1u")]),
+    (".tangent", &[("FIXED_METHOD", "2u")]),
+    (".derivative", &[("FIXED_METHOD", "3u")]),
+    // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
+    (".uniform", &[]),
+    // The same, also writing the float normal and position targets the study reads.
+    (".aux", &[("AUX_TARGETS", "1")]),
+];
 
 fn main() {
     let out_dir = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR for build scripts");
@@ -32,7 +44,7 @@ fn main() {
             _ => continue,
         };
         println!("cargo:rerun-if-changed={}", path.display());
-        for (suffix, defines) in [("", &[][..]), (".aux", &["AUX_TARGETS"][..])] {
+        for (suffix, defines) in VARIANTS {
             match compile(&path, stage, defines) {
                 Ok(words) => {
                     let name = path.file_name().expect("a file name").to_string_lossy();
@@ -58,16 +70,22 @@ fn main() {
 }
 
 /// Parses, validates and translates one shader; the error is naga's report with the file's path.
-fn compile(path: &Path, stage: ShaderStage, defines: &[&str]) -> Result<Vec<u32>, String> {
+fn compile(path: &Path, stage: ShaderStage, defines: &[(&str, &str)]) -> Result<Vec<u32>, String> {
     let shown = if defines.is_empty() {
         path.display().to_string()
     } else {
-        format!("{} (with {})", path.display(), defines.join(", "))
+        let names: Vec<_> = defines
+            .iter()
+            .map(|(name, value)| format!("{name}={value}"))
+            .collect();
+        format!("{} (with {})", path.display(), names.join(", "))
     };
     let source = fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
     let mut options = glsl::Options::from(stage);
-    for define in defines {
-        options.defines.insert((*define).to_owned(), "1".to_owned());
+    for (name, value) in defines {
+        options
+            .defines
+            .insert((*name).to_owned(), (*value).to_owned());
     }
     let module = glsl::Frontend::default()
         .parse(&options, &source)

@@ -23,6 +23,13 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
 } frame;
 
 const uint METHOD_VERTEX = 0u;
+// build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
+// the other methods' code; without it the method comes from the uniform (for measurement).
+#ifdef FIXED_METHOD
+#define METHOD FIXED_METHOD
+#else
+#define METHOD frame.shadingMethod
+#endif
 const uint METHOD_DERIVATIVE = 3u;
 
 // naga does not take combined image samplers: one sampler, two textures.
@@ -70,7 +77,7 @@ void main() {
     vec3 N = vertexNormal;
     if (frame.useNormalTexture != 0u) {
         mat3 mTbn = mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
-        if (frame.shadingMethod == METHOD_DERIVATIVE) {
+        if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
             mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
         }
@@ -87,7 +94,7 @@ void main() {
     float aboveHorizon = step(0.0, dot(vertexNormal, L));
     float diffuse = max(dot(N, L), 0.0);
     float specular = diffuse > 0.0 ? pow(max(dot(N, H), 0.0), frame.specularColor.w) : 0.0;
-    if (frame.shadingMethod == METHOD_VERTEX) {
+    if (METHOD == METHOD_VERTEX) {
         diffuse = vertexLighting.x;
         specular = vertexLighting.y;
     }

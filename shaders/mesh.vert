@@ -21,6 +21,13 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
 } frame;
 
 const uint METHOD_VERTEX = 0u;
+// build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
+// the other methods' code; without it the method comes from the uniform (for measurement).
+#ifdef FIXED_METHOD
+#define METHOD FIXED_METHOD
+#else
+#define METHOD frame.shadingMethod
+#endif
 
 layout(location = 0) in vec3 vposition;
 layout(location = 1) in vec3 vnormal;
@@ -55,7 +62,7 @@ void main() {
     texcoord = vec2(vtexcoord.x, 1.0 - vtexcoord.y);
 
     vertexLighting = vec2(0.0);
-    if (frame.shadingMethod == METHOD_VERTEX) {
+    if (METHOD == METHOD_VERTEX) {
         vec3 L = normalize(frame.lightDirection.xyz);
         vec3 H = normalize(L + normalize(-viewPosition));
         float diffuse = max(dot(normal, L), 0.0);

@@ -206,6 +206,11 @@ struct BenchArgs {
     /// Untimed frames first, per size.
     #[arg(long, default_value_t = 20)]
     warmup: usize,
+    /// Also time the tangent method's own pipeline (method compiled in as a constant, what
+    /// relief uses) against the one pipeline that reads the method from a uniform, interleaved
+    /// in blocks of 10 frames, and print both medians and their ratio.
+    #[arg(long)]
+    compare_variants: bool,
 }
 
 fn main() -> ExitCode {
@@ -377,6 +382,74 @@ fn write_atomically(
     result.with_context(|| format!("writing {}", path.display()))
 }
 
+fn time_frames(
+    renderer: &mut Renderer,
+    frame: &FrameDesc,
+    count: usize,
+) -> relief::Result<Vec<f64>> {
+    (0..count)
+        .map(|_| {
+            let start = Instant::now();
+            renderer
+                .render(frame)
+                .map(|_| start.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect()
+}
+
+fn print_timing(label: &str, times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+    println!(
+        "{:>11} {:>7} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
+        label,
+        times.len(),
+        at(0.5),
+        at(0.1),
+        at(0.9),
+        1e3 / at(0.5)
+    );
+    at(0.5)
+}
+
+/// Uniform against compiled-in method, side by side in one run: blocks of 10 frames each,
+/// alternating, so that machine noise falls on both alike.
+fn compare_variants(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+) -> anyhow::Result<()> {
+    frame.method = relief::Method::Tangent;
+    println!(
+        "tangent method: shadingMethod uniform vs compiled constant (blocks of 10, interleaved)"
+    );
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        let (mut uniform, mut fixed) = (Vec::new(), Vec::new());
+        for block in 0..args.frames.div_ceil(10) * 2 {
+            let fixed_block = block % 2 == 1;
+            renderer.use_uniform_method_pipeline(!fixed_block);
+            if block < 2 {
+                time_frames(renderer, frame, args.warmup)?;
+            }
+            let times = time_frames(renderer, frame, 10)?;
+            if fixed_block {
+                &mut fixed
+            } else {
+                &mut uniform
+            }
+            .extend(times);
+        }
+        renderer.use_uniform_method_pipeline(false);
+        let label = format!("{}x{}", size.width, size.height);
+        let u = print_timing(&format!("{label} uniform"), &mut uniform);
+        let f = print_timing(&format!("{label} constant"), &mut fixed);
+        println!("{label}: constant / uniform = {:.3}", f / u);
+    }
+    Ok(())
+}
+
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     if args.frames == 0 {
         bail!("--frames must be at least 1");
@@ -403,25 +476,11 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         for _ in 0..args.warmup {
             renderer.render(&frame)?;
         }
-        let mut times: Vec<f64> = (0..args.frames)
-            .map(|_| {
-                let start = Instant::now();
-                renderer
-                    .render(&frame)
-                    .map(|_| start.elapsed().as_secs_f64() * 1e3)
-            })
-            .collect::<relief::Result<_>>()?;
-        times.sort_by(f64::total_cmp);
-        let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
-        println!(
-            "{:>11} {:>7} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
-            format!("{}x{}", size.width, size.height),
-            times.len(),
-            at(0.5),
-            at(0.1),
-            at(0.9),
-            1e3 / at(0.5)
-        );
+        let mut times = time_frames(&mut renderer, &frame, args.frames)?;
+        print_timing(&format!("{}x{}", size.width, size.height), &mut times);
+    }
+    if args.compare_variants {
+        compare_variants(&mut renderer, &mut frame, args)?;
     }
     drop(renderer);
     check_validation(&log)

@@ -14,7 +14,7 @@ use crate::{
         context::{Context, ContextDesc, DeviceInfo, ValidationLog},
         frame::{self, DrawCall, RenderTarget},
         image::{create_sampler, Image},
-        pipeline::{self, MeshPipeline},
+        pipeline::{self, MeshPipeline, PipelineKind},
         texture::upload_texture,
     },
     method::Method,
@@ -171,6 +171,8 @@ pub struct Renderer {
     /// Two timestamp queries around each frame's rendering; null when the queue has none.
     timestamps: vk::QueryPool,
     last_gpu_ms: Option<f64>,
+    /// Draw with the one pipeline that reads the method from a uniform (for measurement).
+    uniform_method: bool,
     meshes: Vec<Option<GpuMesh>>,
     materials: Vec<Option<GpuMaterial>>,
 }
@@ -221,6 +223,7 @@ impl Renderer {
             depth_format,
             timestamps: vk::QueryPool::null(),
             last_gpu_ms: None,
+            uniform_method: false,
             meshes: Vec::new(),
             materials: Vec::new(),
         };
@@ -586,8 +589,6 @@ impl Renderer {
     /// # Errors
     /// As [`Renderer::render`].
     pub fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
-        self.pipeline
-            .build_aux(&self.context, frame::COLOR_FORMAT, frame::AUX_FORMAT)?;
         self.render_frame(frame, true)?;
         let target = self.target.as_ref().expect("render_frame made the target");
         let color = read_color(&target.color.readback, frame.width, frame.height)?;
@@ -603,6 +604,13 @@ impl Renderer {
             positions: positions?,
             gpu_ms: self.last_gpu_ms,
         })
+    }
+
+    /// Draws every frame with the one pipeline whose shaders read the method from the
+    /// `shadingMethod` uniform, instead of the pipeline compiled for the frame's method: the
+    /// same image, for measuring what the uniform costs (`relief bench --compare-variants`).
+    pub fn use_uniform_method_pipeline(&mut self, on: bool) {
+        self.uniform_method = on;
     }
 
     /// GPU time of the last frame's clear and draw, from timestamp queries.
@@ -660,8 +668,17 @@ impl Renderer {
         if let Some(mapped) = self.uniforms.as_mut().and_then(Buffer::mapped_mut) {
             mapped.copy_from_slice(uniforms.as_bytes());
         }
+        let kind = if with_aux {
+            PipelineKind::Aux
+        } else if self.uniform_method {
+            PipelineKind::UniformMethod
+        } else {
+            PipelineKind::Method(frame.method.shader_code())
+        };
+        let pipeline = self.pipeline.get(&self.context, kind, frame::AUX_FORMAT)?;
         let draw_call = draw.map(|(mesh, material)| DrawCall {
-            pipeline: &self.pipeline,
+            pipeline,
+            layout: self.pipeline.layout,
             descriptor_set: material.descriptor_set,
             vertex_buffer: mesh.vertices.raw,
             index_buffer: mesh.indices.raw,

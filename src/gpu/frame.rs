@@ -9,7 +9,6 @@ use super::{
     command::{barrier, ImageBarrier},
     context::Context,
     image::{Image, ImageDesc},
-    pipeline::MeshPipeline,
 };
 use crate::error::Result;
 
@@ -188,8 +187,10 @@ impl RenderTarget {
 }
 
 /// One indexed draw with its bound resources.
-pub struct DrawCall<'a> {
-    pub pipeline: &'a MeshPipeline,
+pub struct DrawCall {
+    /// A pipeline of `MeshPipeline` matching the target's attachments.
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
     pub descriptor_set: vk::DescriptorSet,
     pub vertex_buffer: vk::Buffer,
     pub index_buffer: vk::Buffer,
@@ -203,7 +204,7 @@ pub fn record_frame(
     cmd: vk::CommandBuffer,
     target: &RenderTarget,
     clear: [f32; 4],
-    draw: Option<&DrawCall<'_>>,
+    draw: Option<&DrawCall>,
     timestamps: Option<vk::QueryPool>,
 ) {
     use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
@@ -280,12 +281,7 @@ pub fn record_frame(
     // SAFETY: the command buffer is recording and the attachments are in the layouts named.
     unsafe { device.cmd_begin_rendering(cmd, &rendering) };
     if let Some(draw) = draw {
-        let pipeline = if target.aux.is_some() {
-            draw.pipeline.aux
-        } else {
-            draw.pipeline.raw
-        };
-        record_draw(device, cmd, extent, pipeline, draw);
+        record_draw(device, cmd, extent, draw);
     }
     // SAFETY: rendering was begun above in this command buffer.
     unsafe { device.cmd_end_rendering(cmd) };
@@ -356,8 +352,7 @@ fn record_draw(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     extent: vk::Extent2D,
-    pipeline: vk::Pipeline,
-    draw: &DrawCall<'_>,
+    draw: &DrawCall,
 ) {
     let viewport = vk::Viewport {
         x: 0.0,
@@ -370,13 +365,13 @@ fn record_draw(
     // SAFETY: the command buffer is inside a rendering scope compatible with the pipeline; the
     // buffers and the descriptor set are live until the frame's fence signals.
     unsafe {
-        device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+        device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, draw.pipeline);
         device.cmd_set_viewport(cmd, 0, &[viewport]);
         device.cmd_set_scissor(cmd, 0, &[extent.into()]);
         device.cmd_bind_descriptor_sets(
             cmd,
             vk::PipelineBindPoint::GRAPHICS,
-            draw.pipeline.layout,
+            draw.layout,
             0,
             &[draw.descriptor_set],
             &[],

@@ -19,12 +19,26 @@ pub const NORMAL_BINDING: u32 = 3;
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
 
-/// The graphics pipelines that draw meshes (plain, and the measuring variant with float
-/// normal and position targets, built on first use), and the layouts and pool they share.
+/// Which shader variant a pipeline runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PipelineKind {
+    /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use.
+    Method(u32),
+    /// The method read from the `shadingMethod` uniform, one pipeline for all methods: kept
+    /// to measure against (`relief bench --compare-variants`).
+    UniformMethod,
+    /// The uniform-method variant that also writes the float normal and position targets.
+    Aux,
+}
+
+/// The graphics pipelines that draw meshes, each built on first use and kept, and the
+/// layouts and descriptor pool they share.
 pub struct MeshPipeline {
-    pub raw: vk::Pipeline,
-    /// Null until [`MeshPipeline::build_aux`]; writes `frame::AUX_FORMAT` targets 1 and 2.
-    pub aux: vk::Pipeline,
+    /// Indexed by shader code: vertex, fragment, tangent, derivative. Null until first used.
+    methods: [vk::Pipeline; 4],
+    uniform_method: vk::Pipeline,
+    aux: vk::Pipeline,
+    color_format: vk::Format,
     depth_format: vk::Format,
     pub layout: vk::PipelineLayout,
     pub set_layout: vk::DescriptorSetLayout,
@@ -53,14 +67,16 @@ impl MeshPipeline {
         depth_format: vk::Format,
     ) -> Result<Self> {
         let mut pipeline = MeshPipeline {
-            raw: vk::Pipeline::null(),
+            methods: [vk::Pipeline::null(); 4],
+            uniform_method: vk::Pipeline::null(),
             aux: vk::Pipeline::null(),
+            color_format,
             depth_format,
             layout: vk::PipelineLayout::null(),
             set_layout: vk::DescriptorSetLayout::null(),
             descriptor_pool: vk::DescriptorPool::null(),
         };
-        match pipeline.build(context, color_format) {
+        match pipeline.build(context) {
             Ok(()) => Ok(pipeline),
             Err(e) => {
                 pipeline.destroy(context);
@@ -69,7 +85,7 @@ impl MeshPipeline {
         }
     }
 
-    fn build(&mut self, context: &Context, color_format: vk::Format) -> Result<()> {
+    fn build(&mut self, context: &Context) -> Result<()> {
         let device = &context.device;
         let fragment = vk::ShaderStageFlags::FRAGMENT;
         let bindings = [
@@ -115,150 +131,43 @@ impl MeshPipeline {
         self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
             .during("vkCreateDescriptorPool")?;
 
-        self.raw = self.build_variant(context, shader::MESH, &[color_format])?;
-        context.set_name(self.raw, "mesh pipeline");
         Ok(())
     }
 
-    /// Builds the measuring variant once; later calls do nothing.
+    /// The pipeline of a kind, built the first time it is asked for.
     ///
     /// # Errors
-    /// A failed shader module or pipeline creation.
-    pub fn build_aux(
+    /// A failed shader module or pipeline creation, or an unknown method code.
+    pub fn get(
         &mut self,
         context: &Context,
-        color_format: vk::Format,
+        kind: PipelineKind,
         aux_format: vk::Format,
-    ) -> Result<()> {
-        if self.aux == vk::Pipeline::null() {
-            self.aux = self.build_variant(
-                context,
+    ) -> Result<vk::Pipeline> {
+        let color = self.color_format;
+        let (slot, variant, formats): (&mut vk::Pipeline, _, Vec<vk::Format>) = match kind {
+            PipelineKind::Method(code) => {
+                let variant = shader::for_method(code).ok_or_else(|| {
+                    crate::Error::Unsupported(format!("no shader for method code {code}"))
+                })?;
+                let slot = &mut self.methods[code as usize];
+                (slot, variant, vec![color])
+            }
+            PipelineKind::UniformMethod => {
+                (&mut self.uniform_method, shader::MESH_UNIFORM, vec![color])
+            }
+            PipelineKind::Aux => (
+                &mut self.aux,
                 shader::MESH_AUX,
-                &[color_format, aux_format, aux_format],
-            )?;
-            context.set_name(self.aux, "mesh pipeline with normal targets");
-        }
-        Ok(())
-    }
-
-    fn build_variant(
-        &self,
-        context: &Context,
-        variant: shader::Variant,
-        color_formats: &[vk::Format],
-    ) -> Result<vk::Pipeline> {
-        let device = &context.device;
-        let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
-        let fragment_module =
-            match shader::create_shader_module(context, variant.name, variant.fragment) {
-                Ok(module) => module,
-                Err(e) => {
-                    // SAFETY: the module is not used by any pipeline yet.
-                    unsafe { device.destroy_shader_module(vertex_module, None) };
-                    return Err(e);
-                }
-            };
-        let result = self.build_pipeline(context, vertex_module, fragment_module, color_formats);
-        // SAFETY: pipeline creation has returned; modules are not needed after it.
-        unsafe {
-            device.destroy_shader_module(vertex_module, None);
-            device.destroy_shader_module(fragment_module, None);
-        }
-        result
-    }
-
-    fn build_pipeline(
-        &self,
-        context: &Context,
-        vertex_module: vk::ShaderModule,
-        fragment_module: vk::ShaderModule,
-        color_formats: &[vk::Format],
-    ) -> Result<vk::Pipeline> {
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vertex_module)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(fragment_module)
-                .name(c"main"),
-        ];
-        let vertex_bindings = [vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: size_of::<Vertex>() as u32,
-            input_rate: vk::VertexInputRate::VERTEX,
-        }];
-        let vertex_attributes = [
-            vertex_attribute(
-                0,
-                vk::Format::R32G32B32_SFLOAT,
-                offset_of!(Vertex, position),
+                vec![color, aux_format, aux_format],
             ),
-            vertex_attribute(1, vk::Format::R32G32B32_SFLOAT, offset_of!(Vertex, normal)),
-            vertex_attribute(2, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv)),
-            // Four components: the handedness sign lives in w (a 3-component format would read 1).
-            vertex_attribute(
-                3,
-                vk::Format::R32G32B32A32_SFLOAT,
-                offset_of!(Vertex, tangent),
-            ),
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&vertex_bindings)
-            .vertex_attribute_descriptions(&vertex_attributes);
-        let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-        let viewport = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
-        // No culling: OBJ files disagree on winding, and a mesh seen from inside must still draw.
-        let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
-            .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
-            .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
-            .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-            .depth_test_enable(true)
-            .depth_write_enable(true)
-            .depth_compare_op(vk::CompareOp::LESS);
-        let blend_attachments: Vec<_> = color_formats
-            .iter()
-            .map(|_| {
-                vk::PipelineColorBlendAttachmentState::default()
-                    .color_write_mask(vk::ColorComponentFlags::RGBA)
-            })
-            .collect();
-        let blend =
-            vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
-        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-        let mut rendering = vk::PipelineRenderingCreateInfo::default()
-            .color_attachment_formats(color_formats)
-            .depth_attachment_format(self.depth_format);
-        let info = vk::GraphicsPipelineCreateInfo::default()
-            .stages(&stages)
-            .vertex_input_state(&vertex_input)
-            .input_assembly_state(&input_assembly)
-            .viewport_state(&viewport)
-            .rasterization_state(&rasterization)
-            .multisample_state(&multisample)
-            .depth_stencil_state(&depth)
-            .color_blend_state(&blend)
-            .dynamic_state(&dynamic)
-            .layout(self.layout)
-            .push_next(&mut rendering);
-        // SAFETY: every state struct referenced by info lives until the call returns.
-        let pipelines = unsafe {
-            context
-                .device
-                .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+        };
+        if *slot == vk::Pipeline::null() {
+            let built = build_variant(context, self.layout, self.depth_format, variant, &formats)?;
+            context.set_name(built, variant.name);
+            *slot = built;
         }
-        .map_err(|(_, result)| result)
-        .during("vkCreateGraphicsPipelines")?;
-        Ok(pipelines[0])
+        Ok(*slot)
     }
 
     /// Destroys the pipeline, layouts and pool (freeing every material set). The GPU must be idle.
@@ -266,11 +175,140 @@ impl MeshPipeline {
         let device = &context.device;
         // SAFETY: no pending work uses these objects; destroying a null handle is a no-op.
         unsafe {
-            device.destroy_pipeline(self.raw, None);
-            device.destroy_pipeline(self.aux, None);
+            for pipeline in self.methods.iter().chain([&self.uniform_method, &self.aux]) {
+                device.destroy_pipeline(*pipeline, None);
+            }
             device.destroy_descriptor_pool(self.descriptor_pool, None);
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
+}
+
+fn build_variant(
+    context: &Context,
+    layout: vk::PipelineLayout,
+    depth_format: vk::Format,
+    variant: shader::Variant,
+    color_formats: &[vk::Format],
+) -> Result<vk::Pipeline> {
+    let device = &context.device;
+    let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
+    let fragment_module =
+        match shader::create_shader_module(context, variant.name, variant.fragment) {
+            Ok(module) => module,
+            Err(e) => {
+                // SAFETY: the module is not used by any pipeline yet.
+                unsafe { device.destroy_shader_module(vertex_module, None) };
+                return Err(e);
+            }
+        };
+    let result = build_pipeline(
+        context,
+        layout,
+        depth_format,
+        vertex_module,
+        fragment_module,
+        color_formats,
+    );
+    // SAFETY: pipeline creation has returned; modules are not needed after it.
+    unsafe {
+        device.destroy_shader_module(vertex_module, None);
+        device.destroy_shader_module(fragment_module, None);
+    }
+    result
+}
+
+fn build_pipeline(
+    context: &Context,
+    layout: vk::PipelineLayout,
+    depth_format: vk::Format,
+    vertex_module: vk::ShaderModule,
+    fragment_module: vk::ShaderModule,
+    color_formats: &[vk::Format],
+) -> Result<vk::Pipeline> {
+    let stages = [
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::VERTEX)
+            .module(vertex_module)
+            .name(c"main"),
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::FRAGMENT)
+            .module(fragment_module)
+            .name(c"main"),
+    ];
+    let vertex_bindings = [vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: size_of::<Vertex>() as u32,
+        input_rate: vk::VertexInputRate::VERTEX,
+    }];
+    let vertex_attributes = [
+        vertex_attribute(
+            0,
+            vk::Format::R32G32B32_SFLOAT,
+            offset_of!(Vertex, position),
+        ),
+        vertex_attribute(1, vk::Format::R32G32B32_SFLOAT, offset_of!(Vertex, normal)),
+        vertex_attribute(2, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv)),
+        // Four components: the handedness sign lives in w (a 3-component format would read 1).
+        vertex_attribute(
+            3,
+            vk::Format::R32G32B32A32_SFLOAT,
+            offset_of!(Vertex, tangent),
+        ),
+    ];
+    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+        .vertex_binding_descriptions(&vertex_bindings)
+        .vertex_attribute_descriptions(&vertex_attributes);
+    let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let viewport = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    // No culling: OBJ files disagree on winding, and a mesh seen from inside must still draw.
+    let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+        .line_width(1.0);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let depth = vk::PipelineDepthStencilStateCreateInfo::default()
+        .depth_test_enable(true)
+        .depth_write_enable(true)
+        .depth_compare_op(vk::CompareOp::LESS);
+    let blend_attachments: Vec<_> = color_formats
+        .iter()
+        .map(|_| {
+            vk::PipelineColorBlendAttachmentState::default()
+                .color_write_mask(vk::ColorComponentFlags::RGBA)
+        })
+        .collect();
+    let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
+    let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+    let mut rendering = vk::PipelineRenderingCreateInfo::default()
+        .color_attachment_formats(color_formats)
+        .depth_attachment_format(depth_format);
+    let info = vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stages)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&input_assembly)
+        .viewport_state(&viewport)
+        .rasterization_state(&rasterization)
+        .multisample_state(&multisample)
+        .depth_stencil_state(&depth)
+        .color_blend_state(&blend)
+        .dynamic_state(&dynamic)
+        .layout(layout)
+        .push_next(&mut rendering);
+    // SAFETY: every state struct referenced by info lives until the call returns.
+    let pipelines = unsafe {
+        context
+            .device
+            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+    }
+    .map_err(|(_, result)| result)
+    .during("vkCreateGraphicsPipelines")?;
+    Ok(pipelines[0])
 }

@@ -13,20 +13,35 @@ pub struct Variant {
     pub fragment: &'static [u8],
 }
 
-/// `shaders/mesh.vert` and `mesh.frag`: the frame alone.
-pub const MESH: Variant = Variant {
-    name: "mesh",
-    vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert.spv")),
-    fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag.spv")),
-};
+macro_rules! variant {
+    ($name:expr, $suffix:literal) => {
+        Variant {
+            name: $name,
+            vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert", $suffix, ".spv")),
+            fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag", $suffix, ".spv")),
+        }
+    };
+}
 
-/// The same with `AUX_TARGETS`: also writes the float normal and position targets.
-pub const MESH_AUX: Variant = Variant {
-    name: "mesh with normal targets",
-    vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert.aux.spv")),
-    fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag.aux.spv")),
-};
+/// One variant per shading method, the method a compile-time constant (`FIXED_METHOD`):
+/// measured 17-24% faster on lavapipe than reading it from a uniform (README, speed).
+const METHODS: [Variant; 4] = [
+    variant!("mesh, vertex method", ".vertex"),
+    variant!("mesh, fragment method", ".fragment"),
+    variant!("mesh, tangent method", ".tangent"),
+    variant!("mesh, derivative method", ".derivative"),
+];
 
+/// The variant for a `Method::shader_code`.
+pub fn for_method(code: u32) -> Option<Variant> {
+    METHODS.get(code as usize).copied()
+}
+
+/// Every method in one pipeline, chosen by the `shadingMethod` uniform (for measurement).
+pub const MESH_UNIFORM: Variant = variant!("mesh, method from a uniform", ".uniform");
+
+/// The uniform-method variant that also writes the float normal and position targets.
+pub const MESH_AUX: Variant = variant!("mesh with normal targets", ".aux");
 /// Creates a shader module from SPIR-V bytes.
 ///
 /// # Errors
