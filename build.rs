@@ -16,12 +16,14 @@ use naga::{
 };
 
 /// Each shader's variants: output suffix and preprocessor definitions.
-const VARIANTS: [(&str, &[(&str, &str)]); 6] = [
+const VARIANTS: [(&str, &[(&str, &str)]); 8] = [
     // One per shading method, the method a constant (src/gpu/shader.rs says why).
     (".vertex", &[("FIXED_METHOD", "0u")]),
     (".fragment", &[("FIXED_METHOD", "1u")]),
     (".tangent", &[("FIXED_METHOD", "2u")]),
     (".derivative", &[("FIXED_METHOD", "3u")]),
+    (".lesson", &[("FIXED_METHOD", "4u")]),
+    (".lesson-mv", &[("FIXED_METHOD", "5u")]),
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
     (".uniform", &[]),
     // The same, also writing the float normal and position targets the study reads.

@@ -20,9 +20,17 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     float tangentSign;
     float normalYSign;
     uint shadingMethod;
+    uint twoChannelNormals;
+    uint toksvig;
+    uint padding0;
+    uint padding1;
 } frame;
 
 const uint METHOD_VERTEX = 0u;
+// The lesson's literal listing, kept to show its failures: mNormal is the inverse transpose of
+// the model-view (LESSON) or the model-view itself (LESSON_MODEL_VIEW).
+const uint METHOD_LESSON = 4u;
+const uint METHOD_LESSON_MODEL_VIEW = 5u;
 // build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
 // the other methods' code; without it the method comes from the uniform (for measurement).
 #ifdef FIXED_METHOD
@@ -73,16 +81,38 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
 }
 
 void main() {
-    vec3 vertexNormal = normalize(mTbnNormal);
+    bool lesson = METHOD >= METHOD_LESSON;
+    // Double-sided surfaces: seen from behind, the normal and the whole tangent frame turn
+    // around (glTF's convention). A mirroring model matrix reverses the winding, so
+    // gl_FrontFacing means the opposite then. The lesson's listing does neither.
+    bool frontFacing = gl_FrontFacing == (frame.tangentSign > 0.0);
+    float side = (frontFacing || lesson) ? 1.0 : -1.0;
+    vec3 vertexNormal = side * normalize(mTbnNormal);
     vec3 N = vertexNormal;
+    float shininess = frame.specularColor.w;
+    float specularScale = 1.0;
     if (frame.useNormalTexture != 0u) {
-        mat3 mTbn = mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
+        mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
             mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
         }
         vec3 n = texture(sampler2D(normalTexture, textureSampler), texcoord).xyz * 2.0 - 1.0;
+        if (frame.twoChannelNormals != 0u) {
+            // x² + y² can exceed 1 (quantisation, filtering, bad data): clamp, or sqrt is NaN.
+            // The lesson-style decode leaves it unclamped, to show the NaN.
+            float zz = 1.0 - dot(n.xy, n.xy);
+            n.z = sqrt(lesson ? zz : max(zz, 0.0));
+        }
         n.y *= frame.normalYSign;
+        if (frame.toksvig != 0u && !lesson) {
+            // Toksvig (2005): a mip-averaged normal is shorter where the normals below it
+            // disagree; widen the specular lobe by as much, so distant bumps do not sparkle.
+            float len = clamp(length(n), 1e-4, 1.0);
+            float ft = len / (len + shininess * (1.0 - len));
+            specularScale = (1.0 + ft * shininess) / (1.0 + shininess);
+            shininess *= ft;
+        }
         N = normalize(mTbn * n);
     }
 
@@ -90,10 +120,10 @@ void main() {
     vec3 V = normalize(-viewPosition);
     vec3 H = normalize(L + V);
     // A map may tilt N towards a light that is below the surface's own horizon: such a light
-    // must not shine (failure-modes.md, grazing light).
-    float aboveHorizon = step(0.0, dot(vertexNormal, L));
+    // must not shine (failure-modes.md, grazing light). The lesson has no such check.
+    float aboveHorizon = lesson ? 1.0 : step(0.0, dot(vertexNormal, L));
     float diffuse = max(dot(N, L), 0.0);
-    float specular = diffuse > 0.0 ? pow(max(dot(N, H), 0.0), frame.specularColor.w) : 0.0;
+    float specular = diffuse > 0.0 ? specularScale * pow(max(dot(N, H), 0.0), shininess) : 0.0;
     if (METHOD == METHOD_VERTEX) {
         diffuse = vertexLighting.x;
         specular = vertexLighting.y;

@@ -17,10 +17,18 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     uint useNormalTexture;  // a uint: naga rejects bool in a uniform block
     float tangentSign;      // -1 when the model matrix mirrors (det < 0), else +1
     float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
-    uint shadingMethod;     // 0 vertex (Gouraud), 1 fragment, 2 tangent, 3 derivative
+    uint shadingMethod;     // 0 vertex (Gouraud), 1 fragment, 2 tangent, 3 derivative, 4-5 lesson
+    uint twoChannelNormals; // 1: the map holds x, y only and z is rebuilt
+    uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
+    uint padding0;
+    uint padding1;
 } frame;
 
 const uint METHOD_VERTEX = 0u;
+// The lesson's literal listing, kept to show its failures: mNormal is the inverse transpose of
+// the model-view (LESSON) or the model-view itself (LESSON_MODEL_VIEW).
+const uint METHOD_LESSON = 4u;
+const uint METHOD_LESSON_MODEL_VIEW = 5u;
 // build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
 // the other methods' code; without it the method comes from the uniform (for measurement).
 #ifdef FIXED_METHOD
@@ -52,6 +60,13 @@ void main() {
     // MikkTSpace: bitangent = sign * cross(N, T); a mirroring model matrix flips the sign once more.
     vec3 bitangent = (vtangent.w * frame.tangentSign) * cross(normal, tangent);
 
+    if (METHOD >= METHOD_LESSON) {
+        // The lesson: the tangent through the normal's matrix with w = 1, no handedness sign.
+        mat4 mNormal = METHOD == METHOD_LESSON ? frame.normalMatrix : frame.modelView;
+        normal = normalize((mNormal * vec4(vnormal, 0.0)).xyz);
+        tangent = normalize((mNormal * vec4(vtangent.xyz, 1.0)).xyz);
+        bitangent = cross(normal, tangent);
+    }
     mTbnTangent = tangent;
     mTbnBitangent = bitangent;
     mTbnNormal = normal;

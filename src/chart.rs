@@ -20,6 +20,8 @@ fn color(method: Method) -> RGBColor {
         Method::Tangent => RGBColor(31, 119, 180),
         Method::Derivative => RGBColor(44, 160, 44),
         Method::Geometry => RGBColor(214, 39, 40),
+        Method::Lesson => RGBColor(140, 86, 75),
+        Method::LessonModelView => RGBColor(127, 127, 127),
     }
 }
 
@@ -207,4 +209,30 @@ pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Resu
         false,
     )?;
     write_both(dir, &format!("{prefix}error-triangles"), &triangles)
+}
+
+/// A white strip of `width`×`height` pixels with `text` on it in black, for contact sheets.
+///
+/// # Errors
+/// The text cannot be laid out.
+pub fn label(text: &str, width: u32, height: u32) -> Result<image::RgbaImage> {
+    let escaped = text.replace('&', "&amp;").replace('<', "&lt;");
+    let svg = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}"><rect width="100%" height="100%" fill="white"/><text x="3" y="{}" font-family="DejaVu Sans" font-size="11" fill="black">{escaped}</text></svg>"#,
+        height - 5
+    );
+    let mut options = resvg::usvg::Options::default();
+    options
+        .fontdb_mut()
+        .load_font_data(dejavu::sans::regular().to_vec());
+    let tree = resvg::usvg::Tree::from_str(&svg, &options).map_err(chart_error)?;
+    let mut pixmap =
+        resvg::tiny_skia::Pixmap::new(width, height).ok_or_else(|| chart_error("empty label"))?;
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    image::RgbaImage::from_raw(width, height, pixmap.take())
+        .ok_or_else(|| chart_error("label size"))
 }

@@ -32,6 +32,7 @@ mod gpu;
 mod method;
 mod renderer;
 pub mod scene;
+pub mod stability;
 pub mod study;
 
 pub use error::{Error, Result};

@@ -38,6 +38,21 @@ enum Command {
     /// Speed against accuracy: every method on analytic surfaces, at rising tessellation and
     /// normal-map size; writes DIR/study.csv and the charts.
     Study(StudyArgs),
+    /// Where normal mapping breaks: every failure case for every method; writes
+    /// DIR/stability.csv and a contact sheet per case (DIR/<case>.png).
+    Stability(StabilityArgs),
+}
+
+#[derive(clap::Args)]
+struct StabilityArgs {
+    /// Directory for stability.csv and the contact sheets (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Run only these cases (comma-separated); default: all.
+    #[arg(long, value_delimiter = ',', value_name = "CASE,...")]
+    case: Vec<String>,
+    #[command(flatten)]
+    gpu: DeviceArgs,
 }
 
 #[derive(clap::Args)]
@@ -117,6 +132,19 @@ enum NormalYArg {
     Down,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum NormalChannelsArg {
+    Rgb,
+    Rg,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum NormalMipsArg {
+    Off,
+    Renormalized,
+    Toksvig,
+}
+
 #[derive(clap::Args)]
 struct DeviceArgs {
     /// Vulkan device: an index or part of a name from `relief devices`. Default: the first
@@ -145,9 +173,18 @@ struct SceneArgs {
     no_normal_map: bool,
     /// Shading method: vertex (Gouraud), fragment (vertex normal per pixel), tangent (normal
     /// map with vertex tangents, the default), derivative (normal map with a screen-space
-    /// frame), geometry (per-pixel, no map: for dense meshes).
+    /// frame), geometry (per-pixel, no map: for dense meshes), lesson and lesson-mv (the
+    /// lesson's literal listing, with mNormal the inverse transpose or the model-view; kept
+    /// to show where it fails, see docs/stability.md).
     #[arg(long, default_value = "tangent", value_name = "METHOD")]
     method: relief::Method,
+    /// What the normal map's channels hold: rgb (x, y, z), or rg (x, y; z rebuilt).
+    #[arg(long, value_enum, default_value = "rgb")]
+    normal_channels: NormalChannelsArg,
+    /// Normal map filtering at a distance: off (no mips), renormalized (mips), toksvig (mips
+    /// and a specular lobe widened by the averaged normal's length: the stablest, measured).
+    #[arg(long, value_enum, default_value = "toksvig")]
+    normal_mips: NormalMipsArg,
     /// Normal map green-channel convention.
     #[arg(long, value_enum, value_name = "up|down", default_value = "up")]
     normal_y: NormalYArg,
@@ -221,6 +258,7 @@ fn main() -> ExitCode {
         Command::Devices => devices(),
         Command::Bench(args) => bench(&args),
         Command::Study(args) => study(&args),
+        Command::Stability(args) => stability(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -263,6 +301,15 @@ fn load_scene(args: &SceneArgs, width: u32, height: u32) -> anyhow::Result<Loade
     if let Some(path) = &args.normal_map {
         material.normal_map = Some(relief::scene::TextureSource::File(path.clone()));
     }
+    material.normal_channels = match args.normal_channels {
+        NormalChannelsArg::Rgb => relief::scene::NormalChannels::Rgb,
+        NormalChannelsArg::Rg => relief::scene::NormalChannels::Rg,
+    };
+    material.normal_mips = match args.normal_mips {
+        NormalMipsArg::Off => relief::scene::NormalMips::Off,
+        NormalMipsArg::Renormalized => relief::scene::NormalMips::Renormalized,
+        NormalMipsArg::Toksvig => relief::scene::NormalMips::Toksvig,
+    };
     material.normal_y = match args.normal_y {
         NormalYArg::Up => NormalY::Up,
         NormalYArg::Down => NormalY::Down,
@@ -631,4 +678,65 @@ fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
         image.height()
     );
     Ok(())
+}
+
+fn stability(args: &StabilityArgs) -> anyhow::Result<()> {
+    use relief::stability;
+    let names: Vec<String> = if args.case.is_empty() {
+        stability::case_names()
+            .into_iter()
+            .map(String::from)
+            .collect()
+    } else {
+        args.case.clone()
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut renderer = new_renderer(&args.gpu)?;
+    let log = renderer.validation_log();
+    let bar = progress_bar(names.len());
+    let mut reports = Vec::new();
+    for name in &names {
+        bar.set_message(name.clone());
+        let report = stability::run_case(&mut renderer, name)?;
+        report.write_contact_sheet(&args.out.join(format!("{name}.png")))?;
+        reports.push(report);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    drop(renderer);
+    check_validation(&log)?;
+    study_write(&args.out, "stability.csv", &stability::csv(&reports))?;
+    for report in &reports {
+        let failing: Vec<String> = report
+            .rows
+            .iter()
+            .filter(|r| !r.pass())
+            .map(|r| r.method.clone())
+            .collect();
+        let default_ok = report
+            .rows
+            .iter()
+            .filter(|r| r.method == stability::DEFAULT_METHOD.name())
+            .all(|r| r.pass());
+        println!(
+            "{:<20} default {}; failing: {}",
+            report.case,
+            if default_ok { "passes" } else { "FAILS" },
+            if failing.is_empty() {
+                "none".to_owned()
+            } else {
+                failing.join(", ")
+            }
+        );
+    }
+    println!(
+        "wrote {}/stability.csv and a contact sheet per case",
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn study_write(dir: &Path, name: &str, text: &str) -> anyhow::Result<()> {
+    Ok(relief::study::write_text(dir, name, text)?)
 }

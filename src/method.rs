@@ -19,15 +19,25 @@ pub enum Method {
     /// A dense mesh with per-fragment lighting and no normal map: detail as geometry. The
     /// renderer shades it as `Fragment`; the difference is the mesh the caller draws.
     Geometry,
+    /// The lesson's listing, literally, kept for comparison: the tangent through `mNormal`
+    /// with w = 1, bitangent = cross(N, T) without the handedness sign, no back-face flip,
+    /// no horizon check, an unclamped two-channel decode. `mNormal` is the 4×4 inverse
+    /// transpose of the model-view, which keeps translation out of xyz even with w = 1.
+    Lesson,
+    /// The lesson with `mNormal` = the model-view itself (what many programs pass for rigid
+    /// motion): with w = 1 the translation leaks into the tangent.
+    LessonModelView,
 }
 
 impl Method {
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 7] = [
         Method::Vertex,
         Method::Fragment,
         Method::Tangent,
         Method::Derivative,
         Method::Geometry,
+        Method::Lesson,
+        Method::LessonModelView,
     ];
 
     /// The method's name on the command line and in CSV files.
@@ -38,12 +48,17 @@ impl Method {
             Method::Tangent => "tangent",
             Method::Derivative => "derivative",
             Method::Geometry => "geometry",
+            Method::Lesson => "lesson",
+            Method::LessonModelView => "lesson-mv",
         }
     }
 
     /// Whether the method samples the normal map (the lesson's `useNormalTexture`).
     pub fn uses_normal_map(self) -> bool {
-        matches!(self, Method::Tangent | Method::Derivative)
+        matches!(
+            self,
+            Method::Tangent | Method::Derivative | Method::Lesson | Method::LessonModelView
+        )
     }
 
     /// The value of the shaders' `shadingMethod` uniform.
@@ -53,6 +68,8 @@ impl Method {
             Method::Fragment | Method::Geometry => 1,
             Method::Tangent => 2,
             Method::Derivative => 3,
+            Method::Lesson => 4,
+            Method::LessonModelView => 5,
         }
     }
 }

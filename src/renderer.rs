@@ -15,10 +15,12 @@ use crate::{
         frame::{self, DrawCall, RenderTarget},
         image::{create_sampler, Image},
         pipeline::{self, MeshPipeline, PipelineKind},
-        texture::upload_texture,
+        texture::{upload_texture, TextureDesc},
     },
     method::Method,
-    scene::{Camera, Light, MaterialDesc, Mesh, NormalY, Texels, Vertex},
+    scene::{
+        Camera, Light, MaterialDesc, Mesh, NormalChannels, NormalMips, NormalY, Texels, Vertex,
+    },
 };
 
 /// A frame with the float targets read back, for measuring shading accuracy.
@@ -97,21 +99,34 @@ struct FrameUniforms {
     tangent_sign: f32,
     normal_y_sign: f32,
     shading_method: u32,
+    two_channel_normals: u32,
+    toksvig: u32,
+    padding: [u32; 2],
 }
 
 impl FrameUniforms {
     fn new(frame: &FrameDesc, material: &MaterialDesc) -> FrameUniforms {
         let view = frame.camera.view();
         let aspect = frame.width as f32 / frame.height as f32;
-        let model_view = view * frame.model;
+        // Composed in f64: far from the origin, view and model translations are large and
+        // cancel; in f32 the rounding of each (6e-8 relative: 0.006 at 10^5) would shake the
+        // picture. The product, camera-relative, is small and exact enough in f32.
+        let model_view_f64 = frame.camera.view_f64() * frame.model.as_dmat4();
+        let model_view = model_view_f64.as_mat4();
         let light_view = view
             .transform_vector3(frame.light.direction)
             .normalize_or(Vec3::Z);
         let rgb = |c: [f32; 3], w: f32| Vec4::from((Vec3::from(c), w)).to_array();
         FrameUniforms {
-            model_view_projection: (frame.camera.projection(aspect) * model_view).to_cols_array(),
+            model_view_projection: (frame.camera.projection(aspect).as_dmat4() * model_view_f64)
+                .as_mat4()
+                .to_cols_array(),
             model_view: model_view.to_cols_array(),
-            normal_matrix: model_view.inverse().transpose().to_cols_array(),
+            normal_matrix: model_view_f64
+                .inverse()
+                .transpose()
+                .as_mat4()
+                .to_cols_array(),
             light_direction: rgb(light_view.to_array(), 0.0),
             light_color: rgb(frame.light.color.to_array(), 0.0),
             ambient_color: rgb(frame.light.ambient.to_array(), 0.0),
@@ -129,6 +144,9 @@ impl FrameUniforms {
                 NormalY::Down => -1.0,
             },
             shading_method: frame.method.shader_code(),
+            two_channel_normals: u32::from(material.normal_channels == NormalChannels::Rg),
+            toksvig: u32::from(material.normal_mips == NormalMips::Toksvig),
+            padding: [0; 2],
         }
     }
 
@@ -247,10 +265,10 @@ impl Renderer {
         )?);
         let white = RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
         renderer.white =
-            Some(renderer.upload_texels("white albedo", &Texels::Rgba8(white), true)?);
+            Some(renderer.upload_texels("white albedo", &Texels::Rgba8(white), true, false)?);
         let flat = RgbaImage::from_pixel(1, 1, image::Rgba([128, 128, 255, 255]));
         renderer.flat_normal =
-            Some(renderer.upload_texels("flat normal map", &Texels::Rgba8(flat), false)?);
+            Some(renderer.upload_texels("flat normal map", &Texels::Rgba8(flat), false, false)?);
         Ok(renderer)
     }
 
@@ -410,12 +428,17 @@ impl Renderer {
             .transpose()?;
         let albedo = match albedo_pixels {
             Some(pixels) => {
-                Some(self.upload_texels("albedo texture", &Texels::Rgba8(pixels), true)?)
+                Some(self.upload_texels("albedo texture", &Texels::Rgba8(pixels), true, true)?)
             }
             None => None,
         };
         let normal_map = match &normal_texels {
-            Some(texels) => match self.upload_texels("normal map", texels, false) {
+            Some(texels) => match self.upload_texels(
+                "normal map",
+                texels,
+                false,
+                desc.normal_mips != NormalMips::Off,
+            ) {
                 Ok(image) => Some(image),
                 Err(e) => {
                     albedo
@@ -444,7 +467,13 @@ impl Renderer {
     }
 
     /// Uploads texels: 8-bit ones as sRGB (colour) or UNORM (data), 16-bit ones as UNORM.
-    fn upload_texels(&mut self, name: &str, texels: &Texels, srgb: bool) -> Result<Image> {
+    fn upload_texels(
+        &mut self,
+        name: &str,
+        texels: &Texels,
+        srgb: bool,
+        mipmapped: bool,
+    ) -> Result<Image> {
         let (width, height) = texels.dimensions();
         let format = match (texels, srgb) {
             (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
@@ -452,15 +481,14 @@ impl Renderer {
             (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
         };
         let bytes = texels.bytes();
-        upload_texture(
-            &mut self.context,
-            &self.commands,
+        let desc = TextureDesc {
             name,
             width,
             height,
-            &bytes,
             format,
-        )
+            mipmapped,
+        };
+        upload_texture(&mut self.context, &self.commands, &desc, &bytes)
     }
 
     fn write_descriptor_set(&self, material: &GpuMaterial) -> Result<vk::DescriptorSet> {

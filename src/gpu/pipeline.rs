@@ -34,8 +34,8 @@ pub enum PipelineKind {
 /// The graphics pipelines that draw meshes, each built on first use and kept, and the
 /// layouts and descriptor pool they share.
 pub struct MeshPipeline {
-    /// Indexed by shader code: vertex, fragment, tangent, derivative. Null until first used.
-    methods: [vk::Pipeline; 4],
+    /// Indexed by shader code (`Method::shader_code`). Null until first used.
+    methods: [vk::Pipeline; 6],
     uniform_method: vk::Pipeline,
     aux: vk::Pipeline,
     color_format: vk::Format,
@@ -67,7 +67,7 @@ impl MeshPipeline {
         depth_format: vk::Format,
     ) -> Result<Self> {
         let mut pipeline = MeshPipeline {
-            methods: [vk::Pipeline::null(); 4],
+            methods: [vk::Pipeline::null(); 6],
             uniform_method: vk::Pipeline::null(),
             aux: vk::Pipeline::null(),
             color_format,

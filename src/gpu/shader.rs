@@ -25,11 +25,16 @@ macro_rules! variant {
 
 /// One variant per shading method, the method a compile-time constant (`FIXED_METHOD`):
 /// measured 17-24% faster on lavapipe than reading it from a uniform (README, speed).
-const METHODS: [Variant; 4] = [
+const METHODS: [Variant; 6] = [
     variant!("mesh, vertex method", ".vertex"),
     variant!("mesh, fragment method", ".fragment"),
     variant!("mesh, tangent method", ".tangent"),
     variant!("mesh, derivative method", ".derivative"),
+    variant!("mesh, lesson method", ".lesson"),
+    variant!(
+        "mesh, lesson method with the model-view as mNormal",
+        ".lesson-mv"
+    ),
 ];
 
 /// The variant for a `Method::shader_code`.

@@ -41,27 +41,40 @@ fn can_blit(context: &Context, format: vk::Format) -> bool {
     )
 }
 
-/// Uploads tightly packed RGBA8 pixels as a sampled texture of `format` with a full mip chain
-/// (or one level where the format cannot be blitted), left in SHADER_READ_ONLY_OPTIMAL.
+/// Creation parameters for a texture.
+pub struct TextureDesc<'a> {
+    pub name: &'a str,
+    pub width: u32,
+    pub height: u32,
+    pub format: vk::Format,
+    /// Make a full mip chain (when the format can be blitted).
+    pub mipmapped: bool,
+}
+
+/// Uploads tightly packed pixels as a sampled texture, left in SHADER_READ_ONLY_OPTIMAL.
 ///
 /// # Errors
 /// A size over the device limit, or a failed allocation or submission.
 pub fn upload_texture(
     context: &mut Context,
     commands: &Commands,
-    name: &str,
-    width: u32,
-    height: u32,
+    desc: &TextureDesc<'_>,
     pixels: &[u8],
-    format: vk::Format,
 ) -> Result<Image> {
+    let &TextureDesc {
+        name,
+        width,
+        height,
+        format,
+        mipmapped,
+    } = desc;
     let max = context.limits.max_image_dimension2_d;
     if width == 0 || height == 0 || width > max || height > max {
         return Err(Error::Unsupported(format!(
             "texture {name} is {width}x{height}; the device takes 1..={max} per side"
         )));
     }
-    let mip_levels = if can_blit(context, format) {
+    let mip_levels = if mipmapped && can_blit(context, format) {
         full_mip_count(width, height)
     } else {
         1

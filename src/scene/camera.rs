@@ -86,6 +86,15 @@ impl Camera {
         glam::camera::rh::view::look_at_mat4(self.eye, self.target, self.up.normalize())
     }
 
+    /// World to view space in f64, for composing with a model matrix far from the origin.
+    pub fn view_f64(&self) -> glam::DMat4 {
+        glam::dcamera::rh::view::look_at_mat4(
+            self.eye.as_dvec3(),
+            self.target.as_dvec3(),
+            self.up.normalize().as_dvec3(),
+        )
+    }
+
     /// View to Vulkan clip space (y down, depth in [0, 1]).
     pub fn projection(&self, aspect: f32) -> Mat4 {
         glam::camera::rh::proj::vulkan::perspective(

@@ -158,6 +158,30 @@ pub enum NormalY {
     Down,
 }
 
+/// What a normal map's channels hold.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NormalChannels {
+    /// x, y, z in red, green, blue. The default.
+    #[default]
+    Rgb,
+    /// x and y only (BC5/RG-style); z is rebuilt as sqrt(max(0, 1 − x² − y²)).
+    Rg,
+}
+
+/// How a normal map is filtered at a distance.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NormalMips {
+    /// No mip chain: every sample reads full-resolution texels (aliases under minification).
+    Off,
+    /// A box-filtered mip chain, the sampled normal renormalised.
+    Renormalized,
+    /// As `Renormalized`, and the specular lobe widened by the averaged normal's length
+    /// (Toksvig 2005), so that minified bumps do not sparkle. The default, measured the
+    /// stablest (docs/stability.md, case 10).
+    #[default]
+    Toksvig,
+}
+
 /// A material: albedo and normal textures (optional) and Blinn-Phong parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MaterialDesc {
@@ -166,6 +190,8 @@ pub struct MaterialDesc {
     /// Tangent-space normal map, decoded as UNORM (never sRGB). Flat when absent.
     pub normal_map: Option<TextureSource>,
     pub normal_y: NormalY,
+    pub normal_channels: NormalChannels,
+    pub normal_mips: NormalMips,
     /// Linear colour multiplying the albedo (MTL `Kd`).
     pub base_color: [f32; 3],
     /// Linear specular colour (MTL `Ks`).
@@ -180,6 +206,8 @@ impl Default for MaterialDesc {
             albedo: None,
             normal_map: None,
             normal_y: NormalY::Up,
+            normal_channels: NormalChannels::Rgb,
+            normal_mips: NormalMips::Toksvig,
             base_color: [1.0; 3],
             specular: [0.25; 3],
             shininess: 32.0,

@@ -11,9 +11,11 @@ pub mod procedural;
 use std::path::{Path, PathBuf};
 
 pub use camera::{Camera, Light, DEFAULT_VIEW_DIRECTION};
-pub use material::{MaterialDesc, NormalY, Rgba16Image, Texels, TextureSource};
+pub use material::{
+    MaterialDesc, NormalChannels, NormalMips, NormalY, Rgba16Image, Texels, TextureSource,
+};
 pub use mesh::{Mesh, Triangles, Vertex};
-pub use obj::{load_obj, texture_file_name, LoadedObj};
+pub use obj::{load_obj, load_obj_bytes, texture_file_name, LoadedObj};
 
 use crate::error::Result;
 

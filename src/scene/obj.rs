@@ -53,6 +53,31 @@ pub fn load_obj(path: &Path) -> Result<LoadedObj> {
     load_obj_from(path, &Disk)
 }
 
+/// Loads OBJ text held in memory; `path` names it in messages and anchors relative MTL paths
+/// (which are read from disk).
+///
+/// # Errors
+/// As [`load_obj`].
+pub fn load_obj_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedObj> {
+    struct InMemory<'a> {
+        path: &'a Path,
+        bytes: &'a [u8],
+    }
+    impl FileSource for InMemory<'_> {
+        fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+            if path == self.path {
+                Ok(self.bytes.to_vec())
+            } else {
+                std::fs::read(path)
+            }
+        }
+        fn texture(&self, path: PathBuf) -> TextureSource {
+            TextureSource::File(path)
+        }
+    }
+    load_obj_from(path, &InMemory { path, bytes })
+}
+
 pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<LoadedObj> {
     let bytes = files.read(path).map_err(|source| Error::Io {
         path: path.to_owned(),
@@ -199,7 +224,9 @@ fn merge_models(models: &[tobj::Model]) -> std::result::Result<Mesh, String> {
             }
             triangles.positions.push(position);
             if let Some(normals) = &mut triangles.normals {
-                normals.push(triple(&mesh.normals, i).ok_or("normal index out of range")?);
+                // A face without normal indices in a file that has normals: a zero normal,
+                // repaired to the face normal by Mesh::from_triangles.
+                normals.push(triple(&mesh.normals, i).unwrap_or([0.0; 3]));
             }
             let uv = match mesh.texcoords.get(2 * i..2 * i + 2) {
                 Some(uv) => [uv[0], uv[1]],
@@ -246,6 +273,8 @@ fn material_from_mtl(
                 .or(mtl.unknown_param.get("norm")),
         ),
         normal_y: defaults.normal_y,
+        normal_channels: defaults.normal_channels,
+        normal_mips: defaults.normal_mips,
         base_color: mtl.diffuse.unwrap_or(defaults.base_color),
         specular: mtl.specular.unwrap_or(defaults.specular),
         shininess: mtl

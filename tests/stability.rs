@@ -1,0 +1,173 @@
+//! Where normal mapping breaks (docs/stability.md): for each case, the default method passes
+//! its bound, and the method (or variant) known to break there fails it. NaN and Inf checks
+//! read the float normal target, not 8-bit output.
+
+mod common;
+
+use relief::stability::{self, CaseReport};
+
+fn run(case: &str) -> CaseReport {
+    let mut renderer = common::renderer();
+    let report = stability::run_case(&mut renderer, case).expect("run the case");
+    common::finish(renderer);
+    report
+}
+
+fn passes(report: &CaseReport, method: &str) -> bool {
+    let rows: Vec<_> = report.rows.iter().filter(|r| r.method == method).collect();
+    assert!(!rows.is_empty(), "{}: no rows for {method}", report.case);
+    rows.iter().all(|r| r.pass())
+}
+
+/// The default passes; each of `breaking` fails; every other method listed in `passing` passes.
+fn check(case: &str, breaking: &[&str], passing: &[&str]) {
+    let report = run(case);
+    let table: Vec<String> = report
+        .rows
+        .iter()
+        .map(|r| {
+            format!(
+                "{} {} = {:.4} ({})",
+                r.method,
+                r.metric,
+                r.value,
+                if r.pass() { "pass" } else { "fail" }
+            )
+        })
+        .collect();
+    let table = table.join("\n");
+    assert!(
+        passes(&report, stability::DEFAULT_METHOD.name()),
+        "{case}: the default fails\n{table}"
+    );
+    for method in breaking {
+        assert!(
+            !passes(&report, method),
+            "{case}: {method} should fail\n{table}"
+        );
+    }
+    for method in passing {
+        assert!(
+            passes(&report, method),
+            "{case}: {method} should pass\n{table}"
+        );
+    }
+}
+
+#[test]
+fn mirrored_uv_quad_pair() {
+    check("mirrored-uv-quad", &["lesson"], &["derivative"]);
+}
+
+#[test]
+fn mirrored_uv_islands_on_a_sphere() {
+    check("mirrored-uv-sphere", &["lesson"], &["derivative"]);
+}
+
+#[test]
+fn degenerate_uv_triangles_stay_finite() {
+    check(
+        "degenerate-uv",
+        &[],
+        &["mikktspace", "vertex", "fragment", "derivative", "lesson"],
+    );
+}
+
+#[test]
+fn obj_normals_are_repaired_and_nan_rejected() {
+    check("obj-repair", &[], &["loader"]);
+}
+
+#[test]
+fn non_uniform_scale_matches_the_pre_scaled_mesh() {
+    check(
+        "nonuniform-scale",
+        &["lesson", "lesson-mv"],
+        &["fragment", "derivative"],
+    );
+}
+
+#[test]
+fn negative_scale_matches_the_pre_mirrored_mesh() {
+    check("negative-scale", &[], &["fragment", "derivative"]);
+}
+
+#[test]
+fn translation_leaks_only_through_the_model_view_as_m_normal() {
+    // mNormal = inverse transpose keeps translation out of xyz even with w = 1; mNormal =
+    // model-view does not.
+    check("translation-1e3", &["lesson-mv"], &["lesson"]);
+}
+
+#[test]
+fn precision_far_from_the_origin() {
+    check(
+        "precision-1e5",
+        &["f32-composition"],
+        &["fragment", "derivative"],
+    );
+}
+
+#[test]
+fn normal_map_decoded_as_srgb_tilts_a_flat_map() {
+    check(
+        "colour-space",
+        &["tangent+srgb-decode"],
+        &["derivative", "lesson"],
+    );
+}
+
+#[test]
+fn green_channel_convention() {
+    check(
+        "green-channel",
+        &["tangent+directx-map-read-as-opengl"],
+        &["tangent+directx-map-normal-y-down", "derivative"],
+    );
+}
+
+#[test]
+fn no_light_below_the_geometric_horizon() {
+    check("below-horizon", &["lesson"], &["derivative", "fragment"]);
+}
+
+#[test]
+fn silhouettes_do_not_change() {
+    check("silhouette", &[], &["derivative", "lesson", "vertex"]);
+}
+
+#[test]
+fn back_faces_flip_normal_and_frame() {
+    check("back-faces", &["lesson"], &["derivative", "fragment"]);
+}
+
+#[test]
+fn two_channel_maps_never_give_nan() {
+    check("two-channel", &["lesson"], &["derivative"]);
+}
+
+#[test]
+fn minification_default_is_the_stablest() {
+    let report = run("minification");
+    let value = |method: &str, metric: &str| {
+        report
+            .rows
+            .iter()
+            .find(|r| r.method == method && r.metric == metric)
+            .map(|r| r.value)
+            .unwrap_or_else(|| panic!("no {metric} for {method}"))
+    };
+    let default = stability::DEFAULT_METHOD.name();
+    for metric in ["flicker_excess", "mean_error_vs_supersampled"] {
+        let best = value(default, metric);
+        for variant in ["tangent+mips-off", "tangent+mips-renormalized"] {
+            assert!(
+                best < value(variant, metric),
+                "{metric}: default {best:.4} is not below {variant} {:.4}",
+                value(variant, metric)
+            );
+        }
+    }
+    assert!(passes(&report, default));
+    assert!(!passes(&report, "tangent+mips-off"));
+}
