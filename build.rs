@@ -55,7 +55,11 @@ fn main() {
                     fs::write(&out, bytes)
                         .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
                 }
-                Err(message) => failures.push(message),
+                Err(message) => {
+                    // One report per file: the other variants would mostly repeat it.
+                    failures.push(message);
+                    break;
+                }
             }
         }
     }

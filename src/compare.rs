@@ -75,6 +75,19 @@ pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> Result<f32> {
     Ok(map.statistics().mean)
 }
 
+/// Mean of (R + G + B) / 3 over a rectangle of pixels (0-255).
+pub fn mean_brightness(image: &RgbaImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> f64 {
+    let (mut sum, mut count) = (0.0, 0.0);
+    for py in y {
+        for px in x.clone() {
+            let p = image.get_pixel(px, py);
+            sum += (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0;
+            count += 1.0;
+        }
+    }
+    sum / f64::max(count, 1.0)
+}
+
 /// Peak signal-to-noise ratio of `test` against `reference` over RGB, in dB; infinite when
 /// the images are identical.
 ///

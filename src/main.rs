@@ -371,30 +371,43 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     if let Some(max_error) = args.max_error {
         return render_least_model(args, max_error);
     }
-    let format = image::ImageFormat::from_path(&args.out)
-        .ok()
-        .filter(|f| *f == image::ImageFormat::Png)
-        .with_context(|| format!("{}: the output must be a .png file", args.out.display()))?;
-    let Loaded {
-        mut renderer,
-        frame,
-    } = load_scene(&args.scene, args.size.width, args.size.height)?;
+    let format = png_output(&args.out)?;
+    let Loaded { renderer, frame } = load_scene(&args.scene, args.size.width, args.size.height)?;
+    render_and_write(renderer, &frame, &args.out, format)
+}
+
+/// Renders the frame, tears the renderer down (so that validation hears about leaks), and
+/// only then writes the PNG.
+fn render_and_write(
+    mut renderer: Renderer,
+    frame: &FrameDesc,
+    out: &Path,
+    format: image::ImageFormat,
+) -> anyhow::Result<()> {
     let log = renderer.validation_log();
-    let image = renderer.render(&frame)?;
+    let image = renderer.render(frame)?;
     drop(renderer);
     check_validation(&log)?;
-    write_atomically(&args.out, |file| {
+    write_atomically(out, |file| {
         image
             .write_to(&mut std::io::BufWriter::new(file), format)
             .map_err(anyhow::Error::from)
     })?;
     println!(
         "wrote {} ({}x{})",
-        args.out.display(),
+        out.display(),
         image.width(),
         image.height()
     );
     Ok(())
+}
+
+/// The output must be a PNG; checked before any rendering.
+fn png_output(path: &Path) -> anyhow::Result<image::ImageFormat> {
+    image::ImageFormat::from_path(path)
+        .ok()
+        .filter(|f| *f == image::ImageFormat::Png)
+        .with_context(|| format!("{}: the output must be a .png file", path.display()))
 }
 
 /// Writes through a temporary file in the same directory and renames it into place, so that
@@ -613,14 +626,10 @@ fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
     if !(max_error.is_finite() && max_error > 0.0) {
         bail!("--max-error must be a positive number of degrees");
     }
-    let format = image::ImageFormat::from_path(&args.out)
-        .ok()
-        .filter(|f| *f == image::ImageFormat::Png)
-        .with_context(|| format!("{}: the output must be a .png file", args.out.display()))?;
+    let format = png_output(&args.out)?;
     let scene = Surface::Bumps;
     let plan = study::Plan::least_model(scene);
     let mut renderer = new_renderer(&args.scene.gpu)?;
-    let log = renderer.validation_log();
     let bar = progress_bar(plan.configs().len() + 2);
     let (rows, _) = study::run(&mut renderer, &plan, |message| {
         bar.inc(1);
@@ -663,21 +672,7 @@ fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
         draw: Some((mesh, material)),
         ..study::frame(args.size.width, args.size.height)
     };
-    let image = renderer.render(&frame)?;
-    drop(renderer);
-    check_validation(&log)?;
-    write_atomically(&args.out, |file| {
-        image
-            .write_to(&mut std::io::BufWriter::new(file), format)
-            .map_err(anyhow::Error::from)
-    })?;
-    println!(
-        "wrote {} ({}x{})",
-        args.out.display(),
-        image.width(),
-        image.height()
-    );
-    Ok(())
+    render_and_write(renderer, &frame, &args.out, format)
 }
 
 fn stability(args: &StabilityArgs) -> anyhow::Result<()> {

@@ -494,19 +494,6 @@ fn max_difference(a: &RgbaImage, b: &RgbaImage) -> f64 {
     f64::from(compare::max_channel_difference(a, b).unwrap_or(u8::MAX))
 }
 
-fn brightness(image: &RgbaImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> f64 {
-    let mut sum = 0.0;
-    let mut count = 0.0;
-    for py in y {
-        for px in x.clone() {
-            let p = image.get_pixel(px, py);
-            sum += (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0;
-            count += 1.0;
-        }
-    }
-    sum / count
-}
-
 // ---- cases --------------------------------------------------------------------------------
 
 fn mirrored_quad(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
@@ -735,40 +722,45 @@ fn moved(view: &FrameDesc, offset: Vec3) -> FrameDesc {
     }
 }
 
-fn translation(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+/// Draws a brick-mapped quad with each method at the origin and moved by `offset` with its
+/// camera, and pushes how much the picture changed; with `against_default`, also how far the
+/// moved picture is from the default method's.
+fn moved_with_camera(
+    renderer: &mut Renderer,
+    report: &mut CaseReport,
+    view: &FrameDesc,
+    offset: Vec3,
+    against_default: bool,
+) -> Result<()> {
     let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let material = material(Some(procedural::brick_normal_map(128)));
-    let view = front(Vec3::new(-0.4, 0.5, 0.8));
     let reference = draw(
         renderer,
         &mesh,
         &material,
         &FrameDesc {
             method: DEFAULT_METHOD,
-            ..view
+            ..*view
         },
     )?;
-    let offset = Vec3::splat(1000.0);
     for method in Method::ALL {
-        let at_origin = draw(renderer, &mesh, &material, &FrameDesc { method, ..view })?;
+        let at_origin = draw(renderer, &mesh, &material, &FrameDesc { method, ..*view })?;
         let far = draw(
             renderer,
             &mesh,
             &material,
             &FrameDesc {
                 method,
-                ..moved(&view, offset)
+                ..moved(view, offset)
             },
         )?;
         report.push(
             method.name(),
-            "max_diff_vs_itself_at_origin",
+            "max_diff_vs_origin",
             max_difference(&far.color, &at_origin.color),
             Bound::AtMost(2.0),
         );
-        // A translation leaking into the tangent shows against a correct frame, not against
-        // itself: the view-space offset it leaks is the same before and after the move.
-        if method.uses_normal_map() {
+        if against_default && method.uses_normal_map() {
             report.push(
                 method.name(),
                 "mean_diff_vs_default",
@@ -779,6 +771,18 @@ fn translation(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
         report.images.push((method.name().into(), far.color));
     }
     Ok(())
+}
+
+fn translation(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+    // A translation leaking into the tangent shows against a correct frame, not against
+    // itself: the view-space offset it leaks is the same before and after the move.
+    moved_with_camera(
+        renderer,
+        report,
+        &front(Vec3::new(-0.4, 0.5, 0.8)),
+        Vec3::splat(1000.0),
+        true,
+    )
 }
 
 /// Largest screen-space shift (pixels) of the mesh's vertices when the model-view is composed
@@ -802,39 +806,20 @@ fn f32_composition_shift(mesh: &Mesh, view: &FrameDesc, offset: Vec3) -> f64 {
 }
 
 fn precision(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
-    let material = material(Some(procedural::brick_normal_map(128)));
     // An oblique camera, so that the view rotation has no exact entries.
     let view = frame(Vec3::new(0.875, 0.625, 2.625), Vec3::new(-0.4, 0.5, 0.8));
     // The offset and the camera above are exactly representable in f32 at 10^5 (spacing
     // 1/128): the inputs are exact, and any difference comes from how matrices are composed.
     let offset = Vec3::new(100_000.5, 99_999.25, 100_000.75);
+    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let shift = f32_composition_shift(&mesh, &view, offset);
     report.push(
         "f32-composition",
         "max_vertex_shift_px",
-        f32_composition_shift(&mesh, &view, offset),
+        shift,
         Bound::AtMost(0.05),
     );
-    for method in Method::ALL {
-        let at_origin = draw(renderer, &mesh, &material, &FrameDesc { method, ..view })?;
-        let far = draw(
-            renderer,
-            &mesh,
-            &material,
-            &FrameDesc {
-                method,
-                ..moved(&view, offset)
-            },
-        )?;
-        report.push(
-            method.name(),
-            "max_diff_vs_origin",
-            max_difference(&far.color, &at_origin.color),
-            Bound::AtMost(2.0),
-        );
-        report.images.push((method.name().into(), far.color));
-    }
-    Ok(())
+    moved_with_camera(renderer, report, &view, offset, false)
 }
 
 /// What sampling an sRGB view of the texels does: decode each channel to linear.
@@ -931,8 +916,8 @@ fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()>
         };
         let measured = draw(renderer, &mesh, &material, &FrameDesc { method, ..view })?;
         // Lit from +V (up in the image): the -V side of the bump must not be the bright one.
-        let upper = brightness(&measured.color, 44..84, 40..60);
-        let lower = brightness(&measured.color, 44..84, 68..88);
+        let upper = compare::mean_brightness(&measured.color, 44..84, 40..60);
+        let lower = compare::mean_brightness(&measured.color, 44..84, 68..88);
         report.push(
             name.clone(),
             "minus_v_side_brighter_by",
@@ -1045,8 +1030,8 @@ fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
             },
         )?;
         let whole = 0..SIZE;
-        let ratio = brightness(&lit_back.color, whole.clone(), whole.clone())
-            / brightness(&lit_front.color, whole.clone(), whole);
+        let ratio = compare::mean_brightness(&lit_back.color, whole.clone(), whole.clone())
+            / compare::mean_brightness(&lit_front.color, whole.clone(), whole);
         report.push(
             method.name(),
             "back_to_front_brightness_error",

@@ -128,8 +128,8 @@ fn bump_lit_from_plus_v(method: relief::Method) {
     let image = common::render(&mut renderer, &mesh, &material, frame);
     // The bump spans the middle of the frame; compare the band above its centre with the
     // band below it (rows grow downwards).
-    let upper = common::mean_brightness(&image, 44..84, 40..60);
-    let lower = common::mean_brightness(&image, 44..84, 68..88);
+    let upper = relief::compare::mean_brightness(&image, 44..84, 40..60);
+    let lower = relief::compare::mean_brightness(&image, 44..84, 68..88);
     assert!(
         upper > lower + 20.0,
         "{method}: the +V side should be brighter: upper {upper:.1}, lower {lower:.1}"

@@ -305,23 +305,7 @@ pub fn record_frame(
     barrier(device, cmd, &to_transfer, &[]);
     let mut to_host = Vec::new();
     for color in target.color_images() {
-        let region = vk::BufferImageCopy {
-            buffer_offset: 0,
-            buffer_row_length: 0,
-            buffer_image_height: 0,
-            image_subresource: vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: 0,
-                base_array_layer: 0,
-                layer_count: 1,
-            },
-            image_offset: vk::Offset3D::default(),
-            image_extent: vk::Extent3D {
-                width: extent.width,
-                height: extent.height,
-                depth: 1,
-            },
-        };
+        let region = color.image.level0_copy();
         // SAFETY: the image is in TRANSFER_SRC_OPTIMAL; the buffer holds a whole tight copy.
         unsafe {
             device.cmd_copy_image_to_buffer(

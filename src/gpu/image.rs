@@ -117,6 +117,28 @@ impl Image {
         }
     }
 
+    /// A copy between mip level 0 and a buffer holding it tightly packed (row length 0: any
+    /// width works, whatever the row pitch of the image's own memory).
+    pub fn level0_copy(&self) -> vk::BufferImageCopy {
+        vk::BufferImageCopy {
+            buffer_offset: 0,
+            buffer_row_length: 0,
+            buffer_image_height: 0,
+            image_subresource: vk::ImageSubresourceLayers {
+                aspect_mask: self.aspect,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            },
+            image_offset: vk::Offset3D::default(),
+            image_extent: vk::Extent3D {
+                width: self.width,
+                height: self.height,
+                depth: 1,
+            },
+        }
+    }
+
     /// Destroys the view and the image and frees the memory. The GPU must be done with them.
     pub fn destroy(mut self, context: &mut Context) {
         if self.view != vk::ImageView::null() {

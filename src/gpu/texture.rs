@@ -146,23 +146,7 @@ fn record_upload(device: &ash::Device, cmd: vk::CommandBuffer, staging: vk::Buff
         }],
         &[],
     );
-    let region = vk::BufferImageCopy {
-        buffer_offset: 0,
-        buffer_row_length: 0,
-        buffer_image_height: 0,
-        image_subresource: vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level: 0,
-            base_array_layer: 0,
-            layer_count: 1,
-        },
-        image_offset: vk::Offset3D::default(),
-        image_extent: vk::Extent3D {
-            width: image.width,
-            height: image.height,
-            depth: 1,
-        },
-    };
+    let region = image.level0_copy();
     // SAFETY: the command buffer is recording; the buffer holds width*height*4 bytes.
     unsafe {
         device.cmd_copy_buffer_to_image(cmd, staging, image.raw, L::TRANSFER_DST_OPTIMAL, &[region])

@@ -108,17 +108,3 @@ pub fn render(
         })
         .expect("render")
 }
-
-/// Mean of (R+G+B)/3 over a rectangle of pixels.
-pub fn mean_brightness(image: &RgbaImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> f64 {
-    let mut sum = 0.0;
-    let mut count = 0.0;
-    for py in y {
-        for px in x.clone() {
-            let p = image.get_pixel(px, py);
-            sum += (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0;
-            count += 1.0;
-        }
-    }
-    sum / count
-}
