@@ -11,6 +11,19 @@ use clap::{Parser, Subcommand, ValueEnum};
 use glam::Vec3;
 use relief::{DeviceSelector, FrameDesc, LoadedObj, NormalY, Renderer, RendererDesc};
 
+/// `println!` that stops quietly when stdout is closed (`relief devices | head -1`) instead of
+/// panicking on the broken pipe.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+        }
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "relief",
@@ -272,7 +285,7 @@ fn main() -> ExitCode {
 
 fn devices() -> anyhow::Result<()> {
     for device in relief::list_devices()? {
-        println!("{device}");
+        out!("{device}");
     }
     Ok(())
 }
@@ -393,7 +406,7 @@ fn render_and_write(
             .write_to(&mut std::io::BufWriter::new(file), format)
             .map_err(anyhow::Error::from)
     })?;
-    println!(
+    out!(
         "wrote {} ({}x{})",
         out.display(),
         image.width(),
@@ -460,7 +473,7 @@ fn time_frames(
 fn print_timing(label: &str, times: &mut [f64]) -> f64 {
     times.sort_by(f64::total_cmp);
     let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
-    println!(
+    out!(
         "{:>11} {:>7} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
         label,
         times.len(),
@@ -480,9 +493,7 @@ fn compare_variants(
     args: &BenchArgs,
 ) -> anyhow::Result<()> {
     frame.method = relief::Method::Tangent;
-    println!(
-        "tangent method: shadingMethod uniform vs compiled constant (blocks of 10, interleaved)"
-    );
+    out!("tangent method: shadingMethod uniform vs compiled constant (blocks of 10, interleaved)");
     for size in &args.sizes {
         frame.width = size.width;
         frame.height = size.height;
@@ -505,7 +516,7 @@ fn compare_variants(
         let label = format!("{}x{}", size.width, size.height);
         let u = print_timing(&format!("{label} uniform"), &mut uniform);
         let f = print_timing(&format!("{label} constant"), &mut fixed);
-        println!("{label}: constant / uniform = {:.3}", f / u);
+        out!("{label}: constant / uniform = {:.3}", f / u);
     }
     Ok(())
 }
@@ -520,15 +531,20 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         mut frame,
     } = load_scene(&args.scene, first.width, first.height)?;
     let log = renderer.validation_log();
-    println!(
+    out!(
         "device: {} ({})",
         renderer.device_info().name,
         renderer.device_info().driver
     );
-    println!("frame = record + submit + fence wait + copy of the readback into host memory");
-    println!(
+    out!("frame = record + submit + fence wait + copy of the readback into host memory");
+    out!(
         "{:>11} {:>7} {:>10} {:>10} {:>10} {:>10}",
-        "size", "frames", "median ms", "p10 ms", "p90 ms", "fps"
+        "size",
+        "frames",
+        "median ms",
+        "p10 ms",
+        "p90 ms",
+        "fps"
     );
     for size in &args.sizes {
         frame.width = size.width;
@@ -594,7 +610,7 @@ fn study(args: &StudyArgs) -> anyhow::Result<()> {
             "{}: reference {}² cells vs {}² cells: FLIP mean {:.5} (bound {}), PSNR {:.2} dB, normal error of the coarser {:.4}°",
             c.scene.name(), c.cells_high, c.cells_low, c.flip_mean, study::CONVERGENCE_FLIP_BOUND, c.psnr_db, c.normal_err_mean_deg
         );
-        println!("convergence: {line}");
+        out!("convergence: {line}");
         convergence_text.push_str(&line);
         convergence_text.push('\n');
     }
@@ -612,7 +628,7 @@ fn study(args: &StudyArgs) -> anyhow::Result<()> {
         };
         relief::chart::write_charts(&args.out, &prefix, scene.name(), &scene_rows)?;
     }
-    println!(
+    out!(
         "{} configurations in {:.1} s; wrote {}/study.csv, speed-accuracy.svg/.png, error-triangles.svg/.png",
         rows.len(),
         started.elapsed().as_secs_f64(),
@@ -659,10 +675,10 @@ fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
             .fold(f32::MAX, f32::min);
         bail!("no configuration reaches a mean normal error of {max_error}°; the best measured is {best:.3}°");
     };
-    println!("chosen: {}", describe(chosen));
+    out!("chosen: {}", describe(chosen));
     match geometry {
-        Some(g) => println!("geometry alone: {}", describe(g)),
-        None => println!("geometry alone: no tessellation measured reaches {max_error}°"),
+        Some(g) => out!("geometry alone: {}", describe(g)),
+        None => out!("geometry alone: no tessellation measured reaches {max_error}°"),
     }
     let (mesh, map) = study::build(&chosen.config, plan.map_bits);
     let mesh = renderer.upload_mesh(&mesh)?;
@@ -703,18 +719,19 @@ fn stability(args: &StabilityArgs) -> anyhow::Result<()> {
     check_validation(&log)?;
     study_write(&args.out, "stability.csv", &stability::csv(&reports))?;
     for report in &reports {
-        let failing: Vec<String> = report
+        let mut failing: Vec<String> = report
             .rows
             .iter()
             .filter(|r| !r.pass())
             .map(|r| r.method.clone())
             .collect();
+        failing.dedup();
         let default_ok = report
             .rows
             .iter()
             .filter(|r| r.method == stability::DEFAULT_METHOD.name())
             .all(|r| r.pass());
-        println!(
+        out!(
             "{:<20} default {}; failing: {}",
             report.case,
             if default_ok { "passes" } else { "FAILS" },
@@ -725,7 +742,7 @@ fn stability(args: &StabilityArgs) -> anyhow::Result<()> {
             }
         );
     }
-    println!(
+    out!(
         "wrote {}/stability.csv and a contact sheet per case",
         args.out.display()
     );
