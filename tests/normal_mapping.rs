@@ -52,7 +52,7 @@ fn mirrored_uv_halves_render_mirror_symmetric() {
     let mut renderer = common::renderer();
     // Left half: u runs 0→1 from x = -1 to 0. Right half mirrors it: u runs 1→0 from x = 0
     // to 1. Geometry is mirrored too, corner for corner, so rasterisation is symmetric.
-    let left = common::quad(
+    let left = Triangles::quad(
         -1.0,
         0.0,
         -0.5,
@@ -112,7 +112,7 @@ fn bump_lit_from_plus_v_is_bright_on_its_plus_v_side() {
 fn bump_lit_from_plus_v(method: relief::Method) {
     let mut renderer = common::renderer();
     // One quad facing the camera; +V is world +Y, which is up in the image.
-    let quad = common::quad(
+    let quad = Triangles::quad(
         -1.0,
         1.0,
         -1.0,

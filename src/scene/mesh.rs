@@ -36,6 +36,20 @@ pub struct Triangles {
     pub uvs: Vec<[f32; 2]>,
 }
 
+impl Triangles {
+    /// Two triangles covering [x0,x1]×[y0,y1] at z = 0, facing +Z, with a UV per corner in the
+    /// order (x0,y0), (x1,y0), (x1,y1), (x0,y1).
+    pub fn quad(x0: f32, x1: f32, y0: f32, y1: f32, uvs: [[f32; 2]; 4]) -> Triangles {
+        let corners = [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]];
+        let order = [0, 1, 2, 0, 2, 3];
+        Triangles {
+            positions: order.iter().map(|&i| corners[i]).collect(),
+            normals: Some(vec![[0.0, 0.0, 1.0]; 6]),
+            uvs: order.iter().map(|&i| uvs[i]).collect(),
+        }
+    }
+}
+
 impl Mesh {
     /// Builds a mesh: smooth normals where none are given (or where a given one has no length),
     /// MikkTSpace tangents, then welding.

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Mat4, Vec3};
 use image::{Rgba, RgbaImage};
 use relief::{
-    scene::{Mesh, TextureSource, Triangles},
+    scene::{Mesh, TextureSource},
     Camera, FrameDesc, Light, MaterialDesc, Renderer, RendererDesc, ValidationLog,
 };
 
@@ -33,18 +33,6 @@ pub fn finish(renderer: Renderer) {
         "validation messages:\n{}",
         messages.join("\n")
     );
-}
-
-/// Two triangles covering [x0,x1]×[y0,y1] at z = 0, facing +Z, with the given UV per corner
-/// (corners in the order (x0,y0), (x1,y0), (x1,y1), (x0,y1)).
-pub fn quad(x0: f32, x1: f32, y0: f32, y1: f32, uvs: [[f32; 2]; 4]) -> Triangles {
-    let corners = [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]];
-    let order = [0, 1, 2, 0, 2, 3];
-    Triangles {
-        positions: order.iter().map(|&i| corners[i]).collect(),
-        normals: Some(vec![[0.0, 0.0, 1.0]; 6]),
-        uvs: order.iter().map(|&i| uvs[i]).collect(),
-    }
 }
 
 /// A texture from pixels in memory.
