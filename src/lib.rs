@@ -42,3 +42,5 @@ pub use renderer::{
     DeviceSelector, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Renderer, RendererDesc,
 };
 pub use scene::{default_scene, load_obj, Camera, Light, LoadedObj, MaterialDesc, Mesh, NormalY};
+/// The versions of `glam` and `image` in relief's API (`Mat4`, `Vec3`, `RgbaImage`).
+pub use {glam, image};

@@ -37,7 +37,7 @@ pub struct Triangles {
 }
 
 impl Triangles {
-    /// Two triangles covering [x0,x1]×[y0,y1] at z = 0, facing +Z, with a UV per corner in the
+    /// Two triangles covering `[x0, x1] × [y0, y1]` at z = 0, facing +Z, with a UV per corner in the
     /// order (x0,y0), (x1,y0), (x1,y1), (x0,y1).
     pub fn quad(x0: f32, x1: f32, y0: f32, y1: f32, uvs: [[f32; 2]; 4]) -> Triangles {
         let corners = [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]];
