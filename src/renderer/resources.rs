@@ -219,15 +219,20 @@ impl Renderer {
             (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
             (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
         };
-        let bytes = texels.bytes();
+        let chain = if mipmapped {
+            texels.mip_chain(srgb)
+        } else {
+            vec![texels.clone()]
+        };
+        let bytes: Vec<_> = chain.iter().map(Texels::bytes).collect();
+        let levels: Vec<&[u8]> = bytes.iter().map(|b| b.as_ref()).collect();
         let desc = TextureDesc {
             name,
             width,
             height,
             format,
-            mipmapped,
         };
-        upload_texture(&mut self.context, &self.commands, &desc, &bytes)
+        upload_texture(&mut self.context, &self.commands, &desc, &levels)
     }
 
     fn write_descriptor_set(&self, material: &GpuMaterial) -> Result<vk::DescriptorSet> {

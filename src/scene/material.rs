@@ -31,6 +31,22 @@ pub enum TextureSource {
     },
 }
 
+fn srgb_decode(v: f32) -> f32 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn srgb_encode(v: f32) -> f32 {
+    if v <= 0.003_130_8 {
+        v * 12.92
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
 /// RGBA with 16 bits a channel.
 pub type Rgba16Image = image::ImageBuffer<image::Rgba<u16>, Vec<u16>>;
 
@@ -47,6 +63,73 @@ impl Texels {
             Texels::Rgba8(image) => image.dimensions(),
             Texels::Rgba16(image) => image.dimensions(),
         }
+    }
+
+    /// This image followed by each half-size level down to 1×1: 2×2 box averages (the edge
+    /// texel repeated where a side is odd), computed in linear light when `srgb`, each level
+    /// from the unrounded one above. Normals are averaged, not renormalised: the shortened
+    /// average is what Toksvig's specular adjustment reads.
+    pub fn mip_chain(&self, srgb: bool) -> Vec<Texels> {
+        let (width, height) = self.dimensions();
+        let (scale, texels): (f32, Vec<[f32; 4]>) = match self {
+            Texels::Rgba8(image) => (255.0, image.pixels().map(|p| p.0.map(f32::from)).collect()),
+            Texels::Rgba16(image) => (
+                65535.0,
+                image.pixels().map(|p| p.0.map(f32::from)).collect(),
+            ),
+        };
+        let to_filter = |c: usize, v: f32| {
+            let v = v / scale;
+            if srgb && c < 3 {
+                srgb_decode(v)
+            } else {
+                v
+            }
+        };
+        let from_filter = |c: usize, v: f32| {
+            let v = if srgb && c < 3 { srgb_encode(v) } else { v };
+            (v.clamp(0.0, 1.0) * scale).round()
+        };
+        let mut level: Vec<[f32; 4]> = texels
+            .iter()
+            .map(|t| std::array::from_fn(|c| to_filter(c, t[c])))
+            .collect();
+        let (mut w, mut h) = (width, height);
+        let mut chain = vec![self.clone()];
+        while w > 1 || h > 1 {
+            let (next_w, next_h) = ((w / 2).max(1), (h / 2).max(1));
+            let at = |x: u32, y: u32| level[(y.min(h - 1) * w + x.min(w - 1)) as usize];
+            let next: Vec<[f32; 4]> = (0..next_w * next_h)
+                .map(|i| {
+                    let (x, y) = (2 * (i % next_w), 2 * (i / next_w));
+                    let quad = [at(x, y), at(x + 1, y), at(x, y + 1), at(x + 1, y + 1)];
+                    std::array::from_fn(|c| quad.iter().map(|t| t[c]).sum::<f32>() * 0.25)
+                })
+                .collect();
+            let quantised = next
+                .iter()
+                .map(|t| std::array::from_fn::<f32, 4, _>(|c| from_filter(c, t[c])));
+            chain.push(match self {
+                Texels::Rgba8(_) => Texels::Rgba8(
+                    RgbaImage::from_raw(
+                        next_w,
+                        next_h,
+                        quantised.flatten().map(|v| v as u8).collect(),
+                    )
+                    .expect("sized above"),
+                ),
+                Texels::Rgba16(_) => Texels::Rgba16(
+                    Rgba16Image::from_raw(
+                        next_w,
+                        next_h,
+                        quantised.flatten().map(|v| v as u16).collect(),
+                    )
+                    .expect("sized above"),
+                ),
+            });
+            (level, w, h) = (next, next_w, next_h);
+        }
+        chain
     }
 
     /// Tightly packed little-endian bytes, as the GPU reads them.
@@ -223,5 +306,38 @@ impl MaterialDesc {
             normal_map: normal_map.map(|p| TextureSource::File(p.to_owned())),
             ..MaterialDesc::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mip_chain_sizes_values_and_colour_space() {
+        let flat = Texels::Rgba8(RgbaImage::from_pixel(
+            5,
+            3,
+            image::Rgba([128, 128, 255, 255]),
+        ));
+        let chain = flat.mip_chain(false);
+        let sizes: Vec<_> = chain.iter().map(Texels::dimensions).collect();
+        assert_eq!(sizes, [(5, 3), (2, 1), (1, 1)]);
+        assert!(chain
+            .iter()
+            .all(|level| level.bytes().chunks(4).all(|t| t == [128, 128, 255, 255])));
+        // Black and white texels average to mid-grey in linear light: sRGB 188, not 128.
+        let checker = Texels::Rgba8(RgbaImage::from_fn(2, 2, |x, y| {
+            let v = if (x + y) % 2 == 0 { 255 } else { 0 };
+            image::Rgba([v, v, v, 255])
+        }));
+        assert_eq!(
+            checker.mip_chain(true)[1].bytes()[..4],
+            [188, 188, 188, 255]
+        );
+        assert_eq!(
+            checker.mip_chain(false)[1].bytes()[..4],
+            [128, 128, 128, 255]
+        );
     }
 }
