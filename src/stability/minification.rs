@@ -171,7 +171,7 @@ pub(super) fn minification(renderer: &mut Renderer, report: &mut CaseReport) -> 
             / frames.len() as f64;
         // Bounds, set from a full run (docs/stability.md): flicker at most 0.25 levels a channel
         // above the supersampled reference's (mips off: +0.67), and a mean error against it of
-        // at most 6 levels (what the bumps' average shading is worth; no map at all: 12-15).
+        // at most 6 levels (Toksvig 5.39, renormalised mips 6.06, no mips 6.05, no map 12-15).
         report.push(name.clone(), "flicker_excess", excess, Bound::AtMost(0.25));
         report.push(
             name.clone(),
