@@ -138,14 +138,19 @@ fn draw(
     Ok(svg)
 }
 
-fn rasterise(svg: &str, path: &Path) -> Result<()> {
+/// SVG options with the embedded DejaVu Sans as every family: no system fonts needed.
+fn svg_options() -> resvg::usvg::Options<'static> {
     let mut options = resvg::usvg::Options::default();
     options
         .fontdb_mut()
         .load_font_data(dejavu::sans::regular().to_vec());
     options.fontdb_mut().set_sans_serif_family("DejaVu Sans");
     options.font_family = "DejaVu Sans".into();
-    let tree = resvg::usvg::Tree::from_str(svg, &options).map_err(chart_error)?;
+    options
+}
+
+fn rasterise(svg: &str, path: &Path) -> Result<()> {
+    let tree = resvg::usvg::Tree::from_str(svg, &svg_options()).map_err(chart_error)?;
     let size = tree.size().to_int_size();
     let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
         .ok_or_else(|| chart_error("empty chart"))?;
@@ -221,11 +226,7 @@ pub fn label(text: &str, width: u32, height: u32) -> Result<image::RgbaImage> {
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}"><rect width="100%" height="100%" fill="white"/><text x="3" y="{}" font-family="DejaVu Sans" font-size="11" fill="black">{escaped}</text></svg>"#,
         height - 5
     );
-    let mut options = resvg::usvg::Options::default();
-    options
-        .fontdb_mut()
-        .load_font_data(dejavu::sans::regular().to_vec());
-    let tree = resvg::usvg::Tree::from_str(&svg, &options).map_err(chart_error)?;
+    let tree = resvg::usvg::Tree::from_str(&svg, &svg_options()).map_err(chart_error)?;
     let mut pixmap =
         resvg::tiny_skia::Pixmap::new(width, height).ok_or_else(|| chart_error("empty label"))?;
     resvg::render(

@@ -233,16 +233,20 @@ fn version_string(version: u32) -> String {
     )
 }
 
+/// The first queue family with graphics, and its timestamp valid bits.
 fn graphics_queue_family(
     instance: &ash::Instance,
     physical_device: vk::PhysicalDevice,
-) -> Option<u32> {
+) -> Option<(u32, u32)> {
     // SAFETY: physical_device was enumerated from this live instance.
     let families = unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
-    families
+    let index = families
         .iter()
-        .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
-        .and_then(|i| u32::try_from(i).ok())
+        .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))?;
+    Some((
+        u32::try_from(index).ok()?,
+        families[index].timestamp_valid_bits,
+    ))
 }
 
 fn describe(
@@ -388,17 +392,12 @@ impl Context {
         }
         let devices = enumerate(instance)?;
         let (physical_device, info) = choose(&devices, &desc.device)?;
-        let queue_family = graphics_queue_family(instance, physical_device).ok_or_else(|| {
-            Error::Unsupported(format!("device {}: no graphics queue", info.name))
-        })?;
+        let (queue_family, timestamp_valid_bits) = graphics_queue_family(instance, physical_device)
+            .ok_or_else(|| {
+                Error::Unsupported(format!("device {}: no graphics queue", info.name))
+            })?;
         // SAFETY: physical_device belongs to this live instance.
         let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
-        // SAFETY: as above.
-        let families =
-            unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
-        let timestamp_valid_bits = families
-            .get(queue_family as usize)
-            .map_or(0, |f| f.timestamp_valid_bits);
 
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
         let mut features = vk::PhysicalDeviceFeatures2::default().push_next(&mut features13);

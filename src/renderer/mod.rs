@@ -17,7 +17,7 @@ use crate::{
         pipeline::{MeshPipeline, PipelineKind},
     },
     method::Method,
-    scene::{Camera, Light, MaterialDesc, Mesh, Texels},
+    scene::{srgb_decode, Camera, Light, MaterialDesc, Mesh, Texels},
 };
 
 /// A frame with the float targets read back, for measuring shading accuracy.
@@ -80,7 +80,6 @@ impl FrameDesc {
     }
 }
 
-/// The uniform block of `shaders/mesh.vert` and `mesh.frag`, std140.
 mod resources;
 mod uniforms;
 
@@ -378,14 +377,7 @@ fn read_floats(readback: &Buffer) -> Result<Vec<[f32; 4]>> {
 /// sRGB byte to linear float, per channel (alpha stays linear), so that clearing an sRGB
 /// target with it stores the same byte back.
 fn srgb_to_linear(color: [u8; 4]) -> [f32; 4] {
-    let channel = |byte: u8| {
-        let c = f32::from(byte) / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
+    let channel = |byte: u8| srgb_decode(f32::from(byte) / 255.0);
     [
         channel(color[0]),
         channel(color[1]),
@@ -400,8 +392,7 @@ impl Drop for Renderer {
     fn drop(&mut self) {
         // Every submission was waited on by `submit_and_wait`, so the GPU is idle here.
         for mesh in std::mem::take(&mut self.meshes).into_iter().flatten() {
-            mesh.vertices.destroy(&mut self.context);
-            mesh.indices.destroy(&mut self.context);
+            mesh.destroy(&mut self.context);
         }
         for material in std::mem::take(&mut self.materials).into_iter().flatten() {
             self.destroy_gpu_material(material);

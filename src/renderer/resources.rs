@@ -4,6 +4,7 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::{MaterialHandle, MeshHandle, Renderer};
+use crate::gpu::context::Context;
 use crate::{
     error::{Error, Result},
     gpu::{
@@ -20,6 +21,14 @@ pub(super) struct GpuMesh {
     pub(super) vertices: Buffer,
     pub(super) indices: Buffer,
     pub(super) index_count: u32,
+}
+
+impl GpuMesh {
+    /// Frees both buffers. The GPU must be done with them.
+    pub(super) fn destroy(self, context: &mut Context) {
+        self.vertices.destroy(context);
+        self.indices.destroy(context);
+    }
 }
 
 /// A material's textures and descriptor set on the device.
@@ -53,22 +62,18 @@ impl Renderer {
             .map_err(|_| Error::InvalidInput("a mesh has over 2^32 indices".into()))?;
         let vertex_bytes = vertex_bytes(&mesh.vertices);
         let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-        let vertices = self.upload_buffer(
-            "vertex buffer",
-            vk::BufferUsageFlags::VERTEX_BUFFER,
-            &vertex_bytes,
-        )?;
-        let indices = match self.upload_buffer(
-            "index buffer",
-            vk::BufferUsageFlags::INDEX_BUFFER,
-            &index_bytes,
-        ) {
-            Ok(indices) => indices,
-            Err(e) => {
-                vertices.destroy(&mut self.context);
-                return Err(e);
-            }
-        };
+        let [vertices, indices] = self.upload_buffers([
+            (
+                "vertex buffer",
+                vk::BufferUsageFlags::VERTEX_BUFFER,
+                &vertex_bytes,
+            ),
+            (
+                "index buffer",
+                vk::BufferUsageFlags::INDEX_BUFFER,
+                &index_bytes,
+            ),
+        ])?;
         self.meshes.push(Some(GpuMesh {
             vertices,
             indices,
@@ -77,73 +82,88 @@ impl Renderer {
         Ok(MeshHandle(self.meshes.len() - 1))
     }
 
-    fn upload_buffer(
+    /// Creates device-local buffers and fills them through one staging buffer in one
+    /// submission.
+    fn upload_buffers<const N: usize>(
         &mut self,
-        name: &str,
-        usage: vk::BufferUsageFlags,
-        bytes: &[u8],
-    ) -> Result<Buffer> {
+        contents: [(&str, vk::BufferUsageFlags, &[u8]); N],
+    ) -> Result<[Buffer; N]> {
         let context = &mut self.context;
+        let total: usize = contents.iter().map(|(_, _, bytes)| bytes.len()).sum();
         let mut staging = Buffer::create(
             context,
             &BufferDesc {
-                name: &format!("{name} staging"),
-                size: bytes.len() as u64,
+                name: "mesh staging",
+                size: total as u64,
                 usage: vk::BufferUsageFlags::TRANSFER_SRC,
                 location: MemoryLocation::CpuToGpu,
             },
         )?;
+        let mut offsets = [0u64; N];
         if let Some(mapped) = staging.mapped_mut() {
-            mapped.copy_from_slice(bytes);
+            let mut offset = 0;
+            for (slot, (_, _, bytes)) in offsets.iter_mut().zip(&contents) {
+                mapped[offset..offset + bytes.len()].copy_from_slice(bytes);
+                *slot = offset as u64;
+                offset += bytes.len();
+            }
         }
-        let buffer = Buffer::create(
-            context,
-            &BufferDesc {
+        let mut buffers = Vec::with_capacity(N);
+        for (name, usage, bytes) in &contents {
+            let desc = BufferDesc {
                 name,
                 size: bytes.len() as u64,
-                usage: usage | vk::BufferUsageFlags::TRANSFER_DST,
+                usage: *usage | vk::BufferUsageFlags::TRANSFER_DST,
                 location: MemoryLocation::GpuOnly,
-            },
-        );
-        let buffer = match buffer {
-            Ok(buffer) => buffer,
-            Err(e) => {
-                staging.destroy(context);
-                return Err(e);
+            };
+            match Buffer::create(context, &desc) {
+                Ok(buffer) => buffers.push(buffer),
+                Err(e) => {
+                    buffers.into_iter().for_each(|b| b.destroy(context));
+                    staging.destroy(context);
+                    return Err(e);
+                }
             }
-        };
+        }
         let copied = self
             .commands
             .submit_and_wait(context, "buffer upload", |device, cmd| {
-                let region = vk::BufferCopy {
-                    src_offset: 0,
-                    dst_offset: 0,
-                    size: bytes.len() as u64,
-                };
-                // SAFETY: both buffers are live and at least `size` bytes long.
-                unsafe { device.cmd_copy_buffer(cmd, staging.raw, buffer.raw, &[region]) };
-                // Vertex input waits on the copy (queue submission order alone does not order memory).
-                let to_vertex_input = vk::BufferMemoryBarrier2::default()
-                    .buffer(buffer.raw)
-                    .size(vk::WHOLE_SIZE)
-                    .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                    .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                    .dst_stage_mask(vk::PipelineStageFlags2::VERTEX_INPUT)
-                    .dst_access_mask(
-                        vk::AccessFlags2::VERTEX_ATTRIBUTE_READ | vk::AccessFlags2::INDEX_READ,
-                    )
-                    .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                    .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED);
-                crate::gpu::command::barrier(device, cmd, &[], &[to_vertex_input]);
+                let mut to_vertex_input = Vec::with_capacity(N);
+                for ((buffer, (_, _, bytes)), offset) in buffers.iter().zip(&contents).zip(offsets)
+                {
+                    let region = vk::BufferCopy {
+                        src_offset: offset,
+                        dst_offset: 0,
+                        size: bytes.len() as u64,
+                    };
+                    // SAFETY: both buffers are live; the region lies inside each.
+                    unsafe { device.cmd_copy_buffer(cmd, staging.raw, buffer.raw, &[region]) };
+                    // Vertex input waits on the copy (submission order alone does not order memory).
+                    to_vertex_input.push(
+                        vk::BufferMemoryBarrier2::default()
+                            .buffer(buffer.raw)
+                            .size(vk::WHOLE_SIZE)
+                            .src_stage_mask(vk::PipelineStageFlags2::COPY)
+                            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                            .dst_stage_mask(vk::PipelineStageFlags2::VERTEX_INPUT)
+                            .dst_access_mask(
+                                vk::AccessFlags2::VERTEX_ATTRIBUTE_READ
+                                    | vk::AccessFlags2::INDEX_READ,
+                            )
+                            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
+                    );
+                }
+                crate::gpu::command::barrier(device, cmd, &[], &to_vertex_input);
             });
         staging.destroy(context);
-        match copied {
-            Ok(()) => Ok(buffer),
-            Err(e) => {
-                buffer.destroy(context);
-                Err(e)
-            }
+        if let Err(e) = copied {
+            buffers.into_iter().for_each(|b| b.destroy(context));
+            return Err(e);
         }
+        Ok(buffers
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("one buffer per content")))
     }
 
     /// Decodes and uploads a material's textures (albedo as sRGB, normal map as UNORM, both
@@ -307,8 +327,7 @@ impl Renderer {
             .get_mut(handle.0)
             .and_then(Option::take)
             .ok_or(Error::InvalidHandle("mesh handle already destroyed"))?;
-        mesh.vertices.destroy(&mut self.context);
-        mesh.indices.destroy(&mut self.context);
+        mesh.destroy(&mut self.context);
         Ok(())
     }
 

@@ -31,7 +31,8 @@ pub enum TextureSource {
     },
 }
 
-fn srgb_decode(v: f32) -> f32 {
+/// The sRGB transfer function's inverse: an encoded value in [0, 1] to linear light.
+pub(crate) fn srgb_decode(v: f32) -> f32 {
     if v <= 0.04045 {
         v / 12.92
     } else {

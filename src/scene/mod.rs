@@ -11,6 +11,7 @@ pub mod procedural;
 use std::path::{Path, PathBuf};
 
 pub use camera::{Camera, Light, DEFAULT_VIEW_DIRECTION};
+pub(crate) use material::srgb_decode;
 pub use material::{
     MaterialDesc, NormalChannels, NormalMips, NormalY, Rgba16Image, Texels, TextureSource,
 };

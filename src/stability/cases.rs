@@ -9,12 +9,14 @@ use super::{metrics::*, scenes::*, Bound, CaseReport, DEFAULT_METHOD, SIZE};
 use crate::{
     compare,
     error::Result,
-    scene::{procedural, Light, MaterialDesc, Mesh, NormalChannels, NormalY, Triangles},
+    scene::{
+        procedural, srgb_decode, Light, MaterialDesc, Mesh, NormalChannels, NormalY, Triangles,
+    },
     FrameDesc, MeasuredFrame, Method, Renderer,
 };
 
 pub(super) fn mirrored_quad(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let left = quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
+    let left = Triangles::quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
     let mesh = Mesh::from_triangles(&join(&left, &mirror_x(&left)));
     let material = material(Some(bump(64, 0.3, 0.6, 0.1, 0.1)));
     let view = FrameDesc {
@@ -47,7 +49,7 @@ pub(super) fn mirrored_sphere(renderer: &mut Renderer, report: &mut CaseReport) 
 
 pub(super) fn degenerate_uv(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
     // A strip of four quads: normal UVs, zero-area UVs (one point), collinear UVs, a sliver.
-    let mut strip = quad(-1.0, -0.5, -0.5, 0.5, UNIT_UV);
+    let mut strip = Triangles::quad(-1.0, -0.5, -0.5, 0.5, UNIT_UV);
     let uv_sets: [[[f32; 2]; 4]; 3] = [
         [[0.5, 0.5]; 4],
         [[0.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.25, 0.25]],
@@ -55,7 +57,7 @@ pub(super) fn degenerate_uv(renderer: &mut Renderer, report: &mut CaseReport) ->
     ];
     for (k, uvs) in uv_sets.iter().enumerate() {
         let x0 = -0.5 + 0.5 * k as f32;
-        strip = join(&strip, &quad(x0, x0 + 0.5, -0.5, 0.5, *uvs));
+        strip = join(&strip, &Triangles::quad(x0, x0 + 0.5, -0.5, 0.5, *uvs));
     }
     let mesh = Mesh::from_triangles(&strip);
     let bad_tangents = mesh
@@ -230,7 +232,7 @@ pub(super) fn moved_with_camera(
     offset: Vec3,
     against_default: bool,
 ) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let material = material(Some(procedural::brick_normal_map(128)));
     let reference = draw(
         renderer,
@@ -309,7 +311,7 @@ pub(super) fn precision(renderer: &mut Renderer, report: &mut CaseReport) -> Res
     // The offset and the camera above are exactly representable in f32 at 10^5 (spacing
     // 1/128): the inputs are exact, and any difference comes from how matrices are composed.
     let offset = Vec3::new(100_000.5, 99_999.25, 100_000.75);
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let shift = f32_composition_shift(&mesh, &view, offset);
     report.push(
         "f32-composition",
@@ -325,20 +327,14 @@ pub(super) fn srgb_decoded(image: &RgbaImage) -> RgbaImage {
     let mut decoded = image.clone();
     for p in decoded.pixels_mut() {
         for c in 0..3 {
-            let v = f32::from(p[c]) / 255.0;
-            let linear = if v <= 0.04045 {
-                v / 12.92
-            } else {
-                ((v + 0.055) / 1.055).powf(2.4)
-            };
-            p[c] = (linear * 255.0).round() as u8;
+            p[c] = (srgb_decode(f32::from(p[c]) / 255.0) * 255.0).round() as u8;
         }
     }
     decoded
 }
 
 pub(super) fn colour_space(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let flat = RgbaImage::from_pixel(16, 16, Rgba([128, 128, 255, 255]));
     let view = front(Vec3::new(-0.4, 0.5, 0.8));
     let mut variants: Vec<(String, Method, RgbaImage)> = Method::ALL
@@ -384,7 +380,7 @@ pub(super) fn colour_space(renderer: &mut Renderer, report: &mut CaseReport) -> 
 }
 
 pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let gl_map = bump(128, 0.5, 0.5, 0.12, 0.12);
     let mut dx_map = gl_map.clone();
     for p in dx_map.pixels_mut() {
@@ -428,7 +424,7 @@ pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) ->
 }
 
 pub(super) fn below_horizon(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     // A steep map tilting every normal 53° towards +X, and a light from +X just below the
     // surface's plane: N·L > 0 for the mapped normal, N_geo·L < 0.
     let steep = RgbaImage::from_pixel(16, 16, procedural::encode_normal(Vec3::new(0.8, 0.0, 0.6)));
@@ -499,7 +495,7 @@ pub(super) fn silhouette(renderer: &mut Renderer, report: &mut CaseReport) -> Re
 }
 
 pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let material = material(Some(bump(64, 0.5, 0.5, 0.15, 0.1)));
     let light = Vec3::new(0.3, 0.4, 0.85);
     let front_view = front(light);
@@ -542,7 +538,7 @@ pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Re
 }
 
 pub(super) fn two_channel(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     // Half the texels hold x = y = 1 (x² + y² = 2), as filtering or bad data can give.
     let map = RgbaImage::from_fn(16, 16, |x, _| {
         if x < 8 {

@@ -38,10 +38,6 @@ pub(super) fn front(light: Vec3) -> FrameDesc {
     frame(Vec3::new(0.0, 0.0, 3.0), light)
 }
 
-pub(super) fn quad(x0: f32, x1: f32, y0: f32, y1: f32, uvs: [[f32; 2]; 4]) -> Triangles {
-    Triangles::quad(x0, x1, y0, y1, uvs)
-}
-
 pub(super) const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
 
 /// Mirrors triangles in x, reversing the winding so that they still face the same way.
@@ -75,19 +71,15 @@ pub(super) fn join(a: &Triangles, b: &Triangles) -> Triangles {
     joined
 }
 
-/// A low-poly UV sphere half (x ≥ 0) or whole; `segments` around, `rings` pole to pole, u from
+/// A low-poly unit UV sphere half (x ≥ 0); `segments` around, `rings` pole to pole, u from
 /// 0 at -Z through 1 at the far side, v up.
-pub(super) fn sphere_half(segments: u32, rings: u32, radius: f32) -> Triangles {
+pub(super) fn sphere_half(segments: u32, rings: u32) -> Triangles {
     let point = |i: u32, j: u32| {
         let phi = std::f32::consts::PI * i as f32 / segments as f32; // 0..π over the +x half
         let theta = std::f32::consts::PI * j as f32 / rings as f32; // 0 at the south pole
         let (sin_t, cos_t) = theta.sin_cos();
         let n = Vec3::new(phi.sin() * sin_t, -cos_t, -phi.cos() * sin_t);
-        (
-            n * radius,
-            n,
-            [i as f32 / segments as f32, j as f32 / rings as f32],
-        )
+        (n, n, [i as f32 / segments as f32, j as f32 / rings as f32])
     };
     let mut t = Triangles {
         normals: Some(Vec::new()),
@@ -116,14 +108,14 @@ pub(super) fn sphere_half(segments: u32, rings: u32, radius: f32) -> Triangles {
 
 /// A sphere whose two halves are mirrored UV islands: the -x half mirrors the +x half's UVs.
 pub(super) fn mirrored_uv_sphere() -> Mesh {
-    let half = sphere_half(8, 8, 1.0);
+    let half = sphere_half(8, 8);
     Mesh::from_triangles(&join(&half, &mirror_x(&half)))
 }
 
 /// A sphere with one UV island wrapping around (u from 0 to 1 all the way round).
 pub(super) fn sphere() -> Mesh {
-    let mut half = sphere_half(8, 8, 1.0);
-    let mut other = sphere_half(8, 8, 1.0);
+    let mut half = sphere_half(8, 8);
+    let mut other = sphere_half(8, 8);
     // Rotate the second half by π about y so that it covers -x, continuing u from 1 to 2.
     for p in &mut other.positions {
         *p = [-p[0], p[1], -p[2]];
