@@ -1,44 +1,87 @@
 //! Compiles every GLSL shader in `shaders/` to SPIR-V with naga, at build time.
 //!
-//! The stage comes from the extension (`.vert`, `.frag`). Each shader is built in every
-//! variant of `VARIANTS` (`<name><suffix>.spv`). Each module is validated with every
-//! validation flag, so a shader that naga would translate into invalid SPIR-V fails the build here,
-//! with naga's message, file name, line and column, instead of failing in the driver at run time.
-//! The words are written little-endian to `OUT_DIR/<name>.spv`; `src/gpu/shader.rs` embeds them.
+//! The stage comes from the extension (`.vert`, `.frag`). The variants come from the method
+//! table (`src/method_table.rs`, included below): one per distinct method code with
+//! `FIXED_METHOD` set, plus one reading the method from a uniform and one with `AUX_TARGETS`.
+//! Every variant gets the table's `METHOD_*` constants as definitions. Each module is validated
+//! with every validation flag, so a shader that naga would translate into invalid SPIR-V fails
+//! the build here, with naga's message, file name, line and column, instead of failing in the
+//! driver at run time. Outputs in `OUT_DIR`:
+//! - `<name>.<variant>.spv`: the words, little-endian;
+//! - `variants.rs`: the table of variants `src/gpu/shader.rs` embeds;
+//! - `layout.rs`: the sizes naga gives the shaders' blocks and vertex inputs, which the Rust
+//!   structs that fill them assert at compile time.
 
-use std::{fs, path::Path};
+use std::{collections::BTreeSet, fmt::Write as _, fs, path::Path};
 
 use naga::{
     back::spv,
     front::glsl,
+    proc::Layouter,
     valid::{Capabilities, ValidationFlags, Validator},
     ShaderStage,
 };
 
-/// Each shader's variants: output suffix and preprocessor definitions.
-const VARIANTS: [(&str, &[(&str, &str)]); 8] = [
-    // One per shading method, the method a constant (src/gpu/shader.rs says why).
-    (".vertex", &[("FIXED_METHOD", "0u")]),
-    (".fragment", &[("FIXED_METHOD", "1u")]),
-    (".tangent", &[("FIXED_METHOD", "2u")]),
-    (".derivative", &[("FIXED_METHOD", "3u")]),
-    (".lesson", &[("FIXED_METHOD", "4u")]),
-    (".lesson-mv", &[("FIXED_METHOD", "5u")]),
+#[allow(dead_code)] // build.rs reads only some of the table's columns
+mod method_table {
+    include!("src/method_table.rs");
+}
+use method_table::METHOD_TABLE;
+
+/// One compiled variant: file suffix, name for debug labels, extra definitions.
+struct Variant {
+    suffix: String,
+    label: String,
+    defines: Vec<(String, String)>,
+}
+
+fn variants() -> Vec<Variant> {
+    let mut variants = Vec::new();
+    let mut codes = BTreeSet::new();
+    for row in &METHOD_TABLE {
+        if codes.insert(row.code) {
+            variants.push(Variant {
+                suffix: format!("method{}", row.code),
+                label: format!("mesh, {} method", row.name),
+                defines: vec![("FIXED_METHOD".into(), format!("{}u", row.code))],
+            });
+        }
+    }
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
-    (".uniform", &[]),
+    variants.push(Variant {
+        suffix: "uniform".into(),
+        label: "mesh, method from a uniform".into(),
+        defines: vec![],
+    });
     // The same, also writing the float normal and position targets the study reads.
-    (".aux", &[("AUX_TARGETS", "1")]),
-];
+    variants.push(Variant {
+        suffix: "aux".into(),
+        label: "mesh with normal targets".into(),
+        defines: vec![("AUX_TARGETS".into(), "1".into())],
+    });
+    let constants: Vec<(String, String)> = METHOD_TABLE
+        .iter()
+        .filter(|row| !row.define.is_empty())
+        .map(|row| (row.define.to_owned(), format!("{}u", row.code)))
+        .collect();
+    for variant in &mut variants {
+        variant.defines.extend(constants.iter().cloned());
+    }
+    variants
+}
 
 fn main() {
     let out_dir = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR for build scripts");
     println!("cargo:rerun-if-changed=shaders");
+    println!("cargo:rerun-if-changed=src/method_table.rs");
     let mut entries: Vec<_> = fs::read_dir("shaders")
         .expect("shaders/ directory is part of the crate")
         .map(|entry| entry.expect("readable shaders/ entry").path())
         .collect();
     entries.sort();
+    let variants = variants();
     let mut failures = Vec::new();
+    let mut layout = String::new();
     for path in entries {
         let stage = match path.extension().and_then(|e| e.to_str()) {
             Some("vert") => ShaderStage::Vertex,
@@ -46,14 +89,17 @@ fn main() {
             _ => continue,
         };
         println!("cargo:rerun-if-changed={}", path.display());
-        for (suffix, defines) in VARIANTS {
-            match compile(&path, stage, defines) {
-                Ok(words) => {
+        for variant in &variants {
+            match compile(&path, stage, &variant.defines) {
+                Ok((module, words)) => {
                     let name = path.file_name().expect("a file name").to_string_lossy();
                     let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-                    let out = Path::new(&out_dir).join(format!("{name}{suffix}.spv"));
+                    let out = Path::new(&out_dir).join(format!("{name}.{}.spv", variant.suffix));
                     fs::write(&out, bytes)
                         .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                    if stage == ShaderStage::Vertex && variant.suffix == "uniform" {
+                        layout = layout_constants(&module);
+                    }
                 }
                 Err(message) => {
                     // One report per file: the other variants would mostly repeat it.
@@ -73,25 +119,82 @@ fn main() {
             failures.len()
         );
     }
+    let mut table = String::from("&[\n");
+    for variant in &variants {
+        writeln!(
+            table,
+            "    Variant {{ suffix: {:?}, name: {:?}, vertex: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.vert.{}.spv\")), fragment: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.frag.{}.spv\")) }},",
+            variant.suffix, variant.label, variant.suffix, variant.suffix
+        )
+        .expect("writing to a String");
+    }
+    table.push(']');
+    write_out(&out_dir, "variants.rs", &table);
+    write_out(&out_dir, "layout.rs", &layout);
+}
+
+fn write_out(out_dir: &str, name: &str, text: &str) {
+    let out = Path::new(out_dir).join(name);
+    fs::write(&out, text).unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+}
+
+/// The byte sizes naga lays the shaders' blocks and vertex inputs out with, as Rust constants.
+fn layout_constants(module: &naga::Module) -> String {
+    let mut layouter = Layouter::default();
+    layouter
+        .update(module.to_ctx())
+        .expect("naga lays out the types it validated");
+    let type_size = |name: &str| {
+        module
+            .types
+            .iter()
+            .find(|(_, ty)| ty.name.as_deref() == Some(name))
+            .map(|(handle, _)| layouter[handle].size)
+            .unwrap_or_else(|| panic!("shaders/mesh.vert declares no struct {name}"))
+    };
+    let global_size = |name: &str| {
+        module
+            .global_variables
+            .iter()
+            .find(|(_, var)| var.name.as_deref() == Some(name))
+            .map(|(_, var)| layouter[var.ty].size)
+            .unwrap_or_else(|| panic!("shaders/mesh.vert declares no variable {name}"))
+    };
+    let inputs = ["vposition", "vnormal", "vtexcoord", "vtangent"]
+        .map(|name| format!("({name:?}, {})", global_size(name)))
+        .join(", ");
+    format!(
+        "/// Size of the `FrameUniforms` block in the shaders, as naga lays it out.\n\
+         pub const FRAME_UNIFORMS_SIZE: u32 = {};\n\
+         /// Size of one `DrawUniforms` element of the shaders' draw buffer.\n\
+         pub const DRAW_UNIFORMS_SIZE: u32 = {};\n\
+         /// The vertex shader's inputs, by location, with their byte sizes.\n\
+         pub const VERTEX_INPUTS: [(&str, u32); 4] = [{inputs}];\n",
+        type_size("FrameUniforms"),
+        type_size("DrawUniforms"),
+    )
 }
 
 /// Parses, validates and translates one shader; the error is naga's report with the file's path.
-fn compile(path: &Path, stage: ShaderStage, defines: &[(&str, &str)]) -> Result<Vec<u32>, String> {
-    let shown = if defines.is_empty() {
+fn compile(
+    path: &Path,
+    stage: ShaderStage,
+    defines: &[(String, String)],
+) -> Result<(naga::Module, Vec<u32>), String> {
+    let fixed: Vec<_> = defines
+        .iter()
+        .filter(|(name, _)| !name.starts_with("METHOD_"))
+        .map(|(name, value)| format!("{name}={value}"))
+        .collect();
+    let shown = if fixed.is_empty() {
         path.display().to_string()
     } else {
-        let names: Vec<_> = defines
-            .iter()
-            .map(|(name, value)| format!("{name}={value}"))
-            .collect();
-        format!("{} (with {})", path.display(), names.join(", "))
+        format!("{} (with {})", path.display(), fixed.join(", "))
     };
     let source = fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
     let mut options = glsl::Options::from(stage);
     for (name, value) in defines {
-        options
-            .defines
-            .insert((*name).to_owned(), (*value).to_owned());
+        options.defines.insert(name.clone(), value.clone());
     }
     let module = glsl::Frontend::default()
         .parse(&options, &source)
@@ -105,6 +208,7 @@ fn compile(path: &Path, stage: ShaderStage, defines: &[(&str, &str)]) -> Result<
         flags: spv::WriterFlags::empty(),
         ..spv::Options::default()
     };
-    spv::write_vec(&module, &info, &options, None)
-        .map_err(|e| format!("{shown}: SPIR-V output: {e}"))
+    let words = spv::write_vec(&module, &info, &options, None)
+        .map_err(|e| format!("{shown}: SPIR-V output: {e}"))?;
+    Ok((module, words))
 }

@@ -18,15 +18,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     // Upload once; the handles stay valid until the renderer drops.
     let mesh = renderer.upload_mesh(&scene.mesh)?;
-    let material = renderer.upload_material(&scene.material)?;
+    let material = renderer.upload_material(&scene.materials[0])?;
     let frame = FrameDesc {
-        draw: Some((mesh, material)),
+        draws: vec![relief::Draw::new(mesh, material)],
         ..FrameDesc::framing(&scene.mesh, 512, 512)
     };
     renderer.render(&frame)?.save("with-map.png")?;
     let flat = FrameDesc {
         method: relief::Method::Fragment,
-        ..frame
+        ..frame.clone()
     };
     renderer.render(&flat)?.save("without-map.png")?;
     println!(

@@ -1,58 +1,76 @@
 #version 450
-// Normal mapping, fragment stage: Blinn-Phong in view space with one directional light.
+// Normal mapping, fragment stage: Blinn-Phong in view space over the frame's lights.
 //
 // When useNormalTexture is set, the normal map (sampled as UNORM, never sRGB) is mapped from [0,1]
 // to [-1,1] and N = normalize(mTbn * n) replaces the vertex normal in all the lighting.
-// shadingMethod picks where the frame comes from: the vertex tangents (2, the lesson's method) or
-// screen-space derivatives (3); 1 ignores the map, 0 uses the lighting from the vertex stage.
-// Built twice by build.rs: plain, and with AUX_TARGETS (float normal and position targets).
+// The method picks where the frame comes from: the vertex tangents (the lesson's method) or
+// screen-space derivatives; fragment ignores the map, vertex uses the lighting from the vertex
+// stage. Variants and block layouts: see mesh.vert.
 
+const uint MAX_LIGHTS = 8u;
+
+struct LightUniform {
+    vec4 position;   // view space; w = 0: a direction towards the light, w = 1: a point light
+    vec4 radiance;   // linear colour times intensity; w = range of a point light (0: unlimited)
+};
+
+// Per frame: the lights, shared by every draw.
 layout(set = 0, binding = 0) uniform FrameUniforms {
-    mat4 modelViewProjection;
-    mat4 modelView;
-    mat4 normalMatrix;
-    vec4 lightDirection;
-    vec4 lightColor;
+    LightUniform lights[MAX_LIGHTS];
     vec4 ambientColor;
-    vec4 materialColor;
-    vec4 specularColor;
-    uint useNormalTexture;
-    float tangentSign;
-    float normalYSign;
-    uint shadingMethod;
-    uint twoChannelNormals;
-    uint toksvig;
+    uint lightCount;
+    uint shadingMethod;     // read only by the variant without FIXED_METHOD
     uint padding0;
     uint padding1;
 } frame;
 
-const uint METHOD_VERTEX = 0u;
-// The lesson's literal listing, kept to show its failures: mNormal is the inverse transpose of
-// the model-view (LESSON) or the model-view itself (LESSON_MODEL_VIEW).
-const uint METHOD_LESSON = 4u;
-const uint METHOD_LESSON_MODEL_VIEW = 5u;
-// build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
-// the other methods' code; without it the method comes from the uniform (for measurement).
+// Per draw: transforms and material constants, indexed by the push constant.
+struct DrawUniforms {
+    mat4 modelViewProjection;
+    mat4 modelView;
+    mat4 normalMatrix;      // inverse transpose of modelView: keeps normals perpendicular under scale
+    vec4 materialColor;
+    vec4 specularColor;     // w = shininess exponent
+    uint useNormalTexture;  // a uint: naga rejects bool in a uniform block
+    float tangentSign;      // -1 when the model matrix mirrors (det < 0), else +1
+    float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
+    uint twoChannelNormals; // 1: the map holds x, y only and z is rebuilt
+    uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
+    uint padding2;
+    uint padding3;
+    uint padding4;
+};
+
+layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
+    DrawUniforms draws[];
+} drawBlock;
+
+layout(push_constant) uniform DrawConstants {
+    uint drawIndex;
+} drawConstants;
+
+#define DRAW drawBlock.draws[drawConstants.drawIndex]
+
 #ifdef FIXED_METHOD
 #define METHOD FIXED_METHOD
 #else
 #define METHOD frame.shadingMethod
 #endif
-const uint METHOD_DERIVATIVE = 3u;
 
-// naga does not take combined image samplers: one sampler, two textures.
-layout(set = 0, binding = 1) uniform sampler textureSampler;
-layout(set = 0, binding = 2) uniform texture2D albedoTexture;   // sRGB view: decoded to linear
-layout(set = 0, binding = 3) uniform texture2D normalTexture;   // UNORM view: raw [0,1]
+// Per material. naga does not take combined image samplers: one sampler, two textures.
+layout(set = 1, binding = 0) uniform sampler textureSampler;
+layout(set = 1, binding = 1) uniform texture2D albedoTexture;   // sRGB view: decoded to linear
+layout(set = 1, binding = 2) uniform texture2D normalTexture;   // UNORM view: raw [0,1]
 
 layout(location = 0) in vec3 viewPosition;
 layout(location = 1) in vec2 texcoord;
 layout(location = 2) in vec3 mTbnTangent;
 layout(location = 3) in vec3 mTbnBitangent;
 layout(location = 4) in vec3 mTbnNormal;
-layout(location = 5) in vec2 vertexLighting;
+layout(location = 5) in vec3 vertexDiffuse;
+layout(location = 6) in vec3 vertexSpecular;
 #ifdef AUX_TARGETS
-layout(location = 6) in vec3 objectPosition;
+layout(location = 7) in vec3 objectPosition;
 #endif
 
 layout(location = 0) out vec4 outColor;
@@ -82,30 +100,32 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
 
 void main() {
     bool lesson = METHOD >= METHOD_LESSON;
+    float tangentSign = DRAW.tangentSign;
     // Double-sided surfaces: seen from behind, the normal and the whole tangent frame turn
     // around (glTF's convention). A mirroring model matrix reverses the winding, so
     // gl_FrontFacing means the opposite then. The lesson's listing does neither.
-    bool frontFacing = gl_FrontFacing == (frame.tangentSign > 0.0);
+    bool frontFacing = gl_FrontFacing == (tangentSign > 0.0);
     float side = (frontFacing || lesson) ? 1.0 : -1.0;
     vec3 vertexNormal = side * normalize(mTbnNormal);
     vec3 N = vertexNormal;
-    float shininess = frame.specularColor.w;
+    vec4 specularColor = DRAW.specularColor;
+    float shininess = specularColor.w;
     float specularScale = 1.0;
-    if (frame.useNormalTexture != 0u) {
+    if (DRAW.useNormalTexture != 0u) {
         mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
             mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
         }
         vec3 n = texture(sampler2D(normalTexture, textureSampler), texcoord).xyz * 2.0 - 1.0;
-        if (frame.twoChannelNormals != 0u) {
+        if (DRAW.twoChannelNormals != 0u) {
             // x² + y² can exceed 1 (quantisation, filtering, bad data): clamp, or sqrt is NaN.
             // The lesson-style decode leaves it unclamped, to show the NaN.
             float zz = 1.0 - dot(n.xy, n.xy);
             n.z = sqrt(lesson ? zz : max(zz, 0.0));
         }
-        n.y *= frame.normalYSign;
-        if (frame.toksvig != 0u && !lesson) {
+        n.y *= DRAW.normalYSign;
+        if (DRAW.toksvig != 0u && !lesson) {
             // Toksvig (2005): a mip-averaged normal is shorter where the normals below it
             // disagree; widen the specular lobe by as much, so distant bumps do not sparkle.
             float len = clamp(length(n), 1e-4, 1.0);
@@ -116,22 +136,37 @@ void main() {
         N = normalize(mTbn * n);
     }
 
-    vec3 L = normalize(frame.lightDirection.xyz);
-    vec3 V = normalize(-viewPosition);
-    vec3 H = normalize(L + V);
-    // A map may tilt N towards a light that is below the surface's own horizon: such a light
-    // must not shine (failure-modes.md, grazing light). The lesson has no such check.
-    float aboveHorizon = lesson ? 1.0 : step(0.0, dot(vertexNormal, L));
-    float diffuse = max(dot(N, L), 0.0);
-    float specular = diffuse > 0.0 ? specularScale * pow(max(dot(N, H), 0.0), shininess) : 0.0;
+    vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * DRAW.materialColor.rgb;
+    vec3 color = frame.ambientColor.rgb * albedo;
     if (METHOD == METHOD_VERTEX) {
-        diffuse = vertexLighting.x;
-        specular = vertexLighting.y;
+        color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;
+    } else {
+        vec3 V = normalize(-viewPosition);
+        for (uint i = 0u; i < frame.lightCount; i++) {
+            vec4 position = frame.lights[i].position;
+            vec4 radiance = frame.lights[i].radiance;
+            vec3 L = normalize(position.xyz);
+            float attenuation = 1.0;
+            if (position.w != 0.0) {
+                // Point light: inverse-square falloff, windowed to zero at its range
+                // (KHR_lights_punctual's recommended window).
+                vec3 toLight = position.xyz - viewPosition;
+                float distanceSquared = max(dot(toLight, toLight), 1e-8);
+                L = toLight * inversesqrt(distanceSquared);
+                float window = radiance.w > 0.0
+                    ? clamp(1.0 - pow(distanceSquared / (radiance.w * radiance.w), 2.0), 0.0, 1.0)
+                    : 1.0;
+                attenuation = window * window / distanceSquared;
+            }
+            vec3 H = normalize(L + V);
+            // A map may tilt N towards a light that is below the surface's own horizon: such a
+            // light must not shine (failure-modes.md, grazing light). The lesson has no such check.
+            float aboveHorizon = lesson ? 1.0 : step(0.0, dot(vertexNormal, L));
+            float diffuse = max(dot(N, L), 0.0);
+            float specular = diffuse > 0.0 ? specularScale * pow(max(dot(N, H), 0.0), shininess) : 0.0;
+            color += aboveHorizon * (radiance.rgb * attenuation) * (albedo * diffuse + specularColor.rgb * specular);
+        }
     }
-
-    vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * frame.materialColor.rgb;
-    vec3 color = frame.ambientColor.rgb * albedo
-        + aboveHorizon * frame.lightColor.rgb * (albedo * diffuse + frame.specularColor.rgb * specular);
     outColor = vec4(color, 1.0);
 #ifdef AUX_TARGETS
     outNormal = vec4(N, 1.0);

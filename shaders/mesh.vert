@@ -2,35 +2,56 @@
 // Normal mapping, vertex stage: the lesson's tangent-space matrix mTbn, built in view space.
 //
 // naga rejects a mat3 varying, so mTbn travels as its three columns (tangent, bitangent, normal)
-// and the fragment shader rebuilds it. Built twice by build.rs: plain, and with AUX_TARGETS
-// (object position passed on for the float normal target the study reads).
+// and the fragment shader rebuilds it. build.rs compiles one variant per shading method
+// (FIXED_METHOD, from src/method_table.rs, which also defines the METHOD_* constants), one that
+// reads the method from the frame uniform, and one with AUX_TARGETS (object position passed on
+// for the float normal target the study reads). The blocks below must match
+// src/renderer/uniforms.rs; build.rs measures them and the Rust side asserts the sizes.
 
+const uint MAX_LIGHTS = 8u;
+
+struct LightUniform {
+    vec4 position;   // view space; w = 0: a direction towards the light, w = 1: a point light
+    vec4 radiance;   // linear colour times intensity; w = range of a point light (0: unlimited)
+};
+
+// Per frame: the lights, shared by every draw.
 layout(set = 0, binding = 0) uniform FrameUniforms {
+    LightUniform lights[MAX_LIGHTS];
+    vec4 ambientColor;
+    uint lightCount;
+    uint shadingMethod;     // read only by the variant without FIXED_METHOD
+    uint padding0;
+    uint padding1;
+} frame;
+
+// Per draw: transforms and material constants, indexed by the push constant.
+struct DrawUniforms {
     mat4 modelViewProjection;
     mat4 modelView;
     mat4 normalMatrix;      // inverse transpose of modelView: keeps normals perpendicular under scale
-    vec4 lightDirection;    // view space, towards the light
-    vec4 lightColor;
-    vec4 ambientColor;
     vec4 materialColor;
     vec4 specularColor;     // w = shininess exponent
     uint useNormalTexture;  // a uint: naga rejects bool in a uniform block
     float tangentSign;      // -1 when the model matrix mirrors (det < 0), else +1
     float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
-    uint shadingMethod;     // 0 vertex (Gouraud), 1 fragment, 2 tangent, 3 derivative, 4-5 lesson
     uint twoChannelNormals; // 1: the map holds x, y only and z is rebuilt
     uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
-    uint padding0;
-    uint padding1;
-} frame;
+    uint padding2;
+    uint padding3;
+    uint padding4;
+};
 
-const uint METHOD_VERTEX = 0u;
-// The lesson's literal listing, kept to show its failures: mNormal is the inverse transpose of
-// the model-view (LESSON) or the model-view itself (LESSON_MODEL_VIEW).
-const uint METHOD_LESSON = 4u;
-const uint METHOD_LESSON_MODEL_VIEW = 5u;
-// build.rs compiles one variant per method with FIXED_METHOD set, so that the driver can drop
-// the other methods' code; without it the method comes from the uniform (for measurement).
+layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
+    DrawUniforms draws[];
+} drawBlock;
+
+layout(push_constant) uniform DrawConstants {
+    uint drawIndex;
+} drawConstants;
+
+#define DRAW drawBlock.draws[drawConstants.drawIndex]
+
 #ifdef FIXED_METHOD
 #define METHOD FIXED_METHOD
 #else
@@ -47,22 +68,24 @@ layout(location = 1) out vec2 texcoord;
 layout(location = 2) out vec3 mTbnTangent;
 layout(location = 3) out vec3 mTbnBitangent;
 layout(location = 4) out vec3 mTbnNormal;
-layout(location = 5) out vec2 vertexLighting;   // Gouraud: (diffuse, specular) at the vertex
+layout(location = 5) out vec3 vertexDiffuse;    // Gouraud: the lights' diffuse sum at the vertex
+layout(location = 6) out vec3 vertexSpecular;   // Gouraud: their specular sum
 #ifdef AUX_TARGETS
-layout(location = 6) out vec3 objectPosition;
+layout(location = 7) out vec3 objectPosition;
 #endif
 
 void main() {
-    vec3 normal = normalize(mat3(frame.normalMatrix) * vnormal);
+    mat4 modelView = DRAW.modelView;
+    vec3 normal = normalize(mat3(DRAW.normalMatrix) * vnormal);
     // A tangent is a direction: w = 0 keeps the translation out, and it follows the surface, so it
     // takes the model-view itself (not the inverse transpose, which is for normals).
-    vec3 tangent = normalize((frame.modelView * vec4(vtangent.xyz, 0.0)).xyz);
+    vec3 tangent = normalize((modelView * vec4(vtangent.xyz, 0.0)).xyz);
     // MikkTSpace: bitangent = sign * cross(N, T); a mirroring model matrix flips the sign once more.
-    vec3 bitangent = (vtangent.w * frame.tangentSign) * cross(normal, tangent);
+    vec3 bitangent = (vtangent.w * DRAW.tangentSign) * cross(normal, tangent);
 
     if (METHOD >= METHOD_LESSON) {
         // The lesson: the tangent through the normal's matrix with w = 1, no handedness sign.
-        mat4 mNormal = METHOD == METHOD_LESSON ? frame.normalMatrix : frame.modelView;
+        mat4 mNormal = METHOD == METHOD_LESSON ? DRAW.normalMatrix : modelView;
         normal = normalize((mNormal * vec4(vnormal, 0.0)).xyz);
         tangent = normalize((mNormal * vec4(vtangent.xyz, 1.0)).xyz);
         bitangent = cross(normal, tangent);
@@ -70,22 +93,42 @@ void main() {
     mTbnTangent = tangent;
     mTbnBitangent = bitangent;
     mTbnNormal = normal;
-    viewPosition = (frame.modelView * vec4(vposition, 1.0)).xyz;
+    viewPosition = (modelView * vec4(vposition, 1.0)).xyz;
     // OBJ texture coordinates have v = 0 at the bottom of the image; Vulkan samples row 0
     // (the top of the file) at v = 0. Flip for sampling only: the tangent frame was generated
     // from the unflipped coordinates, so +V stays "up in the image", as the map was baked.
     texcoord = vec2(vtexcoord.x, 1.0 - vtexcoord.y);
 
-    vertexLighting = vec2(0.0);
+    vertexDiffuse = vec3(0.0);
+    vertexSpecular = vec3(0.0);
     if (METHOD == METHOD_VERTEX) {
-        vec3 L = normalize(frame.lightDirection.xyz);
-        vec3 H = normalize(L + normalize(-viewPosition));
-        float diffuse = max(dot(normal, L), 0.0);
-        float specular = diffuse > 0.0 ? pow(max(dot(normal, H), 0.0), frame.specularColor.w) : 0.0;
-        vertexLighting = vec2(diffuse, specular);
+        // The same light loop as the fragment stage, evaluated at the vertex.
+        float shininess = DRAW.specularColor.w;
+        vec3 V = normalize(-viewPosition);
+        for (uint i = 0u; i < frame.lightCount; i++) {
+            vec4 position = frame.lights[i].position;
+            vec4 radiance = frame.lights[i].radiance;
+            vec3 L = normalize(position.xyz);
+            float attenuation = 1.0;
+            if (position.w != 0.0) {
+                vec3 toLight = position.xyz - viewPosition;
+                float distanceSquared = max(dot(toLight, toLight), 1e-8);
+                L = toLight * inversesqrt(distanceSquared);
+                float window = radiance.w > 0.0
+                    ? clamp(1.0 - pow(distanceSquared / (radiance.w * radiance.w), 2.0), 0.0, 1.0)
+                    : 1.0;
+                attenuation = window * window / distanceSquared;
+            }
+            vec3 H = normalize(L + V);
+            float diffuse = max(dot(normal, L), 0.0);
+            float specular = diffuse > 0.0 ? pow(max(dot(normal, H), 0.0), shininess) : 0.0;
+            vec3 light = radiance.rgb * attenuation;
+            vertexDiffuse += light * diffuse;
+            vertexSpecular += light * specular;
+        }
     }
 #ifdef AUX_TARGETS
     objectPosition = vposition;
 #endif
-    gl_Position = frame.modelViewProjection * vec4(vposition, 1.0);
+    gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }

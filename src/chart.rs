@@ -14,15 +14,8 @@ use crate::{
 const SIZE: (u32, u32) = (960, 640);
 
 fn color(method: Method) -> RGBColor {
-    match method {
-        Method::Vertex => RGBColor(148, 103, 189),
-        Method::Fragment => RGBColor(255, 127, 14),
-        Method::Tangent => RGBColor(31, 119, 180),
-        Method::Derivative => RGBColor(44, 160, 44),
-        Method::Geometry => RGBColor(214, 39, 40),
-        Method::Lesson => RGBColor(140, 86, 75),
-        Method::LessonModelView => RGBColor(127, 127, 127),
-    }
+    let [r, g, b] = method.chart_color();
+    RGBColor(r, g, b)
 }
 
 /// Points on the lower-left envelope: each is better in y than every point cheaper in x.

@@ -25,39 +25,46 @@ pub enum Error {
         "VK_LAYER_KHRONOS_validation is not installed; apt-get install vulkan-validationlayers"
     )]
     ValidationLayerMissing,
-    /// The device lacks something relief needs.
+    /// The device lacks something relief needs (a format, a sample count, a feature).
     #[error("{0}")]
     Unsupported(String),
-    /// A Vulkan call failed.
+    /// A Vulkan call failed. `code` is the `VkResult` value, `result` its name; relief's API
+    /// keeps ash's types out of its errors so that they are not part of its semver.
     #[error("{op} failed: {result}")]
     Vulkan {
         op: &'static str,
-        result: vk::Result,
+        result: String,
+        code: i32,
     },
-    /// The device was lost (driver crash or reset); nothing on it can be used any more.
+    /// The device was lost (driver crash or reset); nothing on it can be used any more. The
+    /// renderer is lost from then on: every later call returns [`Error::Lost`].
     #[error("Vulkan device lost during {0}")]
     DeviceLost(&'static str),
-    /// A fence did not signal in time: the GPU hung or the frame is far too heavy.
+    /// A fence did not signal in time: the GPU hung or the frame is far too heavy. The
+    /// renderer is lost from then on: every later call returns [`Error::Lost`].
     #[error("timed out waiting for {0}")]
     Timeout(&'static str),
-    /// gpu-allocator could not place a resource.
+    /// An earlier timeout or device loss left the renderer unusable; drop it and make another.
+    #[error("the renderer is unusable after an earlier failure: {0}")]
+    Lost(String),
+    /// The allocator could not place a resource.
     #[error("GPU memory for {name}: {cause}")]
-    Allocation {
-        name: String,
-        cause: gpu_allocator::AllocationError,
-    },
+    Allocation { name: String, cause: String },
     /// A mesh file (OBJ) could not be read or makes no sense.
     #[error("{}: {message}", path.display())]
     Mesh { path: PathBuf, message: String },
     /// A texture file could not be read, decoded, or is too large.
     #[error("{}: {message}", path.display())]
     Texture { path: PathBuf, message: String },
-    /// A file could not be read or written.
+    /// A file could not be read.
     #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
         cause: std::io::Error,
     },
+    /// An output (PNG, CSV, chart) could not be made or written.
+    #[error("{}: {message}", path.display())]
+    Output { path: PathBuf, message: String },
     /// A frame size the device cannot render.
     #[error("frame size {width}x{height}: {reason}")]
     InvalidSize {
@@ -65,12 +72,40 @@ pub enum Error {
         height: u32,
         reason: String,
     },
-    /// A parameter that makes no sense (camera, light, size).
+    /// A parameter that makes no sense (camera, light, size, sample count).
     #[error("{0}")]
     InvalidInput(String),
     /// A handle that does not belong to this renderer, or was destroyed.
     #[error("{0}")]
-    InvalidHandle(&'static str),
+    InvalidHandle(String),
+    /// A bug in relief itself (an invariant broken); please report it.
+    #[error("internal error (a bug in relief): {0}")]
+    Internal(String),
+}
+
+impl Error {
+    /// Whether the error leaves the renderer unusable (a timeout or a lost device).
+    pub fn is_fatal(&self) -> bool {
+        matches!(
+            self,
+            Error::DeviceLost(_) | Error::Timeout(_) | Error::Lost(_)
+        )
+    }
+
+    pub(crate) fn vulkan(op: &'static str, result: vk::Result) -> Error {
+        Error::Vulkan {
+            op,
+            result: format!("{result}"),
+            code: result.as_raw(),
+        }
+    }
+
+    pub(crate) fn allocation(name: &str, cause: impl std::fmt::Display) -> Error {
+        Error::Allocation {
+            name: name.to_owned(),
+            cause: cause.to_string(),
+        }
+    }
 }
 
 /// `Result` with [`Error`].
@@ -87,7 +122,7 @@ impl<T> VkResultExt<T> for std::result::Result<T, vk::Result> {
         self.map_err(|result| match result {
             vk::Result::ERROR_DEVICE_LOST => Error::DeviceLost(op),
             vk::Result::TIMEOUT => Error::Timeout(op),
-            result => Error::Vulkan { op, result },
+            result => Error::vulkan(op, result),
         })
     }
 }

@@ -8,12 +8,17 @@
 //! use relief::{load_obj, FrameDesc, Renderer, RendererDesc};
 //!
 //! # fn main() -> relief::Result<()> {
-//! let mut renderer = Renderer::new(&RendererDesc::default())?;
 //! let scene = load_obj("model.obj".as_ref())?;
-//! let mesh = renderer.upload_mesh(&scene.mesh)?;
-//! let material = renderer.upload_material(&scene.material)?;
+//! // Decode the textures and make their mip chains before the device exists.
+//! let materials = scene
+//!     .materials
+//!     .iter()
+//!     .map(|m| m.prepare())
+//!     .collect::<relief::Result<Vec<_>>>()?;
+//! let mut renderer = Renderer::new(&RendererDesc::default())?;
+//! let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &materials.iter().collect::<Vec<_>>())?;
 //! let frame = FrameDesc {
-//!     draw: Some((mesh, material)),
+//!     draws: scene.draws(meshes[0], &materials), // one draw per material
 //!     ..FrameDesc::framing(&scene.mesh, 512, 512)
 //! };
 //! let image = renderer.render(&frame)?; // an image::RgbaImage
@@ -25,22 +30,31 @@
 //! Modules: [`scene`] is plain data (meshes, materials, OBJ loading, camera) with no Vulkan;
 //! `gpu` is the Vulkan layer; [`Renderer`] ties them together; [`compare`] measures images.
 
+#[cfg(feature = "measure")]
 pub mod chart;
+#[cfg(feature = "measure")]
 pub mod compare;
 mod error;
 mod gpu;
 mod method;
+mod method_table;
 mod renderer;
 pub mod scene;
+#[cfg(feature = "measure")]
 pub mod stability;
+#[cfg(feature = "measure")]
 pub mod study;
 
 pub use error::{Error, Result};
 pub use gpu::context::{list_devices, DeviceInfo, ValidationLog, LOADER_ENV};
 pub use method::Method;
 pub use renderer::{
-    DeviceSelector, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Renderer, RendererDesc,
+    DeviceSelector, Draw, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Pending, Renderer,
+    RendererDesc,
 };
-pub use scene::{default_scene, load_obj, Camera, Light, LoadedObj, MaterialDesc, Mesh, NormalY};
+pub use scene::{
+    default_scene, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh, NormalY,
+    PreparedMaterial,
+};
 /// The versions of `glam` and `image` in relief's API (`Mat4`, `Vec3`, `RgbaImage`).
 pub use {glam, image};

@@ -1,8 +1,9 @@
-//! Shading methods: where the shading normal comes from. One enum; each maps to a value of the
-//! shaders' `shadingMethod` uniform (and `useNormalTexture`), so adding one touches the shader,
-//! this file and nothing else.
+//! Shading methods: where the shading normal comes from. One enum over the one table in
+//! `method_table.rs`, which `build.rs` also reads to compile a shader variant per method.
 
 use std::{fmt, str::FromStr};
+
+use crate::method_table::{MethodRow, METHOD_TABLE};
 
 /// How a frame is shaded.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -40,39 +41,41 @@ impl Method {
         Method::LessonModelView,
     ];
 
+    fn row(self) -> &'static MethodRow {
+        // `ALL` and `METHOD_TABLE` list the methods in the same order (checked below).
+        &METHOD_TABLE[self as usize]
+    }
+
     /// The method's name on the command line and in CSV files.
     pub fn name(self) -> &'static str {
-        match self {
-            Method::Vertex => "vertex",
-            Method::Fragment => "fragment",
-            Method::Tangent => "tangent",
-            Method::Derivative => "derivative",
-            Method::Geometry => "geometry",
-            Method::Lesson => "lesson",
-            Method::LessonModelView => "lesson-mv",
-        }
+        self.row().name
     }
 
     /// Whether the method samples the normal map (the lesson's `useNormalTexture`).
     pub fn uses_normal_map(self) -> bool {
-        matches!(
-            self,
-            Method::Tangent | Method::Derivative | Method::Lesson | Method::LessonModelView
-        )
+        self.row().uses_normal_map
     }
 
-    /// The value of the shaders' `shadingMethod` uniform.
+    /// The shaders' method code (`FIXED_METHOD`, `shadingMethod`).
     pub(crate) fn shader_code(self) -> u32 {
-        match self {
-            Method::Vertex => 0,
-            Method::Fragment | Method::Geometry => 1,
-            Method::Tangent => 2,
-            Method::Derivative => 3,
-            Method::Lesson => 4,
-            Method::LessonModelView => 5,
-        }
+        self.row().code
+    }
+
+    /// The method's colour in charts, sRGB.
+    pub fn chart_color(self) -> [u8; 3] {
+        self.row().color
     }
 }
+
+// The enum and the table must agree: each variant's discriminant is its row.
+const _: () = {
+    let mut i = 0;
+    while i < Method::ALL.len() {
+        assert!(Method::ALL[i] as usize == i);
+        i += 1;
+    }
+    assert!(Method::ALL.len() == METHOD_TABLE.len());
+};
 
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -90,5 +93,18 @@ impl FromStr for Method {
                 let names: Vec<_> = Method::ALL.iter().map(|m| m.name()).collect();
                 format!("unknown method {text:?}; one of {}", names.join(", "))
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_follow_the_table() {
+        for (method, row) in Method::ALL.iter().zip(&METHOD_TABLE) {
+            assert_eq!(method.name(), row.name);
+            assert_eq!(method.name().parse::<Method>(), Ok(*method));
+        }
     }
 }

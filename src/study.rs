@@ -11,14 +11,14 @@
 
 use std::{fmt::Write as _, path::Path, time::Instant};
 
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use image::RgbaImage;
 
 use crate::{
     compare,
     error::{Error, Result},
     scene::{analytic::Surface, Camera, Light, MaterialDesc, Mesh, TextureSource},
-    FrameDesc, MeasuredFrame, Method, Renderer,
+    Draw, FrameDesc, MeasuredFrame, Method, Renderer,
 };
 
 /// The CSV header, exactly.
@@ -184,14 +184,11 @@ pub fn frame(width: u32, height: u32) -> FrameDesc {
             near: 0.5,
             far: 8.0,
         },
-        light: Light {
-            direction: Vec3::new(-0.6, -0.2, 0.75),
-            color: Vec3::ONE,
-            ambient: Vec3::splat(0.06),
-        },
-        model: Mat4::IDENTITY,
+        lights: vec![Light::directional(Vec3::new(-0.6, -0.2, 0.75), Vec3::ONE)],
+        ambient: Vec3::splat(0.06),
         method: Method::Tangent,
-        draw: None,
+        samples: 1,
+        draws: Vec::new(),
     }
 }
 
@@ -248,7 +245,8 @@ fn coverage(measured: &MeasuredFrame) -> Vec<bool> {
 
 /// Angular errors (degrees) of the shading normal against the exact one, per covered pixel.
 pub fn normal_errors(scene: Surface, frame: &FrameDesc, measured: &MeasuredFrame) -> Vec<f32> {
-    let view = frame.camera.view() * frame.model;
+    // The study draws every surface where it was modelled (identity model matrix).
+    let view = frame.camera.view();
     let normal_matrix = glam::Mat3::from_mat4(view.inverse().transpose());
     measured
         .positions
@@ -286,7 +284,7 @@ fn draw_and_time(
     };
     let frame = FrameDesc {
         method: config.method,
-        draw: Some((mesh_handle, material_handle)),
+        draws: vec![Draw::new(mesh_handle, material_handle)],
         ..frame(plan.width, plan.height)
     };
     let result = (|| {

@@ -315,15 +315,23 @@ fn tinyobjloader_models_render_or_fail_cleanly() {
         let outcome =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> relief::Result<()> {
                 let obj = relief::load_obj(path)?;
-                let mesh = renderer.upload_mesh(&obj.mesh)?;
-                let material = renderer.upload_material(&obj.material)?;
+                let prepared = obj
+                    .materials
+                    .iter()
+                    .map(|m| m.prepare())
+                    .collect::<relief::Result<Vec<_>>>()?;
+                let prepared: Vec<_> = prepared.iter().collect();
+                let (meshes, materials) = renderer.upload_scene(&[&obj.mesh], &prepared)?;
                 let frame = relief::FrameDesc {
-                    draw: Some((mesh, material)),
+                    draws: obj.draws(meshes[0], &materials),
                     ..relief::FrameDesc::framing(&obj.mesh, 48, 48)
                 };
                 renderer.render(&frame)?;
-                renderer.destroy_mesh(mesh)?;
-                renderer.destroy_material(material)
+                renderer.destroy_mesh(meshes[0])?;
+                for material in materials {
+                    renderer.destroy_material(material)?;
+                }
+                Ok(())
             }));
         match outcome {
             Ok(Ok(())) => rendered += 1,

@@ -98,9 +98,11 @@ fn frames_are_deterministic_within_a_process() {
     let mut renderer = common::renderer();
     let scene = relief::default_scene().expect("default scene");
     let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
-    let material = renderer.upload_material(&scene.material).expect("material");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
     let frame = relief::FrameDesc {
-        draw: Some((mesh, material)),
+        draws: vec![relief::Draw::new(mesh, material)],
         ..relief::FrameDesc::framing(&scene.mesh, 200, 150)
     };
     let first = renderer.render(&frame).expect("render");

@@ -22,17 +22,17 @@ fn bump_map(size: u32) -> RgbaImage {
 fn flat_normal_map_matches_no_normal_map() {
     let mut renderer = common::renderer();
     let scene = relief::default_scene().expect("default scene");
-    let mut material = scene.material.clone();
+    let mut material = scene.materials[0].clone();
     material.normal_map = Some(common::pixels("flat", RgbaImage::from_pixel(16, 16, FLAT)));
     let frame = relief::FrameDesc::framing(&scene.mesh, 256, 256);
-    let on = common::render(&mut renderer, &scene.mesh, &material, frame);
+    let on = common::render(&mut renderer, &scene.mesh, &material, frame.clone());
     let off = common::render(
         &mut renderer,
         &scene.mesh,
         &material,
         relief::FrameDesc {
             method: relief::Method::Fragment,
-            ..frame
+            ..frame.clone()
         },
     );
     // 128 decodes to +0.0039, a 0.3° tilt: at most 2/255 anywhere. An sRGB-decoded map tilts

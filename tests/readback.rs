@@ -23,7 +23,7 @@ fn clear_colour_reads_back_exactly_at_odd_sizes() {
             width,
             height,
             background,
-            ..base
+            ..base.clone()
         };
         let image = renderer.render(&frame).expect("render a clear frame");
         assert_eq!(image.dimensions(), (width, height));

@@ -132,8 +132,8 @@ fn tangent_and_derivative_agree_on_a_plane() {
         let measured = renderer
             .render_measured(&relief::FrameDesc {
                 method,
-                draw: Some((mesh, material)),
-                ..frame
+                draws: vec![relief::Draw::new(mesh, material)],
+                ..frame.clone()
             })
             .expect("render");
         normals.push(measured.normals);

@@ -49,10 +49,7 @@ impl Buffer {
             Err(source) => {
                 // SAFETY: raw is unused and has no memory bound.
                 unsafe { context.device.destroy_buffer(raw, None) };
-                return Err(Error::Allocation {
-                    name: desc.name.to_owned(),
-                    cause: source,
-                });
+                return Err(Error::allocation(desc.name, source));
             }
         };
         let buffer = Buffer {
@@ -68,7 +65,8 @@ impl Buffer {
                 .bind_buffer_memory(raw, allocation.memory(), allocation.offset())
         };
         if let Err(result) = bound {
-            buffer.destroy(context);
+            // SAFETY: the buffer was never used by a command buffer.
+            unsafe { buffer.destroy(context) };
             return Err(result).during("vkBindBufferMemory");
         }
         context.set_name(raw, desc.name);
@@ -92,8 +90,12 @@ impl Buffer {
             .map(|s| &mut s[..size])
     }
 
-    /// Destroys the buffer and frees its memory. The GPU must be done with it.
-    pub fn destroy(mut self, context: &mut Context) {
+    /// Destroys the buffer and frees its memory.
+    ///
+    /// # Safety
+    /// The GPU must be done with the buffer: every submission that used it has completed (its
+    /// fence signalled and was waited on), and no command buffer still to be submitted uses it.
+    pub unsafe fn destroy(mut self, context: &mut Context) {
         // SAFETY: the caller guarantees no pending GPU work uses the buffer.
         unsafe { context.device.destroy_buffer(self.raw, None) };
         if let Some(allocation) = self.allocation.take() {

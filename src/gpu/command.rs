@@ -1,15 +1,13 @@
 //! Command recording and submission, and the one place barriers are written.
 //!
-//! relief keeps one command buffer and one fence: every submission (an upload or a frame) is
-//! recorded, submitted with the fence and waited on before the next. No `vkDeviceWaitIdle`.
+//! A `Commands` is one command buffer with the fence that tells when its last submission is
+//! done. The renderer keeps one for uploads (submitted and waited on at once) and one per frame
+//! slot (submitted, waited on later). No `vkDeviceWaitIdle` except at teardown.
 
 use ash::vk;
 
 use super::context::Context;
 use crate::error::{Result, VkResultExt};
-
-/// How long a submission may take before it is reported as a hang instead of waited on forever.
-const FENCE_TIMEOUT_NS: u64 = 60_000_000_000;
 
 /// A reusable command buffer with the fence that tells when its work is done.
 pub struct Commands {
@@ -21,7 +19,7 @@ pub struct Commands {
 impl Commands {
     /// # Errors
     /// A failed pool, buffer or fence creation.
-    pub fn create(context: &Context) -> Result<Self> {
+    pub fn create(context: &Context, name: &str) -> Result<Self> {
         let device = &context.device;
         let pool_info = vk::CommandPoolCreateInfo::default()
             .queue_family_index(context.queue_family)
@@ -42,8 +40,9 @@ impl Commands {
         });
         match fence {
             Ok((buffer, fence)) => {
-                context.set_name(pool, "command pool");
-                context.set_name(fence, "submission fence");
+                context.set_name(pool, &format!("{name} command pool"));
+                context.set_name(buffer, &format!("{name} command buffer"));
+                context.set_name(fence, &format!("{name} fence"));
                 Ok(Commands {
                     pool,
                     buffer,
@@ -58,11 +57,15 @@ impl Commands {
         }
     }
 
-    /// Records `record` into the command buffer, submits it and waits for the fence.
+    /// Records `record` into the command buffer and submits it with the fence, without waiting.
+    ///
+    /// # Safety
+    /// The previous submission of this buffer must have completed (its fence waited on), and
+    /// every resource `record` uses must stay alive until this submission's fence signals.
     ///
     /// # Errors
-    /// A failed record, submit or wait; a wait over a minute is [`crate::Error::Timeout`].
-    pub fn submit_and_wait(
+    /// A failed record or submit.
+    pub unsafe fn submit(
         &self,
         context: &Context,
         what: &'static str,
@@ -71,25 +74,57 @@ impl Commands {
         let device = &context.device;
         let begin = vk::CommandBufferBeginInfo::default()
             .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-        // SAFETY: the previous submission's fence was waited on, so the buffer is not pending.
+        // SAFETY: the caller guarantees the buffer is not pending.
         unsafe { device.begin_command_buffer(self.buffer, &begin) }
             .during("vkBeginCommandBuffer")?;
         record(device, self.buffer);
         // SAFETY: the buffer is in the recording state.
         unsafe { device.end_command_buffer(self.buffer) }.during("vkEndCommandBuffer")?;
-        // SAFETY: the fence is unsignalled or was signalled by a completed submission.
+        // SAFETY: the fence's last submission completed (the caller's promise).
         unsafe { device.reset_fences(&[self.fence]) }.during("vkResetFences")?;
         let buffers = [self.buffer];
         let submit = vk::SubmitInfo::default().command_buffers(&buffers);
         // SAFETY: the queue is only used from `&mut Renderer`, so access is externally synchronised.
-        unsafe { device.queue_submit(context.queue, &[submit], self.fence) }.during(what)?;
-        // SAFETY: the fence belongs to this device.
-        unsafe { device.wait_for_fences(&[self.fence], true, FENCE_TIMEOUT_NS) }.during(what)
+        unsafe { device.queue_submit(context.queue, &[submit], self.fence) }.during(what)
     }
 
-    /// Destroys the fence and the pool (and with it the command buffer). The GPU must be idle.
-    pub fn destroy(&self, context: &Context) {
-        // SAFETY: every submission was waited on; nothing is pending.
+    /// Waits for the last submission's fence, at most the context's fence timeout.
+    ///
+    /// # Errors
+    /// [`crate::Error::Timeout`] when the fence did not signal in time, `DeviceLost`, or a
+    /// failed wait.
+    pub fn wait(&self, context: &Context, what: &'static str) -> Result<()> {
+        let timeout = u64::try_from(context.fence_timeout.as_nanos()).unwrap_or(u64::MAX);
+        // SAFETY: the fence belongs to this device.
+        unsafe { context.device.wait_for_fences(&[self.fence], true, timeout) }.during(what)
+    }
+
+    /// Records, submits and waits: for uploads.
+    ///
+    /// # Safety
+    /// As [`Commands::submit`]; on an error the submission may still be pending, so the
+    /// resources it uses must then be kept until the device is idle.
+    ///
+    /// # Errors
+    /// As [`Commands::submit`] and [`Commands::wait`].
+    pub unsafe fn submit_and_wait(
+        &self,
+        context: &Context,
+        what: &'static str,
+        record: impl FnOnce(&ash::Device, vk::CommandBuffer),
+    ) -> Result<()> {
+        // SAFETY: the caller's promise, passed on.
+        unsafe { self.submit(context, what, record) }?;
+        self.wait(context, what)
+    }
+
+    /// Destroys the fence and the pool (and with it the command buffer).
+    ///
+    /// # Safety
+    /// No submission of this buffer may be pending (the device is idle, or its fence was
+    /// waited on).
+    pub unsafe fn destroy(&self, context: &Context) {
+        // SAFETY: the caller guarantees nothing is pending.
         unsafe { context.device.destroy_fence(self.fence, None) };
         // SAFETY: as above; the buffer is freed with its pool.
         unsafe { context.device.destroy_command_pool(self.pool, None) };

@@ -123,7 +123,15 @@ pub struct Context {
     pub(crate) timestamp_valid_bits: u32,
     debug_names: Option<ash::ext::debug_utils::Device>,
     allocator: ManuallyDrop<Allocator>,
+    /// How long a fence wait may take before it is reported as [`Error::Timeout`].
+    pub(crate) fence_timeout: std::time::Duration,
+    /// Set when the device was lost: `Drop` then leaks the device, the allocator and the
+    /// instance on purpose instead of destroying objects a lost device may still use.
+    pub(crate) leak_on_drop: bool,
 }
+
+/// The fence timeout a context starts with: a frame or upload that takes longer has hung.
+pub const DEFAULT_FENCE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
 
 /// Opens the Vulkan loader: `$RELIEF_VULKAN_LOADER` if set, else the system's `libvulkan.so.1`.
 fn load_entry() -> Result<ash::Entry> {
@@ -217,10 +225,7 @@ fn create_instance(
         vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
             Error::NoDevice(" (the Vulkan loader found no driver)".into())
         }
-        result => Error::Vulkan {
-            op: "vkCreateInstance",
-            result,
-        },
+        result => Error::vulkan("vkCreateInstance", result),
     })
 }
 
@@ -433,10 +438,7 @@ impl Context {
             buffer_device_address: false,
             allocation_sizes: Default::default(),
         })
-        .map_err(|source| Error::Allocation {
-            name: "allocator".into(),
-            cause: source,
-        })?;
+        .map_err(|source| Error::allocation("allocator", source))?;
         let debug_names = partial
             .messenger
             .is_some()
@@ -456,6 +458,8 @@ impl Context {
             timestamp_valid_bits,
             debug_names,
             allocator: ManuallyDrop::new(allocator),
+            fence_timeout: DEFAULT_FENCE_TIMEOUT,
+            leak_on_drop: false,
         })
     }
 
@@ -469,8 +473,14 @@ impl Context {
         Arc::clone(&self.log)
     }
 
-    pub(crate) fn instance(&self) -> &ash::Instance {
-        &self.instance
+    /// What the device can do with a format in optimal tiling.
+    pub(crate) fn optimal_features(&self, format: vk::Format) -> vk::FormatFeatureFlags {
+        // SAFETY: a plain query on the live instance's physical device.
+        unsafe {
+            self.instance
+                .get_physical_device_format_properties(self.physical_device, format)
+        }
+        .optimal_tiling_features
     }
 
     pub(crate) fn allocator(&mut self) -> &mut Allocator {
@@ -504,6 +514,15 @@ impl Drop for Context {
     /// reports any object still alive, VUID-vkDestroyDevice-device-00378); destroy the messenger,
     /// which must outlive the device to hear those reports; destroy the instance.
     fn drop(&mut self) {
+        if self.leak_on_drop {
+            // A lost device may still be using its objects; destroying them is not worth the
+            // risk in a process that goes on. The validation log says so.
+            self.log.push(
+                "[relief] device lost: the device, its memory and the instance are leaked on purpose"
+                    .into(),
+            );
+            return;
+        }
         // SAFETY: the device is live; every submission's fence was waited on by its owner.
         if let Err(e) = unsafe { self.device.device_wait_idle() } {
             self.log

@@ -1,5 +1,6 @@
-//! The offscreen frame: colour and depth targets, optional float normal and position targets,
-//! host-visible readback buffers, and the recording of one frame (clear, draw, copy back).
+//! The offscreen frame: colour and depth targets (multisampled ones resolved into the
+//! single-sample colour target), optional float normal and position targets, host-visible
+//! readback buffers, and the recording of one frame (clear, draws, resolve, copy back).
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -28,205 +29,286 @@ pub const DEPTH_FORMATS: [vk::Format; 3] = [
     vk::Format::D16_UNORM,
 ];
 
-/// An image with the host-visible buffer it is copied into.
+/// What a render target is made for: frames of equal keys share one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TargetKey {
+    pub width: u32,
+    pub height: u32,
+    pub samples: vk::SampleCountFlags,
+    /// With the float normal and position targets.
+    pub aux: bool,
+}
+
+fn attachment(
+    context: &mut Context,
+    name: &str,
+    key: &TargetKey,
+    format: vk::Format,
+    samples: vk::SampleCountFlags,
+    usage: vk::ImageUsageFlags,
+) -> Result<Image> {
+    let aspect = if DEPTH_FORMATS.contains(&format) {
+        vk::ImageAspectFlags::DEPTH
+    } else {
+        vk::ImageAspectFlags::COLOR
+    };
+    Image::create(
+        context,
+        &ImageDesc {
+            name,
+            width: key.width,
+            height: key.height,
+            format,
+            usage,
+            aspect,
+            mip_levels: 1,
+            samples,
+        },
+    )
+}
+
+/// A colour target with the host-visible buffer it is copied into.
 pub struct ReadbackImage {
+    /// Single-sample: copied to the readback buffer.
     pub image: Image,
-    pub readback: Buffer,
+    /// Drawn into and resolved into `image` when the frame is multisampled.
+    multisampled: Option<Image>,
+    /// `None` only while `create` runs.
+    readback: Option<Buffer>,
 }
 
 impl ReadbackImage {
+    /// A single-sample image to copy from and, with `samples` > 1, the multisampled image
+    /// drawn into and resolved into it.
     fn create(
         context: &mut Context,
         name: &str,
-        width: u32,
-        height: u32,
+        key: &TargetKey,
         format: vk::Format,
         bytes_per_pixel: u64,
     ) -> Result<Self> {
-        let image = Image::create(
-            context,
-            &ImageDesc {
-                name,
-                width,
-                height,
+        let single = vk::SampleCountFlags::TYPE_1;
+        let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC;
+        let image = attachment(context, name, key, format, single, usage)?;
+        let mut target = ReadbackImage {
+            image,
+            multisampled: None,
+            readback: None,
+        };
+        if key.samples != single {
+            match attachment(
+                context,
+                &format!("{name}, multisampled"),
+                key,
                 format,
-                usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
-                aspect: vk::ImageAspectFlags::COLOR,
-                mip_levels: 1,
-            },
-        )?;
+                key.samples,
+                vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
+            ) {
+                Ok(image) => target.multisampled = Some(image),
+                Err(e) => {
+                    // SAFETY: nothing was submitted that uses the target.
+                    unsafe { target.destroy(context) };
+                    return Err(e);
+                }
+            }
+        }
         let readback = Buffer::create(
             context,
             &BufferDesc {
                 name: &format!("{name} readback"),
-                size: u64::from(width) * u64::from(height) * bytes_per_pixel,
+                size: u64::from(key.width) * u64::from(key.height) * bytes_per_pixel,
                 usage: vk::BufferUsageFlags::TRANSFER_DST,
                 location: MemoryLocation::GpuToCpu,
             },
         );
         match readback {
-            Ok(readback) => Ok(ReadbackImage { image, readback }),
+            Ok(readback) => {
+                target.readback = Some(readback);
+                Ok(target)
+            }
             Err(e) => {
-                image.destroy(context);
+                // SAFETY: nothing was submitted that uses the target.
+                unsafe { target.destroy(context) };
                 Err(e)
             }
         }
     }
 
-    fn destroy(self, context: &mut Context) {
-        self.image.destroy(context);
-        self.readback.destroy(context);
+    /// The host-visible copy of the image.
+    pub fn readback(&self) -> &Buffer {
+        self.readback
+            .as_ref()
+            .expect("ReadbackImage::create returns only complete targets")
+    }
+
+    /// The image the draws write: the multisampled one when there is one.
+    fn drawn(&self) -> &Image {
+        self.multisampled.as_ref().unwrap_or(&self.image)
+    }
+
+    /// # Safety
+    /// No pending submission may use the images or the buffer.
+    unsafe fn destroy(self, context: &mut Context) {
+        // SAFETY: the caller's promise, for each part.
+        unsafe {
+            self.image.destroy(context);
+            if let Some(image) = self.multisampled {
+                image.destroy(context);
+            }
+            if let Some(readback) = self.readback {
+                readback.destroy(context);
+            }
+        }
     }
 }
 
-/// Colour and depth targets of one size, the float targets when measuring, and readbacks.
+/// Colour and depth targets of one key, the float targets when measuring, and readbacks.
 pub struct RenderTarget {
+    pub key: TargetKey,
     pub color: ReadbackImage,
-    pub depth: Image,
+    /// `None` only while `create` runs.
+    depth: Option<Image>,
     /// Shading normal and object position, RGBA32F, for measurement.
-    pub aux: Option<[ReadbackImage; 2]>,
+    pub aux: Vec<ReadbackImage>,
 }
 
 impl RenderTarget {
     /// # Errors
     /// A failed image or buffer creation.
-    pub fn create(
-        context: &mut Context,
-        width: u32,
-        height: u32,
-        depth_format: vk::Format,
-        with_aux: bool,
-    ) -> Result<Self> {
+    pub fn create(context: &mut Context, key: TargetKey, depth_format: vk::Format) -> Result<Self> {
         let color = ReadbackImage::create(
             context,
             "colour target",
-            width,
-            height,
+            &key,
             COLOR_FORMAT,
             BYTES_PER_PIXEL,
         )?;
-        let depth = Image::create(
-            context,
-            &ImageDesc {
-                name: "depth target",
-                width,
-                height,
-                format: depth_format,
-                usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-                aspect: vk::ImageAspectFlags::DEPTH,
-                mip_levels: 1,
-            },
-        );
-        let mut target = match depth {
-            Ok(depth) => RenderTarget {
-                color,
-                depth,
-                aux: None,
-            },
-            Err(e) => {
-                color.destroy(context);
-                return Err(e);
-            }
+        let mut target = RenderTarget {
+            key,
+            color,
+            depth: None,
+            aux: Vec::new(),
         };
-        if with_aux {
-            let aux = ReadbackImage::create(
+        let made = (|| {
+            target.depth = Some(attachment(
                 context,
-                "normal target",
-                width,
-                height,
-                AUX_FORMAT,
-                AUX_BYTES_PER_PIXEL,
-            )
-            .and_then(|normal| {
-                match ReadbackImage::create(
-                    context,
-                    "position target",
-                    width,
-                    height,
-                    AUX_FORMAT,
-                    AUX_BYTES_PER_PIXEL,
-                ) {
-                    Ok(position) => Ok([normal, position]),
-                    Err(e) => {
-                        normal.destroy(context);
-                        Err(e)
-                    }
-                }
-            });
-            match aux {
-                Ok(aux) => target.aux = Some(aux),
-                Err(e) => {
-                    target.destroy(context);
-                    return Err(e);
+                "depth target",
+                &key,
+                depth_format,
+                key.samples,
+                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+            )?);
+            if key.aux {
+                for name in ["normal target", "position target"] {
+                    let aux = ReadbackImage::create(
+                        context,
+                        name,
+                        &key,
+                        AUX_FORMAT,
+                        AUX_BYTES_PER_PIXEL,
+                    )?;
+                    target.aux.push(aux);
                 }
             }
+            Ok(())
+        })();
+        match made {
+            Ok(()) => Ok(target),
+            Err(e) => {
+                // SAFETY: nothing was submitted that uses the target.
+                unsafe { target.destroy(context) };
+                Err(e)
+            }
         }
-        Ok(target)
     }
 
-    pub fn width(&self) -> u32 {
-        self.color.image.width
-    }
-
-    pub fn height(&self) -> u32 {
-        self.color.image.height
-    }
-
-    /// Destroys every image and buffer. The GPU must be done with them.
-    pub fn destroy(self, context: &mut Context) {
-        self.color.destroy(context);
-        self.depth.destroy(context);
-        for aux in self.aux.into_iter().flatten() {
-            aux.destroy(context);
+    /// Destroys every image and buffer.
+    ///
+    /// # Safety
+    /// No pending submission may use the target (its frame's fence was waited on).
+    pub unsafe fn destroy(self, context: &mut Context) {
+        // SAFETY: the caller's promise, for each part.
+        unsafe {
+            self.color.destroy(context);
+            if let Some(depth) = self.depth {
+                depth.destroy(context);
+            }
+            for aux in self.aux {
+                aux.destroy(context);
+            }
         }
+    }
+
+    fn depth(&self) -> &Image {
+        self.depth
+            .as_ref()
+            .expect("RenderTarget::create returns only complete targets")
     }
 
     fn color_images(&self) -> impl Iterator<Item = &ReadbackImage> {
-        std::iter::once(&self.color).chain(self.aux.iter().flatten())
+        std::iter::once(&self.color).chain(&self.aux)
     }
 }
 
-/// One indexed draw with its bound resources.
+/// One indexed draw: its material's set, its buffers, its index range, and its slot in the
+/// frame's draw buffer (the push constant).
 pub struct DrawCall {
-    /// A pipeline of `MeshPipeline` matching the target's attachments.
-    pub pipeline: vk::Pipeline,
-    pub layout: vk::PipelineLayout,
-    pub descriptor_set: vk::DescriptorSet,
+    pub material_set: vk::DescriptorSet,
     pub vertex_buffer: vk::Buffer,
     pub index_buffer: vk::Buffer,
+    pub first_index: u32,
     pub index_count: u32,
+    pub draw_index: u32,
 }
 
-/// Records a whole frame: clear to `clear` (linear RGBA), draw, copy every target to its
-/// readback buffer. With `timestamps`, queries 0 and 1 bracket the rendering.
-pub fn record_frame(
-    device: &ash::Device,
-    cmd: vk::CommandBuffer,
-    target: &RenderTarget,
-    clear: [f32; 4],
-    draw: Option<&DrawCall>,
-    timestamps: Option<vk::QueryPool>,
-) {
+/// Everything one frame's commands use.
+pub struct FrameCommands<'a> {
+    pub target: &'a RenderTarget,
+    /// Linear RGBA the colour target is cleared to.
+    pub clear: [f32; 4],
+    /// A pipeline of `MeshPipeline` matching the target's attachments and samples.
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    /// The slot's frame set: frame uniforms and draw buffer.
+    pub frame_set: vk::DescriptorSet,
+    pub draws: &'a [DrawCall],
+    /// Queries 0 and 1 bracket the rendering when given.
+    pub timestamps: Option<vk::QueryPool>,
+}
+
+/// Records a whole frame: clear, draw, resolve (multisampled), copy every target to its
+/// readback buffer.
+pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameCommands<'_>) {
     use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    let target = frame.target;
     let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
-    // The previous frame copied the colour targets and wrote the depth target: wait on both
-    // before this frame's clears (write-after-read and write-after-write hazards).
-    let mut to_attachment: Vec<ImageBarrier> = target
-        .color_images()
-        .map(|color| ImageBarrier {
-            image: color.image.raw,
-            range: color.image.all_levels(),
-            old_layout: L::UNDEFINED,
-            new_layout: L::COLOR_ATTACHMENT_OPTIMAL,
-            src_stage: S::COPY,
-            src_access: A::NONE,
-            dst_stage: S::COLOR_ATTACHMENT_OUTPUT,
-            dst_access: A::COLOR_ATTACHMENT_WRITE,
-        })
-        .collect();
-    to_attachment.push(ImageBarrier {
-        image: target.depth.raw,
-        range: target.depth.all_levels(),
+    let to_attachment = |image: &Image| ImageBarrier {
+        image: image.raw,
+        range: image.all_levels(),
+        old_layout: L::UNDEFINED,
+        new_layout: L::COLOR_ATTACHMENT_OPTIMAL,
+        // The previous frame on this target copied from it (write-after-read).
+        src_stage: S::COPY,
+        src_access: A::NONE,
+        dst_stage: S::COLOR_ATTACHMENT_OUTPUT,
+        dst_access: A::COLOR_ATTACHMENT_WRITE,
+    };
+    let mut barriers: Vec<ImageBarrier> = Vec::new();
+    for color in target.color_images() {
+        barriers.push(to_attachment(&color.image));
+        if let Some(multisampled) = &color.multisampled {
+            barriers.push(ImageBarrier {
+                // The previous frame resolved from it (write-after-write on the attachment).
+                src_stage: S::COLOR_ATTACHMENT_OUTPUT,
+                src_access: A::COLOR_ATTACHMENT_WRITE,
+                ..to_attachment(multisampled)
+            });
+        }
+    }
+    let depth = target.depth();
+    barriers.push(ImageBarrier {
+        image: depth.raw,
+        range: depth.all_levels(),
         old_layout: L::UNDEFINED,
         new_layout: L::DEPTH_ATTACHMENT_OPTIMAL,
         src_stage: depth_tests,
@@ -234,8 +316,8 @@ pub fn record_frame(
         dst_stage: depth_tests,
         dst_access: A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
     });
-    barrier(device, cmd, &to_attachment, &[]);
-    if let Some(pool) = timestamps {
+    barrier(device, cmd, &barriers, &[]);
+    if let Some(pool) = frame.timestamps {
         // SAFETY: outside any rendering scope; the pool has two queries and the previous
         // frame's results were read after its fence.
         unsafe {
@@ -244,26 +326,35 @@ pub fn record_frame(
         }
     }
     let extent = vk::Extent2D {
-        width: target.width(),
-        height: target.height(),
+        width: target.key.width,
+        height: target.key.height,
     };
     let color_attachments: Vec<_> = target
         .color_images()
         .enumerate()
         .map(|(i, color)| {
-            let value = if i == 0 { clear } else { [0.0; 4] };
-            vk::RenderingAttachmentInfo::default()
-                .image_view(color.image.view)
+            let value = if i == 0 { frame.clear } else { [0.0; 4] };
+            let info = vk::RenderingAttachmentInfo::default()
+                .image_view(color.drawn().view)
                 .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
                 .load_op(vk::AttachmentLoadOp::CLEAR)
-                .store_op(vk::AttachmentStoreOp::STORE)
                 .clear_value(vk::ClearValue {
                     color: vk::ClearColorValue { float32: value },
-                })
+                });
+            match &color.multisampled {
+                // The samples are averaged into the single-sample image at the end of
+                // rendering; they need not be stored.
+                Some(_) => info
+                    .store_op(vk::AttachmentStoreOp::DONT_CARE)
+                    .resolve_mode(vk::ResolveModeFlags::AVERAGE)
+                    .resolve_image_view(color.image.view)
+                    .resolve_image_layout(L::COLOR_ATTACHMENT_OPTIMAL),
+                None => info.store_op(vk::AttachmentStoreOp::STORE),
+            }
         })
         .collect();
     let depth_attachment = vk::RenderingAttachmentInfo::default()
-        .image_view(target.depth.view)
+        .image_view(depth.view)
         .image_layout(L::DEPTH_ATTACHMENT_OPTIMAL)
         .load_op(vk::AttachmentLoadOp::CLEAR)
         .store_op(vk::AttachmentStoreOp::DONT_CARE)
@@ -280,15 +371,16 @@ pub fn record_frame(
         .depth_attachment(&depth_attachment);
     // SAFETY: the command buffer is recording and the attachments are in the layouts named.
     unsafe { device.cmd_begin_rendering(cmd, &rendering) };
-    if let Some(draw) = draw {
-        record_draw(device, cmd, extent, draw);
+    if !frame.draws.is_empty() {
+        record_draws(device, cmd, extent, frame);
     }
     // SAFETY: rendering was begun above in this command buffer.
     unsafe { device.cmd_end_rendering(cmd) };
-    if let Some(pool) = timestamps {
+    if let Some(pool) = frame.timestamps {
         // SAFETY: query 1 was reset above and is written once.
         unsafe { device.cmd_write_timestamp2(cmd, S::ALL_GRAPHICS, pool, 1) };
     }
+    // The resolve is part of the colour attachment output stage (and writes), like the draws.
     let to_transfer: Vec<ImageBarrier> = target
         .color_images()
         .map(|color| ImageBarrier {
@@ -306,19 +398,20 @@ pub fn record_frame(
     let mut to_host = Vec::new();
     for color in target.color_images() {
         let region = color.image.level0_copy();
+        let readback = color.readback();
         // SAFETY: the image is in TRANSFER_SRC_OPTIMAL; the buffer holds a whole tight copy.
         unsafe {
             device.cmd_copy_image_to_buffer(
                 cmd,
                 color.image.raw,
                 L::TRANSFER_SRC_OPTIMAL,
-                color.readback.raw,
+                readback.raw,
                 &[region],
             )
         };
         to_host.push(
             vk::BufferMemoryBarrier2::default()
-                .buffer(color.readback.raw)
+                .buffer(readback.raw)
                 .offset(0)
                 .size(vk::WHOLE_SIZE)
                 .src_stage_mask(S::COPY)
@@ -332,11 +425,13 @@ pub fn record_frame(
     barrier(device, cmd, &[], &to_host);
 }
 
-fn record_draw(
+/// Binds the pipeline and the frame set once, then per draw only what changes: the material
+/// set and the buffers when they differ from the previous draw's, and the draw index.
+fn record_draws(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     extent: vk::Extent2D,
-    draw: &DrawCall,
+    frame: &FrameCommands<'_>,
 ) {
     let viewport = vk::Viewport {
         x: 0.0,
@@ -346,22 +441,56 @@ fn record_draw(
         min_depth: 0.0,
         max_depth: 1.0,
     };
+    let graphics = vk::PipelineBindPoint::GRAPHICS;
     // SAFETY: the command buffer is inside a rendering scope compatible with the pipeline; the
-    // buffers and the descriptor set are live until the frame's fence signals.
+    // frame set is live until the frame's fence signals.
     unsafe {
-        device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, draw.pipeline);
+        device.cmd_bind_pipeline(cmd, graphics, frame.pipeline);
         device.cmd_set_viewport(cmd, 0, &[viewport]);
         device.cmd_set_scissor(cmd, 0, &[extent.into()]);
         device.cmd_bind_descriptor_sets(
             cmd,
-            vk::PipelineBindPoint::GRAPHICS,
-            draw.layout,
-            0,
-            &[draw.descriptor_set],
+            graphics,
+            frame.layout,
+            crate::gpu::pipeline::FRAME_SET,
+            &[frame.frame_set],
             &[],
         );
-        device.cmd_bind_vertex_buffers(cmd, 0, &[draw.vertex_buffer], &[0]);
-        device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
-        device.cmd_draw_indexed(cmd, draw.index_count, 1, 0, 0, 0);
+    }
+    let mut bound_material = vk::DescriptorSet::null();
+    let mut bound_vertices = vk::Buffer::null();
+    let mut bound_indices = vk::Buffer::null();
+    for draw in frame.draws {
+        // SAFETY: as above; the material set and the buffers are live until the frame's fence
+        // signals (the renderer does not destroy them while a frame is in flight).
+        unsafe {
+            if draw.material_set != bound_material {
+                device.cmd_bind_descriptor_sets(
+                    cmd,
+                    graphics,
+                    frame.layout,
+                    crate::gpu::pipeline::MATERIAL_SET,
+                    &[draw.material_set],
+                    &[],
+                );
+                bound_material = draw.material_set;
+            }
+            if draw.vertex_buffer != bound_vertices {
+                device.cmd_bind_vertex_buffers(cmd, 0, &[draw.vertex_buffer], &[0]);
+                bound_vertices = draw.vertex_buffer;
+            }
+            if draw.index_buffer != bound_indices {
+                device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
+                bound_indices = draw.index_buffer;
+            }
+            device.cmd_push_constants(
+                cmd,
+                frame.layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                &draw.draw_index.to_le_bytes(),
+            );
+            device.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
+        }
     }
 }

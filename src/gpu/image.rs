@@ -19,6 +19,8 @@ pub struct ImageDesc<'a> {
     pub usage: vk::ImageUsageFlags,
     pub aspect: vk::ImageAspectFlags,
     pub mip_levels: u32,
+    /// Samples per pixel: 1 for textures and resolve targets, more for multisampled targets.
+    pub samples: vk::SampleCountFlags,
 }
 
 /// A 2D image in device memory with a view over all its mip levels.
@@ -46,7 +48,7 @@ impl Image {
             })
             .mip_levels(desc.mip_levels)
             .array_layers(1)
-            .samples(vk::SampleCountFlags::TYPE_1)
+            .samples(desc.samples)
             .tiling(vk::ImageTiling::OPTIMAL)
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
@@ -63,7 +65,8 @@ impl Image {
             allocation: None,
         };
         if let Err(e) = image.bind_and_view(context, desc) {
-            image.destroy(context);
+            // SAFETY: the image was never used by a command buffer.
+            unsafe { image.destroy(context) };
             return Err(e);
         }
         Ok(image)
@@ -81,10 +84,7 @@ impl Image {
                 linear: false,
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
             })
-            .map_err(|source| Error::Allocation {
-                name: desc.name.to_owned(),
-                cause: source,
-            })?;
+            .map_err(|source| Error::allocation(desc.name, source))?;
         let allocation = self.allocation.insert(allocation);
         // SAFETY: memory and offset come from an allocation made for these requirements.
         unsafe {
@@ -139,8 +139,12 @@ impl Image {
         }
     }
 
-    /// Destroys the view and the image and frees the memory. The GPU must be done with them.
-    pub fn destroy(mut self, context: &mut Context) {
+    /// Destroys the view and the image and frees the memory.
+    ///
+    /// # Safety
+    /// The GPU must be done with the image: every submission that used it has completed (its
+    /// fence signalled and was waited on), and no command buffer still to be submitted uses it.
+    pub unsafe fn destroy(mut self, context: &mut Context) {
         if self.view != vk::ImageView::null() {
             // SAFETY: the caller guarantees no pending GPU work uses the view.
             unsafe { context.device.destroy_image_view(self.view, None) };

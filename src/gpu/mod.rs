@@ -8,3 +8,4 @@ pub mod image;
 pub mod pipeline;
 pub mod shader;
 pub mod texture;
+pub mod upload;

@@ -1,26 +1,76 @@
-//! The mesh pipeline: descriptor set layout, pipeline layout and graphics pipeline, built once
-//! per renderer for its colour and depth formats, and the descriptor pool material sets come from.
+//! The mesh pipelines: descriptor set layouts (per frame, per material), the pipeline layout
+//! with the per-draw push constant, one graphics pipeline per (shader variant, sample count),
+//! each built on first use and kept, and the descriptor pool every set comes from.
 
-use std::mem::offset_of;
+use std::{collections::HashMap, mem::offset_of};
 
 use ash::vk;
 
-use super::{context::Context, shader};
+use super::{
+    context::Context,
+    shader::{self, layout::VERTEX_INPUTS},
+};
 use crate::{
     error::{Result, VkResultExt},
     scene::Vertex,
 };
 
-pub const UNIFORM_BINDING: u32 = 0;
-pub const SAMPLER_BINDING: u32 = 1;
-pub const ALBEDO_BINDING: u32 = 2;
-pub const NORMAL_BINDING: u32 = 3;
+/// Set 0, bound once per frame: the frame uniforms (lights) and the per-draw storage buffer.
+pub const FRAME_SET: u32 = 0;
+pub const FRAME_UNIFORM_BINDING: u32 = 0;
+pub const DRAW_BUFFER_BINDING: u32 = 1;
+/// Set 1, bound when the material changes: sampler, albedo, normal map.
+pub const MATERIAL_SET: u32 = 1;
+pub const SAMPLER_BINDING: u32 = 0;
+pub const ALBEDO_BINDING: u32 = 1;
+pub const NORMAL_BINDING: u32 = 2;
 
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
+/// The most frame slots (frames in flight) a renderer can have; each takes one frame set.
+pub const MAX_FRAME_SLOTS: u32 = 8;
+
+/// The vertex attributes: location, format, offset in `Vertex`, and the format's byte size.
+const VERTEX_ATTRIBUTES: [(u32, vk::Format, usize, u32); 4] = [
+    (
+        0,
+        vk::Format::R32G32B32_SFLOAT,
+        offset_of!(Vertex, position),
+        12,
+    ),
+    (
+        1,
+        vk::Format::R32G32B32_SFLOAT,
+        offset_of!(Vertex, normal),
+        12,
+    ),
+    (2, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv), 8),
+    // Four components: the handedness sign lives in w (a 3-component format would read 1).
+    (
+        3,
+        vk::Format::R32G32B32A32_SFLOAT,
+        offset_of!(Vertex, tangent),
+        16,
+    ),
+];
+
+// The shaders' inputs (measured by build.rs) must be what the attributes feed them, and the
+// attributes must tile `Vertex` exactly.
+const _: () = {
+    let mut i = 0;
+    let mut end = 0;
+    while i < VERTEX_ATTRIBUTES.len() {
+        assert!(VERTEX_ATTRIBUTES[i].0 as usize == i);
+        assert!(VERTEX_ATTRIBUTES[i].3 == VERTEX_INPUTS[i].1);
+        assert!(VERTEX_ATTRIBUTES[i].2 == end);
+        end += VERTEX_ATTRIBUTES[i].3 as usize;
+        i += 1;
+    }
+    assert!(end == size_of::<Vertex>());
+};
 
 /// Which shader variant a pipeline runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PipelineKind {
     /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use.
     Method(u32),
@@ -31,55 +81,42 @@ pub enum PipelineKind {
     Aux,
 }
 
-/// The graphics pipelines that draw meshes, each built on first use and kept, and the
-/// layouts and descriptor pool they share.
+/// The graphics pipelines that draw meshes and the layouts and descriptor pool they share.
 pub struct MeshPipeline {
-    /// Indexed by shader code (`Method::shader_code`). Null until first used.
-    methods: [vk::Pipeline; 6],
-    uniform_method: vk::Pipeline,
-    aux: vk::Pipeline,
+    pipelines: HashMap<(PipelineKind, vk::SampleCountFlags), vk::Pipeline>,
     color_format: vk::Format,
+    aux_format: vk::Format,
     depth_format: vk::Format,
     pub layout: vk::PipelineLayout,
-    pub set_layout: vk::DescriptorSetLayout,
+    pub frame_set_layout: vk::DescriptorSetLayout,
+    pub material_set_layout: vk::DescriptorSetLayout,
     pub descriptor_pool: vk::DescriptorPool,
-}
-
-fn vertex_attribute(
-    location: u32,
-    format: vk::Format,
-    offset: usize,
-) -> vk::VertexInputAttributeDescription {
-    vk::VertexInputAttributeDescription {
-        location,
-        binding: 0,
-        format,
-        offset: offset as u32,
-    }
 }
 
 impl MeshPipeline {
     /// # Errors
-    /// A failed layout, pool, shader module or pipeline creation.
+    /// A failed layout or pool creation.
     pub fn create(
         context: &Context,
         color_format: vk::Format,
+        aux_format: vk::Format,
         depth_format: vk::Format,
     ) -> Result<Self> {
         let mut pipeline = MeshPipeline {
-            methods: [vk::Pipeline::null(); 6],
-            uniform_method: vk::Pipeline::null(),
-            aux: vk::Pipeline::null(),
+            pipelines: HashMap::new(),
             color_format,
+            aux_format,
             depth_format,
             layout: vk::PipelineLayout::null(),
-            set_layout: vk::DescriptorSetLayout::null(),
+            frame_set_layout: vk::DescriptorSetLayout::null(),
+            material_set_layout: vk::DescriptorSetLayout::null(),
             descriptor_pool: vk::DescriptorPool::null(),
         };
         match pipeline.build(context) {
             Ok(()) => Ok(pipeline),
             Err(e) => {
-                pipeline.destroy(context);
+                // SAFETY: nothing was submitted that uses these objects.
+                unsafe { pipeline.destroy(context) };
                 Err(e)
             }
         }
@@ -88,53 +125,74 @@ impl MeshPipeline {
     fn build(&mut self, context: &Context) -> Result<()> {
         let device = &context.device;
         let fragment = vk::ShaderStageFlags::FRAGMENT;
-        let bindings = [
+        let both = vk::ShaderStageFlags::VERTEX | fragment;
+        let set_layout = |bindings: &[(u32, vk::DescriptorType, vk::ShaderStageFlags)]| {
+            let bindings: Vec<_> = bindings
+                .iter()
+                .map(|&(binding, kind, stages)| {
+                    vk::DescriptorSetLayoutBinding::default()
+                        .binding(binding)
+                        .descriptor_type(kind)
+                        .descriptor_count(1)
+                        .stage_flags(stages)
+                })
+                .collect();
+            let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+            // SAFETY: the device is live.
+            unsafe { device.create_descriptor_set_layout(&info, None) }
+                .during("vkCreateDescriptorSetLayout")
+        };
+        self.frame_set_layout = set_layout(&[
             (
-                UNIFORM_BINDING,
+                FRAME_UNIFORM_BINDING,
                 vk::DescriptorType::UNIFORM_BUFFER,
-                vk::ShaderStageFlags::VERTEX | fragment,
+                both,
             ),
+            (
+                DRAW_BUFFER_BINDING,
+                vk::DescriptorType::STORAGE_BUFFER,
+                both,
+            ),
+        ])?;
+        self.material_set_layout = set_layout(&[
             (SAMPLER_BINDING, vk::DescriptorType::SAMPLER, fragment),
             (ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE, fragment),
             (NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE, fragment),
-        ]
-        .map(|(binding, kind, stages)| {
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(binding)
-                .descriptor_type(kind)
-                .descriptor_count(1)
-                .stage_flags(stages)
-        });
-        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-        // SAFETY: the device is live.
-        self.set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) }
-            .during("vkCreateDescriptorSetLayout")?;
-        let set_layouts = [self.set_layout];
-        let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
-        // SAFETY: the set layout is live.
+        ])?;
+        let set_layouts = [self.frame_set_layout, self.material_set_layout];
+        // The draw's index into the draw buffer: the only state that changes per draw.
+        let push_constants = [vk::PushConstantRange {
+            stage_flags: both,
+            offset: 0,
+            size: size_of::<u32>() as u32,
+        }];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&set_layouts)
+            .push_constant_ranges(&push_constants);
+        // SAFETY: the set layouts are live.
         self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
             .during("vkCreatePipelineLayout")?;
         let pool_sizes = [
-            (vk::DescriptorType::UNIFORM_BUFFER, 1),
-            (vk::DescriptorType::SAMPLER, 1),
-            (vk::DescriptorType::SAMPLED_IMAGE, 2),
+            (vk::DescriptorType::UNIFORM_BUFFER, MAX_FRAME_SLOTS),
+            (vk::DescriptorType::STORAGE_BUFFER, MAX_FRAME_SLOTS),
+            (vk::DescriptorType::SAMPLER, MAX_MATERIALS),
+            (vk::DescriptorType::SAMPLED_IMAGE, 2 * MAX_MATERIALS),
         ]
-        .map(|(ty, per_set)| vk::DescriptorPoolSize {
+        .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
             ty,
-            descriptor_count: per_set * MAX_MATERIALS,
+            descriptor_count,
         });
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
-            .max_sets(MAX_MATERIALS)
+            .max_sets(MAX_MATERIALS + MAX_FRAME_SLOTS)
             .pool_sizes(&pool_sizes);
         // SAFETY: the device is live.
         self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
             .during("vkCreateDescriptorPool")?;
-
         Ok(())
     }
 
-    /// The pipeline of a kind, built the first time it is asked for.
+    /// The pipeline of a kind and sample count, built the first time it is asked for.
     ///
     /// # Errors
     /// A failed shader module or pipeline creation, or an unknown method code.
@@ -142,55 +200,63 @@ impl MeshPipeline {
         &mut self,
         context: &Context,
         kind: PipelineKind,
-        aux_format: vk::Format,
+        samples: vk::SampleCountFlags,
     ) -> Result<vk::Pipeline> {
+        if let Some(&pipeline) = self.pipelines.get(&(kind, samples)) {
+            return Ok(pipeline);
+        }
         let color = self.color_format;
-        let (slot, variant, formats): (&mut vk::Pipeline, _, Vec<vk::Format>) = match kind {
-            PipelineKind::Method(code) => {
-                let variant = shader::for_method(code).ok_or_else(|| {
-                    crate::Error::Unsupported(format!("no shader for method code {code}"))
-                })?;
-                let slot = &mut self.methods[code as usize];
-                (slot, variant, vec![color])
-            }
-            PipelineKind::UniformMethod => {
-                (&mut self.uniform_method, shader::MESH_UNIFORM, vec![color])
-            }
+        let (variant, formats) = match kind {
+            PipelineKind::Method(code) => (shader::for_method(code)?, vec![color]),
+            PipelineKind::UniformMethod => (shader::uniform_method()?, vec![color]),
             PipelineKind::Aux => (
-                &mut self.aux,
-                shader::MESH_AUX,
-                vec![color, aux_format, aux_format],
+                shader::aux()?,
+                vec![color, self.aux_format, self.aux_format],
             ),
         };
-        if *slot == vk::Pipeline::null() {
-            let built = build_variant(context, self.layout, self.depth_format, variant, &formats)?;
-            context.set_name(built, variant.name);
-            *slot = built;
-        }
-        Ok(*slot)
+        let targets = Targets {
+            color_formats: &formats,
+            depth_format: self.depth_format,
+            samples,
+        };
+        let built = build_variant(context, self.layout, &targets, variant)?;
+        context.set_name(built, variant.name);
+        self.pipelines.insert((kind, samples), built);
+        Ok(built)
     }
 
-    /// Destroys the pipeline, layouts and pool (freeing every material set). The GPU must be idle.
-    pub fn destroy(&self, context: &Context) {
+    /// Destroys the pipelines, layouts and pool (freeing every descriptor set).
+    ///
+    /// # Safety
+    /// No submission that uses a pipeline or a descriptor set may be pending.
+    pub unsafe fn destroy(&self, context: &Context) {
         let device = &context.device;
-        // SAFETY: no pending work uses these objects; destroying a null handle is a no-op.
+        // SAFETY: the caller guarantees no pending work uses these objects; destroying a null
+        // handle is a no-op.
         unsafe {
-            for pipeline in self.methods.iter().chain([&self.uniform_method, &self.aux]) {
+            for pipeline in self.pipelines.values() {
                 device.destroy_pipeline(*pipeline, None);
             }
             device.destroy_descriptor_pool(self.descriptor_pool, None);
             device.destroy_pipeline_layout(self.layout, None);
-            device.destroy_descriptor_set_layout(self.set_layout, None);
+            device.destroy_descriptor_set_layout(self.frame_set_layout, None);
+            device.destroy_descriptor_set_layout(self.material_set_layout, None);
         }
     }
+}
+
+/// What a pipeline renders into.
+struct Targets<'a> {
+    color_formats: &'a [vk::Format],
+    depth_format: vk::Format,
+    samples: vk::SampleCountFlags,
 }
 
 fn build_variant(
     context: &Context,
     layout: vk::PipelineLayout,
-    depth_format: vk::Format,
+    targets: &Targets<'_>,
     variant: shader::Variant,
-    color_formats: &[vk::Format],
 ) -> Result<vk::Pipeline> {
     let device = &context.device;
     let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
@@ -203,14 +269,7 @@ fn build_variant(
                 return Err(e);
             }
         };
-    let result = build_pipeline(
-        context,
-        layout,
-        depth_format,
-        vertex_module,
-        fragment_module,
-        color_formats,
-    );
+    let result = build_pipeline(context, layout, targets, vertex_module, fragment_module);
     // SAFETY: pipeline creation has returned; modules are not needed after it.
     unsafe {
         device.destroy_shader_module(vertex_module, None);
@@ -222,10 +281,9 @@ fn build_variant(
 fn build_pipeline(
     context: &Context,
     layout: vk::PipelineLayout,
-    depth_format: vk::Format,
+    targets: &Targets<'_>,
     vertex_module: vk::ShaderModule,
     fragment_module: vk::ShaderModule,
-    color_formats: &[vk::Format],
 ) -> Result<vk::Pipeline> {
     let stages = [
         vk::PipelineShaderStageCreateInfo::default()
@@ -242,21 +300,14 @@ fn build_pipeline(
         stride: size_of::<Vertex>() as u32,
         input_rate: vk::VertexInputRate::VERTEX,
     }];
-    let vertex_attributes = [
-        vertex_attribute(
-            0,
-            vk::Format::R32G32B32_SFLOAT,
-            offset_of!(Vertex, position),
-        ),
-        vertex_attribute(1, vk::Format::R32G32B32_SFLOAT, offset_of!(Vertex, normal)),
-        vertex_attribute(2, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv)),
-        // Four components: the handedness sign lives in w (a 3-component format would read 1).
-        vertex_attribute(
-            3,
-            vk::Format::R32G32B32A32_SFLOAT,
-            offset_of!(Vertex, tangent),
-        ),
-    ];
+    let vertex_attributes = VERTEX_ATTRIBUTES.map(|(location, format, offset, _)| {
+        vk::VertexInputAttributeDescription {
+            location,
+            binding: 0,
+            format,
+            offset: offset as u32,
+        }
+    });
     let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
         .vertex_binding_descriptions(&vertex_bindings)
         .vertex_attribute_descriptions(&vertex_attributes);
@@ -271,13 +322,14 @@ fn build_pipeline(
         .cull_mode(vk::CullModeFlags::NONE)
         .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
         .line_width(1.0);
-    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let multisample =
+        vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(targets.samples);
     let depth = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(true)
         .depth_write_enable(true)
         .depth_compare_op(vk::CompareOp::LESS);
-    let blend_attachments: Vec<_> = color_formats
+    let blend_attachments: Vec<_> = targets
+        .color_formats
         .iter()
         .map(|_| {
             vk::PipelineColorBlendAttachmentState::default()
@@ -288,8 +340,8 @@ fn build_pipeline(
     let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
     let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
     let mut rendering = vk::PipelineRenderingCreateInfo::default()
-        .color_attachment_formats(color_formats)
-        .depth_attachment_format(depth_format);
+        .color_attachment_formats(targets.color_formats)
+        .depth_attachment_format(targets.depth_format);
     let info = vk::GraphicsPipelineCreateInfo::default()
         .stages(&stages)
         .vertex_input_state(&vertex_input)

@@ -1,52 +1,54 @@
-//! SPIR-V modules compiled from `shaders/` by `build.rs` and embedded in the binary.
+//! SPIR-V modules compiled from `shaders/` by `build.rs` and embedded in the binary, and the
+//! block sizes naga measured in them.
 
 use ash::vk;
 
 use super::context::Context;
-use crate::error::{Result, VkResultExt};
+use crate::error::{Error, Result, VkResultExt};
+
+/// The sizes of the shaders' blocks and vertex inputs, measured by build.rs.
+pub mod layout {
+    include!(concat!(env!("OUT_DIR"), "/layout.rs"));
+}
 
 /// A vertex and fragment shader pair.
 #[derive(Clone, Copy)]
 pub struct Variant {
+    /// `method<code>`, `uniform` or `aux` (build.rs).
+    pub suffix: &'static str,
     pub name: &'static str,
     pub vertex: &'static [u8],
     pub fragment: &'static [u8],
 }
 
-macro_rules! variant {
-    ($name:expr, $suffix:literal) => {
-        Variant {
-            name: $name,
-            vertex: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.vert", $suffix, ".spv")),
-            fragment: include_bytes!(concat!(env!("OUT_DIR"), "/mesh.frag", $suffix, ".spv")),
-        }
-    };
+/// Every variant build.rs compiled: one per method code (the method a compile-time constant,
+/// measured 12-23% faster on lavapipe than reading it from a uniform, README), then the
+/// uniform-method one and the one with the float normal and position targets.
+const VARIANTS: &[Variant] = include!(concat!(env!("OUT_DIR"), "/variants.rs"));
+
+fn find(suffix: &str) -> Result<Variant> {
+    VARIANTS
+        .iter()
+        .find(|v| v.suffix == suffix)
+        .copied()
+        .ok_or_else(|| Error::Internal(format!("no shader variant {suffix}")))
 }
 
-/// One variant per shading method, the method a compile-time constant (`FIXED_METHOD`):
-/// measured 17-24% faster on lavapipe than reading it from a uniform (README, speed).
-const METHODS: [Variant; 6] = [
-    variant!("mesh, vertex method", ".vertex"),
-    variant!("mesh, fragment method", ".fragment"),
-    variant!("mesh, tangent method", ".tangent"),
-    variant!("mesh, derivative method", ".derivative"),
-    variant!("mesh, lesson method", ".lesson"),
-    variant!(
-        "mesh, lesson method with the model-view as mNormal",
-        ".lesson-mv"
-    ),
-];
-
 /// The variant for a `Method::shader_code`.
-pub fn for_method(code: u32) -> Option<Variant> {
-    METHODS.get(code as usize).copied()
+pub fn for_method(code: u32) -> Result<Variant> {
+    find(&format!("method{code}"))
 }
 
 /// Every method in one pipeline, chosen by the `shadingMethod` uniform (for measurement).
-pub const MESH_UNIFORM: Variant = variant!("mesh, method from a uniform", ".uniform");
+pub fn uniform_method() -> Result<Variant> {
+    find("uniform")
+}
 
 /// The uniform-method variant that also writes the float normal and position targets.
-pub const MESH_AUX: Variant = variant!("mesh with normal targets", ".aux");
+pub fn aux() -> Result<Variant> {
+    find("aux")
+}
+
 /// Creates a shader module from SPIR-V bytes.
 ///
 /// # Errors
@@ -57,9 +59,8 @@ pub fn create_shader_module(
     bytes: &[u8],
 ) -> Result<vk::ShaderModule> {
     // read_spv copies into aligned words; casting the &[u8] would be unsound when misaligned.
-    let words = ash::util::read_spv(&mut std::io::Cursor::new(bytes)).map_err(|e| {
-        crate::Error::Unsupported(format!("embedded SPIR-V {name} is malformed: {e}"))
-    })?;
+    let words = ash::util::read_spv(&mut std::io::Cursor::new(bytes))
+        .map_err(|e| Error::Internal(format!("embedded SPIR-V {name} is malformed: {e}")))?;
     let info = vk::ShaderModuleCreateInfo::default().code(&words);
     // SAFETY: the words are SPIR-V that naga validated at build time.
     let module = unsafe { context.device.create_shader_module(&info, None) }

@@ -1,14 +1,12 @@
-//! Texture upload: every mip level through one staging buffer into a device image, in one
-//! submission. The levels are made on the CPU (`scene::Texels::mip_chain`): lavapipe builds
-//! GPU blits from shaders it compiles on first use, which cost 125 ms at start-up, and CPU
-//! levels are the same bytes on every driver.
+//! Textures: sampled images with every mip level, filled from a staging buffer by `upload`.
+//! The levels are made on the CPU (`scene::Texels::mip_chain`): lavapipe builds GPU blits from
+//! shaders it compiles on first use, which cost 125 ms at start-up, and CPU levels are the same
+//! bytes on every driver.
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 use super::{
-    buffer::{Buffer, BufferDesc},
-    command::{barrier, Commands, ImageBarrier},
+    command::{barrier, ImageBarrier},
     context::Context,
     image::{Image, ImageDesc},
 };
@@ -21,54 +19,45 @@ pub struct TextureDesc<'a> {
     pub width: u32,
     pub height: u32,
     pub format: vk::Format,
+    /// Tightly packed levels, level 0 first.
+    pub levels: Vec<&'a [u8]>,
 }
 
-/// Uploads tightly packed mip levels (level 0 first) as a sampled texture, left in
-/// SHADER_READ_ONLY_OPTIMAL.
+/// Creates the image a texture's levels are copied into.
 ///
 /// # Errors
-/// A size over the device limit, no levels, or a failed allocation or submission.
-pub fn upload_texture(
-    context: &mut Context,
-    commands: &Commands,
-    desc: &TextureDesc<'_>,
-    levels: &[&[u8]],
-) -> Result<Image> {
-    let &TextureDesc {
-        name,
-        width,
-        height,
-        format,
-    } = desc;
+/// A size over the device limit, no levels, or a failed image creation.
+pub fn create_texture(context: &mut Context, desc: &TextureDesc<'_>) -> Result<Image> {
+    let (width, height, levels) = (desc.width, desc.height, desc.levels.len());
     let max = context.limits.max_image_dimension2_d;
-    if width == 0 || height == 0 || width > max || height > max || levels.is_empty() {
+    if width == 0 || height == 0 || width > max || height > max || levels == 0 {
         return Err(Error::Unsupported(format!(
-            "texture {name} is {width}x{height} with {} levels; the device takes 1..={max} per side",
-            levels.len()
+            "texture {} is {width}x{height} with {levels} levels; the device takes 1..={max} per side",
+            desc.name
         )));
     }
-    let total: usize = levels.iter().map(|l| l.len()).sum();
-    let mut staging = Buffer::create(
+    Image::create(
         context,
-        &BufferDesc {
-            name: &format!("{name} staging"),
-            size: total as u64,
-            usage: vk::BufferUsageFlags::TRANSFER_SRC,
-            location: MemoryLocation::CpuToGpu,
+        &ImageDesc {
+            name: desc.name,
+            width,
+            height,
+            format: desc.format,
+            usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            aspect: vk::ImageAspectFlags::COLOR,
+            mip_levels: levels as u32,
+            samples: vk::SampleCountFlags::TYPE_1,
         },
-    )?;
-    let Some(mapped) = staging.mapped_mut() else {
-        staging.destroy(context);
-        return Err(Error::Unsupported(
-            "staging memory is not host-visible".into(),
-        ));
-    };
-    let mut regions = Vec::with_capacity(levels.len());
-    let mut offset = 0;
-    for (level, bytes) in levels.iter().enumerate() {
-        mapped[offset..offset + bytes.len()].copy_from_slice(bytes);
+    )
+}
+
+/// The copy regions of a texture's levels, the first at `offset` in the staging buffer.
+pub fn level_regions(desc: &TextureDesc<'_>, offset: u64) -> Vec<vk::BufferImageCopy> {
+    let mut offset = offset;
+    let mut regions = Vec::with_capacity(desc.levels.len());
+    for (level, bytes) in desc.levels.iter().enumerate() {
         regions.push(vk::BufferImageCopy {
-            buffer_offset: offset as u64,
+            buffer_offset: offset,
             buffer_row_length: 0,
             buffer_image_height: 0,
             image_subresource: vk::ImageSubresourceLayers {
@@ -79,46 +68,19 @@ pub fn upload_texture(
             },
             image_offset: vk::Offset3D::default(),
             image_extent: vk::Extent3D {
-                width: (width >> level).max(1),
-                height: (height >> level).max(1),
+                width: (desc.width >> level).max(1),
+                height: (desc.height >> level).max(1),
                 depth: 1,
             },
         });
-        offset += bytes.len();
+        offset += bytes.len() as u64;
     }
-    let image = Image::create(
-        context,
-        &ImageDesc {
-            name,
-            width,
-            height,
-            format,
-            usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            aspect: vk::ImageAspectFlags::COLOR,
-            mip_levels: levels.len() as u32,
-        },
-    );
-    let image = match image {
-        Ok(image) => image,
-        Err(e) => {
-            staging.destroy(context);
-            return Err(e);
-        }
-    };
-    let submitted = commands.submit_and_wait(context, "texture upload", |device, cmd| {
-        record_upload(device, cmd, staging.raw, &image, &regions);
-    });
-    staging.destroy(context);
-    match submitted {
-        Ok(()) => Ok(image),
-        Err(e) => {
-            image.destroy(context);
-            Err(e)
-        }
-    }
+    regions
 }
 
-fn record_upload(
+/// Records the copy of every level from `staging` and leaves the image in
+/// SHADER_READ_ONLY_OPTIMAL for the fragment shader.
+pub fn record_texture_copy(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     staging: vk::Buffer,

@@ -1,24 +1,49 @@
 //! The renderer an engine or the CLI uses: owns the GPU context and every resource made on it,
-//! uploads meshes and materials once, and renders frames into host memory.
+//! uploads meshes and materials once, and renders frames (lists of draws) into host memory,
+//! with several frames in flight.
+//!
+//! Soundness rules, kept by every method here:
+//! - a frame slot is written, and its targets or buffers freed, only when it is idle (its
+//!   fence waited on); meshes and materials are destroyed only when no frame is in flight;
+//! - after a timeout or a lost device the renderer is lost: every call returns
+//!   [`Error::Lost`], and nothing a pending submission may use is destroyed before the device
+//!   is idle (or ever, when the device is lost);
+//! - `Drop` waits for the device to go idle before it destroys anything.
+
+use std::{
+    sync::{
+        atomic::{AtomicU32, Ordering},
+        Arc,
+    },
+    time::Duration,
+};
 
 use ash::vk;
-use glam::Mat4;
-use gpu_allocator::MemoryLocation;
 use image::RgbaImage;
 
 use crate::{
-    error::{Error, Result, VkResultExt},
+    error::{Error, Result},
     gpu::{
-        buffer::{Buffer, BufferDesc},
         command::Commands,
         context::{Context, ContextDesc, DeviceInfo, ValidationLog},
-        frame::{self, DrawCall, RenderTarget},
+        frame::{self, DrawCall, FrameCommands, TargetKey},
         image::{create_sampler, Image},
-        pipeline::{MeshPipeline, PipelineKind},
+        pipeline::{MeshPipeline, PipelineKind, MAX_FRAME_SLOTS},
+        upload::Deferred,
     },
-    method::Method,
-    scene::{srgb_decode, Camera, Light, MaterialDesc, Mesh, Texels},
+    scene::{srgb_decode, MAX_LIGHTS},
 };
+
+mod desc;
+mod resources;
+mod slot;
+mod uniforms;
+
+pub use crate::gpu::context::DeviceSelector;
+pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};
+use resources::{GpuMaterial, GpuMesh};
+use slot::{FrameSlot, InFlight};
+use uniforms::{DrawUniforms, FrameUniforms};
 
 /// A frame with the float targets read back, for measuring shading accuracy.
 #[derive(Clone, Debug)]
@@ -28,63 +53,45 @@ pub struct MeasuredFrame {
     pub normals: Vec<[f32; 4]>,
     /// Object-space position per pixel; w = 1 where covered.
     pub positions: Vec<[f32; 4]>,
-    /// GPU time of the frame's clear and draw from timestamp queries, when the queue has them.
+    /// GPU time of the frame's clear and draws from timestamp queries, when the queue has them.
     pub gpu_ms: Option<f64>,
 }
 
-pub use crate::gpu::context::DeviceSelector;
-
-/// Creation parameters for a [`Renderer`].
-pub type RendererDesc = ContextDesc;
-
-/// A mesh uploaded to the renderer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct MeshHandle(usize);
-
-/// A material uploaded to the renderer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct MaterialHandle(usize);
-
-/// What one frame shows and how big it is.
-#[derive(Clone, Copy, Debug)]
-pub struct FrameDesc {
-    pub width: u32,
-    pub height: u32,
-    /// Background, as sRGB bytes (what the PNG will hold where nothing is drawn).
-    pub background: [u8; 4],
-    pub camera: Camera,
-    pub light: Light,
-    /// Object to world.
-    pub model: Mat4,
-    /// Where the shading normal comes from. `Tangent` (the default) is the lesson's method;
-    /// `Fragment` is the lesson's `useNormalTexture = 0`.
-    pub method: Method,
-    /// The mesh and material to draw; `None` renders only the background.
-    pub draw: Option<(MeshHandle, MaterialHandle)>,
+/// A frame submitted with [`Renderer::submit`] and not yet waited for. Hand it to
+/// [`Renderer::wait`] for the image; dropping it discards the frame.
+#[must_use = "a submitted frame is read back by Renderer::wait"]
+#[derive(Debug)]
+pub struct Pending {
+    renderer: u32,
+    serial: u64,
+    slot: usize,
+    /// The slot (or the finished list) holds a `Weak` to this: a dropped `Pending` tells the
+    /// renderer that nobody will read its frame.
+    _alive: Arc<()>,
 }
 
-impl FrameDesc {
-    /// A frame of the given size with the default light, camera framing `mesh`, normal map on.
-    pub fn framing(mesh: &Mesh, width: u32, height: u32) -> FrameDesc {
-        let (min, max) = mesh.bounds();
-        FrameDesc {
-            width,
-            height,
-            background: [24, 26, 31, 255],
-            camera: Camera::framing(min, max, crate::scene::DEFAULT_VIEW_DIRECTION),
-            light: Light::default(),
-            model: Mat4::IDENTITY,
-            method: Method::default(),
-            draw: None,
-        }
+impl Pending {
+    /// The frame's number in submission order, from 0.
+    pub fn serial(&self) -> u64 {
+        self.serial
     }
 }
 
-mod resources;
-mod uniforms;
+/// A frame read back from its slot before its `Pending` was waited for.
+struct Finished {
+    serial: u64,
+    waiter: std::sync::Weak<()>,
+    frame: MeasuredFrame,
+}
 
-use resources::{GpuMaterial, GpuMesh};
-use uniforms::FrameUniforms;
+/// Why the renderer refuses further work.
+#[derive(Clone, Debug)]
+struct LostState {
+    cause: String,
+    device_lost: bool,
+}
+
+static NEXT_RENDERER_ID: AtomicU32 = AtomicU32::new(1);
 
 /// Renders meshes offscreen and reads the frames back.
 ///
@@ -92,99 +99,138 @@ use uniforms::FrameUniforms;
 /// the device: dropping the renderer destroys them all, then the device.
 pub struct Renderer {
     context: Context,
-    commands: Commands,
+    id: u32,
+    upload_commands: Commands,
     pipeline: MeshPipeline,
     sampler: vk::Sampler,
-    // The three below are `None` only while `Renderer::new` runs (so that Drop can clean up
-    // after a failure midway); every other method may rely on them.
-    uniforms: Option<Buffer>,
-    white: Option<Image>,
-    flat_normal: Option<Image>,
-    target: Option<RenderTarget>,
     depth_format: vk::Format,
-    /// Two timestamp queries around each frame's rendering; null when the queue has none.
-    timestamps: vk::QueryPool,
+    /// Whether 16-bit normal maps can be filtered linearly; if not they are uploaded as 8-bit.
+    filter_16_bit: bool,
+    /// The 1×1 white albedo and flat normal map of materials without textures. Empty only
+    /// while `Renderer::new` runs.
+    defaults: Vec<Image>,
+    slots: Vec<FrameSlot>,
+    next_slot: usize,
+    next_serial: u64,
+    finished: Vec<Finished>,
+    meshes: Vec<Option<GpuMesh>>,
+    materials: Vec<Option<GpuMaterial>>,
+    deferred: Deferred,
+    lost: Option<LostState>,
     last_gpu_ms: Option<f64>,
     /// Draw with the one pipeline that reads the method from a uniform (for measurement).
     uniform_method: bool,
-    meshes: Vec<Option<GpuMesh>>,
-    materials: Vec<Option<GpuMaterial>>,
 }
 
 fn pick_depth_format(context: &Context) -> Result<vk::Format> {
     frame::DEPTH_FORMATS
         .into_iter()
         .find(|&format| {
-            // SAFETY: a plain query on the live instance's physical device.
-            let properties = unsafe {
-                context
-                    .instance()
-                    .get_physical_device_format_properties(context.physical_device, format)
-            };
-            properties
-                .optimal_tiling_features
+            context
+                .optimal_features(format)
                 .contains(vk::FormatFeatureFlags::DEPTH_STENCIL_ATTACHMENT)
         })
         .ok_or_else(|| Error::Unsupported("the device supports no depth format".into()))
 }
 
+/// Checks the formats relief cannot do without; says which is missing.
+fn check_formats(context: &Context) -> Result<()> {
+    use vk::FormatFeatureFlags as F;
+    let needs = [
+        (
+            frame::COLOR_FORMAT,
+            F::COLOR_ATTACHMENT | F::TRANSFER_SRC,
+            "the sRGB colour target (R8G8B8A8_SRGB) as an attachment copied from",
+        ),
+        (
+            vk::Format::R8G8B8A8_SRGB,
+            F::SAMPLED_IMAGE | F::SAMPLED_IMAGE_FILTER_LINEAR | F::TRANSFER_DST,
+            "albedo textures (R8G8B8A8_SRGB) sampled with linear filtering",
+        ),
+        (
+            vk::Format::R8G8B8A8_UNORM,
+            F::SAMPLED_IMAGE | F::SAMPLED_IMAGE_FILTER_LINEAR | F::TRANSFER_DST,
+            "normal maps (R8G8B8A8_UNORM) sampled with linear filtering",
+        ),
+    ];
+    for (format, features, what) in needs {
+        if !context.optimal_features(format).contains(features) {
+            return Err(Error::Unsupported(format!(
+                "device {} cannot use {what}",
+                context.info.name
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl Renderer {
-    /// Creates the device, the pipeline and the default textures.
+    /// Creates the device, the pipeline layouts, the frame slots and the default textures.
     ///
     /// # Errors
-    /// No loader, no (matching) device, a missing validation layer, or a failed Vulkan call.
+    /// No loader, no (matching) device, a missing validation layer, a missing format, a
+    /// `frames_in_flight` outside 1..=8, or a failed Vulkan call.
     pub fn new(desc: &RendererDesc) -> Result<Self> {
-        let context = Context::new(desc)?;
+        let slot_count = desc.frames_in_flight;
+        if !(1..=MAX_FRAME_SLOTS as usize).contains(&slot_count) {
+            return Err(Error::InvalidInput(format!(
+                "frames in flight: {slot_count}; a renderer has 1 to {MAX_FRAME_SLOTS}"
+            )));
+        }
+        let mut context = Context::new(&ContextDesc {
+            device: desc.device.clone(),
+            validation: desc.validation,
+        })?;
+        context.fence_timeout = desc.fence_timeout;
+        check_formats(&context)?;
         let depth_format = pick_depth_format(&context)?;
-        let commands = Commands::create(&context)?;
-        let pipeline = match MeshPipeline::create(&context, frame::COLOR_FORMAT, depth_format) {
+        let filter_16_bit = context
+            .optimal_features(vk::Format::R16G16B16A16_UNORM)
+            .contains(
+                vk::FormatFeatureFlags::SAMPLED_IMAGE
+                    | vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR,
+            );
+        let upload_commands = Commands::create(&context, "upload")?;
+        let pipeline = match MeshPipeline::create(
+            &context,
+            frame::COLOR_FORMAT,
+            frame::AUX_FORMAT,
+            depth_format,
+        ) {
             Ok(pipeline) => pipeline,
             Err(e) => {
-                commands.destroy(&context);
+                // SAFETY: nothing was submitted.
+                unsafe { upload_commands.destroy(&context) };
                 return Err(e);
             }
         };
         // From here on, a failure returns early and Drop destroys whatever exists.
         let mut renderer = Renderer {
             context,
-            commands,
+            id: NEXT_RENDERER_ID.fetch_add(1, Ordering::Relaxed),
+            upload_commands,
             pipeline,
             sampler: vk::Sampler::null(),
-            uniforms: None,
-            white: None,
-            flat_normal: None,
-            target: None,
             depth_format,
-            timestamps: vk::QueryPool::null(),
-            last_gpu_ms: None,
-            uniform_method: false,
+            filter_16_bit,
+            defaults: Vec::new(),
+            slots: Vec::with_capacity(slot_count),
+            next_slot: 0,
+            next_serial: 0,
+            finished: Vec::new(),
             meshes: Vec::new(),
             materials: Vec::new(),
+            deferred: Deferred::default(),
+            lost: None,
+            last_gpu_ms: None,
+            uniform_method: false,
         };
         renderer.sampler = create_sampler(&renderer.context)?;
-        if renderer.context.timestamp_valid_bits > 0 {
-            let info = vk::QueryPoolCreateInfo::default()
-                .query_type(vk::QueryType::TIMESTAMP)
-                .query_count(2);
-            // SAFETY: the device is live.
-            renderer.timestamps = unsafe { renderer.context.device.create_query_pool(&info, None) }
-                .during("vkCreateQueryPool")?;
+        for index in 0..slot_count {
+            let slot = FrameSlot::create(&mut renderer.context, &renderer.pipeline, index)?;
+            renderer.slots.push(slot);
         }
-        renderer.uniforms = Some(Buffer::create(
-            &mut renderer.context,
-            &BufferDesc {
-                name: "frame uniforms",
-                size: size_of::<FrameUniforms>() as u64,
-                usage: vk::BufferUsageFlags::UNIFORM_BUFFER,
-                location: MemoryLocation::CpuToGpu,
-            },
-        )?);
-        let white = RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
-        renderer.white =
-            Some(renderer.upload_texels("white albedo", &Texels::Rgba8(white), true, false)?);
-        let flat = RgbaImage::from_pixel(1, 1, image::Rgba([128, 128, 255, 255]));
-        renderer.flat_normal =
-            Some(renderer.upload_texels("flat normal map", &Texels::Rgba8(flat), false, false)?);
+        renderer.defaults = renderer.upload_default_textures()?;
         Ok(renderer)
     }
 
@@ -195,7 +241,7 @@ impl Renderer {
 
     /// The validation layer's warnings and errors. The log is shared: keep it to read the
     /// messages the layer gives while the renderer is dropped (leaked objects).
-    pub fn validation_log(&self) -> std::sync::Arc<ValidationLog> {
+    pub fn validation_log(&self) -> Arc<ValidationLog> {
         self.context.validation_log()
     }
 
@@ -208,15 +254,62 @@ impl Renderer {
             .min(self.context.limits.max_framebuffer_height)
     }
 
-    /// Renders one frame and reads it back: RGBA8, sRGB-encoded, top row first.
+    /// The sample counts frames can use on this device (colour and depth both), ascending.
+    pub fn supported_sample_counts(&self) -> Vec<u32> {
+        let limits = &self.context.limits;
+        let both = limits.framebuffer_color_sample_counts & limits.framebuffer_depth_sample_counts;
+        [1u32, 2, 4, 8, 16, 32, 64]
+            .into_iter()
+            .filter(|&n| both.contains(vk::SampleCountFlags::from_raw(n)))
+            .collect()
+    }
+
+    /// How many frames can be in flight at once (`RendererDesc::frames_in_flight`).
+    pub fn frames_in_flight(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Changes how long fence waits may take before they fail with [`Error::Timeout`].
+    pub fn set_fence_timeout(&mut self, timeout: Duration) {
+        self.context.fence_timeout = timeout;
+    }
+
+    /// Whether an earlier timeout or device loss made the renderer unusable.
+    pub fn is_lost(&self) -> bool {
+        self.lost.is_some()
+    }
+
+    /// Renders one frame and reads it back: RGBA8, sRGB-encoded, top row first. The same as
+    /// [`Renderer::submit`] then [`Renderer::wait`].
     ///
     /// # Errors
-    /// A size of zero or over the device limit, an invalid camera, a destroyed handle, or a
-    /// failed submission.
+    /// As [`Renderer::submit`] and [`Renderer::wait`].
     pub fn render(&mut self, frame: &FrameDesc) -> Result<RgbaImage> {
-        self.render_frame(frame, false)?;
-        let target = self.target.as_ref().expect("render_frame made the target");
-        read_color(&target.color.readback, frame.width, frame.height)
+        let pending = self.submit(frame)?;
+        self.wait(pending)
+    }
+
+    /// Records the frame's draws and submits them without waiting. Up to `frames_in_flight`
+    /// frames render at once; submitting when every slot is busy first waits for the oldest
+    /// frame and keeps its image for its [`Renderer::wait`].
+    ///
+    /// # Errors
+    /// Checked before anything is submitted, leaving the renderer usable: a size of zero or
+    /// over the device limit, an unsupported sample count, an invalid camera or light, more
+    /// than 8 lights, a destroyed or foreign handle, an index range outside its mesh. A failed
+    /// submission, a timeout or a lost device (the last two make the renderer lost).
+    pub fn submit(&mut self, frame: &FrameDesc) -> Result<Pending> {
+        self.submit_frame(frame, false)
+    }
+
+    /// Waits for a submitted frame and returns its image. Frames can be waited for in any
+    /// order. The GPU time of the frame is then [`Renderer::last_gpu_ms`].
+    ///
+    /// # Errors
+    /// A `Pending` of another renderer or already waited for, a timeout, a lost device, or a
+    /// renderer lost earlier.
+    pub fn wait(&mut self, pending: Pending) -> Result<RgbaImage> {
+        Ok(self.wait_frame(pending)?.color)
     }
 
     /// Renders one frame with the float normal and position targets and reads all back.
@@ -224,21 +317,8 @@ impl Renderer {
     /// # Errors
     /// As [`Renderer::render`].
     pub fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
-        self.render_frame(frame, true)?;
-        let target = self.target.as_ref().expect("render_frame made the target");
-        let color = read_color(&target.color.readback, frame.width, frame.height)?;
-        let [normals, positions] = target
-            .aux
-            .as_ref()
-            .expect("made with the float targets")
-            .each_ref()
-            .map(|aux| read_floats(&aux.readback));
-        Ok(MeasuredFrame {
-            color,
-            normals: normals?,
-            positions: positions?,
-            gpu_ms: self.last_gpu_ms,
-        })
+        let pending = self.submit_frame(frame, true)?;
+        self.wait_frame(pending)
     }
 
     /// Draws every frame with the one pipeline whose shaders read the method from the
@@ -248,12 +328,31 @@ impl Renderer {
         self.uniform_method = on;
     }
 
-    /// GPU time of the last frame's clear and draw, from timestamp queries.
+    /// GPU time of the last frame waited for (its clear and draws), from timestamp queries.
     pub fn last_gpu_ms(&self) -> Option<f64> {
         self.last_gpu_ms
     }
 
-    fn render_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<()> {
+    fn check_usable(&self) -> Result<()> {
+        match &self.lost {
+            Some(lost) => Err(Error::Lost(lost.cause.clone())),
+            None => Ok(()),
+        }
+    }
+
+    /// Marks the renderer lost after a timeout or device loss; passes the error on.
+    fn note_fatal(&mut self, error: Error) -> Error {
+        if error.is_fatal() && self.lost.is_none() {
+            self.lost = Some(LostState {
+                cause: error.to_string(),
+                device_lost: matches!(error, Error::DeviceLost(_)),
+            });
+        }
+        error
+    }
+
+    /// Checks a frame against the device and the renderer's handles; nothing is touched.
+    fn validate_frame(&self, frame: &FrameDesc) -> Result<vk::SampleCountFlags> {
         let (width, height) = (frame.width, frame.height);
         let max = self.max_image_side();
         if width == 0 || height == 0 || width > max || height > max {
@@ -263,46 +362,68 @@ impl Renderer {
                 reason: format!("each side must be 1..={max} on {}", self.context.info.name),
             });
         }
+        let supported = self.supported_sample_counts();
+        if !supported.contains(&frame.samples) {
+            return Err(Error::Unsupported(format!(
+                "{} samples per pixel: {} supports {supported:?}",
+                frame.samples, self.context.info.name
+            )));
+        }
         frame.camera.validate()?;
-        let draw = match frame.draw {
-            Some((mesh, material)) => {
-                let mesh = self
-                    .meshes
-                    .get(mesh.0)
-                    .and_then(Option::as_ref)
-                    .ok_or(Error::InvalidHandle("mesh handle destroyed or foreign"))?;
-                let material = self
-                    .materials
-                    .get(material.0)
-                    .and_then(Option::as_ref)
-                    .ok_or(Error::InvalidHandle("material handle destroyed or foreign"))?;
-                Some((mesh, material))
-            }
-            None => None,
-        };
-        let default_material = MaterialDesc::default();
-        let material_desc = draw.map(|(_, m)| &m.desc).unwrap_or(&default_material);
-        let uniforms = FrameUniforms::new(frame, material_desc);
-        let needs_target = self.target.as_ref().is_none_or(|t| {
-            t.width() != width || t.height() != height || t.aux.is_some() != with_aux
-        });
-        if needs_target {
-            if let Some(old) = self.target.take() {
-                old.destroy(&mut self.context);
-            }
-            self.target = Some(RenderTarget::create(
-                &mut self.context,
-                width,
-                height,
-                self.depth_format,
-                with_aux,
-            )?);
+        if frame.lights.len() > MAX_LIGHTS {
+            return Err(Error::InvalidInput(format!(
+                "{} lights in a frame; at most {MAX_LIGHTS}",
+                frame.lights.len()
+            )));
         }
-        let target = self.target.as_ref().expect("created above");
-        // The previous frame's fence was waited on, so the GPU no longer reads the uniforms.
-        if let Some(mapped) = self.uniforms.as_mut().and_then(Buffer::mapped_mut) {
-            mapped.copy_from_slice(uniforms.as_bytes());
+        for light in &frame.lights {
+            light.validate()?;
         }
+        if !frame.ambient.is_finite() || frame.ambient.min_element() < 0.0 {
+            return Err(Error::InvalidInput(format!(
+                "ambient light {} must be finite and not negative",
+                frame.ambient
+            )));
+        }
+        for (i, draw) in frame.draws.iter().enumerate() {
+            let mesh = self.mesh(draw.mesh)?;
+            self.material(draw.material)?;
+            if let Some(range) = &draw.indices {
+                if range.start > range.end
+                    || range.end > mesh.index_count
+                    || range.start % 3 != 0
+                    || range.end % 3 != 0
+                {
+                    return Err(Error::InvalidInput(format!(
+                        "draw {i}: indices {range:?} are not whole triangles of its mesh's {}",
+                        mesh.index_count
+                    )));
+                }
+            }
+            if !draw.model.is_finite() {
+                return Err(Error::InvalidInput(format!(
+                    "draw {i}: the model matrix is not finite"
+                )));
+            }
+        }
+        Ok(vk::SampleCountFlags::from_raw(frame.samples))
+    }
+
+    fn submit_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<Pending> {
+        self.check_usable()?;
+        let samples = self.validate_frame(frame)?;
+        if with_aux
+            && !self
+                .context
+                .optimal_features(frame::AUX_FORMAT)
+                .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT)
+        {
+            return Err(Error::Unsupported(
+                "the device cannot render to RGBA32F targets (measured frames)".into(),
+            ));
+        }
+        let slot_index = self.next_slot;
+        self.retire(slot_index)?;
         let kind = if with_aux {
             PipelineKind::Aux
         } else if self.uniform_method {
@@ -310,60 +431,187 @@ impl Renderer {
         } else {
             PipelineKind::Method(frame.method.shader_code())
         };
-        let pipeline = self.pipeline.get(&self.context, kind, frame::AUX_FORMAT)?;
-        let draw_call = draw.map(|(mesh, material)| DrawCall {
+        let pipeline = self.pipeline.get(&self.context, kind, samples)?;
+
+        let aspect = frame.width as f32 / frame.height as f32;
+        let view_projection = (
+            frame.camera.view_f64(),
+            frame.camera.projection(aspect).as_dmat4(),
+        );
+        let mut records = Vec::with_capacity(frame.draws.len());
+        let mut calls = Vec::with_capacity(frame.draws.len());
+        for (i, draw) in frame.draws.iter().enumerate() {
+            let mesh = self.mesh(draw.mesh)?;
+            let material = self.material(draw.material)?;
+            let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
+            records.push(DrawUniforms::new(
+                frame,
+                view_projection,
+                draw.model,
+                &material.desc,
+            ));
+            calls.push(DrawCall {
+                material_set: material.descriptor_set,
+                vertex_buffer: mesh.vertices.raw,
+                index_buffer: mesh.indices.raw,
+                first_index: range.start,
+                index_count: range.end - range.start,
+                draw_index: i as u32,
+            });
+        }
+        let key = TargetKey {
+            width: frame.width,
+            height: frame.height,
+            samples,
+            aux: with_aux,
+        };
+        let slot = &mut self.slots[slot_index];
+        slot.reserve_draws(&mut self.context, records.len())?;
+        let target_index = slot.target(&mut self.context, key, self.depth_format)?;
+        slot.write(&FrameUniforms::new(frame), &records)?;
+        let slot = &self.slots[slot_index];
+        let commands = FrameCommands {
+            target: &slot.targets[target_index],
+            clear: srgb_to_linear(frame.background),
             pipeline,
             layout: self.pipeline.layout,
-            descriptor_set: material.descriptor_set,
-            vertex_buffer: mesh.vertices.raw,
-            index_buffer: mesh.indices.raw,
-            index_count: mesh.index_count,
-        });
-        let clear = srgb_to_linear(frame.background);
-        let timestamps = (self.timestamps != vk::QueryPool::null()).then_some(self.timestamps);
-        self.commands
-            .submit_and_wait(&self.context, "rendering a frame", |device, cmd| {
-                frame::record_frame(device, cmd, target, clear, draw_call.as_ref(), timestamps);
-            })?;
-        self.last_gpu_ms = match timestamps {
-            Some(pool) => {
-                let mut ticks = [0u64; 2];
-                // SAFETY: both queries were written by the submission just waited on.
-                unsafe {
-                    self.context.device.get_query_pool_results(
-                        pool,
-                        0,
-                        &mut ticks,
-                        vk::QueryResultFlags::TYPE_64,
-                    )
-                }
-                .during("vkGetQueryPoolResults")?;
-                let mask = if self.context.timestamp_valid_bits >= 64 {
-                    u64::MAX
-                } else {
-                    (1u64 << self.context.timestamp_valid_bits) - 1
-                };
-                let elapsed = (ticks[1] & mask).wrapping_sub(ticks[0] & mask) & mask;
-                Some(elapsed as f64 * f64::from(self.context.limits.timestamp_period) * 1e-6)
-            }
-            None => None,
+            frame_set: slot.frame_set,
+            draws: &calls,
+            timestamps: (slot.timestamps != vk::QueryPool::null()).then_some(slot.timestamps),
         };
+        // SAFETY: the slot is idle (retired above), so its command buffer is not pending; the
+        // target, buffers and sets recorded stay alive while the frame is in flight (slots are
+        // retired before reuse, meshes and materials only destroyed with no frame in flight).
+        let submitted = unsafe {
+            slot.commands
+                .submit(&self.context, "submitting a frame", |device, cmd| {
+                    frame::record_frame(device, cmd, &commands);
+                })
+        };
+        submitted.map_err(|e| self.note_fatal(e))?;
+        let alive = Arc::new(());
+        let serial = self.next_serial;
+        self.next_serial += 1;
+        self.slots[slot_index].in_flight = Some(InFlight {
+            serial,
+            target: target_index,
+            waiter: Arc::downgrade(&alive),
+        });
+        self.next_slot = (slot_index + 1) % self.slots.len();
+        Ok(Pending {
+            renderer: self.id,
+            serial,
+            slot: slot_index,
+            _alive: alive,
+        })
+    }
+
+    /// Waits for the slot's frame, if one is in flight, and keeps its image when its
+    /// `Pending` is still held. Afterwards the slot is idle.
+    fn retire(&mut self, slot_index: usize) -> Result<()> {
+        let Some(in_flight) = &self.slots[slot_index].in_flight else {
+            return Ok(());
+        };
+        let wanted = in_flight.waiter.upgrade().is_some();
+        let frame = self.finish_slot(slot_index, wanted)?;
+        let in_flight = self.slots[slot_index].in_flight.take();
+        if let (Some(frame), Some(in_flight)) = (frame, in_flight) {
+            self.finished.push(Finished {
+                serial: in_flight.serial,
+                waiter: in_flight.waiter,
+                frame,
+            });
+        }
+        // Frames whose Pending was dropped are nobody's any more.
+        self.finished.retain(|f| f.waiter.strong_count() > 0);
         Ok(())
+    }
+
+    /// Waits for every frame in flight (keeping the images still wanted).
+    fn retire_all(&mut self) -> Result<()> {
+        for slot in 0..self.slots.len() {
+            self.retire(slot)?;
+        }
+        Ok(())
+    }
+
+    /// Waits for the slot's fence and, when `read`, reads its target back. Leaves
+    /// `in_flight` set (the caller clears it).
+    fn finish_slot(&mut self, slot_index: usize, read: bool) -> Result<Option<MeasuredFrame>> {
+        let slot = &self.slots[slot_index];
+        let waited = slot.commands.wait(&self.context, "a frame to finish");
+        waited.map_err(|e| self.note_fatal(e))?;
+        if !read {
+            return Ok(None);
+        }
+        let slot = &self.slots[slot_index];
+        let in_flight = slot
+            .in_flight
+            .as_ref()
+            .ok_or_else(|| Error::Internal("finishing an idle frame slot".into()))?;
+        let target = &slot.targets[in_flight.target];
+        let (width, height) = (target.key.width, target.key.height);
+        let color = read_color(target.color.readback(), width, height)?;
+        let mut floats = target
+            .aux
+            .iter()
+            .map(|aux| read_floats(aux.readback()))
+            .collect::<Result<Vec<_>>>()?
+            .into_iter();
+        Ok(Some(MeasuredFrame {
+            color,
+            normals: floats.next().unwrap_or_default(),
+            positions: floats.next().unwrap_or_default(),
+            gpu_ms: slot.gpu_ms(&self.context)?,
+        }))
+    }
+
+    fn wait_frame(&mut self, pending: Pending) -> Result<MeasuredFrame> {
+        self.check_usable()?;
+        if pending.renderer != self.id {
+            return Err(Error::InvalidHandle(
+                "a pending frame of another renderer".into(),
+            ));
+        }
+        let frame = if let Some(i) = self
+            .finished
+            .iter()
+            .position(|f| f.serial == pending.serial)
+        {
+            self.finished.swap_remove(i).frame
+        } else {
+            let slot = pending.slot;
+            let ours = self.slots[slot]
+                .in_flight
+                .as_ref()
+                .is_some_and(|f| f.serial == pending.serial);
+            if !ours {
+                return Err(Error::Internal(format!(
+                    "frame {} is neither in flight nor finished",
+                    pending.serial
+                )));
+            }
+            let frame = self.finish_slot(slot, true)?;
+            self.slots[slot].in_flight = None;
+            frame.ok_or_else(|| Error::Internal("a read frame has no image".into()))?
+        };
+        self.last_gpu_ms = frame.gpu_ms;
+        Ok(frame)
     }
 }
 
-fn read_color(readback: &Buffer, width: u32, height: u32) -> Result<RgbaImage> {
+fn read_color(readback: &crate::gpu::buffer::Buffer, width: u32, height: u32) -> Result<RgbaImage> {
     let bytes = readback
         .mapped()
-        .ok_or_else(|| Error::Unsupported("readback memory is not host-visible".into()))?;
+        .ok_or_else(|| Error::Internal("readback memory is not host-visible".into()))?;
     RgbaImage::from_raw(width, height, bytes.to_vec())
-        .ok_or_else(|| Error::Unsupported("readback buffer has the wrong size".into()))
+        .ok_or_else(|| Error::Internal("readback buffer has the wrong size".into()))
 }
 
-fn read_floats(readback: &Buffer) -> Result<Vec<[f32; 4]>> {
+fn read_floats(readback: &crate::gpu::buffer::Buffer) -> Result<Vec<[f32; 4]>> {
     let bytes = readback
         .mapped()
-        .ok_or_else(|| Error::Unsupported("readback memory is not host-visible".into()))?;
+        .ok_or_else(|| Error::Internal("readback memory is not host-visible".into()))?;
     Ok(bytes
         .chunks_exact(16)
         .map(|texel| {
@@ -387,37 +635,37 @@ fn srgb_to_linear(color: [u8; 4]) -> [f32; 4] {
 }
 
 impl Drop for Renderer {
-    /// Frees every resource made on the device, then the context's own Drop tears the device
-    /// down (see `Context`'s teardown order).
+    /// Waits for the device to go idle, then frees every resource made on it; the context's
+    /// own Drop then tears the device down (see `Context`'s teardown order). When the device
+    /// is lost, nothing is destroyed: everything is leaked on purpose, and the log says so.
     fn drop(&mut self) {
-        // Every submission was waited on by `submit_and_wait`, so the GPU is idle here.
-        for mesh in std::mem::take(&mut self.meshes).into_iter().flatten() {
-            mesh.destroy(&mut self.context);
+        let device_lost = self.lost.as_ref().is_some_and(|l| l.device_lost);
+        // SAFETY: the device is live; waiting has no other requirement.
+        let idle = !device_lost && unsafe { self.context.device.device_wait_idle() }.is_ok();
+        if !idle {
+            self.context.leak_on_drop = true;
+            return;
         }
-        for material in std::mem::take(&mut self.materials).into_iter().flatten() {
-            self.destroy_gpu_material(material);
-        }
-        if let Some(target) = self.target.take() {
-            target.destroy(&mut self.context);
-        }
-        if let Some(uniforms) = self.uniforms.take() {
-            uniforms.destroy(&mut self.context);
-        }
-        for image in [self.white.take(), self.flat_normal.take()]
-            .into_iter()
-            .flatten()
-        {
-            image.destroy(&mut self.context);
-        }
-        // SAFETY: no material's descriptor set refers to the sampler any more, no submission
-        // uses the query pool; destroying a null handle is a no-op.
+        // SAFETY (every destroy below): the device is idle, so no submission uses anything.
         unsafe {
+            for slot in std::mem::take(&mut self.slots) {
+                slot.destroy(&mut self.context, &self.pipeline);
+            }
+            for mesh in std::mem::take(&mut self.meshes).into_iter().flatten() {
+                mesh.destroy(&mut self.context);
+            }
+            for material in std::mem::take(&mut self.materials).into_iter().flatten() {
+                material.destroy(&mut self.context, &self.pipeline);
+            }
+            for image in std::mem::take(&mut self.defaults) {
+                image.destroy(&mut self.context);
+            }
+            self.deferred.destroy(&mut self.context);
+            // No material's descriptor set refers to the sampler any more; a null handle is a
+            // no-op.
             self.context.device.destroy_sampler(self.sampler, None);
-            self.context
-                .device
-                .destroy_query_pool(self.timestamps, None);
+            self.pipeline.destroy(&self.context);
+            self.upload_commands.destroy(&self.context);
         }
-        self.pipeline.destroy(&self.context);
-        self.commands.destroy(&self.context);
     }
 }

@@ -1,19 +1,19 @@
-//! Uploading meshes and materials once (through staging buffers) and destroying them.
+//! Uploading meshes and materials (all of a scene in one submission) and destroying them.
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 use super::{MaterialHandle, MeshHandle, Renderer};
-use crate::gpu::context::Context;
 use crate::{
     error::{Error, Result},
     gpu::{
-        buffer::{Buffer, BufferDesc},
+        buffer::Buffer,
+        context::Context,
         image::Image,
-        pipeline,
-        texture::{upload_texture, TextureDesc},
+        pipeline::{self, MeshPipeline},
+        texture::TextureDesc,
+        upload::{upload, BufferContents},
     },
-    scene::{MaterialDesc, Mesh, NormalMips, Texels, Vertex},
+    scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex},
 };
 
 /// A mesh's buffers on the device.
@@ -24,240 +24,292 @@ pub(super) struct GpuMesh {
 }
 
 impl GpuMesh {
-    /// Frees both buffers. The GPU must be done with them.
-    pub(super) fn destroy(self, context: &mut Context) {
-        self.vertices.destroy(context);
-        self.indices.destroy(context);
+    /// # Safety
+    /// No frame in flight may draw the mesh.
+    pub(super) unsafe fn destroy(self, context: &mut Context) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            self.vertices.destroy(context);
+            self.indices.destroy(context);
+        }
     }
 }
 
 /// A material's textures and descriptor set on the device.
 pub(super) struct GpuMaterial {
     pub(super) desc: MaterialDesc,
-    pub(super) albedo: Option<Image>,
-    pub(super) normal_map: Option<Image>,
+    pub(super) textures: Vec<Image>,
     pub(super) descriptor_set: vk::DescriptorSet,
 }
 
+impl GpuMaterial {
+    /// # Safety
+    /// No frame in flight may use the material.
+    pub(super) unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        if self.descriptor_set != vk::DescriptorSet::null() {
+            // SAFETY: the caller's promise: no command buffer uses the set.
+            let freed = unsafe {
+                context
+                    .device
+                    .free_descriptor_sets(pipeline.descriptor_pool, &[self.descriptor_set])
+            };
+            if let Err(e) = freed {
+                context
+                    .validation_log()
+                    .push(format!("[relief] freeing a descriptor set: {e}"));
+            }
+        }
+        for image in self.textures {
+            // SAFETY: as above.
+            unsafe { image.destroy(context) };
+        }
+    }
+}
+
+/// A material's textures as the upload takes them: which slot (albedo, normal map) each fills.
+struct MaterialTextures {
+    albedo: Option<usize>,
+    normal_map: Option<usize>,
+}
+
+fn check_mesh(mesh: &Mesh) -> Result<u32> {
+    if mesh.indices.is_empty() || mesh.indices.len() % 3 != 0 {
+        return Err(Error::InvalidInput(format!(
+            "a mesh needs a whole number of triangles; it has {} indices",
+            mesh.indices.len()
+        )));
+    }
+    if mesh
+        .indices
+        .iter()
+        .any(|&i| i as usize >= mesh.vertices.len())
+    {
+        return Err(Error::InvalidInput("a mesh index is out of range".into()));
+    }
+    u32::try_from(mesh.indices.len())
+        .map_err(|_| Error::InvalidInput("a mesh has over 2^32 indices".into()))
+}
+
 impl Renderer {
-    /// Uploads a mesh's vertices and indices to device memory (through a staging buffer).
+    /// Uploads meshes and prepared materials (textures decoded, mip chains made) in one
+    /// submission through one staging buffer.
     ///
     /// # Errors
-    /// An empty mesh, an index out of range, or a failed allocation or submission.
-    pub fn upload_mesh(&mut self, mesh: &Mesh) -> Result<MeshHandle> {
-        if mesh.indices.is_empty() || mesh.indices.len() % 3 != 0 {
-            return Err(Error::InvalidInput(format!(
-                "a mesh needs a whole number of triangles; it has {} indices",
-                mesh.indices.len()
+    /// An empty mesh, an index out of range, a texture larger than the device allows, too
+    /// many materials, or a failed allocation or submission; nothing is kept then.
+    pub fn upload_scene(
+        &mut self,
+        meshes: &[&Mesh],
+        materials: &[&PreparedMaterial],
+    ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
+        self.check_usable()?;
+        let live_materials = self.materials.iter().flatten().count();
+        if live_materials + materials.len() > pipeline::MAX_MATERIALS as usize {
+            return Err(Error::Unsupported(format!(
+                "a renderer holds at most {} materials",
+                pipeline::MAX_MATERIALS
             )));
         }
-        if mesh
-            .indices
+        let index_counts = meshes
             .iter()
-            .any(|&i| i as usize >= mesh.vertices.len())
-        {
-            return Err(Error::InvalidInput("a mesh index is out of range".into()));
+            .map(|m| check_mesh(m))
+            .collect::<Result<Vec<_>>>()?;
+        let mesh_bytes: Vec<(Vec<u8>, Vec<u8>)> = meshes
+            .iter()
+            .map(|m| {
+                let indices = m.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+                (vertex_bytes(&m.vertices), indices)
+            })
+            .collect();
+        let mut buffers = Vec::with_capacity(2 * meshes.len());
+        for (vertices, indices) in &mesh_bytes {
+            buffers.push(BufferContents {
+                name: "vertex buffer",
+                usage: vk::BufferUsageFlags::VERTEX_BUFFER,
+                bytes: vertices,
+            });
+            buffers.push(BufferContents {
+                name: "index buffer",
+                usage: vk::BufferUsageFlags::INDEX_BUFFER,
+                bytes: indices,
+            });
         }
-        let index_count = u32::try_from(mesh.indices.len())
-            .map_err(|_| Error::InvalidInput("a mesh has over 2^32 indices".into()))?;
-        let vertex_bytes = vertex_bytes(&mesh.vertices);
-        let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-        let [vertices, indices] = self.upload_buffers([
-            (
-                "vertex buffer",
-                vk::BufferUsageFlags::VERTEX_BUFFER,
-                &vertex_bytes,
-            ),
-            (
-                "index buffer",
-                vk::BufferUsageFlags::INDEX_BUFFER,
-                &index_bytes,
-            ),
-        ])?;
-        self.meshes.push(Some(GpuMesh {
-            vertices,
-            indices,
-            index_count,
-        }));
-        Ok(MeshHandle(self.meshes.len() - 1))
-    }
-
-    /// Creates device-local buffers and fills them through one staging buffer in one
-    /// submission.
-    fn upload_buffers<const N: usize>(
-        &mut self,
-        contents: [(&str, vk::BufferUsageFlags, &[u8]); N],
-    ) -> Result<[Buffer; N]> {
-        let context = &mut self.context;
-        let total: usize = contents.iter().map(|(_, _, bytes)| bytes.len()).sum();
-        let mut staging = Buffer::create(
-            context,
-            &BufferDesc {
-                name: "mesh staging",
-                size: total as u64,
-                usage: vk::BufferUsageFlags::TRANSFER_SRC,
-                location: MemoryLocation::CpuToGpu,
-            },
-        )?;
-        let mut offsets = [0u64; N];
-        if let Some(mapped) = staging.mapped_mut() {
-            let mut offset = 0;
-            for (slot, (_, _, bytes)) in offsets.iter_mut().zip(&contents) {
-                mapped[offset..offset + bytes.len()].copy_from_slice(bytes);
-                *slot = offset as u64;
-                offset += bytes.len();
-            }
-        }
-        let mut buffers = Vec::with_capacity(N);
-        for (name, usage, bytes) in &contents {
-            let desc = BufferDesc {
-                name,
-                size: bytes.len() as u64,
-                usage: *usage | vk::BufferUsageFlags::TRANSFER_DST,
-                location: MemoryLocation::GpuOnly,
+        // 16-bit maps become 8-bit where the device cannot filter them (README).
+        let narrowed: Vec<Option<Vec<Texels>>> = materials
+            .iter()
+            .map(|m| {
+                let chain = m.normal_map.as_ref()?;
+                let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
+                (sixteen && !self.filter_16_bit)
+                    .then(|| chain.iter().map(Texels::to_rgba8).collect())
+            })
+            .collect();
+        let level_bytes: Vec<Vec<Vec<u8>>> = materials
+            .iter()
+            .zip(&narrowed)
+            .flat_map(|(m, narrow)| {
+                let normal = narrow.as_ref().or(m.normal_map.as_ref());
+                [m.albedo.as_ref(), normal]
+            })
+            .flatten()
+            .map(|chain| chain.iter().map(|t| t.bytes().into_owned()).collect())
+            .collect();
+        let mut textures = Vec::new();
+        let mut slots = Vec::with_capacity(materials.len());
+        let mut next = level_bytes.iter();
+        for (material, narrow) in materials.iter().zip(&narrowed) {
+            let mut slot = MaterialTextures {
+                albedo: None,
+                normal_map: None,
             };
-            match Buffer::create(context, &desc) {
-                Ok(buffer) => buffers.push(buffer),
+            let normal = narrow.as_ref().or(material.normal_map.as_ref());
+            for (chain, srgb, name) in [
+                (material.albedo.as_ref(), true, "albedo texture"),
+                (normal, false, "normal map"),
+            ] {
+                let Some(chain) = chain else { continue };
+                let levels = next
+                    .next()
+                    .ok_or_else(|| Error::Internal("texture levels out of step".into()))?;
+                let (width, height) = chain[0].dimensions();
+                let format = match (&chain[0], srgb) {
+                    (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
+                    (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
+                    (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
+                };
+                let index = Some(textures.len());
+                if srgb {
+                    slot.albedo = index;
+                } else {
+                    slot.normal_map = index;
+                }
+                textures.push(TextureDesc {
+                    name,
+                    width,
+                    height,
+                    format,
+                    levels: levels.iter().map(Vec::as_slice).collect(),
+                });
+            }
+            slots.push(slot);
+        }
+        let uploaded = upload(
+            &mut self.context,
+            &self.upload_commands,
+            &mut self.deferred,
+            &buffers,
+            &textures,
+        )
+        .map_err(|e| self.note_fatal(e))?;
+
+        let mut made_buffers = uploaded.buffers.into_iter();
+        let mut mesh_handles = Vec::with_capacity(meshes.len());
+        for index_count in index_counts {
+            let (Some(vertices), Some(indices)) = (made_buffers.next(), made_buffers.next()) else {
+                return Err(Error::Internal("upload made too few buffers".into()));
+            };
+            self.meshes.push(Some(GpuMesh {
+                vertices,
+                indices,
+                index_count,
+            }));
+            mesh_handles.push(MeshHandle {
+                renderer: self.id,
+                index: self.meshes.len() - 1,
+            });
+        }
+        let mut made_textures: Vec<Option<Image>> =
+            uploaded.textures.into_iter().map(Some).collect();
+        let mut material_handles = Vec::with_capacity(materials.len());
+        for (material, slot) in materials.iter().zip(slots) {
+            let mut take = |i: Option<usize>| i.and_then(|i| made_textures[i].take());
+            let albedo = take(slot.albedo);
+            let normal_map = take(slot.normal_map);
+            let set = self.write_material_set(albedo.as_ref(), normal_map.as_ref());
+            let gpu = GpuMaterial {
+                desc: material.desc.clone(),
+                textures: albedo.into_iter().chain(normal_map).collect(),
+                descriptor_set: vk::DescriptorSet::null(),
+            };
+            match set {
+                Ok(set) => self.materials.push(Some(GpuMaterial {
+                    descriptor_set: set,
+                    ..gpu
+                })),
                 Err(e) => {
-                    buffers.into_iter().for_each(|b| b.destroy(context));
-                    staging.destroy(context);
+                    // SAFETY: the upload was waited on; no frame uses the new material.
+                    unsafe { gpu.destroy(&mut self.context, &self.pipeline) };
                     return Err(e);
                 }
             }
-        }
-        let copied = self
-            .commands
-            .submit_and_wait(context, "buffer upload", |device, cmd| {
-                let mut to_vertex_input = Vec::with_capacity(N);
-                for ((buffer, (_, _, bytes)), offset) in buffers.iter().zip(&contents).zip(offsets)
-                {
-                    let region = vk::BufferCopy {
-                        src_offset: offset,
-                        dst_offset: 0,
-                        size: bytes.len() as u64,
-                    };
-                    // SAFETY: both buffers are live; the region lies inside each.
-                    unsafe { device.cmd_copy_buffer(cmd, staging.raw, buffer.raw, &[region]) };
-                    // Vertex input waits on the copy (submission order alone does not order memory).
-                    to_vertex_input.push(
-                        vk::BufferMemoryBarrier2::default()
-                            .buffer(buffer.raw)
-                            .size(vk::WHOLE_SIZE)
-                            .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                            .dst_stage_mask(vk::PipelineStageFlags2::VERTEX_INPUT)
-                            .dst_access_mask(
-                                vk::AccessFlags2::VERTEX_ATTRIBUTE_READ
-                                    | vk::AccessFlags2::INDEX_READ,
-                            )
-                            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
-                    );
-                }
-                crate::gpu::command::barrier(device, cmd, &[], &to_vertex_input);
+            material_handles.push(MaterialHandle {
+                renderer: self.id,
+                index: self.materials.len() - 1,
             });
-        staging.destroy(context);
-        if let Err(e) = copied {
-            buffers.into_iter().for_each(|b| b.destroy(context));
-            return Err(e);
         }
-        Ok(buffers
-            .try_into()
-            .unwrap_or_else(|_| unreachable!("one buffer per content")))
+        Ok((mesh_handles, material_handles))
     }
 
-    /// Decodes and uploads a material's textures (albedo as sRGB, normal map as UNORM, both
-    /// with mip chains) and writes its descriptor set.
+    /// Uploads one mesh's vertices and indices to device memory (through a staging buffer).
     ///
     /// # Errors
-    /// A texture that is missing, undecodable or larger than the device allows, or a failed
-    /// allocation or submission.
+    /// As [`Renderer::upload_scene`].
+    pub fn upload_mesh(&mut self, mesh: &Mesh) -> Result<MeshHandle> {
+        let (meshes, _) = self.upload_scene(&[mesh], &[])?;
+        meshes
+            .into_iter()
+            .next()
+            .ok_or_else(|| Error::Internal("upload_scene returned no mesh".into()))
+    }
+
+    /// Decodes a material's textures and makes their mip chains on the CPU
+    /// ([`MaterialDesc::prepare`]), then uploads them.
+    ///
+    /// # Errors
+    /// A texture that is missing, undecodable or too large, or as [`Renderer::upload_scene`].
     pub fn upload_material(&mut self, desc: &MaterialDesc) -> Result<MaterialHandle> {
-        let max_side = self.max_image_side();
-        let albedo_pixels = desc
-            .albedo
-            .as_ref()
-            .map(|t| t.decode(max_side))
-            .transpose()?;
-        // Normal maps keep 16 bits where they have them: 8 bits cannot hold 0 (128 is +0.0039).
-        let normal_texels = desc
-            .normal_map
-            .as_ref()
-            .map(|t| t.decode_texels(max_side))
-            .transpose()?;
-        let albedo = match albedo_pixels {
-            Some(pixels) => {
-                Some(self.upload_texels("albedo texture", &Texels::Rgba8(pixels), true, true)?)
-            }
-            None => None,
-        };
-        let normal_map = match &normal_texels {
-            Some(texels) => match self.upload_texels(
-                "normal map",
-                texels,
-                false,
-                desc.normal_mips != NormalMips::Off,
-            ) {
-                Ok(image) => Some(image),
-                Err(e) => {
-                    albedo
-                        .into_iter()
-                        .for_each(|i| i.destroy(&mut self.context));
-                    return Err(e);
-                }
-            },
-            None => None,
-        };
-        let mut material = GpuMaterial {
-            desc: desc.clone(),
-            albedo,
-            normal_map,
-            descriptor_set: vk::DescriptorSet::null(),
-        };
-        match self.write_descriptor_set(&material) {
-            Ok(set) => material.descriptor_set = set,
-            Err(e) => {
-                self.destroy_gpu_material(material);
-                return Err(e);
-            }
-        }
-        self.materials.push(Some(material));
-        Ok(MaterialHandle(self.materials.len() - 1))
+        self.check_usable()?;
+        let prepared = desc.prepare()?;
+        let (_, materials) = self.upload_scene(&[], &[&prepared])?;
+        materials
+            .into_iter()
+            .next()
+            .ok_or_else(|| Error::Internal("upload_scene returned no material".into()))
     }
 
-    /// Uploads texels: 8-bit ones as sRGB (colour) or UNORM (data), 16-bit ones as UNORM.
-    pub(super) fn upload_texels(
-        &mut self,
-        name: &str,
-        texels: &Texels,
-        srgb: bool,
-        mipmapped: bool,
-    ) -> Result<Image> {
-        let (width, height) = texels.dimensions();
-        let format = match (texels, srgb) {
-            (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
-            (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
-            (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
-        };
-        let chain = if mipmapped {
-            texels.mip_chain(srgb)
-        } else {
-            vec![texels.clone()]
-        };
-        let bytes: Vec<_> = chain.iter().map(Texels::bytes).collect();
-        let levels: Vec<&[u8]> = bytes.iter().map(|b| b.as_ref()).collect();
-        let desc = TextureDesc {
+    /// The white albedo and flat normal map that stand in for a material's missing textures.
+    pub(super) fn upload_default_textures(&mut self) -> Result<Vec<Image>> {
+        let white = [255u8; 4];
+        let flat = [128u8, 128, 255, 255];
+        let texture = |name, format, bytes| TextureDesc {
             name,
-            width,
-            height,
+            width: 1,
+            height: 1,
             format,
+            levels: vec![bytes],
         };
-        upload_texture(&mut self.context, &self.commands, &desc, &levels)
+        let textures = [
+            texture("white albedo", vk::Format::R8G8B8A8_SRGB, &white[..]),
+            texture("flat normal map", vk::Format::R8G8B8A8_UNORM, &flat[..]),
+        ];
+        let uploaded = upload(
+            &mut self.context,
+            &self.upload_commands,
+            &mut self.deferred,
+            &[],
+            &textures,
+        )
+        .map_err(|e| self.note_fatal(e))?;
+        Ok(uploaded.textures)
     }
 
-    fn write_descriptor_set(&self, material: &GpuMaterial) -> Result<vk::DescriptorSet> {
+    fn write_material_set(
+        &self,
+        albedo: Option<&Image>,
+        normal_map: Option<&Image>,
+    ) -> Result<vk::DescriptorSet> {
         let device = &self.context.device;
-        let layouts = [self.pipeline.set_layout];
+        let layouts = [self.pipeline.material_set_layout];
         let info = vk::DescriptorSetAllocateInfo::default()
             .descriptor_pool(self.pipeline.descriptor_pool)
             .set_layouts(&layouts);
@@ -270,30 +322,21 @@ impl Renderer {
                         pipeline::MAX_MATERIALS
                     ))
                 }
-                result => Error::Vulkan {
-                    op: "vkAllocateDescriptorSets",
-                    result,
-                },
-            });
-        let set = set?[0];
-        let (Some(uniforms), Some(white), Some(flat_normal)) =
-            (&self.uniforms, &self.white, &self.flat_normal)
-        else {
-            unreachable!("Renderer::new creates the default resources before any material");
+                result => Error::vulkan("vkAllocateDescriptorSets", result),
+            })?[0];
+        let [white, flat] = &self.defaults[..] else {
+            return Err(Error::Internal(
+                "the default textures are made before any material".into(),
+            ));
         };
-        let buffer_info = [vk::DescriptorBufferInfo {
-            buffer: uniforms.raw,
-            offset: 0,
-            range: vk::WHOLE_SIZE,
-        }];
         let sampler_info = [vk::DescriptorImageInfo::default().sampler(self.sampler)];
         let image_info = |image: &Image| {
             [vk::DescriptorImageInfo::default()
                 .image_view(image.view)
                 .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)]
         };
-        let albedo_info = image_info(material.albedo.as_ref().unwrap_or(white));
-        let normal_info = image_info(material.normal_map.as_ref().unwrap_or(flat_normal));
+        let albedo_info = image_info(albedo.unwrap_or(white));
+        let normal_info = image_info(normal_map.unwrap_or(flat));
         let write = |binding, kind| {
             vk::WriteDescriptorSet::default()
                 .dst_set(set)
@@ -301,11 +344,6 @@ impl Renderer {
                 .descriptor_type(kind)
         };
         let writes = [
-            write(
-                pipeline::UNIFORM_BINDING,
-                vk::DescriptorType::UNIFORM_BUFFER,
-            )
-            .buffer_info(&buffer_info),
             write(pipeline::SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&sampler_info),
             write(pipeline::ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE)
                 .image_info(&albedo_info),
@@ -317,51 +355,60 @@ impl Renderer {
         Ok(set)
     }
 
-    /// Frees a mesh's buffers now rather than at drop.
+    pub(super) fn mesh(&self, handle: MeshHandle) -> Result<&GpuMesh> {
+        if handle.renderer != self.id {
+            return Err(Error::InvalidHandle(
+                "a mesh handle of another renderer".into(),
+            ));
+        }
+        self.meshes
+            .get(handle.index)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| Error::InvalidHandle("a destroyed mesh handle".into()))
+    }
+
+    pub(super) fn material(&self, handle: MaterialHandle) -> Result<&GpuMaterial> {
+        if handle.renderer != self.id {
+            return Err(Error::InvalidHandle(
+                "a material handle of another renderer".into(),
+            ));
+        }
+        self.materials
+            .get(handle.index)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| Error::InvalidHandle("a destroyed material handle".into()))
+    }
+
+    /// Frees a mesh's buffers now rather than at drop. Waits for the frames in flight first
+    /// (their images are kept for [`Renderer::wait`]).
     ///
     /// # Errors
-    /// [`Error::InvalidHandle`] for a handle already destroyed.
+    /// [`Error::InvalidHandle`] for a handle destroyed or foreign, or a failed wait.
     pub fn destroy_mesh(&mut self, handle: MeshHandle) -> Result<()> {
-        let mesh = self
-            .meshes
-            .get_mut(handle.0)
-            .and_then(Option::take)
-            .ok_or(Error::InvalidHandle("mesh handle already destroyed"))?;
-        mesh.destroy(&mut self.context);
+        self.check_usable()?;
+        self.mesh(handle)?;
+        self.retire_all()?;
+        if let Some(mesh) = self.meshes[handle.index].take() {
+            // SAFETY: every frame in flight was retired: no submission draws the mesh.
+            unsafe { mesh.destroy(&mut self.context) };
+        }
         Ok(())
     }
 
-    /// Frees a material's textures and descriptor set now rather than at drop.
+    /// Frees a material's textures and descriptor set now rather than at drop. Waits for
+    /// the frames in flight first.
     ///
     /// # Errors
-    /// [`Error::InvalidHandle`] for a handle already destroyed.
+    /// [`Error::InvalidHandle`] for a handle destroyed or foreign, or a failed wait.
     pub fn destroy_material(&mut self, handle: MaterialHandle) -> Result<()> {
-        let material = self
-            .materials
-            .get_mut(handle.0)
-            .and_then(Option::take)
-            .ok_or(Error::InvalidHandle("material handle already destroyed"))?;
-        self.destroy_gpu_material(material);
+        self.check_usable()?;
+        self.material(handle)?;
+        self.retire_all()?;
+        if let Some(material) = self.materials[handle.index].take() {
+            // SAFETY: every frame in flight was retired: no submission uses the material.
+            unsafe { material.destroy(&mut self.context, &self.pipeline) };
+        }
         Ok(())
-    }
-
-    pub(super) fn destroy_gpu_material(&mut self, material: GpuMaterial) {
-        if material.descriptor_set != vk::DescriptorSet::null() {
-            // SAFETY: every frame's fence was waited on, so no command buffer uses the set.
-            let freed = unsafe {
-                self.context
-                    .device
-                    .free_descriptor_sets(self.pipeline.descriptor_pool, &[material.descriptor_set])
-            };
-            if let Err(e) = freed {
-                self.context
-                    .validation_log()
-                    .push(format!("[relief] freeing a descriptor set: {e}"));
-            }
-        }
-        for image in [material.albedo, material.normal_map].into_iter().flatten() {
-            image.destroy(&mut self.context);
-        }
     }
 }
 

@@ -1,79 +1,132 @@
-//! The uniform block the shaders read, filled per frame from the frame and the material.
+//! The blocks the shaders read: the frame's lights (a uniform buffer) and one record per draw
+//! (a storage buffer indexed by a push constant). Their sizes are asserted against what naga
+//! measured in the GLSL (build.rs), so a field added on one side only fails the build.
 
-use glam::{Vec3, Vec4};
+use glam::{DMat4, Vec3, Vec4};
 
 use super::FrameDesc;
-use crate::scene::{MaterialDesc, NormalChannels, NormalMips, NormalY};
+use crate::{
+    gpu::shader::layout::{DRAW_UNIFORMS_SIZE, FRAME_UNIFORMS_SIZE},
+    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, MAX_LIGHTS},
+};
+
+#[repr(C)]
+#[derive(Clone, Copy, Default)]
+struct LightUniform {
+    /// View space; w = 0: direction towards the light, w = 1: position of a point light.
+    position: [f32; 4],
+    /// Colour times intensity; w = range (0: none).
+    radiance: [f32; 4],
+}
 
 #[repr(C)]
 #[derive(Clone, Copy)]
 pub(super) struct FrameUniforms {
+    lights: [LightUniform; MAX_LIGHTS],
+    ambient_color: [f32; 4],
+    light_count: u32,
+    shading_method: u32,
+    padding: [u32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub(super) struct DrawUniforms {
     model_view_projection: [f32; 16],
     model_view: [f32; 16],
     normal_matrix: [f32; 16],
-    light_direction: [f32; 4],
-    light_color: [f32; 4],
-    ambient_color: [f32; 4],
     material_color: [f32; 4],
     specular_color: [f32; 4],
     use_normal_texture: u32,
     tangent_sign: f32,
     normal_y_sign: f32,
-    shading_method: u32,
     two_channel_normals: u32,
     toksvig: u32,
-    padding: [u32; 2],
+    padding: [u32; 3],
+}
+
+const _: () = assert!(size_of::<FrameUniforms>() == FRAME_UNIFORMS_SIZE as usize);
+const _: () = assert!(size_of::<DrawUniforms>() == DRAW_UNIFORMS_SIZE as usize);
+
+fn rgb(c: Vec3, w: f32) -> [f32; 4] {
+    Vec4::from((c, w)).to_array()
 }
 
 impl FrameUniforms {
-    pub(super) fn new(frame: &FrameDesc, material: &MaterialDesc) -> FrameUniforms {
+    /// The frame's lights in view space. The caller has checked there are at most MAX_LIGHTS.
+    pub(super) fn new(frame: &FrameDesc) -> FrameUniforms {
         let view = frame.camera.view();
-        let aspect = frame.width as f32 / frame.height as f32;
-        // Composed in f64: far from the origin, view and model translations are large and
-        // cancel; in f32 the rounding of each (6e-8 relative: 0.006 at 10^5) would shake the
-        // picture. The product, camera-relative, is small and exact enough in f32.
-        let model_view_f64 = frame.camera.view_f64() * frame.model.as_dmat4();
-        let model_view = model_view_f64.as_mat4();
-        let light_view = view
-            .transform_vector3(frame.light.direction)
-            .normalize_or(Vec3::Z);
-        let rgb = |c: [f32; 3], w: f32| Vec4::from((Vec3::from(c), w)).to_array();
+        let view_f64 = frame.camera.view_f64();
+        let mut lights = [LightUniform::default(); MAX_LIGHTS];
+        for (slot, light) in lights.iter_mut().zip(&frame.lights) {
+            let radiance = light.color * light.intensity;
+            *slot = match light.kind {
+                LightKind::Directional { direction } => LightUniform {
+                    position: rgb(view.transform_vector3(direction).normalize_or(Vec3::Z), 0.0),
+                    radiance: rgb(radiance, 0.0),
+                },
+                LightKind::Point { position, range } => LightUniform {
+                    // In f64 like the model-view: a light far from the origin stays put.
+                    position: rgb(
+                        view_f64.transform_point3(position.as_dvec3()).as_vec3(),
+                        1.0,
+                    ),
+                    radiance: rgb(radiance, if range.is_finite() { range } else { 0.0 }),
+                },
+            };
+        }
         FrameUniforms {
-            model_view_projection: (frame.camera.projection(aspect).as_dmat4() * model_view_f64)
-                .as_mat4()
-                .to_cols_array(),
-            model_view: model_view.to_cols_array(),
-            normal_matrix: model_view_f64
-                .inverse()
-                .transpose()
-                .as_mat4()
-                .to_cols_array(),
-            light_direction: rgb(light_view.to_array(), 0.0),
-            light_color: rgb(frame.light.color.to_array(), 0.0),
-            ambient_color: rgb(frame.light.ambient.to_array(), 0.0),
-            material_color: rgb(material.base_color, 1.0),
-            specular_color: rgb(material.specular, material.shininess),
-            use_normal_texture: u32::from(frame.method.uses_normal_map()),
-            // A mirroring model matrix reverses the tangent frame's handedness.
-            tangent_sign: if frame.model.determinant() < 0.0 {
-                -1.0
-            } else {
-                1.0
-            },
-            normal_y_sign: match material.normal_y {
-                NormalY::Up => 1.0,
-                NormalY::Down => -1.0,
-            },
+            lights,
+            ambient_color: rgb(frame.ambient, 0.0),
+            light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
-            two_channel_normals: u32::from(material.normal_channels == NormalChannels::Rg),
-            toksvig: u32::from(material.normal_mips == NormalMips::Toksvig),
             padding: [0; 2],
         }
     }
 
     pub(super) fn as_bytes(&self) -> &[u8] {
-        // SAFETY: FrameUniforms is repr(C), Copy, and made only of f32/u32 with no padding
-        // (its size is a multiple of 16 and every field is 4-byte aligned), so all bytes are init.
+        // SAFETY: repr(C), Copy, made only of f32/u32 with no padding (every field is 4-byte
+        // aligned and the size is what naga measured for the std140 block), so all bytes are init.
         unsafe { std::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>()) }
     }
+}
+
+impl DrawUniforms {
+    /// `view` and `projection` are the frame's, in f64; `model` the draw's.
+    pub(super) fn new(
+        frame: &FrameDesc,
+        view_projection: (DMat4, DMat4),
+        model: DMat4,
+        material: &MaterialDesc,
+    ) -> DrawUniforms {
+        let (view, projection) = view_projection;
+        // Composed in f64: far from the origin, view and model translations are large and
+        // cancel; in f32 the rounding of each (6e-8 relative: 0.006 at 10^5) would shake the
+        // picture. The product, camera-relative, is small and exact enough in f32.
+        let model_view = view * model;
+        DrawUniforms {
+            model_view_projection: (projection * model_view).as_mat4().to_cols_array(),
+            model_view: model_view.as_mat4().to_cols_array(),
+            normal_matrix: model_view.inverse().transpose().as_mat4().to_cols_array(),
+            material_color: rgb(Vec3::from(material.base_color), 1.0),
+            specular_color: rgb(Vec3::from(material.specular), material.shininess),
+            use_normal_texture: u32::from(frame.method.uses_normal_map()),
+            // A mirroring model matrix reverses the tangent frame's handedness.
+            tangent_sign: if model.determinant() < 0.0 { -1.0 } else { 1.0 },
+            normal_y_sign: match material.normal_y {
+                NormalY::Up => 1.0,
+                NormalY::Down => -1.0,
+            },
+            two_channel_normals: u32::from(material.normal_channels == NormalChannels::Rg),
+            toksvig: u32::from(material.normal_mips == NormalMips::Toksvig),
+            padding: [0; 3],
+        }
+    }
+}
+
+/// The bytes of a run of draw records, as the storage buffer holds them.
+pub(super) fn draw_bytes(draws: &[DrawUniforms]) -> &[u8] {
+    // SAFETY: as for FrameUniforms: repr(C), Copy, no padding (size asserted to naga's std430
+    // stride above), so every byte of the slice is initialised.
+    unsafe { std::slice::from_raw_parts(draws.as_ptr().cast::<u8>(), size_of_val(draws)) }
 }

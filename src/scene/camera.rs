@@ -106,24 +106,89 @@ impl Camera {
     }
 }
 
-/// One directional light and an ambient term.
+/// Where a light is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    /// Infinitely far: `direction` is world-space, towards the light (need not be unit length).
+    Directional { direction: Vec3 },
+    /// At a world-space point, falling off with the inverse square of the distance, windowed
+    /// smoothly to zero at `range` (KHR_lights_punctual's window; 0 or infinity: no range).
+    Point { position: Vec3, range: f32 },
+}
+
+/// One light: directional or point, with a linear colour and an intensity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Light {
-    /// World-space direction towards the light (need not be unit length).
-    pub direction: Vec3,
-    /// Linear colour and intensity.
+    pub kind: LightKind,
+    /// Linear colour.
     pub color: Vec3,
-    /// Linear ambient colour, multiplied by the albedo.
-    pub ambient: Vec3,
+    /// Multiplies the colour: the irradiance of a directional light, a point light's at a
+    /// distance of 1.
+    pub intensity: f32,
+}
+
+/// The most lights a frame can have.
+pub const MAX_LIGHTS: usize = 8;
+
+/// The ambient light a frame has unless told otherwise: a fraction of the albedo.
+pub const DEFAULT_AMBIENT: Vec3 = Vec3::splat(0.08);
+
+impl Light {
+    /// A directional light of intensity 1.
+    pub fn directional(direction: Vec3, color: Vec3) -> Light {
+        Light {
+            kind: LightKind::Directional { direction },
+            color,
+            intensity: 1.0,
+        }
+    }
+
+    /// A point light of intensity 1.
+    pub fn point(position: Vec3, color: Vec3, range: f32) -> Light {
+        Light {
+            kind: LightKind::Point { position, range },
+            color,
+            intensity: 1.0,
+        }
+    }
+
+    /// Checks that the light can shine: finite values, a direction that is not zero, a range
+    /// that is not negative.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] saying what is wrong.
+    pub fn validate(&self) -> Result<()> {
+        let color_ok = self.color.is_finite() && self.color.min_element() >= 0.0;
+        if !color_ok || !(self.intensity.is_finite() && self.intensity >= 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "light: colour {} and intensity {} must be finite and not negative",
+                self.color, self.intensity
+            )));
+        }
+        match self.kind {
+            LightKind::Directional { direction } => {
+                if !direction.is_finite() || direction.length_squared() == 0.0 {
+                    return Err(Error::InvalidInput(format!(
+                        "light: direction {direction} must be finite and not zero"
+                    )));
+                }
+            }
+            LightKind::Point { position, range } => {
+                if !position.is_finite() || range.is_nan() || range < 0.0 {
+                    return Err(Error::InvalidInput(format!(
+                        "light: point light at {position} with range {range}: needs a finite \
+                         position and a range of 0 (none) or more"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for Light {
-    /// A light from the upper left, in front, raking enough to show relief.
+    /// A white directional light from the upper left, in front, raking enough to show relief.
     fn default() -> Self {
-        Light {
-            direction: Vec3::new(-0.55, 0.75, 0.45),
-            color: Vec3::splat(1.0),
-            ambient: Vec3::splat(0.08),
-        }
+        Light::directional(Vec3::new(-0.55, 0.75, 0.45), Vec3::ONE)
     }
 }

@@ -133,6 +133,16 @@ impl Texels {
         chain
     }
 
+    /// The same texels at 8 bits a channel (rounded), for devices that cannot filter 16.
+    pub fn to_rgba8(&self) -> Texels {
+        match self {
+            Texels::Rgba8(image) => Texels::Rgba8(image.clone()),
+            Texels::Rgba16(image) => {
+                Texels::Rgba8(image::DynamicImage::ImageRgba16(image.clone()).to_rgba8())
+            }
+        }
+    }
+
     /// Tightly packed little-endian bytes, as the GPU reads them.
     pub fn bytes(&self) -> Cow<'_, [u8]> {
         match self {
@@ -299,7 +309,51 @@ impl Default for MaterialDesc {
     }
 }
 
+/// The largest texture side relief decodes: Vulkan devices take at most this (lavapipe's and
+/// most GPUs' `maxImageDimension2D`); a device with a smaller limit refuses at upload.
+pub const MAX_TEXTURE_SIDE: u32 = 16384;
+
+/// A material with its textures decoded and their mip chains made, on the CPU: what a
+/// renderer uploads. Preparing before the device exists makes a bad texture fail first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PreparedMaterial {
+    /// The constants (the texture sources name the files in messages).
+    pub desc: MaterialDesc,
+    /// The albedo's levels, full size first; `None`: white.
+    pub albedo: Option<Vec<Texels>>,
+    /// The normal map's levels (one when `normal_mips` is `Off`); `None`: flat.
+    pub normal_map: Option<Vec<Texels>>,
+}
+
 impl MaterialDesc {
+    /// Decodes the textures (albedo to 8-bit sRGB; the normal map keeping 16 bits where it
+    /// has them: 8 bits cannot hold 0, 128 is +0.0039) and makes their mip chains.
+    ///
+    /// # Errors
+    /// [`Error::Texture`] naming the file: unreadable, undecodable or too large.
+    pub fn prepare(&self) -> Result<PreparedMaterial> {
+        let albedo = self
+            .albedo
+            .as_ref()
+            .map(|t| t.decode(MAX_TEXTURE_SIDE))
+            .transpose()?
+            .map(|pixels| Texels::Rgba8(pixels).mip_chain(true));
+        let normal_map = self
+            .normal_map
+            .as_ref()
+            .map(|t| t.decode_texels(MAX_TEXTURE_SIDE))
+            .transpose()?
+            .map(|texels| match self.normal_mips {
+                NormalMips::Off => vec![texels],
+                NormalMips::Renormalized | NormalMips::Toksvig => texels.mip_chain(false),
+            });
+        Ok(PreparedMaterial {
+            desc: self.clone(),
+            albedo,
+            normal_map,
+        })
+    }
+
     /// A material whose textures are files.
     pub fn with_files(albedo: Option<&Path>, normal_map: Option<&Path>) -> Self {
         MaterialDesc {

@@ -10,13 +10,14 @@ pub mod procedural;
 
 use std::path::{Path, PathBuf};
 
-pub use camera::{Camera, Light, DEFAULT_VIEW_DIRECTION};
+pub use camera::{Camera, Light, LightKind, DEFAULT_AMBIENT, DEFAULT_VIEW_DIRECTION, MAX_LIGHTS};
 pub(crate) use material::srgb_decode;
 pub use material::{
-    MaterialDesc, NormalChannels, NormalMips, NormalY, Rgba16Image, Texels, TextureSource,
+    MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image, Texels,
+    TextureSource, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{Mesh, Triangles, Vertex};
-pub use obj::{load_obj, load_obj_bytes, texture_file_name, LoadedObj};
+pub use obj::{load_obj, load_obj_bytes, texture_file_name, LoadedObj, MeshPart};
 
 use crate::error::Result;
 

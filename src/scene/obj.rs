@@ -18,13 +18,46 @@ use super::{
 };
 use crate::error::{Error, Result};
 
-/// A loaded OBJ: its geometry merged into one mesh, its first material, and what was skipped.
+/// A loaded OBJ: its geometry merged into one mesh with one index range per material, its
+/// materials, and what was skipped.
 #[derive(Debug)]
 pub struct LoadedObj {
     pub mesh: Mesh,
-    pub material: MaterialDesc,
-    /// Things that did not stop loading (a missing MTL, unused extra materials), one per line.
+    /// The materials the faces use, in the order of `parts`; one default material when the
+    /// file names none.
+    pub materials: Vec<MaterialDesc>,
+    /// Each material's triangles: consecutive ranges of `mesh.indices`, together all of them.
+    pub parts: Vec<MeshPart>,
+    /// Things that did not stop loading (a missing MTL), one per line.
     pub warnings: Vec<String>,
+}
+
+/// The triangles of a mesh drawn with one material.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MeshPart {
+    /// Index into `LoadedObj::materials`.
+    pub material: usize,
+    /// A range of the mesh's indices (a whole number of triangles).
+    pub indices: std::ops::Range<u32>,
+}
+
+impl LoadedObj {
+    /// One draw per part, given the uploaded mesh and materials (in `materials`' order).
+    pub fn draws(
+        &self,
+        mesh: crate::MeshHandle,
+        materials: &[crate::MaterialHandle],
+    ) -> Vec<crate::Draw> {
+        self.parts
+            .iter()
+            .filter_map(|part| {
+                Some(crate::Draw {
+                    indices: Some(part.indices.clone()),
+                    ..crate::Draw::new(mesh, *materials.get(part.material)?)
+                })
+            })
+            .collect()
+    }
 }
 
 /// Reads files for the loader; the embedded default scene supplies its own.
@@ -143,24 +176,51 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     let mut warnings = warnings.into_inner();
     let materials = materials.unwrap_or_default();
 
-    let mesh = merge_models(&models).map_err(mesh_error)?;
-    let used: Vec<usize> = models.iter().filter_map(|m| m.mesh.material_id).collect();
-    let material = match used.first().and_then(|&id| materials.get(id)) {
-        Some(mtl) => {
-            if used.iter().any(|&id| id != used[0]) {
-                warnings.push(format!(
-                    "{}: several materials are used; relief draws one, {:?}",
-                    path.display(),
-                    mtl.name
-                ));
-            }
-            material_from_mtl(mtl, &mtl_dir.into_inner(), files, &mut warnings)
+    // Group the faces by material (tobj starts a model at each `usemtl`), so that each
+    // material is one range of indices and one draw.
+    let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
+    ids.sort_unstable_by_key(|id| id.map_or(usize::MAX, |i| i));
+    ids.dedup();
+    let mut grouped: Vec<&tobj::Model> = Vec::with_capacity(models.len());
+    let mut group_sizes = Vec::with_capacity(ids.len());
+    for id in &ids {
+        let group: Vec<&tobj::Model> = models
+            .iter()
+            .filter(|m| m.mesh.material_id == *id)
+            .collect();
+        group_sizes.push(
+            group
+                .iter()
+                .map(|m| m.mesh.indices.len() / 3 * 3)
+                .sum::<usize>(),
+        );
+        grouped.extend(group);
+    }
+    let mesh = merge_models(&grouped).map_err(mesh_error)?;
+    let mtl_dir = mtl_dir.into_inner();
+    let mut parts = Vec::with_capacity(ids.len());
+    let mut loaded_materials = Vec::with_capacity(ids.len());
+    let mut start = 0u32;
+    for (id, size) in ids.iter().zip(group_sizes) {
+        let size = u32::try_from(size).map_err(|_| mesh_error("over 2^32 face corners".into()))?;
+        if size == 0 {
+            continue;
         }
-        None => MaterialDesc::default(),
-    };
+        let material = match id.and_then(|id| materials.get(id)) {
+            Some(mtl) => material_from_mtl(mtl, &mtl_dir, files, &mut warnings),
+            None => MaterialDesc::default(),
+        };
+        parts.push(MeshPart {
+            material: loaded_materials.len(),
+            indices: start..start + size,
+        });
+        loaded_materials.push(material);
+        start += size;
+    }
     Ok(LoadedObj {
         mesh,
-        material,
+        materials: loaded_materials,
+        parts,
         warnings,
     })
 }
@@ -207,7 +267,7 @@ fn check_face_indices(bytes: &[u8]) -> std::result::Result<(), String> {
 }
 
 /// Concatenates every model's triangles; normals are kept only if every model has them.
-fn merge_models(models: &[tobj::Model]) -> std::result::Result<Mesh, String> {
+fn merge_models(models: &[&tobj::Model]) -> std::result::Result<Mesh, String> {
     let all_have_normals = models.iter().all(|m| !m.mesh.normals.is_empty());
     let mut triangles = Triangles {
         normals: all_have_normals.then(Vec::new),

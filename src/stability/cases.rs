@@ -183,11 +183,18 @@ pub(super) fn scaled_against_pre_scaled(
             &material,
             &FrameDesc {
                 method,
-                model,
-                ..view
+                ..placed(&view, model.as_dmat4())
             },
         )?;
-        let reference = draw(renderer, &pre, &material, &FrameDesc { method, ..view })?;
+        let reference = draw(
+            renderer,
+            &pre,
+            &material,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
         report.push(
             method.name(),
             "mean_normal_angle_deg",
@@ -217,8 +224,10 @@ pub(super) fn moved(view: &FrameDesc, offset: Vec3) -> FrameDesc {
     camera.target += offset;
     FrameDesc {
         camera,
-        model: Mat4::from_translation(offset) * view.model,
-        ..*view
+        ..placed(
+            view,
+            glam::DMat4::from_translation(offset.as_dvec3()) * model_of(view),
+        )
     }
 }
 
@@ -240,11 +249,19 @@ pub(super) fn moved_with_camera(
         &material,
         &FrameDesc {
             method: DEFAULT_METHOD,
-            ..*view
+            ..view.clone()
         },
     )?;
     for method in Method::ALL {
-        let at_origin = draw(renderer, &mesh, &material, &FrameDesc { method, ..*view })?;
+        let at_origin = draw(
+            renderer,
+            &mesh,
+            &material,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
         let far = draw(
             renderer,
             &mesh,
@@ -290,8 +307,9 @@ pub(super) fn translation(renderer: &mut Renderer, report: &mut CaseReport) -> R
 pub(super) fn f32_composition_shift(mesh: &Mesh, view: &FrameDesc, offset: Vec3) -> f64 {
     let far = moved(view, offset);
     let projection = far.camera.projection(1.0).as_dmat4();
-    let exact = projection * far.camera.view_f64() * far.model.as_dmat4();
-    let single = (far.camera.projection(1.0) * (far.camera.view() * far.model)).as_dmat4();
+    let model = model_of(&far);
+    let exact = projection * far.camera.view_f64() * model;
+    let single = (far.camera.projection(1.0) * (far.camera.view() * model.as_mat4())).as_dmat4();
     let to_pixels = |m: glam::DMat4, p: Vec3| {
         let clip = m * p.as_dvec3().extend(1.0);
         glam::DVec2::new(clip.x / clip.w, clip.y / clip.w) * f64::from(SIZE) * 0.5
@@ -359,14 +377,17 @@ pub(super) fn colour_space(renderer: &mut Renderer, report: &mut CaseReport) -> 
             &material(None),
             &FrameDesc {
                 method: off_method,
-                ..view
+                ..view.clone()
             },
         )?;
         let measured = draw(
             renderer,
             &mesh,
             &material(Some(map)),
-            &FrameDesc { method, ..view },
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
         )?;
         report.push(
             name.clone(),
@@ -408,7 +429,15 @@ pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) ->
             normal_y,
             ..material(Some(map))
         };
-        let measured = draw(renderer, &mesh, &material, &FrameDesc { method, ..view })?;
+        let measured = draw(
+            renderer,
+            &mesh,
+            &material,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
         // Lit from +V (up in the image): the -V side of the bump must not be the bright one.
         let upper = compare::mean_brightness(&measured.color, 44..84, 40..60);
         let lower = compare::mean_brightness(&measured.color, 44..84, 68..88);
@@ -431,24 +460,27 @@ pub(super) fn below_horizon(renderer: &mut Renderer, report: &mut CaseReport) ->
     let light = Vec3::new(1.0, 0.0, -0.15);
     let view = front(light);
     let dark = FrameDesc {
-        light: Light {
-            color: Vec3::ZERO,
-            ..view.light
-        },
-        ..view
+        lights: vec![Light::directional(light, Vec3::ZERO)],
+        ..view.clone()
     };
     for method in Method::ALL {
         let lit = draw(
             renderer,
             &mesh,
             &material(Some(steep.clone())),
-            &FrameDesc { method, ..view },
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
         )?;
         let ambient = draw(
             renderer,
             &mesh,
             &material(Some(steep.clone())),
-            &FrameDesc { method, ..dark },
+            &FrameDesc {
+                method,
+                ..dark.clone()
+            },
         )?;
         report.push(
             method.name(),
@@ -471,13 +503,21 @@ pub(super) fn silhouette(renderer: &mut Renderer, report: &mut CaseReport) -> Re
         &material(None),
         &FrameDesc {
             method: Method::Fragment,
-            ..view
+            ..view.clone()
         },
     )?;
     let covered = |m: &MeasuredFrame| m.positions.iter().map(|p| p[3] > 0.5).collect::<Vec<_>>();
     let reference = covered(&plain);
     for method in Method::ALL {
-        let measured = draw(renderer, &mesh, &bricks, &FrameDesc { method, ..view })?;
+        let measured = draw(
+            renderer,
+            &mesh,
+            &bricks,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
         let differing = covered(&measured)
             .iter()
             .zip(&reference)
@@ -511,7 +551,7 @@ pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Re
             &material,
             &FrameDesc {
                 method,
-                ..front_view
+                ..front_view.clone()
             },
         )?;
         let lit_back = draw(
@@ -520,7 +560,7 @@ pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Re
             &material,
             &FrameDesc {
                 method,
-                ..back_view
+                ..back_view.clone()
             },
         )?;
         let whole = 0..SIZE;

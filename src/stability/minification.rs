@@ -2,7 +2,7 @@
 //! motion; flicker and specular aliasing against a supersampled reference, for no mips,
 //! renormalised mips and Toksvig.
 
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use image::{Rgba, RgbaImage};
 
 use super::{
@@ -11,7 +11,7 @@ use super::{
 use crate::{
     error::Result,
     scene::{procedural, Camera, Light, MaterialDesc, Mesh, NormalMips, Triangles},
-    FrameDesc, Method, Renderer,
+    Draw, FrameDesc, Method, Renderer,
 };
 
 pub(super) const MOTION_FRAMES: usize = 60;
@@ -33,14 +33,11 @@ pub(super) fn receding_frame(t: usize, size: u32) -> FrameDesc {
             far: 40.0,
         },
         // Low light behind the plane, towards the camera: bright, sparkling specular.
-        light: Light {
-            direction: Vec3::new(0.0, 0.35, -1.0),
-            color: Vec3::ONE,
-            ambient: Vec3::splat(0.04),
-        },
-        model: Mat4::IDENTITY,
+        lights: vec![Light::directional(Vec3::new(0.0, 0.35, -1.0), Vec3::ONE)],
+        ambient: Vec3::splat(0.04),
         method: DEFAULT_METHOD,
-        draw: None,
+        samples: 1,
+        draws: Vec::new(),
     }
 }
 
@@ -105,7 +102,7 @@ pub(super) fn motion(
         .map(|t| {
             renderer.render(&FrameDesc {
                 method,
-                draw: Some((mesh, material)),
+                draws: vec![Draw::new(mesh, material)],
                 ..receding_frame(t, size)
             })
         })

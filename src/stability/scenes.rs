@@ -1,13 +1,13 @@
 //! The small scenes the cases draw, and drawing them with every method.
 
-use glam::{Mat4, Vec3};
+use glam::{DMat4, Vec3};
 use image::RgbaImage;
 
 use super::{Bound, CaseReport, DEFAULT_METHOD, SIZE};
 use crate::{
     error::Result,
     scene::{procedural, Camera, Light, MaterialDesc, Mesh, TextureSource, Triangles},
-    FrameDesc, MeasuredFrame, Method, Renderer,
+    Draw, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Method, Renderer,
 };
 
 pub(super) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
@@ -23,15 +23,29 @@ pub(super) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
             near: 0.5,
             far: 20.0,
         },
-        light: Light {
-            direction: light,
-            color: Vec3::ONE,
-            ambient: Vec3::splat(0.05),
-        },
-        model: Mat4::IDENTITY,
+        lights: vec![Light::directional(light, Vec3::ONE)],
+        ambient: Vec3::splat(0.05),
         method: DEFAULT_METHOD,
-        draw: None,
+        samples: 1,
+        draws: Vec::new(),
     }
+}
+
+/// `view` with its scene placed by `model`. The frame's one draw carries only the model: the
+/// mesh and material are filled in by [`draw`].
+pub(super) fn placed(view: &FrameDesc, model: DMat4) -> FrameDesc {
+    FrameDesc {
+        draws: vec![Draw {
+            model,
+            ..Draw::new(MeshHandle::PLACEHOLDER, MaterialHandle::PLACEHOLDER)
+        }],
+        ..view.clone()
+    }
+}
+
+/// The model matrix a view places its scene with ([`placed`]); the identity by default.
+pub(super) fn model_of(view: &FrameDesc) -> DMat4 {
+    view.draws.first().map_or(DMat4::IDENTITY, |d| d.model)
 }
 
 pub(super) fn front(light: Vec3) -> FrameDesc {
@@ -175,8 +189,11 @@ pub(super) fn draw(
         }
     };
     let measured = renderer.render_measured(&FrameDesc {
-        draw: Some((mesh_handle, material_handle)),
-        ..*frame
+        draws: vec![Draw {
+            model: model_of(frame),
+            ..Draw::new(mesh_handle, material_handle)
+        }],
+        ..frame.clone()
     });
     renderer.destroy_mesh(mesh_handle)?;
     renderer.destroy_material(material_handle)?;
@@ -194,7 +211,15 @@ pub(super) fn each_method(
 ) -> Result<()> {
     let (mesh, material, view) = scene;
     for method in Method::ALL {
-        let measured = draw(renderer, mesh, material, &FrameDesc { method, ..*view })?;
+        let measured = draw(
+            renderer,
+            mesh,
+            material,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
         report.push(method.name(), metric, measure(&measured), bound);
         report.images.push((method.name().into(), measured.color));
     }

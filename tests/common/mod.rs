@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use image::{Rgba, RgbaImage};
 use relief::{
     scene::{Mesh, TextureSource},
@@ -16,6 +16,7 @@ pub fn renderer() -> Renderer {
     match Renderer::new(&RendererDesc {
         device: Default::default(),
         validation: true,
+        ..Default::default()
     }) {
         Ok(renderer) => renderer,
         Err(e) => panic!("creating a validated renderer: {e}"),
@@ -69,14 +70,11 @@ pub fn front_view(width: u32, height: u32, light: Vec3) -> FrameDesc {
             near: 0.5,
             far: 10.0,
         },
-        light: Light {
-            direction: light,
-            color: Vec3::ONE,
-            ambient: Vec3::splat(0.05),
-        },
-        model: Mat4::IDENTITY,
+        lights: vec![Light::directional(light, Vec3::ONE)],
+        ambient: Vec3::splat(0.05),
         method: relief::Method::Tangent,
-        draw: None,
+        samples: 1,
+        draws: Vec::new(),
     }
 }
 
@@ -91,7 +89,7 @@ pub fn render(
     let material = renderer.upload_material(material).expect("material upload");
     renderer
         .render(&FrameDesc {
-            draw: Some((mesh, material)),
+            draws: vec![relief::Draw::new(mesh, material)],
             ..frame
         })
         .expect("render")

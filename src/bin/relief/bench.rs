@@ -1,0 +1,353 @@
+//! `relief bench`: frame times (median over repeated frames, interleaved where two setups
+//! are compared, so that machine noise falls on both alike).
+
+use std::{collections::VecDeque, time::Instant};
+
+use anyhow::{bail, Context as _};
+use glam::{DMat4, DVec3};
+use relief::{Draw, FrameDesc, Pending, Renderer, RendererDesc};
+
+use crate::scene_args::{check_validation, load_scene, parse_size, Loaded, SceneArgs, Size};
+
+#[derive(clap::Args)]
+pub(crate) struct BenchArgs {
+    #[command(flatten)]
+    pub(crate) scene: SceneArgs,
+    /// Frame sizes to time, comma-separated.
+    #[arg(long, value_parser = parse_size, value_delimiter = ',', value_name = "WxH,...", default_value = "512x512,1024x1024")]
+    pub(crate) sizes: Vec<Size>,
+    /// Timed frames per size.
+    #[arg(long, default_value_t = 200)]
+    pub(crate) frames: usize,
+    /// Untimed frames first, per size.
+    #[arg(long, default_value_t = 20)]
+    pub(crate) warmup: usize,
+    /// Also time the tangent method's own pipeline (method compiled in as a constant, what
+    /// relief uses) against the one pipeline that reads the method from a uniform, interleaved
+    /// in blocks of 10 frames, and print both medians and their ratio.
+    #[arg(long)]
+    pub(crate) compare_variants: bool,
+    /// Instead: frames of N copies of the scene on a grid (one draw each, own model matrix),
+    /// for each N given, at the first size; prints ms per frame and ms per 1,000 draws
+    /// above the 1-draw frame. Interleaved in blocks of 10 frames.
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub(crate) draws: Vec<usize>,
+    /// Instead: throughput with N frames in flight (submit without waiting, wait for the
+    /// oldest when N are pending), for each N given and each size; prints frames per second
+    /// beside the GPU time of a frame from timestamp queries. Interleaved in blocks.
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub(crate) in_flight: Vec<usize>,
+    /// Instead: frame time with each sample count given (e.g. 1,4), interleaved in blocks of
+    /// 10 frames, at every size.
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub(crate) compare_samples: Vec<u32>,
+}
+
+fn time_frames(
+    renderer: &mut Renderer,
+    frame: &FrameDesc,
+    count: usize,
+) -> relief::Result<Vec<f64>> {
+    (0..count)
+        .map(|_| {
+            let start = Instant::now();
+            renderer
+                .render(frame)
+                .map(|_| start.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect()
+}
+
+fn median(times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+fn print_header() {
+    out!(
+        "{:>22} {:>7} {:>10} {:>10} {:>10} {:>10}",
+        "setup",
+        "frames",
+        "median ms",
+        "p10 ms",
+        "p90 ms",
+        "fps"
+    );
+}
+
+fn print_timing(label: &str, times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+    out!(
+        "{:>22} {:>7} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
+        label,
+        times.len(),
+        at(0.5),
+        at(0.1),
+        at(0.9),
+        1e3 / at(0.5)
+    );
+    at(0.5)
+}
+
+/// Times several setups of one renderer side by side: `warmup` frames of each, then blocks of
+/// 10 frames of each in turn. `setup(i)` prepares the renderer and returns setup i's frame.
+fn interleaved(
+    renderer: &mut Renderer,
+    setups: usize,
+    args: &BenchArgs,
+    mut setup: impl FnMut(&mut Renderer, usize) -> FrameDesc,
+) -> relief::Result<Vec<Vec<f64>>> {
+    let mut times = vec![Vec::new(); setups];
+    for i in 0..setups {
+        let frame = setup(renderer, i);
+        time_frames(renderer, &frame, args.warmup)?;
+    }
+    for _ in 0..args.frames.div_ceil(10) {
+        for (i, t) in times.iter_mut().enumerate() {
+            let frame = setup(renderer, i);
+            t.extend(time_frames(renderer, &frame, 10)?);
+        }
+    }
+    Ok(times)
+}
+
+pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let first = *args.sizes.first().context("--sizes is empty")?;
+    if !args.in_flight.is_empty() {
+        return bench_in_flight(args);
+    }
+    let Loaded {
+        mut renderer,
+        mut frame,
+    } = load_scene(
+        &args.scene,
+        first.width,
+        first.height,
+        RendererDesc::default(),
+    )?;
+    let log = renderer.validation_log();
+    out!(
+        "device: {} ({})",
+        renderer.device_info().name,
+        renderer.device_info().driver
+    );
+    out!("frame = record + submit + fence wait + copy of the readback into host memory");
+    print_header();
+    if !args.draws.is_empty() {
+        bench_draws(&mut renderer, &frame, args)?;
+    } else if !args.compare_samples.is_empty() {
+        for size in &args.sizes {
+            frame.width = size.width;
+            frame.height = size.height;
+            let counts = &args.compare_samples;
+            let mut times = interleaved(&mut renderer, counts.len(), args, |_, i| FrameDesc {
+                samples: counts[i],
+                ..frame.clone()
+            })?;
+            let label = format!("{}x{}", size.width, size.height);
+            let medians: Vec<f64> = times
+                .iter_mut()
+                .zip(counts)
+                .map(|(t, n)| print_timing(&format!("{label} {n} samples"), t))
+                .collect();
+            for (n, m) in counts.iter().zip(&medians).skip(1) {
+                out!(
+                    "{label}: {n} samples / {} = {:.3}",
+                    counts[0],
+                    m / medians[0]
+                );
+            }
+        }
+    } else {
+        for size in &args.sizes {
+            frame.width = size.width;
+            frame.height = size.height;
+            time_frames(&mut renderer, &frame, args.warmup)?;
+            let mut times = time_frames(&mut renderer, &frame, args.frames)?;
+            print_timing(&format!("{}x{}", size.width, size.height), &mut times);
+        }
+        if args.compare_variants {
+            compare_variants(&mut renderer, &mut frame, args)?;
+        }
+    }
+    drop(renderer);
+    check_validation(&log)
+}
+
+/// Uniform against compiled-in method, side by side in one run.
+fn compare_variants(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+) -> anyhow::Result<()> {
+    frame.method = relief::Method::Tangent;
+    out!("tangent method: shadingMethod uniform vs compiled constant (blocks of 10, interleaved)");
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        let mut times = interleaved(renderer, 2, args, |renderer, i| {
+            renderer.use_uniform_method_pipeline(i == 0);
+            frame.clone()
+        })?;
+        renderer.use_uniform_method_pipeline(false);
+        let label = format!("{}x{}", size.width, size.height);
+        let u = print_timing(&format!("{label} uniform"), &mut times[0]);
+        let f = print_timing(&format!("{label} constant"), &mut times[1]);
+        out!("{label}: constant / uniform = {:.3}", f / u);
+    }
+    Ok(())
+}
+
+/// `count` copies of the frame's draws on a square grid in the frame's view, each scaled to
+/// its cell: one draw each, with its own model matrix.
+fn grid_of_draws(frame: &FrameDesc, count: usize) -> Vec<Draw> {
+    let side = (count as f64).sqrt().ceil().max(1.0);
+    let camera = &frame.camera;
+    let center = camera.target.as_dvec3();
+    let forward = (center - camera.eye.as_dvec3()).normalize();
+    let right = forward.cross(camera.up.as_dvec3()).normalize();
+    let up = right.cross(forward);
+    let scale = 1.0 / side;
+    (0..count)
+        .flat_map(|i| {
+            let (x, y) = ((i as f64 % side), (i as f64 / side).floor());
+            let offset = (x + 0.5 - side * 0.5) * scale * 2.0 * right
+                + (y + 0.5 - side * 0.5) * scale * 2.0 * up;
+            let model = DMat4::from_translation(center + offset)
+                * DMat4::from_scale(DVec3::splat(scale))
+                * DMat4::from_translation(-center);
+            frame.draws.iter().map(move |d| Draw {
+                model: model * d.model,
+                ..d.clone()
+            })
+        })
+        .collect()
+}
+
+fn bench_draws(renderer: &mut Renderer, frame: &FrameDesc, args: &BenchArgs) -> anyhow::Result<()> {
+    let frames: Vec<FrameDesc> = args
+        .draws
+        .iter()
+        .map(|&n| FrameDesc {
+            draws: grid_of_draws(frame, n),
+            ..frame.clone()
+        })
+        .collect();
+    let mut times = interleaved(renderer, frames.len(), args, |_, i| frames[i].clone())?;
+    let size = format!("{}x{}", frame.width, frame.height);
+    let medians: Vec<f64> = times
+        .iter_mut()
+        .zip(&frames)
+        .map(|(t, f)| print_timing(&format!("{size} {} draws", f.draws.len()), t))
+        .collect();
+    let (base_draws, base_ms) = (frames[0].draws.len(), medians[0]);
+    for (f, m) in frames.iter().zip(&medians).skip(1) {
+        let extra = f.draws.len().saturating_sub(base_draws);
+        if extra > 0 {
+            out!(
+                "{} draws: {:.3} ms per 1,000 draws above the {base_draws}-draw frame",
+                f.draws.len(),
+                (m - base_ms) / extra as f64 * 1000.0
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Frames through `submit`, keeping `slots` in flight; returns (frame wall times as the
+/// interval between completed frames, GPU times).
+fn pipelined(
+    renderer: &mut Renderer,
+    frame: &FrameDesc,
+    frames: usize,
+) -> relief::Result<(f64, Vec<f64>)> {
+    let slots = renderer.frames_in_flight();
+    let mut pending: VecDeque<Pending> = VecDeque::with_capacity(slots);
+    let mut gpu = Vec::with_capacity(frames);
+    let start = Instant::now();
+    for _ in 0..frames {
+        if pending.len() == slots {
+            let oldest = pending.pop_front().expect("slots > 0");
+            renderer.wait(oldest)?;
+            gpu.extend(renderer.last_gpu_ms());
+        }
+        pending.push_back(renderer.submit(frame)?);
+    }
+    while let Some(oldest) = pending.pop_front() {
+        renderer.wait(oldest)?;
+        gpu.extend(renderer.last_gpu_ms());
+    }
+    Ok((start.elapsed().as_secs_f64() * 1e3, gpu))
+}
+
+fn bench_in_flight(args: &BenchArgs) -> anyhow::Result<()> {
+    let first = args.sizes[0];
+    let mut loaded = Vec::new();
+    for &slots in &args.in_flight {
+        let desc = RendererDesc {
+            frames_in_flight: slots,
+            ..RendererDesc::default()
+        };
+        loaded.push(load_scene(&args.scene, first.width, first.height, desc)?);
+    }
+    let logs: Vec<_> = loaded.iter().map(|l| l.renderer.validation_log()).collect();
+    out!(
+        "device: {} ({})",
+        loaded[0].renderer.device_info().name,
+        loaded[0].renderer.device_info().driver
+    );
+    out!("frames through submit/wait, N in flight; blocks of 20 frames, interleaved between N");
+    out!(
+        "{:>11} {:>4} {:>8} {:>14} {:>13} {:>15}",
+        "size",
+        "N",
+        "fps",
+        "ms per frame",
+        "GPU ms (p50)",
+        "frame / GPU"
+    );
+    for size in &args.sizes {
+        let block = 20;
+        let blocks = args.frames.div_ceil(block).max(1);
+        let mut wall = vec![0.0; loaded.len()];
+        let mut gpu: Vec<Vec<f64>> = vec![Vec::new(); loaded.len()];
+        for l in &mut loaded {
+            l.frame.width = size.width;
+            l.frame.height = size.height;
+            pipelined(&mut l.renderer, &l.frame, args.warmup.max(1))?;
+        }
+        for _ in 0..blocks {
+            for (i, l) in loaded.iter_mut().enumerate() {
+                let (ms, g) = pipelined(&mut l.renderer, &l.frame, block)?;
+                wall[i] += ms;
+                gpu[i].extend(g);
+            }
+        }
+        for (i, l) in loaded.iter().enumerate() {
+            let per_frame = wall[i] / (blocks * block) as f64;
+            let gpu_ms = if gpu[i].is_empty() {
+                f64::NAN
+            } else {
+                median(&mut gpu[i])
+            };
+            out!(
+                "{:>11} {:>4} {:>8.1} {:>14.3} {:>13.3} {:>15.2}",
+                format!("{}x{}", size.width, size.height),
+                l.renderer.frames_in_flight(),
+                1e3 / per_frame,
+                per_frame,
+                gpu_ms,
+                per_frame / gpu_ms
+            );
+        }
+    }
+    drop(loaded);
+    for log in &logs {
+        check_validation(log)?;
+    }
+    Ok(())
+}

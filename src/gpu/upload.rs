@@ -1,0 +1,200 @@
+//! One submission that fills device-local buffers and textures from one staging buffer, and
+//! the place resources go when a submission that may still use them failed.
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{
+    buffer::{Buffer, BufferDesc},
+    command::{barrier, Commands},
+    context::Context,
+    image::Image,
+    texture::{create_texture, level_regions, record_texture_copy, TextureDesc},
+};
+use crate::error::{Error, Result};
+
+/// A device-local buffer to create and fill.
+pub struct BufferContents<'a> {
+    pub name: &'a str,
+    pub usage: vk::BufferUsageFlags,
+    pub bytes: &'a [u8],
+}
+
+/// What one upload made, in the order it was asked for.
+pub struct Uploaded {
+    pub buffers: Vec<Buffer>,
+    pub textures: Vec<Image>,
+}
+
+/// Resources that a failed (timed out, lost) submission may still use: kept until the device
+/// is idle, then destroyed (or leaked with the device when it is lost).
+#[derive(Default)]
+pub struct Deferred {
+    buffers: Vec<Buffer>,
+    images: Vec<Image>,
+}
+
+impl Deferred {
+    pub fn keep(&mut self, buffers: impl IntoIterator<Item = Buffer>, images: Vec<Image>) {
+        self.buffers.extend(buffers);
+        self.images.extend(images);
+    }
+
+    /// # Safety
+    /// The device must be idle.
+    pub unsafe fn destroy(&mut self, context: &mut Context) {
+        for buffer in self.buffers.drain(..) {
+            // SAFETY: the caller guarantees the device is idle.
+            unsafe { buffer.destroy(context) };
+        }
+        for image in self.images.drain(..) {
+            // SAFETY: as above.
+            unsafe { image.destroy(context) };
+        }
+    }
+}
+
+/// Creates every buffer and texture and fills them in one submission, waited on. The staging
+/// buffer is freed only after the fence; when the wait fails (a timeout, a lost device), the
+/// staging buffer and everything made go to `deferred` instead of being freed under the GPU.
+///
+/// # Errors
+/// A texture over the device's size, a failed allocation, submission or wait.
+pub fn upload(
+    context: &mut Context,
+    commands: &Commands,
+    deferred: &mut Deferred,
+    buffers: &[BufferContents<'_>],
+    textures: &[TextureDesc<'_>],
+) -> Result<Uploaded> {
+    let buffer_bytes = buffers.iter().map(|b| b.bytes.len());
+    let texture_bytes = textures
+        .iter()
+        .flat_map(|t| t.levels.iter().map(|l| l.len()));
+    let total: usize = buffer_bytes.chain(texture_bytes).sum();
+    let mut made = Uploaded {
+        buffers: Vec::with_capacity(buffers.len()),
+        textures: Vec::with_capacity(textures.len()),
+    };
+    let destroy = |context: &mut Context, made: Uploaded, staging: Option<Buffer>| {
+        // SAFETY: nothing was submitted that uses these resources.
+        unsafe {
+            made.buffers.into_iter().for_each(|b| b.destroy(context));
+            made.textures.into_iter().for_each(|i| i.destroy(context));
+            if let Some(staging) = staging {
+                staging.destroy(context);
+            }
+        }
+    };
+    let mut staging = match Buffer::create(
+        context,
+        &BufferDesc {
+            name: "upload staging",
+            size: total as u64,
+            usage: vk::BufferUsageFlags::TRANSFER_SRC,
+            location: MemoryLocation::CpuToGpu,
+        },
+    ) {
+        Ok(staging) => staging,
+        Err(e) => return Err(e),
+    };
+    let Some(mapped) = staging.mapped_mut() else {
+        destroy(context, made, Some(staging));
+        return Err(Error::Unsupported(
+            "staging memory is not host-visible".into(),
+        ));
+    };
+    let mut offset = 0usize;
+    let mut buffer_offsets = Vec::with_capacity(buffers.len());
+    for contents in buffers {
+        mapped[offset..offset + contents.bytes.len()].copy_from_slice(contents.bytes);
+        buffer_offsets.push(offset as u64);
+        offset += contents.bytes.len();
+    }
+    let mut texture_regions = Vec::with_capacity(textures.len());
+    for texture in textures {
+        texture_regions.push(level_regions(texture, offset as u64));
+        for level in &texture.levels {
+            mapped[offset..offset + level.len()].copy_from_slice(level);
+            offset += level.len();
+        }
+    }
+    for contents in buffers {
+        let desc = BufferDesc {
+            name: contents.name,
+            size: contents.bytes.len() as u64,
+            usage: contents.usage | vk::BufferUsageFlags::TRANSFER_DST,
+            location: MemoryLocation::GpuOnly,
+        };
+        match Buffer::create(context, &desc) {
+            Ok(buffer) => made.buffers.push(buffer),
+            Err(e) => {
+                destroy(context, made, Some(staging));
+                return Err(e);
+            }
+        }
+    }
+    for texture in textures {
+        match create_texture(context, texture) {
+            Ok(image) => made.textures.push(image),
+            Err(e) => {
+                destroy(context, made, Some(staging));
+                return Err(e);
+            }
+        }
+    }
+    let record = |device: &ash::Device, cmd: vk::CommandBuffer| {
+        let mut to_vertex_input = Vec::with_capacity(buffers.len());
+        for ((buffer, contents), &src_offset) in
+            made.buffers.iter().zip(buffers).zip(&buffer_offsets)
+        {
+            let region = vk::BufferCopy {
+                src_offset,
+                dst_offset: 0,
+                size: contents.bytes.len() as u64,
+            };
+            // SAFETY: both buffers are live; the region lies inside each.
+            unsafe { device.cmd_copy_buffer(cmd, staging.raw, buffer.raw, &[region]) };
+            // Vertex input waits on the copy (submission order alone does not order memory).
+            to_vertex_input.push(
+                vk::BufferMemoryBarrier2::default()
+                    .buffer(buffer.raw)
+                    .size(vk::WHOLE_SIZE)
+                    .src_stage_mask(vk::PipelineStageFlags2::COPY)
+                    .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                    .dst_stage_mask(vk::PipelineStageFlags2::VERTEX_INPUT)
+                    .dst_access_mask(
+                        vk::AccessFlags2::VERTEX_ATTRIBUTE_READ | vk::AccessFlags2::INDEX_READ,
+                    )
+                    .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                    .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
+            );
+        }
+        if !to_vertex_input.is_empty() {
+            barrier(device, cmd, &[], &to_vertex_input);
+        }
+        for (image, regions) in made.textures.iter().zip(&texture_regions) {
+            record_texture_copy(device, cmd, staging.raw, image, regions);
+        }
+    };
+    // SAFETY: the upload command buffer's previous submission was waited on (every upload
+    // waits); everything recorded stays alive until the wait below, or goes to `deferred`.
+    let done =
+        unsafe { commands.submit_and_wait(context, "uploading meshes and textures", record) };
+    match done {
+        Ok(()) => {
+            // SAFETY: the fence signalled: the copies are done.
+            unsafe { staging.destroy(context) };
+            Ok(made)
+        }
+        Err(e) if e.is_fatal() => {
+            deferred.keep(made.buffers.into_iter().chain([staging]), made.textures);
+            Err(e)
+        }
+        Err(e) => {
+            // A failed submit (not a failed wait): nothing was queued.
+            destroy(context, made, Some(staging));
+            Err(e)
+        }
+    }
+}

@@ -1,0 +1,436 @@
+//! The frame model: many draws per frame, lights, frames in flight, multisampling, and the
+//! failure paths (bad frames refused before anything is submitted, a timeout that leaves the
+//! renderer lost but its teardown clean). Every renderer runs with validation and
+//! synchronization validation on; `common::finish` fails on any message, leaks included.
+
+mod common;
+
+use std::{collections::VecDeque, time::Duration};
+
+use glam::{DMat4, DVec3, Vec3};
+use image::{Rgba, RgbaImage};
+use relief::{
+    scene::{Mesh, Triangles},
+    Draw, Error, FrameDesc, Light, Renderer, RendererDesc,
+};
+
+const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+
+fn renderer_with(slots: usize) -> Renderer {
+    Renderer::new(&RendererDesc {
+        validation: true,
+        frames_in_flight: slots,
+        ..RendererDesc::default()
+    })
+    .expect("a validated renderer")
+}
+
+/// The default scene uploaded, and a frame of it at `size`.
+fn default_scene(renderer: &mut Renderer, width: u32, height: u32) -> FrameDesc {
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    FrameDesc {
+        draws: vec![Draw::new(mesh, material)],
+        ..FrameDesc::framing(&scene.mesh, width, height)
+    }
+}
+
+/// 20 frames of the default scene from cameras around it.
+fn orbit(base: &FrameDesc) -> Vec<FrameDesc> {
+    (0..20)
+        .map(|i| {
+            let mut frame = base.clone();
+            let angle = i as f32 * 0.31;
+            let offset = frame.camera.eye - frame.camera.target;
+            let turned = glam::Quat::from_rotation_y(angle) * offset;
+            frame.camera.eye = frame.camera.target + turned;
+            frame
+        })
+        .collect()
+}
+
+#[test]
+fn frames_in_flight_give_the_images_of_render_one_by_one() {
+    let mut reference_renderer = renderer_with(1);
+    let base = default_scene(&mut reference_renderer, 96, 80);
+    let reference: Vec<RgbaImage> = orbit(&base)
+        .iter()
+        .map(|f| reference_renderer.render(f).expect("render"))
+        .collect();
+    common::finish(reference_renderer);
+    // The frames differ from each other, so a stale or swapped readback cannot pass.
+    assert!(reference.windows(2).all(|w| w[0] != w[1]));
+    for slots in [1, 2, 3] {
+        let mut renderer = renderer_with(slots);
+        let base = default_scene(&mut renderer, 96, 80);
+        let frames = orbit(&base);
+        // Keep `slots` frames in flight, waiting for the oldest.
+        let mut pending = VecDeque::new();
+        let mut images = Vec::new();
+        for frame in &frames {
+            if pending.len() == slots {
+                images.push(renderer.wait(pending.pop_front().unwrap()).expect("wait"));
+            }
+            pending.push_back(renderer.submit(frame).expect("submit"));
+        }
+        while let Some(p) = pending.pop_front() {
+            images.push(renderer.wait(p).expect("wait"));
+        }
+        for (i, (image, expected)) in images.iter().zip(&reference).enumerate() {
+            assert!(image == expected, "{slots} slots: frame {i} differs");
+        }
+        // Submitting all 20 before waiting for any: the renderer waits for the oldest slot
+        // and keeps its image; waiting in reverse order still gives each frame its own.
+        let all: Vec<_> = frames
+            .iter()
+            .map(|f| renderer.submit(f).expect("submit"))
+            .collect();
+        for (i, p) in all.into_iter().enumerate().rev() {
+            let image = renderer.wait(p).expect("wait");
+            assert!(
+                image == reference[i],
+                "{slots} slots, all submitted: frame {i} differs"
+            );
+        }
+        common::finish(renderer);
+    }
+}
+
+#[test]
+fn a_timeout_makes_the_renderer_lost_and_teardown_stays_clean() {
+    let mut renderer = renderer_with(2);
+    let frame = default_scene(&mut renderer, 1024, 1024);
+    renderer
+        .render(&frame)
+        .expect("a frame with the normal timeout");
+    // A zero timeout: the wait returns before lavapipe has drawn a 1024² frame.
+    renderer.set_fence_timeout(Duration::ZERO);
+    let mut timed_out = None;
+    for _ in 0..10 {
+        match renderer.render(&frame) {
+            Ok(_) => continue,
+            Err(e) => {
+                timed_out = Some(e);
+                break;
+            }
+        }
+    }
+    let error = timed_out.expect("a zero fence timeout times out within 10 frames");
+    assert!(matches!(error, Error::Timeout(_)), "{error}");
+    assert!(renderer.is_lost());
+    // Every later call says so, and touches nothing the pending frame uses.
+    renderer.set_fence_timeout(Duration::from_secs(60));
+    for result in [
+        renderer.render(&frame).map(drop),
+        renderer.submit(&frame).map(drop),
+        renderer
+            .upload_mesh(&Mesh::from_triangles(&Triangles::quad(
+                -1.0, 1.0, -1.0, 1.0, UNIT_UV,
+            )))
+            .map(drop),
+        renderer.destroy_mesh(frame.draws[0].mesh),
+    ] {
+        let e = result.expect_err("a lost renderer refuses work");
+        assert!(matches!(e, Error::Lost(_)), "{e}");
+    }
+    // Drop waits for the device, then frees everything: no validation message, no leak.
+    common::finish(renderer);
+}
+
+#[test]
+fn bad_frames_are_refused_and_the_renderer_stays_usable() {
+    let mut renderer = renderer_with(2);
+    let good = default_scene(&mut renderer, 32, 32);
+    let mut other = renderer_with(1);
+    let foreign = default_scene(&mut other, 32, 32).draws;
+    let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let destroyed = renderer.upload_mesh(&quad).expect("mesh");
+    renderer.destroy_mesh(destroyed).expect("destroy");
+    let max = renderer.max_image_side();
+    let mut cases: Vec<(&str, FrameDesc)> = vec![
+        (
+            "destroyed mesh",
+            FrameDesc {
+                draws: vec![Draw {
+                    mesh: destroyed,
+                    ..good.draws[0].clone()
+                }],
+                ..good.clone()
+            },
+        ),
+        (
+            "foreign handles",
+            FrameDesc {
+                draws: foreign,
+                ..good.clone()
+            },
+        ),
+        (
+            "nine lights",
+            FrameDesc {
+                lights: vec![Light::default(); 9],
+                ..good.clone()
+            },
+        ),
+        (
+            "zero light direction",
+            FrameDesc {
+                lights: vec![Light::directional(Vec3::ZERO, Vec3::ONE)],
+                ..good.clone()
+            },
+        ),
+        (
+            "3 samples",
+            FrameDesc {
+                samples: 3,
+                ..good.clone()
+            },
+        ),
+        (
+            "zero width",
+            FrameDesc {
+                width: 0,
+                ..good.clone()
+            },
+        ),
+        (
+            "over the limit",
+            FrameDesc {
+                width: max + 1,
+                ..good.clone()
+            },
+        ),
+        (
+            "indices not whole triangles",
+            FrameDesc {
+                draws: vec![Draw {
+                    indices: Some(0..4),
+                    ..good.draws[0].clone()
+                }],
+                ..good.clone()
+            },
+        ),
+        (
+            "non-finite model",
+            FrameDesc {
+                draws: vec![Draw {
+                    model: DMat4::from_scale(DVec3::splat(f64::NAN)),
+                    ..good.draws[0].clone()
+                }],
+                ..good.clone()
+            },
+        ),
+    ];
+    if !renderer.supported_sample_counts().contains(&8) {
+        cases.push((
+            "unsupported 8 samples",
+            FrameDesc {
+                samples: 8,
+                ..good.clone()
+            },
+        ));
+    }
+    let expected = renderer.render(&good).expect("a good frame");
+    for (what, frame) in &cases {
+        let error = renderer.submit(frame).expect_err(what);
+        let message = error.to_string();
+        assert!(
+            !message.is_empty() && !message.contains('\n'),
+            "{what}: {message:?}"
+        );
+        assert!(!renderer.is_lost(), "{what}: {message}");
+        // Nothing was submitted: the next frame renders as before.
+        assert!(
+            renderer.render(&good).expect("still usable") == expected,
+            "{what}"
+        );
+    }
+    // A pending frame belongs to its renderer.
+    let theirs = other.submit(&FrameDesc {
+        draws: Vec::new(),
+        ..good.clone()
+    });
+    let error = renderer
+        .wait(theirs.expect("submit"))
+        .expect_err("foreign pending");
+    assert!(matches!(error, Error::InvalidHandle(_)), "{error}");
+    common::finish(other);
+    common::finish(renderer);
+}
+
+/// Pixels that are neither the background nor the flat interior colour: the edges.
+fn edge_pixels(image: &RgbaImage, background: Rgba<u8>, interior: Rgba<u8>) -> usize {
+    image
+        .pixels()
+        .filter(|&&p| p != background && p != interior)
+        .count()
+}
+
+#[test]
+fn multisampling_resolves_edges_and_keeps_interiors() {
+    let mut renderer = renderer_with(2);
+    let counts = renderer.supported_sample_counts();
+    assert!(counts.contains(&1) && counts.contains(&4), "{counts:?}");
+    // A quad turned 20° so that its edges cross pixels at every coverage.
+    let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = renderer.upload_mesh(&quad).expect("mesh");
+    let material = renderer
+        .upload_material(&common::grey_material(None))
+        .expect("material");
+    let base = FrameDesc {
+        draws: vec![Draw {
+            model: DMat4::from_rotation_z(20f64.to_radians()),
+            ..Draw::new(mesh, material)
+        }],
+        ..common::front_view(64, 64, Vec3::new(0.0, 0.0, 1.0))
+    };
+    let background = Rgba([0, 0, 0, 255]);
+    let one = renderer.render(&base).expect("1 sample");
+    let interior = *one.get_pixel(32, 32);
+    assert_ne!(interior, background);
+    for samples in counts.iter().copied().filter(|&n| n > 1) {
+        let image = renderer
+            .render(&FrameDesc {
+                samples,
+                ..base.clone()
+            })
+            .expect("multisampled");
+        // The interior shades at the pixel centre either way: the same colour.
+        assert_eq!(*image.get_pixel(32, 32), interior, "{samples} samples");
+        let (edges_one, edges_n) = (
+            edge_pixels(&one, background, interior),
+            edge_pixels(&image, background, interior),
+        );
+        assert!(
+            edges_n > edges_one + 50,
+            "{samples} samples: {edges_n} partly covered pixels, 1 sample {edges_one}"
+        );
+    }
+    common::finish(renderer);
+}
+
+#[test]
+fn lights_add_up_point_lights_fall_off_and_stop_at_their_range() {
+    let mut renderer = renderer_with(1);
+    let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let mesh = renderer.upload_mesh(&quad).expect("mesh");
+    let material = renderer
+        .upload_material(&common::grey_material(None))
+        .expect("material");
+    let frame = |lights: Vec<Light>| FrameDesc {
+        lights,
+        draws: vec![Draw::new(mesh, material)],
+        ..common::front_view(64, 64, Vec3::Z)
+    };
+    let centre = |image: &RgbaImage| image.get_pixel(32, 32).0[0];
+    let dark = renderer.render(&frame(Vec::new())).expect("ambient only");
+    let red = Light::directional(Vec3::new(0.3, 0.2, 1.0), Vec3::new(0.6, 0.0, 0.0));
+    let green = Light::directional(Vec3::new(-0.3, 0.1, 1.0), Vec3::new(0.0, 0.6, 0.0));
+    let both = renderer
+        .render(&frame(vec![red, green]))
+        .expect("two lights");
+    let only_red = renderer.render(&frame(vec![red])).expect("red");
+    let p = both.get_pixel(32, 32).0;
+    let r = only_red.get_pixel(32, 32).0;
+    // Each light adds its own colour: the red channel is the red light's alone.
+    assert_eq!(p[0], r[0]);
+    assert!(p[1] > r[1] + 40, "green light missing: {p:?} vs {r:?}");
+    // A point light 1 unit in front of the quad: the centre, nearest, is brightest.
+    let near = Light::point(Vec3::new(0.0, 0.0, 1.0), Vec3::ONE, 0.0);
+    let lit = renderer.render(&frame(vec![near])).expect("point");
+    let corner = lit.get_pixel(44, 44).0[0];
+    assert!(centre(&lit) > corner + 20, "{} vs {corner}", centre(&lit));
+    // Out of range (range 0.5 < distance 1): nothing but the ambient term.
+    let short = Light::point(Vec3::new(0.0, 0.0, 1.0), Vec3::ONE, 0.5);
+    let unlit = renderer.render(&frame(vec![short])).expect("short range");
+    assert!(unlit == dark, "a light beyond its range shines");
+    common::finish(renderer);
+}
+
+#[test]
+fn an_obj_with_two_materials_draws_each_with_its_own() {
+    let dir = std::env::temp_dir().join(format!("relief-two-materials-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("two.mtl"),
+        "newmtl red\nKd 0.9 0.05 0.05\nKs 0 0 0\nnewmtl blue\nKd 0.05 0.05 0.9\nKs 0 0 0\n",
+    )
+    .unwrap();
+    // Two quads side by side, the left red and the right blue, the blue one written first.
+    std::fs::write(
+        dir.join("two.obj"),
+        "mtllib two.mtl\n\
+         v -1 -1 0\nv 0 -1 0\nv 0 1 0\nv -1 1 0\nv 1 -1 0\nv 1 1 0\n\
+         vn 0 0 1\n\
+         usemtl blue\nf 2//1 5//1 6//1\nf 2//1 6//1 3//1\n\
+         usemtl red\nf 1//1 2//1 3//1\nf 1//1 3//1 4//1\n",
+    )
+    .unwrap();
+    let obj = relief::load_obj(&dir.join("two.obj")).expect("load");
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(obj.warnings.is_empty(), "{:?}", obj.warnings);
+    assert_eq!(obj.materials.len(), 2);
+    assert_eq!(obj.parts.len(), 2);
+    let mut renderer = renderer_with(1);
+    let prepared: Vec<_> = obj.materials.iter().map(|m| m.prepare().unwrap()).collect();
+    let prepared: Vec<_> = prepared.iter().collect();
+    let (meshes, materials) = renderer
+        .upload_scene(&[&obj.mesh], &prepared)
+        .expect("upload");
+    let frame = FrameDesc {
+        draws: obj.draws(meshes[0], &materials),
+        ..common::front_view(64, 64, Vec3::Z)
+    };
+    assert_eq!(frame.draws.len(), 2);
+    let image = renderer.render(&frame).expect("render");
+    let left = image.get_pixel(20, 32).0;
+    let right = image.get_pixel(44, 32).0;
+    assert!(
+        left[0] > 3 * left[2] && left[0] > 100,
+        "left is not red: {left:?}"
+    );
+    assert!(
+        right[2] > 3 * right[0] && right[2] > 100,
+        "right is not blue: {right:?}"
+    );
+    common::finish(renderer);
+}
+
+#[test]
+fn many_draws_of_one_mesh_each_take_their_own_matrix() {
+    let mut renderer = renderer_with(2);
+    let quad = Mesh::from_triangles(&Triangles::quad(-0.1, 0.1, -0.1, 0.1, UNIT_UV));
+    let mesh = renderer.upload_mesh(&quad).expect("mesh");
+    let material = renderer
+        .upload_material(&common::grey_material(None))
+        .expect("material");
+    // A 10×10 grid of small quads, 100 draws.
+    let draws: Vec<Draw> = (0..100)
+        .map(|i| Draw {
+            model: DMat4::from_translation(DVec3::new(
+                f64::from(i % 10) * 0.22 - 0.99,
+                f64::from(i / 10) * 0.22 - 0.99,
+                0.0,
+            )),
+            ..Draw::new(mesh, material)
+        })
+        .collect();
+    let frame = FrameDesc {
+        draws,
+        ..common::front_view(128, 128, Vec3::Z)
+    };
+    let image = renderer.render(&frame).expect("render");
+    // Count the separate lit blobs along the middle row and column: ten each.
+    let runs = |pixels: Vec<Rgba<u8>>| {
+        let lit: Vec<bool> = pixels.iter().map(|p| p.0[0] > 20).collect();
+        lit.windows(2).filter(|w| w[1] && !w[0]).count() + usize::from(lit[0])
+    };
+    let row = (0..128).map(|x| *image.get_pixel(x, 60)).collect();
+    let column = (0..128).map(|y| *image.get_pixel(60, y)).collect();
+    assert_eq!(runs(row), 10);
+    assert_eq!(runs(column), 10);
+    common::finish(renderer);
+}
