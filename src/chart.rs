@@ -32,7 +32,7 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
 }
 
 fn chart_error(e: impl std::fmt::Display) -> Error {
-    Error::InvalidInput(format!("drawing a chart: {e}"))
+    Error::Internal(format!("drawing a chart: {e}"))
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -152,17 +152,17 @@ fn rasterise(svg: &str, path: &Path) -> Result<()> {
         resvg::tiny_skia::Transform::default(),
         &mut pixmap.as_mut(),
     );
-    pixmap.save_png(path).map_err(|e| Error::Io {
+    pixmap.save_png(path).map_err(|e| Error::Output {
         path: path.to_owned(),
-        cause: std::io::Error::other(e.to_string()),
+        message: e.to_string(),
     })
 }
 
 fn write_both(dir: &Path, stem: &str, svg: &str) -> Result<()> {
     let svg_path = dir.join(format!("{stem}.svg"));
-    std::fs::write(&svg_path, svg).map_err(|cause| Error::Io {
+    std::fs::write(&svg_path, svg).map_err(|cause| Error::Output {
         path: svg_path,
-        cause,
+        message: cause.to_string(),
     })?;
     rasterise(svg, &dir.join(format!("{stem}.png")))
 }
@@ -176,7 +176,8 @@ fn write_both(dir: &Path, stem: &str, svg: &str) -> Result<()> {
 pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Result<()> {
     let mut by_time: BTreeMap<Method, Vec<(f64, f64)>> = BTreeMap::new();
     let mut by_triangles: BTreeMap<Method, BTreeMap<u64, f64>> = BTreeMap::new();
-    for row in rows {
+    // The MSAA rows measure silhouettes, not shading: the charts compare methods at 1 sample.
+    for row in rows.iter().filter(|r| r.config.samples == 1) {
         let error = f64::from(row.normal_err_mean_deg);
         by_time
             .entry(row.config.method)

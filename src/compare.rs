@@ -65,7 +65,7 @@ pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> Result<f32> {
         let pixels = image.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
         flip_rs::RgbImage::new(image.width() as usize, image.height() as usize, pixels)
     };
-    let flip_error = |e: flip_rs::FlipError| Error::InvalidInput(format!("FLIP: {e}"));
+    let flip_error = |e: flip_rs::FlipError| Error::Internal(format!("FLIP: {e}"));
     let map = flip_rs::ldr_flip(
         &rgb(reference).map_err(flip_error)?,
         &rgb(test).map_err(flip_error)?,
@@ -189,9 +189,9 @@ pub fn write_failure_images(
     actual: &RgbaImage,
     expected: &RgbaImage,
 ) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Output {
         path: dir.to_owned(),
-        cause: source,
+        message: source.to_string(),
     })?;
     let diff = RgbaImage::from_fn(actual.width(), actual.height(), |x, y| {
         let (a, e) = (actual.get_pixel(x, y), expected.get_pixel_checked(x, y));
@@ -201,7 +201,7 @@ pub fn write_failure_images(
     });
     for (suffix, image) in [("actual", actual), ("expected", expected), ("diff", &diff)] {
         let path = dir.join(format!("{stem}-{suffix}.png"));
-        image.save(&path).map_err(|e| Error::Texture {
+        image.save(&path).map_err(|e| Error::Output {
             path: path.clone(),
             message: e.to_string(),
         })?;

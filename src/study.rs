@@ -22,7 +22,7 @@ use crate::{
 };
 
 /// The CSV header, exactly.
-pub const CSV_HEADER: &str = "scene,method,triangles,map_size,gpu_ms,wall_ms,bytes,normal_err_mean_deg,normal_err_p95_deg,normal_err_max_deg,psnr_db,flip_mean,silhouette_px";
+pub const CSV_HEADER: &str = "scene,method,triangles,map_size,gpu_ms,wall_ms,bytes,normal_err_mean_deg,normal_err_p95_deg,normal_err_max_deg,psnr_db,flip_mean,silhouette_px,samples,edge_coverage_err_px";
 
 /// One configuration: a method on a surface at a tessellation (cells per side; 2·cells²
 /// triangles) and, for the normal-mapped methods, a map size.
@@ -33,6 +33,8 @@ pub struct Config {
     pub cells: u32,
     /// Normal map side in texels; 0 for the methods without a map.
     pub map_size: u32,
+    /// Samples per pixel (multisampling); 1 everywhere but the study's MSAA rows.
+    pub samples: u32,
 }
 
 impl Config {
@@ -54,7 +56,13 @@ pub struct Row {
     pub normal_err_max_deg: f32,
     pub psnr_db: f64,
     pub flip_mean: f32,
+    /// Pixels whose coverage (majority of the pixel, from the position target) differs from
+    /// the reference's.
     pub silhouette_px: usize,
+    /// Σ |pixel coverage − the reference's area coverage| over the frame, in pixels: the
+    /// reference is the dense geometry at the most samples the device has (the best estimate
+    /// of each pixel's true covered fraction), so that what multisampling buys shows.
+    pub edge_coverage_err_px: f64,
 }
 
 /// The reference's convergence: how much doubling its tessellation changed it.
@@ -86,6 +94,9 @@ pub struct Plan {
     pub scenes: Vec<Surface>,
     /// Bits per channel of the baked normal maps: 8 (the default) or 16.
     pub map_bits: u8,
+    /// Sample counts above 1 at which the first scene's geometry configurations are
+    /// measured again (the MSAA rows).
+    pub msaa_samples: Vec<u32>,
 }
 
 impl Plan {
@@ -102,6 +113,7 @@ impl Plan {
             map_sizes: vec![16, 32, 64, 128, 256, 512, 1024, 2048],
             scenes: Surface::STUDIED.to_vec(),
             map_bits: 8,
+            msaa_samples: vec![4],
         }
     }
 
@@ -128,6 +140,7 @@ impl Plan {
             map_sizes: vec![16, 32, 64, 128, 256],
             scenes: Surface::STUDIED.to_vec(),
             map_bits: 8,
+            msaa_samples: vec![4],
         }
     }
 
@@ -141,7 +154,21 @@ impl Plan {
                     method: Method::Geometry,
                     cells,
                     map_size: 0,
+                    samples: 1,
                 });
+            }
+            if Some(&scene) == self.scenes.first() {
+                for &samples in &self.msaa_samples {
+                    for &cells in &self.geometry_cells {
+                        configs.push(Config {
+                            scene,
+                            method: Method::Geometry,
+                            cells,
+                            map_size: 0,
+                            samples,
+                        });
+                    }
+                }
             }
             for method in [Method::Vertex, Method::Fragment] {
                 for &cells in &self.base_cells {
@@ -150,6 +177,7 @@ impl Plan {
                         method,
                         cells,
                         map_size: 0,
+                        samples: 1,
                     });
                 }
             }
@@ -161,6 +189,7 @@ impl Plan {
                             method,
                             cells,
                             map_size,
+                            samples: 1,
                         });
                     }
                 }
@@ -264,6 +293,8 @@ pub fn normal_errors(scene: Surface, frame: &FrameDesc, measured: &MeasuredFrame
 pub struct Reference {
     pub color: RgbaImage,
     pub coverage: Vec<bool>,
+    /// Covered fraction of each pixel, from the reference drawn with the most samples.
+    pub area_coverage: Vec<f32>,
 }
 
 /// Draws a configuration once with the float targets, then times `frames` plain frames.
@@ -284,6 +315,7 @@ fn draw_and_time(
     };
     let frame = FrameDesc {
         method: config.method,
+        samples: config.samples,
         draws: vec![Draw::new(mesh_handle, material_handle)],
         ..frame(plan.width, plan.height)
     };
@@ -328,6 +360,7 @@ pub fn reference(
         method: Method::Geometry,
         cells,
         map_size: 0,
+        samples: 1,
     };
     let high = config(plan.reference_cells);
     let low = config(plan.reference_cells / 2);
@@ -338,6 +371,17 @@ pub fn reference(
         ..plan.clone()
     };
     let (high_frame, ..) = draw_and_time(renderer, &single, &high)?;
+    let most_samples = renderer
+        .supported_sample_counts()
+        .into_iter()
+        .filter(|&n| n <= 16)
+        .max()
+        .unwrap_or(1);
+    let area = Config {
+        samples: most_samples,
+        ..high
+    };
+    let (area_frame, ..) = draw_and_time(renderer, &single, &area)?;
     let (low_frame, ..) = draw_and_time(renderer, &single, &low)?;
     let (mean, ..) = compare::angle_statistics(normal_errors(scene, &study_frame, &low_frame));
     let convergence = Convergence {
@@ -351,6 +395,7 @@ pub fn reference(
     Ok((
         Reference {
             coverage: coverage(&high_frame),
+            area_coverage: area_frame.positions.iter().map(|p| p[3]).collect(),
             color: high_frame.color,
         },
         convergence,
@@ -376,6 +421,12 @@ pub fn measure(
         .zip(&reference.coverage)
         .filter(|(a, b)| a != b)
         .count();
+    let edge_coverage_err_px = measured
+        .positions
+        .iter()
+        .zip(&reference.area_coverage)
+        .map(|(p, area)| f64::from((p[3] - area).abs()))
+        .sum();
     Ok(Row {
         config: *config,
         gpu_ms,
@@ -387,6 +438,7 @@ pub fn measure(
         psnr_db: compare::psnr(&reference.color, &measured.color)?,
         flip_mean: compare::flip_mean(&reference.color, &measured.color)?,
         silhouette_px,
+        edge_coverage_err_px,
     })
 }
 
@@ -440,7 +492,7 @@ pub fn csv(rows: &[Row]) -> String {
     for r in rows {
         let _ = writeln!(
             text,
-            "{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.3},{:.5},{}",
+            "{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
             r.config.scene.name(),
             r.config.method,
             r.config.triangles(),
@@ -453,7 +505,9 @@ pub fn csv(rows: &[Row]) -> String {
             r.normal_err_max_deg,
             r.psnr_db,
             r.flip_mean,
-            r.silhouette_px
+            r.silhouette_px,
+            r.config.samples,
+            r.edge_coverage_err_px
         );
     }
     text
@@ -467,8 +521,11 @@ pub fn least_model(
     max_error_deg: f32,
 ) -> (Option<&Row>, Option<&Row>) {
     let meeting = || {
-        rows.iter()
-            .filter(move |r| r.config.scene == scene && r.normal_err_mean_deg <= max_error_deg)
+        rows.iter().filter(move |r| {
+            r.config.scene == scene
+                && r.config.samples == 1
+                && r.normal_err_mean_deg <= max_error_deg
+        })
     };
     let cheapest = |a: &&Row, b: &&Row| a.wall_ms.total_cmp(&b.wall_ms).then(a.bytes.cmp(&b.bytes));
     let any = meeting().min_by(cheapest);
@@ -484,5 +541,8 @@ pub fn least_model(
 /// The file cannot be written.
 pub fn write_text(dir: &Path, name: &str, text: &str) -> Result<()> {
     let path = dir.join(name);
-    std::fs::write(&path, text).map_err(|cause| Error::Io { path, cause })
+    std::fs::write(&path, text).map_err(|cause| Error::Output {
+        path,
+        message: cause.to_string(),
+    })
 }

@@ -22,6 +22,7 @@ fn plan(width: u32) -> Plan {
         map_sizes: vec![],
         scenes: vec![Surface::Bumps],
         map_bits: 8,
+        msaa_samples: vec![],
     }
 }
 
@@ -39,6 +40,7 @@ fn config(scene: Surface, method: Method, cells: u32, map_size: u32) -> Config {
         method,
         cells,
         map_size,
+        samples: 1,
     }
 }
 
@@ -211,13 +213,34 @@ fn quick_study_writes_the_csv_and_charts() {
         "one row per configuration"
     );
     for row in &rows {
-        assert_eq!(row.len(), 13, "{row:?}");
+        assert_eq!(row.len(), 15, "{row:?}");
         for value in &row[2..] {
             assert!(
-                value.parse::<f64>().is_ok(),
-                "not a number: {value} in {row:?}"
+                value.parse::<f64>().is_ok_and(f64::is_finite),
+                "not a finite number: {value} in {row:?}"
             );
         }
+    }
+    // The MSAA rows: the same geometry at 4 samples is nearer the reference's area coverage
+    // at its silhouette than at 1 sample.
+    let edge_error = |triangles: &str, samples: &str| -> f64 {
+        let row = rows
+            .iter()
+            .find(|r| {
+                r[0] == "bumps" && r[1] == "geometry" && r[2] == triangles && r[13] == samples
+            })
+            .unwrap_or_else(|| {
+                panic!("no bumps geometry row, {triangles} triangles, {samples} samples")
+            });
+        row[14].parse().unwrap()
+    };
+    for cells in Plan::quick().geometry_cells {
+        let triangles = (2 * cells * cells).to_string();
+        let (one, four) = (edge_error(&triangles, "1"), edge_error(&triangles, "4"));
+        assert!(
+            four < 0.7 * one,
+            "{triangles} triangles: edge coverage error {four} at 4 samples, {one} at 1"
+        );
     }
     for chart in ["speed-accuracy", "error-triangles"] {
         for ext in ["svg", "png"] {

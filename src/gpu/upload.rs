@@ -86,7 +86,7 @@ pub fn upload(
             }
         }
     };
-    let mut staging = match Buffer::create(
+    let mut staging = Buffer::create(
         context,
         &BufferDesc {
             name: "upload staging",
@@ -94,10 +94,7 @@ pub fn upload(
             usage: vk::BufferUsageFlags::TRANSFER_SRC,
             location: MemoryLocation::CpuToGpu,
         },
-    ) {
-        Ok(staging) => staging,
-        Err(e) => return Err(e),
-    };
+    )?;
     let Some(mapped) = staging.mapped_mut() else {
         destroy(context, made, Some(staging));
         return Err(Error::Unsupported(

@@ -646,7 +646,7 @@ impl Drop for Renderer {
             self.context.leak_on_drop = true;
             return;
         }
-        // SAFETY (every destroy below): the device is idle, so no submission uses anything.
+        // SAFETY: every destroy below: the device is idle, so no submission uses anything.
         unsafe {
             for slot in std::mem::take(&mut self.slots) {
                 slot.destroy(&mut self.context, &self.pipeline);

@@ -159,7 +159,7 @@ impl Light {
     /// [`Error::InvalidInput`] saying what is wrong.
     pub fn validate(&self) -> Result<()> {
         let color_ok = self.color.is_finite() && self.color.min_element() >= 0.0;
-        if !color_ok || !(self.intensity.is_finite() && self.intensity >= 0.0) {
+        if !(color_ok && self.intensity.is_finite() && self.intensity >= 0.0) {
             return Err(Error::InvalidInput(format!(
                 "light: colour {} and intensity {} must be finite and not negative",
                 self.color, self.intensity

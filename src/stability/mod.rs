@@ -235,7 +235,7 @@ impl CaseReport {
             image::imageops::overlay(&mut sheet, image, i64::from(x), i64::from(label_height));
             x += image.width() + 4;
         }
-        sheet.save(path).map_err(|e| crate::Error::Texture {
+        sheet.save(path).map_err(|e| crate::Error::Output {
             path: path.to_owned(),
             message: e.to_string(),
         })

@@ -399,12 +399,11 @@ pub(crate) fn write_atomically(
             Ok(())
         })
         .and_then(|()| std::fs::rename(&temporary, path).map_err(anyhow::Error::from))
-        .and_then(|()| {
+        .map(|()| {
             // The rename is durable once the directory is; some filesystems cannot sync one.
             if let Ok(dir) = std::fs::File::open(dir) {
                 let _ = dir.sync_all();
             }
-            Ok(())
         });
     if result.is_err() {
         let _ = std::fs::remove_file(&temporary);
