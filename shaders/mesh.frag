@@ -69,8 +69,11 @@ layout(location = 3) in vec3 mTbnBitangent;
 layout(location = 4) in vec3 mTbnNormal;
 layout(location = 5) in vec3 vertexDiffuse;
 layout(location = 6) in vec3 vertexSpecular;
+layout(location = 7) flat in vec4 drawMaterialColor;
+layout(location = 8) flat in vec4 drawSpecularColor;
+layout(location = 9) flat in vec4 drawFlags;   // see mesh.vert
 #ifdef AUX_TARGETS
-layout(location = 7) in vec3 objectPosition;
+layout(location = 10) in vec3 objectPosition;
 #endif
 
 layout(location = 0) out vec4 outColor;
@@ -100,7 +103,7 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
 
 void main() {
     bool lesson = METHOD >= METHOD_LESSON;
-    float tangentSign = DRAW.tangentSign;
+    float tangentSign = drawFlags.x;
     // Double-sided surfaces: seen from behind, the normal and the whole tangent frame turn
     // around (glTF's convention). A mirroring model matrix reverses the winding, so
     // gl_FrontFacing means the opposite then. The lesson's listing does neither.
@@ -108,24 +111,24 @@ void main() {
     float side = (frontFacing || lesson) ? 1.0 : -1.0;
     vec3 vertexNormal = side * normalize(mTbnNormal);
     vec3 N = vertexNormal;
-    vec4 specularColor = DRAW.specularColor;
+    vec4 specularColor = drawSpecularColor;
     float shininess = specularColor.w;
     float specularScale = 1.0;
-    if (DRAW.useNormalTexture != 0u) {
+    if (drawFlags.z != 0.0) {
         mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
             mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
         }
         vec3 n = texture(sampler2D(normalTexture, textureSampler), texcoord).xyz * 2.0 - 1.0;
-        if (DRAW.twoChannelNormals != 0u) {
+        if ((uint(drawFlags.w) & 1u) != 0u) {
             // x² + y² can exceed 1 (quantisation, filtering, bad data): clamp, or sqrt is NaN.
             // The lesson-style decode leaves it unclamped, to show the NaN.
             float zz = 1.0 - dot(n.xy, n.xy);
             n.z = sqrt(lesson ? zz : max(zz, 0.0));
         }
-        n.y *= DRAW.normalYSign;
-        if (DRAW.toksvig != 0u && !lesson) {
+        n.y *= drawFlags.y;
+        if ((uint(drawFlags.w) & 2u) != 0u && !lesson) {
             // Toksvig (2005): a mip-averaged normal is shorter where the normals below it
             // disagree; widen the specular lobe by as much, so distant bumps do not sparkle.
             float len = clamp(length(n), 1e-4, 1.0);
@@ -136,7 +139,7 @@ void main() {
         N = normalize(mTbn * n);
     }
 
-    vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * DRAW.materialColor.rgb;
+    vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * drawMaterialColor.rgb;
     vec3 color = frame.ambientColor.rgb * albedo;
     if (METHOD == METHOD_VERTEX) {
         color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;

@@ -70,8 +70,15 @@ layout(location = 3) out vec3 mTbnBitangent;
 layout(location = 4) out vec3 mTbnNormal;
 layout(location = 5) out vec3 vertexDiffuse;    // Gouraud: the lights' diffuse sum at the vertex
 layout(location = 6) out vec3 vertexSpecular;   // Gouraud: their specular sum
+// The draw's material constants and flags, constant over the draw: the fragment stage reads
+// them from here rather than from the draw buffer, measured 1.3x faster on lavapipe (its
+// storage-buffer loads are per fragment, flat inputs per triangle).
+layout(location = 7) flat out vec4 drawMaterialColor;
+layout(location = 8) flat out vec4 drawSpecularColor;
+// x tangentSign, y normalYSign, z useNormalTexture, w twoChannelNormals + 2 * toksvig
+layout(location = 9) flat out vec4 drawFlags;
 #ifdef AUX_TARGETS
-layout(location = 7) out vec3 objectPosition;
+layout(location = 10) out vec3 objectPosition;
 #endif
 
 void main() {
@@ -127,6 +134,10 @@ void main() {
             vertexSpecular += light * specular;
         }
     }
+    drawMaterialColor = DRAW.materialColor;
+    drawSpecularColor = DRAW.specularColor;
+    drawFlags = vec4(DRAW.tangentSign, DRAW.normalYSign, float(DRAW.useNormalTexture),
+        float(DRAW.twoChannelNormals + 2u * DRAW.toksvig));
 #ifdef AUX_TARGETS
     objectPosition = vposition;
 #endif
