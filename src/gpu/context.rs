@@ -33,8 +33,14 @@ pub enum DeviceSelector {
 }
 
 impl FromStr for DeviceSelector {
-    type Err = std::convert::Infallible;
+    type Err = String;
     fn from_str(text: &str) -> std::result::Result<Self, Self::Err> {
+        if text.trim().is_empty() {
+            return Err(
+                "an empty device name; give an index or part of a name from `relief devices`"
+                    .into(),
+            );
+        }
         Ok(match text.parse::<usize>() {
             Ok(index) => DeviceSelector::Index(index),
             Err(_) => DeviceSelector::Name(text.to_owned()),

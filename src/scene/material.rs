@@ -8,6 +8,7 @@ use std::{
 
 use image::RgbaImage;
 
+use super::files::{read_capped, shown, InputKind, InputLimits};
 use crate::error::{Error, Result};
 
 /// Where a texture's encoded bytes (PNG, JPEG) come from.
@@ -133,6 +134,57 @@ impl Texels {
         chain
     }
 
+    /// Whether every texel is grey (red = green = blue): a height map, not a normal map.
+    pub fn is_grey(&self) -> bool {
+        match self {
+            Texels::Rgba8(image) => image.pixels().all(|p| p[0] == p[1] && p[1] == p[2]),
+            Texels::Rgba16(image) => image.pixels().all(|p| p[0] == p[1] && p[1] == p[2]),
+        }
+    }
+
+    /// The mean z of the texels read as normals (2·blue − 1): near 1 for a tangent-space map.
+    pub fn mean_normal_z(&self) -> f32 {
+        let (sum, count) = match self {
+            Texels::Rgba8(image) => (
+                image.pixels().map(|p| f64::from(p[2]) / 255.0).sum::<f64>(),
+                image.pixels().len(),
+            ),
+            Texels::Rgba16(image) => (
+                image
+                    .pixels()
+                    .map(|p| f64::from(p[2]) / 65535.0)
+                    .sum::<f64>(),
+                image.pixels().len(),
+            ),
+        };
+        (2.0 * sum / count.max(1) as f64 - 1.0) as f32
+    }
+
+    /// A grey height map (red channel, 0 to 1) as a tangent-space normal map: n =
+    /// normalize(−m·∂h/∂x, m·∂h/∂y, 1) with central differences in texels (wrapping, as the
+    /// sampler repeats), y up the image (+V). Eight bits a channel.
+    pub fn height_to_normals(&self, multiplier: f32) -> Texels {
+        let (width, height) = self.dimensions();
+        let heights: Vec<f32> = match self {
+            Texels::Rgba8(image) => image.pixels().map(|p| f32::from(p[0]) / 255.0).collect(),
+            Texels::Rgba16(image) => image.pixels().map(|p| f32::from(p[0]) / 65535.0).collect(),
+        };
+        let at = |x: i64, y: i64| {
+            let x = x.rem_euclid(i64::from(width)) as u32;
+            let y = y.rem_euclid(i64::from(height)) as u32;
+            heights[(y * width + x) as usize]
+        };
+        Texels::Rgba8(RgbaImage::from_fn(width, height, |x, y| {
+            let (x, y) = (i64::from(x), i64::from(y));
+            let dx = (at(x + 1, y) - at(x - 1, y)) * 0.5;
+            // Rows grow downwards; +V is up the image.
+            let dy = (at(x, y - 1) - at(x, y + 1)) * 0.5;
+            let n = glam::Vec3::new(-multiplier * dx, -multiplier * dy, 1.0).normalize();
+            let encode = |c: f32| ((c * 0.5 + 0.5).clamp(0.0, 1.0) * 255.0).round() as u8;
+            image::Rgba([encode(n.x), encode(n.y), encode(n.z), 255])
+        }))
+    }
+
     /// The same texels at 8 bits a channel (rounded), for devices that cannot filter 16.
     pub fn to_rgba8(&self) -> Texels {
         match self {
@@ -169,35 +221,43 @@ impl TextureSource {
         }
     }
 
-    /// Decodes the texture to RGBA8, refusing images wider or taller than `max_side` before any
-    /// pixel is decoded (image's default limits cap only the allocation, not the size).
+    /// Decodes the texture to RGBA8 (see [`TextureSource::decode_texels`]).
     ///
     /// # Errors
-    /// [`Error::Texture`] naming the file: unreadable, undecodable, or too large.
-    pub fn decode(&self, max_side: u32) -> Result<RgbaImage> {
-        Ok(match self.decode_texels(max_side)? {
+    /// As [`TextureSource::decode_texels`].
+    pub fn decode(&self, max_side: u32, limits: &InputLimits) -> Result<RgbaImage> {
+        Ok(match self.decode_texels(max_side, limits)? {
             Texels::Rgba8(image) => image,
             Texels::Rgba16(image) => image::DynamicImage::ImageRgba16(image).to_rgba8(),
         })
     }
 
     /// Decodes the texture keeping 16 bits a channel where the file (or source) has them.
+    /// Before any pixel is decoded, the header's size is checked against `max_side` and the
+    /// decoded bytes with their mip chain against `limits.texture_bytes`; a file is read
+    /// only if it is a regular file within that cap. A JPEG without its end-of-image marker
+    /// (truncated) is refused, as a truncated PNG is.
     ///
     /// # Errors
-    /// As [`TextureSource::decode`].
-    pub fn decode_texels(&self, max_side: u32) -> Result<Texels> {
+    /// [`Error::Texture`] naming the file: unreadable, undecodable, truncated or too large.
+    pub fn decode_texels(&self, max_side: u32, limits: &InputLimits) -> Result<Texels> {
         let fail = |message: String| Error::Texture {
-            path: self.name(),
+            path: shown(&self.name()),
             message,
         };
         let texels = match self {
             TextureSource::Pixels { image, .. } => Texels::Rgba8(image.clone()),
             TextureSource::Pixels16 { image, .. } => Texels::Rgba16(image.clone()),
             TextureSource::File(path) => {
-                let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
-                decode_bytes(&bytes, max_side).map_err(fail)?
+                let bytes = read_capped(path, InputKind::Texture, limits).map_err(|e| match e {
+                    Error::Io { cause, .. } => fail(cause.to_string()),
+                    other => other,
+                })?;
+                decode_bytes(&bytes, max_side, limits).map_err(fail)?
             }
-            TextureSource::Memory { bytes, .. } => decode_bytes(bytes, max_side).map_err(fail)?,
+            TextureSource::Memory { bytes, .. } => {
+                decode_bytes(bytes, max_side, limits).map_err(fail)?
+            }
         };
         let (width, height) = texels.dimensions();
         if width == 0 || height == 0 || width > max_side || height > max_side {
@@ -209,32 +269,62 @@ impl TextureSource {
     }
 }
 
-fn decode_bytes(bytes: &[u8], max_side: u32) -> std::result::Result<Texels, String> {
-    let reader = || {
-        image::ImageReader::new(Cursor::new(bytes))
-            .with_guessed_format()
-            .map_err(|e| e.to_string())
-    };
-    let header = reader()?;
-    if header.format().is_none() {
+/// Bytes the decoded texels of a `width`×`height` image take with their mip chain (a chain
+/// adds a third).
+fn decoded_bytes(width: u32, height: u32, bytes_per_texel: u64) -> u64 {
+    (u64::from(width) * u64::from(height) * bytes_per_texel).saturating_mul(4) / 3
+}
+
+fn decode_bytes(
+    bytes: &[u8],
+    max_side: u32,
+    limits: &InputLimits,
+) -> std::result::Result<Texels, String> {
+    use image::ImageDecoder as _;
+    let reader = image::ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?;
+    let format = reader.format();
+    if !matches!(
+        format,
+        Some(image::ImageFormat::Png) | Some(image::ImageFormat::Jpeg)
+    ) {
         return Err("not a PNG or JPEG image".into());
     }
+    if format == Some(image::ImageFormat::Jpeg) {
+        // zune-jpeg fills a truncated scan with grey and succeeds: look for the end marker.
+        let tail = &bytes[bytes.len().saturating_sub(4096)..];
+        if !tail.windows(2).any(|w| w == [0xff, 0xd9]) {
+            return Err("truncated JPEG (no end-of-image marker)".into());
+        }
+    }
     // Only the header is read here, so an oversized image is refused before it is decoded.
-    let (width, height) = header.into_dimensions().map_err(|e| e.to_string())?;
+    let mut decoder = reader.into_decoder().map_err(|e| e.to_string())?;
+    let (width, height) = decoder.dimensions();
     if width > max_side || height > max_side {
         return Err(format!(
             "{width}x{height} texture; the device takes at most {max_side}x{max_side}"
         ));
     }
-    let mut decoder = reader()?;
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(max_side);
-    limits.max_image_height = Some(max_side);
-    // Room for RGBA16 pixels of this size plus the decoder's own buffers.
-    limits.max_alloc = Some(u64::from(width) * u64::from(height) * 8 + (64 << 20));
-    decoder.limits(limits);
-    let decoded = decoder.decode().map_err(|e| e.to_string())?;
-    let sixteen_bit = decoded.color().bytes_per_pixel() / decoded.color().channel_count() > 1;
+    let color = decoder.color_type();
+    let sixteen_bit = color.bytes_per_pixel() / color.channel_count() > 1;
+    let needed = decoded_bytes(width, height, if sixteen_bit { 8 } else { 4 });
+    if needed > limits.texture_bytes {
+        return Err(format!(
+            "{width}x{height} texture needs {} MiB decoded with its mips, over the limit of {} MiB (--max-texture-mib raises it)",
+            needed.div_ceil(1 << 20),
+            limits.texture_bytes >> 20
+        ));
+    }
+    let mut image_limits = image::Limits::default();
+    image_limits.max_image_width = Some(max_side);
+    image_limits.max_image_height = Some(max_side);
+    // Room for the decoded pixels at their own depth plus the decoder's buffers.
+    image_limits.max_alloc = Some(u64::from(width) * u64::from(height) * 8 + (64 << 20));
+    decoder
+        .set_limits(image_limits)
+        .map_err(|e| e.to_string())?;
+    let decoded = image::DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
     Ok(if sixteen_bit {
         Texels::Rgba16(decoded.to_rgba16())
     } else {
@@ -283,6 +373,10 @@ pub struct MaterialDesc {
     pub albedo: Option<TextureSource>,
     /// Tangent-space normal map, decoded as UNORM (never sRGB). Flat when absent.
     pub normal_map: Option<TextureSource>,
+    /// Set when the normal map is the MTL's `bump`/`map_Bump`, which by the format is a
+    /// height map: a grey image there is turned into a normal map (central differences in
+    /// texels, times this `-bm` multiplier). `None`: the map is a normal map.
+    pub bump_multiplier: Option<f32>,
     pub normal_y: NormalY,
     pub normal_channels: NormalChannels,
     pub normal_mips: NormalMips,
@@ -299,6 +393,7 @@ impl Default for MaterialDesc {
         MaterialDesc {
             albedo: None,
             normal_map: None,
+            bump_multiplier: None,
             normal_y: NormalY::Up,
             normal_channels: NormalChannels::Rgb,
             normal_mips: NormalMips::Toksvig,
@@ -323,6 +418,9 @@ pub struct PreparedMaterial {
     pub albedo: Option<Vec<Texels>>,
     /// The normal map's levels (one when `normal_mips` is `Off`); `None`: flat.
     pub normal_map: Option<Vec<Texels>>,
+    /// What preparing noticed, one line each (a height map converted, a map that does not
+    /// look like a normal map), for the caller to show as warnings.
+    pub notes: Vec<String>,
 }
 
 impl MaterialDesc {
@@ -332,25 +430,56 @@ impl MaterialDesc {
     /// # Errors
     /// [`Error::Texture`] naming the file: unreadable, undecodable or too large.
     pub fn prepare(&self) -> Result<PreparedMaterial> {
+        self.prepare_with(&InputLimits::default())
+    }
+
+    /// [`MaterialDesc::prepare`] with other caps on the textures' sizes.
+    ///
+    /// # Errors
+    /// As [`MaterialDesc::prepare`].
+    pub fn prepare_with(&self, limits: &InputLimits) -> Result<PreparedMaterial> {
+        let mut notes = Vec::new();
         let albedo = self
             .albedo
             .as_ref()
-            .map(|t| t.decode(MAX_TEXTURE_SIDE))
+            .map(|t| t.decode(MAX_TEXTURE_SIDE, limits))
             .transpose()?
             .map(|pixels| Texels::Rgba8(pixels).mip_chain(true));
-        let normal_map = self
-            .normal_map
-            .as_ref()
-            .map(|t| t.decode_texels(MAX_TEXTURE_SIDE))
-            .transpose()?
-            .map(|texels| match self.normal_mips {
-                NormalMips::Off => vec![texels],
-                NormalMips::Renormalized | NormalMips::Toksvig => texels.mip_chain(false),
-            });
+        let normal_map = match &self.normal_map {
+            Some(source) => {
+                let texels = source.decode_texels(MAX_TEXTURE_SIDE, limits)?;
+                let name = shown(&source.name());
+                let texels = match self.bump_multiplier {
+                    Some(multiplier) if texels.is_grey() => {
+                        notes.push(format!(
+                            "{}: a grey bump map, read as a height map and turned into a normal map (-bm {multiplier})",
+                            name.display()
+                        ));
+                        texels.height_to_normals(multiplier)
+                    }
+                    _ => {
+                        let z = texels.mean_normal_z();
+                        if z < 0.5 {
+                            notes.push(format!(
+                                "{}: does not look like a tangent-space normal map (mean z {z:.2}, expected near 1)",
+                                name.display()
+                            ));
+                        }
+                        texels
+                    }
+                };
+                Some(match self.normal_mips {
+                    NormalMips::Off => vec![texels],
+                    NormalMips::Renormalized | NormalMips::Toksvig => texels.mip_chain(false),
+                })
+            }
+            None => None,
+        };
         Ok(PreparedMaterial {
             desc: self.clone(),
             albedo,
             normal_map,
+            notes,
         })
     }
 

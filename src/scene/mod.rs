@@ -3,21 +3,28 @@
 
 pub mod analytic;
 mod camera;
+mod files;
 mod material;
 mod mesh;
+mod mtl;
 mod obj;
+mod obj_text;
 pub mod procedural;
 
 use std::path::{Path, PathBuf};
 
 pub use camera::{Camera, Light, LightKind, DEFAULT_AMBIENT, DEFAULT_VIEW_DIRECTION, MAX_LIGHTS};
+pub use files::InputLimits;
 pub(crate) use material::srgb_decode;
 pub use material::{
     MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image, Texels,
     TextureSource, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{Mesh, Triangles, Vertex};
-pub use obj::{load_obj, load_obj_bytes, texture_file_name, LoadedObj, MeshPart};
+pub use obj::{
+    load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, texture_file_name, LoadedObj,
+    MeshPart,
+};
 
 use crate::error::Result;
 
@@ -48,10 +55,16 @@ impl Embedded {
 }
 
 impl obj::FileSource for Embedded {
-    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+    fn read(&self, path: &Path, _kind: files::InputKind) -> Result<Vec<u8>> {
         Embedded::find(path)
             .map(<[u8]>::to_vec)
-            .ok_or_else(|| std::io::ErrorKind::NotFound.into())
+            .ok_or_else(|| crate::Error::Io {
+                path: path.to_owned(),
+                cause: std::io::ErrorKind::NotFound.into(),
+            })
+    }
+    fn has_texture(&self, path: &Path) -> bool {
+        Embedded::find(path).is_some()
     }
     fn texture(&self, path: PathBuf) -> TextureSource {
         let name = path.display().to_string();

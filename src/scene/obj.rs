@@ -1,20 +1,22 @@
-//! Wavefront OBJ and MTL loading through tobj, into a [`Mesh`] and a [`MaterialDesc`].
+//! Wavefront OBJ and MTL loading into a [`Mesh`] with one index range per material.
 //!
-//! What tobj leaves to its caller (measured, see shared/design/testing.md): texture options stay
-//! in MTL file names (`-bm 1.0 bump.png`), `norm` lands in `unknown_param`, a missing MTL comes
-//! back as an `Err` beside good models, and debug builds can panic on some malformed indices.
-//! All four are handled here.
+//! The OBJ text is checked and normalised first (`obj_text`: line numbers in every error,
+//! attributes one per corner, vertex data before faces), the MTL libraries are parsed here
+//! (`mtl`), and tobj then triangulates and packs the normalised text, whose one `mtllib` this
+//! loader answers with the parsed materials. Inputs are read only from regular files and
+//! only up to their caps ([`InputLimits`]).
 
 use std::{
-    cell::RefCell,
     io::{BufReader, Cursor},
-    panic::{catch_unwind, AssertUnwindSafe},
     path::{Path, PathBuf},
 };
 
 use super::{
+    files::{looks_like, read_capped, shown, InputKind, InputLimits},
     material::{MaterialDesc, TextureSource},
     mesh::{Mesh, Triangles},
+    mtl::{parse_mtl, MtlMaterial, TextureRef},
+    obj_text::{normalize, MATERIALS_LIBRARY},
 };
 use crate::error::{Error, Result};
 
@@ -60,30 +62,47 @@ impl LoadedObj {
     }
 }
 
-/// Reads files for the loader; the embedded default scene supplies its own.
+/// Reads files for the loader; the embedded default scene and in-memory loads supply their own.
 pub(crate) trait FileSource {
-    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>>;
+    fn read(&self, path: &Path, kind: InputKind) -> Result<Vec<u8>>;
     fn texture(&self, path: PathBuf) -> TextureSource;
+    /// Whether a texture the MTL names is there (checked at load, so that the error can name
+    /// the MTL line that asked for it).
+    fn has_texture(&self, path: &Path) -> bool;
 }
 
-struct Disk;
+struct Disk(InputLimits);
 
 impl FileSource for Disk {
-    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
-        std::fs::read(path)
+    fn read(&self, path: &Path, kind: InputKind) -> Result<Vec<u8>> {
+        read_capped(path, kind, &self.0)
     }
     fn texture(&self, path: PathBuf) -> TextureSource {
         TextureSource::File(path)
     }
+    fn has_texture(&self, path: &Path) -> bool {
+        path.is_file()
+    }
 }
 
-/// Loads an OBJ file, its MTL and the texture paths the MTL names (relative to the MTL).
+/// Loads an OBJ file, its MTL libraries and the texture paths they name (relative to each
+/// MTL), with the default [`InputLimits`].
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be read, [`Error::Mesh`] when it is malformed or has no
-/// triangles, or when its MTL exists but cannot be read or parsed. A missing MTL is a warning.
+/// [`Error::Io`] when a file cannot be read, [`Error::Mesh`] naming the file and line when
+/// the OBJ or an MTL is malformed or the OBJ has no triangles, [`Error::Texture`] naming the
+/// MTL line of a missing texture, [`Error::InvalidInput`] for a file over its cap or not a
+/// regular file. A missing MTL is a warning.
 pub fn load_obj(path: &Path) -> Result<LoadedObj> {
-    load_obj_from(path, &Disk)
+    load_obj_with(path, &InputLimits::default())
+}
+
+/// [`load_obj`] with other caps on the files' sizes.
+///
+/// # Errors
+/// As [`load_obj`].
+pub fn load_obj_with(path: &Path, limits: &InputLimits) -> Result<LoadedObj> {
+    load_obj_from(path, &Disk(*limits))
 }
 
 /// Loads OBJ text held in memory; `path` names it in messages and anchors relative MTL paths
@@ -92,69 +111,130 @@ pub fn load_obj(path: &Path) -> Result<LoadedObj> {
 /// # Errors
 /// As [`load_obj`].
 pub fn load_obj_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedObj> {
+    load_obj_in_memory(path, bytes, &[])
+}
+
+/// Loads an OBJ and the files it names all from memory: `files` maps names (as the OBJ and
+/// MTL write them, relative to `path`'s directory) to contents; names not among them are
+/// read from disk. For fuzzing and tests.
+///
+/// # Errors
+/// As [`load_obj`].
+pub fn load_obj_in_memory(path: &Path, obj: &[u8], files: &[(&str, &[u8])]) -> Result<LoadedObj> {
     struct InMemory<'a> {
         path: &'a Path,
-        bytes: &'a [u8],
+        obj: &'a [u8],
+        files: &'a [(&'a str, &'a [u8])],
+    }
+    impl InMemory<'_> {
+        fn find(&self, path: &Path) -> Option<&[u8]> {
+            let dir = self.path.parent().unwrap_or(Path::new(""));
+            self.files
+                .iter()
+                .find(|(name, _)| dir.join(name) == path)
+                .map(|(_, bytes)| *bytes)
+        }
     }
     impl FileSource for InMemory<'_> {
-        fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        fn read(&self, path: &Path, kind: InputKind) -> Result<Vec<u8>> {
             if path == self.path {
-                Ok(self.bytes.to_vec())
-            } else {
-                std::fs::read(path)
+                return Ok(self.obj.to_vec());
+            }
+            match self.find(path) {
+                Some(bytes) => Ok(bytes.to_vec()),
+                None => read_capped(path, kind, &InputLimits::default()),
             }
         }
         fn texture(&self, path: PathBuf) -> TextureSource {
-            TextureSource::File(path)
+            match self.find(&path) {
+                Some(bytes) => TextureSource::Memory {
+                    name: path.display().to_string(),
+                    bytes: bytes.to_vec().into(),
+                },
+                None => TextureSource::File(path),
+            }
+        }
+        fn has_texture(&self, path: &Path) -> bool {
+            self.find(path).is_some() || path.is_file()
         }
     }
-    load_obj_from(path, &InMemory { path, bytes })
+    load_obj_from(path, &InMemory { path, obj, files })
+}
+
+/// One material as loaded: its library's directory (textures are relative to it) and name.
+struct Library {
+    path: PathBuf,
+    materials: Vec<MtlMaterial>,
 }
 
 pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<LoadedObj> {
-    let bytes = files.read(path).map_err(|source| Error::Io {
-        path: path.to_owned(),
-        cause: source,
-    })?;
+    let bytes = files.read(path, InputKind::Obj)?;
     let mesh_error = |message: String| Error::Mesh {
-        path: path.to_owned(),
+        path: shown(path),
         message,
     };
-    check_face_indices(&bytes).map_err(mesh_error)?;
+    if let Some(kind) = looks_like(&bytes) {
+        return Err(mesh_error(format!("is {kind}, not an OBJ file")));
+    }
+    let normalized = normalize(path, &bytes)?;
+    drop(bytes);
+    let mut warnings = normalized.warnings;
     let base = path.parent().unwrap_or(Path::new("")).to_owned();
-    let warnings = RefCell::new(Vec::new());
-    let mtl_failure: RefCell<Option<Error>> = RefCell::new(None);
-    let mtl_dir = RefCell::new(base.clone());
-    let load_mtl = |name: &Path| -> tobj::MTLLoadResult {
+    let mut libraries = Vec::new();
+    for (name, line) in &normalized.mtllibs {
         let mtl_path = base.join(name);
-        match files.read(&mtl_path) {
+        match files.read(&mtl_path, InputKind::Mtl) {
             Ok(text) => {
-                let parsed = tobj::load_mtl_buf(&mut BufReader::new(Cursor::new(text)));
-                match &parsed {
-                    Ok(_) => *mtl_dir.borrow_mut() = mtl_path.parent().unwrap_or(&base).to_owned(),
-                    Err(e) => {
-                        mtl_failure.borrow_mut().get_or_insert(Error::Mesh {
-                            path: mtl_path.clone(),
-                            message: format!("malformed MTL: {e}"),
-                        });
-                    }
-                }
-                parsed
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                warnings.borrow_mut().push(format!(
-                    "{}: material library not found; rendering without it",
-                    mtl_path.display()
-                ));
-                Err(tobj::LoadError::OpenFileFailed)
-            }
-            Err(source) => {
-                mtl_failure.borrow_mut().get_or_insert(Error::Io {
-                    path: mtl_path.clone(),
-                    cause: source,
+                let (materials, mtl_warnings) = parse_mtl(&mtl_path, &text)?;
+                warnings.extend(mtl_warnings);
+                libraries.push(Library {
+                    path: mtl_path,
+                    materials,
                 });
-                Err(tobj::LoadError::OpenFileFailed)
             }
+            Err(Error::Io { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
+                warnings.push(format!(
+                    "{}: line {line}: material library {} not found; rendering without it",
+                    shown(path).display(),
+                    shown(&mtl_path).display()
+                ));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    // Every material by name, the first definition winning (as tinyobjloader does).
+    let mut all: Vec<(&Library, &MtlMaterial)> = Vec::new();
+    for library in &libraries {
+        for material in &library.materials {
+            if !all.iter().any(|(_, m)| m.name == material.name) {
+                all.push((library, material));
+            }
+        }
+    }
+    for (name, line) in &normalized.usemtl {
+        if !all.iter().any(|(_, m)| &m.name == name) {
+            warnings.push(format!(
+                "{}: line {line}: usemtl {name:?} names a material no library defines; drawn with the default material",
+                shown(path).display()
+            ));
+        }
+    }
+    let tobj_materials: Vec<tobj::Material> = all
+        .iter()
+        .map(|(_, m)| tobj::Material {
+            name: m.name.clone(),
+            ..tobj::Material::default()
+        })
+        .collect();
+    let load_mtl = |name: &Path| -> tobj::MTLLoadResult {
+        if name == Path::new(MATERIALS_LIBRARY) {
+            let names = all
+                .iter()
+                .enumerate()
+                .map(|(i, (_, m))| (m.name.clone(), i));
+            Ok((tobj_materials.clone(), names.collect()))
+        } else {
+            Err(tobj::LoadError::OpenFileFailed)
         }
     };
     let options = tobj::LoadOptions {
@@ -163,19 +243,17 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
         ignore_points: true,
         ignore_lines: true,
     };
-    // tobj 4.0.5 overflows on some malformed face indices (`f 3/-13/1`) and panics in debug
-    // builds; that is malformed input, not a bug of ours, so it becomes an error here.
-    let loaded = catch_unwind(AssertUnwindSafe(|| {
-        tobj::load_obj_buf(&mut BufReader::new(Cursor::new(&bytes)), &options, load_mtl)
+    // The normalised text has only statements checked above; a tobj panic would be a bug of
+    // ours, but it must not reach the user as one.
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        tobj::load_obj_buf(
+            &mut BufReader::new(Cursor::new(normalized.text.as_bytes())),
+            &options,
+            load_mtl,
+        )
     }))
-    .map_err(|_| mesh_error("malformed OBJ (the parser failed on its face indices)".into()))?;
-    let (models, materials) = loaded.map_err(|e| mesh_error(format!("malformed OBJ: {e}")))?;
-    if let Some(error) = mtl_failure.into_inner() {
-        return Err(error);
-    }
-    let mut warnings = warnings.into_inner();
-    let materials = materials.unwrap_or_default();
-
+    .map_err(|_| Error::Internal(format!("{}: the OBJ parser failed", shown(path).display())))?;
+    let (models, _) = loaded.map_err(|e| mesh_error(format!("malformed OBJ: {e}")))?;
     // Group the faces by material (tobj starts a model at each `usemtl`), so that each
     // material is one range of indices and one draw.
     let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
@@ -197,7 +275,7 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
         grouped.extend(group);
     }
     let mesh = merge_models(&grouped).map_err(mesh_error)?;
-    let mtl_dir = mtl_dir.into_inner();
+    check_bounds(&mesh).map_err(mesh_error)?;
     let mut parts = Vec::with_capacity(ids.len());
     let mut loaded_materials = Vec::with_capacity(ids.len());
     let mut start = 0u32;
@@ -206,8 +284,8 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
         if size == 0 {
             continue;
         }
-        let material = match id.and_then(|id| materials.get(id)) {
-            Some(mtl) => material_from_mtl(mtl, &mtl_dir, files, &mut warnings),
+        let material = match id.and_then(|id| all.get(id)) {
+            Some((library, mtl)) => material_from_mtl(mtl, &library.path, files)?,
             None => MaterialDesc::default(),
         };
         parts.push(MeshPart {
@@ -225,43 +303,14 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     })
 }
 
-/// Checks that every face index refers to a `v`, `vt` or `vn` defined before it (OBJ indices
-/// are 1-based; negative ones count back from the last). tobj 4.0.5 does this too, but its
-/// arithmetic on out-of-range relative indices overflows first and panics in debug builds.
-fn check_face_indices(bytes: &[u8]) -> std::result::Result<(), String> {
-    let mut counts = [0i64; 3]; // v, vt, vn
-    for (number, line) in bytes.split(|&b| b == b'\n').enumerate() {
-        let line = String::from_utf8_lossy(line);
-        let mut words = line.split_whitespace();
-        match words.next() {
-            Some("v") => counts[0] += 1,
-            Some("vt") => counts[1] += 1,
-            Some("vn") => counts[2] += 1,
-            Some("f") => {
-                for corner in words {
-                    for (kind, index) in corner.split('/').enumerate().take(3) {
-                        if index.is_empty() {
-                            continue;
-                        }
-                        let Ok(index) = index.parse::<i64>() else {
-                            return Err(format!(
-                                "line {}: face index {index:?} is not a number",
-                                number + 1
-                            ));
-                        };
-                        let count = counts[kind];
-                        if index == 0 || index > count || index < -count {
-                            let what = ["vertex", "texture coordinate", "normal"][kind];
-                            return Err(format!(
-                                "line {}: {what} index {index} is out of range ({count} defined before it)",
-                                number + 1
-                            ));
-                        }
-                    }
-                }
-            }
-            _ => {}
-        }
+/// The mesh must fit the camera's arithmetic: its coordinates squared stay finite in f32.
+fn check_bounds(mesh: &Mesh) -> std::result::Result<(), String> {
+    const LARGEST: f32 = 1e15;
+    let (min, max) = mesh.bounds();
+    if min.abs().max_element() > LARGEST || max.abs().max_element() > LARGEST {
+        return Err(format!(
+            "the mesh's bounds ({min} to {max}) are too large to frame; relief takes coordinates up to {LARGEST:e}"
+        ));
     }
     Ok(())
 }
@@ -306,42 +355,49 @@ fn triple(values: &[f32], i: usize) -> Option<[f32; 3]> {
 }
 
 fn material_from_mtl(
-    mtl: &tobj::Material,
-    dir: &Path,
+    mtl: &MtlMaterial,
+    mtl_path: &Path,
     files: &dyn FileSource,
-    warnings: &mut Vec<String>,
-) -> MaterialDesc {
-    let mut texture = |spec: Option<&String>| -> Option<TextureSource> {
-        let spec = spec?;
-        match texture_file_name(spec) {
-            Some(name) => Some(files.texture(dir.join(name))),
-            None => {
-                warnings.push(format!(
-                    "MTL texture statement {spec:?} names no file; ignored"
-                ));
-                None
+) -> Result<MaterialDesc> {
+    let dir = mtl_path.parent().unwrap_or(Path::new(""));
+    let texture =
+        |reference: Option<&TextureRef>, keyword: &str| -> Result<Option<TextureSource>> {
+            let Some(reference) = reference else {
+                return Ok(None);
+            };
+            let path = dir.join(&reference.file);
+            if !files.has_texture(&path) {
+                return Err(Error::Texture {
+                    path: shown(&path),
+                    message: format!(
+                        "not found (named by {} line {}, {keyword})",
+                        shown(mtl_path).display(),
+                        reference.line
+                    ),
+                });
             }
-        }
-    };
+            Ok(Some(files.texture(path)))
+        };
     let defaults = MaterialDesc::default();
-    MaterialDesc {
-        albedo: texture(mtl.diffuse_texture.as_ref()),
-        // `map_Bump` / `bump` are mapped by tobj; `norm` is left in unknown_param.
-        normal_map: texture(
-            mtl.normal_texture
-                .as_ref()
-                .or(mtl.unknown_param.get("norm")),
-        ),
-        normal_y: defaults.normal_y,
-        normal_channels: defaults.normal_channels,
-        normal_mips: defaults.normal_mips,
+    // `norm` is a normal map; `bump`/`map_Bump` may be one or a height map (decided by the
+    // image when it is decoded).
+    let (normal_map, bump_multiplier) = match (&mtl.normal_texture, &mtl.bump_texture) {
+        (Some(norm), _) => (texture(Some(norm), "norm")?, None),
+        (None, Some(bump)) => (texture(Some(bump), "map_Bump")?, Some(bump.bump_multiplier)),
+        (None, None) => (None, None),
+    };
+    Ok(MaterialDesc {
+        albedo: texture(mtl.diffuse_texture.as_ref(), "map_Kd")?,
+        normal_map,
+        bump_multiplier,
         base_color: mtl.diffuse.unwrap_or(defaults.base_color),
         specular: mtl.specular.unwrap_or(defaults.specular),
         shininess: mtl
             .shininess
             .filter(|s| *s > 0.0)
             .unwrap_or(defaults.shininess),
-    }
+        ..defaults
+    })
 }
 
 /// The file name in an MTL texture statement, without its options (`-bm 1.5 a b.png` gives

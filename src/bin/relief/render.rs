@@ -16,7 +16,7 @@ pub(crate) struct RenderArgs {
     #[command(flatten)]
     pub(crate) scene: SceneArgs,
     /// Frame size.
-    #[arg(long, value_parser = parse_size, value_name = "WxH", default_value = "512x512")]
+    #[arg(long, value_parser = parse_size, value_name = "WxH", default_value = "512x512", allow_hyphen_values = true)]
     pub(crate) size: Size,
     /// Output PNG. Written whole or not at all.
     #[arg(long, short, value_name = "PATH", default_value = "frame.png")]
@@ -24,7 +24,12 @@ pub(crate) struct RenderArgs {
     /// Instead of MODEL: on the analytic "bumps" surface, measure the study's configurations,
     /// pick the cheapest (frame time) whose mean normal error is at most DEG, render it, and
     /// say what it chose and what geometry alone would cost.
-    #[arg(long, value_name = "DEG", conflicts_with = "model")]
+    #[arg(
+        long,
+        value_name = "DEG",
+        conflicts_with = "model",
+        allow_hyphen_values = true
+    )]
     pub(crate) max_error: Option<f32>,
 }
 

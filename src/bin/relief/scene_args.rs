@@ -23,10 +23,11 @@ pub(crate) fn parse_size(text: &str) -> Result<Size, String> {
     let (w, h) = text
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{text:?} is not WIDTHxHEIGHT, e.g. 512x512"))?;
-    let side = |s: &str| {
-        s.trim()
-            .parse::<u32>()
-            .map_err(|e| format!("{s:?} in {text:?}: {e}"))
+    let side = |s: &str| match s.trim().parse::<i64>() {
+        // Zero reaches the renderer's own size check, which names the device's limits.
+        Ok(v) if v >= 0 => u32::try_from(v).map_err(|_| format!("{v} in {text:?} is too large")),
+        Ok(v) => Err(format!("{v} in {text:?}: each side must be at least 1")),
+        Err(e) => Err(format!("{s:?} in {text:?}: {e}")),
     };
     Ok(Size {
         width: side(w)?,
@@ -193,9 +194,27 @@ pub(crate) struct SceneArgs {
     /// Point the camera looks at. Default: the centre of the mesh's bounds.
     #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub(crate) target: Option<Vec3>,
-    /// Vertical field of view in degrees.
-    #[arg(long, value_name = "DEGREES", default_value_t = 35.0)]
+    /// Camera up direction. Default: +Y, or +Z when the camera looks straight along Y.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub(crate) up: Option<Vec3>,
+    /// Vertical field of view in degrees, in (0, 180).
+    #[arg(
+        long,
+        value_name = "DEGREES",
+        default_value_t = 35.0,
+        allow_hyphen_values = true
+    )]
     pub(crate) fov: f32,
+    /// Largest OBJ file read, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = 1024)]
+    pub(crate) max_obj_mib: u64,
+    /// Largest MTL file read, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = 16)]
+    pub(crate) max_mtl_mib: u64,
+    /// Largest texture, in MiB: the file, and its decoded texels with their mip chain
+    /// (checked from the header, before decoding).
+    #[arg(long, value_name = "MIB", default_value_t = 256)]
+    pub(crate) max_texture_mib: u64,
     /// Direction towards the one directional light, world space (with --light-color; for
     /// several lights or point lights use --light instead).
     #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true, default_value = "-0.55,0.75,0.45")]
@@ -238,8 +257,13 @@ pub(crate) fn load_scene(
     height: u32,
     desc: RendererDesc,
 ) -> anyhow::Result<Loaded> {
+    let limits = relief::scene::InputLimits {
+        obj_bytes: args.max_obj_mib.saturating_mul(1 << 20),
+        mtl_bytes: args.max_mtl_mib.saturating_mul(1 << 20),
+        texture_bytes: args.max_texture_mib.saturating_mul(1 << 20),
+    };
     let mut obj = match &args.model {
-        Some(path) => relief::load_obj(path)?,
+        Some(path) => relief::scene::load_obj_with(path, &limits)?,
         None => relief::default_scene()?,
     };
     for warning in &obj.warnings {
@@ -269,8 +293,11 @@ pub(crate) fn load_scene(
     let prepared = obj
         .materials
         .iter()
-        .map(|m| m.prepare())
+        .map(|m| m.prepare_with(&limits))
         .collect::<relief::Result<Vec<PreparedMaterial>>>()?;
+    for note in prepared.iter().flat_map(|p| &p.notes) {
+        eprintln!("relief: warning: {note}");
+    }
     let mut renderer = new_renderer(&args.gpu, desc)?;
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
     let (meshes, materials) = renderer.upload_scene(&[&obj.mesh], &prepared)?;
@@ -289,10 +316,10 @@ pub(crate) fn load_scene(
         args.light.clone()
     };
     frame.ambient = Vec3::splat(args.ambient);
-    if let Some(light) = frame.lights.iter().find(|l| {
+    if frame.lights.iter().any(|l| {
         matches!(l.kind, LightKind::Directional { direction } if direction.length_squared() == 0.0)
     }) {
-        bail!("light direction {:?} is zero", light.kind);
+        bail!("--light-dir 0,0,0: a light direction must not be zero");
     }
     let (min, max) = obj.mesh.bounds();
     frame.camera.fov_y_degrees = args.fov;
@@ -302,6 +329,13 @@ pub(crate) fn load_scene(
     if let Some(eye) = args.eye {
         frame.camera.eye = eye;
     }
+    let forward = (frame.camera.target - frame.camera.eye).normalize_or_zero();
+    frame.camera.up = match args.up {
+        Some(up) => up,
+        // Looking straight down or up the default up vector: take +Z as up instead.
+        None if forward.cross(Vec3::Y).length() < 1e-3 => Vec3::Z,
+        None => Vec3::Y,
+    };
     if args.eye.is_some() || args.target.is_some() {
         // Keep the whole mesh between the planes from wherever the camera now is.
         let center = (min + max) * 0.5;

@@ -1,0 +1,219 @@
+//! MTL material libraries, parsed here rather than by tobj: the format is small, and tobj
+//! panics on colour lines with too few numbers (`Kd 1 1`) and keeps no line numbers. Every
+//! error names the MTL file and the line.
+
+use std::path::Path;
+
+use super::files::shown;
+use crate::error::{Error, Result};
+
+/// A texture statement: the file it names (options stripped) and where.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct TextureRef {
+    pub file: String,
+    pub line: usize,
+    /// `-bm`: how strongly a height map's slopes bend the normal (1 when absent).
+    pub bump_multiplier: f32,
+}
+
+/// One `newmtl` block, as far as relief shades it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct MtlMaterial {
+    pub name: String,
+    pub diffuse: Option<[f32; 3]>,
+    pub specular: Option<[f32; 3]>,
+    pub shininess: Option<f32>,
+    pub diffuse_texture: Option<TextureRef>,
+    /// `map_Bump` / `bump`: by the MTL format a height map, often a normal map in practice.
+    pub bump_texture: Option<TextureRef>,
+    /// `norm`: a tangent-space normal map.
+    pub normal_texture: Option<TextureRef>,
+}
+
+/// Parses an MTL file's bytes. A byte-order mark is skipped; bytes that are not UTF-8 are
+/// kept (lossily) in names and comments and refused only where a number is expected.
+///
+/// # Errors
+/// [`Error::Mesh`] naming the file and line: a colour without 1 or 3 numbers, a number that
+/// is not one, a `newmtl` without a name.
+pub(crate) fn parse_mtl(path: &Path, bytes: &[u8]) -> Result<(Vec<MtlMaterial>, Vec<String>)> {
+    let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
+    let fail = |line: usize, message: String| Error::Mesh {
+        path: shown(path),
+        message: format!("line {line}: {message}"),
+    };
+    let mut materials: Vec<MtlMaterial> = Vec::new();
+    let mut warnings = Vec::new();
+    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let number = index + 1;
+        let text = String::from_utf8_lossy(raw);
+        let text = text.split('#').next().unwrap_or("").trim();
+        let Some((keyword, rest)) = split_keyword(text) else {
+            continue;
+        };
+        if keyword == "newmtl" {
+            if rest.is_empty() {
+                return Err(fail(number, "newmtl without a material name".into()));
+            }
+            materials.push(MtlMaterial {
+                name: rest.to_owned(),
+                ..MtlMaterial::default()
+            });
+            continue;
+        }
+        let Some(material) = materials.last_mut() else {
+            // Statements before the first newmtl describe no material.
+            continue;
+        };
+        match keyword {
+            "Kd" => material.diffuse = colour(rest).map_err(|m| fail(number, m))?,
+            "Ks" => material.specular = colour(rest).map_err(|m| fail(number, m))?,
+            "Ka" | "Ke" | "Tf" => {
+                colour(rest).map_err(|m| fail(number, m))?;
+            }
+            "Ns" => material.shininess = Some(scalar("Ns", rest).map_err(|m| fail(number, m))?),
+            "d" | "Tr" | "Ni" | "Pr" | "Pm" => {
+                scalar(keyword, rest).map_err(|m| fail(number, m))?;
+            }
+            "map_Kd" => {
+                material.diffuse_texture = Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            "map_Bump" | "map_bump" | "bump" => {
+                material.bump_texture = Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            "norm" | "map_Norm" => {
+                material.normal_texture = Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            _ => {}
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for material in &materials {
+        if !seen.insert(material.name.as_str()) {
+            warnings.push(format!(
+                "{}: material {:?} is defined twice; the first definition is used",
+                shown(path).display(),
+                material.name
+            ));
+        }
+    }
+    Ok((materials, warnings))
+}
+
+/// The statement's keyword and the rest of the line (any whitespace between).
+pub(crate) fn split_keyword(text: &str) -> Option<(&str, &str)> {
+    let text = text.trim();
+    if text.is_empty() {
+        return None;
+    }
+    match text.find(char::is_whitespace) {
+        Some(end) => Some((&text[..end], text[end..].trim())),
+        None => Some((text, "")),
+    }
+}
+
+fn parse_number(keyword: &str, word: &str) -> std::result::Result<f32, String> {
+    match word.parse::<f32>() {
+        Ok(value) if value.is_finite() => Ok(value),
+        Ok(value) => Err(format!("{keyword}: {value} is not a finite number")),
+        Err(_) => Err(format!("{keyword}: {word:?} is not a number")),
+    }
+}
+
+fn scalar(keyword: &str, rest: &str) -> std::result::Result<f32, String> {
+    let words: Vec<&str> = rest.split_whitespace().collect();
+    match words[..] {
+        [word] => parse_number(keyword, word),
+        _ => Err(format!("{keyword} needs one number, has {}", words.len())),
+    }
+}
+
+/// `r [g b]` (one number means grey, as the MTL format says); `spectral` and `xyz` forms
+/// are not shaded and read as absent.
+fn colour(rest: &str) -> std::result::Result<Option<[f32; 3]>, String> {
+    let words: Vec<&str> = rest.split_whitespace().collect();
+    if matches!(words.first(), Some(&"spectral") | Some(&"xyz")) {
+        return Ok(None);
+    }
+    let values = words
+        .iter()
+        .map(|w| parse_number("colour", w))
+        .collect::<std::result::Result<Vec<f32>, String>>()?;
+    match values[..] {
+        [v] => Ok(Some([v; 3])),
+        [r, g, b] => Ok(Some([r, g, b])),
+        _ => Err(format!(
+            "a colour needs 1 or 3 numbers (r or r g b), has {}",
+            values.len()
+        )),
+    }
+}
+
+fn texture(rest: &str, line: usize) -> std::result::Result<TextureRef, String> {
+    let file = super::obj::texture_file_name(rest)
+        .ok_or_else(|| format!("texture statement {rest:?} names no file"))?;
+    let words: Vec<&str> = rest.split_whitespace().collect();
+    let bump_multiplier = match words.iter().position(|w| *w == "-bm") {
+        Some(i) => match words.get(i + 1) {
+            Some(value) => parse_number("-bm", value)?,
+            None => return Err("-bm needs a number".into()),
+        },
+        None => 1.0,
+    };
+    Ok(TextureRef {
+        file,
+        line,
+        bump_multiplier,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Vec<MtlMaterial>> {
+        parse_mtl(Path::new("t.mtl"), text.as_bytes()).map(|(m, _)| m)
+    }
+
+    #[test]
+    fn colours_textures_and_options() {
+        let materials = parse(
+            "\u{feff}# c\nnewmtl a\nKd 0.5\nKs 1 0.5 0\nNs 20\nmap_Kd -o 1 2 tex.png\n\
+             bump -bm 2.5 h.png\nnewmtl\tb c\nnorm n.png\n",
+        )
+        .unwrap();
+        assert_eq!(materials.len(), 2);
+        assert_eq!(materials[0].diffuse, Some([0.5; 3]));
+        assert_eq!(materials[0].specular, Some([1.0, 0.5, 0.0]));
+        assert_eq!(materials[0].shininess, Some(20.0));
+        assert_eq!(
+            materials[0].diffuse_texture.as_ref().unwrap().file,
+            "tex.png"
+        );
+        let bump = materials[0].bump_texture.as_ref().unwrap();
+        assert_eq!(
+            (bump.file.as_str(), bump.bump_multiplier, bump.line),
+            ("h.png", 2.5, 7)
+        );
+        assert_eq!(materials[1].name, "b c");
+        assert_eq!(materials[1].normal_texture.as_ref().unwrap().file, "n.png");
+    }
+
+    #[test]
+    fn short_colour_lines_name_the_line() {
+        for (text, line) in [
+            ("newmtl a\nKd 1 1\n", 2),
+            ("newmtl a\n\nKd\n", 3),
+            ("newmtl a\nKs 1\nKa 0 0\n", 3),
+            ("newmtl a\nNs x\n", 2),
+            ("newmtl a\nKd nan 1 1\n", 2),
+            ("newmtl\n", 1),
+        ] {
+            let message = parse(text).unwrap_err().to_string();
+            assert!(
+                message.starts_with(&format!("t.mtl: line {line}: ")),
+                "{text:?}: {message}"
+            );
+        }
+    }
+}
