@@ -82,6 +82,9 @@ layout(location = 1) out vec4 outNormal;     // view-space shading normal, w = 1
 layout(location = 2) out vec4 outPosition;   // object-space position, w = 1 where covered
 #endif
 
+// sin(3°): how far above the face's plane a light fades in.
+const float HORIZON_BAND = 0.052;
+
 // Tangent frame from screen-space derivatives (Schüler 2013), no tangent attribute: T and B
 // are the directions of +u and +v on the surface, in the same convention the baker used.
 mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
@@ -103,6 +106,10 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
 
 void main() {
     bool lesson = METHOD >= METHOD_LESSON;
+    // The surface's own plane, from screen-space derivatives (taken here, in uniform control
+    // flow): the horizon a light must be above. The interpolated vertex normal is no horizon:
+    // on real meshes it leans (45° on a bevelled box panel) and cut lit faces in hard shapes.
+    vec3 faceNormal = cross(dFdx(viewPosition), dFdy(viewPosition));
     float tangentSign = drawFlags.x;
     // Double-sided surfaces: seen from behind, the normal and the whole tangent frame turn
     // around (glTF's convention). A mirroring model matrix reverses the winding, so
@@ -111,6 +118,10 @@ void main() {
     float side = (frontFacing || lesson) ? 1.0 : -1.0;
     vec3 vertexNormal = side * normalize(mTbnNormal);
     vec3 N = vertexNormal;
+    // Degenerate derivatives (a triangle seen edge-on) leave the vertex normal as the horizon.
+    faceNormal = dot(faceNormal, faceNormal) > 1e-30 ? normalize(faceNormal) : vertexNormal;
+    // On the side the shading normal is on (double-sided surfaces, mirrored matrices).
+    faceNormal = dot(faceNormal, vertexNormal) < 0.0 ? -faceNormal : faceNormal;
     vec4 specularColor = drawSpecularColor;
     float shininess = specularColor.w;
     float specularScale = 1.0;
@@ -163,8 +174,10 @@ void main() {
             }
             vec3 H = normalize(L + V);
             // A map may tilt N towards a light that is below the surface's own horizon: such a
-            // light must not shine (failure-modes.md, grazing light). The lesson has no such check.
-            float aboveHorizon = lesson ? 1.0 : step(0.0, dot(vertexNormal, L));
+            // light must not shine (failure-modes.md, grazing light). It fades in over the
+            // first 3° above the face's plane rather than switching on. The lesson has no such
+            // check.
+            float aboveHorizon = lesson ? 1.0 : smoothstep(0.0, HORIZON_BAND, dot(faceNormal, L));
             float diffuse = max(dot(N, L), 0.0);
             float specular = diffuse > 0.0 ? specularScale * pow(max(dot(N, H), 0.0), shininess) : 0.0;
             color += aboveHorizon * (radiance.rgb * attenuation) * (albedo * diffuse + specularColor.rgb * specular);

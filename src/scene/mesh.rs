@@ -66,19 +66,12 @@ impl Mesh {
         let uvs: Vec<[f32; 2]> = (0..corner_count)
             .map(|i| triangles.uvs.get(i).copied().unwrap_or([0.0, 0.0]))
             .collect();
-        let mut geometry = TangentGeometry {
-            positions,
-            normals: &normals,
-            uvs: &uvs,
-            tangents: vec![[1.0, 0.0, 0.0, 1.0]; corner_count],
-        };
-        // The error type has no variants: generation cannot fail.
-        let _ = bevy_mikktspace::generate_tangents(&mut geometry);
+        let tangents = tangents(positions, &normals, &uvs);
         let corners = (0..corner_count).map(|i| Vertex {
             position: positions[i],
             normal: normals[i],
             uv: uvs[i],
-            tangent: geometry.tangents[i],
+            tangent: tangents[i],
         });
         weld(corners)
     }
@@ -141,6 +134,62 @@ fn repair_normals(positions: &[[f32; 3]], normals: &mut [[f32; 3]]) {
             *normal = Vec3::from(*normal).normalize_or(face).to_array();
         }
     }
+}
+
+/// MikkTSpace tangents for unwelded corners.
+///
+/// MikkTSpace's neighbour search is quadratic in the triangles sharing one edge (a profile of
+/// 80,000 triangles on one edge spent 64% in its `get_edge`). Triangles on an edge shared by
+/// more than two triangles (non-manifold, where "neighbour" means nothing anyway) get their
+/// tangents alone, one triangle at a time; the manifold rest goes through MikkTSpace together,
+/// so a manifold mesh's tangents are bit-for-bit what one call gives.
+fn tangents(positions: &[[f32; 3]], normals: &[[f32; 3]], uvs: &[[f32; 2]]) -> Vec<[f32; 4]> {
+    let triangle_count = positions.len() / 3;
+    let key = |p: &[f32; 3]| p.map(|c| (c + 0.0).to_bits());
+    let edge = |t: usize, e: usize| {
+        let (a, b) = (key(&positions[3 * t + e]), key(&positions[3 * t + (e + 1) % 3]));
+        if a <= b {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let mut edge_counts: HashMap<([u32; 3], [u32; 3]), u32> = HashMap::new();
+    for t in 0..triangle_count {
+        for e in 0..3 {
+            *edge_counts.entry(edge(t, e)).or_default() += 1;
+        }
+    }
+    let manifold: Vec<bool> = (0..triangle_count)
+        .map(|t| (0..3).all(|e| edge_counts[&edge(t, e)] <= 2))
+        .collect();
+    let mut tangents = vec![[1.0, 0.0, 0.0, 1.0]; positions.len()];
+    let run = |triangles: &[usize], tangents: &mut [[f32; 4]]| {
+        let corners: Vec<usize> = triangles
+            .iter()
+            .flat_map(|&t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect();
+        let gather = |values: &[[f32; 3]]| corners.iter().map(|&i| values[i]).collect::<Vec<_>>();
+        let (p, n) = (gather(positions), gather(normals));
+        let uv: Vec<[f32; 2]> = corners.iter().map(|&i| uvs[i]).collect();
+        let mut geometry = TangentGeometry {
+            positions: &p,
+            normals: &n,
+            uvs: &uv,
+            tangents: vec![[1.0, 0.0, 0.0, 1.0]; corners.len()],
+        };
+        // The error type has no variants: generation cannot fail.
+        let _ = bevy_mikktspace::generate_tangents(&mut geometry);
+        for (&corner, tangent) in corners.iter().zip(geometry.tangents) {
+            tangents[corner] = tangent;
+        }
+    };
+    let together: Vec<usize> = (0..triangle_count).filter(|&t| manifold[t]).collect();
+    run(&together, &mut tangents);
+    for t in (0..triangle_count).filter(|&t| !manifold[t]) {
+        run(&[t], &mut tangents);
+    }
+    tangents
 }
 
 struct TangentGeometry<'a> {

@@ -259,23 +259,25 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
     ids.sort_unstable_by_key(|id| id.map_or(usize::MAX, |i| i));
     ids.dedup();
-    let mut grouped: Vec<&tobj::Model> = Vec::with_capacity(models.len());
-    let mut group_sizes = Vec::with_capacity(ids.len());
-    for id in &ids {
-        let group: Vec<&tobj::Model> = models
-            .iter()
-            .filter(|m| m.mesh.material_id == *id)
-            .collect();
-        group_sizes.push(
-            group
+    let groups: Vec<Vec<&tobj::Model>> = ids
+        .iter()
+        .map(|id| {
+            models
                 .iter()
-                .map(|m| m.mesh.indices.len() / 3 * 3)
-                .sum::<usize>(),
-        );
-        grouped.extend(group);
-    }
-    let mesh = merge_models(&grouped).map_err(mesh_error)?;
+                .filter(|m| m.mesh.material_id == *id)
+                .collect()
+        })
+        .collect();
+    let (mesh, group_sizes, dropped) = merge_models(&groups).map_err(mesh_error)?;
     check_bounds(&mesh).map_err(mesh_error)?;
+    if dropped.duplicates + dropped.degenerate > 0 {
+        warnings.push(format!(
+            "{}: {} duplicated and {} zero-area triangles dropped",
+            shown(path).display(),
+            dropped.duplicates,
+            dropped.degenerate
+        ));
+    }
     let mut parts = Vec::with_capacity(ids.len());
     let mut loaded_materials = Vec::with_capacity(ids.len());
     let mut start = 0u32;
@@ -315,39 +317,94 @@ fn check_bounds(mesh: &Mesh) -> std::result::Result<(), String> {
     Ok(())
 }
 
-/// Concatenates every model's triangles; normals are kept only if every model has them.
-fn merge_models(models: &[&tobj::Model]) -> std::result::Result<Mesh, String> {
-    let all_have_normals = models.iter().all(|m| !m.mesh.normals.is_empty());
+/// Triangles dropped while merging: they draw nothing (zero area) or nothing more (an exact
+/// copy of an earlier triangle of the same material), and many copies sharing edges make
+/// tangent generation slow.
+#[derive(Default)]
+struct Dropped {
+    duplicates: usize,
+    degenerate: usize,
+}
+
+/// A triangle's corners as bits, rotated so that the smallest corner comes first: equal
+/// for the same triangle with the same winding, whichever corner it starts at.
+fn triangle_key(corners: [[u32; 8]; 3]) -> [[u32; 8]; 3] {
+    let first = (0..3).min_by_key(|&i| corners[i]).unwrap_or(0);
+    [0, 1, 2].map(|k| corners[(first + k) % 3])
+}
+
+/// Concatenates each group's triangles (group by group, each group one material), dropping
+/// zero-area and duplicated triangles; returns the mesh and each group's corner count.
+/// Normals are kept only if every model has them.
+fn merge_models(
+    groups: &[Vec<&tobj::Model>],
+) -> std::result::Result<(Mesh, Vec<usize>, Dropped), String> {
+    let all_have_normals = groups
+        .iter()
+        .flatten()
+        .all(|m| !m.mesh.normals.is_empty());
     let mut triangles = Triangles {
         normals: all_have_normals.then(Vec::new),
         ..Default::default()
     };
-    for model in models {
-        let mesh = &model.mesh;
-        let triangle_indices = &mesh.indices[..mesh.indices.len() / 3 * 3];
-        for &index in triangle_indices {
-            let i = index as usize;
-            let position = triple(&mesh.positions, i).ok_or("face index out of range")?;
-            if position.iter().any(|c| !c.is_finite()) {
-                return Err(format!("vertex {} has a non-finite coordinate", i + 1));
+    let mut dropped = Dropped::default();
+    let mut sizes = Vec::with_capacity(groups.len());
+    for group in groups {
+        let start = triangles.positions.len();
+        let mut seen = std::collections::HashSet::new();
+        for model in group {
+            let mesh = &model.mesh;
+            for triangle in mesh.indices.chunks_exact(3) {
+                let mut corners = [([0.0f32; 3], [0.0f32; 3], [0.0f32; 2]); 3];
+                for (corner, &index) in corners.iter_mut().zip(triangle) {
+                    let i = index as usize;
+                    let position = triple(&mesh.positions, i).ok_or("face index out of range")?;
+                    if position.iter().any(|c| !c.is_finite()) {
+                        return Err(format!("vertex {} has a non-finite coordinate", i + 1));
+                    }
+                    // A face without normal indices in a file that has normals: a zero
+                    // normal, repaired to the face normal by Mesh::from_triangles.
+                    let normal = triple(&mesh.normals, i).unwrap_or([0.0; 3]);
+                    let uv = match mesh.texcoords.get(2 * i..2 * i + 2) {
+                        Some(uv) => [uv[0], uv[1]],
+                        None => [0.0, 0.0],
+                    };
+                    *corner = (position, normal, uv);
+                }
+                let [a, b, c] = corners.map(|(p, _, _)| glam::Vec3::from(p));
+                if (b - a).cross(c - a).length_squared() == 0.0 {
+                    dropped.degenerate += 1;
+                    continue;
+                }
+                let bits = corners.map(|(p, n, uv)| {
+                    let mut key = [0u32; 8];
+                    for (slot, v) in key.iter_mut().zip(p.iter().chain(&n).chain(&uv)) {
+                        *slot = (v + 0.0).to_bits();
+                    }
+                    key
+                });
+                if !seen.insert(triangle_key(bits)) {
+                    dropped.duplicates += 1;
+                    continue;
+                }
+                for (position, normal, uv) in corners {
+                    triangles.positions.push(position);
+                    if let Some(normals) = &mut triangles.normals {
+                        normals.push(normal);
+                    }
+                    triangles.uvs.push(uv);
+                }
             }
-            triangles.positions.push(position);
-            if let Some(normals) = &mut triangles.normals {
-                // A face without normal indices in a file that has normals: a zero normal,
-                // repaired to the face normal by Mesh::from_triangles.
-                normals.push(triple(&mesh.normals, i).unwrap_or([0.0; 3]));
-            }
-            let uv = match mesh.texcoords.get(2 * i..2 * i + 2) {
-                Some(uv) => [uv[0], uv[1]],
-                None => [0.0, 0.0],
-            };
-            triangles.uvs.push(uv);
         }
+        sizes.push(triangles.positions.len() - start);
     }
     if triangles.positions.is_empty() {
-        return Err("no triangles (no faces, or only points and lines)".into());
+        return Err(format!(
+            "no triangles: every face has zero area ({} dropped)",
+            dropped.degenerate + dropped.duplicates
+        ));
     }
-    Ok(Mesh::from_triangles(&triangles))
+    Ok((Mesh::from_triangles(&triangles), sizes, dropped))
 }
 
 fn triple(values: &[f32], i: usize) -> Option<[f32; 3]> {

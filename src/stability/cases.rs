@@ -452,6 +452,58 @@ pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) ->
     Ok(())
 }
 
+/// Built like emackey's Chest: a flat face whose vertex normals lean 45° outward (a bevelled
+/// panel's averaged normals), a brick normal map, and a light 60° off the face normal. Wherever
+/// the shading normal faces the light, the pixel must be lit: gating the light by the
+/// interpolated vertex normal's N·L (the old horizon) cut the face's far side black, in the
+/// hard shape of the line where that normal turns away, though the face itself faces the light.
+/// (With the 30° of the issue that reported it, a 45° lean never turns away: 75° < 90°.)
+pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+    let mut quad = Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV);
+    let lean = |x: f32| Vec3::new(x, 0.0, 1.0).normalize().to_array();
+    // Corners 0 and 3 of the quad are at x = -1, 1 and 2 at x = +1 (`Triangles::quad`).
+    quad.normals = Some(
+        [0, 1, 2, 0, 2, 3]
+            .iter()
+            .map(|&c| lean(if c == 0 || c == 3 { -1.0 } else { 1.0 }))
+            .collect(),
+    );
+    let mesh = Mesh::from_triangles(&quad);
+    let light = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
+    let view = front(light);
+    let dark = FrameDesc {
+        lights: vec![Light::directional(light, Vec3::ZERO)],
+        ..view.clone()
+    };
+    let light_view = view.camera.view().transform_vector3(light).normalize();
+    let bricks = material(Some(procedural::brick_normal_map(128)));
+    for method in Method::ALL {
+        let lit = draw(renderer, &mesh, &bricks, &FrameDesc { method, ..view.clone() })?;
+        let ambient = draw(renderer, &mesh, &bricks, &FrameDesc { method, ..dark.clone() })?;
+        let (mut facing, mut unlit) = (0usize, 0usize);
+        for (i, (n, p)) in lit.normals.iter().zip(&lit.positions).enumerate() {
+            let shading = Vec3::new(n[0], n[1], n[2]);
+            if p[3] < 0.5 || shading.dot(light_view) < 0.1 {
+                continue;
+            }
+            facing += 1;
+            let (x, y) = ((i as u32) % SIZE, (i as u32) / SIZE);
+            let (a, b) = (lit.color.get_pixel(x, y), ambient.color.get_pixel(x, y));
+            if (0..3).all(|c| a[c].abs_diff(b[c]) <= 1) {
+                unlit += 1;
+            }
+        }
+        report.push(
+            method.name(),
+            "unlit_fraction_facing_light",
+            unlit as f64 / facing.max(1) as f64,
+            Bound::AtMost(0.002),
+        );
+        report.images.push((method.name().into(), lit.color));
+    }
+    Ok(())
+}
+
 pub(super) fn below_horizon(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
     let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     // A steep map tilting every normal 53° towards +X, and a light from +X just below the

@@ -73,7 +73,7 @@ struct Case {
     run: fn(&mut Renderer, &mut CaseReport) -> Result<()>,
 }
 
-const CASES: [Case; 14] = [
+const CASES: [Case; 15] = [
     Case {
         name: "mirrored-uv-quad",
         title: "1. Mirrored UV islands: quad pair",
@@ -128,6 +128,11 @@ const CASES: [Case; 14] = [
         name: "below-horizon",
         title: "8. Light below the geometric horizon",
         run: below_horizon,
+    },
+    Case {
+        name: "leaning-normals",
+        title: "8. Vertex normals leaning 45° on a flat face (the Chest)",
+        run: leaning_normals,
     },
     Case {
         name: "silhouette",

@@ -41,6 +41,11 @@ pub(crate) struct BenchArgs {
     /// 10 frames, at every size.
     #[arg(long, value_delimiter = ',', value_name = "N,...")]
     pub(crate) compare_samples: Vec<u32>,
+    /// Instead: OBJ load time (parse, normals, tangents, welding; no device) against size for
+    /// shapes that once made loading quadratic (identical triangles, triangles sharing one
+    /// edge, one polygon of many corners) and a plain grid, at each triangle count given.
+    #[arg(long, value_delimiter = ',', value_name = "TRIANGLES,...")]
+    pub(crate) load: Vec<usize>,
 }
 
 fn time_frames(
@@ -117,6 +122,9 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
         bail!("--frames must be at least 1");
     }
     let first = *args.sizes.first().context("--sizes is empty")?;
+    if !args.load.is_empty() {
+        return bench_load(&args.load);
+    }
     if !args.in_flight.is_empty() {
         return bench_in_flight(args);
     }
@@ -348,6 +356,85 @@ fn bench_in_flight(args: &BenchArgs) -> anyhow::Result<()> {
     drop(loaded);
     for log in &logs {
         check_validation(log)?;
+    }
+    Ok(())
+}
+
+/// OBJ text of `triangles` triangles of one shape.
+fn load_shape(shape: &str, triangles: usize) -> String {
+    use std::fmt::Write as _;
+    let mut text = String::new();
+    match shape {
+        "identical" => {
+            text.push_str("v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+            for _ in 0..triangles {
+                text.push_str("f 1 2 3\n");
+            }
+        }
+        "one-edge" => {
+            text.push_str("v 0 0 0\nv 0 0 1\n");
+            for i in 0..triangles {
+                let a = i as f64 / triangles as f64 * std::f64::consts::TAU;
+                let _ = writeln!(text, "v {} {} 0.5", a.cos(), a.sin());
+            }
+            for i in 0..triangles {
+                let _ = writeln!(text, "f 1 2 {}", i + 3);
+            }
+        }
+        "one-polygon" => {
+            let corners = triangles + 2;
+            for i in 0..corners {
+                let a = i as f64 / corners as f64 * std::f64::consts::TAU;
+                let _ = writeln!(text, "v {} {} 0", a.cos(), a.sin());
+            }
+            text.push('f');
+            for i in 0..corners {
+                let _ = write!(text, " {}", i + 1);
+            }
+            text.push('\n');
+        }
+        _ => {
+            let n = ((triangles / 2) as f64).sqrt().ceil().max(1.0) as usize;
+            for y in 0..=n {
+                for x in 0..=n {
+                    let _ = writeln!(text, "v {} {} 0\nvt {} {}", x as f64 / n as f64, y as f64 / n as f64, x as f64 / n as f64, y as f64 / n as f64);
+                }
+            }
+            for y in 0..n {
+                for x in 0..n {
+                    let a = y * (n + 1) + x + 1;
+                    let (b, c, d) = (a + 1, a + n + 2, a + n + 1);
+                    let _ = writeln!(text, "f {a}/{a} {b}/{b} {c}/{c}\nf {a}/{a} {c}/{c} {d}/{d}");
+                }
+            }
+        }
+    }
+    text
+}
+
+fn bench_load(sizes: &[usize]) -> anyhow::Result<()> {
+    out!("OBJ load from memory: parse, normals, MikkTSpace tangents, welding (median of 3)");
+    out!("{:>12} {:>11} {:>10} {:>10} {:>14}", "shape", "triangles", "bytes", "load ms", "µs / triangle");
+    for shape in ["identical", "one-edge", "one-polygon", "grid"] {
+        for &triangles in sizes {
+            if shape == "one-polygon" && triangles + 2 > 65536 {
+                out!("{shape:>12} {triangles:>11} {:>10} {:>10} {:>14}", "-", "refused", "(over 65,536 corners)");
+                continue;
+            }
+            let text = load_shape(shape, triangles);
+            let mut times = Vec::new();
+            for _ in 0..3 {
+                let start = Instant::now();
+                relief::scene::load_obj_in_memory(std::path::Path::new("bench.obj"), text.as_bytes(), &[])?;
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+            let ms = median(&mut times);
+            out!(
+                "{shape:>12} {triangles:>11} {:>10} {ms:>10.1} {:>14.3}",
+                text.len(),
+                ms * 1e3 / triangles as f64
+            );
+        }
     }
     Ok(())
 }
