@@ -288,6 +288,13 @@ fn unwritable_output_leaves_nothing() {
 fn tinyobjloader_models_render_or_fail_cleanly() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/tinyobjloader-models");
     if !root.is_dir() {
+        // CI sets RELIEF_REQUIRE_TEST_DATA (.ci/run): there, absent data is a failure, not a
+        // silent pass.
+        assert!(
+            std::env::var_os("RELIEF_REQUIRE_TEST_DATA").is_none(),
+            "{} is absent and RELIEF_REQUIRE_TEST_DATA is set",
+            root.display()
+        );
         eprintln!("skipped: {} is absent", root.display());
         return;
     }
@@ -371,5 +378,17 @@ fn closed_stdout_is_not_a_panic() {
     let output = child.wait_with_output().expect("wait");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_ne!(output.status.code(), Some(101), "{stderr}");
+    // A closed stdout ends quietly with success, as `relief devices` does when it can write.
+    assert!(
+        output.status.success(),
+        "exit {:?}: {stderr}",
+        output.status.code()
+    );
+    let open = relief(&["devices"], &[]);
+    assert!(
+        open.status.success(),
+        "{}",
+        String::from_utf8_lossy(&open.stderr)
+    );
+    assert!(!open.stdout.is_empty(), "relief devices printed no device");
 }

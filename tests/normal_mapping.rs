@@ -86,8 +86,31 @@ fn mirrored_uv_halves_render_mirror_symmetric() {
     let material = common::grey_material(Some(map));
     // Light in the symmetry plane x = 0, tilted towards +V so that a lost sign shows.
     let frame = common::front_view(256, 128, Vec3::new(0.0, 0.8, 0.6));
-    let image = common::render(&mut renderer, &mesh, &material, frame);
+    let image = common::render(&mut renderer, &mesh, &material, frame.clone());
+    // The map must show: an ignored map would be symmetric too.
+    let flat = common::render(
+        &mut renderer,
+        &mesh,
+        &material,
+        relief::FrameDesc {
+            method: relief::Method::Fragment,
+            ..frame
+        },
+    );
     let (width, height) = image.dimensions();
+    for (half, xs) in [("left", 0..width / 2), ("right", width / 2..width)] {
+        let changed = (0..height)
+            .flat_map(|y| xs.clone().map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let (a, b) = (image.get_pixel(x, y), flat.get_pixel(x, y));
+                (0..3).any(|c| a[c].abs_diff(b[c]) > 20)
+            })
+            .count();
+        assert!(
+            changed > 200,
+            "the {half} half shows no bump: {changed} pixels changed"
+        );
+    }
     let mut worst = 0;
     for y in 0..height {
         for x in 0..width / 2 {

@@ -133,7 +133,11 @@ fn no_light_below_the_geometric_horizon() {
 
 #[test]
 fn leaning_vertex_normals_do_not_cut_lit_faces() {
-    check("leaning-normals", &[], &["derivative", "fragment", "lesson"]);
+    check(
+        "leaning-normals",
+        &[],
+        &["derivative", "fragment", "lesson"],
+    );
 }
 
 #[test]

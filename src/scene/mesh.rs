@@ -147,7 +147,10 @@ fn tangents(positions: &[[f32; 3]], normals: &[[f32; 3]], uvs: &[[f32; 2]]) -> V
     let triangle_count = positions.len() / 3;
     let key = |p: &[f32; 3]| p.map(|c| (c + 0.0).to_bits());
     let edge = |t: usize, e: usize| {
-        let (a, b) = (key(&positions[3 * t + e]), key(&positions[3 * t + (e + 1) % 3]));
+        let (a, b) = (
+            key(&positions[3 * t + e]),
+            key(&positions[3 * t + (e + 1) % 3]),
+        );
         if a <= b {
             (a, b)
         } else {
@@ -362,13 +365,26 @@ mod tests {
             [0.7, 0.2],
             [0.1, 0.9],
         ];
-        let normals = smooth_normals(&positions2);
-        let shared = normals[0];
-        assert_eq!(shared, normals[5], "same position, same normal");
-        let _ = Mesh::from_triangles(&Triangles {
+        // The faces' normals are (-1, 0, 1) and (1, 0, 1), of equal area: the shared edge's
+        // smooth normal is their average, +Z, on both sides of the UV seam.
+        let mesh = Mesh::from_triangles(&Triangles {
             positions: positions2,
             normals: None,
             uvs,
         });
+        let on_edge: Vec<&Vertex> = mesh
+            .vertices
+            .iter()
+            .filter(|v| v.position == [0., 0., 0.])
+            .collect();
+        assert_eq!(on_edge.len(), 2, "one vertex per side of the seam");
+        assert_ne!(on_edge[0].uv, on_edge[1].uv);
+        for vertex in on_edge {
+            let n = Vec3::from(vertex.normal);
+            assert!(
+                (n - Vec3::Z).length() < 1e-6,
+                "normal {n} is not the average"
+            );
+        }
     }
 }

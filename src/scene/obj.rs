@@ -339,10 +339,7 @@ fn triangle_key(corners: [[u32; 8]; 3]) -> [[u32; 8]; 3] {
 fn merge_models(
     groups: &[Vec<&tobj::Model>],
 ) -> std::result::Result<(Mesh, Vec<usize>, Dropped), String> {
-    let all_have_normals = groups
-        .iter()
-        .flatten()
-        .all(|m| !m.mesh.normals.is_empty());
+    let all_have_normals = groups.iter().flatten().all(|m| !m.mesh.normals.is_empty());
     let mut triangles = Triangles {
         normals: all_have_normals.then(Vec::new),
         ..Default::default()

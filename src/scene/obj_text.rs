@@ -149,6 +149,12 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
                 faces += 1;
                 rest_text.push('f');
                 for corner in corners {
+                    if corner.starts_with('/') {
+                        return Err(fail(
+                            number,
+                            format!("face corner {corner:?} has no vertex index"),
+                        ));
+                    }
                     let mut parts = corner.split('/');
                     let kinds = [
                         ("vertex", seen.v, totals.v),

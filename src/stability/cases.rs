@@ -478,8 +478,24 @@ pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) 
     let light_view = view.camera.view().transform_vector3(light).normalize();
     let bricks = material(Some(procedural::brick_normal_map(128)));
     for method in Method::ALL {
-        let lit = draw(renderer, &mesh, &bricks, &FrameDesc { method, ..view.clone() })?;
-        let ambient = draw(renderer, &mesh, &bricks, &FrameDesc { method, ..dark.clone() })?;
+        let lit = draw(
+            renderer,
+            &mesh,
+            &bricks,
+            &FrameDesc {
+                method,
+                ..view.clone()
+            },
+        )?;
+        let ambient = draw(
+            renderer,
+            &mesh,
+            &bricks,
+            &FrameDesc {
+                method,
+                ..dark.clone()
+            },
+        )?;
         let (mut facing, mut unlit) = (0usize, 0usize);
         for (i, (n, p)) in lit.normals.iter().zip(&lit.positions).enumerate() {
             let shading = Vec3::new(n[0], n[1], n[2]);

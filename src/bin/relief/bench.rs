@@ -397,7 +397,14 @@ fn load_shape(shape: &str, triangles: usize) -> String {
             let n = ((triangles / 2) as f64).sqrt().ceil().max(1.0) as usize;
             for y in 0..=n {
                 for x in 0..=n {
-                    let _ = writeln!(text, "v {} {} 0\nvt {} {}", x as f64 / n as f64, y as f64 / n as f64, x as f64 / n as f64, y as f64 / n as f64);
+                    let _ = writeln!(
+                        text,
+                        "v {} {} 0\nvt {} {}",
+                        x as f64 / n as f64,
+                        y as f64 / n as f64,
+                        x as f64 / n as f64,
+                        y as f64 / n as f64
+                    );
                 }
             }
             for y in 0..n {
@@ -414,18 +421,34 @@ fn load_shape(shape: &str, triangles: usize) -> String {
 
 fn bench_load(sizes: &[usize]) -> anyhow::Result<()> {
     out!("OBJ load from memory: parse, normals, MikkTSpace tangents, welding (median of 3)");
-    out!("{:>12} {:>11} {:>10} {:>10} {:>14}", "shape", "triangles", "bytes", "load ms", "µs / triangle");
+    out!(
+        "{:>12} {:>11} {:>10} {:>10} {:>14}",
+        "shape",
+        "triangles",
+        "bytes",
+        "load ms",
+        "µs / triangle"
+    );
     for shape in ["identical", "one-edge", "one-polygon", "grid"] {
         for &triangles in sizes {
             if shape == "one-polygon" && triangles + 2 > 65536 {
-                out!("{shape:>12} {triangles:>11} {:>10} {:>10} {:>14}", "-", "refused", "(over 65,536 corners)");
+                out!(
+                    "{shape:>12} {triangles:>11} {:>10} {:>10} {:>14}",
+                    "-",
+                    "refused",
+                    "(over 65,536 corners)"
+                );
                 continue;
             }
             let text = load_shape(shape, triangles);
             let mut times = Vec::new();
             for _ in 0..3 {
                 let start = Instant::now();
-                relief::scene::load_obj_in_memory(std::path::Path::new("bench.obj"), text.as_bytes(), &[])?;
+                relief::scene::load_obj_in_memory(
+                    std::path::Path::new("bench.obj"),
+                    text.as_bytes(),
+                    &[],
+                )?;
                 times.push(start.elapsed().as_secs_f64() * 1e3);
             }
             let ms = median(&mut times);
