@@ -392,3 +392,214 @@ fn closed_stdout_is_not_a_panic() {
     );
     assert!(!open.stdout.is_empty(), "relief devices printed no device");
 }
+
+/// Runs `relief ARGS` under `sh -c PREFIX`, killing it after 30 s (a hang fails the test
+/// instead of hanging it).
+fn relief_with_deadline(prefix: &str, args: &[&str]) -> Output {
+    let mut script = format!("{prefix} exec \"$0\"");
+    for i in 0..args.len() {
+        script.push_str(&format!(" \"${}\"", i + 1));
+    }
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(&script)
+        .arg(env!("CARGO_BIN_EXE_relief"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run relief");
+    let start = std::time::Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("relief {args:?} hung for 30 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn one_error_line(output: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    for needle in needles {
+        assert!(
+            errors[0].contains(needle),
+            "{needle:?} not in {}",
+            errors[0]
+        );
+    }
+}
+
+#[test]
+fn a_full_disk_leaves_the_old_file_and_no_temporary() {
+    // `ulimit -f` makes writes past 64 KiB fail (EFBIG, with SIGXFSZ ignored) as a full disk
+    // does: the 512² PNG is far larger.
+    let dir = temp_dir("full-disk");
+    let out = dir.join("frame.png");
+    std::fs::write(&out, b"the previous frame").unwrap();
+    let output = relief_with_deadline(
+        "trap '' XFSZ; ulimit -f 64;",
+        &["render", "--out", out.to_str().unwrap()],
+    );
+    one_error_line(&output, &["frame.png"]);
+    assert_eq!(std::fs::read(&out).unwrap(), b"the previous frame");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "temporary files left: {left:?}");
+}
+
+#[test]
+fn fifos_and_devices_are_refused_without_reading() {
+    let dir = temp_dir("fifo");
+    let fifo = dir.join("model.obj");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(made.success());
+    let out = dir.join("out.png");
+    let out = out.to_str().unwrap();
+    let fifo_arg = fifo.to_str().unwrap();
+    // As the OBJ, as a texture, as an MTL library.
+    one_error_line(
+        &relief_with_deadline("", &["render", fifo_arg, "--out", out]),
+        &["model.obj", "not a regular file"],
+    );
+    one_error_line(
+        &relief_with_deadline("", &["render", "--albedo", fifo_arg, "--out", out]),
+        &["model.obj", "not a regular file"],
+    );
+    let obj = write(
+        &dir,
+        "uses-fifo.obj",
+        format!("mtllib {fifo_arg}\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").as_bytes(),
+    );
+    one_error_line(
+        &relief_with_deadline("", &["render", &obj, "--out", out]),
+        &["model.obj", "not a regular file"],
+    );
+    for device in ["/dev/zero", "/dev/urandom"] {
+        one_error_line(
+            &relief_with_deadline("", &["render", device, "--out", out]),
+            &[device, "not a regular file"],
+        );
+        one_error_line(
+            &relief_with_deadline("", &["render", "--normal-map", device, "--out", out]),
+            &[device, "not a regular file"],
+        );
+    }
+    assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn files_over_their_cap_are_refused_before_reading() {
+    let dir = temp_dir("caps");
+    // A sparse 3 GiB file: refused from its size, never read.
+    let big = dir.join("big.obj");
+    let file = std::fs::File::create(&big).unwrap();
+    file.set_len(3 << 30).unwrap();
+    let out = dir.join("out.png");
+    one_error_line(
+        &relief_with_deadline(
+            "",
+            &[
+                "render",
+                big.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ),
+        &["big.obj", "over the limit of 1024 MiB", "--max-obj-mib"],
+    );
+    // A texture within the default cap but over a lowered one.
+    let png_path = write(&dir, "tex.png", &png(512, 512));
+    one_error_line(
+        &relief_with_deadline(
+            "",
+            &[
+                "render",
+                "--albedo",
+                &png_path,
+                "--max-texture-mib",
+                "1",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ),
+        &["tex.png", "512x512", "over the limit of 1 MiB"],
+    );
+}
+
+#[test]
+fn flag_values_reach_relief_checks() {
+    let dir = temp_dir("flags");
+    let out = dir.join("out.png");
+    let out = out.to_str().unwrap();
+    let usage = |args: &[&str], needle: &str| {
+        let output = relief(args, &[]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: {needle:?} not in {stderr}"
+        );
+    };
+    usage(&["render", "--ambient", "NaN", "--out", out], "finite");
+    usage(&["render", "--ambient", "inf", "--out", out], "finite");
+    usage(
+        &["render", "--device", "", "--out", out],
+        "empty device name",
+    );
+    usage(&["render", "--size", "-5x10", "--out", out], "at least 1");
+    one_error_line(
+        &relief(&["render", "--fov", "-1", "--out", out], &[]),
+        &["field of view"],
+    );
+    one_error_line(
+        &relief(&["render", "--max-error", "-1", "--out", out], &[]),
+        &["--max-error"],
+    );
+    one_error_line(
+        &relief(&["render", "--light-dir", "0,0,0", "--out", out], &[]),
+        &["light direction"],
+    );
+    assert!(!Path::new(out).exists());
+    // A camera straight above its target still has an up vector.
+    let output = relief(
+        &[
+            "render", "--eye", "0,5,0", "--target", "0,0,0", "--size", "32x32", "--out", out,
+        ],
+        &[],
+    );
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+#[test]
+fn file_names_in_messages_are_cut_to_a_sane_length() {
+    let dir = temp_dir("long-name");
+    let long = dir.join(format!("{}.obj", "n".repeat(250)));
+    let output = relief(
+        &[
+            "render",
+            long.to_str().unwrap(),
+            "--out",
+            dir.join("o.png").to_str().unwrap(),
+        ],
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(stderr.len() < 600, "{} bytes of error", stderr.len());
+}

@@ -159,3 +159,53 @@ fn bump_lit_from_plus_v(method: relief::Method) {
     );
     common::finish(renderer);
 }
+
+/// `f v//vn` and `f v` in one file: each triangle is lit as its own normals say. (tobj packs
+/// normals only for the corners that have them, which gave the second triangle the first's.)
+#[test]
+fn mixed_face_attributes_keep_each_triangles_normals() {
+    let obj = "v -1 -0.5 0\nv -0.1 -0.5 0\nv -0.55 0.5 0\n\
+               v 0.1 -0.5 0\nv 1 -0.5 0\nv 0.55 0.5 0\n\
+               vn -0.7071 0 0.7071\n\
+               f 4 5 6\n\
+               f 1//1 2//1 3//1\n";
+    let loaded = relief::scene::load_obj_bytes(std::path::Path::new("mixed.obj"), obj.as_bytes())
+        .expect("load");
+    assert!(
+        loaded.warnings.iter().any(|w| w.contains("no normal")),
+        "{:?}",
+        loaded.warnings
+    );
+    let mut renderer = common::renderer();
+    // Light from +X (and in front): the left triangle's normal leans 45° away from it
+    // (N·L = 0), the right one's face normal +Z meets it at 45° (N·L = 0.71).
+    let frame = common::front_view(128, 64, Vec3::new(1.0, 0.0, 1.0));
+    let image = common::render(
+        &mut renderer,
+        &loaded.mesh,
+        &common::grey_material(None),
+        frame.clone(),
+    );
+    let dark = common::render(
+        &mut renderer,
+        &loaded.mesh,
+        &common::grey_material(None),
+        relief::FrameDesc {
+            lights: Vec::new(),
+            ..frame
+        },
+    );
+    let (left, right) = (image.get_pixel(40, 36).0, image.get_pixel(88, 36).0);
+    let (left_dark, right_dark) = (dark.get_pixel(40, 36).0, dark.get_pixel(88, 36).0);
+    assert_ne!(left_dark[0], 0, "the left triangle is not at (40, 36)");
+    assert_ne!(right_dark[0], 0, "the right triangle is not at (88, 36)");
+    assert!(
+        left[0] <= left_dark[0] + 3,
+        "left triangle lit ({left:?} vs ambient {left_dark:?}): it took another normal"
+    );
+    assert!(
+        right[0] > right_dark[0] + 60,
+        "right triangle unlit ({right:?} vs ambient {right_dark:?})"
+    );
+    common::finish(renderer);
+}
