@@ -144,7 +144,8 @@ impl Renderer {
                     .then(|| chain.iter().map(Texels::to_rgba8).collect())
             })
             .collect();
-        let level_bytes: Vec<Vec<Vec<u8>>> = materials
+        // Borrowed where the texels are already the bytes the GPU reads (8 bits a channel).
+        let level_bytes: Vec<Vec<std::borrow::Cow<'_, [u8]>>> = materials
             .iter()
             .zip(&narrowed)
             .flat_map(|(m, narrow)| {
@@ -152,7 +153,7 @@ impl Renderer {
                 [m.albedo.as_ref(), normal]
             })
             .flatten()
-            .map(|chain| chain.iter().map(|t| t.bytes().into_owned()).collect())
+            .map(|chain| chain.iter().map(Texels::bytes).collect())
             .collect();
         let mut textures = Vec::new();
         let mut slots = Vec::with_capacity(materials.len());
@@ -188,7 +189,7 @@ impl Renderer {
                     width,
                     height,
                     format,
-                    levels: levels.iter().map(Vec::as_slice).collect(),
+                    levels: levels.iter().map(|l| l.as_ref()).collect(),
                 });
             }
             slots.push(slot);

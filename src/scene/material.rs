@@ -73,12 +73,9 @@ impl Texels {
     /// average is what Toksvig's specular adjustment reads.
     pub fn mip_chain(&self, srgb: bool) -> Vec<Texels> {
         let (width, height) = self.dimensions();
-        let (scale, texels): (f32, Vec<[f32; 4]>) = match self {
-            Texels::Rgba8(image) => (255.0, image.pixels().map(|p| p.0.map(f32::from)).collect()),
-            Texels::Rgba16(image) => (
-                65535.0,
-                image.pixels().map(|p| p.0.map(f32::from)).collect(),
-            ),
+        let scale = match self {
+            Texels::Rgba8(_) => 255.0,
+            Texels::Rgba16(_) => 65535.0,
         };
         let to_filter = |c: usize, v: f32| {
             let v = v / scale;
@@ -92,15 +89,27 @@ impl Texels {
             let v = if srgb && c < 3 { srgb_encode(v) } else { v };
             (v.clamp(0.0, 1.0) * scale).round()
         };
-        let mut level: Vec<[f32; 4]> = texels
-            .iter()
-            .map(|t| std::array::from_fn(|c| to_filter(c, t[c])))
-            .collect();
+        // Level 0 is read from the texels themselves: a float copy of it would take four
+        // times the texture's memory. Each smaller level keeps its unrounded floats.
+        let source = |x: u32, y: u32| -> [f32; 4] {
+            let raw: [f32; 4] = match self {
+                Texels::Rgba8(image) => image.get_pixel(x, y).0.map(f32::from),
+                Texels::Rgba16(image) => image.get_pixel(x, y).0.map(f32::from),
+            };
+            std::array::from_fn(|c| to_filter(c, raw[c]))
+        };
+        let mut level: Option<Vec<[f32; 4]>> = None;
         let (mut w, mut h) = (width, height);
         let mut chain = vec![self.clone()];
         while w > 1 || h > 1 {
             let (next_w, next_h) = ((w / 2).max(1), (h / 2).max(1));
-            let at = |x: u32, y: u32| level[(y.min(h - 1) * w + x.min(w - 1)) as usize];
+            let at = |x: u32, y: u32| {
+                let (x, y) = (x.min(w - 1), y.min(h - 1));
+                match &level {
+                    Some(level) => level[(y * w + x) as usize],
+                    None => source(x, y),
+                }
+            };
             let next: Vec<[f32; 4]> = (0..next_w * next_h)
                 .map(|i| {
                     let (x, y) = (2 * (i % next_w), 2 * (i / next_w));
@@ -129,7 +138,7 @@ impl Texels {
                     .expect("sized above"),
                 ),
             });
-            (level, w, h) = (next, next_w, next_h);
+            (level, w, h) = (Some(next), next_w, next_h);
         }
         chain
     }
