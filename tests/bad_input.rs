@@ -340,6 +340,21 @@ fn tinyobjloader_models_render_or_fail_cleanly() {
                 }
                 Ok(())
             }));
+        // What tinyobjloader and tobj load, relief must load too.
+        let must_render = [
+            "catmark_torus_creases0.obj",
+            "smoothing-group-two-squares.obj",
+            "cube-vertex-w-component.obj",
+        ];
+        if must_render.contains(&name.as_str()) {
+            assert!(
+                matches!(outcome, Ok(Ok(()))),
+                "{name} should render: {:?}",
+                outcome
+                    .as_ref()
+                    .map(|r| r.as_ref().map_err(ToString::to_string))
+            );
+        }
         match outcome {
             Ok(Ok(())) => rendered += 1,
             Ok(Err(e)) => {

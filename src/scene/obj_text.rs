@@ -81,6 +81,13 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
             _ => {}
         }
     }
+    // Faces that name uvs or normals in a file that defines none (tinyobjloader's
+    // smoothing-group-two-squares.obj, whose `vn` lines are commented out): tinyobjloader and
+    // tobj load them without; so does relief, and says so.
+    let dangling_vt = any_vt && totals.vt == 0;
+    let dangling_vn = any_vn && totals.vn == 0;
+    any_vt &= totals.vt > 0;
+    any_vn &= totals.vn > 0;
     let mut vertices = String::with_capacity(bytes.len() / 2);
     let mut rest_text = String::with_capacity(bytes.len() / 2);
     let mut seen = Counts { v: 0, vt: 0, vn: 0 };
@@ -162,9 +169,16 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
                         ("normal", seen.vn, totals.vn),
                     ];
                     let mut resolved = [None; 3];
-                    for (slot, (what, before, total)) in resolved.iter_mut().zip(kinds) {
+                    for (kind, (slot, (what, before, total))) in
+                        resolved.iter_mut().zip(kinds).enumerate()
+                    {
                         match parts.next() {
-                            Some(p) if !p.is_empty() => {
+                            // A positive uv or normal index where the file defines none is
+                            // dropped (above); a relative one is malformed.
+                            Some(p)
+                                if !p.is_empty()
+                                    && !(kind > 0 && total == 0 && !p.starts_with('-')) =>
+                            {
                                 *slot = Some(
                                     resolve(p, what, before, total).map_err(|m| fail(number, m))?,
                                 );
@@ -286,6 +300,16 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
             "{name}: {missing_vt} face corners have no texture coordinate while others do; they take (0, 0)"
         ));
         vertices.push_str("vt 0 0\n");
+    }
+    for (dangling, what) in [
+        (dangling_vt, "texture coordinates"),
+        (dangling_vn, "normals"),
+    ] {
+        if dangling {
+            warnings.push(format!(
+                "{name}: faces name {what} but the file defines none; drawn without them"
+            ));
+        }
     }
     if !unsupported.is_empty() {
         warnings.push(format!(
