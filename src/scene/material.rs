@@ -533,4 +533,31 @@ mod tests {
             [128, 128, 128, 255]
         );
     }
+
+    #[test]
+    fn grey_height_ramp_becomes_normals_tilted_downhill() {
+        // Height rising to +x by 4/255 a texel, bm 8: slope 0.125, the normal tilts to -x by
+        // atan(0.125) = 7.2°, with no y part; a flat height gives (128, 128, 255).
+        let ramp = Texels::Rgba8(RgbaImage::from_fn(64, 8, |x, _| {
+            let h = (x * 4).min(255) as u8;
+            image::Rgba([h, h, h, 255])
+        }));
+        assert!(ramp.is_grey());
+        let normals = ramp.height_to_normals(8.0);
+        assert!(!normals.is_grey());
+        let Texels::Rgba8(image) = normals else {
+            panic!("8-bit normals")
+        };
+        let n = image.get_pixel(20, 4).0;
+        let decode = |c: u8| f32::from(c) / 255.0 * 2.0 - 1.0;
+        let tilt = decode(n[0]).atan2(decode(n[2])).to_degrees();
+        let expected = (8.0f32 * 4.0 / 255.0).atan().to_degrees();
+        assert!((tilt + expected).abs() < 0.6, "tilt {tilt}° from {n:?}");
+        assert!(decode(n[1]).abs() < 0.01, "{n:?}");
+        let flat = Texels::Rgba8(RgbaImage::from_pixel(4, 4, image::Rgba([90, 90, 90, 255])));
+        let Texels::Rgba8(flat) = flat.height_to_normals(1.0) else {
+            panic!("8-bit normals")
+        };
+        assert_eq!(flat.get_pixel(1, 1).0, [128, 128, 255, 255]);
+    }
 }
