@@ -452,6 +452,40 @@ pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) ->
     Ok(())
 }
 
+/// The scene drawn lit by `view`'s lights and by the same lights turned off (ambient only).
+fn lit_and_ambient(
+    renderer: &mut Renderer,
+    mesh: &Mesh,
+    material: &MaterialDesc,
+    view: &FrameDesc,
+    method: Method,
+) -> Result<(MeasuredFrame, MeasuredFrame)> {
+    let lit = draw(
+        renderer,
+        mesh,
+        material,
+        &FrameDesc {
+            method,
+            ..view.clone()
+        },
+    )?;
+    let off = view
+        .lights
+        .iter()
+        .map(|l| Light {
+            intensity: 0.0,
+            ..*l
+        })
+        .collect();
+    let dark = FrameDesc {
+        method,
+        lights: off,
+        ..view.clone()
+    };
+    let ambient = draw(renderer, mesh, material, &dark)?;
+    Ok((lit, ambient))
+}
+
 /// Built like emackey's Chest: a flat face whose vertex normals lean 45° outward (a bevelled
 /// panel's averaged normals), a brick normal map, and a light 60° off the face normal. Wherever
 /// the shading normal faces the light, the pixel must be lit: gating the light by the
@@ -471,31 +505,10 @@ pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) 
     let mesh = Mesh::from_triangles(&quad);
     let light = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
     let view = front(light);
-    let dark = FrameDesc {
-        lights: vec![Light::directional(light, Vec3::ZERO)],
-        ..view.clone()
-    };
     let light_view = view.camera.view().transform_vector3(light).normalize();
     let bricks = material(Some(procedural::brick_normal_map(128)));
     for method in Method::ALL {
-        let lit = draw(
-            renderer,
-            &mesh,
-            &bricks,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
-        let ambient = draw(
-            renderer,
-            &mesh,
-            &bricks,
-            &FrameDesc {
-                method,
-                ..dark.clone()
-            },
-        )?;
+        let (lit, ambient) = lit_and_ambient(renderer, &mesh, &bricks, &view, method)?;
         let (mut facing, mut unlit) = (0usize, 0usize);
         for (i, (n, p)) in lit.normals.iter().zip(&lit.positions).enumerate() {
             let shading = Vec3::new(n[0], n[1], n[2]);
@@ -527,29 +540,9 @@ pub(super) fn below_horizon(renderer: &mut Renderer, report: &mut CaseReport) ->
     let steep = RgbaImage::from_pixel(16, 16, procedural::encode_normal(Vec3::new(0.8, 0.0, 0.6)));
     let light = Vec3::new(1.0, 0.0, -0.15);
     let view = front(light);
-    let dark = FrameDesc {
-        lights: vec![Light::directional(light, Vec3::ZERO)],
-        ..view.clone()
-    };
+    let steep = material(Some(steep));
     for method in Method::ALL {
-        let lit = draw(
-            renderer,
-            &mesh,
-            &material(Some(steep.clone())),
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
-        let ambient = draw(
-            renderer,
-            &mesh,
-            &material(Some(steep.clone())),
-            &FrameDesc {
-                method,
-                ..dark.clone()
-            },
-        )?;
+        let (lit, ambient) = lit_and_ambient(renderer, &mesh, &steep, &view, method)?;
         report.push(
             method.name(),
             "max_light_above_ambient",
