@@ -125,7 +125,9 @@ void main() {
     vec4 specularColor = drawSpecularColor;
     float shininess = specularColor.w;
     float specularScale = 1.0;
-    if (drawFlags.z != 0.0) {
+    // The lesson's useNormalTexture uniform: a per-draw value, from the draw's record.
+    bool useNormalTexture = drawFlags.z != 0.0;
+    if (useNormalTexture) {
         mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
