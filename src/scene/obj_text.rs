@@ -172,18 +172,15 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
                     for (kind, (slot, (what, before, total))) in
                         resolved.iter_mut().zip(kinds).enumerate()
                     {
-                        match parts.next() {
-                            // A positive uv or normal index where the file defines none is
-                            // dropped (above); a relative one is malformed.
-                            Some(p)
-                                if !p.is_empty()
-                                    && !(kind > 0 && total == 0 && !p.starts_with('-')) =>
-                            {
-                                *slot = Some(
-                                    resolve(p, what, before, total).map_err(|m| fail(number, m))?,
-                                );
-                            }
-                            _ => {}
+                        let Some(p) = parts.next().filter(|p| !p.is_empty()) else {
+                            continue;
+                        };
+                        // A positive uv or normal index where the file defines none is
+                        // dropped (above); a relative one is malformed.
+                        let dangling = kind > 0 && total == 0 && !p.starts_with('-');
+                        if !dangling {
+                            *slot =
+                                Some(resolve(p, what, before, total).map_err(|m| fail(number, m))?);
                         }
                     }
                     let Some(v) = resolved[0] else {
