@@ -1,14 +1,12 @@
-//! The library API, end to end: create a renderer, load a mesh and its material, render a
-//! frame with and without the normal map, and save both.
+//! The library API, end to end: load a model and decode its textures, create a renderer,
+//! upload the scene in one submission, render a frame with and without the normal map (one
+//! draw per material), and save both.
 //!
 //! `cargo run --example render_cube [MODEL.obj]` writes `with-map.png` and `without-map.png`.
 
 use relief::{FrameDesc, Renderer, RendererDesc};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    // The default device (first GPU, else lavapipe); `validation: true` turns the Khronos
-    // layer on and collects what it says in `renderer.validation_log()`.
-    let mut renderer = Renderer::new(&RendererDesc::default())?;
     let scene = match std::env::args_os().nth(1) {
         Some(path) => relief::load_obj(path.as_ref())?,
         None => relief::default_scene()?,
@@ -16,11 +14,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for warning in &scene.warnings {
         eprintln!("warning: {warning}");
     }
+    // Textures are decoded and their mip chains made before the device exists: a bad file
+    // fails before Vulkan starts.
+    let materials = scene
+        .materials
+        .iter()
+        .map(|m| m.prepare())
+        .collect::<relief::Result<Vec<_>>>()?;
+    for note in materials.iter().flat_map(|m| &m.notes) {
+        eprintln!("warning: {note}");
+    }
+    // The default device (first GPU, else lavapipe); `validation: true` turns the Khronos
+    // layer on and collects what it says in `renderer.validation_log()`.
+    let mut renderer = Renderer::new(&RendererDesc::default())?;
     // Upload once; the handles stay valid until the renderer drops.
-    let mesh = renderer.upload_mesh(&scene.mesh)?;
-    let material = renderer.upload_material(&scene.materials[0])?;
+    let prepared: Vec<_> = materials.iter().collect();
+    let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &prepared)?;
     let frame = FrameDesc {
-        draws: vec![relief::Draw::new(mesh, material)],
+        draws: scene.draws(meshes[0], &materials),
         ..FrameDesc::framing(&scene.mesh, 512, 512)
     };
     renderer.render(&frame)?.save("with-map.png")?;
