@@ -434,3 +434,62 @@ fn many_draws_of_one_mesh_each_take_their_own_matrix() {
     assert_eq!(runs(column), 10);
     common::finish(renderer);
 }
+
+#[test]
+fn uploads_align_16_bit_maps_and_refuse_broken_mip_chains() {
+    use relief::scene::{MaterialDesc, Rgba16Image, Texels};
+    let mut renderer = renderer_with(1);
+    let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    // An 8-bit albedo chain of an odd number of texels (4 bytes each) before a 16-bit
+    // normal map (8 bytes a texel): unaligned, the map's copy offset breaks
+    // VUID-vkCmdCopyBufferToImage-bufferOffset-01558, which the validation layer reports.
+    let albedo = Texels::Rgba8(RgbaImage::from_pixel(5, 3, Rgba([200, 180, 160, 255])));
+    let normal = Texels::Rgba16(Rgba16Image::from_pixel(
+        8,
+        8,
+        image::Rgba([32768, 32768, 65535, 65535]),
+    ));
+    let prepared = relief::PreparedMaterial {
+        desc: MaterialDesc::default(),
+        albedo: Some(albedo.mip_chain(true)),
+        normal_map: Some(normal.mip_chain(false)),
+        notes: Vec::new(),
+    };
+    // A 16-bit albedo too: there is no 16-bit sRGB format, it is narrowed to 8 bits.
+    let wide_albedo = relief::PreparedMaterial {
+        albedo: Some(
+            Texels::Rgba16(Rgba16Image::from_pixel(4, 4, image::Rgba([40000; 4]))).mip_chain(true),
+        ),
+        ..prepared.clone()
+    };
+    let (meshes, materials) = renderer
+        .upload_scene(&[&quad], &[&prepared, &wide_albedo])
+        .expect("upload");
+    for material in &materials {
+        let frame = FrameDesc {
+            draws: vec![Draw::new(meshes[0], *material)],
+            ..common::front_view(32, 32, Vec3::Z)
+        };
+        renderer.render(&frame).expect("render");
+    }
+    // Broken chains, as a caller could build them: refused, nothing kept.
+    let level = |w, h| Texels::Rgba8(RgbaImage::from_pixel(w, h, Rgba([128, 128, 255, 255])));
+    let broken = [
+        ("no levels", vec![]),
+        ("a wrong level size", vec![level(8, 8), level(3, 4)]),
+        ("too many levels", vec![level(1, 1), level(1, 1)]),
+        (
+            "mixed depths",
+            vec![level(2, 2), Texels::Rgba16(Rgba16Image::new(1, 1))],
+        ),
+    ];
+    for (what, chain) in broken {
+        let material = relief::PreparedMaterial {
+            normal_map: Some(chain),
+            ..prepared.clone()
+        };
+        let error = renderer.upload_scene(&[], &[&material]).expect_err(what);
+        assert!(matches!(error, Error::InvalidInput(_)), "{what}: {error}");
+    }
+    common::finish(renderer);
+}

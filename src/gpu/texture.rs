@@ -51,13 +51,12 @@ pub fn create_texture(context: &mut Context, desc: &TextureDesc<'_>) -> Result<I
     )
 }
 
-/// The copy regions of a texture's levels, the first at `offset` in the staging buffer.
-pub fn level_regions(desc: &TextureDesc<'_>, offset: u64) -> Vec<vk::BufferImageCopy> {
-    let mut offset = offset;
+/// The copy regions of a texture's levels, each at its offset in the staging buffer.
+pub fn level_regions(desc: &TextureDesc<'_>, offsets: &[usize]) -> Vec<vk::BufferImageCopy> {
     let mut regions = Vec::with_capacity(desc.levels.len());
-    for (level, bytes) in desc.levels.iter().enumerate() {
+    for (level, &offset) in offsets.iter().enumerate().take(desc.levels.len()) {
         regions.push(vk::BufferImageCopy {
-            buffer_offset: offset,
+            buffer_offset: offset as u64,
             buffer_row_length: 0,
             buffer_image_height: 0,
             image_subresource: vk::ImageSubresourceLayers {
@@ -73,7 +72,6 @@ pub fn level_regions(desc: &TextureDesc<'_>, offset: u64) -> Vec<vk::BufferImage
                 depth: 1,
             },
         });
-        offset += bytes.len() as u64;
     }
     regions
 }

@@ -67,11 +67,21 @@ pub fn upload(
     buffers: &[BufferContents<'_>],
     textures: &[TextureDesc<'_>],
 ) -> Result<Uploaded> {
-    let buffer_bytes = buffers.iter().map(|b| b.bytes.len());
-    let texture_bytes = textures
+    // Every piece starts 16-byte aligned: a buffer-to-image copy's offset must be a multiple
+    // of the texel size (8 for RGBA16) and of 4 (VUID-vkCmdCopyBufferToImage-bufferOffset-01558),
+    // and an odd-sized mip chain or index buffer before it would break that.
+    const ALIGN: usize = 16;
+    let mut total = 0usize;
+    let mut place = |len: usize| {
+        let at = total.next_multiple_of(ALIGN);
+        total = at + len;
+        at
+    };
+    let buffer_offsets: Vec<usize> = buffers.iter().map(|b| place(b.bytes.len())).collect();
+    let level_offsets: Vec<Vec<usize>> = textures
         .iter()
-        .flat_map(|t| t.levels.iter().map(|l| l.len()));
-    let total: usize = buffer_bytes.chain(texture_bytes).sum();
+        .map(|t| t.levels.iter().map(|l| place(l.len())).collect())
+        .collect();
     let mut made = Uploaded {
         buffers: Vec::with_capacity(buffers.len()),
         textures: Vec::with_capacity(textures.len()),
@@ -101,19 +111,14 @@ pub fn upload(
             "staging memory is not host-visible".into(),
         ));
     };
-    let mut offset = 0usize;
-    let mut buffer_offsets = Vec::with_capacity(buffers.len());
-    for contents in buffers {
-        mapped[offset..offset + contents.bytes.len()].copy_from_slice(contents.bytes);
-        buffer_offsets.push(offset as u64);
-        offset += contents.bytes.len();
+    for (contents, &at) in buffers.iter().zip(&buffer_offsets) {
+        mapped[at..at + contents.bytes.len()].copy_from_slice(contents.bytes);
     }
     let mut texture_regions = Vec::with_capacity(textures.len());
-    for texture in textures {
-        texture_regions.push(level_regions(texture, offset as u64));
-        for level in &texture.levels {
-            mapped[offset..offset + level.len()].copy_from_slice(level);
-            offset += level.len();
+    for (texture, offsets) in textures.iter().zip(&level_offsets) {
+        texture_regions.push(level_regions(texture, offsets));
+        for (level, &at) in texture.levels.iter().zip(offsets) {
+            mapped[at..at + level.len()].copy_from_slice(level);
         }
     }
     for contents in buffers {
@@ -146,7 +151,7 @@ pub fn upload(
             made.buffers.iter().zip(buffers).zip(&buffer_offsets)
         {
             let region = vk::BufferCopy {
-                src_offset,
+                src_offset: src_offset as u64,
                 dst_offset: 0,
                 size: contents.bytes.len() as u64,
             };

@@ -385,6 +385,15 @@ impl Renderer {
                 frame.ambient
             )));
         }
+        let record = size_of::<DrawUniforms>() as u64;
+        let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
+        if frame.draws.len() as u64 > most_draws {
+            return Err(Error::InvalidInput(format!(
+                "{} draws in a frame; {} takes at most {most_draws}",
+                frame.draws.len(),
+                self.context.info.name
+            )));
+        }
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             self.material(draw.material)?;
@@ -403,6 +412,12 @@ impl Renderer {
             if !draw.model.is_finite() {
                 return Err(Error::InvalidInput(format!(
                     "draw {i}: the model matrix is not finite"
+                )));
+            }
+            // Its inverse transpose carries the normals: a singular matrix has none.
+            if draw.model.determinant() == 0.0 {
+                return Err(Error::InvalidInput(format!(
+                    "draw {i}: the model matrix is singular (determinant 0)"
                 )));
             }
         }
@@ -431,7 +446,10 @@ impl Renderer {
         } else {
             PipelineKind::Method(frame.method.shader_code())
         };
-        let pipeline = self.pipeline.get(&self.context, kind, samples)?;
+        let pipeline = self
+            .pipeline
+            .get(&self.context, kind, samples)
+            .map_err(|e| self.note_fatal(e))?;
 
         let aspect = frame.width as f32 / frame.height as f32;
         let view_projection = (
@@ -440,6 +458,15 @@ impl Renderer {
         );
         let mut records = Vec::with_capacity(frame.draws.len());
         let mut calls = Vec::with_capacity(frame.draws.len());
+        let record = size_of::<DrawUniforms>() as u64;
+        let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
+        if frame.draws.len() as u64 > most_draws {
+            return Err(Error::InvalidInput(format!(
+                "{} draws in a frame; {} takes at most {most_draws}",
+                frame.draws.len(),
+                self.context.info.name
+            )));
+        }
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;
@@ -466,9 +493,14 @@ impl Renderer {
             aux: with_aux,
         };
         let slot = &mut self.slots[slot_index];
-        slot.reserve_draws(&mut self.context, records.len())?;
-        let target_index = slot.target(&mut self.context, key, self.depth_format)?;
-        slot.write(&FrameUniforms::new(frame), &records)?;
+        let prepared = slot
+            .reserve_draws(&mut self.context, records.len())
+            .and_then(|()| slot.target(&mut self.context, key, self.depth_format))
+            .and_then(|target| {
+                slot.write(&FrameUniforms::new(frame), &records)?;
+                Ok(target)
+            });
+        let target_index = prepared.map_err(|e| self.note_fatal(e))?;
         let slot = &self.slots[slot_index];
         let commands = FrameCommands {
             target: &slot.targets[target_index],
@@ -513,13 +545,12 @@ impl Renderer {
             return Ok(());
         };
         let wanted = in_flight.waiter.upgrade().is_some();
-        let frame = self.finish_slot(slot_index, wanted)?;
-        let in_flight = self.slots[slot_index].in_flight.take();
-        if let (Some(frame), Some(in_flight)) = (frame, in_flight) {
+        let (in_flight, frame) = self.finish_slot(slot_index, wanted)?;
+        if let Some(frame) = frame {
             self.finished.push(Finished {
                 serial: in_flight.serial,
                 waiter: in_flight.waiter,
-                frame,
+                frame: frame?,
             });
         }
         // Frames whose Pending was dropped are nobody's any more.
@@ -537,33 +568,45 @@ impl Renderer {
 
     /// Waits for the slot's fence and, when `read`, reads its target back. Leaves
     /// `in_flight` set (the caller clears it).
-    fn finish_slot(&mut self, slot_index: usize, read: bool) -> Result<Option<MeasuredFrame>> {
-        let slot = &self.slots[slot_index];
-        let waited = slot.commands.wait(&self.context, "a frame to finish");
+    /// Waits for the slot's fence and, when `read`, reads its target back. After a
+    /// successful wait the slot is idle whatever the reading gives: its `InFlight` is
+    /// returned to the caller.
+    fn finish_slot(
+        &mut self,
+        slot_index: usize,
+        read: bool,
+    ) -> Result<(InFlight, Option<Result<MeasuredFrame>>)> {
+        let waited = self.slots[slot_index]
+            .commands
+            .wait(&self.context, "a frame to finish");
         waited.map_err(|e| self.note_fatal(e))?;
+        let in_flight = self.slots[slot_index]
+            .in_flight
+            .take()
+            .ok_or_else(|| Error::Internal("finishing an idle frame slot".into()))?;
         if !read {
-            return Ok(None);
+            return Ok((in_flight, None));
         }
         let slot = &self.slots[slot_index];
-        let in_flight = slot
-            .in_flight
-            .as_ref()
-            .ok_or_else(|| Error::Internal("finishing an idle frame slot".into()))?;
         let target = &slot.targets[in_flight.target];
-        let (width, height) = (target.key.width, target.key.height);
-        let color = read_color(target.color.readback(), width, height)?;
-        let mut floats = target
-            .aux
-            .iter()
-            .map(|aux| read_floats(aux.readback()))
-            .collect::<Result<Vec<_>>>()?
-            .into_iter();
-        Ok(Some(MeasuredFrame {
-            color,
-            normals: floats.next().unwrap_or_default(),
-            positions: floats.next().unwrap_or_default(),
-            gpu_ms: slot.gpu_ms(&self.context)?,
-        }))
+        let read = (|| {
+            let (width, height) = (target.key.width, target.key.height);
+            let color = read_color(target.color.readback(), width, height)?;
+            let mut floats = target
+                .aux
+                .iter()
+                .map(|aux| read_floats(aux.readback()))
+                .collect::<Result<Vec<_>>>()?
+                .into_iter();
+            Ok(MeasuredFrame {
+                color,
+                normals: floats.next().unwrap_or_default(),
+                positions: floats.next().unwrap_or_default(),
+                gpu_ms: slot.gpu_ms(&self.context)?,
+            })
+        })();
+        let read = read.map_err(|e| self.note_fatal(e));
+        Ok((in_flight, Some(read)))
     }
 
     fn wait_frame(&mut self, pending: Pending) -> Result<MeasuredFrame> {
@@ -591,9 +634,8 @@ impl Renderer {
                     pending.serial
                 )));
             }
-            let frame = self.finish_slot(slot, true)?;
-            self.slots[slot].in_flight = None;
-            frame.ok_or_else(|| Error::Internal("a read frame has no image".into()))?
+            let (_, frame) = self.finish_slot(slot, true)?;
+            frame.ok_or_else(|| Error::Internal("a read frame has no image".into()))??
         };
         self.last_gpu_ms = frame.gpu_ms;
         Ok(frame)

@@ -72,6 +72,37 @@ struct MaterialTextures {
     normal_map: Option<usize>,
 }
 
+/// A mip chain as the upload reads it: at least one level, each half the one above (at least
+/// 1), no more levels than the size has, all at one depth.
+fn check_chain(chain: &[Texels]) -> std::result::Result<(), String> {
+    let first = chain.first().ok_or("no levels")?;
+    let (width, height) = first.dimensions();
+    if width == 0 || height == 0 {
+        return Err(format!("level 0 is {width}x{height}"));
+    }
+    let most = (32 - width.max(height).leading_zeros()) as usize;
+    if chain.len() > most {
+        return Err(format!(
+            "{} levels; a {width}x{height} image has at most {most}",
+            chain.len()
+        ));
+    }
+    for (i, level) in chain.iter().enumerate() {
+        let expected = ((width >> i).max(1), (height >> i).max(1));
+        if level.dimensions() != expected {
+            let (w, h) = level.dimensions();
+            return Err(format!(
+                "level {i} is {w}x{h}, not {}x{}",
+                expected.0, expected.1
+            ));
+        }
+        if std::mem::discriminant(level) != std::mem::discriminant(first) {
+            return Err(format!("level {i} has another bit depth than level 0"));
+        }
+    }
+    Ok(())
+}
+
 fn check_mesh(mesh: &Mesh) -> Result<u32> {
     if mesh.indices.is_empty() || mesh.indices.len() % 3 != 0 {
         return Err(Error::InvalidInput(format!(
@@ -134,39 +165,63 @@ impl Renderer {
                 bytes: indices,
             });
         }
-        // 16-bit maps become 8-bit where the device cannot filter them (README).
-        let narrowed: Vec<Option<Vec<Texels>>> = materials
+        // A PreparedMaterial's fields are public: its chains are checked, not trusted.
+        for (i, material) in materials.iter().enumerate() {
+            for (chain, what) in [
+                (&material.albedo, "albedo"),
+                (&material.normal_map, "normal map"),
+            ] {
+                if let Some(chain) = chain {
+                    check_chain(chain).map_err(|e| {
+                        Error::InvalidInput(format!("material {i}: {what} mip chain: {e}"))
+                    })?;
+                }
+            }
+        }
+        // 16-bit albedo (no sRGB format at 16 bits) and 16-bit normal maps where the device
+        // cannot filter them become 8-bit (README).
+        let narrow = |chain: &Option<Vec<Texels>>, keep_16: bool| -> Option<Vec<Texels>> {
+            let chain = chain.as_ref()?;
+            let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
+            (sixteen && !keep_16).then(|| chain.iter().map(Texels::to_rgba8).collect())
+        };
+        let narrowed: Vec<[Option<Vec<Texels>>; 2]> = materials
             .iter()
             .map(|m| {
-                let chain = m.normal_map.as_ref()?;
-                let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
-                (sixteen && !self.filter_16_bit)
-                    .then(|| chain.iter().map(Texels::to_rgba8).collect())
+                [
+                    narrow(&m.albedo, false),
+                    narrow(&m.normal_map, self.filter_16_bit),
+                ]
+            })
+            .collect();
+        let chains: Vec<[Option<&Vec<Texels>>; 2]> = materials
+            .iter()
+            .zip(&narrowed)
+            .map(|(m, [albedo, normal])| {
+                [
+                    albedo.as_ref().or(m.albedo.as_ref()),
+                    normal.as_ref().or(m.normal_map.as_ref()),
+                ]
             })
             .collect();
         // Borrowed where the texels are already the bytes the GPU reads (8 bits a channel).
-        let level_bytes: Vec<Vec<std::borrow::Cow<'_, [u8]>>> = materials
+        let level_bytes: Vec<Vec<std::borrow::Cow<'_, [u8]>>> = chains
             .iter()
-            .zip(&narrowed)
-            .flat_map(|(m, narrow)| {
-                let normal = narrow.as_ref().or(m.normal_map.as_ref());
-                [m.albedo.as_ref(), normal]
-            })
+            .flatten()
             .flatten()
             .map(|chain| chain.iter().map(Texels::bytes).collect())
             .collect();
         let mut textures = Vec::new();
         let mut slots = Vec::with_capacity(materials.len());
         let mut next = level_bytes.iter();
-        for (material, narrow) in materials.iter().zip(&narrowed) {
+        for [albedo, normal] in &chains {
             let mut slot = MaterialTextures {
                 albedo: None,
                 normal_map: None,
             };
-            let normal = narrow.as_ref().or(material.normal_map.as_ref());
             for (chain, srgb, name) in [
-                (material.albedo.as_ref(), true, "albedo texture"),
-                (normal, false, "normal map"),
+                (*albedo, true, "albedo texture"),
+                (*normal, false, "normal map"),
             ] {
                 let Some(chain) = chain else { continue };
                 let levels = next
@@ -203,9 +258,50 @@ impl Renderer {
         )
         .map_err(|e| self.note_fatal(e))?;
 
-        let mut made_buffers = uploaded.buffers.into_iter();
-        let mut mesh_handles = Vec::with_capacity(meshes.len());
-        for index_count in index_counts {
+        let (meshes_before, materials_before) = (self.meshes.len(), self.materials.len());
+        let mut made_textures: Vec<Option<Image>> =
+            uploaded.textures.into_iter().map(Some).collect();
+        let made = self.keep_uploads(
+            uploaded.buffers,
+            &mut made_textures,
+            &index_counts,
+            materials,
+            slots,
+        );
+        if made.is_err() {
+            // Nothing is kept: what this call made goes, and its handles were never returned.
+            let meshes: Vec<GpuMesh> = self.meshes.drain(meshes_before..).flatten().collect();
+            let gpu_materials: Vec<GpuMaterial> =
+                self.materials.drain(materials_before..).flatten().collect();
+            // SAFETY: the upload was waited on and no frame was given these resources.
+            unsafe {
+                for mesh in meshes {
+                    mesh.destroy(&mut self.context);
+                }
+                for material in gpu_materials {
+                    material.destroy(&mut self.context, &self.pipeline);
+                }
+            }
+        }
+        for image in made_textures.into_iter().flatten() {
+            // SAFETY: as above; a texture not taken by a material is not used by anything.
+            unsafe { image.destroy(&mut self.context) };
+        }
+        made
+    }
+
+    /// Keeps what an upload made as meshes and materials, in the order asked for.
+    fn keep_uploads(
+        &mut self,
+        buffers: Vec<Buffer>,
+        made_textures: &mut [Option<Image>],
+        index_counts: &[u32],
+        materials: &[&PreparedMaterial],
+        slots: Vec<MaterialTextures>,
+    ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
+        let mut made_buffers = buffers.into_iter();
+        let mut mesh_handles = Vec::with_capacity(index_counts.len());
+        for &index_count in index_counts {
             let (Some(vertices), Some(indices)) = (made_buffers.next(), made_buffers.next()) else {
                 return Err(Error::Internal("upload made too few buffers".into()));
             };
@@ -219,8 +315,6 @@ impl Renderer {
                 index: self.meshes.len() - 1,
             });
         }
-        let mut made_textures: Vec<Option<Image>> =
-            uploaded.textures.into_iter().map(Some).collect();
         let mut material_handles = Vec::with_capacity(materials.len());
         for (material, slot) in materials.iter().zip(slots) {
             let mut take = |i: Option<usize>| i.and_then(|i| made_textures[i].take());
