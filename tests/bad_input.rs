@@ -584,7 +584,7 @@ fn flag_values_reach_relief_checks() {
     );
     one_error_line(
         &relief(&["render", "--light-dir", "0,0,0", "--out", out], &[]),
-        &["light direction"],
+        &["light: direction", "not zero"],
     );
     assert!(!Path::new(out).exists());
     // A camera straight above its target still has an up vector.

@@ -106,6 +106,8 @@ pub struct Renderer {
     depth_format: vk::Format,
     /// Whether 16-bit normal maps can be filtered linearly; if not they are uploaded as 8-bit.
     filter_16_bit: bool,
+    /// Whether the device renders to the RGBA32F targets measured frames use.
+    aux_targets: bool,
     /// The 1×1 white albedo and flat normal map of materials without textures. Empty only
     /// while `Renderer::new` runs.
     defaults: Vec<Image>,
@@ -190,6 +192,9 @@ impl Renderer {
                 vk::FormatFeatureFlags::SAMPLED_IMAGE
                     | vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR,
             );
+        let aux_targets = context
+            .optimal_features(frame::AUX_FORMAT)
+            .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT);
         let upload_commands = Commands::create(&context, "upload")?;
         let pipeline = match MeshPipeline::create(
             &context,
@@ -213,6 +218,7 @@ impl Renderer {
             sampler: vk::Sampler::null(),
             depth_format,
             filter_16_bit,
+            aux_targets,
             defaults: Vec::new(),
             slots: Vec::with_capacity(slot_count),
             next_slot: 0,
@@ -427,12 +433,7 @@ impl Renderer {
     fn submit_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<Pending> {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
-        if with_aux
-            && !self
-                .context
-                .optimal_features(frame::AUX_FORMAT)
-                .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT)
-        {
+        if with_aux && !self.aux_targets {
             return Err(Error::Unsupported(
                 "the device cannot render to RGBA32F targets (measured frames)".into(),
             ));
@@ -458,15 +459,6 @@ impl Renderer {
         );
         let mut records = Vec::with_capacity(frame.draws.len());
         let mut calls = Vec::with_capacity(frame.draws.len());
-        let record = size_of::<DrawUniforms>() as u64;
-        let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
-        if frame.draws.len() as u64 > most_draws {
-            return Err(Error::InvalidInput(format!(
-                "{} draws in a frame; {} takes at most {most_draws}",
-                frame.draws.len(),
-                self.context.info.name
-            )));
-        }
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;

@@ -186,15 +186,7 @@ pub(super) fn scaled_against_pre_scaled(
                 ..placed(&view, model.as_dmat4())
             },
         )?;
-        let reference = draw(
-            renderer,
-            &pre,
-            &material,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
+        let reference = draw(renderer, &pre, &material, &with_method(&view, method))?;
         report.push(
             method.name(),
             "mean_normal_angle_deg",
@@ -253,15 +245,7 @@ pub(super) fn moved_with_camera(
         },
     )?;
     for method in Method::ALL {
-        let at_origin = draw(
-            renderer,
-            &mesh,
-            &material,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
+        let at_origin = draw(renderer, &mesh, &material, &with_method(view, method))?;
         let far = draw(
             renderer,
             &mesh,
@@ -384,10 +368,7 @@ pub(super) fn colour_space(renderer: &mut Renderer, report: &mut CaseReport) -> 
             renderer,
             &mesh,
             &material(Some(map)),
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
+            &with_method(&view, method),
         )?;
         report.push(
             name.clone(),
@@ -429,15 +410,7 @@ pub(super) fn green_channel(renderer: &mut Renderer, report: &mut CaseReport) ->
             normal_y,
             ..material(Some(map))
         };
-        let measured = draw(
-            renderer,
-            &mesh,
-            &material,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
+        let measured = draw(renderer, &mesh, &material, &with_method(&view, method))?;
         // Lit from +V (up in the image): the -V side of the bump must not be the bright one.
         let upper = compare::mean_brightness(&measured.color, 44..84, 40..60);
         let lower = compare::mean_brightness(&measured.color, 44..84, 68..88);
@@ -460,15 +433,7 @@ fn lit_and_ambient(
     view: &FrameDesc,
     method: Method,
 ) -> Result<(MeasuredFrame, MeasuredFrame)> {
-    let lit = draw(
-        renderer,
-        mesh,
-        material,
-        &FrameDesc {
-            method,
-            ..view.clone()
-        },
-    )?;
+    let lit = draw(renderer, mesh, material, &with_method(view, method))?;
     let off = view
         .lights
         .iter()
@@ -570,15 +535,7 @@ pub(super) fn silhouette(renderer: &mut Renderer, report: &mut CaseReport) -> Re
     let covered = |m: &MeasuredFrame| m.positions.iter().map(|p| p[3] > 0.5).collect::<Vec<_>>();
     let reference = covered(&plain);
     for method in Method::ALL {
-        let measured = draw(
-            renderer,
-            &mesh,
-            &bricks,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
+        let measured = draw(renderer, &mesh, &bricks, &with_method(&view, method))?;
         let differing = covered(&measured)
             .iter()
             .zip(&reference)
@@ -610,20 +567,9 @@ pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Re
             renderer,
             &mesh,
             &material,
-            &FrameDesc {
-                method,
-                ..front_view.clone()
-            },
+            &with_method(&front_view, method),
         )?;
-        let lit_back = draw(
-            renderer,
-            &mesh,
-            &material,
-            &FrameDesc {
-                method,
-                ..back_view.clone()
-            },
-        )?;
+        let lit_back = draw(renderer, &mesh, &material, &with_method(&back_view, method))?;
         let whole = 0..SIZE;
         let ratio = compare::mean_brightness(&lit_back.color, whole.clone(), whole.clone())
             / compare::mean_brightness(&lit_front.color, whole.clone(), whole);

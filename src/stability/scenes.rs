@@ -31,6 +31,14 @@ pub(super) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
     }
 }
 
+/// `view` drawn with `method`.
+pub(super) fn with_method(view: &FrameDesc, method: Method) -> FrameDesc {
+    FrameDesc {
+        method,
+        ..view.clone()
+    }
+}
+
 /// `view` with its scene placed by `model`. The frame's one draw carries only the model: the
 /// mesh and material are filled in by [`draw`].
 pub(super) fn placed(view: &FrameDesc, model: DMat4) -> FrameDesc {
@@ -211,15 +219,7 @@ pub(super) fn each_method(
 ) -> Result<()> {
     let (mesh, material, view) = scene;
     for method in Method::ALL {
-        let measured = draw(
-            renderer,
-            mesh,
-            material,
-            &FrameDesc {
-                method,
-                ..view.clone()
-            },
-        )?;
+        let measured = draw(renderer, mesh, material, &with_method(view, method))?;
         report.push(method.name(), metric, measure(&measured), bound);
         report.images.push((method.name().into(), measured.color));
     }

@@ -5,7 +5,7 @@ use std::{collections::VecDeque, time::Instant};
 
 use anyhow::{bail, Context as _};
 use glam::{DMat4, DVec3};
-use relief::{Draw, FrameDesc, Pending, Renderer, RendererDesc};
+use relief::{study::median, Draw, FrameDesc, Pending, Renderer, RendererDesc};
 
 use crate::scene_args::{check_validation, load_scene, parse_size, Loaded, SceneArgs, Size};
 
@@ -61,11 +61,6 @@ fn time_frames(
                 .map(|_| start.elapsed().as_secs_f64() * 1e3)
         })
         .collect()
-}
-
-fn median(times: &mut [f64]) -> f64 {
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
 }
 
 fn print_header() {
@@ -337,11 +332,7 @@ fn bench_in_flight(args: &BenchArgs) -> anyhow::Result<()> {
         }
         for (i, l) in loaded.iter().enumerate() {
             let per_frame = wall[i] / (blocks * block) as f64;
-            let gpu_ms = if gpu[i].is_empty() {
-                f64::NAN
-            } else {
-                median(&mut gpu[i])
-            };
+            let gpu_ms = median(&mut gpu[i]);
             out!(
                 "{:>11} {:>4} {:>8.1} {:>14.3} {:>13.3} {:>15.2}",
                 format!("{}x{}", size.width, size.height),

@@ -9,9 +9,7 @@ use std::{
 use anyhow::{bail, Context as _};
 use clap::ValueEnum;
 use glam::Vec3;
-use relief::{
-    DeviceSelector, FrameDesc, Light, LightKind, NormalY, PreparedMaterial, Renderer, RendererDesc,
-};
+use relief::{DeviceSelector, FrameDesc, Light, NormalY, PreparedMaterial, Renderer, RendererDesc};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Size {
@@ -316,11 +314,6 @@ pub(crate) fn load_scene(
         args.light.clone()
     };
     frame.ambient = Vec3::splat(args.ambient);
-    if frame.lights.iter().any(|l| {
-        matches!(l.kind, LightKind::Directional { direction } if direction.length_squared() == 0.0)
-    }) {
-        bail!("--light-dir 0,0,0: a light direction must not be zero");
-    }
     let (min, max) = obj.mesh.bounds();
     frame.camera.fov_y_degrees = args.fov;
     if let Some(target) = args.target {
