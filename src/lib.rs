@@ -46,15 +46,18 @@ pub mod stability;
 pub mod study;
 
 pub use error::{Error, Result};
-pub use gpu::context::{list_devices, DeviceInfo, ValidationLog, LOADER_ENV};
+pub use gpu::context::{
+    list_devices, DeviceInfo, EnabledFeatures, RawVulkan, ValidationLog, LOADER_ENV,
+};
 pub use method::Method;
 pub use renderer::{
-    DeviceSelector, Draw, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Pending, Renderer,
-    RendererDesc,
+    DeviceSelector, Draw, ExternalDepth, ExternalTarget, FrameDesc, MaterialHandle, MeasuredFrame,
+    MeshHandle, Pending, Renderer, RendererDesc, TargetLoad,
 };
 pub use scene::{
     default_scene, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh, NormalY,
     PreparedMaterial,
 };
-/// The versions of `glam` and `image` in relief's API (`Mat4`, `Vec3`, `RgbaImage`).
-pub use {glam, image};
+/// The versions of `glam`, `image` and `ash` in relief's API (`Mat4`, `Vec3`, `RgbaImage`,
+/// and the Vulkan handles of [`Renderer::from_raw`] and [`Renderer::record`]).
+pub use {ash, glam, image};

@@ -134,6 +134,35 @@ pub struct Context {
     /// Set when the device was lost: `Drop` then leaks the device, the allocator and the
     /// instance on purpose instead of destroying objects a lost device may still use.
     pub(crate) leak_on_drop: bool,
+    /// The instance and device belong to the caller ([`Context::from_raw`]): `Drop` frees
+    /// only the allocator and never destroys them.
+    borrowed: bool,
+}
+
+/// The Vulkan 1.3 features a borrowed device was created with, as the caller enabled them
+/// in `VkPhysicalDeviceVulkan13Features` (Vulkan cannot be asked which were enabled).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EnabledFeatures {
+    pub dynamic_rendering: bool,
+    pub synchronization2: bool,
+}
+
+/// Vulkan objects an engine owns and lends to relief: see [`crate::Renderer::from_raw`].
+#[derive(Clone)]
+pub struct RawVulkan {
+    /// The loader the instance was made with; relief keeps a clone (it holds the library open).
+    pub entry: ash::Entry,
+    pub instance: ash::Instance,
+    /// The `apiVersion` the instance was created with (`VkApplicationInfo::apiVersion`).
+    pub instance_api_version: u32,
+    pub physical_device: vk::PhysicalDevice,
+    pub device: ash::Device,
+    /// The queue family of `queue`; it must support graphics.
+    pub queue_family: u32,
+    /// The queue relief submits its uploads (and owned-path frames) to.
+    pub queue: vk::Queue,
+    /// What the device was created with; relief needs dynamicRendering and synchronization2.
+    pub enabled_features: EnabledFeatures,
 }
 
 /// The fence timeout a context starts with: a frame or upload that takes longer has hung.
@@ -466,7 +495,121 @@ impl Context {
             allocator: ManuallyDrop::new(allocator),
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
             leak_on_drop: false,
+            borrowed: false,
         })
+    }
+
+    /// A context on an engine's instance and device: relief makes only its allocator.
+    ///
+    /// # Safety
+    /// As [`crate::Renderer::from_raw`]: the handles are valid and outlive the context, and
+    /// `queue` is not used by another thread while the context submits to it or drops.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] naming what the device or instance lacks (Vulkan 1.3, a
+    /// graphics queue family, dynamicRendering, synchronization2), or a failed allocator.
+    pub unsafe fn from_raw(raw: RawVulkan) -> Result<Self> {
+        let RawVulkan {
+            entry,
+            instance,
+            instance_api_version,
+            physical_device,
+            device,
+            queue_family,
+            queue,
+            enabled_features,
+        } = raw;
+        let needs = |what: String| Err(Error::Unsupported(format!("the borrowed device: {what}")));
+        if instance_api_version < vk::API_VERSION_1_3 {
+            return needs(format!(
+                "the instance was created for Vulkan {}; relief needs apiVersion 1.3",
+                version_string(instance_api_version)
+            ));
+        }
+        if queue == vk::Queue::null() || device.handle() == vk::Device::null() {
+            return Err(Error::InvalidInput(
+                "the borrowed device or queue is a null handle".into(),
+            ));
+        }
+        let devices = enumerate(&instance)?;
+        let Some((_, info)) = devices.iter().find(|(pd, _)| *pd == physical_device) else {
+            return Err(Error::InvalidInput(
+                "the borrowed physical device is not one of the instance's".into(),
+            ));
+        };
+        if let Err(why) = &info.usable {
+            return needs(format!("{}: {why}", info.name));
+        }
+        // SAFETY: physical_device belongs to this live instance (found among its devices).
+        let families =
+            unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
+        let Some(family) = families.get(queue_family as usize) else {
+            return needs(format!(
+                "queue family {queue_family} does not exist ({} has {})",
+                info.name,
+                families.len()
+            ));
+        };
+        if !family.queue_flags.contains(vk::QueueFlags::GRAPHICS) {
+            return needs(format!("queue family {queue_family} has no graphics"));
+        }
+        let missing: Vec<&str> = [
+            (enabled_features.dynamic_rendering, "dynamicRendering"),
+            (enabled_features.synchronization2, "synchronization2"),
+        ]
+        .into_iter()
+        .filter(|(enabled, _)| !enabled)
+        .map(|(_, name)| name)
+        .collect();
+        if !missing.is_empty() {
+            return needs(format!(
+                "created without {} (VkPhysicalDeviceVulkan13Features); relief needs \
+                 dynamicRendering and synchronization2 enabled",
+                missing.join(" and ")
+            ));
+        }
+        // SAFETY: as above.
+        let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: device.clone(),
+            physical_device,
+            debug_settings: Default::default(),
+            buffer_device_address: false,
+            allocation_sizes: Default::default(),
+        })
+        .map_err(|source| Error::allocation("allocator", source))?;
+        Ok(Context {
+            _entry: entry,
+            instance,
+            messenger: None,
+            log: Arc::new(ValidationLog::default()),
+            physical_device,
+            info: info.clone(),
+            limits,
+            device,
+            queue,
+            queue_family,
+            timestamp_valid_bits: family.timestamp_valid_bits,
+            debug_names: None,
+            allocator: ManuallyDrop::new(allocator),
+            fence_timeout: DEFAULT_FENCE_TIMEOUT,
+            leak_on_drop: false,
+            borrowed: true,
+        })
+    }
+
+    /// Waits until relief's submissions are done: the whole device when relief owns it,
+    /// the one queue relief submits to when the device is borrowed (the engine may be using
+    /// its other queues).
+    pub(crate) fn wait_idle(&self) -> Result<()> {
+        if self.borrowed {
+            // SAFETY: the queue is relief's to use during this call (from_raw's contract).
+            unsafe { self.device.queue_wait_idle(self.queue) }.during("vkQueueWaitIdle")
+        } else {
+            // SAFETY: the device is live; the renderer's `&mut` access synchronises its queue.
+            unsafe { self.device.device_wait_idle() }.during("vkDeviceWaitIdle")
+        }
     }
 
     /// The device in use.
@@ -514,11 +657,12 @@ impl Context {
 }
 
 impl Drop for Context {
-    /// Teardown order: wait for the GPU; check that no allocation is live (gpu-allocator frees
+    /// Teardown order: wait for the GPU (relief's queue only, on a borrowed device); check that no allocation is live (gpu-allocator frees
     /// leaks silently, so they are reported to the validation log here); drop the allocator,
     /// which frees its memory blocks on the device; destroy the device (the validation layer
     /// reports any object still alive, VUID-vkDestroyDevice-device-00378); destroy the messenger,
-    /// which must outlive the device to hear those reports; destroy the instance.
+    /// which must outlive the device to hear those reports; destroy the instance. A borrowed
+    /// device and instance stop after the allocator: they are the engine's to destroy.
     fn drop(&mut self) {
         if self.leak_on_drop {
             // A lost device may still be using its objects; destroying them is not worth the
@@ -529,10 +673,8 @@ impl Drop for Context {
             );
             return;
         }
-        // SAFETY: the device is live; every submission's fence was waited on by its owner.
-        if let Err(e) = unsafe { self.device.device_wait_idle() } {
-            self.log
-                .push(format!("[relief] vkDeviceWaitIdle at teardown: {e}"));
+        if let Err(e) = self.wait_idle() {
+            self.log.push(format!("[relief] at teardown: {e}"));
         }
         let report = self.allocator.generate_report();
         for leak in &report.allocations {
@@ -543,6 +685,10 @@ impl Drop for Context {
         }
         // SAFETY: the allocator is dropped exactly once, here, and never used again.
         unsafe { ManuallyDrop::drop(&mut self.allocator) };
+        if self.borrowed {
+            // The device and instance are the engine's: it destroys them.
+            return;
+        }
         // SAFETY: the GPU is idle and the allocator, the last user of the device, is gone.
         unsafe { self.device.destroy_device(None) };
         if let Some(messenger) = self.messenger.take() {

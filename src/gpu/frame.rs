@@ -190,14 +190,7 @@ impl RenderTarget {
             aux: Vec::new(),
         };
         let made = (|| {
-            target.depth = Some(attachment(
-                context,
-                "depth target",
-                &key,
-                depth_format,
-                key.samples,
-                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-            )?);
+            target.depth = Some(create_depth_image(context, &key, depth_format)?);
             if key.aux {
                 for name in ["normal target", "position target"] {
                     let aux = ReadbackImage::create(
@@ -261,19 +254,88 @@ pub struct DrawCall {
     pub draw_index: u32,
 }
 
-/// Everything one frame's commands use.
+/// What the draws of a frame bind.
+pub struct DrawState<'a> {
+    /// A pipeline of `MeshPipeline` matching the attachments' formats and samples.
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    /// The frame set: frame uniforms and draw buffer.
+    pub frame_set: vk::DescriptorSet,
+    pub draws: &'a [DrawCall],
+}
+
+/// Everything one owned frame's commands use.
 pub struct FrameCommands<'a> {
     pub target: &'a RenderTarget,
     /// Linear RGBA the colour target is cleared to.
     pub clear: [f32; 4],
-    /// A pipeline of `MeshPipeline` matching the target's attachments and samples.
-    pub pipeline: vk::Pipeline,
-    pub layout: vk::PipelineLayout,
-    /// The slot's frame set: frame uniforms and draw buffer.
-    pub frame_set: vk::DescriptorSet,
-    pub draws: &'a [DrawCall],
+    pub draw: DrawState<'a>,
     /// Queries 0 and 1 bracket the rendering when given.
     pub timestamps: Option<vk::QueryPool>,
+}
+
+/// A colour attachment of one rendering scope.
+pub struct ColorAttachment {
+    pub view: vk::ImageView,
+    /// The single-sample view the samples of a multisampled `view` are averaged into.
+    pub resolve: Option<vk::ImageView>,
+}
+
+/// The depth attachment of one rendering scope, in `DEPTH_ATTACHMENT_OPTIMAL`.
+pub struct DepthAttachment {
+    pub view: vk::ImageView,
+    /// Clear to 1.0, or load what it holds (an engine's depth pre-pass).
+    pub clear: bool,
+    /// Keep the depth for later passes (an engine's image) or drop it (relief's own).
+    pub store: bool,
+}
+
+/// The attachments of one rendering scope and what happens to them.
+pub struct Attachments<'a> {
+    pub extent: vk::Extent2D,
+    pub colors: &'a [ColorAttachment],
+    /// Linear clear colours, one per colour attachment; `None` loads what they hold.
+    pub clear_colors: Option<&'a [[f32; 4]]>,
+    /// Keep the multisampled colour once resolved (an engine's image) or drop it (relief's
+    /// own: the resolve is what is read back).
+    pub store_multisampled: bool,
+    pub depth: DepthAttachment,
+}
+
+/// The barrier that makes a depth image ready for a frame that clears it: the previous
+/// frame's depth writes come first (write-after-write), its contents are discarded.
+pub fn depth_to_attachment(depth: &Image) -> ImageBarrier {
+    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
+    ImageBarrier {
+        image: depth.raw,
+        range: depth.all_levels(),
+        old_layout: L::UNDEFINED,
+        new_layout: L::DEPTH_ATTACHMENT_OPTIMAL,
+        src_stage: depth_tests,
+        src_access: A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+        dst_stage: depth_tests,
+        dst_access: A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+    }
+}
+
+/// A depth attachment of a frame's size and samples.
+///
+/// # Errors
+/// A failed image creation.
+pub fn create_depth_image(
+    context: &mut Context,
+    key: &TargetKey,
+    format: vk::Format,
+) -> Result<Image> {
+    attachment(
+        context,
+        "depth target",
+        key,
+        format,
+        key.samples,
+        vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+    )
 }
 
 /// Records a whole frame: clear, draw, resolve (multisampled), copy every target to its
@@ -281,7 +343,6 @@ pub struct FrameCommands<'a> {
 pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameCommands<'_>) {
     use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
     let target = frame.target;
-    let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
     let to_attachment = |image: &Image| ImageBarrier {
         image: image.raw,
         range: image.all_levels(),
@@ -305,17 +366,7 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
             });
         }
     }
-    let depth = target.depth();
-    barriers.push(ImageBarrier {
-        image: depth.raw,
-        range: depth.all_levels(),
-        old_layout: L::UNDEFINED,
-        new_layout: L::DEPTH_ATTACHMENT_OPTIMAL,
-        src_stage: depth_tests,
-        src_access: A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-        dst_stage: depth_tests,
-        dst_access: A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-    });
+    barriers.push(depth_to_attachment(target.depth()));
     barrier(device, cmd, &barriers, &[]);
     if let Some(pool) = frame.timestamps {
         // SAFETY: outside any rendering scope; the pool has two queries and the previous
@@ -325,57 +376,30 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
             device.cmd_write_timestamp2(cmd, S::ALL_COMMANDS, pool, 0);
         }
     }
-    let extent = vk::Extent2D {
-        width: target.key.width,
-        height: target.key.height,
-    };
-    let color_attachments: Vec<_> = target
+    let colors: Vec<ColorAttachment> = target
         .color_images()
-        .enumerate()
-        .map(|(i, color)| {
-            let value = if i == 0 { frame.clear } else { [0.0; 4] };
-            let info = vk::RenderingAttachmentInfo::default()
-                .image_view(color.drawn().view)
-                .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
-                .load_op(vk::AttachmentLoadOp::CLEAR)
-                .clear_value(vk::ClearValue {
-                    color: vk::ClearColorValue { float32: value },
-                });
-            match &color.multisampled {
-                // The samples are averaged into the single-sample image at the end of
-                // rendering; they need not be stored.
-                Some(_) => info
-                    .store_op(vk::AttachmentStoreOp::DONT_CARE)
-                    .resolve_mode(vk::ResolveModeFlags::AVERAGE)
-                    .resolve_image_view(color.image.view)
-                    .resolve_image_layout(L::COLOR_ATTACHMENT_OPTIMAL),
-                None => info.store_op(vk::AttachmentStoreOp::STORE),
-            }
+        .map(|color| ColorAttachment {
+            view: color.drawn().view,
+            resolve: color.multisampled.as_ref().map(|_| color.image.view),
         })
         .collect();
-    let depth_attachment = vk::RenderingAttachmentInfo::default()
-        .image_view(depth.view)
-        .image_layout(L::DEPTH_ATTACHMENT_OPTIMAL)
-        .load_op(vk::AttachmentLoadOp::CLEAR)
-        .store_op(vk::AttachmentStoreOp::DONT_CARE)
-        .clear_value(vk::ClearValue {
-            depth_stencil: vk::ClearDepthStencilValue {
-                depth: 1.0,
-                stencil: 0,
-            },
-        });
-    let rendering = vk::RenderingInfo::default()
-        .render_area(extent.into())
-        .layer_count(1)
-        .color_attachments(&color_attachments)
-        .depth_attachment(&depth_attachment);
-    // SAFETY: the command buffer is recording and the attachments are in the layouts named.
-    unsafe { device.cmd_begin_rendering(cmd, &rendering) };
-    if !frame.draws.is_empty() {
-        record_draws(device, cmd, extent, frame);
-    }
-    // SAFETY: rendering was begun above in this command buffer.
-    unsafe { device.cmd_end_rendering(cmd) };
+    let mut clears = vec![[0.0; 4]; colors.len()];
+    clears[0] = frame.clear;
+    let attachments = Attachments {
+        extent: vk::Extent2D {
+            width: target.key.width,
+            height: target.key.height,
+        },
+        colors: &colors,
+        clear_colors: Some(&clears),
+        store_multisampled: false,
+        depth: DepthAttachment {
+            view: target.depth().view,
+            clear: true,
+            store: false,
+        },
+    };
+    record_rendering(device, cmd, &attachments, &frame.draw);
     if let Some(pool) = frame.timestamps {
         // SAFETY: query 1 was reset above and is written once.
         unsafe { device.cmd_write_timestamp2(cmd, S::ALL_GRAPHICS, pool, 1) };
@@ -425,13 +449,83 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
     barrier(device, cmd, &[], &to_host);
 }
 
+/// Records one rendering scope: begin (clearing or loading), the draws, end (resolving
+/// multisampled colour). The attachments must be in the layouts `Attachments` names.
+pub fn record_rendering(
+    device: &ash::Device,
+    cmd: vk::CommandBuffer,
+    attachments: &Attachments<'_>,
+    draw: &DrawState<'_>,
+) {
+    use vk::ImageLayout as L;
+    let load = |clear: bool| match clear {
+        true => vk::AttachmentLoadOp::CLEAR,
+        false => vk::AttachmentLoadOp::LOAD,
+    };
+    let store = |keep: bool| match keep {
+        true => vk::AttachmentStoreOp::STORE,
+        false => vk::AttachmentStoreOp::DONT_CARE,
+    };
+    let color_attachments: Vec<_> = attachments
+        .colors
+        .iter()
+        .enumerate()
+        .map(|(i, color)| {
+            let value = attachments
+                .clear_colors
+                .map_or([0.0; 4], |clears| clears[i]);
+            let info = vk::RenderingAttachmentInfo::default()
+                .image_view(color.view)
+                .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
+                .load_op(load(attachments.clear_colors.is_some()))
+                .clear_value(vk::ClearValue {
+                    color: vk::ClearColorValue { float32: value },
+                });
+            match color.resolve {
+                // The samples are averaged into the single-sample image at the end of
+                // rendering.
+                Some(resolve) => info
+                    .store_op(store(attachments.store_multisampled))
+                    .resolve_mode(vk::ResolveModeFlags::AVERAGE)
+                    .resolve_image_view(resolve)
+                    .resolve_image_layout(L::COLOR_ATTACHMENT_OPTIMAL),
+                None => info.store_op(vk::AttachmentStoreOp::STORE),
+            }
+        })
+        .collect();
+    let depth = &attachments.depth;
+    let depth_attachment = vk::RenderingAttachmentInfo::default()
+        .image_view(depth.view)
+        .image_layout(L::DEPTH_ATTACHMENT_OPTIMAL)
+        .load_op(load(depth.clear))
+        .store_op(store(depth.store))
+        .clear_value(vk::ClearValue {
+            depth_stencil: vk::ClearDepthStencilValue {
+                depth: 1.0,
+                stencil: 0,
+            },
+        });
+    let rendering = vk::RenderingInfo::default()
+        .render_area(attachments.extent.into())
+        .layer_count(1)
+        .color_attachments(&color_attachments)
+        .depth_attachment(&depth_attachment);
+    // SAFETY: the command buffer is recording and the attachments are in the layouts named.
+    unsafe { device.cmd_begin_rendering(cmd, &rendering) };
+    if !draw.draws.is_empty() {
+        record_draws(device, cmd, attachments.extent, draw);
+    }
+    // SAFETY: rendering was begun above in this command buffer.
+    unsafe { device.cmd_end_rendering(cmd) };
+}
+
 /// Binds the pipeline and the frame set once, then per draw only what changes: the material
 /// set and the buffers when they differ from the previous draw's, and the draw index.
 fn record_draws(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     extent: vk::Extent2D,
-    frame: &FrameCommands<'_>,
+    frame: &DrawState<'_>,
 ) {
     let viewport = vk::Viewport {
         x: 0.0,

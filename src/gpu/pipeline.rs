@@ -29,6 +29,8 @@ pub const NORMAL_BINDING: u32 = 2;
 pub const MAX_MATERIALS: u32 = 256;
 /// The most frame slots (frames in flight) a renderer can have; each takes one frame set.
 pub const MAX_FRAME_SLOTS: u32 = 8;
+/// Frame sets: one per frame slot, and one per slot of the ring `Renderer::record` writes.
+const FRAME_SETS: u32 = 2 * MAX_FRAME_SLOTS;
 
 /// The vertex attributes: location, format, offset in `Vertex`, and the format's byte size.
 const VERTEX_ATTRIBUTES: [(u32, vk::Format, usize, u32); 4] = [
@@ -81,12 +83,20 @@ pub enum PipelineKind {
     Aux,
 }
 
+/// What a pipeline is built for: its shader variant and the attachments it renders into.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PipelineKey {
+    pub kind: PipelineKind,
+    pub samples: vk::SampleCountFlags,
+    /// The first colour attachment's format (relief's target, or an engine's image).
+    pub color_format: vk::Format,
+    pub depth_format: vk::Format,
+}
+
 /// The graphics pipelines that draw meshes and the layouts and descriptor pool they share.
 pub struct MeshPipeline {
-    pipelines: HashMap<(PipelineKind, vk::SampleCountFlags), vk::Pipeline>,
-    color_format: vk::Format,
+    pipelines: HashMap<PipelineKey, vk::Pipeline>,
     aux_format: vk::Format,
-    depth_format: vk::Format,
     pub layout: vk::PipelineLayout,
     pub frame_set_layout: vk::DescriptorSetLayout,
     pub material_set_layout: vk::DescriptorSetLayout,
@@ -96,17 +106,10 @@ pub struct MeshPipeline {
 impl MeshPipeline {
     /// # Errors
     /// A failed layout or pool creation.
-    pub fn create(
-        context: &Context,
-        color_format: vk::Format,
-        aux_format: vk::Format,
-        depth_format: vk::Format,
-    ) -> Result<Self> {
+    pub fn create(context: &Context, aux_format: vk::Format) -> Result<Self> {
         let mut pipeline = MeshPipeline {
             pipelines: HashMap::new(),
-            color_format,
             aux_format,
-            depth_format,
             layout: vk::PipelineLayout::null(),
             frame_set_layout: vk::DescriptorSetLayout::null(),
             material_set_layout: vk::DescriptorSetLayout::null(),
@@ -173,8 +176,8 @@ impl MeshPipeline {
         self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
             .during("vkCreatePipelineLayout")?;
         let pool_sizes = [
-            (vk::DescriptorType::UNIFORM_BUFFER, MAX_FRAME_SLOTS),
-            (vk::DescriptorType::STORAGE_BUFFER, MAX_FRAME_SLOTS),
+            (vk::DescriptorType::UNIFORM_BUFFER, FRAME_SETS),
+            (vk::DescriptorType::STORAGE_BUFFER, FRAME_SETS),
             (vk::DescriptorType::SAMPLER, MAX_MATERIALS),
             (vk::DescriptorType::SAMPLED_IMAGE, 2 * MAX_MATERIALS),
         ]
@@ -184,7 +187,7 @@ impl MeshPipeline {
         });
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
-            .max_sets(MAX_MATERIALS + MAX_FRAME_SLOTS)
+            .max_sets(MAX_MATERIALS + FRAME_SETS)
             .pool_sizes(&pool_sizes);
         // SAFETY: the device is live.
         self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
@@ -192,21 +195,16 @@ impl MeshPipeline {
         Ok(())
     }
 
-    /// The pipeline of a kind and sample count, built the first time it is asked for.
+    /// The pipeline for a key, built the first time it is asked for.
     ///
     /// # Errors
     /// A failed shader module or pipeline creation, or an unknown method code.
-    pub fn get(
-        &mut self,
-        context: &Context,
-        kind: PipelineKind,
-        samples: vk::SampleCountFlags,
-    ) -> Result<vk::Pipeline> {
-        if let Some(&pipeline) = self.pipelines.get(&(kind, samples)) {
+    pub fn get(&mut self, context: &Context, key: PipelineKey) -> Result<vk::Pipeline> {
+        if let Some(&pipeline) = self.pipelines.get(&key) {
             return Ok(pipeline);
         }
-        let color = self.color_format;
-        let (variant, formats) = match kind {
+        let color = key.color_format;
+        let (variant, formats) = match key.kind {
             PipelineKind::Method(code) => (shader::for_method(code)?, vec![color]),
             PipelineKind::UniformMethod => (shader::uniform_method()?, vec![color]),
             PipelineKind::Aux => (
@@ -216,12 +214,12 @@ impl MeshPipeline {
         };
         let targets = Targets {
             color_formats: &formats,
-            depth_format: self.depth_format,
-            samples,
+            depth_format: key.depth_format,
+            samples: key.samples,
         };
         let built = build_variant(context, self.layout, &targets, variant)?;
         context.set_name(built, variant.name);
-        self.pipelines.insert((kind, samples), built);
+        self.pipelines.insert(key, built);
         Ok(built)
     }
 

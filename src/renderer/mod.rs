@@ -25,22 +25,25 @@ use crate::{
     error::{Error, Result},
     gpu::{
         command::Commands,
-        context::{Context, ContextDesc, DeviceInfo, ValidationLog},
-        frame::{self, DrawCall, FrameCommands, TargetKey},
+        context::{Context, ContextDesc, DeviceInfo, RawVulkan, ValidationLog},
+        frame::{self, DrawCall, DrawState, FrameCommands, TargetKey},
         image::{create_sampler, Image},
-        pipeline::{MeshPipeline, PipelineKind, MAX_FRAME_SLOTS},
+        pipeline::{MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
         upload::Deferred,
     },
     scene::{srgb_decode, MAX_LIGHTS},
 };
 
 mod desc;
+mod record;
 mod resources;
 mod slot;
 mod uniforms;
 
 pub use crate::gpu::context::DeviceSelector;
 pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};
+use record::Ring;
+pub use record::{ExternalDepth, ExternalTarget, TargetLoad};
 use resources::{GpuMaterial, GpuMesh};
 use slot::{FrameSlot, InFlight};
 use uniforms::{DrawUniforms, FrameUniforms};
@@ -115,6 +118,8 @@ pub struct Renderer {
     next_slot: usize,
     next_serial: u64,
     finished: Vec<Finished>,
+    /// The per-frame buffers `record` writes, one per engine frame index.
+    ring: Ring,
     meshes: Vec<Option<GpuMesh>>,
     materials: Vec<Option<GpuMaterial>>,
     deferred: Deferred,
@@ -122,6 +127,15 @@ pub struct Renderer {
     last_gpu_ms: Option<f64>,
     /// Draw with the one pipeline that reads the method from a uniform (for measurement).
     uniform_method: bool,
+}
+
+fn check_slot_count(slot_count: usize) -> Result<()> {
+    if !(1..=MAX_FRAME_SLOTS as usize).contains(&slot_count) {
+        return Err(Error::InvalidInput(format!(
+            "frames in flight: {slot_count}; a renderer has 1 to {MAX_FRAME_SLOTS}"
+        )));
+    }
+    Ok(())
 }
 
 fn pick_depth_format(context: &Context) -> Result<vk::Format> {
@@ -174,16 +188,17 @@ impl Renderer {
     /// `frames_in_flight` outside 1..=8, or a failed Vulkan call.
     pub fn new(desc: &RendererDesc) -> Result<Self> {
         let slot_count = desc.frames_in_flight;
-        if !(1..=MAX_FRAME_SLOTS as usize).contains(&slot_count) {
-            return Err(Error::InvalidInput(format!(
-                "frames in flight: {slot_count}; a renderer has 1 to {MAX_FRAME_SLOTS}"
-            )));
-        }
+        check_slot_count(slot_count)?;
         let mut context = Context::new(&ContextDesc {
             device: desc.device.clone(),
             validation: desc.validation,
         })?;
         context.fence_timeout = desc.fence_timeout;
+        Renderer::on_context(context, slot_count)
+    }
+
+    /// Makes the pipeline layouts, the frame slots and the default textures on a context.
+    fn on_context(context: Context, slot_count: usize) -> Result<Self> {
         check_formats(&context)?;
         let depth_format = pick_depth_format(&context)?;
         let filter_16_bit = context
@@ -196,12 +211,7 @@ impl Renderer {
             .optimal_features(frame::AUX_FORMAT)
             .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT);
         let upload_commands = Commands::create(&context, "upload")?;
-        let pipeline = match MeshPipeline::create(
-            &context,
-            frame::COLOR_FORMAT,
-            frame::AUX_FORMAT,
-            depth_format,
-        ) {
+        let pipeline = match MeshPipeline::create(&context, frame::AUX_FORMAT) {
             Ok(pipeline) => pipeline,
             Err(e) => {
                 // SAFETY: nothing was submitted.
@@ -224,6 +234,7 @@ impl Renderer {
             next_slot: 0,
             next_serial: 0,
             finished: Vec::new(),
+            ring: Ring::new(slot_count),
             meshes: Vec::new(),
             materials: Vec::new(),
             deferred: Deferred::default(),
@@ -238,6 +249,36 @@ impl Renderer {
         }
         renderer.defaults = renderer.upload_default_textures()?;
         Ok(renderer)
+    }
+
+    /// A renderer on an engine's Vulkan device. relief makes its own memory allocator,
+    /// pipelines, buffers and textures on the device, submits uploads (and frames of the
+    /// owned path, [`Renderer::render`]) to `raw.queue`, and on drop destroys only what it made.
+    /// `frames_in_flight` (1 to 8) is both the owned path's slots and the size of the ring
+    /// [`Renderer::begin_frame`] chooses from.
+    ///
+    /// # Safety
+    /// The caller promises that:
+    /// - every handle in `raw` is valid, and `device` was created from `instance` and
+    ///   `physical_device` with `queue` in `queue_family`; all outlive the renderer;
+    /// - `instance_api_version` and `enabled_features` say truly what the instance and device
+    ///   were created with (Vulkan cannot be asked which features were enabled; relief checks
+    ///   that they are 1.3 and have dynamicRendering and synchronization2);
+    /// - no other thread uses `queue` while a `Renderer` method runs or the renderer drops
+    ///   (relief submits uploads to it and waits for it: `vkQueueSubmit` and
+    ///   `vkQueueWaitIdle` need the queue externally synchronised);
+    /// - the command buffers [`Renderer::record`] wrote into have finished executing before
+    ///   the renderer drops or destroys a mesh or material they draw.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] naming what is missing (Vulkan 1.3, a graphics queue family,
+    /// dynamicRendering, synchronization2, a format relief needs), [`Error::InvalidInput`]
+    /// for null handles or a `frames_in_flight` outside 1..=8, or a failed Vulkan call.
+    pub unsafe fn from_raw(raw: RawVulkan, frames_in_flight: usize) -> Result<Self> {
+        check_slot_count(frames_in_flight)?;
+        // SAFETY: the caller's promise, passed on.
+        let context = unsafe { Context::from_raw(raw) }?;
+        Renderer::on_context(context, frames_in_flight)
     }
 
     /// The device the renderer runs on.
@@ -430,16 +471,15 @@ impl Renderer {
         Ok(vk::SampleCountFlags::from_raw(frame.samples))
     }
 
-    fn submit_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<Pending> {
-        self.check_usable()?;
-        let samples = self.validate_frame(frame)?;
-        if with_aux && !self.aux_targets {
-            return Err(Error::Unsupported(
-                "the device cannot render to RGBA32F targets (measured frames)".into(),
-            ));
-        }
-        let slot_index = self.next_slot;
-        self.retire(slot_index)?;
+    /// The pipeline a frame draws with, into attachments of these formats.
+    fn pipeline_for(
+        &mut self,
+        frame: &FrameDesc,
+        with_aux: bool,
+        samples: vk::SampleCountFlags,
+        color_format: vk::Format,
+        depth_format: vk::Format,
+    ) -> Result<vk::Pipeline> {
         let kind = if with_aux {
             PipelineKind::Aux
         } else if self.uniform_method {
@@ -447,11 +487,18 @@ impl Renderer {
         } else {
             PipelineKind::Method(frame.method.shader_code())
         };
-        let pipeline = self
-            .pipeline
-            .get(&self.context, kind, samples)
-            .map_err(|e| self.note_fatal(e))?;
+        let key = PipelineKey {
+            kind,
+            samples,
+            color_format,
+            depth_format,
+        };
+        let built = self.pipeline.get(&self.context, key);
+        built.map_err(|e| self.note_fatal(e))
+    }
 
+    /// Each draw's record for the draw buffer and its call (of a validated frame).
+    fn draw_calls(&self, frame: &FrameDesc) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
         let aspect = frame.width as f32 / frame.height as f32;
         let view_projection = (
             frame.camera.view_f64(),
@@ -478,6 +525,27 @@ impl Renderer {
                 draw_index: i as u32,
             });
         }
+        Ok((records, calls))
+    }
+
+    fn submit_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<Pending> {
+        self.check_usable()?;
+        let samples = self.validate_frame(frame)?;
+        if with_aux && !self.aux_targets {
+            return Err(Error::Unsupported(
+                "the device cannot render to RGBA32F targets (measured frames)".into(),
+            ));
+        }
+        let slot_index = self.next_slot;
+        self.retire(slot_index)?;
+        let pipeline = self.pipeline_for(
+            frame,
+            with_aux,
+            samples,
+            frame::COLOR_FORMAT,
+            self.depth_format,
+        )?;
+        let (records, calls) = self.draw_calls(frame)?;
         let key = TargetKey {
             width: frame.width,
             height: frame.height,
@@ -486,10 +554,11 @@ impl Renderer {
         };
         let slot = &mut self.slots[slot_index];
         let prepared = slot
+            .buffers
             .reserve_draws(&mut self.context, records.len())
             .and_then(|()| slot.target(&mut self.context, key, self.depth_format))
             .and_then(|target| {
-                slot.write(&FrameUniforms::new(frame), &records)?;
+                slot.buffers.write(&FrameUniforms::new(frame), &records)?;
                 Ok(target)
             });
         let target_index = prepared.map_err(|e| self.note_fatal(e))?;
@@ -497,10 +566,12 @@ impl Renderer {
         let commands = FrameCommands {
             target: &slot.targets[target_index],
             clear: srgb_to_linear(frame.background),
-            pipeline,
-            layout: self.pipeline.layout,
-            frame_set: slot.frame_set,
-            draws: &calls,
+            draw: DrawState {
+                pipeline,
+                layout: self.pipeline.layout,
+                frame_set: slot.buffers.frame_set,
+                draws: &calls,
+            },
             timestamps: (slot.timestamps != vk::QueryPool::null()).then_some(slot.timestamps),
         };
         // SAFETY: the slot is idle (retired above), so its command buffer is not pending; the
@@ -674,8 +745,7 @@ impl Drop for Renderer {
     /// is lost, nothing is destroyed: everything is leaked on purpose, and the log says so.
     fn drop(&mut self) {
         let device_lost = self.lost.as_ref().is_some_and(|l| l.device_lost);
-        // SAFETY: the device is live; waiting has no other requirement.
-        let idle = !device_lost && unsafe { self.context.device.device_wait_idle() }.is_ok();
+        let idle = !device_lost && self.context.wait_idle().is_ok();
         if !idle {
             self.context.leak_on_drop = true;
             return;
@@ -685,6 +755,7 @@ impl Drop for Renderer {
             for slot in std::mem::take(&mut self.slots) {
                 slot.destroy(&mut self.context, &self.pipeline);
             }
+            std::mem::take(&mut self.ring).destroy(&mut self.context, &self.pipeline);
             for mesh in std::mem::take(&mut self.meshes).into_iter().flatten() {
                 mesh.destroy(&mut self.context);
             }

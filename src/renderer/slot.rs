@@ -1,5 +1,6 @@
 //! A frame slot: what one frame in flight owns (command buffer and fence, uniform and draw
 //! buffers with their descriptor set, timestamp queries, render targets with readbacks).
+//! The buffers are their own type: the ring that `Renderer::record` writes has them too.
 //! Nothing in a slot is written or freed while its frame is in flight: the renderer retires
 //! the slot (waits for its fence) first.
 
@@ -35,11 +36,7 @@ pub(super) struct InFlight {
 
 pub(super) struct FrameSlot {
     pub commands: Commands,
-    pub frame_uniforms: Buffer,
-    /// `None` only while `create` runs or between dropping a small buffer and making a bigger one.
-    pub draw_buffer: Option<Buffer>,
-    pub draw_capacity: usize,
-    pub frame_set: vk::DescriptorSet,
+    pub buffers: FrameBuffers,
     /// Two timestamps around the frame's rendering; null when the queue has none.
     pub timestamps: vk::QueryPool,
     /// Most recently used last.
@@ -47,39 +44,32 @@ pub(super) struct FrameSlot {
     pub in_flight: Option<InFlight>,
 }
 
-impl FrameSlot {
-    pub fn create(
-        context: &mut Context,
-        pipeline: &MeshPipeline,
-        index: usize,
-    ) -> Result<FrameSlot> {
-        let commands = Commands::create(context, &format!("frame slot {index}"))?;
+/// What the shaders read of one frame: the frame uniforms and the per-draw records, with the
+/// frame set that points at them. Owned by a frame slot or by a slot of the record ring.
+pub(super) struct FrameBuffers {
+    frame_uniforms: Buffer,
+    /// `None` only while `create` runs or between dropping a small buffer and making a bigger one.
+    draw_buffer: Option<Buffer>,
+    draw_capacity: usize,
+    pub frame_set: vk::DescriptorSet,
+}
+
+impl FrameBuffers {
+    pub fn create(context: &mut Context, pipeline: &MeshPipeline, name: &str) -> Result<Self> {
         let frame_uniforms = Buffer::create(
             context,
             &BufferDesc {
-                name: &format!("frame slot {index} uniforms"),
+                name: &format!("{name} uniforms"),
                 size: size_of::<FrameUniforms>() as u64,
                 usage: vk::BufferUsageFlags::UNIFORM_BUFFER,
                 location: MemoryLocation::CpuToGpu,
             },
-        );
-        let frame_uniforms = match frame_uniforms {
-            Ok(buffer) => buffer,
-            Err(e) => {
-                // SAFETY: nothing was submitted.
-                unsafe { commands.destroy(context) };
-                return Err(e);
-            }
-        };
-        let mut slot = FrameSlot {
-            commands,
+        )?;
+        let mut buffers = FrameBuffers {
             frame_uniforms,
             draw_buffer: None,
             draw_capacity: 0,
             frame_set: vk::DescriptorSet::null(),
-            timestamps: vk::QueryPool::null(),
-            targets: Vec::new(),
-            in_flight: None,
         };
         let made = (|| {
             let layouts = [pipeline.frame_set_layout];
@@ -87,37 +77,29 @@ impl FrameSlot {
                 .descriptor_pool(pipeline.descriptor_pool)
                 .set_layouts(&layouts);
             // SAFETY: pool and layout are live; the pool is only used through `&mut Renderer`.
-            slot.frame_set = unsafe { context.device.allocate_descriptor_sets(&info) }
+            buffers.frame_set = unsafe { context.device.allocate_descriptor_sets(&info) }
                 .during("vkAllocateDescriptorSets")?[0];
-            if context.timestamp_valid_bits > 0 {
-                let info = vk::QueryPoolCreateInfo::default()
-                    .query_type(vk::QueryType::TIMESTAMP)
-                    .query_count(2);
-                // SAFETY: the device is live.
-                slot.timestamps = unsafe { context.device.create_query_pool(&info, None) }
-                    .during("vkCreateQueryPool")?;
-            }
-            slot.reserve_draws(context, 16)
+            buffers.reserve_draws(context, 16)
         })();
         match made {
-            Ok(()) => Ok(slot),
+            Ok(()) => Ok(buffers),
             Err(e) => {
                 // SAFETY: nothing was submitted.
-                unsafe { slot.destroy(context, pipeline) };
+                unsafe { buffers.destroy(context, pipeline) };
                 Err(e)
             }
         }
     }
 
     /// Makes room for `draws` records in the draw buffer and points the frame set at it.
-    /// The slot must be idle (retired), as every method that writes it.
+    /// No pending submission may read the buffers, as for every method that writes them.
     pub fn reserve_draws(&mut self, context: &mut Context, draws: usize) -> Result<()> {
         if draws <= self.draw_capacity && self.draw_buffer.is_some() {
             return Ok(());
         }
         let capacity = draws.next_power_of_two().max(16);
         if let Some(old) = self.draw_buffer.take() {
-            // SAFETY: the slot is idle: no pending frame reads the buffer.
+            // SAFETY: the caller's promise: no pending frame reads the buffer.
             unsafe { old.destroy(context) };
             self.draw_capacity = 0;
         }
@@ -152,11 +134,91 @@ impl FrameSlot {
                 .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                 .buffer_info(&draw_info),
         ];
-        // SAFETY: the slot is idle, so no pending command buffer uses the set.
+        // SAFETY: no pending command buffer uses the set (the caller's promise).
         unsafe { context.device.update_descriptor_sets(&writes, &[]) };
         self.draw_buffer = Some(buffer);
         self.draw_capacity = capacity;
         Ok(())
+    }
+
+    /// Writes the frame's uniforms and draw records. No pending submission may read them.
+    pub fn write(&mut self, frame: &FrameUniforms, draws: &[DrawUniforms]) -> Result<()> {
+        let not_mapped = || Error::Internal("frame buffers are not host-visible".into());
+        let uniforms = self.frame_uniforms.mapped_mut().ok_or_else(not_mapped)?;
+        uniforms.copy_from_slice(frame.as_bytes());
+        let bytes = super::uniforms::draw_bytes(draws);
+        let records = self
+            .draw_buffer
+            .as_mut()
+            .and_then(Buffer::mapped_mut)
+            .ok_or_else(not_mapped)?;
+        records[..bytes.len()].copy_from_slice(bytes);
+        Ok(())
+    }
+
+    /// # Safety
+    /// No pending submission may read the buffers or use the set.
+    pub unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        // SAFETY: the caller's promise: nothing uses them.
+        unsafe {
+            if let Some(buffer) = self.draw_buffer {
+                buffer.destroy(context);
+            }
+            self.frame_uniforms.destroy(context);
+            if self.frame_set != vk::DescriptorSet::null() {
+                if let Err(e) = context
+                    .device
+                    .free_descriptor_sets(pipeline.descriptor_pool, &[self.frame_set])
+                {
+                    context
+                        .validation_log()
+                        .push(format!("[relief] freeing a frame set: {e}"));
+                }
+            }
+        }
+    }
+}
+
+impl FrameSlot {
+    pub fn create(
+        context: &mut Context,
+        pipeline: &MeshPipeline,
+        index: usize,
+    ) -> Result<FrameSlot> {
+        let name = format!("frame slot {index}");
+        let commands = Commands::create(context, &name)?;
+        let buffers = match FrameBuffers::create(context, pipeline, &name) {
+            Ok(buffers) => buffers,
+            Err(e) => {
+                // SAFETY: nothing was submitted.
+                unsafe { commands.destroy(context) };
+                return Err(e);
+            }
+        };
+        let mut slot = FrameSlot {
+            commands,
+            buffers,
+            timestamps: vk::QueryPool::null(),
+            targets: Vec::new(),
+            in_flight: None,
+        };
+        if context.timestamp_valid_bits > 0 {
+            let info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(2);
+            // SAFETY: the device is live.
+            match unsafe { context.device.create_query_pool(&info, None) }
+                .during("vkCreateQueryPool")
+            {
+                Ok(pool) => slot.timestamps = pool,
+                Err(e) => {
+                    // SAFETY: nothing was submitted.
+                    unsafe { slot.destroy(context, pipeline) };
+                    return Err(e);
+                }
+            }
+        }
+        Ok(slot)
     }
 
     /// The index of a render target for `key`, made if the slot has none. The slot must be idle.
@@ -179,21 +241,6 @@ impl FrameSlot {
                 .push(RenderTarget::create(context, key, depth_format)?);
         }
         Ok(self.targets.len() - 1)
-    }
-
-    /// Writes the frame's uniforms and draw records. The slot must be idle.
-    pub fn write(&mut self, frame: &FrameUniforms, draws: &[DrawUniforms]) -> Result<()> {
-        let not_mapped = || Error::Internal("frame slot buffers are not host-visible".into());
-        let uniforms = self.frame_uniforms.mapped_mut().ok_or_else(not_mapped)?;
-        uniforms.copy_from_slice(frame.as_bytes());
-        let bytes = super::uniforms::draw_bytes(draws);
-        let records = self
-            .draw_buffer
-            .as_mut()
-            .and_then(Buffer::mapped_mut)
-            .ok_or_else(not_mapped)?;
-        records[..bytes.len()].copy_from_slice(bytes);
-        Ok(())
     }
 
     /// GPU time between the two timestamps of the slot's last frame, in ms.
@@ -234,21 +281,8 @@ impl FrameSlot {
             for target in self.targets {
                 target.destroy(context);
             }
-            if let Some(buffer) = self.draw_buffer {
-                buffer.destroy(context);
-            }
-            self.frame_uniforms.destroy(context);
+            self.buffers.destroy(context, pipeline);
             context.device.destroy_query_pool(self.timestamps, None);
-            if self.frame_set != vk::DescriptorSet::null() {
-                if let Err(e) = context
-                    .device
-                    .free_descriptor_sets(pipeline.descriptor_pool, &[self.frame_set])
-                {
-                    context
-                        .validation_log()
-                        .push(format!("[relief] freeing a frame set: {e}"));
-                }
-            }
             self.commands.destroy(context);
         }
     }

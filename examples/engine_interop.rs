@@ -1,0 +1,670 @@
+//! relief as a pass inside an engine's frame. The "engine" here owns everything Vulkan: its
+//! instance (with the Khronos validation layer and synchronisation validation when asked),
+//! device, queue, target images, command buffers and fences, with two frames in flight.
+//! relief borrows the device ([`Renderer::from_raw`]) and only records its draws into the
+//! engine's command buffers ([`Renderer::record`]); the engine submits them and reads its
+//! images back itself.
+//!
+//! `cargo run --example engine_interop` writes `interop-0.png` … `interop-3.png`;
+//! `cargo run --release --example engine_interop -- --bench` prints what `record` costs on
+//! the CPU for 1 and 1,000 draws, against the owned path's `submit`.
+//! `tests/interop.rs` runs the same code and checks every frame equals `Renderer::render`.
+
+use std::{
+    error::Error,
+    ffi::c_void,
+    sync::{Arc, Mutex},
+    time::Instant,
+};
+
+use relief::{
+    ash::{self, vk},
+    glam::{DMat4, DVec3, Quat},
+    image::RgbaImage,
+    Draw, EnabledFeatures, ExternalTarget, FrameDesc, RawVulkan, Renderer, TargetLoad,
+};
+
+pub type AnyResult<T> = Result<T, Box<dyn Error>>;
+
+/// The engine's frames in flight, and relief's ring size to match.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+/// The engine's target: what `Renderer::render` reads back, so the bytes compare.
+pub const TARGET_FORMAT: vk::Format = vk::Format::R8G8B8A8_SRGB;
+pub const SIZE: u32 = 128;
+
+/// Messages of the validation layer, kept by the engine's debug messenger.
+type Messages = Mutex<Vec<String>>;
+
+unsafe extern "system" fn on_message(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user_data: *mut c_void,
+) -> vk::Bool32 {
+    if data.is_null() || user_data.is_null() {
+        return vk::FALSE;
+    }
+    // SAFETY: user_data is the engine's `Arc<Messages>`, alive until after the instance.
+    let messages = unsafe { &*(user_data as *const Messages) };
+    // SAFETY: the layer passes valid callback data for the duration of the call.
+    let text = unsafe { (*data).message_as_c_str() }
+        .map(|m| m.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if let Ok(mut messages) = messages.lock() {
+        messages.push(format!("[{severity:?}] {text}"));
+    }
+    vk::FALSE
+}
+
+/// The engine's own Vulkan: instance, messenger, device and one graphics queue.
+pub struct Engine {
+    entry: ash::Entry,
+    instance: ash::Instance,
+    messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    physical_device: vk::PhysicalDevice,
+    device: ash::Device,
+    queue_family: u32,
+    queue: vk::Queue,
+    features: EnabledFeatures,
+    messages: Arc<Messages>,
+}
+
+impl Engine {
+    /// Creates the engine's instance and device on the first device with a graphics queue,
+    /// enabling the Vulkan 1.3 features in `features` (and no others).
+    pub fn new(validation: bool, features: EnabledFeatures) -> AnyResult<Engine> {
+        // SAFETY: the system's Vulkan loader; its initialisers are sound.
+        let entry = unsafe { ash::Entry::load() }?;
+        let messages = Arc::new(Messages::default());
+        let app = vk::ApplicationInfo::default()
+            .application_name(c"an engine")
+            .api_version(vk::API_VERSION_1_3);
+        let layers = [c"VK_LAYER_KHRONOS_validation".as_ptr()];
+        let extensions = [ash::ext::debug_utils::NAME.as_ptr()];
+        let checks = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+        let mut checks = vk::ValidationFeaturesEXT::default().enabled_validation_features(&checks);
+        let messenger_info = || {
+            vk::DebugUtilsMessengerCreateInfoEXT::default()
+                .message_severity(
+                    vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                        | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                )
+                .message_type(
+                    vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                        | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION,
+                )
+                .pfn_user_callback(Some(on_message))
+                .user_data(Arc::as_ptr(&messages) as *mut c_void)
+        };
+        // Chained to the instance's creation, it also hears creation and destruction.
+        let mut instance_messenger = messenger_info();
+        let mut info = vk::InstanceCreateInfo::default().application_info(&app);
+        if validation {
+            info = info
+                .enabled_layer_names(&layers)
+                .enabled_extension_names(&extensions)
+                .push_next(&mut checks)
+                .push_next(&mut instance_messenger);
+        }
+        // SAFETY: every pointer in info refers to locals that outlive the call.
+        let instance = unsafe { entry.create_instance(&info, None) }?;
+        let messenger = if validation {
+            let loader = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            // SAFETY: user_data points into `messages`, which the engine keeps.
+            let raw = unsafe { loader.create_debug_utils_messenger(&messenger_info(), None) }?;
+            Some((loader, raw))
+        } else {
+            None
+        };
+        // SAFETY: plain queries on the live instance.
+        let physical_devices = unsafe { instance.enumerate_physical_devices() }?;
+        let (physical_device, queue_family) = physical_devices
+            .iter()
+            .find_map(|&pd| {
+                // SAFETY: pd belongs to the instance.
+                let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+                let family = families
+                    .iter()
+                    .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))?;
+                Some((pd, family as u32))
+            })
+            .ok_or("no device with a graphics queue")?;
+        let priorities = [1.0];
+        let queues = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        let mut enabled = vk::PhysicalDeviceVulkan13Features::default()
+            .dynamic_rendering(features.dynamic_rendering)
+            .synchronization2(features.synchronization2);
+        let device_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queues)
+            .push_next(&mut enabled);
+        // SAFETY: the physical device is live; the features asked for are all optional.
+        let device = unsafe { instance.create_device(physical_device, &device_info, None) }?;
+        // SAFETY: queue 0 of the family was asked for.
+        let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        Ok(Engine {
+            entry,
+            instance,
+            messenger,
+            physical_device,
+            device,
+            queue_family,
+            queue,
+            features,
+            messages,
+        })
+    }
+
+    /// What relief borrows.
+    pub fn raw(&self) -> RawVulkan {
+        RawVulkan {
+            entry: self.entry.clone(),
+            instance: self.instance.clone(),
+            instance_api_version: vk::API_VERSION_1_3,
+            physical_device: self.physical_device,
+            device: self.device.clone(),
+            queue_family: self.queue_family,
+            queue: self.queue,
+            enabled_features: self.features,
+        }
+    }
+
+    /// A renderer on the engine's device with a ring of `FRAMES_IN_FLIGHT` slots.
+    pub fn renderer(&self) -> relief::Result<Renderer> {
+        // SAFETY: the handles are live and outlive the renderer (every caller drops it before
+        // the engine); the queue is used by one thread; record's command buffers are waited
+        // for before the renderer drops (`render_frames` waits for all of its frames).
+        unsafe { Renderer::from_raw(self.raw(), FRAMES_IN_FLIGHT) }
+    }
+
+    /// Destroys the device, the messenger and the instance, and returns every message the
+    /// validation layer gave, objects still alive on the device included.
+    pub fn destroy(self) -> Vec<String> {
+        // SAFETY: the engine's own objects; nothing is pending (every frame was waited for),
+        // and relief, which borrowed the device, was dropped first.
+        unsafe {
+            self.device.destroy_device(None);
+            if let Some((loader, messenger)) = &self.messenger {
+                loader.destroy_debug_utils_messenger(*messenger, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+        let messages = match self.messages.lock() {
+            Ok(messages) => messages.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        };
+        messages
+    }
+
+    fn memory_type(&self, bits: u32, flags: vk::MemoryPropertyFlags) -> AnyResult<u32> {
+        // SAFETY: a plain query.
+        let props = unsafe {
+            self.instance
+                .get_physical_device_memory_properties(self.physical_device)
+        };
+        (0..props.memory_type_count)
+            .find(|&i| {
+                bits & (1 << i) != 0
+                    && props.memory_types[i as usize]
+                        .property_flags
+                        .contains(flags)
+            })
+            .ok_or_else(|| format!("no memory type with {flags:?}").into())
+    }
+}
+
+/// One frame in flight of the engine: its target image, host-visible copy, command buffer
+/// and fence.
+struct EngineFrame {
+    image: vk::Image,
+    image_memory: vk::DeviceMemory,
+    view: vk::ImageView,
+    readback: vk::Buffer,
+    readback_memory: vk::DeviceMemory,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+    /// Which of the caller's frames was last submitted with it.
+    submitted: Option<usize>,
+}
+
+/// The engine's per-frame objects and the command pool their buffers come from.
+struct EngineFrames<'a> {
+    engine: &'a Engine,
+    pool: vk::CommandPool,
+    frames: Vec<EngineFrame>,
+}
+
+impl<'a> EngineFrames<'a> {
+    fn new(engine: &'a Engine) -> AnyResult<Self> {
+        let device = &engine.device;
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(engine.queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: the device is live.
+        let pool = unsafe { device.create_command_pool(&pool_info, None) }?;
+        let mut frames = EngineFrames {
+            engine,
+            pool,
+            frames: Vec::new(),
+        };
+        for _ in 0..FRAMES_IN_FLIGHT {
+            let frame = frames.make_frame()?;
+            frames.frames.push(frame);
+        }
+        Ok(frames)
+    }
+
+    fn make_frame(&self) -> AnyResult<EngineFrame> {
+        let engine = self.engine;
+        let device = &engine.device;
+        let image_info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(TARGET_FORMAT)
+            .extent(vk::Extent3D {
+                width: SIZE,
+                height: SIZE,
+                depth: 1,
+            })
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC);
+        let size = u64::from(SIZE * SIZE * 4);
+        let buffer_info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(vk::BufferUsageFlags::TRANSFER_DST);
+        // SAFETY: every call below is on the engine's live device with fully built infos;
+        // the objects are destroyed in `Drop for EngineFrames`.
+        unsafe {
+            let image = device.create_image(&image_info, None)?;
+            let needs = device.get_image_memory_requirements(image);
+            let image_memory = device.allocate_memory(
+                &vk::MemoryAllocateInfo::default()
+                    .allocation_size(needs.size)
+                    .memory_type_index(engine.memory_type(
+                        needs.memory_type_bits,
+                        vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                    )?),
+                None,
+            )?;
+            device.bind_image_memory(image, image_memory, 0)?;
+            let view = device.create_image_view(
+                &vk::ImageViewCreateInfo::default()
+                    .image(image)
+                    .view_type(vk::ImageViewType::TYPE_2D)
+                    .format(TARGET_FORMAT)
+                    .subresource_range(color_range()),
+                None,
+            )?;
+            let readback = device.create_buffer(&buffer_info, None)?;
+            let needs = device.get_buffer_memory_requirements(readback);
+            let readback_memory = device.allocate_memory(
+                &vk::MemoryAllocateInfo::default()
+                    .allocation_size(needs.size)
+                    .memory_type_index(engine.memory_type(
+                        needs.memory_type_bits,
+                        vk::MemoryPropertyFlags::HOST_VISIBLE
+                            | vk::MemoryPropertyFlags::HOST_COHERENT,
+                    )?),
+                None,
+            )?;
+            device.bind_buffer_memory(readback, readback_memory, 0)?;
+            let cmd = device.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(self.pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )?[0];
+            let fence = device.create_fence(&vk::FenceCreateInfo::default(), None)?;
+            Ok(EngineFrame {
+                image,
+                image_memory,
+                view,
+                readback,
+                readback_memory,
+                cmd,
+                fence,
+                submitted: None,
+            })
+        }
+    }
+
+    /// Waits for the frame's last submission and returns which frame it was and its image.
+    fn finish(&mut self, slot: usize) -> AnyResult<Option<(usize, RgbaImage)>> {
+        let device = &self.engine.device;
+        let frame = &mut self.frames[slot];
+        let Some(index) = frame.submitted.take() else {
+            return Ok(None);
+        };
+        let size = u64::from(SIZE * SIZE * 4);
+        // SAFETY: the fence was submitted; once it signals the copy is done and visible to
+        // the host (the command buffer ends with a HOST barrier), so the mapping can be read.
+        let bytes = unsafe {
+            device.wait_for_fences(&[frame.fence], true, 10_000_000_000)?;
+            device.reset_fences(&[frame.fence])?;
+            let mapped =
+                device.map_memory(frame.readback_memory, 0, size, vk::MemoryMapFlags::empty())?;
+            let bytes = std::slice::from_raw_parts(mapped as *const u8, size as usize).to_vec();
+            device.unmap_memory(frame.readback_memory);
+            bytes
+        };
+        let image = RgbaImage::from_raw(SIZE, SIZE, bytes).ok_or("readback of the wrong size")?;
+        Ok(Some((index, image)))
+    }
+}
+
+impl Drop for EngineFrames<'_> {
+    fn drop(&mut self) {
+        let device = &self.engine.device;
+        // SAFETY: every frame is waited for before the frames drop (or was never submitted);
+        // waiting again costs nothing.
+        unsafe {
+            let _ = device.queue_wait_idle(self.engine.queue);
+            for frame in self.frames.drain(..) {
+                device.destroy_fence(frame.fence, None);
+                device.destroy_buffer(frame.readback, None);
+                device.free_memory(frame.readback_memory, None);
+                device.destroy_image_view(frame.view, None);
+                device.destroy_image(frame.image, None);
+                device.free_memory(frame.image_memory, None);
+            }
+            device.destroy_command_pool(self.pool, None);
+        }
+    }
+}
+
+fn color_range() -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        aspect_mask: vk::ImageAspectFlags::COLOR,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    }
+}
+
+/// Records one engine frame: its own barrier into the layout relief's contract asks for,
+/// relief's pass, its own barrier out of it, and the copy back to the host.
+///
+/// # Safety
+/// The frame's last submission has finished; `renderer` is on the engine's device.
+unsafe fn record_engine_frame(
+    device: &ash::Device,
+    renderer: &mut Renderer,
+    frame: &EngineFrame,
+    ring_slot: usize,
+    desc: &FrameDesc,
+) -> AnyResult<()> {
+    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    let image_barrier = |old, new, src_stage, src_access, dst_stage, dst_access| {
+        vk::ImageMemoryBarrier2::default()
+            .image(frame.image)
+            .subresource_range(color_range())
+            .old_layout(old)
+            .new_layout(new)
+            .src_stage_mask(src_stage)
+            .src_access_mask(src_access)
+            .dst_stage_mask(dst_stage)
+            .dst_access_mask(dst_access)
+    };
+    // SAFETY: the caller's promise (the buffer is not pending); all objects are live.
+    unsafe {
+        device.begin_command_buffer(
+            frame.cmd,
+            &vk::CommandBufferBeginInfo::default()
+                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+        )?;
+        // Before relief: COLOR_ATTACHMENT_OPTIMAL, ready for COLOR_ATTACHMENT_OUTPUT writes.
+        // The last frame on this image copied from it (write after read).
+        let before = [image_barrier(
+            L::UNDEFINED,
+            L::COLOR_ATTACHMENT_OPTIMAL,
+            S::COPY,
+            A::NONE,
+            S::COLOR_ATTACHMENT_OUTPUT,
+            A::COLOR_ATTACHMENT_WRITE,
+        )];
+        device.cmd_pipeline_barrier2(
+            frame.cmd,
+            &vk::DependencyInfo::default().image_memory_barriers(&before),
+        );
+        renderer.begin_frame(ring_slot)?;
+        renderer.record(
+            desc,
+            frame.cmd,
+            &ExternalTarget {
+                color: frame.view,
+                color_format: TARGET_FORMAT,
+                samples: 1,
+                resolve: None,
+                depth: None,
+                load: TargetLoad::Clear,
+            },
+        )?;
+        // After relief: written in COLOR_ATTACHMENT_OUTPUT, still COLOR_ATTACHMENT_OPTIMAL.
+        let after = [image_barrier(
+            L::COLOR_ATTACHMENT_OPTIMAL,
+            L::TRANSFER_SRC_OPTIMAL,
+            S::COLOR_ATTACHMENT_OUTPUT,
+            A::COLOR_ATTACHMENT_WRITE,
+            S::COPY,
+            A::TRANSFER_READ,
+        )];
+        device.cmd_pipeline_barrier2(
+            frame.cmd,
+            &vk::DependencyInfo::default().image_memory_barriers(&after),
+        );
+        let region = vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_extent(vk::Extent3D {
+                width: SIZE,
+                height: SIZE,
+                depth: 1,
+            });
+        device.cmd_copy_image_to_buffer(
+            frame.cmd,
+            frame.image,
+            L::TRANSFER_SRC_OPTIMAL,
+            frame.readback,
+            &[region],
+        );
+        let to_host = [vk::BufferMemoryBarrier2::default()
+            .buffer(frame.readback)
+            .size(vk::WHOLE_SIZE)
+            .src_stage_mask(S::COPY)
+            .src_access_mask(A::TRANSFER_WRITE)
+            .dst_stage_mask(S::HOST)
+            .dst_access_mask(A::HOST_READ)];
+        device.cmd_pipeline_barrier2(
+            frame.cmd,
+            &vk::DependencyInfo::default().buffer_memory_barriers(&to_host),
+        );
+        device.end_command_buffer(frame.cmd)?;
+    }
+    Ok(())
+}
+
+/// Renders every frame through relief's `record` with `FRAMES_IN_FLIGHT` frames in flight on
+/// the engine's side, and returns the images in order. Every frame is waited for on return,
+/// on success or failure.
+pub fn render_frames(
+    engine: &Engine,
+    renderer: &mut Renderer,
+    descs: &[FrameDesc],
+) -> AnyResult<Vec<RgbaImage>> {
+    let device = &engine.device;
+    let mut frames = EngineFrames::new(engine)?;
+    let mut images: Vec<Option<RgbaImage>> = vec![None; descs.len()];
+    let mut finish = |frames: &mut EngineFrames, slot: usize| -> AnyResult<()> {
+        if let Some((index, image)) = frames.finish(slot)? {
+            images[index] = Some(image);
+        }
+        Ok(())
+    };
+    for (index, desc) in descs.iter().enumerate() {
+        let slot = index % FRAMES_IN_FLIGHT;
+        // The engine's frame loop: wait for this slot's last frame before reusing anything
+        // of it, relief's ring slot of the same index included.
+        finish(&mut frames, slot)?;
+        let frame = &frames.frames[slot];
+        // SAFETY: the slot's last submission finished above; the renderer is on this device.
+        unsafe { record_engine_frame(device, renderer, frame, slot, desc) }?;
+        let cmds = [frame.cmd];
+        let submit = vk::SubmitInfo::default().command_buffers(&cmds);
+        // SAFETY: the engine's queue, used by this thread only; the buffer is recorded.
+        unsafe { device.queue_submit(engine.queue, &[submit], frame.fence) }?;
+        frames.frames[slot].submitted = Some(index);
+    }
+    for slot in 0..FRAMES_IN_FLIGHT {
+        finish(&mut frames, slot)?;
+    }
+    images
+        .into_iter()
+        .enumerate()
+        .map(|(i, image)| image.ok_or_else(|| format!("frame {i} was never read").into()))
+        .collect()
+}
+
+/// The default scene uploaded to `renderer`, and `count` frames of it: two draws (the cube
+/// and a smaller copy beside it) seen from cameras turning around them.
+pub fn orbit_frames(
+    renderer: &mut Renderer,
+    count: usize,
+    draws: usize,
+) -> AnyResult<Vec<FrameDesc>> {
+    let scene = relief::default_scene()?;
+    let materials = scene
+        .materials
+        .iter()
+        .map(|m| m.prepare())
+        .collect::<relief::Result<Vec<_>>>()?;
+    let prepared: Vec<_> = materials.iter().collect();
+    let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &prepared)?;
+    let cube = scene.draws(meshes[0], &materials);
+    let mut base = FrameDesc::framing(&scene.mesh, SIZE, SIZE);
+    base.draws = (0..draws)
+        .flat_map(|i| {
+            // The first draw is the cube where it was modelled; the others smaller copies on
+            // a ring around it.
+            let model = match i {
+                0 => DMat4::IDENTITY,
+                _ => {
+                    let angle = i as f64 * 2.399;
+                    let offset = DVec3::new(angle.cos(), 0.3 * (i % 7) as f64 - 0.9, angle.sin());
+                    DMat4::from_translation(offset * 1.6) * DMat4::from_scale(DVec3::splat(0.3))
+                }
+            };
+            cube.iter().map(move |draw| Draw {
+                model,
+                ..draw.clone()
+            })
+        })
+        .collect();
+    Ok((0..count)
+        .map(|i| {
+            let mut frame = base.clone();
+            let offset = frame.camera.eye - frame.camera.target;
+            frame.camera.eye = frame.camera.target + Quat::from_rotation_y(i as f32 * 0.4) * offset;
+            frame.camera.far *= 2.0;
+            frame
+        })
+        .collect())
+}
+
+fn median_ms(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    samples[samples.len() / 2]
+}
+
+/// CPU time of `record` (begin_frame + record into an engine command buffer) and of the
+/// owned path's `submit`, for 1 and 1,000 draws, median of 200 after 20.
+fn bench(engine: &Engine) -> AnyResult<()> {
+    let device = &engine.device;
+    let frames = EngineFrames::new(engine)?;
+    let frame = &frames.frames[0];
+    let mut borrowed = engine.renderer()?;
+    let mut owned = Renderer::new(&relief::RendererDesc::default())?;
+    println!("draws\trecord_ms\towned_submit_ms\tdevice");
+    for draws in [1, 1000] {
+        let borrowed_frame = orbit_frames(&mut borrowed, 1, draws)?.remove(0);
+        let owned_frame = orbit_frames(&mut owned, 1, draws)?.remove(0);
+        let (mut record_ms, mut submit_ms) = (Vec::new(), Vec::new());
+        for run in 0..220 {
+            // SAFETY: the buffer is never submitted; reset between recordings.
+            let took = unsafe {
+                device.reset_command_buffer(frame.cmd, vk::CommandBufferResetFlags::empty())?;
+                device.begin_command_buffer(frame.cmd, &vk::CommandBufferBeginInfo::default())?;
+                let start = Instant::now();
+                borrowed.begin_frame(0)?;
+                borrowed.record(
+                    &borrowed_frame,
+                    frame.cmd,
+                    &ExternalTarget {
+                        color: frame.view,
+                        color_format: TARGET_FORMAT,
+                        samples: 1,
+                        resolve: None,
+                        depth: None,
+                        load: TargetLoad::Clear,
+                    },
+                )?;
+                let took = start.elapsed();
+                device.end_command_buffer(frame.cmd)?;
+                took
+            };
+            // The owned path: wait for the frame first, so only the submit call is timed.
+            let start = Instant::now();
+            let pending = owned.submit(&owned_frame)?;
+            let submitted = start.elapsed();
+            owned.wait(pending)?;
+            if run >= 20 {
+                record_ms.push(took.as_secs_f64() * 1e3);
+                submit_ms.push(submitted.as_secs_f64() * 1e3);
+            }
+        }
+        println!(
+            "{}\t{:.4}\t{:.4}\t{}",
+            borrowed_frame.draws.len(),
+            median_ms(record_ms),
+            median_ms(submit_ms),
+            owned.device_info().name
+        );
+    }
+    Ok(())
+}
+
+fn main() -> AnyResult<()> {
+    let features = EnabledFeatures {
+        dynamic_rendering: true,
+        synchronization2: true,
+    };
+    let validation = std::env::var_os("RELIEF_EXAMPLE_VALIDATION").is_some();
+    let engine = Engine::new(validation, features)?;
+    let outcome = if std::env::args().any(|a| a == "--bench") {
+        bench(&engine)
+    } else {
+        engine
+            .renderer()
+            .map_err(Into::into)
+            .and_then(|mut renderer| {
+                let descs = orbit_frames(&mut renderer, 4, 2)?;
+                let images = render_frames(&engine, &mut renderer, &descs)?;
+                for (i, image) in images.iter().enumerate() {
+                    image.save(format!("interop-{i}.png"))?;
+                }
+                println!("wrote interop-0.png … interop-{}.png", images.len() - 1);
+                Ok(())
+            })
+    };
+    for message in engine.destroy() {
+        eprintln!("validation: {message}");
+    }
+    outcome
+}

@@ -1,0 +1,306 @@
+//! Recording into an engine's command buffer ([`Renderer::record`]): the frame's draws go
+//! into a command buffer and image the engine owns and submits. Per-frame data lives in a
+//! ring of buffers whose slot the engine chooses ([`Renderer::begin_frame`]), so frames in
+//! flight on the engine's side never see their buffers overwritten. No readback, fence or
+//! queue submission here.
+
+use ash::vk;
+
+use super::{slot::FrameBuffers, srgb_to_linear, uniforms::FrameUniforms, FrameDesc, Renderer};
+use crate::{
+    error::{Error, Result},
+    gpu::{
+        command::barrier,
+        context::Context,
+        frame::{self, Attachments, ColorAttachment, DepthAttachment, DrawState, TargetKey},
+        image::Image,
+        pipeline::MeshPipeline,
+    },
+};
+
+/// What the rendering does with the target's contents first.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TargetLoad {
+    /// Clear the colour to the frame's background and the engine's depth to 1.0: the same
+    /// image as [`Renderer::render`].
+    #[default]
+    Clear,
+    /// Draw over what the colour (and the engine's depth) already hold.
+    Load,
+}
+
+/// A depth image the engine owns, for relief's draws to test against and write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExternalDepth {
+    /// A view of the depth aspect of a 2D image made with `DEPTH_STENCIL_ATTACHMENT` usage.
+    pub view: vk::ImageView,
+    /// A depth-only format: `D32_SFLOAT`, `X8_D24_UNORM_PACK32` or `D16_UNORM`.
+    pub format: vk::Format,
+}
+
+/// The image (views) an engine has relief render into. See [`Renderer::record`] for the
+/// layouts and accesses they must be in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExternalTarget {
+    /// A view of a 2D image at least the frame's size, made with `COLOR_ATTACHMENT` usage.
+    pub color: vk::ImageView,
+    /// Its format. An `_SRGB` format stores what [`Renderer::render`] returns (relief's
+    /// shaders write linear light); the device must support it as a colour attachment.
+    pub color_format: vk::Format,
+    /// Samples per pixel of `color` (and of the depth image): 1, 2, 4 or 8 as the device allows.
+    pub samples: u32,
+    /// With `samples` > 1: a single-sample view of the same format and size that the samples
+    /// are averaged into at the end of rendering. `None` leaves them in `color` only.
+    pub resolve: Option<vk::ImageView>,
+    /// The engine's depth image; `None` has relief use a depth image of its own, cleared
+    /// each frame.
+    pub depth: Option<ExternalDepth>,
+    pub load: TargetLoad,
+}
+
+/// What one ring slot holds: the frame's buffers, and the depth image used when the engine
+/// gives none (made for the size, samples and format last asked for).
+struct RingSlot {
+    buffers: FrameBuffers,
+    depth: Option<(TargetKey, vk::Format, Image)>,
+}
+
+/// The ring `record` writes, one slot per engine frame index, each made on first use.
+#[derive(Default)]
+pub(super) struct Ring {
+    slots: Vec<Option<RingSlot>>,
+    /// The slot `begin_frame` chose, and whether a frame was recorded into it since.
+    current: Option<(usize, bool)>,
+}
+
+impl Ring {
+    pub fn new(size: usize) -> Self {
+        Ring {
+            slots: (0..size).map(|_| None).collect(),
+            current: None,
+        }
+    }
+
+    /// # Safety
+    /// No command buffer recorded with a slot may be pending.
+    pub unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        for slot in self.slots.into_iter().flatten() {
+            // SAFETY: the caller's promise.
+            unsafe {
+                slot.buffers.destroy(context, pipeline);
+                if let Some((_, _, depth)) = slot.depth {
+                    depth.destroy(context);
+                }
+            }
+        }
+    }
+}
+
+impl Renderer {
+    /// Chooses the ring slot the next [`Renderer::record`] writes its frame's uniforms and
+    /// per-draw records into: the engine's frame index, `0..frames_in_flight`. One frame is
+    /// recorded per `begin_frame`.
+    ///
+    /// # Safety
+    /// Every command buffer that an earlier `record` with this `index` wrote into has
+    /// finished executing (the engine waited for that frame's fence), or was never submitted.
+    ///
+    /// # Errors
+    /// An index outside the ring, a renderer lost earlier, or a failed allocation of the
+    /// slot's buffers (made the first time an index is used).
+    pub unsafe fn begin_frame(&mut self, index: usize) -> Result<()> {
+        self.check_usable()?;
+        let size = self.ring.slots.len();
+        let Some(entry) = self.ring.slots.get_mut(index) else {
+            return Err(Error::InvalidInput(format!(
+                "frame index {index}: the ring has {size} slots (frames_in_flight); use 0..{size}"
+            )));
+        };
+        if entry.is_none() {
+            let name = format!("record ring slot {index}");
+            let buffers = FrameBuffers::create(&mut self.context, &self.pipeline, &name)?;
+            *entry = Some(RingSlot {
+                buffers,
+                depth: None,
+            });
+        }
+        self.ring.current = Some((index, false));
+        Ok(())
+    }
+
+    /// Records the frame's draws into the engine's command buffer, rendering into the
+    /// engine's image: one dynamic-rendering scope that clears (or loads) the target, draws
+    /// and, with a resolve view, resolves. The frame's data goes into the ring slot chosen
+    /// by [`Renderer::begin_frame`]. Nothing is submitted, waited for or read back.
+    ///
+    /// The synchronisation contract (relief records no barrier on the engine's images):
+    ///
+    /// | image | when | layout | stage | access |
+    /// |---|---|---|---|---|
+    /// | colour, resolve | before | `COLOR_ATTACHMENT_OPTIMAL` | `COLOR_ATTACHMENT_OUTPUT` | earlier writes made available and visible to `COLOR_ATTACHMENT_WRITE` (and `_READ` with [`TargetLoad::Load`]) |
+    /// | colour, resolve | after | `COLOR_ATTACHMENT_OPTIMAL` | written in `COLOR_ATTACHMENT_OUTPUT` | `COLOR_ATTACHMENT_WRITE`: the engine's next barrier has these as its source scope |
+    /// | engine's depth | before | `DEPTH_ATTACHMENT_OPTIMAL` | `EARLY_FRAGMENT_TESTS \| LATE_FRAGMENT_TESTS` | visible to `DEPTH_STENCIL_ATTACHMENT_READ \| _WRITE` |
+    /// | engine's depth | after | `DEPTH_ATTACHMENT_OPTIMAL` | written in `EARLY_ \| LATE_FRAGMENT_TESTS` | `DEPTH_STENCIL_ATTACHMENT_WRITE` |
+    ///
+    /// relief's own depth image (when `target.depth` is `None`) gets its barrier inside the
+    /// recording. The host writes to the ring slot happen before `record` returns, so the
+    /// engine's `vkQueueSubmit` makes them visible to the device.
+    ///
+    /// # Safety
+    /// - `cmd` is a primary command buffer of the renderer's device in the recording state,
+    ///   outside any render pass or rendering scope; it is submitted, if at all, to a queue
+    ///   of the renderer's queue family, and finished before the ring slot is begun again,
+    ///   before a mesh or material it draws is destroyed and before the renderer drops;
+    /// - the target's views belong to the device, are of 2D images at least
+    ///   `frame.width` × `frame.height` with the usages, format and samples
+    ///   [`ExternalTarget`] names, and are in the states the table gives; they stay alive
+    ///   until `cmd` has finished.
+    ///
+    /// # Errors
+    /// No `begin_frame` since the last `record`, anything [`Renderer::submit`] refuses, a
+    /// colour or depth format the device cannot attach, a resolve view on a single-sample
+    /// target, a null view, or a failed pipeline or buffer creation.
+    pub unsafe fn record(
+        &mut self,
+        frame: &FrameDesc,
+        cmd: vk::CommandBuffer,
+        target: &ExternalTarget,
+    ) -> Result<()> {
+        self.check_usable()?;
+        let index = match self.ring.current {
+            Some((index, false)) => index,
+            Some((index, true)) => {
+                return Err(Error::InvalidInput(format!(
+                    "a frame was already recorded into ring slot {index}; call begin_frame \
+                     for the next one"
+                )))
+            }
+            None => {
+                return Err(Error::InvalidInput(
+                    "record before any begin_frame: choose a ring slot first".into(),
+                ))
+            }
+        };
+        let samples = self.validate_frame(frame)?;
+        let depth_format = self.check_target(target)?;
+        let pipeline =
+            self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
+        let (records, calls) = self.draw_calls(frame)?;
+        let key = TargetKey {
+            width: frame.width,
+            height: frame.height,
+            samples,
+            aux: false,
+        };
+        let slot = self.ring.slots[index]
+            .as_mut()
+            .ok_or_else(|| Error::Internal("a begun ring slot was never made".into()))?;
+        slot.buffers
+            .reserve_draws(&mut self.context, records.len())?;
+        slot.buffers.write(&FrameUniforms::new(frame), &records)?;
+        let own_depth = match target.depth {
+            Some(_) => None,
+            None => {
+                let current = slot
+                    .depth
+                    .as_ref()
+                    .is_some_and(|(k, f, _)| *k == key && *f == depth_format);
+                if !current {
+                    if let Some((_, _, old)) = slot.depth.take() {
+                        // SAFETY: begin_frame's promise: no command buffer of this slot is
+                        // pending.
+                        unsafe { old.destroy(&mut self.context) };
+                    }
+                    let image = frame::create_depth_image(&mut self.context, &key, depth_format)?;
+                    slot.depth = Some((key, depth_format, image));
+                }
+                slot.depth.as_ref().map(|(_, _, image)| image)
+            }
+        };
+        let device = &self.context.device;
+        if let Some(depth) = own_depth {
+            barrier(device, cmd, &[frame::depth_to_attachment(depth)], &[]);
+        }
+        let clear = [srgb_to_linear(frame.background)];
+        let clearing = target.load == TargetLoad::Clear;
+        let colors = [ColorAttachment {
+            view: target.color,
+            resolve: target.resolve,
+        }];
+        let attachments = Attachments {
+            extent: vk::Extent2D {
+                width: frame.width,
+                height: frame.height,
+            },
+            colors: &colors,
+            clear_colors: clearing.then_some(&clear[..]),
+            store_multisampled: true,
+            depth: match (target.depth, own_depth) {
+                (Some(external), _) => DepthAttachment {
+                    view: external.view,
+                    clear: clearing,
+                    store: true,
+                },
+                (None, Some(own)) => DepthAttachment {
+                    view: own.view,
+                    clear: true,
+                    store: false,
+                },
+                (None, None) => return Err(Error::Internal("no depth attachment".into())),
+            },
+        };
+        let draw = DrawState {
+            pipeline,
+            layout: self.pipeline.layout,
+            frame_set: slot.buffers.frame_set,
+            draws: &calls,
+        };
+        frame::record_rendering(device, cmd, &attachments, &draw);
+        self.ring.current = Some((index, true));
+        Ok(())
+    }
+
+    /// Checks an engine's target against the device; returns the depth format to draw with.
+    fn check_target(&self, target: &ExternalTarget) -> Result<vk::Format> {
+        use vk::FormatFeatureFlags as F;
+        let name = &self.context.info.name;
+        if target.color == vk::ImageView::null()
+            || target.resolve == Some(vk::ImageView::null())
+            || target
+                .depth
+                .is_some_and(|d| d.view == vk::ImageView::null())
+        {
+            return Err(Error::InvalidInput(
+                "the external target has a null image view".into(),
+            ));
+        }
+        let attachable = |format: vk::Format, feature: F| {
+            self.context.optimal_features(format).contains(feature)
+        };
+        if !attachable(target.color_format, F::COLOR_ATTACHMENT) {
+            return Err(Error::Unsupported(format!(
+                "{name} cannot render to {:?} as a colour attachment",
+                target.color_format
+            )));
+        }
+        if target.resolve.is_some() && target.samples == 1 {
+            return Err(Error::InvalidInput(
+                "a resolve view on a single-sample target: resolving needs samples > 1".into(),
+            ));
+        }
+        let Some(depth) = target.depth else {
+            return Ok(self.depth_format);
+        };
+        if !frame::DEPTH_FORMATS.contains(&depth.format)
+            || !attachable(depth.format, F::DEPTH_STENCIL_ATTACHMENT)
+        {
+            return Err(Error::Unsupported(format!(
+                "depth format {:?}: relief draws into a depth-only format {name} can attach \
+                 ({:?})",
+                depth.format,
+                frame::DEPTH_FORMATS
+            )));
+        }
+        Ok(depth.format)
+    }
+}

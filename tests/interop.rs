@@ -1,0 +1,143 @@
+//! Engine interop: relief on a borrowed device, recording into the engine's command buffers.
+//! The engine is `examples/engine_interop.rs`, compiled in here: its instance runs the
+//! validation layer with synchronisation validation, and its messages (objects left alive
+//! when it destroys its device included) fail the tests.
+
+mod common;
+
+#[path = "../examples/engine_interop.rs"]
+#[allow(dead_code)] // the example's `main` and benchmark
+mod engine_interop;
+
+use engine_interop::{orbit_frames, render_frames, Engine};
+use relief::{ash::vk, EnabledFeatures, Error, ExternalTarget, TargetLoad};
+
+const ALL_FEATURES: EnabledFeatures = EnabledFeatures {
+    dynamic_rendering: true,
+    synchronization2: true,
+};
+
+fn engine(features: EnabledFeatures) -> Engine {
+    Engine::new(true, features).unwrap_or_else(|e| panic!("the engine's device: {e}"))
+}
+
+fn assert_clean(what: &str, messages: Vec<String>) {
+    assert!(
+        messages.is_empty(),
+        "{what}: validation messages:\n{}",
+        messages.join("\n")
+    );
+}
+
+#[test]
+fn recorded_frames_equal_owned_renders_and_leave_the_device_clean() {
+    let engine = engine(ALL_FEATURES);
+    let mut borrowed = engine
+        .renderer()
+        .expect("a renderer on the engine's device");
+    let descs = orbit_frames(&mut borrowed, 5, 3).expect("scene");
+    assert_eq!(descs[0].draws.len(), 3, "a frame of several draws");
+    let recorded = render_frames(&engine, &mut borrowed, &descs).expect("recorded frames");
+    // The owned path still works on a borrowed device (relief's own slots, the engine's queue).
+    let rendered_on_borrowed = borrowed
+        .render(&descs[1])
+        .expect("owned path, borrowed device");
+    let log = borrowed.validation_log();
+    drop(borrowed);
+    assert_clean(
+        "relief's log (allocations alive at teardown)",
+        log.messages(),
+    );
+
+    let mut owned = common::renderer();
+    let owned_descs = orbit_frames(&mut owned, 5, 3).expect("scene");
+    for (i, (image, desc)) in recorded.iter().zip(&owned_descs).enumerate() {
+        let expected = owned.render(desc).expect("owned render");
+        assert!(
+            image.as_raw() == expected.as_raw(),
+            "frame {i}: the engine's image differs from Renderer::render"
+        );
+    }
+    assert!(rendered_on_borrowed.as_raw() == recorded[1].as_raw());
+    common::finish(owned);
+    // The frames are not all one picture (the camera turns) nor background only.
+    assert_ne!(recorded[0].as_raw(), recorded[1].as_raw());
+    let background = recorded[0].get_pixel(0, 0);
+    assert!(recorded[0].pixels().filter(|p| *p != background).count() > 1000);
+
+    // After relief dropped, the device is the engine's again: a second renderer on it draws
+    // the same, and destroying the device finds no object relief left behind.
+    let mut again = engine.renderer().expect("a second renderer");
+    let descs = orbit_frames(&mut again, 1, 3).expect("scene");
+    let image = render_frames(&engine, &mut again, &descs).expect("frame");
+    assert!(image[0].as_raw() == recorded[0].as_raw());
+    drop(again);
+    assert_clean("the engine", engine.destroy());
+}
+
+#[test]
+fn a_borrowed_device_without_a_feature_is_refused_clearly() {
+    for (features, missing) in [
+        (
+            EnabledFeatures {
+                synchronization2: false,
+                ..ALL_FEATURES
+            },
+            "synchronization2",
+        ),
+        (
+            EnabledFeatures {
+                dynamic_rendering: false,
+                ..ALL_FEATURES
+            },
+            "dynamicRendering",
+        ),
+    ] {
+        let engine = engine(features);
+        match engine.renderer() {
+            Err(Error::Unsupported(message)) => {
+                assert!(message.contains(&format!("without {missing}")), "{message}")
+            }
+            Err(e) => panic!("the wrong error: {e}"),
+            Ok(_) => panic!("a device without {missing} was accepted"),
+        }
+        assert_clean("the engine", engine.destroy());
+    }
+}
+
+#[test]
+fn record_needs_a_begun_ring_slot_for_each_frame() {
+    let engine = engine(ALL_FEATURES);
+    let mut renderer = engine.renderer().expect("renderer");
+    let descs = orbit_frames(&mut renderer, 1, 1).expect("scene");
+    let target = ExternalTarget {
+        color: vk::ImageView::null(),
+        color_format: vk::Format::R8G8B8A8_SRGB,
+        samples: 1,
+        resolve: None,
+        depth: None,
+        load: TargetLoad::Clear,
+    };
+    // SAFETY: every call below fails its checks before anything is recorded into the
+    // (null) command buffer; no command buffer is ever submitted.
+    unsafe {
+        let refused = renderer.record(&descs[0], vk::CommandBuffer::null(), &target);
+        assert!(
+            matches!(&refused, Err(Error::InvalidInput(m)) if m.contains("begin_frame")),
+            "{refused:?}"
+        );
+        let outside = renderer.begin_frame(engine_interop::FRAMES_IN_FLIGHT);
+        assert!(
+            matches!(&outside, Err(Error::InvalidInput(m)) if m.contains("ring has 2 slots")),
+            "{outside:?}"
+        );
+        renderer.begin_frame(0).expect("slot 0");
+        let null_view = renderer.record(&descs[0], vk::CommandBuffer::null(), &target);
+        assert!(
+            matches!(&null_view, Err(Error::InvalidInput(m)) if m.contains("null image view")),
+            "{null_view:?}"
+        );
+    }
+    drop(renderer);
+    assert_clean("the engine", engine.destroy());
+}
