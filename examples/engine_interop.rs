@@ -21,7 +21,8 @@ use relief::{
     ash::{self, vk},
     glam::{DMat4, DVec3, Quat},
     image::RgbaImage,
-    Draw, EnabledFeatures, ExternalTarget, FrameDesc, RawVulkan, Renderer, TargetLoad,
+    Draw, EnabledFeatures, ExternalDepth, ExternalTarget, FrameDesc, RawVulkan, Renderer,
+    TargetLoad,
 };
 
 pub type AnyResult<T> = Result<T, Box<dyn Error>>;
@@ -214,12 +215,40 @@ impl Engine {
     }
 }
 
-/// One frame in flight of the engine: its target image, host-visible copy, command buffer
+/// What the engine's target is: relief's default (one sample, relief's own depth), or a
+/// multisampled colour resolved into the image read back, with the engine's own depth.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TargetOptions {
+    pub samples: u32,
+    pub engine_depth: bool,
+}
+
+impl Default for TargetOptions {
+    fn default() -> Self {
+        TargetOptions {
+            samples: 1,
+            engine_depth: false,
+        }
+    }
+}
+
+/// The engine's depth format (lavapipe and every desktop driver attach it).
+const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
+
+/// An image of the engine's with its memory and view.
+struct EngineImage {
+    image: vk::Image,
+    memory: vk::DeviceMemory,
+    view: vk::ImageView,
+}
+
+/// One frame in flight of the engine: its target images, host-visible copy, command buffer
 /// and fence.
 struct EngineFrame {
-    image: vk::Image,
-    image_memory: vk::DeviceMemory,
-    view: vk::ImageView,
+    /// Single-sample: what is read back (the resolve target when multisampled).
+    color: EngineImage,
+    multisampled: Option<EngineImage>,
+    depth: Option<EngineImage>,
     readback: vk::Buffer,
     readback_memory: vk::DeviceMemory,
     cmd: vk::CommandBuffer,
@@ -231,12 +260,13 @@ struct EngineFrame {
 /// The engine's per-frame objects and the command pool their buffers come from.
 struct EngineFrames<'a> {
     engine: &'a Engine,
+    options: TargetOptions,
     pool: vk::CommandPool,
     frames: Vec<EngineFrame>,
 }
 
 impl<'a> EngineFrames<'a> {
-    fn new(engine: &'a Engine) -> AnyResult<Self> {
+    fn new(engine: &'a Engine, options: TargetOptions) -> AnyResult<Self> {
         let device = &engine.device;
         let pool_info = vk::CommandPoolCreateInfo::default()
             .queue_family_index(engine.queue_family)
@@ -245,6 +275,7 @@ impl<'a> EngineFrames<'a> {
         let pool = unsafe { device.create_command_pool(&pool_info, None) }?;
         let mut frames = EngineFrames {
             engine,
+            options,
             pool,
             frames: Vec::new(),
         };
@@ -255,12 +286,16 @@ impl<'a> EngineFrames<'a> {
         Ok(frames)
     }
 
-    fn make_frame(&self) -> AnyResult<EngineFrame> {
-        let engine = self.engine;
-        let device = &engine.device;
+    fn make_image(
+        &self,
+        format: vk::Format,
+        usage: vk::ImageUsageFlags,
+        samples: u32,
+    ) -> AnyResult<EngineImage> {
+        let device = &self.engine.device;
         let image_info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
-            .format(TARGET_FORMAT)
+            .format(format)
             .extent(vk::Extent3D {
                 width: SIZE,
                 height: SIZE,
@@ -268,36 +303,68 @@ impl<'a> EngineFrames<'a> {
             })
             .mip_levels(1)
             .array_layers(1)
-            .samples(vk::SampleCountFlags::TYPE_1)
+            .samples(vk::SampleCountFlags::from_raw(samples))
             .tiling(vk::ImageTiling::OPTIMAL)
-            .usage(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC);
-        let size = u64::from(SIZE * SIZE * 4);
-        let buffer_info = vk::BufferCreateInfo::default()
-            .size(size)
-            .usage(vk::BufferUsageFlags::TRANSFER_DST);
-        // SAFETY: every call below is on the engine's live device with fully built infos;
-        // the objects are destroyed in `Drop for EngineFrames`.
+            .usage(usage);
+        let aspect = match format {
+            DEPTH_FORMAT => vk::ImageAspectFlags::DEPTH,
+            _ => vk::ImageAspectFlags::COLOR,
+        };
+        // SAFETY: calls on the engine's live device with fully built infos; the objects are
+        // destroyed in `Drop for EngineFrames`.
         unsafe {
             let image = device.create_image(&image_info, None)?;
             let needs = device.get_image_memory_requirements(image);
-            let image_memory = device.allocate_memory(
+            let memory = device.allocate_memory(
                 &vk::MemoryAllocateInfo::default()
                     .allocation_size(needs.size)
-                    .memory_type_index(engine.memory_type(
+                    .memory_type_index(self.engine.memory_type(
                         needs.memory_type_bits,
                         vk::MemoryPropertyFlags::DEVICE_LOCAL,
                     )?),
                 None,
             )?;
-            device.bind_image_memory(image, image_memory, 0)?;
+            device.bind_image_memory(image, memory, 0)?;
             let view = device.create_image_view(
                 &vk::ImageViewCreateInfo::default()
                     .image(image)
                     .view_type(vk::ImageViewType::TYPE_2D)
-                    .format(TARGET_FORMAT)
-                    .subresource_range(color_range()),
+                    .format(format)
+                    .subresource_range(range(aspect)),
                 None,
             )?;
+            Ok(EngineImage {
+                image,
+                memory,
+                view,
+            })
+        }
+    }
+
+    fn make_frame(&self) -> AnyResult<EngineFrame> {
+        let engine = self.engine;
+        let device = &engine.device;
+        let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT;
+        let color = self.make_image(TARGET_FORMAT, usage | vk::ImageUsageFlags::TRANSFER_SRC, 1)?;
+        let samples = self.options.samples;
+        let multisampled = match samples {
+            1 => None,
+            _ => Some(self.make_image(TARGET_FORMAT, usage, samples)?),
+        };
+        let depth = match self.options.engine_depth {
+            true => Some(self.make_image(
+                DEPTH_FORMAT,
+                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+                samples,
+            )?),
+            false => None,
+        };
+        let size = u64::from(SIZE * SIZE * 4);
+        let buffer_info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(vk::BufferUsageFlags::TRANSFER_DST);
+        // SAFETY: as in make_image.
+        unsafe {
             let readback = device.create_buffer(&buffer_info, None)?;
             let needs = device.get_buffer_memory_requirements(readback);
             let readback_memory = device.allocate_memory(
@@ -319,9 +386,9 @@ impl<'a> EngineFrames<'a> {
             )?[0];
             let fence = device.create_fence(&vk::FenceCreateInfo::default(), None)?;
             Ok(EngineFrame {
-                image,
-                image_memory,
-                view,
+                color,
+                multisampled,
+                depth,
                 readback,
                 readback_memory,
                 cmd,
@@ -366,18 +433,21 @@ impl Drop for EngineFrames<'_> {
                 device.destroy_fence(frame.fence, None);
                 device.destroy_buffer(frame.readback, None);
                 device.free_memory(frame.readback_memory, None);
-                device.destroy_image_view(frame.view, None);
-                device.destroy_image(frame.image, None);
-                device.free_memory(frame.image_memory, None);
+                let images = [Some(frame.color), frame.multisampled, frame.depth];
+                for image in images.into_iter().flatten() {
+                    device.destroy_image_view(image.view, None);
+                    device.destroy_image(image.image, None);
+                    device.free_memory(image.memory, None);
+                }
             }
             device.destroy_command_pool(self.pool, None);
         }
     }
 }
 
-fn color_range() -> vk::ImageSubresourceRange {
+fn range(aspect_mask: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
     vk::ImageSubresourceRange {
-        aspect_mask: vk::ImageAspectFlags::COLOR,
+        aspect_mask,
         base_mip_level: 0,
         level_count: 1,
         base_array_layer: 0,
@@ -385,8 +455,24 @@ fn color_range() -> vk::ImageSubresourceRange {
     }
 }
 
-/// Records one engine frame: its own barrier into the layout relief's contract asks for,
-/// relief's pass, its own barrier out of it, and the copy back to the host.
+/// The target relief renders into for an engine frame.
+fn external_target(frame: &EngineFrame, samples: u32) -> ExternalTarget {
+    let drawn = frame.multisampled.as_ref().unwrap_or(&frame.color);
+    ExternalTarget {
+        color: drawn.view,
+        color_format: TARGET_FORMAT,
+        samples,
+        resolve: frame.multisampled.as_ref().map(|_| frame.color.view),
+        depth: frame.depth.as_ref().map(|depth| ExternalDepth {
+            view: depth.view,
+            format: DEPTH_FORMAT,
+        }),
+        load: TargetLoad::Clear,
+    }
+}
+
+/// Records one engine frame: its own barriers into the states relief's contract asks for,
+/// relief's pass, its own barrier out of them, and the copy back to the host.
 ///
 /// # Safety
 /// The frame's last submission has finished; `renderer` is on the engine's device.
@@ -394,21 +480,28 @@ unsafe fn record_engine_frame(
     device: &ash::Device,
     renderer: &mut Renderer,
     frame: &EngineFrame,
+    samples: u32,
     ring_slot: usize,
     desc: &FrameDesc,
 ) -> AnyResult<()> {
     use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
-    let image_barrier = |old, new, src_stage, src_access, dst_stage, dst_access| {
-        vk::ImageMemoryBarrier2::default()
-            .image(frame.image)
-            .subresource_range(color_range())
-            .old_layout(old)
-            .new_layout(new)
-            .src_stage_mask(src_stage)
-            .src_access_mask(src_access)
-            .dst_stage_mask(dst_stage)
-            .dst_access_mask(dst_access)
-    };
+    let image_barrier =
+        |image: &EngineImage, old, new, src_stage, src_access, dst_stage, dst_access| {
+            let aspect = match new {
+                L::DEPTH_ATTACHMENT_OPTIMAL => vk::ImageAspectFlags::DEPTH,
+                _ => vk::ImageAspectFlags::COLOR,
+            };
+            vk::ImageMemoryBarrier2::default()
+                .image(image.image)
+                .subresource_range(range(aspect))
+                .old_layout(old)
+                .new_layout(new)
+                .src_stage_mask(src_stage)
+                .src_access_mask(src_access)
+                .dst_stage_mask(dst_stage)
+                .dst_access_mask(dst_access)
+        };
+    let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
     // SAFETY: the caller's promise (the buffer is not pending); all objects are live.
     unsafe {
         device.begin_command_buffer(
@@ -416,9 +509,11 @@ unsafe fn record_engine_frame(
             &vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
         )?;
-        // Before relief: COLOR_ATTACHMENT_OPTIMAL, ready for COLOR_ATTACHMENT_OUTPUT writes.
-        // The last frame on this image copied from it (write after read).
-        let before = [image_barrier(
+        // Before relief: COLOR_ATTACHMENT_OPTIMAL, ready for COLOR_ATTACHMENT_OUTPUT writes
+        // (the last frame on the image copied from it: write after read), and the depth in
+        // DEPTH_ATTACHMENT_OPTIMAL after the last frame's depth writes.
+        let mut before = vec![image_barrier(
+            &frame.color,
             L::UNDEFINED,
             L::COLOR_ATTACHMENT_OPTIMAL,
             S::COPY,
@@ -426,25 +521,37 @@ unsafe fn record_engine_frame(
             S::COLOR_ATTACHMENT_OUTPUT,
             A::COLOR_ATTACHMENT_WRITE,
         )];
+        if let Some(multisampled) = &frame.multisampled {
+            before.push(image_barrier(
+                multisampled,
+                L::UNDEFINED,
+                L::COLOR_ATTACHMENT_OPTIMAL,
+                S::COLOR_ATTACHMENT_OUTPUT,
+                A::COLOR_ATTACHMENT_WRITE,
+                S::COLOR_ATTACHMENT_OUTPUT,
+                A::COLOR_ATTACHMENT_WRITE,
+            ));
+        }
+        if let Some(depth) = &frame.depth {
+            before.push(image_barrier(
+                depth,
+                L::UNDEFINED,
+                L::DEPTH_ATTACHMENT_OPTIMAL,
+                depth_tests,
+                A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                depth_tests,
+                A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+            ));
+        }
         device.cmd_pipeline_barrier2(
             frame.cmd,
             &vk::DependencyInfo::default().image_memory_barriers(&before),
         );
         renderer.begin_frame(ring_slot)?;
-        renderer.record(
-            desc,
-            frame.cmd,
-            &ExternalTarget {
-                color: frame.view,
-                color_format: TARGET_FORMAT,
-                samples: 1,
-                resolve: None,
-                depth: None,
-                load: TargetLoad::Clear,
-            },
-        )?;
+        renderer.record(desc, frame.cmd, &external_target(frame, samples))?;
         // After relief: written in COLOR_ATTACHMENT_OUTPUT, still COLOR_ATTACHMENT_OPTIMAL.
         let after = [image_barrier(
+            &frame.color,
             L::COLOR_ATTACHMENT_OPTIMAL,
             L::TRANSFER_SRC_OPTIMAL,
             S::COLOR_ATTACHMENT_OUTPUT,
@@ -470,7 +577,7 @@ unsafe fn record_engine_frame(
             });
         device.cmd_copy_image_to_buffer(
             frame.cmd,
-            frame.image,
+            frame.color.image,
             L::TRANSFER_SRC_OPTIMAL,
             frame.readback,
             &[region],
@@ -498,9 +605,10 @@ pub fn render_frames(
     engine: &Engine,
     renderer: &mut Renderer,
     descs: &[FrameDesc],
+    options: TargetOptions,
 ) -> AnyResult<Vec<RgbaImage>> {
     let device = &engine.device;
-    let mut frames = EngineFrames::new(engine)?;
+    let mut frames = EngineFrames::new(engine, options)?;
     let mut images: Vec<Option<RgbaImage>> = vec![None; descs.len()];
     let mut finish = |frames: &mut EngineFrames, slot: usize| -> AnyResult<()> {
         if let Some((index, image)) = frames.finish(slot)? {
@@ -515,7 +623,7 @@ pub fn render_frames(
         finish(&mut frames, slot)?;
         let frame = &frames.frames[slot];
         // SAFETY: the slot's last submission finished above; the renderer is on this device.
-        unsafe { record_engine_frame(device, renderer, frame, slot, desc) }?;
+        unsafe { record_engine_frame(device, renderer, frame, options.samples, slot, desc) }?;
         let cmds = [frame.cmd];
         let submit = vk::SubmitInfo::default().command_buffers(&cmds);
         // SAFETY: the engine's queue, used by this thread only; the buffer is recorded.
@@ -587,7 +695,7 @@ fn median_ms(mut samples: Vec<f64>) -> f64 {
 /// owned path's `submit`, for 1 and 1,000 draws, median of 200 after 20.
 fn bench(engine: &Engine) -> AnyResult<()> {
     let device = &engine.device;
-    let frames = EngineFrames::new(engine)?;
+    let frames = EngineFrames::new(engine, TargetOptions::default())?;
     let frame = &frames.frames[0];
     let mut borrowed = engine.renderer()?;
     let mut owned = Renderer::new(&relief::RendererDesc::default())?;
@@ -603,18 +711,7 @@ fn bench(engine: &Engine) -> AnyResult<()> {
                 device.begin_command_buffer(frame.cmd, &vk::CommandBufferBeginInfo::default())?;
                 let start = Instant::now();
                 borrowed.begin_frame(0)?;
-                borrowed.record(
-                    &borrowed_frame,
-                    frame.cmd,
-                    &ExternalTarget {
-                        color: frame.view,
-                        color_format: TARGET_FORMAT,
-                        samples: 1,
-                        resolve: None,
-                        depth: None,
-                        load: TargetLoad::Clear,
-                    },
-                )?;
+                borrowed.record(&borrowed_frame, frame.cmd, &external_target(frame, 1))?;
                 let took = start.elapsed();
                 device.end_command_buffer(frame.cmd)?;
                 took
@@ -655,7 +752,8 @@ fn main() -> AnyResult<()> {
             .map_err(Into::into)
             .and_then(|mut renderer| {
                 let descs = orbit_frames(&mut renderer, 4, 2)?;
-                let images = render_frames(&engine, &mut renderer, &descs)?;
+                let images =
+                    render_frames(&engine, &mut renderer, &descs, TargetOptions::default())?;
                 for (i, image) in images.iter().enumerate() {
                     image.save(format!("interop-{i}.png"))?;
                 }

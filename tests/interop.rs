@@ -9,8 +9,8 @@ mod common;
 #[allow(dead_code)] // the example's `main` and benchmark
 mod engine_interop;
 
-use engine_interop::{orbit_frames, render_frames, Engine};
-use relief::{ash::vk, EnabledFeatures, Error, ExternalTarget, TargetLoad};
+use engine_interop::{orbit_frames, render_frames, Engine, TargetOptions};
+use relief::{ash::vk, EnabledFeatures, Error, ExternalTarget, FrameDesc, TargetLoad};
 
 const ALL_FEATURES: EnabledFeatures = EnabledFeatures {
     dynamic_rendering: true,
@@ -37,7 +37,8 @@ fn recorded_frames_equal_owned_renders_and_leave_the_device_clean() {
         .expect("a renderer on the engine's device");
     let descs = orbit_frames(&mut borrowed, 5, 3).expect("scene");
     assert_eq!(descs[0].draws.len(), 3, "a frame of several draws");
-    let recorded = render_frames(&engine, &mut borrowed, &descs).expect("recorded frames");
+    let recorded = render_frames(&engine, &mut borrowed, &descs, TargetOptions::default())
+        .expect("recorded frames");
     // The owned path still works on a borrowed device (relief's own slots, the engine's queue).
     let rendered_on_borrowed = borrowed
         .render(&descs[1])
@@ -69,9 +70,47 @@ fn recorded_frames_equal_owned_renders_and_leave_the_device_clean() {
     // the same, and destroying the device finds no object relief left behind.
     let mut again = engine.renderer().expect("a second renderer");
     let descs = orbit_frames(&mut again, 1, 3).expect("scene");
-    let image = render_frames(&engine, &mut again, &descs).expect("frame");
+    let image =
+        render_frames(&engine, &mut again, &descs, TargetOptions::default()).expect("frame");
     assert!(image[0].as_raw() == recorded[0].as_raw());
     drop(again);
+    assert_clean("the engine", engine.destroy());
+}
+
+#[test]
+fn multisampled_frames_with_the_engines_depth_equal_owned_renders() {
+    let options = TargetOptions {
+        samples: 4,
+        engine_depth: true,
+    };
+    let engine = engine(ALL_FEATURES);
+    let mut borrowed = engine.renderer().expect("renderer");
+    let mut descs = orbit_frames(&mut borrowed, 3, 3).expect("scene");
+    descs.iter_mut().for_each(|d| d.samples = options.samples);
+    let recorded = render_frames(&engine, &mut borrowed, &descs, options).expect("frames");
+    drop(borrowed);
+    let mut owned = common::renderer();
+    let mut owned_descs = orbit_frames(&mut owned, 3, 3).expect("scene");
+    owned_descs
+        .iter_mut()
+        .for_each(|d| d.samples = options.samples);
+    for (i, (image, desc)) in recorded.iter().zip(&owned_descs).enumerate() {
+        let expected = owned.render(desc).expect("owned render");
+        assert!(
+            image.as_raw() == expected.as_raw(),
+            "frame {i}: the engine's resolved image differs from Renderer::render"
+        );
+    }
+    // Multisampling did something: the edges differ from a single-sample frame.
+    let single = FrameDesc {
+        samples: 1,
+        ..owned_descs[0].clone()
+    };
+    assert_ne!(
+        owned.render(&single).expect("render").as_raw(),
+        recorded[0].as_raw()
+    );
+    common::finish(owned);
     assert_clean("the engine", engine.destroy());
 }
 
