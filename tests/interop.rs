@@ -10,7 +10,10 @@ mod common;
 mod engine_interop;
 
 use engine_interop::{orbit_frames, render_frames, Engine, TargetOptions};
-use relief::{ash::vk, EnabledFeatures, Error, ExternalTarget, FrameDesc, TargetLoad};
+use relief::{
+    ash::vk::{self, Handle as _},
+    EnabledFeatures, Error, ExternalTarget, FrameDesc, TargetLoad,
+};
 
 const ALL_FEATURES: EnabledFeatures = EnabledFeatures {
     dynamic_rendering: true,
@@ -145,6 +148,34 @@ fn a_borrowed_device_without_a_feature_is_refused_clearly() {
 }
 
 #[test]
+fn a_borrowed_instance_or_queue_family_relief_cannot_use_is_refused() {
+    let engine = engine(ALL_FEATURES);
+    let old_instance = relief::RawVulkan {
+        instance_api_version: vk::API_VERSION_1_2,
+        ..engine.raw()
+    };
+    let no_family = relief::RawVulkan {
+        queue_family: 99,
+        ..engine.raw()
+    };
+    for (raw, expected) in [
+        (old_instance, "the instance was created for Vulkan 1.2.0"),
+        (no_family, "queue family 99 does not exist"),
+    ] {
+        // SAFETY: the handles are the engine's, live, and outlive the call; nothing is made
+        // (the checks fail first).
+        match unsafe { relief::Renderer::from_raw(raw, 2) } {
+            Err(Error::Unsupported(message)) => {
+                assert!(message.contains(expected), "{message}")
+            }
+            Err(e) => panic!("the wrong error: {e}"),
+            Ok(_) => panic!("accepted: {expected}"),
+        }
+    }
+    assert_clean("the engine", engine.destroy());
+}
+
+#[test]
 fn record_needs_a_begun_ring_slot_for_each_frame() {
     let engine = engine(ALL_FEATURES);
     let mut renderer = engine.renderer().expect("renderer");
@@ -175,6 +206,34 @@ fn record_needs_a_begun_ring_slot_for_each_frame() {
         assert!(
             matches!(&null_view, Err(Error::InvalidInput(m)) if m.contains("null image view")),
             "{null_view:?}"
+        );
+        // A failed begin_frame leaves no slot chosen.
+        assert!(renderer.begin_frame(7).is_err());
+        let after_failed_begin = renderer.record(&descs[0], vk::CommandBuffer::null(), &target);
+        assert!(
+            matches!(&after_failed_begin, Err(Error::InvalidInput(m)) if m.contains("begin_frame")),
+            "{after_failed_begin:?}"
+        );
+        renderer.begin_frame(1).expect("slot 1");
+        let integer = ExternalTarget {
+            color: vk::ImageView::from_raw(1),
+            color_format: vk::Format::R8G8B8A8_UINT,
+            ..target
+        };
+        let refused = renderer.record(&descs[0], vk::CommandBuffer::null(), &integer);
+        assert!(
+            matches!(&refused, Err(Error::Unsupported(m)) if m.contains("float colour")),
+            "{refused:?}"
+        );
+        let mismatched = ExternalTarget {
+            color: vk::ImageView::from_raw(1),
+            samples: 4,
+            ..target
+        };
+        let refused = renderer.record(&descs[0], vk::CommandBuffer::null(), &mismatched);
+        assert!(
+            matches!(&refused, Err(Error::InvalidInput(m)) if m.contains("must be equal")),
+            "{refused:?}"
         );
     }
     drop(renderer);

@@ -13,6 +13,7 @@ use std::{
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 
+use super::pipeline_cache::CacheIdentity;
 use crate::error::{Error, Result, VkResultExt};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
@@ -122,6 +123,8 @@ pub struct Context {
     pub(crate) physical_device: vk::PhysicalDevice,
     pub(crate) info: DeviceInfo,
     pub(crate) limits: vk::PhysicalDeviceLimits,
+    /// What names and checks the device's pipeline cache on disk.
+    pub(crate) cache_identity: CacheIdentity,
     pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) queue_family: u32,
@@ -478,6 +481,7 @@ impl Context {
             .messenger
             .is_some()
             .then(|| ash::ext::debug_utils::Device::new(instance, &device));
+        let cache_identity = CacheIdentity::of(instance, physical_device);
         let (instance, messenger) = partial.release();
         Ok(Context {
             _entry: entry,
@@ -487,6 +491,7 @@ impl Context {
             physical_device,
             info,
             limits,
+            cache_identity,
             device,
             queue,
             queue_family,
@@ -570,6 +575,7 @@ impl Context {
         }
         // SAFETY: as above.
         let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
+        let cache_identity = CacheIdentity::of(&instance, physical_device);
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
             device: device.clone(),
@@ -587,6 +593,7 @@ impl Context {
             physical_device,
             info: info.clone(),
             limits,
+            cache_identity,
             device,
             queue,
             queue_family,
@@ -657,12 +664,13 @@ impl Context {
 }
 
 impl Drop for Context {
-    /// Teardown order: wait for the GPU (relief's queue only, on a borrowed device); check that no allocation is live (gpu-allocator frees
-    /// leaks silently, so they are reported to the validation log here); drop the allocator,
-    /// which frees its memory blocks on the device; destroy the device (the validation layer
-    /// reports any object still alive, VUID-vkDestroyDevice-device-00378); destroy the messenger,
-    /// which must outlive the device to hear those reports; destroy the instance. A borrowed
-    /// device and instance stop after the allocator: they are the engine's to destroy.
+    /// Teardown order: wait for the GPU (relief's queue only, on a borrowed device); check
+    /// that no allocation is live (gpu-allocator frees leaks silently, so they are reported
+    /// to the validation log here); drop the allocator, which frees its memory blocks on the
+    /// device; destroy the device (the validation layer reports any object still alive,
+    /// VUID-vkDestroyDevice-device-00378); destroy the messenger, which must outlive the
+    /// device to hear those reports; destroy the instance. A borrowed device and instance
+    /// stop after the allocator: they are the engine's to destroy.
     fn drop(&mut self) {
         if self.leak_on_drop {
             // A lost device may still be using its objects; destroying them is not worth the
@@ -673,6 +681,8 @@ impl Drop for Context {
             );
             return;
         }
+        // The renderer waited already; a context can also be dropped without one (a failed
+        // creation), and a second wait on an idle queue costs nothing.
         if let Err(e) = self.wait_idle() {
             self.log.push(format!("[relief] at teardown: {e}"));
         }

@@ -19,6 +19,9 @@ pub const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_SRGB;
 /// Float targets for measurement: the shading normal and the object-space position.
 pub const AUX_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 const AUX_BYTES_PER_PIXEL: u64 = 16;
+/// The colour target of linear frames (`Renderer::submit_linear`): the shaders' linear light
+/// as f32, for 16-bit and float outputs.
+pub const LINEAR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 /// Readback is 4 bytes a pixel, rows tightly packed (bufferRowLength = 0): any width works.
 pub const BYTES_PER_PIXEL: u64 = 4;
 
@@ -35,6 +38,8 @@ pub struct TargetKey {
     pub width: u32,
     pub height: u32,
     pub samples: vk::SampleCountFlags,
+    /// [`COLOR_FORMAT`] or [`LINEAR_FORMAT`] (or an engine's format, for depth alone).
+    pub color_format: vk::Format,
     /// With the float normal and position targets.
     pub aux: bool,
 }
@@ -176,12 +181,16 @@ impl RenderTarget {
     /// # Errors
     /// A failed image or buffer creation.
     pub fn create(context: &mut Context, key: TargetKey, depth_format: vk::Format) -> Result<Self> {
+        let bytes_per_pixel = match key.color_format {
+            LINEAR_FORMAT => AUX_BYTES_PER_PIXEL,
+            _ => BYTES_PER_PIXEL,
+        };
         let color = ReadbackImage::create(
             context,
             "colour target",
             &key,
-            COLOR_FORMAT,
-            BYTES_PER_PIXEL,
+            key.color_format,
+            bytes_per_pixel,
         )?;
         let mut target = RenderTarget {
             key,
@@ -399,7 +408,9 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
             store: false,
         },
     };
-    record_rendering(device, cmd, &attachments, &frame.draw);
+    // SAFETY: the command buffer is recording (record_frame's caller); the barriers above put
+    // every attachment in the layout named; the renderer keeps what the draws use alive.
+    unsafe { record_rendering(device, cmd, &attachments, &frame.draw) };
     if let Some(pool) = frame.timestamps {
         // SAFETY: query 1 was reset above and is written once.
         unsafe { device.cmd_write_timestamp2(cmd, S::ALL_GRAPHICS, pool, 1) };
@@ -450,8 +461,14 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
 }
 
 /// Records one rendering scope: begin (clearing or loading), the draws, end (resolving
-/// multisampled colour). The attachments must be in the layouts `Attachments` names.
-pub fn record_rendering(
+/// multisampled colour).
+///
+/// # Safety
+/// `cmd` is a command buffer of the device in the recording state, outside any rendering
+/// scope; the attachments' views are live, in the layouts `Attachments` names and made
+/// visible to the attachment stages; the draws' pipeline, sets and buffers stay alive until
+/// the command buffer has finished.
+pub unsafe fn record_rendering(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     attachments: &Attachments<'_>,
@@ -510,7 +527,7 @@ pub fn record_rendering(
         .layer_count(1)
         .color_attachments(&color_attachments)
         .depth_attachment(&depth_attachment);
-    // SAFETY: the command buffer is recording and the attachments are in the layouts named.
+    // SAFETY: the caller's promise: recording, outside a rendering scope, layouts as named.
     unsafe { device.cmd_begin_rendering(cmd, &rendering) };
     if !draw.draws.is_empty() {
         record_draws(device, cmd, attachments.extent, draw);

@@ -6,6 +6,7 @@ pub mod context;
 pub mod frame;
 pub mod image;
 pub mod pipeline;
+pub mod pipeline_cache;
 pub mod shader;
 pub mod texture;
 pub mod upload;

@@ -97,6 +97,10 @@ pub struct PipelineKey {
 pub struct MeshPipeline {
     pipelines: HashMap<PipelineKey, vk::Pipeline>,
     aux_format: vk::Format,
+    /// The driver's pipeline cache, started from the file on disk when there is one.
+    cache: vk::PipelineCache,
+    /// Whether a pipeline was built since the cache was made: only then is it worth saving.
+    pub built_new: bool,
     pub layout: vk::PipelineLayout,
     pub frame_set_layout: vk::DescriptorSetLayout,
     pub material_set_layout: vk::DescriptorSetLayout,
@@ -106,16 +110,20 @@ pub struct MeshPipeline {
 impl MeshPipeline {
     /// # Errors
     /// A failed layout or pool creation.
-    pub fn create(context: &Context, aux_format: vk::Format) -> Result<Self> {
+    /// `cache_data` is what an earlier run's cache held (checked by `pipeline_cache::load`),
+    /// or empty.
+    pub fn create(context: &Context, aux_format: vk::Format, cache_data: &[u8]) -> Result<Self> {
         let mut pipeline = MeshPipeline {
             pipelines: HashMap::new(),
             aux_format,
+            cache: vk::PipelineCache::null(),
+            built_new: false,
             layout: vk::PipelineLayout::null(),
             frame_set_layout: vk::DescriptorSetLayout::null(),
             material_set_layout: vk::DescriptorSetLayout::null(),
             descriptor_pool: vk::DescriptorPool::null(),
         };
-        match pipeline.build(context) {
+        match pipeline.build(context, cache_data) {
             Ok(()) => Ok(pipeline),
             Err(e) => {
                 // SAFETY: nothing was submitted that uses these objects.
@@ -125,8 +133,13 @@ impl MeshPipeline {
         }
     }
 
-    fn build(&mut self, context: &Context) -> Result<()> {
+    fn build(&mut self, context: &Context, cache_data: &[u8]) -> Result<()> {
         let device = &context.device;
+        let cache_info = vk::PipelineCacheCreateInfo::default().initial_data(cache_data);
+        // SAFETY: the device is live; the data passed the header checks of
+        // `pipeline_cache::load` (or is empty), and the driver validates it further.
+        self.cache = unsafe { device.create_pipeline_cache(&cache_info, None) }
+            .during("vkCreatePipelineCache")?;
         let fragment = vk::ShaderStageFlags::FRAGMENT;
         let both = vk::ShaderStageFlags::VERTEX | fragment;
         let set_layout = |bindings: &[(u32, vk::DescriptorType, vk::ShaderStageFlags)]| {
@@ -217,10 +230,22 @@ impl MeshPipeline {
             depth_format: key.depth_format,
             samples: key.samples,
         };
-        let built = build_variant(context, self.layout, &targets, variant)?;
+        let built = build_variant(context, self.layout, self.cache, &targets, variant)?;
         context.set_name(built, variant.name);
         self.pipelines.insert(key, built);
+        self.built_new = true;
         Ok(built)
+    }
+
+    /// What the driver's pipeline cache holds now, to save for the next run.
+    ///
+    /// # Errors
+    /// A failed `vkGetPipelineCacheData`.
+    pub fn cache_data(&self, context: &Context) -> Result<Vec<u8>> {
+        // SAFETY: the cache is live; `&self` keeps pipeline creation (which writes the cache)
+        // from running at the same time.
+        unsafe { context.device.get_pipeline_cache_data(self.cache) }
+            .during("vkGetPipelineCacheData")
     }
 
     /// Destroys the pipelines, layouts and pool (freeing every descriptor set).
@@ -236,6 +261,7 @@ impl MeshPipeline {
                 device.destroy_pipeline(*pipeline, None);
             }
             device.destroy_descriptor_pool(self.descriptor_pool, None);
+            device.destroy_pipeline_cache(self.cache, None);
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_set_layout(self.frame_set_layout, None);
             device.destroy_descriptor_set_layout(self.material_set_layout, None);
@@ -253,6 +279,7 @@ struct Targets<'a> {
 fn build_variant(
     context: &Context,
     layout: vk::PipelineLayout,
+    cache: vk::PipelineCache,
     targets: &Targets<'_>,
     variant: shader::Variant,
 ) -> Result<vk::Pipeline> {
@@ -267,7 +294,14 @@ fn build_variant(
                 return Err(e);
             }
         };
-    let result = build_pipeline(context, layout, targets, vertex_module, fragment_module);
+    let result = build_pipeline(
+        context,
+        layout,
+        cache,
+        targets,
+        vertex_module,
+        fragment_module,
+    );
     // SAFETY: pipeline creation has returned; modules are not needed after it.
     unsafe {
         device.destroy_shader_module(vertex_module, None);
@@ -279,6 +313,7 @@ fn build_variant(
 fn build_pipeline(
     context: &Context,
     layout: vk::PipelineLayout,
+    cache: vk::PipelineCache,
     targets: &Targets<'_>,
     vertex_module: vk::ShaderModule,
     fragment_module: vk::ShaderModule,
@@ -356,7 +391,7 @@ fn build_pipeline(
     let pipelines = unsafe {
         context
             .device
-            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+            .create_graphics_pipelines(cache, &[info], None)
     }
     .map_err(|(_, result)| result)
     .during("vkCreateGraphicsPipelines")?;

@@ -1,6 +1,6 @@
 //! What the caller describes: the renderer to make, and each frame (its draws, camera, lights).
 
-use std::{ops::Range, time::Duration};
+use std::{ops::Range, path::PathBuf, time::Duration};
 
 use glam::{DMat4, Vec3};
 
@@ -23,6 +23,11 @@ pub struct RendererDesc {
     /// How long a fence wait may take before it fails with [`crate::Error::Timeout`] (and the
     /// renderer is lost). Default 60 s.
     pub fence_timeout: Duration,
+    /// A directory for the Vulkan pipeline cache: one file per device UUID and driver
+    /// version, read at creation (a damaged or foreign file is ignored, with a note in
+    /// [`crate::Renderer::notes`]) and written by [`crate::Renderer::save_pipeline_cache`].
+    /// Default `None`: pipelines are compiled anew by each renderer.
+    pub pipeline_cache: Option<PathBuf>,
 }
 
 impl Default for RendererDesc {
@@ -32,6 +37,7 @@ impl Default for RendererDesc {
             validation: false,
             frames_in_flight: 2,
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
+            pipeline_cache: None,
         }
     }
 }

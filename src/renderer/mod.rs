@@ -11,6 +11,7 @@
 //! - `Drop` waits for the device to go idle before it destroys anything.
 
 use std::{
+    path::PathBuf,
     sync::{
         atomic::{AtomicU32, Ordering},
         Arc,
@@ -19,7 +20,7 @@ use std::{
 };
 
 use ash::vk;
-use image::RgbaImage;
+use image::{Rgba32FImage, RgbaImage};
 
 use crate::{
     error::{Error, Result},
@@ -29,6 +30,7 @@ use crate::{
         frame::{self, DrawCall, DrawState, FrameCommands, TargetKey},
         image::{create_sampler, Image},
         pipeline::{MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
+        pipeline_cache,
         upload::Deferred,
     },
     scene::{srgb_decode, MAX_LIGHTS},
@@ -84,7 +86,32 @@ impl Pending {
 struct Finished {
     serial: u64,
     waiter: std::sync::Weak<()>,
-    frame: MeasuredFrame,
+    frame: ReadFrame,
+}
+
+/// What a frame's colour target is, and so what its readback gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Output {
+    /// sRGB bytes: `submit`/`wait`, `render`.
+    Srgb8,
+    /// Linear f32: `submit_linear`/`wait_linear`.
+    Linear,
+    /// sRGB bytes and the float normal and position targets: `render_measured`.
+    Measured,
+}
+
+/// A frame's colour as read back.
+enum FrameColor {
+    Srgb8(RgbaImage),
+    Linear(Rgba32FImage),
+}
+
+/// Everything read back of one frame.
+struct ReadFrame {
+    color: FrameColor,
+    normals: Vec<[f32; 4]>,
+    positions: Vec<[f32; 4]>,
+    gpu_ms: Option<f64>,
 }
 
 /// Why the renderer refuses further work.
@@ -127,6 +154,10 @@ pub struct Renderer {
     last_gpu_ms: Option<f64>,
     /// Draw with the one pipeline that reads the method from a uniform (for measurement).
     uniform_method: bool,
+    /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
+    cache_file: Option<PathBuf>,
+    /// What the renderer chose to ignore or work around, for the caller to show.
+    notes: Vec<String>,
 }
 
 fn check_slot_count(slot_count: usize) -> Result<()> {
@@ -194,11 +225,30 @@ impl Renderer {
             validation: desc.validation,
         })?;
         context.fence_timeout = desc.fence_timeout;
-        Renderer::on_context(context, slot_count)
+        let cache_file = desc
+            .pipeline_cache
+            .as_ref()
+            .map(|dir| context.cache_identity.file_in(dir));
+        Renderer::on_context(context, slot_count, cache_file)
     }
 
     /// Makes the pipeline layouts, the frame slots and the default textures on a context.
-    fn on_context(context: Context, slot_count: usize) -> Result<Self> {
+    fn on_context(
+        context: Context,
+        slot_count: usize,
+        cache_file: Option<PathBuf>,
+    ) -> Result<Self> {
+        let mut notes = Vec::new();
+        let cache_data = match &cache_file {
+            Some(path) => match pipeline_cache::load(path, &context.cache_identity) {
+                Ok(data) => data.unwrap_or_default(),
+                Err(why) => {
+                    notes.push(format!("pipeline cache ignored: {why}"));
+                    Vec::new()
+                }
+            },
+            None => Vec::new(),
+        };
         check_formats(&context)?;
         let depth_format = pick_depth_format(&context)?;
         let filter_16_bit = context
@@ -211,7 +261,7 @@ impl Renderer {
             .optimal_features(frame::AUX_FORMAT)
             .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT);
         let upload_commands = Commands::create(&context, "upload")?;
-        let pipeline = match MeshPipeline::create(&context, frame::AUX_FORMAT) {
+        let pipeline = match MeshPipeline::create(&context, frame::AUX_FORMAT, &cache_data) {
             Ok(pipeline) => pipeline,
             Err(e) => {
                 // SAFETY: nothing was submitted.
@@ -241,6 +291,8 @@ impl Renderer {
             lost: None,
             last_gpu_ms: None,
             uniform_method: false,
+            cache_file,
+            notes,
         };
         renderer.sampler = create_sampler(&renderer.context)?;
         for index in 0..slot_count {
@@ -270,6 +322,13 @@ impl Renderer {
     /// - the command buffers [`Renderer::record`] wrote into have finished executing before
     ///   the renderer drops or destroys a mesh or material they draw.
     ///
+    /// relief allocates device memory of its own (gpu-allocator blocks), which counts against
+    /// the device's `maxMemoryAllocationCount` with the engine's. It has no debug messenger on
+    /// a borrowed device and names no objects: validation messages go to the engine's
+    /// messenger, and [`Renderer::validation_log`] holds only relief's own reports
+    /// (allocations alive at teardown). If waiting for the queue fails at drop, relief leaks
+    /// everything it made on the device rather than destroy what may be in use.
+    ///
     /// # Errors
     /// [`Error::Unsupported`] naming what is missing (Vulkan 1.3, a graphics queue family,
     /// dynamicRendering, synchronization2, a format relief needs), [`Error::InvalidInput`]
@@ -278,7 +337,33 @@ impl Renderer {
         check_slot_count(frames_in_flight)?;
         // SAFETY: the caller's promise, passed on.
         let context = unsafe { Context::from_raw(raw) }?;
-        Renderer::on_context(context, frames_in_flight)
+        Renderer::on_context(context, frames_in_flight, None)
+    }
+
+    /// Writes the driver's pipeline cache to the `RendererDesc::pipeline_cache` directory,
+    /// when there is one and a pipeline was compiled since it was read, atomically (a
+    /// temporary file renamed into place). Returns the file written, if any.
+    ///
+    /// # Errors
+    /// A failed `vkGetPipelineCacheData`, or the file could not be written.
+    pub fn save_pipeline_cache(&mut self) -> Result<Option<PathBuf>> {
+        self.check_usable()?;
+        let Some(path) = self.cache_file.clone() else {
+            return Ok(None);
+        };
+        if !self.pipeline.built_new {
+            return Ok(None);
+        }
+        let data = self.pipeline.cache_data(&self.context)?;
+        pipeline_cache::save(&path, &data)?;
+        self.pipeline.built_new = false;
+        Ok(Some(path))
+    }
+
+    /// What the renderer ignored or worked around at creation (a damaged pipeline cache),
+    /// one line each, for the caller to show as warnings.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     /// The device the renderer runs on.
@@ -346,17 +431,45 @@ impl Renderer {
     /// than 8 lights, a destroyed or foreign handle, an index range outside its mesh. A failed
     /// submission, a timeout or a lost device (the last two make the renderer lost).
     pub fn submit(&mut self, frame: &FrameDesc) -> Result<Pending> {
-        self.submit_frame(frame, false)
+        self.submit_frame(frame, Output::Srgb8)
     }
 
     /// Waits for a submitted frame and returns its image. Frames can be waited for in any
     /// order. The GPU time of the frame is then [`Renderer::last_gpu_ms`].
     ///
     /// # Errors
-    /// A `Pending` of another renderer or already waited for, a timeout, a lost device, or a
-    /// renderer lost earlier.
+    /// A `Pending` of another renderer, already waited for or of [`Renderer::submit_linear`],
+    /// a timeout, a lost device, or a renderer lost earlier.
     pub fn wait(&mut self, pending: Pending) -> Result<RgbaImage> {
-        Ok(self.wait_frame(pending)?.color)
+        match self.wait_frame(pending)?.color {
+            FrameColor::Srgb8(image) => Ok(image),
+            FrameColor::Linear(_) => Err(Error::InvalidInput(
+                "a frame of submit_linear: wait for it with wait_linear".into(),
+            )),
+        }
+    }
+
+    /// As [`Renderer::submit`], into a float colour target: the frame's linear light (before
+    /// sRGB encoding) in f32, for 16-bit and float outputs. The background is the linear value
+    /// of `FrameDesc::background`. Wait for it with [`Renderer::wait_linear`].
+    ///
+    /// # Errors
+    /// As [`Renderer::submit`], and a device that cannot render to RGBA32F.
+    pub fn submit_linear(&mut self, frame: &FrameDesc) -> Result<Pending> {
+        self.submit_frame(frame, Output::Linear)
+    }
+
+    /// Waits for a frame of [`Renderer::submit_linear`] and returns its linear colour.
+    ///
+    /// # Errors
+    /// As [`Renderer::wait`], and a frame of [`Renderer::submit`].
+    pub fn wait_linear(&mut self, pending: Pending) -> Result<Rgba32FImage> {
+        match self.wait_frame(pending)?.color {
+            FrameColor::Linear(image) => Ok(image),
+            FrameColor::Srgb8(_) => Err(Error::InvalidInput(
+                "a frame of submit: wait for it with wait".into(),
+            )),
+        }
     }
 
     /// Renders one frame with the float normal and position targets and reads all back.
@@ -364,8 +477,17 @@ impl Renderer {
     /// # Errors
     /// As [`Renderer::render`].
     pub fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
-        let pending = self.submit_frame(frame, true)?;
-        self.wait_frame(pending)
+        let pending = self.submit_frame(frame, Output::Measured)?;
+        let read = self.wait_frame(pending)?;
+        match read.color {
+            FrameColor::Srgb8(color) => Ok(MeasuredFrame {
+                color,
+                normals: read.normals,
+                positions: read.positions,
+                gpu_ms: read.gpu_ms,
+            }),
+            FrameColor::Linear(_) => Err(Error::Internal("a measured frame in linear".into())),
+        }
     }
 
     /// Draws every frame with the one pipeline whose shaders read the method from the
@@ -528,28 +650,30 @@ impl Renderer {
         Ok((records, calls))
     }
 
-    fn submit_frame(&mut self, frame: &FrameDesc, with_aux: bool) -> Result<Pending> {
+    fn submit_frame(&mut self, frame: &FrameDesc, output: Output) -> Result<Pending> {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
-        if with_aux && !self.aux_targets {
-            return Err(Error::Unsupported(
-                "the device cannot render to RGBA32F targets (measured frames)".into(),
-            ));
+        if output != Output::Srgb8 && !self.aux_targets {
+            return Err(Error::Unsupported(format!(
+                "{} cannot render to RGBA32F targets (linear and measured frames)",
+                self.context.info.name
+            )));
         }
         let slot_index = self.next_slot;
         self.retire(slot_index)?;
-        let pipeline = self.pipeline_for(
-            frame,
-            with_aux,
-            samples,
-            frame::COLOR_FORMAT,
-            self.depth_format,
-        )?;
+        let with_aux = output == Output::Measured;
+        let color_format = match output {
+            Output::Linear => frame::LINEAR_FORMAT,
+            Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
+        };
+        let pipeline =
+            self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
         let (records, calls) = self.draw_calls(frame)?;
         let key = TargetKey {
             width: frame.width,
             height: frame.height,
             samples,
+            color_format,
             aux: with_aux,
         };
         let slot = &mut self.slots[slot_index];
@@ -638,7 +762,7 @@ impl Renderer {
         &mut self,
         slot_index: usize,
         read: bool,
-    ) -> Result<(InFlight, Option<Result<MeasuredFrame>>)> {
+    ) -> Result<(InFlight, Option<Result<ReadFrame>>)> {
         let waited = self.slots[slot_index]
             .commands
             .wait(&self.context, "a frame to finish");
@@ -654,14 +778,18 @@ impl Renderer {
         let target = &slot.targets[in_flight.target];
         let read = (|| {
             let (width, height) = (target.key.width, target.key.height);
-            let color = read_color(target.color.readback(), width, height)?;
+            let readback = target.color.readback();
+            let color = match target.key.color_format {
+                frame::LINEAR_FORMAT => FrameColor::Linear(read_linear(readback, width, height)?),
+                _ => FrameColor::Srgb8(read_color(readback, width, height)?),
+            };
             let mut floats = target
                 .aux
                 .iter()
                 .map(|aux| read_floats(aux.readback()))
                 .collect::<Result<Vec<_>>>()?
                 .into_iter();
-            Ok(MeasuredFrame {
+            Ok(ReadFrame {
                 color,
                 normals: floats.next().unwrap_or_default(),
                 positions: floats.next().unwrap_or_default(),
@@ -672,7 +800,7 @@ impl Renderer {
         Ok((in_flight, Some(read)))
     }
 
-    fn wait_frame(&mut self, pending: Pending) -> Result<MeasuredFrame> {
+    fn wait_frame(&mut self, pending: Pending) -> Result<ReadFrame> {
         self.check_usable()?;
         if pending.renderer != self.id {
             return Err(Error::InvalidHandle(
@@ -713,6 +841,16 @@ fn read_color(readback: &crate::gpu::buffer::Buffer, width: u32, height: u32) ->
         .ok_or_else(|| Error::Internal("readback buffer has the wrong size".into()))
 }
 
+fn read_linear(
+    readback: &crate::gpu::buffer::Buffer,
+    width: u32,
+    height: u32,
+) -> Result<Rgba32FImage> {
+    let floats: Vec<f32> = read_floats(readback)?.into_iter().flatten().collect();
+    Rgba32FImage::from_raw(width, height, floats)
+        .ok_or_else(|| Error::Internal("readback buffer has the wrong size".into()))
+}
+
 fn read_floats(readback: &crate::gpu::buffer::Buffer) -> Result<Vec<[f32; 4]>> {
     let bytes = readback
         .mapped()
@@ -750,7 +888,9 @@ impl Drop for Renderer {
             self.context.leak_on_drop = true;
             return;
         }
-        // SAFETY: every destroy below: the device is idle, so no submission uses anything.
+        // SAFETY: every destroy below: relief's submissions are done (the device is idle, or on
+        // a borrowed device relief's queue is), and the engine's command buffers that `record`
+        // wrote into have finished (from_raw's and record's contract).
         unsafe {
             for slot in std::mem::take(&mut self.slots) {
                 slot.destroy(&mut self.context, &self.pipeline);

@@ -47,7 +47,8 @@ pub struct ExternalTarget {
     /// Its format. An `_SRGB` format stores what [`Renderer::render`] returns (relief's
     /// shaders write linear light); the device must support it as a colour attachment.
     pub color_format: vk::Format,
-    /// Samples per pixel of `color` (and of the depth image): 1, 2, 4 or 8 as the device allows.
+    /// Samples per pixel of `color` (and of the depth image): must equal the frame's
+    /// `FrameDesc::samples`, which the pipeline is built for.
     pub samples: u32,
     /// With `samples` > 1: a single-sample view of the same format and size that the samples
     /// are averaged into at the end of rendering. `None` leaves them in `color` only.
@@ -103,12 +104,17 @@ impl Renderer {
     ///
     /// # Safety
     /// Every command buffer that an earlier `record` with this `index` wrote into has
-    /// finished executing (the engine waited for that frame's fence), or was never submitted.
+    /// finished executing (the engine waited for that frame's fence), or will never be
+    /// submitted (it was reset or freed): beginning the slot rewrites the buffers and may
+    /// update the descriptor set such a command buffer uses.
     ///
     /// # Errors
     /// An index outside the ring, a renderer lost earlier, or a failed allocation of the
     /// slot's buffers (made the first time an index is used).
     pub unsafe fn begin_frame(&mut self, index: usize) -> Result<()> {
+        // A failed begin_frame leaves no slot chosen: a `record` after it is refused rather
+        // than written into the slot of the frame before.
+        self.ring.current = None;
         self.check_usable()?;
         let size = self.ring.slots.len();
         let Some(entry) = self.ring.slots.get_mut(index) else {
@@ -146,6 +152,10 @@ impl Renderer {
     /// recording. The host writes to the ring slot happen before `record` returns, so the
     /// engine's `vkQueueSubmit` makes them visible to the device.
     ///
+    /// `record` leaves the command buffer's bound state changed: the graphics pipeline,
+    /// descriptor sets 0 and 1, vertex buffer 0, the index buffer, the push constants, the
+    /// viewport and the scissor are relief's afterwards. The engine binds its own again.
+    ///
     /// # Safety
     /// - `cmd` is a primary command buffer of the renderer's device in the recording state,
     ///   outside any render pass or rendering scope; it is submitted, if at all, to a queue
@@ -153,8 +163,9 @@ impl Renderer {
     ///   before a mesh or material it draws is destroyed and before the renderer drops;
     /// - the target's views belong to the device, are of 2D images at least
     ///   `frame.width` × `frame.height` with the usages, format and samples
-    ///   [`ExternalTarget`] names, and are in the states the table gives; they stay alive
-    ///   until `cmd` has finished.
+    ///   [`ExternalTarget`] names, owned by the renderer's queue family (exclusive sharing
+    ///   needs no transfer then), and in the states the table gives; they stay alive until
+    ///   `cmd` has finished.
     ///
     /// # Errors
     /// No `begin_frame` since the last `record`, anything [`Renderer::submit`] refuses, a
@@ -182,7 +193,7 @@ impl Renderer {
             }
         };
         let samples = self.validate_frame(frame)?;
-        let depth_format = self.check_target(target)?;
+        let depth_format = self.check_target(frame, target)?;
         let pipeline =
             self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
         let (records, calls) = self.draw_calls(frame)?;
@@ -190,6 +201,7 @@ impl Renderer {
             width: frame.width,
             height: frame.height,
             samples,
+            color_format: target.color_format,
             aux: false,
         };
         let slot = self.ring.slots[index]
@@ -217,12 +229,29 @@ impl Renderer {
                 slot.depth.as_ref().map(|(_, _, image)| image)
             }
         };
-        let device = &self.context.device;
-        if let Some(depth) = own_depth {
-            barrier(device, cmd, &[frame::depth_to_attachment(depth)], &[]);
-        }
-        let clear = [srgb_to_linear(frame.background)];
         let clearing = target.load == TargetLoad::Clear;
+        // Everything is decided before the first command goes into the engine's buffer, so
+        // that an error leaves it as it was.
+        let (depth, depth_barrier) = match (target.depth, own_depth) {
+            (Some(external), _) => (
+                DepthAttachment {
+                    view: external.view,
+                    clear: clearing,
+                    store: true,
+                },
+                None,
+            ),
+            (None, Some(own)) => (
+                DepthAttachment {
+                    view: own.view,
+                    clear: true,
+                    store: false,
+                },
+                Some(frame::depth_to_attachment(own)),
+            ),
+            (None, None) => return Err(Error::Internal("no depth attachment".into())),
+        };
+        let clear = [srgb_to_linear(frame.background)];
         let colors = [ColorAttachment {
             view: target.color,
             resolve: target.resolve,
@@ -235,19 +264,7 @@ impl Renderer {
             colors: &colors,
             clear_colors: clearing.then_some(&clear[..]),
             store_multisampled: true,
-            depth: match (target.depth, own_depth) {
-                (Some(external), _) => DepthAttachment {
-                    view: external.view,
-                    clear: clearing,
-                    store: true,
-                },
-                (None, Some(own)) => DepthAttachment {
-                    view: own.view,
-                    clear: true,
-                    store: false,
-                },
-                (None, None) => return Err(Error::Internal("no depth attachment".into())),
-            },
+            depth,
         };
         let draw = DrawState {
             pipeline,
@@ -255,13 +272,21 @@ impl Renderer {
             frame_set: slot.buffers.frame_set,
             draws: &calls,
         };
-        frame::record_rendering(device, cmd, &attachments, &draw);
+        let device = &self.context.device;
+        if let Some(depth_barrier) = depth_barrier {
+            barrier(device, cmd, &[depth_barrier], &[]);
+        }
+        // SAFETY: the caller's promise: `cmd` is recording outside any rendering scope and
+        // the engine's views are in the states of the contract; relief's own depth image was
+        // moved to DEPTH_ATTACHMENT_OPTIMAL just above. Pipeline, sets and buffers stay alive
+        // until `cmd` finishes (the caller's promise about destroying and dropping).
+        unsafe { frame::record_rendering(device, cmd, &attachments, &draw) };
         self.ring.current = Some((index, true));
         Ok(())
     }
 
     /// Checks an engine's target against the device; returns the depth format to draw with.
-    fn check_target(&self, target: &ExternalTarget) -> Result<vk::Format> {
+    fn check_target(&self, frame: &FrameDesc, target: &ExternalTarget) -> Result<vk::Format> {
         use vk::FormatFeatureFlags as F;
         let name = &self.context.info.name;
         if target.color == vk::ImageView::null()
@@ -283,7 +308,22 @@ impl Renderer {
                 target.color_format
             )));
         }
-        if target.resolve.is_some() && target.samples == 1 {
+        // The shaders write floats: an integer attachment would take undefined values, and
+        // an AVERAGE resolve of one is invalid. The format's name says which it is.
+        let format_name = format!("{:?}", target.color_format);
+        if format_name.ends_with("UINT") || format_name.ends_with("SINT") {
+            return Err(Error::Unsupported(format!(
+                "{format_name}: relief's shaders write float colour; use a UNORM, SRGB or \
+                 SFLOAT format"
+            )));
+        }
+        if target.samples != frame.samples {
+            return Err(Error::InvalidInput(format!(
+                "the external target has {} samples and the frame {}: they must be equal",
+                target.samples, frame.samples
+            )));
+        }
+        if target.resolve.is_some() && frame.samples == 1 {
             return Err(Error::InvalidInput(
                 "a resolve view on a single-sample target: resolving needs samples > 1".into(),
             ));

@@ -475,7 +475,9 @@ impl Renderer {
     }
 
     /// Frees a mesh's buffers now rather than at drop. Waits for the frames in flight first
-    /// (their images are kept for [`Renderer::wait`]).
+    /// (their images are kept for [`Renderer::wait`]). relief cannot see an engine's command
+    /// buffers: those that [`Renderer::record`] wrote into must have finished first, as its
+    /// `# Safety` section requires.
     ///
     /// # Errors
     /// [`Error::InvalidHandle`] for a handle destroyed or foreign, or a failed wait.
@@ -491,7 +493,8 @@ impl Renderer {
     }
 
     /// Frees a material's textures and descriptor set now rather than at drop. Waits for
-    /// the frames in flight first.
+    /// the frames in flight first (and, as for [`Renderer::destroy_mesh`], the engine's
+    /// command buffers that `record` wrote into must have finished).
     ///
     /// # Errors
     /// [`Error::InvalidHandle`] for a handle destroyed or foreign, or a failed wait.
