@@ -41,7 +41,9 @@ pub(crate) fn srgb_decode(v: f32) -> f32 {
     }
 }
 
-fn srgb_encode(v: f32) -> f32 {
+/// The sRGB transfer function: linear light in [0, 1] to its encoded value, as an sRGB
+/// target stores it (relief's 16-bit PNG output uses it on the linear frame).
+pub fn srgb_encode(v: f32) -> f32 {
     if v <= 0.003_130_8 {
         v * 12.92
     } else {

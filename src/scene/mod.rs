@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 pub use camera::{Camera, Light, LightKind, DEFAULT_AMBIENT, DEFAULT_VIEW_DIRECTION, MAX_LIGHTS};
 pub use files::InputLimits;
 pub(crate) use material::srgb_decode;
+pub use material::srgb_encode;
 pub use material::{
     MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image, Texels,
     TextureSource, MAX_TEXTURE_SIDE,

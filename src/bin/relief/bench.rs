@@ -126,6 +126,7 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let Loaded {
         mut renderer,
         mut frame,
+        ..
     } = load_scene(
         &args.scene,
         first.width,

@@ -19,6 +19,8 @@ macro_rules! out {
 }
 
 mod bench;
+mod camera_path;
+mod capture;
 mod render;
 mod scene_args;
 mod stability;
@@ -44,6 +46,10 @@ struct Cli {
 enum Command {
     /// Render a mesh (or, with no MODEL, the built-in brick cube) to a PNG. The default command.
     Render(render::RenderArgs),
+    /// Render an image sequence along a camera path (--orbit N or --path FILE) to numbered
+    /// files or raw frames on stdout, pipelined (--in-flight, --jobs), in shards (--shard
+    /// I/N) and resumable (--resume).
+    Capture(capture::CaptureArgs),
     /// List the Vulkan devices, with the index and name `--device` takes.
     Devices,
     /// Time frames (render + readback into host memory) and print the medians; also draws
@@ -62,6 +68,7 @@ fn main() -> ExitCode {
     let command = cli.command.unwrap_or(Command::Render(cli.render));
     let result = match command {
         Command::Render(args) => render::run(&args),
+        Command::Capture(args) => capture::run(&args),
         Command::Devices => devices(),
         Command::Bench(args) => bench::run(&args),
         Command::Study(args) => study::run(&args),

@@ -38,7 +38,9 @@ pub(crate) fn run(args: &RenderArgs) -> anyhow::Result<()> {
         return render_least_model(args, max_error);
     }
     let format = png_output(&args.out)?;
-    let Loaded { renderer, frame } = load_scene(
+    let Loaded {
+        renderer, frame, ..
+    } = load_scene(
         &args.scene,
         args.size.width,
         args.size.height,

@@ -153,6 +153,37 @@ pub(crate) struct DeviceArgs {
     /// error it reports is printed and makes the exit status non-zero.
     #[arg(long)]
     pub(crate) validate: bool,
+    /// Directory of the Vulkan pipeline cache, one file per device and driver version.
+    /// Default: $XDG_CACHE_HOME/relief, else ~/.cache/relief.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_pipeline_cache")]
+    pub(crate) pipeline_cache: Option<PathBuf>,
+    /// Compile every pipeline anew: neither read nor write the pipeline cache.
+    #[arg(long)]
+    pub(crate) no_pipeline_cache: bool,
+}
+
+impl DeviceArgs {
+    /// The pipeline cache directory the flags and the environment give, if any.
+    fn pipeline_cache_dir(&self) -> Option<PathBuf> {
+        if self.no_pipeline_cache {
+            return None;
+        }
+        if let Some(dir) = &self.pipeline_cache {
+            return Some(dir.clone());
+        }
+        let from_env = |name: &str| std::env::var_os(name).filter(|v| !v.is_empty());
+        from_env("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .or_else(|| from_env("HOME").map(|home| PathBuf::from(home).join(".cache")))
+            .map(|cache| cache.join("relief"))
+    }
+}
+
+/// Saves the renderer's pipeline cache for the next run; a failure is only a warning.
+pub(crate) fn save_pipeline_cache(renderer: &mut Renderer) {
+    if let Err(e) = renderer.save_pipeline_cache() {
+        eprintln!("relief: warning: pipeline cache not saved: {e}");
+    }
 }
 
 #[derive(clap::Args)]
@@ -244,6 +275,18 @@ pub(crate) struct SceneArgs {
 pub(crate) struct Loaded {
     pub(crate) renderer: Renderer,
     pub(crate) frame: FrameDesc,
+    /// The mesh's bounds (min, max), for cameras placed later.
+    pub(crate) bounds: (Vec3, Vec3),
+}
+
+/// Sets the camera's near and far planes so that the whole of `bounds` lies between them,
+/// wherever the camera is.
+pub(crate) fn fit_depth_range(camera: &mut relief::Camera, (min, max): (Vec3, Vec3)) {
+    let center = (min + max) * 0.5;
+    let radius = ((max - min).length() * 0.5).max(1e-3);
+    let distance = (camera.eye - center).length();
+    camera.far = distance + radius * 1.5;
+    camera.near = (distance - radius * 1.5).max(camera.far * 1e-4);
 }
 
 /// Loads the OBJ (or the default scene), decodes every texture and makes its mip chains,
@@ -331,22 +374,27 @@ pub(crate) fn load_scene(
     };
     if args.eye.is_some() || args.target.is_some() {
         // Keep the whole mesh between the planes from wherever the camera now is.
-        let center = (min + max) * 0.5;
-        let radius = ((max - min).length() * 0.5).max(1e-3);
-        let distance = (frame.camera.eye - center).length();
-        frame.camera.far = distance + radius * 1.5;
-        frame.camera.near = (distance - radius * 1.5).max(frame.camera.far * 1e-4);
+        fit_depth_range(&mut frame.camera, (min, max));
     }
-    Ok(Loaded { renderer, frame })
+    Ok(Loaded {
+        renderer,
+        frame,
+        bounds: (min, max),
+    })
 }
 
 /// A renderer on the device the flags name, with validation if asked.
 pub(crate) fn new_renderer(gpu: &DeviceArgs, desc: RendererDesc) -> anyhow::Result<Renderer> {
-    Ok(Renderer::new(&RendererDesc {
+    let renderer = Renderer::new(&RendererDesc {
         device: gpu.device.clone().unwrap_or_default(),
         validation: gpu.validate,
+        pipeline_cache: gpu.pipeline_cache_dir(),
         ..desc
-    })?)
+    })?;
+    for note in renderer.notes() {
+        eprintln!("relief: warning: {note}");
+    }
+    Ok(renderer)
 }
 
 /// Reports validation messages; an error if there were any.
@@ -382,6 +430,7 @@ pub(crate) fn render_and_write(
 ) -> anyhow::Result<()> {
     let log = renderer.validation_log();
     let image = renderer.render(frame)?;
+    save_pipeline_cache(&mut renderer);
     drop(renderer);
     check_validation(&log)?;
     write_atomically(out, |file| {

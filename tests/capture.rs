@@ -1,0 +1,580 @@
+//! `relief capture`, run as a user runs it: frames complete and in order, byte-identical
+//! whichever sharding, job count or frames in flight made them, resumable, raw frames on
+//! stdout, float outputs, the pipeline cache, and bad input refused before any frame with
+//! no partial file ever.
+
+use std::{
+    path::{Path, PathBuf},
+    process::{Command, Output, Stdio},
+    time::{Duration, Instant},
+};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("capture")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// Runs `relief ARGS` in `dir` under `sh -c PREFIX`, stdout into `dir/stdout`, killed after
+/// 60 s: a hang fails the test instead of hanging it. The pipeline cache lives in `dir`.
+fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
+    let mut script = format!("{prefix} exec \"$0\"");
+    for i in 0..args.len() {
+        script.push_str(&format!(" \"${{{}}}\"", i + 1));
+    }
+    let stdout_path = dir.join("stdout");
+    let stdout = std::fs::File::create(&stdout_path).expect("stdout file");
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(&script)
+        .arg(env!("CARGO_BIN_EXE_relief"))
+        .args(args)
+        .current_dir(dir)
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .stdout(stdout)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run relief");
+    let start = Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("relief {args:?} hung for 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let output = child.wait_with_output().expect("output");
+    let bytes = std::fs::read(&stdout_path).expect("stdout");
+    let _ = std::fs::remove_file(&stdout_path);
+    (output, bytes)
+}
+
+fn capture(dir: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["capture", "--size", "64x48", "--quiet"];
+    all.extend_from_slice(args);
+    let (output, _) = relief_in(dir, "", &all);
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+/// The files of a directory, sorted, with their bytes; fails on any temporary left.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .expect("read dir")
+        .flatten()
+        .filter(|e| e.path().is_file())
+        .map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(!name.ends_with(".tmp"), "a temporary file was left: {name}");
+            (name, std::fs::read(e.path()).expect("read"))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+fn pixels(png: &[u8]) -> image::RgbaImage {
+    image::load_from_memory(png).expect("a PNG").to_rgba8()
+}
+
+#[test]
+fn frames_are_the_same_bytes_whatever_the_sharding_jobs_or_frames_in_flight() {
+    let dir = temp_dir("identity");
+    let one = dir.join("one");
+    let sharded = dir.join("sharded");
+    std::fs::create_dir_all(&one).unwrap();
+    std::fs::create_dir_all(&sharded).unwrap();
+    capture(
+        &one,
+        &[
+            "--orbit",
+            "7",
+            "--out",
+            "f/%03d.png",
+            "--jobs",
+            "1",
+            "--in-flight",
+            "1",
+        ],
+    );
+    for (shard, jobs, in_flight) in [("0/3", "2", "3"), ("1/3", "1", "2"), ("2/3", "3", "1")] {
+        capture(
+            &sharded,
+            &[
+                "--orbit",
+                "7",
+                "--out",
+                "f/%03d.png",
+                "--shard",
+                shard,
+                "--jobs",
+                jobs,
+                "--in-flight",
+                in_flight,
+            ],
+        );
+    }
+    let (a, b) = (files(&one.join("f")), files(&sharded.join("f")));
+    let names: Vec<&str> = a.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        ["000.png", "001.png", "002.png", "003.png", "004.png", "005.png", "006.png"]
+    );
+    assert!(a == b, "a sharded capture's frames differ from one run's");
+    // Each frame is a different view, and frame 0 is the default render's view.
+    for pair in a.windows(2) {
+        assert_ne!(
+            pixels(&pair[0].1),
+            pixels(&pair[1].1),
+            "{} repeats",
+            pair[1].0
+        );
+    }
+    let (render, _) = relief_in(
+        &one,
+        "",
+        &["render", "--size", "64x48", "--out", "render.png"],
+    );
+    assert!(render.status.success());
+    let rendered = std::fs::read(one.join("render.png")).unwrap();
+    assert!(
+        pixels(&rendered) == pixels(&a[0].1),
+        "orbit frame 0 is not the default view"
+    );
+}
+
+#[test]
+fn resume_skips_complete_frames_and_redoes_cut_ones() {
+    let dir = temp_dir("resume");
+    capture(&dir, &["--orbit", "6", "--out", "f/%d.png"]);
+    let whole = files(&dir.join("f"));
+    // A half-done job: frame 2 cut short (as a power cut could leave it), frame 4 missing,
+    // frame 1 replaced by something whole that resume must keep.
+    let cut = &whole[2].1;
+    std::fs::write(dir.join("f/2.png"), &cut[..cut.len() - 5]).unwrap();
+    std::fs::remove_file(dir.join("f/4.png")).unwrap();
+    let (output, _) = relief_in(
+        &dir,
+        "",
+        &[
+            "capture", "--size", "64x48", "--orbit", "6", "--out", "f/%d.png", "--resume",
+        ],
+    );
+    assert!(output.status.success());
+    let summary = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        summary.contains("captured 2 frames (4 complete already, skipped)"),
+        "{summary}"
+    );
+    assert!(
+        files(&dir.join("f")) == whole,
+        "resumed frames differ from a whole run's"
+    );
+}
+
+#[test]
+fn raw_frames_on_stdout_come_in_order() {
+    let dir = temp_dir("stdout");
+    capture(&dir, &["--orbit", "4", "--out", "f/%d.png"]);
+    let pngs = files(&dir.join("f"));
+    let (output, raw) = relief_in(
+        &dir,
+        "",
+        &[
+            "capture", "--size", "64x48", "--quiet", "--orbit", "4", "--out", "-", "--jobs", "3",
+        ],
+    );
+    assert!(output.status.success());
+    let frame_bytes = 64 * 48 * 4;
+    assert_eq!(raw.len(), 4 * frame_bytes);
+    for (k, (name, png)) in pngs.iter().enumerate() {
+        assert!(
+            raw[k * frame_bytes..(k + 1) * frame_bytes] == pixels(png).into_raw()[..],
+            "raw frame {k} is not {name}"
+        );
+    }
+    let (output, y4m) = relief_in(
+        &dir,
+        "",
+        &[
+            "capture", "--size", "64x48", "--quiet", "--orbit", "4", "--out", "-", "--format",
+            "y4m", "--fps", "24",
+        ],
+    );
+    assert!(output.status.success());
+    let header = b"YUV4MPEG2 W64 H48 F24:1 Ip A1:1 C444 XCOLORRANGE=LIMITED\n";
+    assert!(y4m.starts_with(header));
+    assert_eq!(y4m.len(), header.len() + 4 * (6 + 64 * 48 * 3));
+}
+
+#[test]
+fn ffmpeg_reads_the_raw_frames() {
+    if Command::new("ffmpeg").arg("-version").output().is_err() {
+        eprintln!(
+            "ffmpeg is not installed: skipping the ffmpeg pipe test (apt-get install ffmpeg)"
+        );
+        return;
+    }
+    let dir = temp_dir("ffmpeg");
+    // The README's two commands (raw RGBA, and y4m that carries its own size and rate), to
+    // lossless files whose frames can be counted.
+    for (format, input) in [
+        (
+            "rgba",
+            "-f rawvideo -pixel_format rgba -video_size 64x48 -framerate 30",
+        ),
+        ("y4m", "-f yuv4mpegpipe"),
+    ] {
+        let video = dir.join(format!("{format}.mkv"));
+        let script = format!(
+            "\"$0\" capture --size 64x48 --quiet --orbit 5 --out - --format {format} | ffmpeg \
+             -v error -y {input} -i - -c:v ffv1 {}",
+            video.display()
+        );
+        let piped = Command::new("sh")
+            .arg("-c")
+            .arg(&script)
+            .arg(env!("CARGO_BIN_EXE_relief"))
+            .env("XDG_CACHE_HOME", dir.join("cache"))
+            .output()
+            .expect("sh");
+        assert!(
+            piped.status.success(),
+            "{format}: {}",
+            String::from_utf8_lossy(&piped.stderr)
+        );
+        let probe = Command::new("ffprobe")
+            .args([
+                "-v",
+                "error",
+                "-count_frames",
+                "-select_streams",
+                "v:0",
+                "-show_entries",
+                "stream=nb_read_frames,width,height",
+                "-of",
+                "csv=p=0",
+            ])
+            .arg(&video)
+            .output()
+            .expect("ffprobe");
+        assert_eq!(
+            String::from_utf8_lossy(&probe.stdout).trim(),
+            "64,48,5",
+            "{format}"
+        );
+    }
+}
+
+#[test]
+fn float_outputs_agree_with_the_8_bit_frame() {
+    let dir = temp_dir("float");
+    capture(&dir, &["--orbit", "2", "--out", "p8/%d.png"]);
+    capture(
+        &dir,
+        &["--orbit", "2", "--out", "p16/%d.png", "--format", "png16"],
+    );
+    capture(&dir, &["--orbit", "2", "--out", "exr/%d.exr"]);
+    for k in 0..2 {
+        let eight = pixels(&std::fs::read(dir.join(format!("p8/{k}.png"))).unwrap());
+        let sixteen = image::open(dir.join(format!("p16/{k}.png"))).unwrap();
+        assert_eq!(sixteen.color(), image::ColorType::Rgba16, "a 16-bit PNG");
+        let sixteen = sixteen.to_rgba16();
+        let linear = image::open(dir.join(format!("exr/{k}.exr")))
+            .unwrap()
+            .to_rgba32f();
+        let mut worst = 0i32;
+        for ((p8, p16), lin) in eight.pixels().zip(sixteen.pixels()).zip(linear.pixels()) {
+            for c in 0..3 {
+                let from16 = (f32::from(p16[c]) / 257.0).round() as i32;
+                let from_exr = (relief::scene::srgb_encode(lin[c]) * 255.0).round() as i32;
+                worst = worst.max((from16 - i32::from(p8[c])).abs());
+                worst = worst.max((from_exr - i32::from(p8[c])).abs());
+            }
+        }
+        // The sRGB target rounds its own encode; one level apart at most.
+        assert!(
+            worst <= 1,
+            "frame {k}: float outputs differ from the 8-bit frame by {worst}"
+        );
+    }
+}
+
+#[test]
+fn a_path_file_is_sampled_at_the_frame_rate_and_bad_rows_name_their_line() {
+    let dir = temp_dir("path");
+    std::fs::write(
+        dir.join("path.csv"),
+        "time,eye_x,eye_y,eye_z,target_x,target_y,target_z,light_x,light_y,light_z\n\
+         0,3,2,3,0,0,0,-0.5,0.8,0.4\n1,-3,2,3,0,0,0,0.5,0.8,0.4\n2,-3,2,-3,0,0,0,0.5,0.8,-0.4\n",
+    )
+    .unwrap();
+    capture(
+        &dir,
+        &[
+            "--path",
+            "path.csv",
+            "--fps",
+            "4",
+            "--out",
+            "f/%02d.png",
+            "--sidecar",
+        ],
+    );
+    let frames = files(&dir.join("f"));
+    let names: Vec<&str> = frames.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names.len(),
+        10,
+        "{names:?}: 0 to 2 s at 4 fps, and capture.json"
+    );
+    assert_eq!(names[9], "capture.json");
+    let sidecar: serde_json::Value = serde_json::from_slice(&frames[9].1).unwrap();
+    assert_eq!(sidecar[8]["time"], 2.0);
+    assert_eq!(
+        sidecar[4]["eye"][0], -3.0,
+        "the keyframe at 1 s: {}",
+        sidecar[4]
+    );
+
+    std::fs::write(
+        dir.join("bad.csv"),
+        "time,eye_x,eye_y,eye_z,target_x,target_y,target_z\n0,3,2,3,0,0,0\n1,3,2,oops,0,0,0\n",
+    )
+    .unwrap();
+    fails_before_any_frame(&dir, &["--path", "bad.csv"], "bad.csv:3: eye_z is \"oops\"");
+    std::fs::write(
+        dir.join("bad.json"),
+        "[{\"time\": 0, \"eye\": [3, 2], \"target\": [0, 0, 0]}]",
+    )
+    .unwrap();
+    fails_before_any_frame(&dir, &["--path", "bad.json"], "bad.json: invalid length 2");
+    fails_before_any_frame(
+        &dir,
+        &["--path", "path.csv", "--start", "1.5", "--end", "1"],
+        "--end 1 is before --start 1.5",
+    );
+    fails_before_any_frame(
+        &dir,
+        &["--path", "path.csv", "--end", "3"],
+        "leaves the path's keyframes",
+    );
+}
+
+/// Runs a capture into `dir/bad/` that must fail with one error line containing `needle`
+/// and leave no file.
+fn fails_before_any_frame(dir: &Path, args: &[&str], needle: &str) {
+    let _ = std::fs::remove_dir_all(dir.join("bad"));
+    let mut all = vec!["capture", "--size", "64x48", "--out", "bad/%d.png"];
+    all.extend_from_slice(args);
+    let (output, _) = relief_in(dir, "", &all);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{args:?} succeeded");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{args:?}: {stderr}");
+    assert!(
+        errors[0].contains(needle),
+        "{needle:?} not in {}",
+        errors[0]
+    );
+    let left = std::fs::read_dir(dir.join("bad"))
+        .map(|d| d.count())
+        .unwrap_or(0);
+    assert_eq!(left, 0, "{args:?} left files");
+}
+
+#[test]
+fn bad_capture_flags_are_refused_before_any_frame() {
+    let dir = temp_dir("flags");
+    for (args, needle) in [
+        (
+            &["--orbit", "3", "--out", "one.png"][..],
+            "has no %d for the frame number",
+        ),
+        (
+            &["--orbit", "3", "--out", "bad/%d%d.png"],
+            "more than one %d",
+        ),
+        (
+            &["--orbit", "3", "--out", "bad/%d.jpg"],
+            "end it in .png or .exr",
+        ),
+        (
+            &["--orbit", "3", "--out", "-", "--format", "png"],
+            "--format rgba or y4m",
+        ),
+        (
+            &["--orbit", "3", "--out", "-", "--resume"],
+            "stdout cannot be resumed",
+        ),
+        (&["--out", "bad/%d.png"], "give a camera path"),
+        (&["--orbit", "0", "--out", "bad/%d.png"], "at least 1 frame"),
+        (
+            &[
+                "--orbit",
+                "3",
+                "--out",
+                "bad/%d.png",
+                "--light",
+                "point:0,1,0:1,1,1:0",
+                "--path",
+                "x",
+            ],
+            "cannot be used with",
+        ),
+    ] {
+        let mut all = vec!["capture", "--size", "64x48"];
+        all.extend_from_slice(args);
+        let (output, _) = relief_in(&dir, "", &all);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && !stderr.contains("panicked"),
+            "{args:?}: {stderr}"
+        );
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: {needle:?} not in {stderr}"
+        );
+        assert!(!dir.join("one.png").exists() && !dir.join("bad").exists());
+    }
+    // Shards: clap's own one-line error, exit status 2.
+    for shard in ["3/2", "1/0", "x"] {
+        let (output, _) = relief_in(
+            &dir,
+            "",
+            &[
+                "capture",
+                "--orbit",
+                "3",
+                "--out",
+                "bad/%d.png",
+                "--shard",
+                shard,
+            ],
+        );
+        assert_eq!(output.status.code(), Some(2), "--shard {shard}");
+        assert!(String::from_utf8_lossy(&output.stderr).contains("--shard"));
+    }
+    // An unwritable directory: a regular file where the directory should be.
+    std::fs::write(dir.join("file"), b"").unwrap();
+    let (output, _) = relief_in(
+        &dir,
+        "",
+        &[
+            "capture",
+            "--size",
+            "64x48",
+            "--orbit",
+            "2",
+            "--out",
+            "file/%d.png",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("creating file"), "{stderr}");
+}
+
+#[test]
+fn a_full_disk_stops_the_capture_with_no_partial_frame() {
+    // `ulimit -f` makes writes past a size fail (EFBIG, SIGXFSZ ignored) as a full disk
+    // does. The camera flies in from far away, so the first frames (mostly background) are
+    // small and fit, and a later, closer one does not: the capture stops there.
+    let dir = temp_dir("full-disk");
+    std::fs::write(
+        dir.join("near.csv"),
+        "time,eye_x,eye_y,eye_z,target_x,target_y,target_z\n0,20,14,30,0,0,0\n1,1.2,0.9,1.8,0,0,0\n",
+    )
+    .unwrap();
+    let (output, _) = relief_in(
+        &dir,
+        "trap '' XFSZ; ulimit -f 64;",
+        &[
+            "capture",
+            "--size",
+            "256x256",
+            "--path",
+            "near.csv",
+            "--fps",
+            "9",
+            "--interpolation",
+            "linear",
+            "--out",
+            "f/%02d.png",
+            "--quiet",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    assert!(errors[0].contains("writing f/"), "{}", errors[0]);
+    // Some frames were written before the disk filled, each whole, in order from 0, and no
+    // temporary is left (`files` checks).
+    let written = files(&dir.join("f"));
+    assert!(
+        written.len() >= 2 && written.len() < 10,
+        "{} frames written",
+        written.len()
+    );
+    for (k, (name, bytes)) in written.iter().enumerate() {
+        assert_eq!(name, &format!("{k:02}.png"));
+        assert!(image::load_from_memory(bytes).is_ok(), "{name} is partial");
+    }
+    assert!(
+        errors[0].contains(&format!("f/{:02}.png", written.len())),
+        "{}",
+        errors[0]
+    );
+}
+
+#[test]
+fn the_pipeline_cache_is_written_and_a_damaged_one_is_ignored_with_a_warning() {
+    let dir = temp_dir("cache");
+    capture(&dir, &["--orbit", "1", "--out", "a.png"]);
+    let cache_dir = dir.join("cache/relief");
+    let cached: Vec<PathBuf> = std::fs::read_dir(&cache_dir)
+        .expect("the cache directory")
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(cached.len(), 1, "{cached:?}");
+    assert!(cached[0]
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .starts_with("pipelines-"));
+    // A cache cut short: a warning, and the same frame.
+    let bytes = std::fs::read(&cached[0]).unwrap();
+    std::fs::write(&cached[0], &bytes[..bytes.len() / 2]).unwrap();
+    let (output, _) = relief_in(
+        &dir,
+        "",
+        &[
+            "capture", "--size", "64x48", "--orbit", "1", "--out", "b.png",
+        ],
+    );
+    assert!(output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("warning: pipeline cache ignored") && stderr.contains("not a complete"),
+        "{stderr}"
+    );
+    assert!(std::fs::read(dir.join("a.png")).unwrap() == std::fs::read(dir.join("b.png")).unwrap());
+    // Rewritten whole by that run.
+    assert!(std::fs::read(&cached[0]).unwrap().len() > bytes.len() / 2);
+}
