@@ -83,6 +83,12 @@ pub(crate) struct CaptureArgs {
     /// No progress and no summary; errors only.
     #[arg(long, short)]
     pub(crate) quiet: bool,
+    /// PNG compression: fast (fdeflate, adaptive filter: the default), fastest (fdeflate, Up
+    /// filter: about a third less encoding time, files about a quarter larger), none (stored:
+    /// almost no encoding time, files about five times larger), balanced (zlib: about 10%
+    /// smaller than fast, encoding several times slower).
+    #[arg(long, value_enum, default_value = "fast")]
+    pub(crate) png_compression: PngCompression,
     /// Also write a JSON sidecar beside the frames (capture.json, or
     /// capture-shard-I-of-N.json): per frame its number, time, camera, light, file and timings.
     #[arg(long)]
@@ -102,6 +108,25 @@ impl Format {
     /// Whether the frame is rendered into the float target.
     fn linear(self) -> bool {
         matches!(self, Format::Png16 | Format::Exr)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum PngCompression {
+    None,
+    Fastest,
+    Fast,
+    Balanced,
+}
+
+impl PngCompression {
+    fn png(self) -> png::Compression {
+        match self {
+            PngCompression::None => png::Compression::NoCompression,
+            PngCompression::Fastest => png::Compression::Fastest,
+            PngCompression::Fast => png::Compression::Fast,
+            PngCompression::Balanced => png::Compression::Balanced,
+        }
     }
 }
 
@@ -427,13 +452,13 @@ struct Encoded {
 
 /// Encodes one frame: PNG with the png crate's fast (fdeflate) compression and adaptive
 /// filtering, EXR with image's encoder, raw bytes as they are.
-fn encode(pixels: &Pixels, format: Format) -> anyhow::Result<Vec<u8>> {
+fn encode(pixels: &Pixels, format: Format, compression: PngCompression) -> anyhow::Result<Vec<u8>> {
     let png = |width: u32, height: u32, depth: png::BitDepth, data: &[u8]| {
         let mut bytes = Vec::new();
         let mut encoder = png::Encoder::new(&mut bytes, width, height);
         encoder.set_color(png::ColorType::Rgba);
         encoder.set_depth(depth);
-        encoder.set_compression(png::Compression::Fast);
+        encoder.set_compression(compression.png());
         encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
         let mut writer = encoder.write_header()?;
         writer.write_image_data(data)?;
@@ -688,6 +713,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         &Pipeline {
             output: &output,
             format,
+            compression: args.png_compression,
             jobs,
             size: args.size,
             fps: args.fps,
@@ -747,6 +773,7 @@ fn write_sidecar(
 struct Pipeline<'a> {
     output: &'a Output,
     format: Format,
+    compression: PngCompression,
     jobs: usize,
     size: Size,
     fps: f64,
@@ -762,7 +789,7 @@ fn pipeline(
     descs: &[FrameDesc],
     config: &Pipeline<'_>,
 ) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
-    let format = config.format;
+    let (format, compression) = (config.format, config.compression);
     // Frames between the GPU and the disk at once: enough to keep every encoder busy.
     let credits_total = 2 * config.jobs + renderer.frames_in_flight();
     let (credit_tx, credit_rx) = mpsc::sync_channel::<()>(credits_total);
@@ -785,7 +812,7 @@ fn pipeline(
                 };
                 let Ok(job) = job else { return };
                 let start = Instant::now();
-                let result = encode(&job.pixels, format).map(|bytes| Encoded {
+                let result = encode(&job.pixels, format, compression).map(|bytes| Encoded {
                     order: job.order,
                     frame: job.frame,
                     bytes,
@@ -1006,6 +1033,7 @@ mod tests {
         let config = Pipeline {
             output: &Output::Stdout,
             format: Format::Rgba,
+            compression: PngCompression::Fast,
             jobs: 3,
             size: Size {
                 width: 1,
@@ -1035,6 +1063,7 @@ mod tests {
         let config = Pipeline {
             output: &Output::Stdout,
             format: Format::Rgba,
+            compression: PngCompression::Fast,
             jobs: 1,
             size: Size {
                 width: 1,
