@@ -5,7 +5,7 @@
 
 use std::{
     path::{Path, PathBuf},
-    process::{Command, Output, Stdio},
+    process::{Command, Output},
     time::{Duration, Instant},
 };
 
@@ -25,8 +25,12 @@ fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
     for i in 0..args.len() {
         script.push_str(&format!(" \"${{{}}}\"", i + 1));
     }
+    // Both streams go to files: a pipe that nobody reads while the child runs could fill
+    // and block it.
     let stdout_path = dir.join("stdout");
+    let stderr_path = dir.join("stderr");
     let stdout = std::fs::File::create(&stdout_path).expect("stdout file");
+    let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(&script)
@@ -35,7 +39,7 @@ fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
         .current_dir(dir)
         .env("XDG_CACHE_HOME", dir.join("cache"))
         .stdout(stdout)
-        .stderr(Stdio::piped())
+        .stderr(stderr)
         .spawn()
         .expect("run relief");
     let start = Instant::now();
@@ -46,9 +50,11 @@ fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let output = child.wait_with_output().expect("output");
+    let mut output = child.wait_with_output().expect("output");
+    output.stderr = std::fs::read(&stderr_path).expect("stderr");
     let bytes = std::fs::read(&stdout_path).expect("stdout");
     let _ = std::fs::remove_file(&stdout_path);
+    let _ = std::fs::remove_file(&stderr_path);
     (output, bytes)
 }
 
@@ -156,10 +162,24 @@ fn resume_skips_complete_frames_and_redoes_cut_ones() {
     capture(&dir, &["--orbit", "6", "--out", "f/%d.png"]);
     let whole = files(&dir.join("f"));
     // A half-done job: frame 2 cut short (as a power cut could leave it), frame 4 missing,
-    // frame 1 replaced by something whole that resume must keep.
+    // frame 5 a whole PNG of another size, a temporary left by a killed run; frame 1 whole
+    // but not what this run would draw (frame 3's picture), which resume trusts and keeps.
     let cut = &whole[2].1;
     std::fs::write(dir.join("f/2.png"), &cut[..cut.len() - 5]).unwrap();
     std::fs::remove_file(dir.join("f/4.png")).unwrap();
+    std::fs::write(dir.join("f/1.png"), &whole[3].1).unwrap();
+    let other_size = dir.join("other");
+    std::fs::create_dir_all(&other_size).unwrap();
+    let (made, _) = relief_in(
+        &other_size,
+        "",
+        &[
+            "capture", "--orbit", "1", "--out", "x.png", "--size", "32x32",
+        ],
+    );
+    assert!(made.status.success());
+    std::fs::copy(other_size.join("x.png"), dir.join("f/5.png")).unwrap();
+    std::fs::write(dir.join("f/.2.png.12345-000000001.0.tmp"), b"partial").unwrap();
     let (output, _) = relief_in(
         &dir,
         "",
@@ -170,13 +190,14 @@ fn resume_skips_complete_frames_and_redoes_cut_ones() {
     assert!(output.status.success());
     let summary = String::from_utf8_lossy(&output.stderr);
     assert!(
-        summary.contains("captured 2 frames (4 complete already, skipped)"),
+        summary.contains("captured 3 frames (3 complete already, skipped)"),
         "{summary}"
     );
-    assert!(
-        files(&dir.join("f")) == whole,
-        "resumed frames differ from a whole run's"
-    );
+    let resumed = files(&dir.join("f"));
+    for (k, ((name, bytes), (_, expected))) in resumed.iter().zip(&whole).enumerate() {
+        let expected = if k == 1 { &whole[3].1 } else { expected };
+        assert!(bytes == expected, "{name} after resume");
+    }
 }
 
 #[test]
@@ -212,6 +233,26 @@ fn raw_frames_on_stdout_come_in_order() {
     let header = b"YUV4MPEG2 W64 H48 F24:1 Ip A1:1 C444 XCOLORRANGE=LIMITED\n";
     assert!(y4m.starts_with(header));
     assert_eq!(y4m.len(), header.len() + 4 * (6 + 64 * 48 * 3));
+}
+
+#[test]
+fn a_closed_stdout_stops_the_capture_with_an_error() {
+    let dir = temp_dir("closed-stdout");
+    let piped = Command::new("sh")
+        .arg("-c")
+        .arg("\"$0\" capture --size 64x48 --quiet --orbit 200 --out - | head -c 100 > /dev/null")
+        .arg(env!("CARGO_BIN_EXE_relief"))
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .output()
+        .expect("sh");
+    let stderr = String::from_utf8_lossy(&piped.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    assert!(errors[0].contains("writing to stdout"), "{}", errors[0]);
 }
 
 #[test]
@@ -421,6 +462,18 @@ fn bad_capture_flags_are_refused_before_any_frame() {
         (&["--out", "bad/%d.png"], "give a camera path"),
         (&["--orbit", "0", "--out", "bad/%d.png"], "at least 1 frame"),
         (
+            &["--orbit", "3", "--out", "bad/%d.png", "--jobs", "65"],
+            "1 to 64 encoder threads",
+        ),
+        (
+            &["--orbit", "3", "--out", "bad/%d.png", "--turns", "1e308"],
+            "frame 0 (time 0 s)",
+        ),
+        (
+            &["--orbit", "2000000", "--out", "bad/%d.png"],
+            "at most 1000000 frames",
+        ),
+        (
             &[
                 "--orbit",
                 "3",
@@ -446,7 +499,12 @@ fn bad_capture_flags_are_refused_before_any_frame() {
             stderr.contains(needle),
             "{args:?}: {needle:?} not in {stderr}"
         );
-        assert!(!dir.join("one.png").exists() && !dir.join("bad").exists());
+        // The directory may have been made (it is checked for writing), never a file in it.
+        let left = std::fs::read_dir(dir.join("bad")).map_or(0, |d| d.count());
+        assert!(
+            !dir.join("one.png").exists() && left == 0,
+            "{args:?} left files"
+        );
     }
     // Shards: clap's own one-line error, exit status 2.
     for shard in ["3/2", "1/0", "x"] {

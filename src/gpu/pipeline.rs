@@ -101,6 +101,8 @@ pub struct MeshPipeline {
     cache: vk::PipelineCache,
     /// Whether a pipeline was built since the cache was made: only then is it worth saving.
     pub built_new: bool,
+    /// The driver refused the cache data read from disk; the cache started empty.
+    pub cache_refused: bool,
     pub layout: vk::PipelineLayout,
     pub frame_set_layout: vk::DescriptorSetLayout,
     pub material_set_layout: vk::DescriptorSetLayout,
@@ -118,6 +120,7 @@ impl MeshPipeline {
             aux_format,
             cache: vk::PipelineCache::null(),
             built_new: false,
+            cache_refused: false,
             layout: vk::PipelineLayout::null(),
             frame_set_layout: vk::DescriptorSetLayout::null(),
             material_set_layout: vk::DescriptorSetLayout::null(),
@@ -138,8 +141,18 @@ impl MeshPipeline {
         let cache_info = vk::PipelineCacheCreateInfo::default().initial_data(cache_data);
         // SAFETY: the device is live; the data passed the header checks of
         // `pipeline_cache::load` (or is empty), and the driver validates it further.
-        self.cache = unsafe { device.create_pipeline_cache(&cache_info, None) }
-            .during("vkCreatePipelineCache")?;
+        self.cache = match unsafe { device.create_pipeline_cache(&cache_info, None) } {
+            Ok(cache) => cache,
+            // A driver that refuses data relief checked: start empty rather than fail.
+            Err(_) if !cache_data.is_empty() => {
+                self.cache_refused = true;
+                let empty = vk::PipelineCacheCreateInfo::default();
+                // SAFETY: as above, with no initial data.
+                unsafe { device.create_pipeline_cache(&empty, None) }
+                    .during("vkCreatePipelineCache")?
+            }
+            Err(e) => return Err(e).during("vkCreatePipelineCache"),
+        };
         let fragment = vk::ShaderStageFlags::FRAGMENT;
         let both = vk::ShaderStageFlags::VERTEX | fragment;
         let set_layout = |bindings: &[(u32, vk::DescriptorType, vk::ShaderStageFlags)]| {

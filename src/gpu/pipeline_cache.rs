@@ -100,7 +100,10 @@ fn check_header(data: &[u8], identity: &CacheIdentity) -> std::result::Result<()
     let u32_at =
         |at: usize| u32::from_le_bytes([data[at], data[at + 1], data[at + 2], data[at + 3]]);
     let (header_length, version) = (u32_at(0), u32_at(4));
-    if header_length < 32 || version != vk::PipelineCacheHeaderVersion::ONE.as_raw() as u32 {
+    if header_length < 32
+        || header_length as usize > data.len()
+        || version != vk::PipelineCacheHeaderVersion::ONE.as_raw() as u32
+    {
         return Err("an unknown cache header".into());
     }
     if u32_at(8) != identity.vendor_id

@@ -156,6 +156,8 @@ pub struct Renderer {
     uniform_method: bool,
     /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
     cache_file: Option<PathBuf>,
+    /// What the cache file held when read (or was last written with).
+    cache_loaded: Vec<u8>,
     /// What the renderer chose to ignore or work around, for the caller to show.
     notes: Vec<String>,
 }
@@ -269,6 +271,9 @@ impl Renderer {
                 return Err(e);
             }
         };
+        if pipeline.cache_refused {
+            notes.push("pipeline cache ignored: the driver refused its data".into());
+        }
         // From here on, a failure returns early and Drop destroys whatever exists.
         let mut renderer = Renderer {
             context,
@@ -292,6 +297,7 @@ impl Renderer {
             last_gpu_ms: None,
             uniform_method: false,
             cache_file,
+            cache_loaded: cache_data,
             notes,
         };
         renderer.sampler = create_sampler(&renderer.context)?;
@@ -355,7 +361,13 @@ impl Renderer {
             return Ok(None);
         }
         let data = self.pipeline.cache_data(&self.context)?;
+        // Pipelines found in the cache leave it as it was read: no need to write it again.
+        if data == self.cache_loaded {
+            self.pipeline.built_new = false;
+            return Ok(None);
+        }
         pipeline_cache::save(&path, &data)?;
+        self.cache_loaded = data;
         self.pipeline.built_new = false;
         Ok(Some(path))
     }

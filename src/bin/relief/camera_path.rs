@@ -24,6 +24,24 @@ pub(crate) struct Keyframe {
     pub(crate) eye: DVec3,
     pub(crate) target: DVec3,
     pub(crate) light: Option<DVec3>,
+    /// Where it was read: "line N" (CSV) or "keyframe N" (JSON, counted from 1).
+    pub(crate) place: Place,
+}
+
+/// Where a keyframe was read, for error messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Place {
+    Line(usize),
+    Keyframe(usize),
+}
+
+impl std::fmt::Display for Place {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Place::Line(n) => write!(f, "line {n}"),
+            Place::Keyframe(n) => write!(f, "keyframe {n}"),
+        }
+    }
 }
 
 /// How positions are interpolated between keyframes (directions are always slerped).
@@ -158,6 +176,7 @@ pub(crate) fn parse_csv(text: &str) -> Result<Vec<Keyframe>, String> {
             eye: vec3(1),
             target: vec3(4),
             light: with_light.then(|| vec3(7)),
+            place: Place::Line(number),
         });
     }
     Ok(keys)
@@ -178,11 +197,13 @@ pub(crate) fn parse_json(text: &str) -> Result<Vec<Keyframe>, String> {
     let keys: Vec<JsonKeyframe> = serde_json::from_str(text).map_err(|e| e.to_string())?;
     Ok(keys
         .into_iter()
-        .map(|k| Keyframe {
+        .enumerate()
+        .map(|(i, k)| Keyframe {
             time: k.time,
             eye: DVec3::from(k.eye),
             target: DVec3::from(k.target),
             light: k.light.map(DVec3::from),
+            place: Place::Keyframe(i + 1),
         })
         .collect())
 }
@@ -191,29 +212,34 @@ fn check_keyframes(keys: &[Keyframe]) -> Result<(), String> {
     if keys.is_empty() {
         return Err("no keyframes".into());
     }
-    for (i, pair) in keys.windows(2).enumerate() {
+    for pair in keys.windows(2) {
         // Finite times (checked as they were read) are totally ordered.
         if pair[1].time <= pair[0].time {
             return Err(format!(
-                "keyframe {} (time {}) is not after keyframe {} (time {}): times must increase",
-                i + 2,
-                pair[1].time,
-                i + 1,
-                pair[0].time
+                "{}: time {} is not after {} (time {}): times must increase",
+                pair[1].place, pair[1].time, pair[0].place, pair[0].time
             ));
         }
     }
-    for (i, key) in keys.iter().enumerate() {
+    for key in keys {
+        let magnitude = key
+            .eye
+            .abs()
+            .max_element()
+            .max(key.target.abs().max_element());
+        if magnitude > 1e15 {
+            return Err(format!("{}: a position beyond ±1e15", key.place));
+        }
         if (key.target - key.eye).length() < 1e-9 {
-            return Err(format!("keyframe {}: the eye is at the target", i + 1));
+            return Err(format!("{}: the eye is at the target", key.place));
         }
         if key.light.is_some_and(|l| l.length() < 1e-12) {
-            return Err(format!("keyframe {}: a zero light direction", i + 1));
+            return Err(format!("{}: a zero light direction", key.place));
         }
         if key.light.is_some() != keys[0].light.is_some() {
             return Err(format!(
-                "keyframe {}: give a light in every keyframe or in none",
-                i + 1
+                "{}: give a light in every keyframe or in none",
+                key.place
             ));
         }
     }
@@ -254,23 +280,26 @@ pub(crate) fn sample(keys: &[Keyframe], time: f64, interpolation: Interpolation)
     let eye = match interpolation {
         Interpolation::Linear => k1.eye.lerp(k2.eye, u),
         Interpolation::CatmullRom => {
-            let p0 = if i > 0 {
-                keys[i - 1].eye
-            } else {
-                k1.eye * 2.0 - k2.eye
-            };
-            let p3 = if i + 2 <= last {
-                keys[i + 2].eye
-            } else {
-                k2.eye * 2.0 - k1.eye
-            };
-            let (p1, p2) = (k1.eye, k2.eye);
+            // Cubic Hermite with Catmull-Rom velocities scaled by the keyframes' times, so
+            // that unevenly spaced keyframes give no jump in speed; one-sided at the ends.
+            // With evenly spaced keyframes it is the uniform Catmull-Rom spline.
+            let span = k2.time - k1.time;
+            let velocity =
+                |before: Option<&Keyframe>, at: &Keyframe, after: Option<&Keyframe>| match (
+                    before, after,
+                ) {
+                    (Some(b), Some(a)) => (a.eye - b.eye) / (a.time - b.time),
+                    (None, Some(a)) => (a.eye - at.eye) / (a.time - at.time),
+                    (Some(b), None) => (at.eye - b.eye) / (at.time - b.time),
+                    (None, None) => DVec3::ZERO,
+                };
+            let v1 = velocity(i.checked_sub(1).map(|j| &keys[j]), &k1, Some(&k2));
+            let v2 = velocity(Some(&k1), &k2, keys.get(i + 2));
             let (u2, u3) = (u * u, u * u * u);
-            (p1 * 2.0
-                + (p2 - p0) * u
-                + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * u2
-                + (p1 * 3.0 - p0 - p2 * 3.0 + p3) * u3)
-                * 0.5
+            k1.eye * (2.0 * u3 - 3.0 * u2 + 1.0)
+                + v1 * span * (u3 - 2.0 * u2 + u)
+                + k2.eye * (-2.0 * u3 + 3.0 * u2)
+                + v2 * span * (u3 - u2)
         }
     };
     let (d1, d2) = (k1.target - k1.eye, k2.target - k2.eye);
@@ -285,10 +314,16 @@ pub(crate) fn sample(keys: &[Keyframe], time: f64, interpolation: Interpolation)
     }
 }
 
-/// The times of a fixed-timestep sampling from `start` to `end` inclusive at `fps`.
-pub(crate) fn frame_count(start: f64, end: f64, fps: f64) -> usize {
+/// How many frames a fixed-timestep sampling from `start` to `end` inclusive at `fps` has,
+/// or `None` past `most`.
+pub(crate) fn frame_count(start: f64, end: f64, fps: f64, most: usize) -> Option<usize> {
     // A frame whose time lands on `end` up to rounding is in.
-    ((end - start) * fps + 1e-6).floor() as usize + 1
+    let steps = ((end - start) * fps + 1e-6).floor();
+    // Checked as a float first: a cast would saturate, and adding one would overflow.
+    if !(steps.is_finite() && steps >= 0.0 && steps < most as f64) {
+        return None;
+    }
+    Some(steps as usize + 1)
 }
 
 #[cfg(test)]
@@ -301,6 +336,7 @@ mod tests {
             eye: DVec3::from(eye),
             target: DVec3::ZERO,
             light: None,
+            place: Place::Keyframe(1),
         }
     }
 
@@ -329,8 +365,22 @@ mod tests {
         // Catmull-Rom bulges outward on this arc, where linear cuts the corner.
         let curved = sample(&keys, 0.5, Interpolation::CatmullRom);
         assert!(curved.eye.length() > half.eye.length() + 0.1);
-        assert_eq!(frame_count(0.0, 3.0, 30.0), 91);
-        assert_eq!(frame_count(0.0, 0.0, 30.0), 1);
+        // Keyframes at uneven times: the speed is continuous through the middle one.
+        let speed = |t: f64| {
+            let (a, b) = (
+                sample(&keys, t - 1e-4, Interpolation::CatmullRom),
+                sample(&keys, t + 1e-4, Interpolation::CatmullRom),
+            );
+            (b.eye - a.eye).length() / 2e-4
+        };
+        let (before, after) = (speed(1.0 - 1e-3), speed(1.0 + 1e-3));
+        assert!(
+            (before - after).abs() < 0.02 * before,
+            "speed {before} then {after} at the key"
+        );
+        assert_eq!(frame_count(0.0, 3.0, 30.0, 1000), Some(91));
+        assert_eq!(frame_count(0.0, 0.0, 30.0, 1000), Some(1));
+        assert_eq!(frame_count(0.0, 3.0, 1e300, 1000), None, "no overflow");
     }
 
     #[test]
@@ -402,7 +452,10 @@ mod tests {
         let unordered =
             parse_csv(&format!("{header}1,1,0,0,0,0,0\n0,2,0,0,0,0,0\n")).expect("parses");
         let error = check_keyframes(&unordered).expect_err("unordered");
-        assert!(error.contains("times must increase"), "{error}");
+        assert!(
+            error.starts_with("line 3: time 0 is not after line 2"),
+            "{error}"
+        );
         let error = parse_json("[{\"time\": 0, \"eye\": [1, 2], \"target\": [0, 0, 0]}]")
             .expect_err("short eye");
         assert!(error.contains("line 1"), "{error}");

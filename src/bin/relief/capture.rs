@@ -89,11 +89,21 @@ pub(crate) struct CaptureArgs {
     /// smaller than fast, encoding several times slower).
     #[arg(long, value_enum, default_value = "fast")]
     pub(crate) png_compression: PngCompression,
+    /// Do not sync each frame to the disk before renaming it into place: faster, but a file
+    /// system that reports errors only at write-back (NFS, quotas) or a power cut can then
+    /// leave a short frame (which --resume finds).
+    #[arg(long)]
+    pub(crate) no_sync: bool,
     /// Also write a JSON sidecar beside the frames (capture.json, or
     /// capture-shard-I-of-N.json): per frame its number, time, camera, light, file and timings.
     #[arg(long)]
     pub(crate) sidecar: bool,
 }
+
+/// The most frames one run plans (over nine hours at 30 fps): the plan is kept in memory.
+const MOST_FRAMES: usize = 1_000_000;
+/// The most encoder threads: each can hold a frame and its encoding.
+const MOST_JOBS: usize = 64;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum Format {
@@ -194,7 +204,11 @@ impl Output {
                 if found.is_some() {
                     bail!("--out {pattern:?}: more than one %d; give the frame number once");
                 }
-                let width = pattern[i + 1..end].parse::<usize>().unwrap_or(0);
+                let digits = &pattern[i + 1..end];
+                let width = match digits {
+                    "" => 0,
+                    _ => digits.parse::<usize>().unwrap_or(usize::MAX),
+                };
                 if width > 20 {
                     bail!("--out {pattern:?}: %0{width}d pads to more digits than a number has");
                 }
@@ -284,8 +298,11 @@ enum CameraPath {
 
 impl CameraPath {
     fn from_args(args: &CaptureArgs) -> anyhow::Result<CameraPath> {
-        if !(args.fps.is_finite() && args.fps > 0.0) {
-            bail!("--fps {}: must be a positive number", args.fps);
+        if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 10_000.0) {
+            bail!(
+                "--fps {}: must be a positive number, at most 10000",
+                args.fps
+            );
         }
         if let Some(elevation) = args.elevation {
             if !(elevation.is_finite() && elevation.abs() < 90.0) {
@@ -317,10 +334,13 @@ impl CameraPath {
                      {last} s)"
                 );
             }
-            let count = camera_path::frame_count(start, end, args.fps);
-            if count > 10_000_000 {
-                bail!("{count} frames: more than relief captures in one run");
-            }
+            let Some(count) = camera_path::frame_count(start, end, args.fps, MOST_FRAMES) else {
+                bail!(
+                    "{start} to {end} s at {} fps is more than {MOST_FRAMES} frames, the most \
+                     one run captures (split it with --start and --end)",
+                    args.fps
+                );
+            };
             return Ok(CameraPath::Keyframes { keys, start, count });
         }
         let Some(frames) = args.orbit else {
@@ -328,6 +348,9 @@ impl CameraPath {
         };
         if frames == 0 {
             bail!("--orbit 0: an orbit has at least 1 frame");
+        }
+        if frames > MOST_FRAMES {
+            bail!("--orbit {frames}: at most {MOST_FRAMES} frames in one run");
         }
         if args.start.is_some() || args.end.is_some() {
             bail!("--start and --end sample a --path; an orbit has --orbit N frames");
@@ -366,29 +389,50 @@ impl CameraPath {
                     radius: args.radius.unwrap_or(offset.length()),
                     turns: args.turns,
                 };
-                (0..*frames).map(|k| orbit.shot(k)).collect()
+                (0..*frames)
+                    .map(|k| Shot {
+                        // An orbit's clock is the frame rate's, as the y4m header says.
+                        time: k as f64 / args.fps,
+                        ..orbit.shot(k)
+                    })
+                    .collect()
             }
         }
     }
 }
 
-/// The frame description of one shot.
-fn frame_for(base: &FrameDesc, shot: &Shot, bounds: (Vec3, Vec3)) -> anyhow::Result<FrameDesc> {
+/// The frame description of one planned frame, checked (camera, light kind).
+fn frame_for(
+    base: &FrameDesc,
+    planned: &PlannedFrame,
+    bounds: (Vec3, Vec3),
+) -> anyhow::Result<FrameDesc> {
+    let shot = &planned.shot;
     let mut frame = base.clone();
     frame.camera.eye = shot.eye;
     frame.camera.target = shot.target;
     fit_depth_range(&mut frame.camera, bounds);
+    let at = || format!("frame {} (time {} s)", planned.index, shot.time);
     if let Some(direction) = shot.light {
         match frame.lights.first_mut().map(|l| &mut l.kind) {
             Some(LightKind::Directional { direction: d }) => *d = direction,
-            _ => bail!("the path sets a light direction: the first light must be directional"),
+            _ => bail!(
+                "{}: the path sets a light direction: the first light must be directional",
+                at()
+            ),
         }
     }
+    frame
+        .camera
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", at()))?;
     Ok(frame)
 }
 
-/// Whether a file from an earlier run is whole.
-fn complete(path: &Path, format: Format) -> bool {
+/// Whether a file from an earlier run is whole and what this run would write: a PNG's
+/// signature, its header's size, bit depth and RGBA colour type, and its IEND trailer; an
+/// EXR of the size that decodes.
+fn complete(path: &Path, format: Format, size: Size) -> bool {
     const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
     const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1A, b'\n'];
     match format {
@@ -397,16 +441,67 @@ fn complete(path: &Path, format: Format) -> bool {
             let Ok(mut file) = std::fs::File::open(path) else {
                 return false;
             };
-            let (mut head, mut tail) = ([0; 8], [0; 12]);
-            file.read_exact(&mut head).is_ok()
-                && head == SIGNATURE
-                && file.seek(SeekFrom::End(-12)).is_ok()
-                && file.read_exact(&mut tail).is_ok()
+            // Signature, IHDR length and type, width, height, bit depth, colour type.
+            let (mut head, mut tail) = ([0u8; 26], [0u8; 12]);
+            if file.read_exact(&mut head).is_err()
+                || file.seek(SeekFrom::End(-12)).is_err()
+                || file.read_exact(&mut tail).is_err()
+            {
+                return false;
+            }
+            let word = |at: usize| {
+                u32::from_be_bytes([head[at], head[at + 1], head[at + 2], head[at + 3]])
+            };
+            let depth = if format == Format::Png16 { 16 } else { 8 };
+            head[..8] == SIGNATURE
+                && &head[12..16] == b"IHDR"
+                && (word(16), word(20)) == (size.width, size.height)
+                && head[24] == depth
+                && head[25] == 6
                 && tail == IEND
         }
         // EXR has no trailer: a file that decodes whole is complete.
-        Format::Exr => image::open(path).is_ok(),
+        Format::Exr => image::open(path)
+            .is_ok_and(|image| (image.width(), image.height()) == (size.width, size.height)),
         Format::Rgba | Format::Y4m => false,
+    }
+}
+
+/// Removes the temporaries an interrupted run left beside the frames this run will write
+/// (`.NAME.*.tmp`, see `write_frame`).
+fn sweep_temporaries(output: &Output, planned: &[PlannedFrame]) {
+    let mut by_dir: BTreeMap<PathBuf, std::collections::HashSet<String>> = BTreeMap::new();
+    for frame in planned {
+        let Some(path) = output.file(frame.index) else {
+            continue;
+        };
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .map_or_else(|| PathBuf::from("."), Path::to_owned);
+        if let Some(name) = path.file_name() {
+            by_dir
+                .entry(dir)
+                .or_default()
+                .insert(name.to_string_lossy().into_owned());
+        }
+    }
+    for (dir, names) in by_dir {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let stale = name
+                .strip_prefix('.')
+                .and_then(|rest| rest.strip_suffix(".tmp"))
+                .and_then(|rest| rest.rsplit_once('.').map(|(frame, _)| frame))
+                .and_then(|rest| rest.rsplit_once('.').map(|(frame, _)| frame))
+                .is_some_and(|frame| names.contains(frame));
+            if stale {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
     }
 }
 
@@ -522,11 +617,17 @@ fn y4m_frame(image: &RgbaImage) -> Vec<u8> {
     bytes
 }
 
-/// A frame rate as the y4m header's ratio.
+/// A frame rate as the y4m header's ratio: the NTSC rates (29.97 is 30000:1001) exactly,
+/// others to a thousandth.
 fn y4m_rate(fps: f64) -> (u64, u64) {
-    let scaled = (fps * 1000.0).round() as u64;
-    let divisor = gcd(scaled.max(1), 1000);
-    (scaled.max(1) / divisor, 1000 / divisor)
+    let ntsc = (fps * 1.001).round();
+    if ntsc >= 1.0 && (ntsc / 1.001 - fps).abs() < 5e-4 && (ntsc / 1.001 - ntsc).abs() > 1e-3 {
+        return (ntsc as u64 * 1000, 1001);
+    }
+    // fps is in (0, 10000] (checked with the flags).
+    let scaled = ((fps * 1000.0).round() as u64).max(1);
+    let divisor = gcd(scaled, 1000);
+    (scaled / divisor, 1000 / divisor)
 }
 
 fn gcd(a: u64, b: u64) -> u64 {
@@ -537,10 +638,13 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory and a rename: an
-/// interrupted or failed run never leaves a partial frame (and --resume's trailer check
-/// catches one a power cut could leave, as frames are not synced one by one).
-fn write_frame(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+/// Writes `bytes` to `path` through a temporary file in the same directory (made if
+/// missing), synced, and a rename: an interrupted or failed run never leaves a partial
+/// frame, and an error that a file system reports only when the data reaches it (a full
+/// NFS share, a quota) fails the run instead of leaving a short file renamed into place.
+/// `sync: false` skips the sync, for speed on local disks.
+fn write_frame(path: &Path, bytes: &[u8], sync: bool) -> anyhow::Result<()> {
+    static TEMPORARIES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),
@@ -548,13 +652,31 @@ fn write_frame(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let name = path
         .file_name()
         .with_context(|| format!("{}: not a file name", path.display()))?;
+    // Unique per process, thread and time: processes in different containers can share a
+    // PID and a directory. `.NAME.PID.N.tmp`, which --resume sweeps.
+    let serial = TEMPORARIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
     let temporary = dir.join(format!(
-        ".{}.{}.tmp",
+        ".{}.{}-{nanos:09}.{serial}.tmp",
         name.to_string_lossy(),
         std::process::id()
     ));
-    let written = std::fs::File::create(&temporary)
-        .and_then(|mut file| file.write_all(bytes))
+    let written = std::fs::create_dir_all(dir)
+        .and_then(|()| {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&temporary)
+        })
+        .and_then(|mut file| {
+            file.write_all(bytes)?;
+            if sync {
+                file.sync_data()?;
+            }
+            Ok(())
+        })
         .and_then(|()| std::fs::rename(&temporary, path));
     if let Err(e) = written {
         let _ = std::fs::remove_file(&temporary);
@@ -648,7 +770,9 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         bail!("--in-flight {}: 1 to 8 frames", args.in_flight);
     }
     let jobs = match args.jobs {
-        Some(0) => bail!("--jobs 0: at least one encoder thread"),
+        Some(jobs) if !(1..=MOST_JOBS).contains(&jobs) => {
+            bail!("--jobs {jobs}: 1 to {MOST_JOBS} encoder threads")
+        }
         Some(jobs) => jobs,
         None => {
             std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
@@ -694,22 +818,25 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             let done = args.resume
                 && output
                     .file(frame.index)
-                    .is_some_and(|path| complete(&path, format));
+                    .is_some_and(|path| complete(&path, format, args.size));
             skipped += usize::from(done);
             !done
         })
         .collect();
-    // Every frame's description is checked (light kinds) before the first is rendered.
-    let descs = planned
-        .iter()
-        .map(|f| frame_for(&base, &f.shot, bounds))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    // Every frame's camera and light are checked before the first frame is rendered; the
+    // descriptions are made again one by one as they render, not kept.
+    for frame in &planned {
+        frame_for(&base, frame, bounds)?;
+    }
+    if args.resume {
+        sweep_temporaries(&output, &planned);
+    }
     let log = renderer.validation_log();
     let started = Instant::now();
     let (timers, written, sidecar) = pipeline(
         &mut renderer,
         &planned,
-        &descs,
+        &|frame: &PlannedFrame| frame_for(&base, frame, bounds),
         &Pipeline {
             output: &output,
             format,
@@ -719,6 +846,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             fps: args.fps,
             quiet: args.quiet,
             sidecar: args.sidecar,
+            sync: !args.no_sync,
         },
     )?;
     let seconds = started.elapsed().as_secs_f64();
@@ -726,7 +854,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     drop(renderer);
     crate::scene_args::check_validation(&log)?;
     if args.sidecar {
-        write_sidecar(&output, args.shard, &sidecar)?;
+        write_sidecar(&output, args.shard, sidecar, !args.no_sync)?;
     }
     if !args.quiet {
         let s = |d: Duration| d.as_secs_f64();
@@ -748,10 +876,12 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Writes the sidecar; a resumed run keeps the entries of the frames it skipped.
 fn write_sidecar(
     output: &Output,
     shard: Option<Shard>,
-    frames: &[SidecarFrame],
+    frames: Vec<SidecarFrame>,
+    sync: bool,
 ) -> anyhow::Result<()> {
     let first = output.file(0).context("a sidecar needs frames in files")?;
     let dir = first
@@ -765,8 +895,23 @@ fn write_sidecar(
         _ => "capture.json".to_owned(),
     };
     let path = dir.join(name);
-    let json = serde_json::to_vec_pretty(frames)?;
-    write_frame(&path, &json)
+    let mut entries: BTreeMap<usize, serde_json::Value> = BTreeMap::new();
+    // An earlier run's entries (a file that does not parse is replaced).
+    if let Ok(text) = std::fs::read(&path) {
+        if let Ok(serde_json::Value::Array(old)) = serde_json::from_slice(&text) {
+            for entry in old {
+                if let Some(frame) = entry.get("frame").and_then(serde_json::Value::as_u64) {
+                    entries.insert(frame as usize, entry);
+                }
+            }
+        }
+    }
+    for frame in frames {
+        entries.insert(frame.frame, serde_json::to_value(&frame)?);
+    }
+    let all: Vec<serde_json::Value> = entries.into_values().collect();
+    let json = serde_json::to_vec_pretty(&all)?;
+    write_frame(&path, &json, sync)
 }
 
 /// What the stages share.
@@ -779,6 +924,8 @@ struct Pipeline<'a> {
     fps: f64,
     quiet: bool,
     sidecar: bool,
+    /// Sync each frame's data before its rename (`--no-sync` turns it off).
+    sync: bool,
 }
 
 /// Renders, encodes and writes the frames; returns the stage timers, the frames written
@@ -786,12 +933,12 @@ struct Pipeline<'a> {
 fn pipeline(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
-    descs: &[FrameDesc],
+    describe: &dyn Fn(&PlannedFrame) -> anyhow::Result<FrameDesc>,
     config: &Pipeline<'_>,
 ) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
     let (format, compression) = (config.format, config.compression);
     // Frames between the GPU and the disk at once: enough to keep every encoder busy.
-    let credits_total = 2 * config.jobs + renderer.frames_in_flight();
+    let credits_total = 2 * config.jobs + renderer.frames_in_flight(); // jobs ≤ 64, slots ≤ 8
     let (credit_tx, credit_rx) = mpsc::sync_channel::<()>(credits_total);
     for _ in 0..credits_total {
         credit_tx.send(()).context("internal: credits")?;
@@ -805,44 +952,60 @@ fn pipeline(
         for _ in 0..config.jobs {
             let job_rx = Arc::clone(&job_rx);
             let encoded_tx = encoded_tx.clone();
-            scope.spawn(move || loop {
-                let job = match job_rx.lock() {
-                    Ok(receiver) => receiver.recv(),
-                    Err(_) => return,
-                };
-                let Ok(job) = job else { return };
-                let start = Instant::now();
-                let result = encode(&job.pixels, format, compression).map(|bytes| Encoded {
-                    order: job.order,
-                    frame: job.frame,
-                    bytes,
-                    render: job.render,
-                    readback: job.readback,
-                    encode: start.elapsed(),
+            let spawned = std::thread::Builder::new()
+                .name("relief encoder".into())
+                .spawn_scoped(scope, move || loop {
+                    let job = match job_rx.lock() {
+                        Ok(receiver) => receiver.recv(),
+                        Err(_) => return,
+                    };
+                    let Ok(job) = job else { return };
+                    let start = Instant::now();
+                    let result = encode(&job.pixels, format, compression).map(|bytes| Encoded {
+                        order: job.order,
+                        frame: job.frame,
+                        bytes,
+                        render: job.render,
+                        readback: job.readback,
+                        encode: start.elapsed(),
+                    });
+                    let failed = result.is_err();
+                    if encoded_tx.send(result).is_err() || failed {
+                        return;
+                    }
                 });
-                let failed = result.is_err();
-                if encoded_tx.send(result).is_err() || failed {
-                    return;
-                }
-            });
+            if let Err(e) = spawned {
+                // The encoders already started stop when the job sender goes.
+                drop(job_tx);
+                return Err(anyhow::Error::from(e).context("starting an encoder thread"));
+            }
         }
         // Only the encoders hold the job receiver: when they all stop, the renderer's next
         // send fails instead of blocking for ever.
         drop(job_rx);
         drop(encoded_tx);
-        let writer = scope.spawn(move || {
-            let mut stdout = std::io::stdout().lock();
-            write_in_order(
-                encoded_rx,
-                credit_tx,
-                config,
-                &mut progress,
-                planned.len(),
-                &mut stdout,
-            )
-        });
+        let writer = std::thread::Builder::new()
+            .name("relief writer".into())
+            .spawn_scoped(scope, move || {
+                let mut stdout = std::io::stdout().lock();
+                write_in_order(
+                    encoded_rx,
+                    credit_tx,
+                    config,
+                    &mut progress,
+                    planned.len(),
+                    &mut stdout,
+                )
+            });
 
-        let rendered = render_all(renderer, planned, descs, format, &job_tx, &credit_rx);
+        let writer = match writer {
+            Ok(writer) => writer,
+            Err(e) => {
+                drop(job_tx);
+                return Err(anyhow::Error::from(e).context("starting the writer thread"));
+            }
+        };
+        let rendered = render_all(renderer, planned, describe, format, &job_tx, &credit_rx);
         drop(job_tx);
         let written = writer
             .join()
@@ -885,7 +1048,7 @@ impl std::error::Error for Downstream {}
 fn render_all(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
-    descs: &[FrameDesc],
+    describe: &dyn Fn(&PlannedFrame) -> anyhow::Result<FrameDesc>,
     format: Format,
     jobs: &mpsc::SyncSender<Rendered>,
     credits: &mpsc::Receiver<()>,
@@ -918,7 +1081,9 @@ fn render_all(
         }
         anyhow::Ok(())
     };
-    for (order, desc) in descs.iter().enumerate() {
+    for (order, frame) in planned.iter().enumerate() {
+        let desc = describe(frame)?;
+        let desc = &desc;
         if in_flight.len() == slots {
             let (oldest, pending, took) = in_flight.pop_front().context("internal: queue")?;
             hand_on(renderer, oldest, pending, took)?;
@@ -961,7 +1126,7 @@ fn write_in_order(
                 let start = Instant::now();
                 let file = config.output.file(frame.frame.index);
                 match &file {
-                    Some(path) => write_frame(path, &frame.bytes)?,
+                    Some(path) => write_frame(path, &frame.bytes, config.sync)?,
                     None => {
                         if next == 0 && config.format == Format::Y4m {
                             let Size { width, height } = config.size;
@@ -1042,6 +1207,7 @@ mod tests {
             fps: 30.0,
             quiet: true,
             sidecar: false,
+            sync: false,
         };
         let (tx, rx) = mpsc::channel();
         for order in [2, 0, 3, 1] {
@@ -1072,6 +1238,7 @@ mod tests {
             fps: 30.0,
             quiet: true,
             sidecar: false,
+            sync: false,
         };
         let (tx, rx) = mpsc::channel();
         tx.send(Ok(encoded(0))).expect("send");
@@ -1089,6 +1256,29 @@ mod tests {
     }
 
     #[test]
+    fn y4m_is_bt709_limited_range() {
+        let colours = [
+            [0, 0, 0],
+            [255, 255, 255],
+            [255, 0, 0],
+            [0, 255, 0],
+            [0, 0, 255],
+        ];
+        let mut image = RgbaImage::new(5, 1);
+        for (x, rgb) in colours.iter().enumerate() {
+            image.put_pixel(x as u32, 0, image::Rgba([rgb[0], rgb[1], rgb[2], 255]));
+        }
+        let frame = y4m_frame(&image);
+        assert_eq!(&frame[..6], b"FRAME\n");
+        let (y, cb, cr) = (&frame[6..11], &frame[11..16], &frame[16..21]);
+        // BT.709 limited range: black 16/128/128, white 235/128/128, the primaries' values
+        // from the standard's matrix (Y = 16 + 219 Kr·R..., Cb/Cr span 16..240).
+        assert_eq!(y, [16, 235, 63, 173, 32]);
+        assert_eq!(cb, [128, 128, 102, 42, 240]);
+        assert_eq!(cr, [128, 128, 240, 26, 118]);
+    }
+
+    #[test]
     fn output_patterns_number_frames() {
         let files = Output::parse("out/f%05d.png").expect("pattern");
         assert_eq!(files.file(42), Some(PathBuf::from("out/f00042.png")));
@@ -1097,7 +1287,9 @@ mod tests {
         assert_eq!(Output::parse("-").expect("stdout"), Output::Stdout);
         assert!(Output::parse("f%x.png").is_err());
         assert!(Output::parse("f%99d.png").is_err());
-        assert_eq!(y4m_rate(29.97), (2997, 100));
+        assert_eq!(y4m_rate(29.97), (30000, 1001));
+        assert_eq!(y4m_rate(30.0), (30, 1));
+        assert_eq!(y4m_rate(12.5), (25, 2));
         assert_eq!(parse_shard("2/3"), Ok(Shard { index: 2, count: 3 }));
         assert!(parse_shard("3/3").is_err() && parse_shard("0/0").is_err());
     }
