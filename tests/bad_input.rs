@@ -9,12 +9,7 @@ use std::{
 };
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("bad-input")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+    common::scratch_dir("bad-input", name)
 }
 
 fn relief(args: &[&str], env: &[(&str, &str)]) -> Output {

@@ -3,6 +3,8 @@
 //! stdout, float outputs, the pipeline cache, and bad input refused before any frame with
 //! no partial file ever.
 
+mod common;
+
 use std::{
     path::{Path, PathBuf},
     process::{Command, Output},
@@ -10,12 +12,7 @@ use std::{
 };
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("capture")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+    common::scratch_dir("capture", name)
 }
 
 /// Runs `relief ARGS` in `dir` under `sh -c PREFIX`, stdout into `dir/stdout`, killed after

@@ -350,6 +350,23 @@ fn enumerate(instance: &ash::Instance) -> Result<Vec<(vk::PhysicalDevice, Device
         .collect())
 }
 
+/// relief's memory allocator on a device (its own, or a borrowed one).
+fn create_allocator(
+    instance: &ash::Instance,
+    device: &ash::Device,
+    physical_device: vk::PhysicalDevice,
+) -> Result<Allocator> {
+    Allocator::new(&AllocatorCreateDesc {
+        instance: instance.clone(),
+        device: device.clone(),
+        physical_device,
+        debug_settings: Default::default(),
+        buffer_device_address: false,
+        allocation_sizes: Default::default(),
+    })
+    .map_err(|source| Error::allocation("allocator", source))
+}
+
 /// Lists the Vulkan devices the loader sees, in the order `--device INDEX` uses.
 ///
 /// # Errors
@@ -468,15 +485,7 @@ impl Context {
         partial.device = Some(device.clone());
         // SAFETY: queue 0 of queue_family was requested in device_info.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
-        let allocator = Allocator::new(&AllocatorCreateDesc {
-            instance: instance.clone(),
-            device: device.clone(),
-            physical_device,
-            debug_settings: Default::default(),
-            buffer_device_address: false,
-            allocation_sizes: Default::default(),
-        })
-        .map_err(|source| Error::allocation("allocator", source))?;
+        let allocator = create_allocator(instance, &device, physical_device)?;
         let debug_names = partial
             .messenger
             .is_some()
@@ -576,15 +585,7 @@ impl Context {
         // SAFETY: as above.
         let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
         let cache_identity = CacheIdentity::of(&instance, physical_device);
-        let allocator = Allocator::new(&AllocatorCreateDesc {
-            instance: instance.clone(),
-            device: device.clone(),
-            physical_device,
-            debug_settings: Default::default(),
-            buffer_device_address: false,
-            allocation_sizes: Default::default(),
-        })
-        .map_err(|source| Error::allocation("allocator", source))?;
+        let allocator = create_allocator(&instance, &device, physical_device)?;
         Ok(Context {
             _entry: entry,
             instance,

@@ -10,6 +10,16 @@ use relief::{
     Camera, FrameDesc, Light, MaterialDesc, Renderer, RendererDesc, ValidationLog,
 };
 
+/// An empty directory for one test: `target/tmp/GROUP/NAME`, emptied first.
+pub fn scratch_dir(group: &str, name: &str) -> std::path::PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(group)
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
 /// A renderer on the default device with VK_LAYER_KHRONOS_validation and synchronization
 /// validation; drop it with [`finish`] so the teardown is checked too.
 pub fn renderer() -> Renderer {

@@ -1174,6 +1174,24 @@ fn write_in_order(
 mod tests {
     use super::*;
 
+    /// Raw 1×1 frames to a stream.
+    fn stdout_config() -> Pipeline<'static> {
+        Pipeline {
+            output: &Output::Stdout,
+            format: Format::Rgba,
+            compression: PngCompression::Fast,
+            jobs: 2,
+            size: Size {
+                width: 1,
+                height: 1,
+            },
+            fps: 30.0,
+            quiet: true,
+            sidecar: false,
+            sync: false,
+        }
+    }
+
     fn encoded(order: usize) -> Encoded {
         Encoded {
             order,
@@ -1195,20 +1213,7 @@ mod tests {
 
     #[test]
     fn frames_finished_out_of_order_are_written_in_order() {
-        let config = Pipeline {
-            output: &Output::Stdout,
-            format: Format::Rgba,
-            compression: PngCompression::Fast,
-            jobs: 3,
-            size: Size {
-                width: 1,
-                height: 1,
-            },
-            fps: 30.0,
-            quiet: true,
-            sidecar: false,
-            sync: false,
-        };
+        let config = stdout_config();
         let (tx, rx) = mpsc::channel();
         for order in [2, 0, 3, 1] {
             tx.send(Ok(encoded(order))).expect("send");
@@ -1226,20 +1231,7 @@ mod tests {
 
     #[test]
     fn a_frame_missing_or_failed_is_an_error_not_a_short_sequence() {
-        let config = Pipeline {
-            output: &Output::Stdout,
-            format: Format::Rgba,
-            compression: PngCompression::Fast,
-            jobs: 1,
-            size: Size {
-                width: 1,
-                height: 1,
-            },
-            fps: 30.0,
-            quiet: true,
-            sidecar: false,
-            sync: false,
-        };
+        let config = stdout_config();
         let (tx, rx) = mpsc::channel();
         tx.send(Ok(encoded(0))).expect("send");
         tx.send(Err(anyhow::anyhow!("encoding frame 1 failed")))
