@@ -493,3 +493,42 @@ fn uploads_align_16_bit_maps_and_refuse_broken_mip_chains() {
     }
     common::finish(renderer);
 }
+
+#[test]
+fn culling_closed_meshes_changes_no_pixel_from_outside_inside_or_through_the_near_plane() {
+    let mut renderer = renderer_with(1);
+    let base = default_scene(&mut renderer, 96, 80);
+    let target = base.camera.target;
+    let cameras = [
+        // Outside, as framed: culled.
+        (base.camera.eye, base.camera.near),
+        // Inside the cube, looking at a face: nothing may be culled.
+        (target + Vec3::new(0.1, 0.05, 0.2), 0.01),
+        // Outside, but the near plane cuts into the cube: its inside shows through the cut.
+        (target + Vec3::new(0.0, 0.0, 1.2), 0.5),
+    ];
+    let mirrored = DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0));
+    for (eye, near) in cameras {
+        for model in [DMat4::IDENTITY, mirrored] {
+            let mut frame = base.clone();
+            frame.camera.eye = eye;
+            frame.camera.near = near;
+            frame.draws[0].model = model;
+            renderer.use_closed_mesh_culling(true);
+            let culled = renderer.render(&frame).expect("culled");
+            renderer.use_closed_mesh_culling(false);
+            let double_sided = renderer.render(&frame).expect("double-sided");
+            let background = Rgba(frame.background);
+            assert!(
+                culled.pixels().any(|p| *p != background),
+                "eye {eye}: nothing drawn"
+            );
+            assert!(
+                culled == double_sided,
+                "eye {eye}, near {near}, det {}: culling changed the picture",
+                model.determinant()
+            );
+        }
+    }
+    common::finish(renderer);
+}

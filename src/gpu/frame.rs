@@ -261,10 +261,15 @@ pub struct DrawCall {
     pub first_index: u32,
     pub index_count: u32,
     pub draw_index: u32,
+    /// The faces to cull: the inward ones of a closed mesh seen from outside, else none.
+    pub cull: vk::CullModeFlags,
 }
 
 /// What the draws of a frame bind.
 pub struct DrawState<'a> {
+    /// The depth pre-pass's pipeline (`DepthPass::Prepass`) of the same variant, if the
+    /// frame has one.
+    pub depth_pipeline: Option<vk::Pipeline>,
     /// A pipeline of `MeshPipeline` matching the attachments' formats and samples.
     pub pipeline: vk::Pipeline,
     pub layout: vk::PipelineLayout,
@@ -556,7 +561,6 @@ fn record_draws(
     // SAFETY: the command buffer is inside a rendering scope compatible with the pipeline; the
     // frame set is live until the frame's fence signals.
     unsafe {
-        device.cmd_bind_pipeline(cmd, graphics, frame.pipeline);
         device.cmd_set_viewport(cmd, 0, &[viewport]);
         device.cmd_set_scissor(cmd, 0, &[extent.into()]);
         device.cmd_bind_descriptor_sets(
@@ -571,37 +575,51 @@ fn record_draws(
     let mut bound_material = vk::DescriptorSet::null();
     let mut bound_vertices = vk::Buffer::null();
     let mut bound_indices = vk::Buffer::null();
-    for draw in frame.draws {
-        // SAFETY: as above; the material set and the buffers are live until the frame's fence
-        // signals (the renderer does not destroy them while a frame is in flight).
-        unsafe {
-            if draw.material_set != bound_material {
-                device.cmd_bind_descriptor_sets(
+    // Dynamic state, set before the first draw and then when it changes.
+    let mut bound_cull: Option<vk::CullModeFlags> = None;
+    // Twice: the depth pre-pass, then the shading pass. Both pipelines share the layout, so
+    // sets and buffers stay bound across the switch.
+    let passes = frame.depth_pipeline.map(|depth| (depth, false)).into_iter();
+    for (pipeline, shading) in passes.chain([(frame.pipeline, true)]) {
+        // SAFETY: as above; both pipelines match the rendering scope's attachments.
+        unsafe { device.cmd_bind_pipeline(cmd, graphics, pipeline) };
+        for draw in frame.draws {
+            // SAFETY: as above; the material set and the buffers are live until the frame's
+            // fence signals (the renderer does not destroy them while a frame is in flight).
+            unsafe {
+                // The pre-pass's vertex shader reads no material.
+                if shading && draw.material_set != bound_material {
+                    device.cmd_bind_descriptor_sets(
+                        cmd,
+                        graphics,
+                        frame.layout,
+                        crate::gpu::pipeline::MATERIAL_SET,
+                        &[draw.material_set],
+                        &[],
+                    );
+                    bound_material = draw.material_set;
+                }
+                if bound_cull != Some(draw.cull) {
+                    device.cmd_set_cull_mode(cmd, draw.cull);
+                    bound_cull = Some(draw.cull);
+                }
+                if draw.vertex_buffer != bound_vertices {
+                    device.cmd_bind_vertex_buffers(cmd, 0, &[draw.vertex_buffer], &[0]);
+                    bound_vertices = draw.vertex_buffer;
+                }
+                if draw.index_buffer != bound_indices {
+                    device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
+                    bound_indices = draw.index_buffer;
+                }
+                device.cmd_push_constants(
                     cmd,
-                    graphics,
                     frame.layout,
-                    crate::gpu::pipeline::MATERIAL_SET,
-                    &[draw.material_set],
-                    &[],
+                    vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                    0,
+                    &draw.draw_index.to_le_bytes(),
                 );
-                bound_material = draw.material_set;
+                device.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
             }
-            if draw.vertex_buffer != bound_vertices {
-                device.cmd_bind_vertex_buffers(cmd, 0, &[draw.vertex_buffer], &[0]);
-                bound_vertices = draw.vertex_buffer;
-            }
-            if draw.index_buffer != bound_indices {
-                device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
-                bound_indices = draw.index_buffer;
-            }
-            device.cmd_push_constants(
-                cmd,
-                frame.layout,
-                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
-                0,
-                &draw.draw_index.to_le_bytes(),
-            );
-            device.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
         }
     }
 }

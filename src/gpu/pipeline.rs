@@ -91,6 +91,21 @@ pub struct PipelineKey {
     /// The first colour attachment's format (relief's target, or an engine's image).
     pub color_format: vk::Format,
     pub depth_format: vk::Format,
+    pub pass: DepthPass,
+}
+
+/// Which pass of a frame a pipeline draws, and so its depth state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DepthPass {
+    /// The depth pre-pass: the variant's vertex shader alone, depth LESS and written, no
+    /// colour.
+    Prepass,
+    /// Shading after the pre-pass: depth EQUAL to the pre-pass's and not written, so that each
+    /// pixel is shaded once, by its visible surface (a back face behind the front is not).
+    AfterPrepass,
+    /// Shading with no pre-pass: depth LESS and written (every fragment that passes at the
+    /// time it is drawn is shaded). Kept to measure the pre-pass against.
+    Single,
 }
 
 /// The graphics pipelines that draw meshes and the layouts and descriptor pool they share.
@@ -243,7 +258,14 @@ impl MeshPipeline {
             depth_format: key.depth_format,
             samples: key.samples,
         };
-        let built = build_variant(context, self.layout, self.cache, &targets, variant)?;
+        let built = build_variant(
+            context,
+            self.layout,
+            self.cache,
+            &targets,
+            variant,
+            key.pass,
+        )?;
         context.set_name(built, variant.name);
         self.pipelines.insert(key, built);
         self.built_new = true;
@@ -295,30 +317,37 @@ fn build_variant(
     cache: vk::PipelineCache,
     targets: &Targets<'_>,
     variant: shader::Variant,
+    pass: DepthPass,
 ) -> Result<vk::Pipeline> {
     let device = &context.device;
     let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
-    let fragment_module =
-        match shader::create_shader_module(context, variant.name, variant.fragment) {
-            Ok(module) => module,
-            Err(e) => {
-                // SAFETY: the module is not used by any pipeline yet.
-                unsafe { device.destroy_shader_module(vertex_module, None) };
-                return Err(e);
+    let fragment_module = match pass {
+        DepthPass::Prepass => None,
+        DepthPass::AfterPrepass | DepthPass::Single => {
+            match shader::create_shader_module(context, variant.name, variant.fragment) {
+                Ok(module) => Some(module),
+                Err(e) => {
+                    // SAFETY: the module is not used by any pipeline yet.
+                    unsafe { device.destroy_shader_module(vertex_module, None) };
+                    return Err(e);
+                }
             }
-        };
+        }
+    };
     let result = build_pipeline(
         context,
         layout,
         cache,
         targets,
-        vertex_module,
-        fragment_module,
+        (vertex_module, fragment_module),
+        pass,
     );
     // SAFETY: pipeline creation has returned; modules are not needed after it.
     unsafe {
         device.destroy_shader_module(vertex_module, None);
-        device.destroy_shader_module(fragment_module, None);
+        if let Some(fragment_module) = fragment_module {
+            device.destroy_shader_module(fragment_module, None);
+        }
     }
     result
 }
@@ -328,19 +357,22 @@ fn build_pipeline(
     layout: vk::PipelineLayout,
     cache: vk::PipelineCache,
     targets: &Targets<'_>,
-    vertex_module: vk::ShaderModule,
-    fragment_module: vk::ShaderModule,
+    (vertex_module, fragment_module): (vk::ShaderModule, Option<vk::ShaderModule>),
+    pass: DepthPass,
 ) -> Result<vk::Pipeline> {
-    let stages = [
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::VERTEX)
-            .module(vertex_module)
-            .name(c"main"),
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::FRAGMENT)
-            .module(fragment_module)
-            .name(c"main"),
-    ];
+    let depth_only = pass == DepthPass::Prepass;
+    let mut stages = vec![vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::VERTEX)
+        .module(vertex_module)
+        .name(c"main")];
+    if let Some(fragment_module) = fragment_module {
+        stages.push(
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(fragment_module)
+                .name(c"main"),
+        );
+    }
     let vertex_bindings = [vk::VertexInputBindingDescription {
         binding: 0,
         stride: size_of::<Vertex>() as u32,
@@ -362,7 +394,8 @@ fn build_pipeline(
     let viewport = vk::PipelineViewportStateCreateInfo::default()
         .viewport_count(1)
         .scissor_count(1);
-    // No culling: OBJ files disagree on winding, and a mesh seen from inside must still draw.
+    // The cull mode is dynamic (set per draw: closed meshes seen from outside lose their
+    // inward faces, the rest draw double-sided); the front face is the shaders' convention.
     let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
         .polygon_mode(vk::PolygonMode::FILL)
         .cull_mode(vk::CullModeFlags::NONE)
@@ -370,20 +403,33 @@ fn build_pipeline(
         .line_width(1.0);
     let multisample =
         vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(targets.samples);
+    // The pre-pass finds the nearest surface; the shading pass then shades only fragments
+    // at exactly that depth (the same vertex shader computes the same positions), so a
+    // hidden surface, a back face behind the front most of all, is never shaded.
     let depth = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(true)
-        .depth_write_enable(true)
-        .depth_compare_op(vk::CompareOp::LESS);
+        .depth_write_enable(pass != DepthPass::AfterPrepass)
+        .depth_compare_op(match pass {
+            DepthPass::Prepass | DepthPass::Single => vk::CompareOp::LESS,
+            DepthPass::AfterPrepass => vk::CompareOp::EQUAL,
+        });
     let blend_attachments: Vec<_> = targets
         .color_formats
         .iter()
         .map(|_| {
-            vk::PipelineColorBlendAttachmentState::default()
-                .color_write_mask(vk::ColorComponentFlags::RGBA)
+            vk::PipelineColorBlendAttachmentState::default().color_write_mask(match depth_only {
+                true => vk::ColorComponentFlags::empty(),
+                false => vk::ColorComponentFlags::RGBA,
+            })
         })
         .collect();
     let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
-    let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    // Culling is per draw (closed meshes seen from outside): dynamic state, core in 1.3.
+    let dynamic_states = [
+        vk::DynamicState::VIEWPORT,
+        vk::DynamicState::SCISSOR,
+        vk::DynamicState::CULL_MODE,
+    ];
     let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
     let mut rendering = vk::PipelineRenderingCreateInfo::default()
         .color_attachment_formats(targets.color_formats)

@@ -29,7 +29,7 @@ use crate::{
         context::{Context, ContextDesc, DeviceInfo, RawVulkan, ValidationLog},
         frame::{self, DrawCall, DrawState, FrameCommands, TargetKey},
         image::{create_sampler, Image},
-        pipeline::{MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
+        pipeline::{DepthPass, MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
         pipeline_cache,
         upload::Deferred,
     },
@@ -154,6 +154,10 @@ pub struct Renderer {
     last_gpu_ms: Option<f64>,
     /// Draw with the one pipeline that reads the method from a uniform (for measurement).
     uniform_method: bool,
+    /// Draw a depth pre-pass before shading (off by default: measured slower).
+    depth_prepass: bool,
+    /// Cull the back faces of closed meshes seen from outside (the default).
+    cull_closed: bool,
     /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
     cache_file: Option<PathBuf>,
     /// What the cache file held when read (or was last written with).
@@ -296,6 +300,8 @@ impl Renderer {
             lost: None,
             last_gpu_ms: None,
             uniform_method: false,
+            depth_prepass: false,
+            cull_closed: true,
             cache_file,
             cache_loaded: cache_data,
             notes,
@@ -509,6 +515,22 @@ impl Renderer {
         self.uniform_method = on;
     }
 
+    /// Whether frames draw a depth pre-pass first (the default), so that each pixel is shaded
+    /// once, by its visible surface. Off, every fragment that passes the depth test when it
+    /// is drawn is shaded: the same image, for measuring what the pre-pass buys
+    /// (`relief bench --compare-prepass`).
+    pub fn use_depth_prepass(&mut self, on: bool) {
+        self.depth_prepass = on;
+    }
+
+    /// Whether back faces of closed, consistently wound meshes are culled when the camera is
+    /// outside them (the default): they are hidden behind the front faces there, so the image
+    /// is the same and they are not shaded for nothing. Off, every mesh is drawn
+    /// double-sided (`relief bench --compare-cull`).
+    pub fn use_closed_mesh_culling(&mut self, on: bool) {
+        self.cull_closed = on;
+    }
+
     /// GPU time of the last frame waited for (its clear and draws), from timestamp queries.
     pub fn last_gpu_ms(&self) -> Option<f64> {
         self.last_gpu_ms
@@ -605,7 +627,8 @@ impl Renderer {
         Ok(vk::SampleCountFlags::from_raw(frame.samples))
     }
 
-    /// The pipeline a frame draws with, into attachments of these formats.
+    /// The pipelines a frame draws with (depth pre-pass, shading), into attachments of
+    /// these formats.
     fn pipeline_for(
         &mut self,
         frame: &FrameDesc,
@@ -613,7 +636,7 @@ impl Renderer {
         samples: vk::SampleCountFlags,
         color_format: vk::Format,
         depth_format: vk::Format,
-    ) -> Result<vk::Pipeline> {
+    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
         let kind = if with_aux {
             PipelineKind::Aux
         } else if self.uniform_method {
@@ -621,13 +644,26 @@ impl Renderer {
         } else {
             PipelineKind::Method(frame.method.shader_code())
         };
-        let key = PipelineKey {
+        let key = |pass| PipelineKey {
             kind,
             samples,
             color_format,
             depth_format,
+            pass,
         };
-        let built = self.pipeline.get(&self.context, key);
+        let built = if self.depth_prepass {
+            self.pipeline
+                .get(&self.context, key(DepthPass::Prepass))
+                .and_then(|depth| {
+                    let shade = self
+                        .pipeline
+                        .get(&self.context, key(DepthPass::AfterPrepass))?;
+                    Ok((Some(depth), shade))
+                })
+        } else {
+            let shade = self.pipeline.get(&self.context, key(DepthPass::Single));
+            shade.map(|shade| (None, shade))
+        };
         built.map_err(|e| self.note_fatal(e))
     }
 
@@ -644,6 +680,13 @@ impl Renderer {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;
             let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
+            let whole = range.start == 0 && range.end == mesh.index_count;
+            let cull = match mesh.closed {
+                Some(winding) if whole && self.cull_closed => {
+                    inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
+                }
+                _ => None,
+            };
             records.push(DrawUniforms::new(
                 frame,
                 view_projection,
@@ -657,6 +700,7 @@ impl Renderer {
                 first_index: range.start,
                 index_count: range.end - range.start,
                 draw_index: i as u32,
+                cull: cull.unwrap_or(vk::CullModeFlags::NONE),
             });
         }
         Ok((records, calls))
@@ -678,7 +722,7 @@ impl Renderer {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
-        let pipeline =
+        let (depth_pipeline, pipeline) =
             self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
         let (records, calls) = self.draw_calls(frame)?;
         let key = TargetKey {
@@ -703,6 +747,7 @@ impl Renderer {
             target: &slot.targets[target_index],
             clear: srgb_to_linear(frame.background),
             draw: DrawState {
+                depth_pipeline,
                 pipeline,
                 layout: self.pipeline.layout,
                 frame_set: slot.buffers.frame_set,
@@ -843,6 +888,46 @@ impl Renderer {
         self.last_gpu_ms = frame.gpu_ms;
         Ok(frame)
     }
+}
+
+/// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the
+/// near plane: every corner of its world-space bounds is further along the view than the
+/// near plane. Then every ray from the eye enters the mesh through an outward face first,
+/// which is drawn (or lies past the far plane with all that is behind it), so the inward
+/// faces are never seen; a near plane that cut the mesh open would show them. `None` draws
+/// both sides.
+fn inward_faces(
+    winding: crate::scene::Winding,
+    model: glam::DMat4,
+    (min, max): (glam::Vec3, glam::Vec3),
+    camera: &crate::Camera,
+) -> Option<vk::CullModeFlags> {
+    let eye = camera.eye.as_dvec3();
+    let forward = (camera.target.as_dvec3() - eye).normalize_or_zero();
+    let nearest = (0..8)
+        .map(|k| {
+            let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
+            let corner = glam::DVec3::new(
+                pick(1, min.x, max.x),
+                pick(2, min.y, max.y),
+                pick(4, min.z, max.z),
+            );
+            (model.transform_point3(corner) - eye).dot(forward)
+        })
+        .fold(f64::INFINITY, f64::min);
+    // A margin for the rounding of the clip-space transform.
+    if nearest.is_nan() || nearest <= f64::from(camera.near) * 1.001 {
+        return None;
+    }
+    // The pipelines' front face is counter-clockwise (the shaders' gl_FrontFacing is the
+    // outward side of a counter-clockwise mesh, as OBJ and glTF wind them); a clockwise mesh
+    // or a mirroring model matrix turns it round, and the other side is culled.
+    let outward_is_front =
+        (winding == crate::scene::Winding::CounterClockwise) == (model.determinant() > 0.0);
+    Some(match outward_is_front {
+        true => vk::CullModeFlags::BACK,
+        false => vk::CullModeFlags::FRONT,
+    })
 }
 
 fn read_color(readback: &crate::gpu::buffer::Buffer, width: u32, height: u32) -> Result<RgbaImage> {

@@ -194,7 +194,7 @@ impl Renderer {
         };
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
-        let pipeline =
+        let (depth_pipeline, pipeline) =
             self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
         let (records, calls) = self.draw_calls(frame)?;
         let key = TargetKey {
@@ -267,6 +267,7 @@ impl Renderer {
             depth,
         };
         let draw = DrawState {
+            depth_pipeline,
             pipeline,
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,

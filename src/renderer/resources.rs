@@ -1,6 +1,7 @@
 //! Uploading meshes and materials (all of a scene in one submission) and destroying them.
 
 use ash::vk;
+use glam::Vec3;
 
 use super::{MaterialHandle, MeshHandle, Renderer};
 use crate::{
@@ -13,14 +14,26 @@ use crate::{
         texture::TextureDesc,
         upload::{upload, BufferContents},
     },
-    scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex},
+    scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex, Winding},
 };
 
 /// A mesh's buffers on the device.
+/// What the renderer keeps of a mesh besides its buffers.
+struct MeshShape {
+    index_count: u32,
+    closed: Option<Winding>,
+    bounds: (Vec3, Vec3),
+}
+
 pub(super) struct GpuMesh {
     pub(super) vertices: Buffer,
     pub(super) indices: Buffer,
     pub(super) index_count: u32,
+    /// The outward winding of a closed mesh (`Mesh::closed_winding`): its back faces may be
+    /// culled when the camera is outside it.
+    pub(super) closed: Option<Winding>,
+    /// Object-space bounds (min, max).
+    pub(super) bounds: (Vec3, Vec3),
 }
 
 impl GpuMesh {
@@ -143,7 +156,13 @@ impl Renderer {
         }
         let index_counts = meshes
             .iter()
-            .map(|m| check_mesh(m))
+            .map(|m| {
+                Ok(MeshShape {
+                    index_count: check_mesh(m)?,
+                    closed: m.closed_winding(),
+                    bounds: m.bounds(),
+                })
+            })
             .collect::<Result<Vec<_>>>()?;
         let mesh_bytes: Vec<(Vec<u8>, Vec<u8>)> = meshes
             .iter()
@@ -295,20 +314,22 @@ impl Renderer {
         &mut self,
         buffers: Vec<Buffer>,
         made_textures: &mut [Option<Image>],
-        index_counts: &[u32],
+        index_counts: &[MeshShape],
         materials: &[&PreparedMaterial],
         slots: Vec<MaterialTextures>,
     ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
         let mut made_buffers = buffers.into_iter();
         let mut mesh_handles = Vec::with_capacity(index_counts.len());
-        for &index_count in index_counts {
+        for shape in index_counts {
             let (Some(vertices), Some(indices)) = (made_buffers.next(), made_buffers.next()) else {
                 return Err(Error::Internal("upload made too few buffers".into()));
             };
             self.meshes.push(Some(GpuMesh {
                 vertices,
                 indices,
-                index_count,
+                index_count: shape.index_count,
+                closed: shape.closed,
+                bounds: shape.bounds,
             }));
             mesh_handles.push(MeshHandle {
                 renderer: self.id,

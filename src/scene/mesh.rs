@@ -20,6 +20,14 @@ pub struct Vertex {
     pub tangent: [f32; 4],
 }
 
+/// Which way round a closed mesh's triangles run, seen from outside (right-handed, as OBJ and
+/// glTF define their outward faces: counter-clockwise).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Winding {
+    CounterClockwise,
+    Clockwise,
+}
+
 /// An indexed triangle mesh.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
@@ -93,6 +101,57 @@ impl Mesh {
     }
 
     /// Axis-aligned bounds (min, max); both zero for an empty mesh.
+    /// How the mesh faces outward, when it is closed and consistently wound: every edge
+    /// (between positions, so that vertices split at seams count as one) is shared by
+    /// exactly two triangles that run along it in opposite directions, and no triangle is
+    /// degenerate. Then, seen from outside, every back face is hidden behind a front face and
+    /// need not be drawn. `None` for an open, non-manifold or inconsistently wound mesh (or
+    /// one of zero volume), which must be drawn double-sided.
+    pub fn closed_winding(&self) -> Option<Winding> {
+        let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+        let mut position_id = |index: u32| -> Option<u32> {
+            let p = self.vertices.get(index as usize)?.position;
+            let next = ids.len() as u32;
+            Some(*ids.entry(p.map(|c| (c + 0.0).to_bits())).or_insert(next))
+        };
+        // Per undirected edge, how often it is run along low→high and high→low.
+        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
+        let mut volume = 0.0f64;
+        for triangle in self.indices.chunks_exact(3) {
+            let corners = [
+                position_id(triangle[0])?,
+                position_id(triangle[1])?,
+                position_id(triangle[2])?,
+            ];
+            if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2] {
+                return None;
+            }
+            for k in 0..3 {
+                let (a, b) = (corners[k], corners[(k + 1) % 3]);
+                let count = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
+                if a < b {
+                    count.0 += 1;
+                } else {
+                    count.1 += 1;
+                }
+            }
+            // Indices were checked above (position_id found each vertex).
+            let p = |k: usize| {
+                glam::DVec3::from(self.vertices[triangle[k] as usize].position.map(f64::from))
+            };
+            volume += p(0).dot(p(1).cross(p(2)));
+        }
+        // Closed and consistent: every edge run along once each way.
+        if edges.is_empty() || edges.values().any(|&count| count != (1, 1)) {
+            return None;
+        }
+        match volume {
+            v if v > 0.0 => Some(Winding::CounterClockwise),
+            v if v < 0.0 => Some(Winding::Clockwise),
+            _ => None,
+        }
+    }
+
     pub fn bounds(&self) -> (Vec3, Vec3) {
         let mut points = self.vertices.iter().map(|v| Vec3::from(v.position));
         let Some(first) = points.next() else {
@@ -266,6 +325,27 @@ fn weld(corners: impl Iterator<Item = Vertex>) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closed_meshes_know_their_outward_winding_and_open_ones_are_double_sided() {
+        let cube = crate::scene::default_scene().expect("default scene").mesh;
+        assert_eq!(cube.closed_winding(), Some(Winding::CounterClockwise));
+        let mut flipped = cube.clone();
+        for triangle in flipped.indices.chunks_exact_mut(3) {
+            triangle.swap(1, 2);
+        }
+        assert_eq!(flipped.closed_winding(), Some(Winding::Clockwise));
+        let mut open = cube.clone();
+        open.indices.truncate(open.indices.len() - 3);
+        assert_eq!(open.closed_winding(), None, "a missing triangle opens it");
+        let mut inconsistent = cube;
+        inconsistent.indices.swap(1, 2);
+        assert_eq!(
+            inconsistent.closed_winding(),
+            None,
+            "one triangle wound the other way"
+        );
+    }
 
     fn quad(mirror_u: bool) -> Triangles {
         let u = |x: f32| if mirror_u { 1.0 - x } else { x };

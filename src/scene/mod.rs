@@ -21,7 +21,7 @@ pub use material::{
     MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image, Texels,
     TextureSource, MAX_TEXTURE_SIDE,
 };
-pub use mesh::{Mesh, Triangles, Vertex};
+pub use mesh::{Mesh, Triangles, Vertex, Winding};
 pub use obj::{
     load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, texture_file_name, LoadedObj,
     MeshPart,

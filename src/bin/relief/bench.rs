@@ -27,6 +27,14 @@ pub(crate) struct BenchArgs {
     /// in blocks of 10 frames, and print both medians and their ratio.
     #[arg(long)]
     pub(crate) compare_variants: bool,
+    /// Also time frames with a depth pre-pass against frames without it (the default),
+    /// interleaved in blocks of 10 frames, and print both medians and their ratio.
+    #[arg(long)]
+    pub(crate) compare_prepass: bool,
+    /// Also time frames with closed meshes' inward faces culled (the default) against
+    /// every mesh double-sided, interleaved in blocks of 10 frames.
+    #[arg(long)]
+    pub(crate) compare_cull: bool,
     /// Instead: frames of N copies of the scene on a grid (one draw each, own model matrix),
     /// for each N given, at the first size; prints ms per frame and ms per 1,000 draws
     /// above the 1-draw frame. Interleaved in blocks of 10 frames.
@@ -177,6 +185,24 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
         }
+        if args.compare_prepass {
+            compare_toggle(
+                &mut renderer,
+                &mut frame,
+                args,
+                "depth pre-pass",
+                Renderer::use_depth_prepass,
+            )?;
+        }
+        if args.compare_cull {
+            compare_toggle(
+                &mut renderer,
+                &mut frame,
+                args,
+                "closed-mesh culling",
+                Renderer::use_closed_mesh_culling,
+            )?;
+        }
     }
     drop(renderer);
     check_validation(&log)
@@ -202,6 +228,33 @@ fn compare_variants(
         let u = print_timing(&format!("{label} uniform"), &mut times[0]);
         let f = print_timing(&format!("{label} constant"), &mut times[1]);
         out!("{label}: constant / uniform = {:.3}", f / u);
+    }
+    Ok(())
+}
+
+/// A renderer toggle on against off, side by side in one run; the toggle is left at its
+/// default (as it was before) afterwards.
+fn compare_toggle(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+    what: &str,
+    toggle: fn(&mut Renderer, bool),
+) -> anyhow::Result<()> {
+    out!("{what} on against off (blocks of 10, interleaved)");
+    let default_on = what == "closed-mesh culling";
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        let mut times = interleaved(renderer, 2, args, |renderer, i| {
+            toggle(renderer, i == 0);
+            frame.clone()
+        })?;
+        toggle(renderer, default_on);
+        let label = format!("{}x{}", size.width, size.height);
+        let on = print_timing(&format!("{label} {what} on"), &mut times[0]);
+        let off = print_timing(&format!("{label} {what} off"), &mut times[1]);
+        out!("{label}: on / off = {:.3}", on / off);
     }
     Ok(())
 }
