@@ -45,6 +45,17 @@ fn variants() -> Vec<Variant> {
                 label: format!("mesh, {} method", row.name),
                 defines: vec![("FIXED_METHOD".into(), format!("{}u", row.code))],
             });
+            // The same for a frame of exactly one light: a loop of constant length one, which
+            // the driver unrolls (lavapipe ran a loop of unknown length, even of one pass, at
+            // about 1.25x the frame time; README, Speed).
+            variants.push(Variant {
+                suffix: format!("method{}.light1", row.code),
+                label: format!("mesh, {} method, one light", row.name),
+                defines: vec![
+                    ("FIXED_METHOD".into(), format!("{}u", row.code)),
+                    ("ONE_LIGHT".into(), "1".into()),
+                ],
+            });
         }
     }
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).

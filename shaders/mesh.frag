@@ -158,7 +158,14 @@ void main() {
         color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;
     } else {
         vec3 V = normalize(-viewPosition);
-        for (uint i = 0u; i < frame.lightCount; i++) {
+#ifdef ONE_LIGHT
+        // The frame has exactly one light (the renderer picks this variant then): a
+        // constant trip count the compiler unrolls.
+        const uint lightLoopCount = 1u;
+#else
+        uint lightLoopCount = frame.lightCount;
+#endif
+        for (uint i = 0u; i < lightLoopCount; i++) {
             vec4 position = frame.lights[i].position;
             vec4 radiance = frame.lights[i].radiance;
             vec3 L = normalize(position.xyz);

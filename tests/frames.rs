@@ -532,3 +532,23 @@ fn culling_closed_meshes_changes_no_pixel_from_outside_inside_or_through_the_nea
     }
     common::finish(renderer);
 }
+
+#[test]
+fn the_one_light_variant_draws_what_the_light_loop_draws() {
+    // One light takes the variant whose loop has a constant length; adding a black second
+    // light takes the general loop, which must add exactly nothing.
+    let mut renderer = renderer_with(1);
+    let one = default_scene(&mut renderer, 96, 80);
+    assert_eq!(one.lights.len(), 1);
+    let mut two = one.clone();
+    two.lights
+        .push(Light::directional(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO));
+    let (a, b) = (
+        renderer.render(&one).expect("one light"),
+        renderer.render(&two).expect("two lights"),
+    );
+    let background = Rgba(one.background);
+    assert!(a.pixels().filter(|p| **p != background).count() > 1000);
+    assert!(a == b, "the one-light variant differs from the loop");
+    common::finish(renderer);
+}

@@ -74,8 +74,9 @@ const _: () = {
 /// Which shader variant a pipeline runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PipelineKind {
-    /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use.
-    Method(u32),
+    /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use;
+    /// `one_light` for frames of exactly one light (the light loop's length a constant too).
+    Method { code: u32, one_light: bool },
     /// The method read from the `shadingMethod` uniform, one pipeline for all methods: kept
     /// to measure against (`relief bench --compare-variants`).
     UniformMethod,
@@ -246,7 +247,9 @@ impl MeshPipeline {
         }
         let color = key.color_format;
         let (variant, formats) = match key.kind {
-            PipelineKind::Method(code) => (shader::for_method(code)?, vec![color]),
+            PipelineKind::Method { code, one_light } => {
+                (shader::for_method(code, one_light)?, vec![color])
+            }
             PipelineKind::UniformMethod => (shader::uniform_method()?, vec![color]),
             PipelineKind::Aux => (
                 shader::aux()?,

@@ -34,9 +34,13 @@ fn find(suffix: &str) -> Result<Variant> {
         .ok_or_else(|| Error::Internal(format!("no shader variant {suffix}")))
 }
 
-/// The variant for a `Method::shader_code`.
-pub fn for_method(code: u32) -> Result<Variant> {
-    find(&format!("method{code}"))
+/// The variant for a `Method::shader_code`, for frames of any number of lights or (with
+/// `one_light`) of exactly one.
+pub fn for_method(code: u32, one_light: bool) -> Result<Variant> {
+    match one_light {
+        true => find(&format!("method{code}.light1")),
+        false => find(&format!("method{code}")),
+    }
 }
 
 /// Every method in one pipeline, chosen by the `shadingMethod` uniform (for measurement).

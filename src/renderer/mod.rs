@@ -642,7 +642,10 @@ impl Renderer {
         } else if self.uniform_method {
             PipelineKind::UniformMethod
         } else {
-            PipelineKind::Method(frame.method.shader_code())
+            PipelineKind::Method {
+                code: frame.method.shader_code(),
+                one_light: frame.lights.len() == 1,
+            }
         };
         let key = |pass| PipelineKey {
             kind,
