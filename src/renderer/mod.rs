@@ -439,6 +439,25 @@ impl Renderer {
         self.wait(pending)
     }
 
+    /// Builds the pipelines a frame like this one will draw with (its method, light count,
+    /// sample count and colour target), so that the first `submit` does not: for engines that
+    /// warm up before their first frame, and to time start-up by stage.
+    ///
+    /// # Errors
+    /// As [`Renderer::submit`]'s checks, or a failed pipeline creation.
+    pub fn prepare(&mut self, frame: &FrameDesc) -> Result<()> {
+        self.check_usable()?;
+        let samples = self.validate_frame(frame)?;
+        self.pipeline_for(
+            frame,
+            false,
+            samples,
+            frame::COLOR_FORMAT,
+            self.depth_format,
+        )?;
+        Ok(())
+    }
+
     /// Records the frame's draws and submits them without waiting. Up to `frames_in_flight`
     /// frames render at once; submitting when every slot is busy first waits for the oldest
     /// frame and keeps its image for its [`Renderer::wait`].

@@ -25,6 +25,7 @@ mod render;
 mod scene_args;
 mod stability;
 mod study;
+mod timings;
 
 #[derive(Parser)]
 #[command(
@@ -64,6 +65,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    timings::start();
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::Render(cli.render));
     let result = match command {

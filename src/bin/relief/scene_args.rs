@@ -307,6 +307,7 @@ pub(crate) fn load_scene(
         Some(path) => relief::scene::load_obj_with(path, &limits)?,
         None => relief::default_scene()?,
     };
+    crate::timings::mark("OBJ and MTL read, normals and tangents made");
     for warning in &obj.warnings {
         eprintln!("relief: warning: {warning}");
     }
@@ -336,12 +337,15 @@ pub(crate) fn load_scene(
         .iter()
         .map(|m| m.prepare_with(&limits))
         .collect::<relief::Result<Vec<PreparedMaterial>>>()?;
+    crate::timings::mark("textures decoded, mip chains made");
     for note in prepared.iter().flat_map(|p| &p.notes) {
         eprintln!("relief: warning: {note}");
     }
     let mut renderer = new_renderer(&args.gpu, desc)?;
+    crate::timings::mark("loader, instance, device, pipeline layouts, frame slots");
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
     let (meshes, materials) = renderer.upload_scene(&[&obj.mesh], &prepared)?;
+    crate::timings::mark("scene uploaded");
     let mut frame = FrameDesc::framing(&obj.mesh, width, height);
     frame.draws = obj.draws(meshes[0], &materials);
     frame.method = if args.no_normal_map {
@@ -429,9 +433,13 @@ pub(crate) fn render_and_write(
     format: image::ImageFormat,
 ) -> anyhow::Result<()> {
     let log = renderer.validation_log();
+    renderer.prepare(frame)?;
+    crate::timings::mark("pipelines built");
     let image = renderer.render(frame)?;
+    crate::timings::mark("frame rendered and read back");
     save_pipeline_cache(&mut renderer);
     drop(renderer);
+    crate::timings::mark("pipeline cache saved, renderer torn down");
     check_validation(&log)?;
     write_atomically(out, |file| {
         let mut writer = std::io::BufWriter::new(file);
@@ -440,6 +448,7 @@ pub(crate) fn render_and_write(
         writer.flush()?;
         Ok(())
     })?;
+    crate::timings::mark("PNG encoded, written and synced");
     out!(
         "wrote {} ({}x{})",
         out.display(),
