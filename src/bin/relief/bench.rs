@@ -179,8 +179,25 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
             frame.width = size.width;
             frame.height = size.height;
             time_frames(&mut renderer, &frame, args.warmup)?;
-            let mut times = time_frames(&mut renderer, &frame, args.frames)?;
-            print_timing(&format!("{}x{}", size.width, size.height), &mut times);
+            let mut times = Vec::with_capacity(args.frames);
+            let mut gpu = Vec::with_capacity(args.frames);
+            for _ in 0..args.frames {
+                let start = Instant::now();
+                renderer.render(&frame)?;
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+                gpu.extend(renderer.last_gpu_ms());
+            }
+            let label = format!("{}x{}", size.width, size.height);
+            let wall = print_timing(&label, &mut times);
+            // How close each frame is to the driver's floor: the GPU time of its clear and
+            // draws (timestamp queries) against the whole frame as the caller sees it.
+            if !gpu.is_empty() {
+                let gpu_median = median(&mut gpu);
+                out!(
+                    "{label:>22}: GPU {gpu_median:.3} ms (timestamps, median), frame / GPU = {:.2}",
+                    wall / gpu_median
+                );
+            }
         }
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
