@@ -431,20 +431,15 @@ fn relief_with_deadline(prefix: &str, args: &[&str]) -> Output {
 }
 
 fn one_error_line(output: &Output, needles: &[&str]) {
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(1), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("relief: error"))
-        .collect();
-    assert_eq!(errors.len(), 1, "{stderr}");
+    assert_eq!(
+        output.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let error = common::the_error_line(output);
     for needle in needles {
-        assert!(
-            errors[0].contains(needle),
-            "{needle:?} not in {}",
-            errors[0]
-        );
+        assert!(error.contains(needle), "{needle:?} not in {error}");
     }
 }
 

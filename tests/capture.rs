@@ -242,14 +242,9 @@ fn a_closed_stdout_stops_the_capture_with_an_error() {
         .env("XDG_CACHE_HOME", dir.join("cache"))
         .output()
         .expect("sh");
-    let stderr = String::from_utf8_lossy(&piped.stderr);
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("relief: error"))
-        .collect();
-    assert_eq!(errors.len(), 1, "{stderr}");
-    assert!(errors[0].contains("writing to stdout"), "{}", errors[0]);
+    // The pipeline's status is head's: relief's failure shows in its one error line.
+    let error = common::the_error_line(&piped);
+    assert!(error.contains("writing to stdout"), "{error}");
 }
 
 #[test]
@@ -413,18 +408,11 @@ fn fails_before_any_frame(dir: &Path, args: &[&str], needle: &str) {
     let mut all = vec!["capture", "--size", "64x48", "--out", "bad/%d.png"];
     all.extend_from_slice(args);
     let (output, _) = relief_in(dir, "", &all);
-    let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success(), "{args:?} succeeded");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("relief: error"))
-        .collect();
-    assert_eq!(errors.len(), 1, "{args:?}: {stderr}");
+    let error = common::the_error_line(&output);
     assert!(
-        errors[0].contains(needle),
-        "{needle:?} not in {}",
-        errors[0]
+        error.contains(needle),
+        "{args:?}: {needle:?} not in {error}"
     );
     let left = std::fs::read_dir(dir.join("bad"))
         .map(|d| d.count())
@@ -572,12 +560,8 @@ fn a_full_disk_stops_the_capture_with_no_partial_frame() {
     );
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("relief: error"))
-        .collect();
-    assert_eq!(errors.len(), 1, "{stderr}");
-    assert!(errors[0].contains("writing f/"), "{}", errors[0]);
+    let error = common::the_error_line(&output);
+    assert!(error.contains("writing f/"), "{error}");
     // Some frames were written before the disk filled, each whole, in order from 0, and no
     // temporary is left (`files` checks).
     let written = files(&dir.join("f"));
@@ -591,9 +575,8 @@ fn a_full_disk_stops_the_capture_with_no_partial_frame() {
         assert!(image::load_from_memory(bytes).is_ok(), "{name} is partial");
     }
     assert!(
-        errors[0].contains(&format!("f/{:02}.png", written.len())),
-        "{}",
-        errors[0]
+        error.contains(&format!("f/{:02}.png", written.len())),
+        "{error}"
     );
 }
 

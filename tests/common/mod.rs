@@ -20,6 +20,19 @@ pub fn scratch_dir(group: &str, name: &str) -> std::path::PathBuf {
     dir
 }
 
+/// The one `relief: error` line a failed run printed; fails on a panic or on any other
+/// number of error lines.
+pub fn the_error_line(output: &std::process::Output) -> String {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "want one error line, got: {stderr}");
+    errors[0].to_owned()
+}
+
 /// A renderer on the default device with VK_LAYER_KHRONOS_validation and synchronization
 /// validation; drop it with [`finish`] so the teardown is checked too.
 pub fn renderer() -> Renderer {

@@ -208,7 +208,7 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 &mut frame,
                 args,
                 "depth pre-pass",
-                Renderer::use_depth_prepass,
+                (Renderer::use_depth_prepass, false),
             )?;
         }
         if args.compare_cull {
@@ -217,7 +217,7 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 &mut frame,
                 args,
                 "closed-mesh culling",
-                Renderer::use_closed_mesh_culling,
+                (Renderer::use_closed_mesh_culling, true),
             )?;
         }
     }
@@ -249,17 +249,16 @@ fn compare_variants(
     Ok(())
 }
 
-/// A renderer toggle on against off, side by side in one run; the toggle is left at its
-/// default (as it was before) afterwards.
+/// A renderer toggle on against off, side by side in one run; the toggle is set back to its
+/// default afterwards.
 fn compare_toggle(
     renderer: &mut Renderer,
     frame: &mut FrameDesc,
     args: &BenchArgs,
     what: &str,
-    toggle: fn(&mut Renderer, bool),
+    (toggle, default_on): (fn(&mut Renderer, bool), bool),
 ) -> anyhow::Result<()> {
     out!("{what} on against off (blocks of 10, interleaved)");
-    let default_on = what == "closed-mesh culling";
     for size in &args.sizes {
         frame.width = size.width;
         frame.height = size.height;

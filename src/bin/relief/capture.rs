@@ -621,7 +621,8 @@ fn y4m_frame(image: &RgbaImage) -> Vec<u8> {
 /// others to a thousandth.
 fn y4m_rate(fps: f64) -> (u64, u64) {
     let ntsc = (fps * 1.001).round();
-    if ntsc >= 1.0 && (ntsc / 1.001 - fps).abs() < 5e-4 && (ntsc / 1.001 - ntsc).abs() > 1e-3 {
+    // A whole rate is 1e-3 × itself away from its NTSC neighbour: never within 5e-4 of it.
+    if ntsc >= 1.0 && (ntsc / 1.001 - fps).abs() < 5e-4 {
         return (ntsc as u64 * 1000, 1001);
     }
     // fps is in (0, 10000] (checked with the flags).
@@ -644,7 +645,6 @@ fn gcd(a: u64, b: u64) -> u64 {
 /// NFS share, a quota) fails the run instead of leaving a short file renamed into place.
 /// `sync: false` skips the sync, for speed on local disks.
 fn write_frame(path: &Path, bytes: &[u8], sync: bool) -> anyhow::Result<()> {
-    static TEMPORARIES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),
@@ -652,17 +652,7 @@ fn write_frame(path: &Path, bytes: &[u8], sync: bool) -> anyhow::Result<()> {
     let name = path
         .file_name()
         .with_context(|| format!("{}: not a file name", path.display()))?;
-    // Unique per process, thread and time: processes in different containers can share a
-    // PID and a directory. `.NAME.PID.N.tmp`, which --resume sweeps.
-    let serial = TEMPORARIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let temporary = dir.join(format!(
-        ".{}.{}-{nanos:09}.{serial}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let temporary = crate::scene_args::temporary_beside(dir, name);
     let written = std::fs::create_dir_all(dir)
         .and_then(|()| {
             std::fs::OpenOptions::new()

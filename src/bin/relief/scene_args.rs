@@ -458,6 +458,22 @@ pub(crate) fn render_and_write(
     Ok(())
 }
 
+/// A temporary file's path beside `name` in `dir`: `.NAME.PID-NANOS.N.tmp`, unique per
+/// process, call and time (processes in different containers can share a PID and a
+/// directory); `relief capture --resume` sweeps the ones a killed run left.
+pub(crate) fn temporary_beside(dir: &Path, name: &std::ffi::OsStr) -> PathBuf {
+    static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    dir.join(format!(
+        ".{}.{}-{nanos:09}.{serial}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ))
+}
+
 /// Writes through a temporary file in the same directory, synced, and renames it into place
 /// (then syncs the directory), so that a failure never leaves a partial file at `path`.
 pub(crate) fn write_atomically(
@@ -471,12 +487,11 @@ pub(crate) fn write_atomically(
     let name = path
         .file_name()
         .with_context(|| format!("{}: not a file name", path.display()))?;
-    let temporary = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = std::fs::File::create(&temporary)
+    let temporary = temporary_beside(dir, name);
+    let result = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&temporary)
         .map_err(anyhow::Error::from)
         .and_then(|file| {
             write(&file)?;
