@@ -171,16 +171,22 @@ fn layout_constants(module: &naga::Module) -> String {
             .map(|(_, var)| layouter[var.ty].size)
             .unwrap_or_else(|| panic!("shaders/mesh.vert declares no variable {name}"))
     };
-    let inputs = ["vposition", "vnormal", "vtexcoord", "vtangent"]
-        .map(|name| format!("({name:?}, {})", global_size(name)))
-        .join(", ");
+    let inputs = [
+        "vposition",
+        "vnormal",
+        "vtexcoord",
+        "vtangent",
+        "vtexcoord1",
+    ]
+    .map(|name| format!("({name:?}, {})", global_size(name)))
+    .join(", ");
     format!(
         "/// Size of the `FrameUniforms` block in the shaders, as naga lays it out.\n\
          pub const FRAME_UNIFORMS_SIZE: u32 = {};\n\
          /// Size of one `DrawUniforms` element of the shaders' draw buffer.\n\
          pub const DRAW_UNIFORMS_SIZE: u32 = {};\n\
          /// The vertex shader's inputs, by location, with their byte sizes.\n\
-         pub const VERTEX_INPUTS: [(&str, u32); 4] = [{inputs}];\n",
+         pub const VERTEX_INPUTS: [(&str, u32); 5] = [{inputs}];\n",
         type_size("FrameUniforms"),
         type_size("DrawUniforms"),
     )

@@ -36,8 +36,8 @@ struct DrawUniforms {
     float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
     uint twoChannelNormals; // 1: the map holds x, y only and z is rebuilt
     uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
-    uint padding2;
-    uint padding3;
+    uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
+    float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
     uint padding4;
 };
 
@@ -57,13 +57,14 @@ layout(push_constant) uniform DrawConstants {
 #define METHOD frame.shadingMethod
 #endif
 
-// Per material. naga does not take combined image samplers: one sampler, two textures.
-layout(set = 1, binding = 0) uniform sampler textureSampler;
+// Per material. naga does not take combined image samplers: a sampler per texture.
+layout(set = 1, binding = 0) uniform sampler albedoSampler;
 layout(set = 1, binding = 1) uniform texture2D albedoTexture;   // sRGB view: decoded to linear
 layout(set = 1, binding = 2) uniform texture2D normalTexture;   // UNORM view: raw [0,1]
+layout(set = 1, binding = 3) uniform sampler normalSampler;
 
 layout(location = 0) in vec3 viewPosition;
-layout(location = 1) in vec2 texcoord;
+layout(location = 1) in vec4 texcoords;  // xy: the albedo's, zw: the normal map's
 layout(location = 2) in vec3 mTbnTangent;
 layout(location = 3) in vec3 mTbnBitangent;
 layout(location = 4) in vec3 mTbnNormal;
@@ -131,9 +132,9 @@ void main() {
         mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
             // The frame wants OBJ's v-up coordinates, not the flipped ones used for sampling.
-            mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoord.x, 1.0 - texcoord.y));
+            mTbn = derivativeFrame(vertexNormal, viewPosition, vec2(texcoords.z, 1.0 - texcoords.w));
         }
-        vec3 n = texture(sampler2D(normalTexture, textureSampler), texcoord).xyz * 2.0 - 1.0;
+        vec3 n = texture(sampler2D(normalTexture, normalSampler), texcoords.zw).xyz * 2.0 - 1.0;
         if ((uint(drawFlags.w) & 1u) != 0u) {
             // x² + y² can exceed 1 (quantisation, filtering, bad data): clamp, or sqrt is NaN.
             // The lesson-style decode leaves it unclamped, to show the NaN.
@@ -149,10 +150,12 @@ void main() {
             specularScale = (1.0 + ft * shininess) / (1.0 + shininess);
             shininess *= ft;
         }
+        // glTF's normalTexture.scale, after Toksvig has read the averaged length.
+        n.xy *= drawMaterialColor.w;
         N = normalize(mTbn * n);
     }
 
-    vec3 albedo = texture(sampler2D(albedoTexture, textureSampler), texcoord).rgb * drawMaterialColor.rgb;
+    vec3 albedo = texture(sampler2D(albedoTexture, albedoSampler), texcoords.xy).rgb * drawMaterialColor.rgb;
     vec3 color = frame.ambientColor.rgb * albedo;
     if (METHOD == METHOD_VERTEX) {
         color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;

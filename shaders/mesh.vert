@@ -37,8 +37,8 @@ struct DrawUniforms {
     float normalYSign;      // +1: green is +V (OpenGL); -1: green is -V (DirectX)
     uint twoChannelNormals; // 1: the map holds x, y only and z is rebuilt
     uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
-    uint padding2;
-    uint padding3;
+    uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
+    float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
     uint padding4;
 };
 
@@ -62,9 +62,10 @@ layout(location = 0) in vec3 vposition;
 layout(location = 1) in vec3 vnormal;
 layout(location = 2) in vec2 vtexcoord;
 layout(location = 3) in vec4 vtangent;   // xyz = MikkTSpace tangent, w = handedness (+1 or -1)
+layout(location = 4) in vec2 vtexcoord1; // a second UV set (glTF's TEXCOORD_1)
 
 layout(location = 0) out vec3 viewPosition;
-layout(location = 1) out vec2 texcoord;
+layout(location = 1) out vec4 texcoords;   // xy: the albedo's, zw: the normal map's
 layout(location = 2) out vec3 mTbnTangent;
 layout(location = 3) out vec3 mTbnBitangent;
 layout(location = 4) out vec3 mTbnNormal;
@@ -104,7 +105,10 @@ void main() {
     // OBJ texture coordinates have v = 0 at the bottom of the image; Vulkan samples row 0
     // (the top of the file) at v = 0. Flip for sampling only: the tangent frame was generated
     // from the unflipped coordinates, so +V stays "up in the image", as the map was baked.
-    texcoord = vec2(vtexcoord.x, 1.0 - vtexcoord.y);
+    // Each texture reads the set its material names.
+    vec2 albedoUv = (DRAW.uvSets & 1u) != 0u ? vtexcoord1 : vtexcoord;
+    vec2 normalUv = (DRAW.uvSets & 2u) != 0u ? vtexcoord1 : vtexcoord;
+    texcoords = vec4(albedoUv.x, 1.0 - albedoUv.y, normalUv.x, 1.0 - normalUv.y);
 
     vertexDiffuse = vec3(0.0);
     vertexSpecular = vec3(0.0);
@@ -134,7 +138,8 @@ void main() {
             vertexSpecular += light * specular;
         }
     }
-    drawMaterialColor = DRAW.materialColor;
+    // The colour's w (alpha) is not shaded: it carries the normal scale instead.
+    drawMaterialColor = vec4(DRAW.materialColor.rgb, DRAW.normalScale);
     drawSpecularColor = DRAW.specularColor;
     drawFlags = vec4(DRAW.tangentSign, DRAW.normalYSign, float(DRAW.useNormalTexture),
         float(DRAW.twoChannelNormals + 2u * DRAW.toksvig));

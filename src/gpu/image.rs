@@ -1,5 +1,5 @@
 //! Images with one view each (colour targets, depth targets, textures with mip chains), and
-//! the sampler the textures share.
+//! the samplers materials ask for.
 
 use ash::vk;
 use gpu_allocator::{
@@ -8,7 +8,10 @@ use gpu_allocator::{
 };
 
 use super::context::Context;
-use crate::error::{Error, Result, VkResultExt};
+use crate::{
+    error::{Error, Result, VkResultExt},
+    scene::{Filter, SamplerDesc, Wrap},
+};
 
 /// Creation parameters for an [`Image`].
 pub struct ImageDesc<'a> {
@@ -161,19 +164,36 @@ impl Image {
     }
 }
 
-/// The trilinear, repeating sampler every texture uses.
+/// A sampler as a material's texture asks for it (relief's default: trilinear, repeating).
 ///
 /// # Errors
 /// A failed `vkCreateSampler`.
-pub fn create_sampler(context: &Context) -> Result<vk::Sampler> {
+pub fn create_sampler(context: &Context, desc: &SamplerDesc) -> Result<vk::Sampler> {
+    let filter = |filter: Filter| match filter {
+        Filter::Nearest => vk::Filter::NEAREST,
+        Filter::Linear => vk::Filter::LINEAR,
+    };
+    let wrap = |wrap: Wrap| match wrap {
+        Wrap::Repeat => vk::SamplerAddressMode::REPEAT,
+        Wrap::MirroredRepeat => vk::SamplerAddressMode::MIRRORED_REPEAT,
+        Wrap::ClampToEdge => vk::SamplerAddressMode::CLAMP_TO_EDGE,
+    };
+    // Vulkan has no "no mipmapping" mode: a maxLod of 0.25 with nearest mip selection reads
+    // level 0 only and keeps the magnification/minification switch at LOD 0 (the spec's
+    // advice for OpenGL's non-mipmapped filters).
+    let (mipmap_mode, max_lod) = match desc.mipmap {
+        Some(Filter::Linear) => (vk::SamplerMipmapMode::LINEAR, vk::LOD_CLAMP_NONE),
+        Some(Filter::Nearest) => (vk::SamplerMipmapMode::NEAREST, vk::LOD_CLAMP_NONE),
+        None => (vk::SamplerMipmapMode::NEAREST, 0.25),
+    };
     let info = vk::SamplerCreateInfo::default()
-        .mag_filter(vk::Filter::LINEAR)
-        .min_filter(vk::Filter::LINEAR)
-        .mipmap_mode(vk::SamplerMipmapMode::LINEAR)
-        .address_mode_u(vk::SamplerAddressMode::REPEAT)
-        .address_mode_v(vk::SamplerAddressMode::REPEAT)
+        .mag_filter(filter(desc.mag))
+        .min_filter(filter(desc.min))
+        .mipmap_mode(mipmap_mode)
+        .address_mode_u(wrap(desc.wrap_u))
+        .address_mode_v(wrap(desc.wrap_v))
         .address_mode_w(vk::SamplerAddressMode::REPEAT)
-        .max_lod(vk::LOD_CLAMP_NONE);
+        .max_lod(max_lod);
     // SAFETY: the device is live and info is fully initialised.
     let sampler =
         unsafe { context.device.create_sampler(&info, None) }.during("vkCreateSampler")?;

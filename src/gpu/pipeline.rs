@@ -19,11 +19,13 @@ use crate::{
 pub const FRAME_SET: u32 = 0;
 pub const FRAME_UNIFORM_BINDING: u32 = 0;
 pub const DRAW_BUFFER_BINDING: u32 = 1;
-/// Set 1, bound when the material changes: sampler, albedo, normal map.
+/// Set 1, bound when the material changes: albedo sampler and texture, normal map and its
+/// sampler.
 pub const MATERIAL_SET: u32 = 1;
-pub const SAMPLER_BINDING: u32 = 0;
+pub const ALBEDO_SAMPLER_BINDING: u32 = 0;
 pub const ALBEDO_BINDING: u32 = 1;
 pub const NORMAL_BINDING: u32 = 2;
+pub const NORMAL_SAMPLER_BINDING: u32 = 3;
 
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
@@ -33,7 +35,7 @@ pub const MAX_FRAME_SLOTS: u32 = 8;
 const FRAME_SETS: u32 = 2 * MAX_FRAME_SLOTS;
 
 /// The vertex attributes: location, format, offset in `Vertex`, and the format's byte size.
-const VERTEX_ATTRIBUTES: [(u32, vk::Format, usize, u32); 4] = [
+const VERTEX_ATTRIBUTES: [(u32, vk::Format, usize, u32); 5] = [
     (
         0,
         vk::Format::R32G32B32_SFLOAT,
@@ -54,6 +56,7 @@ const VERTEX_ATTRIBUTES: [(u32, vk::Format, usize, u32); 4] = [
         offset_of!(Vertex, tangent),
         16,
     ),
+    (4, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv1), 8),
 ];
 
 // The shaders' inputs (measured by build.rs) must be what the attributes feed them, and the
@@ -200,9 +203,18 @@ impl MeshPipeline {
             ),
         ])?;
         self.material_set_layout = set_layout(&[
-            (SAMPLER_BINDING, vk::DescriptorType::SAMPLER, fragment),
+            (
+                ALBEDO_SAMPLER_BINDING,
+                vk::DescriptorType::SAMPLER,
+                fragment,
+            ),
             (ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE, fragment),
             (NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE, fragment),
+            (
+                NORMAL_SAMPLER_BINDING,
+                vk::DescriptorType::SAMPLER,
+                fragment,
+            ),
         ])?;
         let set_layouts = [self.frame_set_layout, self.material_set_layout];
         // The draw's index into the draw buffer: the only state that changes per draw.
@@ -220,7 +232,7 @@ impl MeshPipeline {
         let pool_sizes = [
             (vk::DescriptorType::UNIFORM_BUFFER, FRAME_SETS),
             (vk::DescriptorType::STORAGE_BUFFER, FRAME_SETS),
-            (vk::DescriptorType::SAMPLER, MAX_MATERIALS),
+            (vk::DescriptorType::SAMPLER, 2 * MAX_MATERIALS),
             (vk::DescriptorType::SAMPLED_IMAGE, 2 * MAX_MATERIALS),
         ]
         .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {

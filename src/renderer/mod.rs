@@ -28,7 +28,7 @@ use crate::{
         command::Commands,
         context::{Context, ContextDesc, DeviceInfo, RawVulkan, ValidationLog},
         frame::{self, DrawCall, DrawState, FrameCommands, TargetKey},
-        image::{create_sampler, Image},
+        image::Image,
         pipeline::{DepthPass, MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
         pipeline_cache,
         upload::Deferred,
@@ -132,7 +132,9 @@ pub struct Renderer {
     id: u32,
     upload_commands: Commands,
     pipeline: MeshPipeline,
-    sampler: vk::Sampler,
+    /// One sampler per distinct description the materials ask for (few: most share the
+    /// default), made at upload and kept to the end.
+    samplers: Vec<(crate::scene::SamplerDesc, vk::Sampler)>,
     depth_format: vk::Format,
     /// Whether 16-bit normal maps can be filtered linearly; if not they are uploaded as 8-bit.
     filter_16_bit: bool,
@@ -284,7 +286,7 @@ impl Renderer {
             id: NEXT_RENDERER_ID.fetch_add(1, Ordering::Relaxed),
             upload_commands,
             pipeline,
-            sampler: vk::Sampler::null(),
+            samplers: Vec::new(),
             depth_format,
             filter_16_bit,
             aux_targets,
@@ -306,7 +308,6 @@ impl Renderer {
             cache_loaded: cache_data,
             notes,
         };
-        renderer.sampler = create_sampler(&renderer.context)?;
         for index in 0..slot_count {
             let slot = FrameSlot::create(&mut renderer.context, &renderer.pipeline, index)?;
             renderer.slots.push(slot);
@@ -703,11 +704,20 @@ impl Renderer {
             let material = self.material(draw.material)?;
             let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
             let whole = range.start == 0 && range.end == mesh.index_count;
-            let cull = match mesh.closed {
-                Some(winding) if whole && self.cull_closed => {
-                    inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
+            let cull = if !material.desc.double_sided {
+                // glTF's doubleSided: false. The front face is counter-clockwise, and a
+                // mirroring model matrix reverses the winding (glTF's rule as well).
+                Some(match draw.model.determinant() < 0.0 {
+                    false => vk::CullModeFlags::BACK,
+                    true => vk::CullModeFlags::FRONT,
+                })
+            } else {
+                match mesh.closed {
+                    Some(winding) if whole && self.cull_closed => {
+                        inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
+                    }
+                    _ => None,
                 }
-                _ => None,
             };
             records.push(DrawUniforms::new(
                 frame,
@@ -1025,9 +1035,10 @@ impl Drop for Renderer {
                 image.destroy(&mut self.context);
             }
             self.deferred.destroy(&mut self.context);
-            // No material's descriptor set refers to the sampler any more; a null handle is a
-            // no-op.
-            self.context.device.destroy_sampler(self.sampler, None);
+            // No material's descriptor set refers to a sampler any more.
+            for (_, sampler) in std::mem::take(&mut self.samplers) {
+                self.context.device.destroy_sampler(sampler, None);
+            }
             self.pipeline.destroy(&self.context);
             self.upload_commands.destroy(&self.context);
         }

@@ -9,7 +9,7 @@ use crate::{
     gpu::{
         buffer::Buffer,
         context::Context,
-        image::Image,
+        image::{create_sampler, Image},
         pipeline::{self, MeshPipeline},
         texture::TextureDesc,
         upload::{upload, BufferContents},
@@ -341,7 +341,11 @@ impl Renderer {
             let mut take = |i: Option<usize>| i.and_then(|i| made_textures[i].take());
             let albedo = take(slot.albedo);
             let normal_map = take(slot.normal_map);
-            let set = self.write_material_set(albedo.as_ref(), normal_map.as_ref());
+            let samplers = (
+                self.sampler_for(&material.desc.albedo_sampler)?,
+                self.sampler_for(&material.desc.normal_sampler)?,
+            );
+            let set = self.write_material_set(albedo.as_ref(), normal_map.as_ref(), samplers);
             let gpu = GpuMaterial {
                 desc: material.desc.clone(),
                 textures: albedo.into_iter().chain(normal_map).collect(),
@@ -419,10 +423,21 @@ impl Renderer {
         Ok(uploaded.textures)
     }
 
+    /// The sampler for a description, made the first time one is asked for.
+    fn sampler_for(&mut self, desc: &crate::scene::SamplerDesc) -> Result<vk::Sampler> {
+        if let Some((_, sampler)) = self.samplers.iter().find(|(made, _)| made == desc) {
+            return Ok(*sampler);
+        }
+        let sampler = create_sampler(&self.context, desc)?;
+        self.samplers.push((*desc, sampler));
+        Ok(sampler)
+    }
+
     fn write_material_set(
         &self,
         albedo: Option<&Image>,
         normal_map: Option<&Image>,
+        (albedo_sampler, normal_sampler): (vk::Sampler, vk::Sampler),
     ) -> Result<vk::DescriptorSet> {
         let device = &self.context.device;
         let layouts = [self.pipeline.material_set_layout];
@@ -445,7 +460,8 @@ impl Renderer {
                 "the default textures are made before any material".into(),
             ));
         };
-        let sampler_info = [vk::DescriptorImageInfo::default().sampler(self.sampler)];
+        let albedo_sampler_info = [vk::DescriptorImageInfo::default().sampler(albedo_sampler)];
+        let normal_sampler_info = [vk::DescriptorImageInfo::default().sampler(normal_sampler)];
         let image_info = |image: &Image| {
             [vk::DescriptorImageInfo::default()
                 .image_view(image.view)
@@ -460,7 +476,16 @@ impl Renderer {
                 .descriptor_type(kind)
         };
         let writes = [
-            write(pipeline::SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&sampler_info),
+            write(
+                pipeline::ALBEDO_SAMPLER_BINDING,
+                vk::DescriptorType::SAMPLER,
+            )
+            .image_info(&albedo_sampler_info),
+            write(
+                pipeline::NORMAL_SAMPLER_BINDING,
+                vk::DescriptorType::SAMPLER,
+            )
+            .image_info(&normal_sampler_info),
             write(pipeline::ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE)
                 .image_info(&albedo_info),
             write(pipeline::NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE)
@@ -531,6 +556,8 @@ impl Renderer {
     }
 }
 
+/// The vertices as the vertex buffer holds them: every field in order, little-endian (the
+/// pipeline's attribute offsets are checked against `Vertex`'s layout).
 fn vertex_bytes(vertices: &[Vertex]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(size_of_val(vertices));
     for v in vertices {
@@ -540,6 +567,7 @@ fn vertex_bytes(vertices: &[Vertex]) -> Vec<u8> {
             .chain(&v.normal)
             .chain(&v.uv)
             .chain(&v.tangent)
+            .chain(&v.uv1)
         {
             bytes.extend_from_slice(&value.to_le_bytes());
         }

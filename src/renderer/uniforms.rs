@@ -7,7 +7,7 @@ use glam::{DMat4, Vec3, Vec4};
 use super::FrameDesc;
 use crate::{
     gpu::shader::layout::{DRAW_UNIFORMS_SIZE, FRAME_UNIFORMS_SIZE},
-    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, MAX_LIGHTS},
+    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, MAX_LIGHTS},
 };
 
 #[repr(C)]
@@ -42,7 +42,9 @@ pub(super) struct DrawUniforms {
     normal_y_sign: f32,
     two_channel_normals: u32,
     toksvig: u32,
-    padding: [u32; 3],
+    uv_sets: u32,
+    normal_scale: f32,
+    padding: [u32; 1],
 }
 
 const _: () = assert!(size_of::<FrameUniforms>() == FRAME_UNIFORMS_SIZE as usize);
@@ -119,7 +121,10 @@ impl DrawUniforms {
             },
             two_channel_normals: u32::from(material.normal_channels == NormalChannels::Rg),
             toksvig: u32::from(material.normal_mips == NormalMips::Toksvig),
-            padding: [0; 3],
+            uv_sets: u32::from(material.albedo_uv == UvSet::Second)
+                | u32::from(material.normal_uv == UvSet::Second) << 1,
+            normal_scale: material.normal_scale,
+            padding: [0; 1],
         }
     }
 }

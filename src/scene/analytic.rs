@@ -105,6 +105,7 @@ impl Surface {
                     normal: Vec3::new(-g.x, -g.y, 1.0).normalize().to_array(),
                     uv: [u, v],
                     tangent: [tangent.x, tangent.y, tangent.z, 1.0],
+                    uv1: [0.0; 2],
                 });
             }
         }

@@ -377,6 +377,59 @@ pub enum NormalMips {
     Toksvig,
 }
 
+/// Which texture coordinate set of the mesh a texture reads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum UvSet {
+    /// [`crate::scene::Vertex::uv`] (OBJ's `vt`, glTF's TEXCOORD_0). The default.
+    #[default]
+    First,
+    /// [`crate::scene::Vertex::uv1`] (glTF's TEXCOORD_1).
+    Second,
+}
+
+/// How a texture coordinate outside [0, 1] wraps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Wrap {
+    #[default]
+    Repeat,
+    MirroredRepeat,
+    ClampToEdge,
+}
+
+/// Nearest texel or bilinear blend of four.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Filter {
+    Nearest,
+    #[default]
+    Linear,
+}
+
+/// How a texture is sampled: glTF's sampler. The default is relief's: repeating, trilinear.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SamplerDesc {
+    pub wrap_u: Wrap,
+    pub wrap_v: Wrap,
+    /// Filter when magnified.
+    pub mag: Filter,
+    /// Filter within a mip level when minified.
+    pub min: Filter,
+    /// Between mip levels; `None` reads only the full-size level (glTF's `NEAREST` and
+    /// `LINEAR` minification filters).
+    pub mipmap: Option<Filter>,
+}
+
+impl Default for SamplerDesc {
+    fn default() -> Self {
+        SamplerDesc {
+            wrap_u: Wrap::Repeat,
+            wrap_v: Wrap::Repeat,
+            mag: Filter::Linear,
+            min: Filter::Linear,
+            mipmap: Some(Filter::Linear),
+        }
+    }
+}
+
 /// A material: albedo and normal textures (optional) and Blinn-Phong parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MaterialDesc {
@@ -397,6 +450,18 @@ pub struct MaterialDesc {
     pub specular: [f32; 3],
     /// Blinn-Phong exponent (MTL `Ns`).
     pub shininess: f32,
+    /// The texture coordinate set each texture reads.
+    pub albedo_uv: UvSet,
+    pub normal_uv: UvSet,
+    /// How each texture is sampled.
+    pub albedo_sampler: SamplerDesc,
+    pub normal_sampler: SamplerDesc,
+    /// Multiplies the map's x and y before the normal is renormalised (glTF's
+    /// `normalTexture.scale`); 1 leaves the map as it is.
+    pub normal_scale: f32,
+    /// Whether back faces are drawn (lit from their own side). `false` culls them, as glTF's
+    /// `doubleSided: false` asks; OBJ has no such flag and is drawn double-sided.
+    pub double_sided: bool,
 }
 
 impl Default for MaterialDesc {
@@ -411,6 +476,12 @@ impl Default for MaterialDesc {
             base_color: [1.0; 3],
             specular: [0.25; 3],
             shininess: 32.0,
+            albedo_uv: UvSet::First,
+            normal_uv: UvSet::First,
+            albedo_sampler: SamplerDesc::default(),
+            normal_sampler: SamplerDesc::default(),
+            normal_scale: 1.0,
+            double_sided: true,
         }
     }
 }

@@ -8,7 +8,9 @@ use std::collections::HashMap;
 
 use glam::Vec3;
 
-/// One vertex as the vertex shader reads it (48 bytes, interleaved).
+use super::material::UvSet;
+
+/// One vertex as the vertex shader reads it (56 bytes, interleaved).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Vertex {
@@ -18,6 +20,9 @@ pub struct Vertex {
     pub uv: [f32; 2],
     /// MikkTSpace tangent; w = ±1 is the handedness: bitangent = w · cross(normal, tangent).
     pub tangent: [f32; 4],
+    /// A second texture coordinate set (glTF's TEXCOORD_1), same convention as `uv`; a
+    /// material picks per texture which set it reads ([`crate::scene::UvSet`]).
+    pub uv1: [f32; 2],
 }
 
 /// Which way round a closed mesh's triangles run, seen from outside (right-handed, as OBJ and
@@ -66,20 +71,42 @@ impl Mesh {
     pub fn from_triangles(triangles: &Triangles) -> Mesh {
         let corner_count = triangles.positions.len() / 3 * 3;
         let positions = &triangles.positions[..corner_count];
-        let mut normals = match &triangles.normals {
+        let normals = match &triangles.normals {
             Some(normals) if normals.len() >= corner_count => normals[..corner_count].to_vec(),
             _ => smooth_normals(positions),
         };
-        repair_normals(positions, &mut normals);
         let uvs: Vec<[f32; 2]> = (0..corner_count)
             .map(|i| triangles.uvs.get(i).copied().unwrap_or([0.0, 0.0]))
             .collect();
-        let tangents = tangents(positions, &normals, &uvs);
-        let corners = (0..corner_count).map(|i| Vertex {
+        Mesh::from_corners(
+            positions,
+            normals,
+            (&uvs, &vec![[0.0; 2]; corner_count]),
+            UvSet::First,
+        )
+    }
+
+    /// Builds a mesh from unwelded triangles with normals and both UV sets given (each slice
+    /// one entry per corner): MikkTSpace tangents from the `tangent_set` coordinates (those
+    /// of the normal map, as glTF says), then welding. Normals without length are repaired.
+    pub(crate) fn from_corners(
+        positions: &[[f32; 3]],
+        mut normals: Vec<[f32; 3]>,
+        (uvs, uvs1): (&[[f32; 2]], &[[f32; 2]]),
+        tangent_set: UvSet,
+    ) -> Mesh {
+        repair_normals(positions, &mut normals);
+        let tangent_uvs = match tangent_set {
+            UvSet::First => uvs,
+            UvSet::Second => uvs1,
+        };
+        let tangents = tangents(positions, &normals, tangent_uvs);
+        let corners = (0..positions.len()).map(|i| Vertex {
             position: positions[i],
             normal: normals[i],
             uv: uvs[i],
             tangent: tangents[i],
+            uv1: uvs1[i],
         });
         weld(corners)
     }
@@ -301,15 +328,16 @@ impl bevy_mikktspace::Geometry for TangentGeometry<'_> {
 /// Merges bit-identical vertices into an index list, keeping first-seen order.
 fn weld(corners: impl Iterator<Item = Vertex>) -> Mesh {
     let mut mesh = Mesh::default();
-    let mut seen: HashMap<[u32; 12], u32> = HashMap::new();
+    let mut seen: HashMap<[u32; 14], u32> = HashMap::new();
     for vertex in corners {
-        let mut key = [0u32; 12];
+        let mut key = [0u32; 14];
         let fields = vertex
             .position
             .iter()
             .chain(&vertex.normal)
             .chain(&vertex.uv)
-            .chain(&vertex.tangent);
+            .chain(&vertex.tangent)
+            .chain(&vertex.uv1);
         for (slot, value) in key.iter_mut().zip(fields) {
             *slot = (value + 0.0).to_bits(); // + 0.0 folds -0.0 into 0.0
         }

@@ -18,8 +18,8 @@ pub use files::InputLimits;
 pub(crate) use material::srgb_decode;
 pub use material::srgb_encode;
 pub use material::{
-    MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image, Texels,
-    TextureSource, MAX_TEXTURE_SIDE,
+    Filter, MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image,
+    SamplerDesc, Texels, TextureSource, UvSet, Wrap, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{Mesh, Triangles, Vertex, Winding};
 pub use obj::{
