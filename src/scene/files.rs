@@ -12,7 +12,8 @@ use crate::error::{Error, Result};
 /// before the bytes are read (file sizes) or decoded (texture sizes from their headers).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct InputLimits {
-    /// An OBJ file. Default 1 GiB (about 20 M triangles of text).
+    /// A model file (OBJ, glTF, glb) and each glTF buffer. Default 1 GiB (about 20 M
+    /// triangles of OBJ text).
     pub obj_bytes: u64,
     /// An MTL file. Default 16 MiB.
     pub mtl_bytes: u64,
@@ -37,12 +38,14 @@ pub(crate) enum InputKind {
     Obj,
     Mtl,
     Texture,
+    /// A glTF buffer file (the model file itself is read as `Obj`: its kind is not known yet).
+    Gltf,
 }
 
 impl InputKind {
     fn cap(self, limits: &InputLimits) -> u64 {
         match self {
-            InputKind::Obj => limits.obj_bytes,
+            InputKind::Obj | InputKind::Gltf => limits.obj_bytes,
             InputKind::Mtl => limits.mtl_bytes,
             InputKind::Texture => limits.texture_bytes,
         }
@@ -50,7 +53,8 @@ impl InputKind {
 
     fn describe(self) -> (&'static str, &'static str) {
         match self {
-            InputKind::Obj => ("OBJ", "--max-obj-mib"),
+            InputKind::Obj => ("model", "--max-obj-mib"),
+            InputKind::Gltf => ("glTF buffer", "--max-obj-mib"),
             InputKind::Mtl => ("MTL", "--max-mtl-mib"),
             InputKind::Texture => ("texture", "--max-texture-mib"),
         }

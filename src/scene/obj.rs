@@ -161,6 +161,42 @@ pub fn load_obj_in_memory(path: &Path, obj: &[u8], files: &[(&str, &[u8])]) -> R
     load_obj_from(path, &InMemory { path, obj, files })
 }
 
+/// Loads an OBJ whose text was already read (to tell its format from its content); the
+/// files it names are read from disk within `limits`.
+pub(crate) fn load_obj_bytes_with(
+    path: &Path,
+    bytes: &[u8],
+    limits: &InputLimits,
+) -> Result<LoadedObj> {
+    struct Preloaded<'a> {
+        path: &'a Path,
+        bytes: &'a [u8],
+        disk: Disk,
+    }
+    impl FileSource for Preloaded<'_> {
+        fn read(&self, path: &Path, kind: InputKind) -> Result<Vec<u8>> {
+            if path == self.path {
+                return Ok(self.bytes.to_vec());
+            }
+            self.disk.read(path, kind)
+        }
+        fn texture(&self, path: PathBuf) -> TextureSource {
+            self.disk.texture(path)
+        }
+        fn has_texture(&self, path: &Path) -> bool {
+            self.disk.has_texture(path)
+        }
+    }
+    load_obj_from(
+        path,
+        &Preloaded {
+            path,
+            bytes,
+            disk: Disk(*limits),
+        },
+    )
+}
+
 /// One material as loaded: its library's directory (textures are relative to it) and name.
 struct Library {
     path: PathBuf,

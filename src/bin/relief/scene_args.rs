@@ -188,8 +188,20 @@ pub(crate) fn save_pipeline_cache(renderer: &mut Renderer) {
 
 #[derive(clap::Args)]
 pub(crate) struct SceneArgs {
-    /// OBJ file to render. Without it, the built-in default scene (a brick cube).
+    /// Model to render: an OBJ (with its MTL), a glTF 2.0 `.gltf` or a `.glb`, told apart by
+    /// the file's content. Without it, the built-in default scene (a brick cube).
     pub(crate) model: Option<PathBuf>,
+    /// The glTF scene to draw, by index. Default: the file's default scene.
+    #[arg(long, value_name = "N")]
+    pub(crate) scene: Option<usize>,
+    /// Look through the glTF file's camera N (perspective; the aspect ratio is the frame's, and
+    /// its field of view replaces --fov). Default: frame the model's bounds, as for an OBJ.
+    #[arg(long, value_name = "N", conflicts_with_all = ["eye", "target", "up"])]
+    pub(crate) camera: Option<usize>,
+    /// Let a glTF file read buffers and images outside its own folder (absolute paths, or
+    /// `..` leading out), which is refused by default.
+    #[arg(long)]
+    pub(crate) allow_outside: bool,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
     #[arg(long, value_name = "PATH")]
     pub(crate) normal_map: Option<PathBuf>,
@@ -234,7 +246,7 @@ pub(crate) struct SceneArgs {
         allow_hyphen_values = true
     )]
     pub(crate) fov: f32,
-    /// Largest OBJ file read, in MiB.
+    /// Largest model file (OBJ, glTF, glb) and glTF buffer read, in MiB.
     #[arg(long, value_name = "MIB", default_value_t = 1024)]
     pub(crate) max_obj_mib: u64,
     /// Largest MTL file read, in MiB.
@@ -289,7 +301,28 @@ pub(crate) fn fit_depth_range(camera: &mut relief::Camera, (min, max): (Vec3, Ve
     camera.near = (distance - radius * 1.5).max(camera.far * 1e-4);
 }
 
-/// Loads the OBJ (or the default scene), decodes every texture and makes its mip chains,
+/// The view through a glTF camera: its eye, direction and field of view, its near plane,
+/// and its far plane (or, for an infinite projection, one behind the whole model).
+fn file_view(camera: &relief::scene::ModelCamera, (min, max): (Vec3, Vec3)) -> relief::Camera {
+    let eye = camera.eye.as_vec3();
+    let forward = camera.forward.as_vec3();
+    let center = (min + max) * 0.5;
+    let radius = ((max - min).length() * 0.5).max(1e-3);
+    let far = camera
+        .far
+        .unwrap_or((center - eye).length() + radius * 1.5)
+        .max(camera.near * 2.0);
+    relief::Camera {
+        eye,
+        target: eye + forward,
+        up: camera.up.as_vec3(),
+        fov_y_degrees: camera.fov_y_degrees,
+        near: camera.near,
+        far,
+    }
+}
+
+/// Loads the model (or the default scene), decodes every texture and makes its mip chains,
 /// and only then creates the renderer and uploads the scene in one submission: a bad file
 /// fails before Vulkan starts.
 pub(crate) fn load_scene(
@@ -303,15 +336,33 @@ pub(crate) fn load_scene(
         mtl_bytes: args.max_mtl_mib.saturating_mul(1 << 20),
         texture_bytes: args.max_texture_mib.saturating_mul(1 << 20),
     };
-    let mut obj = match &args.model {
-        Some(path) => relief::scene::load_obj_with(path, &limits)?,
-        None => relief::default_scene()?,
+    let options = relief::scene::ModelOptions {
+        limits,
+        scene: args.scene,
+        allow_outside: args.allow_outside,
     };
-    crate::timings::mark("OBJ and MTL read, normals and tangents made");
-    for warning in &obj.warnings {
+    let mut model = match &args.model {
+        Some(path) => relief::scene::load_model(path, &options)?,
+        None => relief::scene::Model::from(relief::default_scene()?),
+    };
+    crate::timings::mark("model read, normals and tangents made");
+    for warning in &model.warnings {
         eprintln!("relief: warning: {warning}");
     }
-    for material in &mut obj.materials {
+    if args.model.is_none() && (args.scene.is_some() || args.camera.is_some()) {
+        bail!("--scene and --camera choose from a glTF file; the default scene has none");
+    }
+    let file_camera = match args.camera {
+        None => None,
+        Some(n) => Some(match model.cameras.get(n) {
+            Some(Some(camera)) => camera.clone(),
+            Some(None) => bail!(
+                "camera {n} of the file is orthographic or not placed in the scene; relief renders perspective cameras"
+            ),
+            None => bail!("the file has no camera {n} (it has {})", model.cameras.len()),
+        }),
+    };
+    for material in &mut model.materials {
         if let Some(path) = &args.albedo {
             material.albedo = Some(relief::scene::TextureSource::File(path.clone()));
         }
@@ -332,7 +383,7 @@ pub(crate) fn load_scene(
             NormalYArg::Down => NormalY::Down,
         };
     }
-    let prepared = obj
+    let prepared = model
         .materials
         .iter()
         .map(|m| m.prepare_with(&limits))
@@ -344,10 +395,15 @@ pub(crate) fn load_scene(
     let mut renderer = new_renderer(&args.gpu, desc)?;
     crate::timings::mark("loader, instance, device, pipeline layouts, frame slots");
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
-    let (meshes, materials) = renderer.upload_scene(&[&obj.mesh], &prepared)?;
+    let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
+    let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
     crate::timings::mark("scene uploaded");
-    let mut frame = FrameDesc::framing(&obj.mesh, width, height);
-    frame.draws = obj.draws(meshes[0], &materials);
+    let (min, max) = model.bounds();
+    let mut frame = FrameDesc {
+        camera: relief::Camera::framing(min, max, relief::scene::DEFAULT_VIEW_DIRECTION),
+        ..FrameDesc::framing(&relief::Mesh::default(), width, height)
+    };
+    frame.draws = model.frame_draws(&meshes, &materials);
     frame.method = if args.no_normal_map {
         relief::Method::Fragment
     } else {
@@ -361,7 +417,6 @@ pub(crate) fn load_scene(
         args.light.clone()
     };
     frame.ambient = Vec3::splat(args.ambient);
-    let (min, max) = obj.mesh.bounds();
     frame.camera.fov_y_degrees = args.fov;
     if let Some(target) = args.target {
         frame.camera.target = target;
@@ -379,6 +434,9 @@ pub(crate) fn load_scene(
     if args.eye.is_some() || args.target.is_some() {
         // Keep the whole mesh between the planes from wherever the camera now is.
         fit_depth_range(&mut frame.camera, (min, max));
+    }
+    if let Some(camera) = file_camera {
+        frame.camera = file_view(&camera, (min, max));
     }
     Ok(Loaded {
         renderer,
