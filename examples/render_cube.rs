@@ -2,14 +2,16 @@
 //! upload the scene in one submission, render a frame with and without the normal map (one
 //! draw per material), and save both.
 //!
-//! `cargo run --example render_cube [MODEL.obj]` writes `with-map.png` and `without-map.png`.
+//! `cargo run --example render_cube [MODEL.obj|.gltf|.glb]` writes `with-map.png` and
+//! `without-map.png`.
 
-use relief::{FrameDesc, Renderer, RendererDesc};
+use relief::{FrameDesc, Model, ModelOptions, Renderer, RendererDesc};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = match std::env::args_os().nth(1) {
-        Some(path) => relief::load_obj(path.as_ref())?,
-        None => relief::default_scene()?,
+        // OBJ or glTF, told apart by the file's content.
+        Some(path) => relief::load_model(path.as_ref(), &ModelOptions::default())?,
+        None => Model::from(relief::default_scene()?),
     };
     for warning in &scene.warnings {
         eprintln!("warning: {warning}");
@@ -29,10 +31,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut renderer = Renderer::new(&RendererDesc::default())?;
     // Upload once; the handles stay valid until the renderer drops.
     let prepared: Vec<_> = materials.iter().collect();
-    let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &prepared)?;
+    let meshes: Vec<_> = scene.meshes.iter().collect();
+    let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
     let frame = FrameDesc {
-        draws: scene.draws(meshes[0], &materials),
-        ..FrameDesc::framing(&scene.mesh, 512, 512)
+        // One draw per OBJ material, or per glTF primitive and node.
+        draws: scene.frame_draws(&meshes, &materials),
+        ..FrameDesc::framing_bounds(scene.bounds(), 512, 512)
     };
     renderer.render(&frame)?.save("with-map.png")?;
     let flat = FrameDesc {

@@ -27,7 +27,11 @@
 //! # }
 //! ```
 //!
-//! Modules: [`scene`] is plain data (meshes, materials, OBJ loading, camera) with no Vulkan;
+//! A glTF scene (or an OBJ) of many meshes and nodes loads with [`load_model`] into a
+//! [`Model`], whose `frame_draws` gives one draw per primitive and node.
+//!
+//! Modules: [`scene`] is plain data (meshes, materials, OBJ and glTF loading, camera) with no
+//! Vulkan;
 //! `gpu` is the Vulkan layer; [`Renderer`] ties them together; [`compare`] measures images.
 
 #[cfg(feature = "measure")]
@@ -55,8 +59,8 @@ pub use renderer::{
     MeshHandle, Pending, Renderer, RendererDesc, TargetLoad,
 };
 pub use scene::{
-    default_scene, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh, NormalY,
-    PreparedMaterial,
+    default_scene, load_model, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh,
+    Model, ModelOptions, NormalY, PreparedMaterial,
 };
 /// The versions of `glam`, `image` and `ash` in relief's API (`Mat4`, `Vec3`, `RgbaImage`,
 /// and the Vulkan handles of [`Renderer::from_raw`] and [`Renderer::record`]).

@@ -2,6 +2,8 @@
 //! a panic, a hang or a partial output file. One test per case; the CLI is run as a user runs it.
 
 mod common;
+#[path = "common/gltf_writer.rs"]
+mod gltf_writer;
 
 use std::{
     path::{Path, PathBuf},
@@ -607,4 +609,274 @@ fn file_names_in_messages_are_cut_to_a_sane_length() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success());
     assert!(stderr.len() < 600, "{} bytes of error", stderr.len());
+}
+
+/// A valid one-triangle glTF: the writer (its buffer) and the JSON around it, to be broken.
+fn triangle_gltf() -> (gltf_writer::Writer, serde_json::Value) {
+    let mut w = gltf_writer::Writer::default();
+    let primitive = serde_json::json!({
+        "attributes": {
+            "POSITION": w.floats(&[[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        },
+        "indices": w.indices(&[0, 1, 2], gltf_writer::UNSIGNED_SHORT),
+    });
+    let root = serde_json::json!({
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0 }],
+        "meshes": [{ "primitives": [primitive] }],
+    });
+    (w, root)
+}
+
+#[test]
+fn a_valid_gltf_and_glb_render_and_outside_paths_need_allow_outside() {
+    let dir = temp_dir("gltf-valid");
+    let (w, root) = triangle_gltf();
+    for path in [
+        write(&dir, "ok.gltf", w.gltf(root.clone()).as_bytes()),
+        write(&dir, "ok.glb", &w.glb(root.clone())),
+        // Told apart by content: a glb named .obj is still a glb.
+        write(&dir, "glb-named.obj", &w.glb(root.clone())),
+    ] {
+        let out = dir.join("ok.png");
+        let output = relief(
+            &[
+                "render",
+                &path,
+                "--validate",
+                "--size",
+                "16x16",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &[],
+        );
+        assert!(
+            output.status.success(),
+            "{path}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    // The buffer in the folder above, reached with `..`: refused, then allowed.
+    let inner = dir.join("inner");
+    std::fs::create_dir_all(&inner).unwrap();
+    std::fs::write(dir.join("outside.bin"), &w.bin).unwrap();
+    let mut outside = root;
+    outside["asset"] = serde_json::json!({ "version": "2.0" });
+    outside["buffers"] =
+        serde_json::json!([{ "uri": "../outside.bin", "byteLength": w.bin.len() }]);
+    outside["bufferViews"] = serde_json::json!(w.views);
+    outside["accessors"] = serde_json::json!(w.accessors);
+    let path = write(&inner, "escape.gltf", outside.to_string().as_bytes());
+    fails_cleanly(
+        &dir,
+        &[&path],
+        &[],
+        &[
+            "escape.gltf",
+            "buffers[0]",
+            "outside the model's folder",
+            "--allow-outside",
+        ],
+    );
+    let out = dir.join("allowed.png");
+    let output = relief(
+        &[
+            "render",
+            &path,
+            "--allow-outside",
+            "--size",
+            "16x16",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+#[test]
+fn broken_glb_containers() {
+    let dir = temp_dir("glb-container");
+    let (w, root) = triangle_gltf();
+    let glb = w.glb(root);
+    let truncated = write(&dir, "truncated.glb", &glb[..glb.len() / 2]);
+    fails_cleanly(
+        &dir,
+        &[&truncated],
+        &[],
+        &["truncated.glb", "truncated .glb", "header says"],
+    );
+    let mut magic = glb.clone();
+    magic[..4].copy_from_slice(b"gLTF");
+    let magic = write(&dir, "magic.glb", &magic);
+    let line = fails_cleanly(&dir, &[&magic], &[], &["magic.glb", "not a binary glTF"]);
+    assert!(!line.contains("OBJ"), "{line}");
+    let mut version = glb.clone();
+    version[4] = 1;
+    let version = write(&dir, "version.glb", &version);
+    fails_cleanly(&dir, &[&version], &[], &["version.glb", "glb version 1"]);
+    let mut chunk = glb.clone();
+    chunk[12..16].copy_from_slice(&0x00ff_ffffu32.to_le_bytes());
+    let chunk = write(&dir, "chunk.glb", &chunk);
+    fails_cleanly(
+        &dir,
+        &[&chunk],
+        &[],
+        &["chunk.glb", "chunk 0", "runs past the end"],
+    );
+}
+
+#[test]
+fn broken_gltf_json_and_accessors() {
+    let dir = temp_dir("gltf-json");
+    let (w, root) = triangle_gltf();
+    let text = w.gltf(root.clone());
+    let syntax = write(&dir, "syntax.gltf", text.replacen('}', "},", 1).as_bytes());
+    fails_cleanly(&dir, &[&syntax], &[], &["syntax.gltf", "JSON", "line"]);
+    let broken = |name: &str, change: &dyn Fn(&mut serde_json::Value)| {
+        let mut value: serde_json::Value = serde_json::from_str(&w.gltf(root.clone())).unwrap();
+        change(&mut value);
+        write(&dir, name, value.to_string().as_bytes())
+    };
+    let past = broken("past.gltf", &|v| v["accessors"][0]["count"] = 4.into());
+    fails_cleanly(
+        &dir,
+        &[&past],
+        &[],
+        &["past.gltf", "accessors[0]", "bufferViews[0]"],
+    );
+    let huge = broken("huge.gltf", &|v| {
+        v["accessors"][0]["count"] = (1u64 << 31).into()
+    });
+    fails_cleanly(
+        &dir,
+        &[&huge],
+        &[],
+        &[
+            "huge.gltf",
+            "accessors[0]",
+            "2147483648 elements",
+            "over the limit",
+        ],
+    );
+    let index = {
+        let (mut w, mut root) = triangle_gltf();
+        root["meshes"][0]["primitives"][0]["indices"] =
+            w.indices(&[0, 1, 7], gltf_writer::UNSIGNED_INT).into();
+        write(&dir, "index.gltf", w.gltf(root).as_bytes())
+    };
+    fails_cleanly(
+        &dir,
+        &[&index],
+        &[],
+        &[
+            "index.gltf",
+            "meshes[0].primitives[0]",
+            "index 7",
+            "3 vertices",
+        ],
+    );
+    let cycle =
+        broken(
+            "cycle.gltf",
+            &|v| {
+                v["nodes"] =
+                    serde_json::json!([{ "mesh": 0, "children": [1] }, { "children": [0] }])
+            },
+        );
+    fails_cleanly(&dir, &[&cycle], &[], &["cycle.gltf", "nodes[0]", "cycle"]);
+    let required = broken("required.gltf", &|v| {
+        v["extensionsUsed"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+        v["extensionsRequired"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+    });
+    fails_cleanly(
+        &dir,
+        &[&required],
+        &[],
+        &["required.gltf", "KHR_draco_mesh_compression"],
+    );
+    let invalid = broken("invalid.gltf", &|v| v["nodes"][0]["mesh"] = 9.into());
+    fails_cleanly(&dir, &[&invalid], &[], &["invalid.gltf", "nodes[0].mesh"]);
+}
+
+#[test]
+fn broken_gltf_buffers_and_images() {
+    let dir = temp_dir("gltf-data");
+    let (w, root) = triangle_gltf();
+    let broken = |name: &str, change: &dyn Fn(&mut serde_json::Value)| {
+        let mut value: serde_json::Value = serde_json::from_str(&w.gltf(root.clone())).unwrap();
+        change(&mut value);
+        write(&dir, name, value.to_string().as_bytes())
+    };
+    let missing = broken("missing.gltf", &|v| {
+        v["buffers"][0]["uri"] = "nowhere.bin".into()
+    });
+    fails_cleanly(
+        &dir,
+        &[&missing],
+        &[],
+        &["missing.gltf", "buffers[0]", "nowhere.bin"],
+    );
+    let not_base64 = broken("not-base64.gltf", &|v| {
+        v["buffers"][0]["uri"] = "data:application/octet-stream,AAAA".into()
+    });
+    fails_cleanly(
+        &dir,
+        &[&not_base64],
+        &[],
+        &["not-base64.gltf", "buffers[0]", "not base64"],
+    );
+    let bad_base64 = broken("bad-base64.gltf", &|v| {
+        v["buffers"][0]["uri"] = "data:application/octet-stream;base64,@@@@".into()
+    });
+    fails_cleanly(
+        &dir,
+        &[&bad_base64],
+        &[],
+        &["bad-base64.gltf", "buffers[0]", "not valid base64"],
+    );
+    let short = broken("short.gltf", &|v| {
+        v["buffers"][0]["byteLength"] = 4096.into()
+    });
+    fails_cleanly(
+        &dir,
+        &[&short],
+        &[],
+        &["short.gltf", "buffers[0]", "byteLength 4096"],
+    );
+    // An image of a type relief does not decode (a GIF in a data URI, and one by mimeType).
+    let with_image = |name: &str, image: serde_json::Value| {
+        broken(name, &|v| {
+            v["materials"] = serde_json::json!([{ "normalTexture": { "index": 0 } }]);
+            v["textures"] = serde_json::json!([{ "source": 0 }]);
+            v["images"] = serde_json::json!([image.clone()]);
+            v["meshes"][0]["primitives"][0]["material"] = 0.into();
+        })
+    };
+    let gif = with_image(
+        "gif.gltf",
+        serde_json::json!({ "uri": "data:image/gif;base64,R0lGODlhAQABAAAAACw=" }),
+    );
+    fails_cleanly(&dir, &[&gif], &[], &["gif.gltf", "images[0]", "image/gif"]);
+    std::fs::write(dir.join("picture.webp"), b"RIFF....WEBP").unwrap();
+    let webp = with_image(
+        "webp.gltf",
+        serde_json::json!({ "uri": "picture.webp", "mimeType": "image/webp" }),
+    );
+    fails_cleanly(
+        &dir,
+        &[&webp],
+        &[],
+        &["webp.gltf", "images[0]", "image/webp"],
+    );
+    // A file image that is not a PNG or JPEG whatever its name: refused when decoded.
+    std::fs::write(dir.join("fake.png"), b"not an image at all").unwrap();
+    let fake = with_image("fake.gltf", serde_json::json!({ "uri": "fake.png" }));
+    fails_cleanly(&dir, &[&fake], &[], &["fake.png"]);
 }

@@ -155,10 +155,7 @@ fn the_default_cube_as_obj_and_as_glb_renders_the_same_image() {
     }
     let (min, max) = obj.bounds();
     assert_eq!((min, max), glb.bounds());
-    let frame = relief::FrameDesc {
-        camera: relief::Camera::framing(min, max, relief::scene::DEFAULT_VIEW_DIRECTION),
-        ..relief::FrameDesc::framing(&relief::Mesh::default(), 128, 128)
-    };
+    let frame = relief::FrameDesc::framing_bounds((min, max), 128, 128);
     let from_obj = render(&obj, frame.clone());
     let from_glb = render(&glb, frame);
     let differing = from_obj
@@ -737,4 +734,56 @@ fn a_camera_of_the_file_frames_what_it_looks_at() {
         let line = common::the_error_line(&run);
         assert!(line.contains(needle), "{line}");
     }
+}
+
+/// `relief capture` and `relief bench` take a glTF file where they take an OBJ.
+#[test]
+fn capture_and_bench_take_gltf_files() {
+    let dir = scratch("commands");
+    let run = |args: &[&str]| {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+            .args(args)
+            .output()
+            .expect("run relief");
+        assert!(
+            output.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        output
+    };
+    let pattern = dir.join("%02d.png");
+    run(&[
+        "capture",
+        "assets/cube.glb",
+        "--orbit",
+        "2",
+        "--size",
+        "48x48",
+        "--quiet",
+        "--out",
+        pattern.to_str().unwrap(),
+    ]);
+    let frames: Vec<RgbaImage> = (0..2)
+        .map(|i| {
+            image::open(dir.join(format!("{i:02}.png")))
+                .expect("frame")
+                .to_rgba8()
+        })
+        .collect();
+    assert!(frames[0] != frames[1], "an orbit's frames should differ");
+    // Bricks in the middle of the frame, not the background.
+    assert_ne!(frames[0].get_pixel(24, 24), frames[0].get_pixel(0, 0));
+    let bench = run(&[
+        "bench",
+        "assets/cube.glb",
+        "--sizes",
+        "32x32",
+        "--frames",
+        "3",
+        "--warmup",
+        "1",
+    ]);
+    let table = String::from_utf8_lossy(&bench.stdout);
+    assert!(table.contains("32x32"), "{table}");
 }

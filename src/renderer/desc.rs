@@ -129,7 +129,12 @@ impl FrameDesc {
     /// A frame of the given size with the default light, a camera framing `mesh`, the
     /// default method and no draws yet.
     pub fn framing(mesh: &Mesh, width: u32, height: u32) -> FrameDesc {
-        let (min, max) = mesh.bounds();
+        FrameDesc::framing_bounds(mesh.bounds(), width, height)
+    }
+
+    /// As [`FrameDesc::framing`], for world-space bounds (min, max), e.g. a
+    /// [`crate::Model`]'s.
+    pub fn framing_bounds((min, max): (Vec3, Vec3), width: u32, height: u32) -> FrameDesc {
         FrameDesc {
             width,
             height,

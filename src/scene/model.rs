@@ -151,14 +151,20 @@ impl Model {
 }
 
 /// Loads an OBJ (with its MTL and textures) or a glTF 2.0 file (`.gltf` with its buffers and
-/// images, or `.glb`), told apart by the file's first bytes, not its name.
+/// images, or `.glb`), told apart by the file's first bytes, not its name (a glb named
+/// `.obj` loads as glTF; a file named `.glb` or `.gltf` is only ever read as glTF).
 ///
 /// # Errors
 /// As [`crate::scene::load_obj`] for an OBJ; for glTF, [`crate::Error::Mesh`] naming the
 /// file and the part of it at fault (chunk, accessor, buffer, image, node).
 pub fn load_model(path: &Path, options: &ModelOptions) -> Result<Model> {
     let bytes = read_capped(path, InputKind::Obj, &options.limits)?;
-    if looks_like(&bytes).is_some_and(|kind| kind.contains("glTF")) {
+    // By content first; a file named .glb or .gltf that is not one gets the glTF loader's
+    // error ("not a binary glTF", a JSON error), never an OBJ parser's.
+    let named_gltf = path.extension().is_some_and(|extension| {
+        extension.eq_ignore_ascii_case("glb") || extension.eq_ignore_ascii_case("gltf")
+    });
+    if named_gltf || looks_like(&bytes).is_some_and(|kind| kind.contains("glTF")) {
         load_gltf_bytes(path, &bytes, options)
     } else {
         load_obj_bytes_with(path, &bytes, &options.limits).map(Model::from)

@@ -399,10 +399,7 @@ pub(crate) fn load_scene(
     let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
     crate::timings::mark("scene uploaded");
     let (min, max) = model.bounds();
-    let mut frame = FrameDesc {
-        camera: relief::Camera::framing(min, max, relief::scene::DEFAULT_VIEW_DIRECTION),
-        ..FrameDesc::framing(&relief::Mesh::default(), width, height)
-    };
+    let mut frame = FrameDesc::framing_bounds((min, max), width, height);
     frame.draws = model.frame_draws(&meshes, &materials);
     frame.method = if args.no_normal_map {
         relief::Method::Fragment
