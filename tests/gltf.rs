@@ -787,3 +787,76 @@ fn capture_and_bench_take_gltf_files() {
     let table = String::from_utf8_lossy(&bench.stdout);
     assert!(table.contains("32x32"), "{table}");
 }
+
+/// Buffers and images in files beside the model (a percent-encoded name in a subfolder),
+/// texture coordinates as normalized u16: the same picture as everything in data URIs.
+/// `--scene` picks among the file's scenes.
+#[test]
+fn external_files_normalized_coordinates_and_scenes() {
+    let dir = scratch("external");
+    let map = bump_map(16);
+    let file = |external: bool| {
+        let mut w = Writer::default();
+        let uvs: Vec<u8> = QUAD_UVS
+            .iter()
+            .flatten()
+            .flat_map(|&c| ((c * 65535.0).round() as u16).to_le_bytes())
+            .collect();
+        let texcoords = w.accessor(
+            &uvs,
+            UNSIGNED_SHORT,
+            "VEC2",
+            4,
+            json!({ "normalized": true }),
+        );
+        let primitive = json!({
+            "attributes": {
+                "POSITION": w.floats(&QUAD_POSITIONS),
+                "NORMAL": w.floats(&QUAD_NORMALS),
+                "TEXCOORD_0": texcoords,
+            },
+            "indices": w.indices(&[0, 1, 2, 0, 2, 3], UNSIGNED_INT),
+            "material": 0,
+        });
+        let (materials, textures) = normal_mapped(0);
+        let image = if external {
+            std::fs::create_dir_all(dir.join("maps")).unwrap();
+            map.save(dir.join("maps/bump map.png")).unwrap();
+            json!({ "uri": "maps/bump%20map.png" })
+        } else {
+            json!({ "uri": data_uri_png(&map) })
+        };
+        let mut root = one_primitive(primitive, materials, textures, json!([image]));
+        // Scene 1 draws nothing but an empty node; scene 0 is the default.
+        root["nodes"] = json!([{ "mesh": 0 }, { "name": "empty" }]);
+        root["scenes"] = json!([{ "nodes": [0] }, { "nodes": [1] }]);
+        let mut text: Value = serde_json::from_str(&w.gltf(root)).unwrap();
+        if external {
+            std::fs::write(dir.join("quad.bin"), &w.bin).unwrap();
+            text["buffers"][0]["uri"] = json!("quad.bin");
+        }
+        text.to_string()
+    };
+    let external = load(&save(&dir, "external.gltf", file(true)));
+    let inline = load(&save(&dir, "inline.gltf", file(false)));
+    let uv: Vec<[f32; 2]> = external.meshes[0].vertices.iter().map(|v| v.uv).collect();
+    assert_eq!(uv, [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+    let light = Vec3::new(0.5, 0.5, 0.7);
+    assert!(render(&external, front(light)) == render(&inline, front(light)));
+    let options = ModelOptions {
+        scene: Some(1),
+        ..ModelOptions::default()
+    };
+    let error =
+        load_model(&dir.join("external.gltf"), &options).expect_err("scene 1 draws nothing");
+    assert!(error.to_string().contains("draws no triangles"), "{error}");
+    let options = ModelOptions {
+        scene: Some(5),
+        ..ModelOptions::default()
+    };
+    let error = load_model(&dir.join("external.gltf"), &options).expect_err("no scene 5");
+    assert!(
+        error.to_string().contains("no scene 5 (it has 2)"),
+        "{error}"
+    );
+}

@@ -591,11 +591,28 @@ impl Loader<'_> {
     }
 
     fn place_camera(&mut self, camera: &::gltf::Camera<'_>, world: DMat4) {
-        let slot = &mut self.model.cameras[camera.index()];
-        if slot.is_some() {
+        if self.model.cameras[camera.index()].is_some() {
             return;
         }
         if let ::gltf::camera::Projection::Perspective(perspective) = camera.projection() {
+            let (yfov, near) = (perspective.yfov(), perspective.znear());
+            let usable = yfov > 0.0
+                && yfov < std::f32::consts::PI
+                && near > 0.0
+                && near.is_finite()
+                && perspective
+                    .zfar()
+                    .is_none_or(|far| far > near && far.is_finite());
+            if !usable {
+                let line = format!(
+                    "cameras[{}]: yfov {yfov}, znear {near}, zfar {:?} make no perspective; it is left out",
+                    camera.index(),
+                    perspective.zfar()
+                );
+                self.warn(line);
+                return;
+            }
+            let slot = &mut self.model.cameras[camera.index()];
             *slot = Some(ModelCamera {
                 name: camera.name().map(str::to_owned),
                 eye: world.transform_point3(DVec3::ZERO),

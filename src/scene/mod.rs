@@ -24,7 +24,7 @@ pub use material::{
     SamplerDesc, Texels, TextureSource, UvSet, Wrap, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{Mesh, Triangles, Vertex, Winding};
-pub use model::{load_model, Model, ModelCamera, ModelDraw, ModelOptions};
+pub use model::{load_model, load_model_bytes, Model, ModelCamera, ModelDraw, ModelOptions};
 pub use obj::{
     load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, texture_file_name, LoadedObj,
     MeshPart,

@@ -21,7 +21,8 @@ pub struct Model {
     pub meshes: Vec<Mesh>,
     pub materials: Vec<MaterialDesc>,
     pub draws: Vec<ModelDraw>,
-    /// The file's cameras where it has them (glTF), by their index in the file.
+    /// The file's cameras where it has them (glTF), by their index in the file; `None` for
+    /// one that is orthographic, unusable (a warning says why) or placed by no node.
     pub cameras: Vec<Option<ModelCamera>>,
     /// Things that did not stop loading, one per line.
     pub warnings: Vec<String>,
@@ -159,14 +160,24 @@ impl Model {
 /// file and the part of it at fault (chunk, accessor, buffer, image, node).
 pub fn load_model(path: &Path, options: &ModelOptions) -> Result<Model> {
     let bytes = read_capped(path, InputKind::Obj, &options.limits)?;
+    load_model_bytes(path, &bytes, options)
+}
+
+/// [`load_model`] of a file already in memory: `path` names it in messages and anchors the
+/// relative paths it names (an MTL, textures, glTF buffers and images), which are read from
+/// disk.
+///
+/// # Errors
+/// As [`load_model`].
+pub fn load_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Result<Model> {
     // By content first; a file named .glb or .gltf that is not one gets the glTF loader's
     // error ("not a binary glTF", a JSON error), never an OBJ parser's.
     let named_gltf = path.extension().is_some_and(|extension| {
         extension.eq_ignore_ascii_case("glb") || extension.eq_ignore_ascii_case("gltf")
     });
     if named_gltf || looks_like(&bytes).is_some_and(|kind| kind.contains("glTF")) {
-        load_gltf_bytes(path, &bytes, options)
+        load_gltf_bytes(path, bytes, options)
     } else {
-        load_obj_bytes_with(path, &bytes, &options.limits).map(Model::from)
+        load_obj_bytes_with(path, bytes, &options.limits).map(Model::from)
     }
 }

@@ -357,7 +357,7 @@ pub(crate) fn load_scene(
         Some(n) => Some(match model.cameras.get(n) {
             Some(Some(camera)) => camera.clone(),
             Some(None) => bail!(
-                "camera {n} of the file is orthographic or not placed in the scene; relief renders perspective cameras"
+                "camera {n} of the file is orthographic, unusable or not placed in the scene; relief renders perspective cameras"
             ),
             None => bail!("the file has no camera {n} (it has {})", model.cameras.len()),
         }),
