@@ -175,7 +175,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Re
     let named_gltf = path.extension().is_some_and(|extension| {
         extension.eq_ignore_ascii_case("glb") || extension.eq_ignore_ascii_case("gltf")
     });
-    if named_gltf || looks_like(&bytes).is_some_and(|kind| kind.contains("glTF")) {
+    if named_gltf || looks_like(bytes).is_some_and(|kind| kind.contains("glTF")) {
         load_gltf_bytes(path, bytes, options)
     } else {
         load_obj_bytes_with(path, bytes, &options.limits).map(Model::from)
