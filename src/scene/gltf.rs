@@ -72,6 +72,7 @@ pub(crate) fn load_gltf_bytes(path: &Path, bytes: &[u8], options: &ModelOptions)
     }
     // Checked above: the crate would refuse the ones it was not built with.
     root.extensions_required.clear();
+    check_attribute_indices(&root).map_err(fail)?;
     validate(&root).map_err(fail)?;
     let document = Document::from_json_without_validation(root);
     Loader {
@@ -143,6 +144,25 @@ fn split_glb(bytes: &[u8]) -> std::result::Result<(&[u8], Option<&[u8]>), String
     }
     let json = json.ok_or("glb has no JSON chunk")?;
     Ok((json, bin))
+}
+
+/// Every attribute's accessor index is in range: the crate's validation indexes the
+/// POSITION accessor before it checks the index (a panic, found by fuzzing).
+fn check_attribute_indices(root: &json::Root) -> std::result::Result<(), String> {
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            for index in primitive.attributes.values() {
+                if index.value() >= root.accessors.len() {
+                    return Err(format!(
+                        "invalid glTF: meshes[{m}].primitives[{p}].attributes: accessors[{}] does not exist (there are {})",
+                        index.value(),
+                        root.accessors.len()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The crate's own validation (indices in range, required fields, enum values), reported
@@ -915,6 +935,18 @@ mod tests {
         let fan = triangle_list(&[0, 1, 2, 3], Mode::TriangleFan);
         assert_eq!(fan, [1, 2, 0, 2, 3, 0]);
         assert_eq!(triangle_list(&[0, 1, 2, 3], Mode::Triangles), [0, 1, 2]);
+    }
+
+    #[test]
+    fn an_attribute_naming_a_missing_accessor_is_an_error_not_a_panic() {
+        // Found by fuzzing: the crate's validation indexed the POSITION accessor unchecked.
+        let json = br#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}]}"#;
+        let error = load_gltf_bytes(Path::new("f.gltf"), json, &ModelOptions::default())
+            .expect_err("refused");
+        assert!(
+            error.to_string().contains("accessors[0] does not exist"),
+            "{error}"
+        );
     }
 
     #[test]
