@@ -38,10 +38,14 @@
 pub mod chart;
 #[cfg(feature = "measure")]
 pub mod compare;
+#[cfg(feature = "measure")]
+pub mod conform;
 mod error;
 mod gpu;
 mod method;
 mod method_table;
+#[cfg(feature = "measure")]
+pub mod reference;
 mod renderer;
 pub mod scene;
 #[cfg(feature = "measure")]

@@ -390,6 +390,22 @@ impl Renderer {
         self.context.device_info()
     }
 
+    /// The device's `subPixelPrecisionBits`: the fractional bits of framebuffer positions it
+    /// rasterises with (what a reference renderer snaps to).
+    pub fn sub_pixel_precision_bits(&self) -> u32 {
+        self.context.limits.sub_pixel_precision_bits
+    }
+
+    /// The device's `subTexelPrecisionBits` and `mipmapPrecisionBits`: the precision of its
+    /// filter weights and of the blend between mip levels.
+    pub fn texel_precision_bits(&self) -> (u32, u32) {
+        let limits = &self.context.limits;
+        (
+            limits.sub_texel_precision_bits,
+            limits.mipmap_precision_bits,
+        )
+    }
+
     /// The validation layer's warnings and errors. The log is shared: keep it to read the
     /// messages the layer gives while the renderer is dropped (leaked objects).
     pub fn validation_log(&self) -> Arc<ValidationLog> {

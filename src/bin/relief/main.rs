@@ -21,6 +21,7 @@ macro_rules! out {
 mod bench;
 mod camera_path;
 mod capture;
+mod conform;
 mod render;
 mod scene_args;
 mod stability;
@@ -59,6 +60,10 @@ enum Command {
     /// Speed against accuracy: every method on analytic surfaces, at rising tessellation and
     /// normal-map size; writes DIR/study.csv and the charts.
     Study(study::StudyArgs),
+    /// Conformance: every case on the device and on the CPU reference renderer, compared as
+    /// the Vulkan CTS compares; writes DIR/results.xml (JUnit), DIR/results.json and
+    /// DIR/index.html. Exit status 1 on any Fail.
+    Conform(conform::ConformArgs),
     /// Where normal mapping breaks: every failure case for every method; writes
     /// DIR/stability.csv and a contact sheet per case (DIR/<case>.png).
     Stability(stability::StabilityArgs),
@@ -75,6 +80,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Study(args) => study::run(&args),
         Command::Stability(args) => stability::run(&args),
+        Command::Conform(args) => conform::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,390 @@
+//! `shaders/mesh.vert` and `shaders/mesh.frag`, line for line in f32: the per-draw constants
+//! as the renderer writes them, the vertex stage's outputs, and the fragment stage's colour.
+//! A change to either shader must be made here too; the conformance cases fail otherwise.
+
+use glam::{DMat4, Mat3, Mat4, Vec2, Vec3, Vec4};
+
+use super::{
+    sample::{Precision, Texture},
+    Faults,
+};
+use crate::{
+    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, Vertex},
+    FrameDesc,
+};
+
+/// The shaders' METHOD_* codes (src/method_table.rs).
+const VERTEX: u32 = 0;
+const DERIVATIVE: u32 = 3;
+const LESSON: u32 = 4;
+const HORIZON_BAND: f32 = 0.052;
+
+/// The interpolated outputs of the vertex stage, in one array: view position (0..3), the
+/// two texture coordinates (3..7: albedo xy, normal map zw), tangent, bitangent and normal
+/// (7..16), Gouraud diffuse and specular (16..22).
+pub(crate) const ATTRIBUTES: usize = 22;
+pub(crate) type Attributes = [f32; ATTRIBUTES];
+
+/// The frame's constants: lights in view space, ambient, method.
+pub(crate) struct FrameConstants {
+    pub lights: Vec<(Vec4, Vec4)>,
+    pub ambient: Vec3,
+    pub method: u32,
+}
+
+impl FrameConstants {
+    /// As `FrameUniforms::new`.
+    pub fn new(frame: &FrameDesc) -> FrameConstants {
+        let view = frame.camera.view();
+        let view_f64 = frame.camera.view_f64();
+        let lights = frame
+            .lights
+            .iter()
+            .map(|light| {
+                let radiance = light.color * light.intensity;
+                match light.kind {
+                    LightKind::Directional { direction } => (
+                        Vec4::from((view.transform_vector3(direction).normalize_or(Vec3::Z), 0.0)),
+                        Vec4::from((radiance, 0.0)),
+                    ),
+                    LightKind::Point { position, range } => (
+                        Vec4::from((
+                            view_f64.transform_point3(position.as_dvec3()).as_vec3(),
+                            1.0,
+                        )),
+                        Vec4::from((radiance, if range.is_finite() { range } else { 0.0 })),
+                    ),
+                }
+            })
+            .collect();
+        FrameConstants {
+            lights,
+            ambient: frame.ambient,
+            method: frame.method.shader_code(),
+        }
+    }
+}
+
+/// One draw's constants, as `DrawUniforms::new` writes them and the vertex stage passes on.
+pub(crate) struct DrawConstants {
+    pub model_view_projection: Mat4,
+    pub model_view: Mat4,
+    pub normal_matrix: Mat4,
+    /// rgb: the material colour; w: the normal scale (as the vertex stage passes it).
+    pub material_color: Vec4,
+    pub specular_color: Vec4,
+    pub tangent_sign: f32,
+    pub normal_y_sign: f32,
+    pub use_normal_texture: bool,
+    pub two_channel: bool,
+    pub toksvig: bool,
+    pub uv_sets: u32,
+}
+
+impl DrawConstants {
+    pub fn new(frame: &FrameDesc, model: DMat4, material: &MaterialDesc, faults: &Faults) -> Self {
+        let aspect = frame.width as f32 / frame.height as f32;
+        let view = frame.camera.view_f64();
+        let projection = frame.camera.projection(aspect).as_dmat4();
+        let model_view = view * model;
+        let tangent_sign = if model.determinant() < 0.0 { -1.0 } else { 1.0 };
+        let normal_y_sign = match material.normal_y {
+            NormalY::Up => 1.0,
+            NormalY::Down => -1.0,
+        } * if faults.flip_green { -1.0 } else { 1.0 };
+        DrawConstants {
+            model_view_projection: (projection * model_view).as_mat4(),
+            model_view: model_view.as_mat4(),
+            normal_matrix: model_view.inverse().transpose().as_mat4(),
+            material_color: Vec4::from((Vec3::from(material.base_color), material.normal_scale)),
+            specular_color: Vec4::from((Vec3::from(material.specular), material.shininess)),
+            tangent_sign,
+            normal_y_sign,
+            use_normal_texture: frame.method.uses_normal_map(),
+            two_channel: material.normal_channels == NormalChannels::Rg,
+            toksvig: material.normal_mips == NormalMips::Toksvig,
+            uv_sets: u32::from(material.albedo_uv == UvSet::Second)
+                | u32::from(material.normal_uv == UvSet::Second) << 1,
+        }
+    }
+}
+
+fn light_term(position: Vec4, radiance: Vec4, view_position: Vec3) -> (Vec3, f32) {
+    let mut l = position.truncate().normalize();
+    let mut attenuation = 1.0;
+    if position.w != 0.0 {
+        let to_light = position.truncate() - view_position;
+        let distance_squared = to_light.dot(to_light).max(1e-8);
+        l = to_light * distance_squared.sqrt().recip();
+        let window = if radiance.w > 0.0 {
+            (1.0 - (distance_squared / (radiance.w * radiance.w)).powf(2.0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        attenuation = window * window / distance_squared;
+    }
+    (l, attenuation)
+}
+
+/// mesh.vert: a vertex's clip position and its outputs.
+pub(crate) fn vertex(
+    frame: &FrameConstants,
+    draw: &DrawConstants,
+    v: &Vertex,
+    faults: &Faults,
+) -> (Vec4, Attributes) {
+    let model_view = draw.model_view;
+    let position = Vec3::from(v.position);
+    let vnormal = Vec3::from(v.normal);
+    let vtangent = Vec4::from(v.tangent);
+    let mut normal = (Mat3::from_mat4(draw.normal_matrix) * vnormal).normalize();
+    let mut tangent = (model_view * vtangent.truncate().extend(0.0))
+        .truncate()
+        .normalize();
+    let handedness = if faults.drop_handedness {
+        1.0
+    } else {
+        vtangent.w
+    };
+    let mut bitangent = (handedness * draw.tangent_sign) * normal.cross(tangent);
+    if frame.method >= LESSON {
+        let m_normal = if frame.method == LESSON {
+            draw.normal_matrix
+        } else {
+            model_view
+        };
+        normal = (m_normal * vnormal.extend(0.0)).truncate().normalize();
+        tangent = (m_normal * vtangent.truncate().extend(1.0))
+            .truncate()
+            .normalize();
+        bitangent = normal.cross(tangent);
+    }
+    let view_position = (model_view * position.extend(1.0)).truncate();
+    let pick = |bit: u32| {
+        if draw.uv_sets & bit != 0 {
+            Vec2::from(v.uv1)
+        } else {
+            Vec2::from(v.uv)
+        }
+    };
+    let (albedo_uv, normal_uv) = (pick(1), pick(2));
+    let mut diffuse_sum = Vec3::ZERO;
+    let mut specular_sum = Vec3::ZERO;
+    if frame.method == VERTEX {
+        let shininess = draw.specular_color.w;
+        let view_dir = (-view_position).normalize();
+        for &(position, radiance) in &frame.lights {
+            let (l, attenuation) = light_term(position, radiance, view_position);
+            let h = (l + view_dir).normalize();
+            let diffuse = normal.dot(l).max(0.0);
+            let specular = if diffuse > 0.0 {
+                normal.dot(h).max(0.0).powf(shininess)
+            } else {
+                0.0
+            };
+            let light = radiance.truncate() * attenuation;
+            diffuse_sum += light * diffuse;
+            specular_sum += light * specular;
+        }
+    }
+    let mut out = [0.0; ATTRIBUTES];
+    out[0..3].copy_from_slice(&view_position.to_array());
+    out[3..7].copy_from_slice(&[
+        albedo_uv.x,
+        1.0 - albedo_uv.y,
+        normal_uv.x,
+        1.0 - normal_uv.y,
+    ]);
+    out[7..10].copy_from_slice(&tangent.to_array());
+    out[10..13].copy_from_slice(&bitangent.to_array());
+    out[13..16].copy_from_slice(&normal.to_array());
+    out[16..19].copy_from_slice(&diffuse_sum.to_array());
+    out[19..22].copy_from_slice(&specular_sum.to_array());
+    let clip = draw.model_view_projection * position.extend(1.0);
+    (clip, out)
+}
+
+fn vec3(a: &Attributes, at: usize) -> Vec3 {
+    Vec3::new(a[at], a[at + 1], a[at + 2])
+}
+
+/// One fragment: the attributes at the pixel centre and their fine derivatives.
+pub(crate) struct Fragment {
+    pub at: Attributes,
+    pub dx: Attributes,
+    pub dy: Attributes,
+    pub front_facing: bool,
+}
+
+/// The textures a draw samples.
+pub(crate) struct Textures<'a> {
+    pub albedo: &'a Texture<'a>,
+    pub normal: &'a Texture<'a>,
+}
+
+/// mesh.frag: the linear colour of a fragment, and the lowest and highest colour (per
+/// channel) a conforming device may give it: the textures sampled anywhere in their allowed
+/// range ([`Texture::sample_range`]), the normal map at each corner of its range's box.
+pub(crate) fn fragment(
+    frame: &FrameConstants,
+    draw: &DrawConstants,
+    textures: &Textures<'_>,
+    f: &Fragment,
+    faults: &Faults,
+    precision: Precision,
+) -> (Vec3, Vec3, Vec3) {
+    let normal_uv = Vec2::new(f.at[5], f.at[6]);
+    let normal_d = (Vec2::new(f.dx[5], f.dx[6]), Vec2::new(f.dy[5], f.dy[6]));
+    let albedo_uv = Vec2::new(f.at[3], f.at[4]);
+    let albedo_d = (Vec2::new(f.dx[3], f.dx[4]), Vec2::new(f.dy[3], f.dy[4]));
+    let bias = faults.lod_bias;
+    let normal = textures
+        .normal
+        .sample(normal_uv, normal_d.0, normal_d.1, bias)
+        .truncate();
+    let albedo = textures
+        .albedo
+        .sample(albedo_uv, albedo_d.0, albedo_d.1, bias)
+        .truncate();
+    let nominal = fragment_color(frame, draw, f, normal, albedo, faults);
+    let (albedo_low, albedo_high) = textures
+        .albedo
+        .sample_range(albedo_uv, albedo_d.0, albedo_d.1, bias, precision);
+    let normal_corners: Vec<Vec3> = if draw.use_normal_texture {
+        let (low, high) = textures
+            .normal
+            .sample_range(normal_uv, normal_d.0, normal_d.1, bias, precision);
+        (0..8)
+            .map(|k| {
+                let pick = |bit: u32, c: usize| if k & bit == 0 { low[c] } else { high[c] };
+                Vec3::new(pick(1, 0), pick(2, 1), pick(4, 2))
+            })
+            .collect()
+    } else {
+        vec![normal]
+    };
+    let (mut low, mut high) = (nominal, nominal);
+    for n in &normal_corners {
+        for a in [albedo_low.truncate(), albedo_high.truncate()] {
+            let c = fragment_color(frame, draw, f, *n, a, faults);
+            low = low.min(c);
+            high = high.max(c);
+        }
+    }
+    (nominal, low, high)
+}
+
+/// mesh.frag's main, given what its two texture reads returned: the normal map's raw
+/// [0, 1] texel and the albedo's linear colour.
+fn fragment_color(
+    frame: &FrameConstants,
+    draw: &DrawConstants,
+    f: &Fragment,
+    normal_texel: Vec3,
+    albedo_texel: Vec3,
+    faults: &Faults,
+) -> Vec3 {
+    let method = frame.method;
+    let lesson = method >= LESSON;
+    let view_position = vec3(&f.at, 0);
+    let mut face_normal = vec3(&f.dx, 0).cross(vec3(&f.dy, 0));
+    let front_facing = f.front_facing == (draw.tangent_sign > 0.0);
+    let side = if front_facing || lesson { 1.0 } else { -1.0 };
+    let m_tbn_normal = vec3(&f.at, 13);
+    let vertex_normal = side * m_tbn_normal.normalize();
+    let mut n_shading = vertex_normal;
+    face_normal = if face_normal.dot(face_normal) > 1e-30 {
+        face_normal.normalize()
+    } else {
+        vertex_normal
+    };
+    if face_normal.dot(vertex_normal) < 0.0 {
+        face_normal = -face_normal;
+    }
+    let specular_color = draw.specular_color;
+    let mut shininess = specular_color.w;
+    let mut specular_scale = 1.0;
+    if draw.use_normal_texture {
+        let mut m_tbn = side * Mat3::from_cols(vec3(&f.at, 7), vec3(&f.at, 10), m_tbn_normal);
+        if method == DERIVATIVE {
+            m_tbn = derivative_frame(
+                vertex_normal,
+                (vec3(&f.dx, 0), vec3(&f.dy, 0)),
+                (Vec2::new(f.dx[5], -f.dx[6]), Vec2::new(f.dy[5], -f.dy[6])),
+            );
+        }
+        let texel = if faults.srgb_normal_map {
+            normal_texel
+                .to_array()
+                .map(crate::scene::srgb_decode)
+                .into()
+        } else {
+            normal_texel
+        };
+        let mut n = texel * 2.0 - 1.0;
+        if draw.two_channel {
+            let zz = 1.0 - n.truncate().dot(n.truncate());
+            n.z = if lesson {
+                zz.sqrt()
+            } else {
+                zz.max(0.0).sqrt()
+            };
+        }
+        n.y *= draw.normal_y_sign;
+        if draw.toksvig && !lesson {
+            let len = n.length().clamp(1e-4, 1.0);
+            let ft = len / (len + shininess * (1.0 - len));
+            specular_scale = (1.0 + ft * shininess) / (1.0 + shininess);
+            shininess *= ft;
+        }
+        n.x *= draw.material_color.w;
+        n.y *= draw.material_color.w;
+        n_shading = (m_tbn * n).normalize();
+    }
+    let albedo = albedo_texel * draw.material_color.truncate();
+    let mut color = frame.ambient * albedo;
+    if method == VERTEX {
+        color += albedo * vec3(&f.at, 16) + specular_color.truncate() * vec3(&f.at, 19);
+    } else {
+        let view_dir = (-view_position).normalize();
+        for &(position, radiance) in &frame.lights {
+            let (l, attenuation) = light_term(position, radiance, view_position);
+            let h = (l + view_dir).normalize();
+            let above = if lesson {
+                1.0
+            } else {
+                smoothstep(0.0, HORIZON_BAND, face_normal.dot(l))
+            };
+            let diffuse = n_shading.dot(l).max(0.0);
+            let specular = if diffuse > 0.0 {
+                specular_scale * n_shading.dot(h).max(0.0).powf(shininess)
+            } else {
+                0.0
+            };
+            color += above
+                * (radiance.truncate() * attenuation)
+                * (albedo * diffuse + specular_color.truncate() * specular);
+        }
+    }
+    color
+}
+
+fn smoothstep(edge0: f32, edge1: f32, x: f32) -> f32 {
+    let t = ((x - edge0) / (edge1 - edge0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// mesh.frag's derivativeFrame (Schüler 2013); `duv` are the v-up coordinates' derivatives.
+fn derivative_frame(n: Vec3, (dp1, dp2): (Vec3, Vec3), (duv1, duv2): (Vec2, Vec2)) -> Mat3 {
+    let dp2perp = dp2.cross(n);
+    let dp1perp = n.cross(dp1);
+    let t = dp2perp * duv1.x + dp1perp * duv2.x;
+    let b = dp2perp * duv1.y + dp1perp * duv2.y;
+    let orientation = if dp1.cross(dp2).dot(n) < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let scale = orientation * t.dot(t).max(b.dot(b)).max(1e-30).sqrt().recip();
+    Mat3::from_cols(t * scale, b * scale, n)
+}
