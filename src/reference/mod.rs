@@ -333,16 +333,26 @@ pub fn render(
                 }
             }
             own += winner.map_or(background, |t| shade_of(t).0);
-            // What any allowed outcome could show.
-            let front_certain = list
-                .iter()
-                .filter(|h| h.role == Role::Certain && (0.0..1.0).contains(&h.depth))
-                .map(|h| h.depth)
-                .fold(f32::INFINITY, f32::min);
+            // What any allowed outcome could show. The certain front hit, as LESS picks it
+            // (hits are in draw order: a later one must be strictly nearer to replace it).
+            let mut front: Option<Hit> = None;
+            for hit in list.iter().filter(|h| h.role == Role::Certain && (0.0..1.0).contains(&h.depth)) {
+                if front.is_none_or(|f| hit.depth < f.depth) {
+                    front = Some(*hit);
+                }
+            }
+            let front_certain = front.map_or(f32::INFINITY, |f| f.depth);
+            // Any other hit may win too when it is nearer, or within the depth precision;
+            // one of exactly the same depth drawn after the certain front never does.
             let possible: Vec<u32> = list
                 .iter()
                 .filter(|h| h.role != Role::Excluded && (0.0..1.0).contains(&h.depth))
-                .filter(|h| h.depth <= front_certain + DEPTH_EPSILON)
+                .filter(|h| match front {
+                    None => true,
+                    Some(f) if f.triangle == h.triangle => true,
+                    Some(f) if h.depth == f.depth => h.triangle < f.triangle,
+                    Some(f) => h.depth <= f.depth + DEPTH_EPSILON,
+                })
                 .map(|h| h.triangle)
                 .collect();
             let background_possible = front_certain.is_infinite()
