@@ -3,8 +3,9 @@
 //! certainty, and a verdict per case (`Pass`, `Fail`, `QualityWarning`, `NotSupported`) with
 //! the numbers behind it.
 //!
-//! - **Interior** pixels (the colour is determined) must match per channel within
-//!   [`INTERIOR_THRESHOLD`] (tcuImageCompare's intThresholdCompare).
+//! - **Interior** pixels (the colour is determined up to the texture filtering precision the
+//!   spec allows) must lie within the reference's range per channel, ± [`INTERIOR_THRESHOLD`]
+//!   (tcuImageCompare's intThresholdCompare, around a range instead of one value).
 //! - **Edge** pixels pass when each channel lies within the range of colours the candidate
 //!   triangles and the background can give (± the threshold), or else when a reference pixel
 //!   within one pixel matches (intThresholdPositionDeviationCompare, deviation 1).
@@ -25,20 +26,23 @@ use crate::{
     Draw, FrameDesc, Method, Renderer,
 };
 
-/// Per-channel tolerance on interior pixels, in 8-bit sRGB steps. Derived from what the spec
-/// lets an implementation do differently from the reference, each term a bound on the
-/// encoded output:
-/// - 1 for the final sRGB encode and round (the spec allows the conversion ±0.6 ULP);
-/// - 1 for texel filtering: bilinear and trilinear weights kept to `subTexelPrecisionBits` and
-///   `mipmapPrecisionBits` (8 and 4 on lavapipe; the spec's minimum 4), i.e. 2⁻⁹ of a texel
-///   step within a level and 2⁻⁵ of the difference between two levels, which for the cases'
-///   maps (neighbouring texels within 16 steps, levels within 32) is under one output step;
-/// - 2 for the shading arithmetic: GLSL's `pow`, `normalize`, `inversesqrt` and `exp2`/`log2`
-///   have 2-3 ULP relative error and relaxed `pow` precision, which the Blinn-Phong
-///   exponent (≤ 64) amplifies to at most 2 steps at a highlight's flank.
+/// Per-channel tolerance on interior pixels, in 8-bit sRGB steps, on top of the range the
+/// reference derives for each pixel from the precision the spec allows texture sampling:
+/// λ within ±0.5 (ρ may be approximated between max(|∂u|, |∂v|) and |∂u| + |∂v|), filter
+/// weights to `subTexelPrecisionBits` (2⁻⁸ of the blended texels' spread per axis on lavapipe),
+/// the blend between mip levels to `mipmapPrecisionBits` (at least 4), and the filtered
+/// value returned at the format's precision (one step); that range is carried through the
+/// shading by evaluating it at each corner of the normal map's and the albedo's ranges.
+/// What is left is
+/// - 1 step for the final sRGB encode and its rounding (the spec allows the conversion
+///   ±0.6 ULP), and
+/// - 1 step for the shading arithmetic: GLSL's `pow`, `normalize`, `inversesqrt` have 2-3 ULP
+///   of relative error (about 2⁻²¹), under a step even where the Blinn-Phong exponent
+///   amplifies it.
 ///
-/// 4 in all. A broken normal map moves interior colours by tens of steps.
-pub const INTERIOR_THRESHOLD: u8 = 4;
+/// 2 in all. On lavapipe every case passes at 1 as well (measured); a broken normal map
+/// moves interior colours by tens of steps (see the mutant tests).
+pub const INTERIOR_THRESHOLD: u8 = 2;
 /// Second opinions: a passing case over these is a `QualityWarning`.
 pub const FUZZY_LIMIT: f32 = 0.05;
 pub const FLIP_LIMIT: f32 = 0.05;
@@ -127,6 +131,21 @@ fn matches(a: Rgba<u8>, low: Rgba<u8>, high: Rgba<u8>, threshold: u8) -> bool {
     (0..3).all(|c| within(a[c], low[c], high[c], threshold))
 }
 
+/// Whether `got` is a colour the reference allows at a pixel: one of its candidates
+/// (single-sample edge pixels), or within its low..high range, ± `t`.
+fn fits(reference: &Reference, (x, y): (u32, u32), got: Rgba<u8>, t: u8) -> bool {
+    let index = y * reference.color.width() + x;
+    match reference.candidates.get(&index) {
+        Some(each) => each.iter().any(|&(l, h)| matches(got, l, h, t)),
+        None => matches(
+            got,
+            *reference.low.get_pixel(x, y),
+            *reference.high.get_pixel(x, y),
+            t,
+        ),
+    }
+}
+
 /// Compares a device's frame with the reference; returns the numbers and the error mask
 /// (green passed, yellow passed by the position-deviation allowance, red failed).
 ///
@@ -166,28 +185,19 @@ pub fn compare(reference: &Reference, result: &RgbaImage) -> Result<(Comparison,
                 PixelClass::Edge => {
                     c.covered += 1;
                     c.edge += 1;
-                    let low = *reference.low.get_pixel(x, y);
-                    let high = *reference.high.get_pixel(x, y);
-                    if matches(got, low, high, t) {
+                    if fits(reference, (x, y), got, t) {
                         true
                     } else {
                         let neighbour = (-1i64..=1).any(|dy| {
                             (-1i64..=1).any(|dx| {
                                 let (nx, ny) = (i64::from(x) + dx, i64::from(y) + dy);
-                                if nx < 0
+                                let outside = nx < 0
                                     || ny < 0
                                     || nx >= i64::from(width)
-                                    || ny >= i64::from(height)
-                                {
-                                    return false;
-                                }
-                                let (nx, ny) = (nx as u32, ny as u32);
-                                matches(
-                                    got,
-                                    *reference.low.get_pixel(nx, ny),
-                                    *reference.high.get_pixel(nx, ny),
-                                    t,
-                                )
+                                    || ny >= i64::from(height);
+                                !outside
+                                    && (dx, dy) != (0, 0)
+                                    && fits(reference, (nx as u32, ny as u32), got, t)
                             })
                         });
                         if neighbour {
@@ -628,8 +638,9 @@ fn sliver() -> Result<CaseScene> {
     ))
 }
 
-/// Two planes 10⁻⁷ apart in depth, red behind green drawn second: which wins is the depth
-/// precision's call, and only the winner's colour may differ (it must be one of the two).
+/// Two planes 10⁻⁵ apart, red behind green drawn second: about 6·10⁻⁷ apart in depth, under
+/// the depth precision the reference grants (2·10⁻⁶), so which wins is the device's call, and
+/// only the winner's colour may differ (it must be one of the two).
 fn depth_fight() -> Result<CaseScene> {
     let plane = |z: f32| {
         let mut t = Triangles::quad(-0.8, 0.8, -0.8, 0.8, UNIT_UV);
@@ -643,7 +654,7 @@ fn depth_fight() -> Result<CaseScene> {
         ..grey(None)
     };
     Ok(CaseScene {
-        meshes: vec![plane(0.0), plane(1e-7)],
+        meshes: vec![plane(0.0), plane(1e-5)],
         materials: vec![coloured([0.8, 0.1, 0.1]), coloured([0.1, 0.8, 0.1])],
         draws: vec![(0, 0, DMat4::IDENTITY, None), (1, 1, DMat4::IDENTITY, None)],
         frame: front_frame(64, 64, Vec3::Z),
@@ -950,4 +961,156 @@ fn point_lights() -> Result<CaseScene> {
         Light::point(Vec3::new(0.9, -0.5, 0.5), Vec3::new(0.5, 0.6, 1.0), 0.0),
     ];
     Ok(scene)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(width: u32, height: u32, rgb: [u8; 3]) -> RgbaImage {
+        RgbaImage::from_pixel(width, height, Rgba([rgb[0], rgb[1], rgb[2], 255]))
+    }
+
+    /// A reference of one colour: interior everywhere but an edge column at x = 4 whose
+    /// candidates span `edge_low..edge_high`, and a background column at x = 7.
+    fn reference() -> Reference {
+        let (width, height) = (8, 4);
+        let mut color = flat(width, height, [100, 100, 100]);
+        let mut low = color.clone();
+        let mut high = color.clone();
+        let mut class = vec![PixelClass::Interior; (width * height) as usize];
+        for y in 0..height {
+            class[(y * width + 4) as usize] = PixelClass::Edge;
+            low.put_pixel(4, y, Rgba([20, 20, 20, 255]));
+            high.put_pixel(4, y, Rgba([100, 100, 100, 255]));
+            class[(y * width + 7) as usize] = PixelClass::Background;
+            for image in [&mut color, &mut low, &mut high] {
+                image.put_pixel(7, y, Rgba([20, 20, 20, 255]));
+            }
+        }
+        Reference {
+            color,
+            class,
+            low,
+            high,
+            candidates: Default::default(),
+        }
+    }
+
+    #[test]
+    fn interior_pixels_pass_within_the_threshold_and_fail_beyond() {
+        let reference = reference();
+        let (c, _) = compare(&reference, &reference.color).expect("same size");
+        assert_eq!(c.verdict(), Verdict::Pass);
+        assert_eq!((c.interior, c.edge, c.background), (24, 4, 4));
+        let mut result = reference.color.clone();
+        result.put_pixel(1, 1, Rgba([100 + INTERIOR_THRESHOLD, 100, 100, 255]));
+        assert_eq!(
+            compare(&reference, &result).expect("size").0.verdict(),
+            Verdict::Pass
+        );
+        result.put_pixel(1, 1, Rgba([101 + INTERIOR_THRESHOLD, 100, 100, 255]));
+        let (c, mask) = compare(&reference, &result).expect("size");
+        assert_eq!(
+            (c.verdict(), c.interior_failed, c.caught_by()),
+            (Verdict::Fail, 1, "interior threshold")
+        );
+        assert_eq!(*mask.get_pixel(1, 1), RED);
+        assert_eq!(*mask.get_pixel(0, 0), GREEN);
+    }
+
+    #[test]
+    fn edge_pixels_pass_inside_their_candidates_or_a_neighbours_and_fail_otherwise() {
+        let reference = reference();
+        let mut result = reference.color.clone();
+        // Between the candidates: passes as it is.
+        result.put_pixel(4, 0, Rgba([50, 50, 50, 255]));
+        // Below every candidate here and next door: fails.
+        result.put_pixel(4, 1, Rgba([0, 0, 0, 255]));
+        let (c, mask) = compare(&reference, &result).expect("size");
+        assert_eq!((c.edge_failed, c.edge_by_deviation), (1, 0));
+        assert_eq!(*mask.get_pixel(4, 1), RED);
+        // A colour only the background next door can give: passes by the position deviation.
+        let mut reference = reference;
+        for image in [
+            &mut reference.low,
+            &mut reference.high,
+            &mut reference.color,
+        ] {
+            image.put_pixel(5, 2, Rgba([200, 200, 200, 255]));
+        }
+        let mut result = reference.color.clone();
+        result.put_pixel(4, 2, Rgba([200, 200, 200, 255]));
+        let (c, mask) = compare(&reference, &result).expect("size");
+        assert_eq!((c.edge_failed, c.edge_by_deviation), (0, 1));
+        assert_eq!(*mask.get_pixel(4, 2), YELLOW);
+    }
+
+    #[test]
+    fn the_background_must_be_the_clear_colour() {
+        let reference = reference();
+        let mut result = reference.color.clone();
+        result.put_pixel(7, 3, Rgba([60, 20, 20, 255]));
+        let (c, _) = compare(&reference, &result).expect("size");
+        assert_eq!((c.background_failed, c.caught_by()), (1, "background"));
+    }
+
+    #[test]
+    fn a_single_sample_edge_pixel_must_be_one_candidate_not_a_mix() {
+        // Red or green may win; yellow (red's red and green's green) is in their box but is
+        // neither.
+        let mut reference = reference();
+        let (red, green) = (Rgba([200, 20, 20, 255]), Rgba([20, 200, 20, 255]));
+        reference
+            .candidates
+            .insert(4, vec![(red, red), (green, green)]);
+        reference.low.put_pixel(4, 0, Rgba([20, 20, 20, 255]));
+        reference.high.put_pixel(4, 0, Rgba([200, 200, 20, 255]));
+        let mut result = reference.color.clone();
+        result.put_pixel(4, 0, green);
+        assert_eq!(compare(&reference, &result).expect("size").0.edge_failed, 0);
+        result.put_pixel(4, 0, Rgba([200, 200, 20, 255]));
+        assert_eq!(compare(&reference, &result).expect("size").0.edge_failed, 1);
+    }
+
+    #[test]
+    fn fuzzy_compare_ignores_noise_and_scores_real_differences() {
+        let a = flat(32, 32, [120, 120, 120]);
+        let mut noisy = a.clone();
+        for (i, p) in noisy.pixels_mut().enumerate() {
+            p[0] = p[0].wrapping_add((i % 3) as u8);
+        }
+        assert_eq!(fuzzy_compare(&a, &noisy), 0.0);
+        // A shape moved by one pixel matches its neighbour: still small.
+        let mut square = a.clone();
+        let mut moved = a.clone();
+        for y in 8..24 {
+            for x in 8..24 {
+                square.put_pixel(x, y, Rgba([250, 250, 250, 255]));
+                moved.put_pixel(x + 1, y, Rgba([250, 250, 250, 255]));
+            }
+        }
+        assert!(fuzzy_compare(&square, &moved) < 0.01);
+        // Half the image changed by half the range: far over the limit.
+        let mut half = a.clone();
+        for y in 0..16 {
+            for x in 0..32 {
+                half.put_pixel(x, y, Rgba([250, 120, 120, 255]));
+            }
+        }
+        assert!(
+            fuzzy_compare(&a, &half) > FUZZY_LIMIT,
+            "{}",
+            fuzzy_compare(&a, &half)
+        );
+    }
+
+    #[test]
+    fn there_are_at_least_thirty_cases_with_distinct_names() {
+        let cases = cases();
+        let mut names: Vec<&str> = cases.iter().map(|c| c.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert!(names.len() >= 30 && names.len() == cases.len());
+    }
 }

@@ -173,3 +173,134 @@ fn missing_perspective_correction_fails() {
     };
     fails("default", faults);
 }
+
+fn relief(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+        .args(args)
+        .output()
+        .expect("run relief")
+}
+
+/// Checks that `html` nests its elements properly (void elements aside) and returns the
+/// `src` of every image.
+fn html_images(html: &str) -> Vec<String> {
+    const VOID: [&str; 4] = ["meta", "img", "br", "link"];
+    let mut open: Vec<String> = Vec::new();
+    let mut images = Vec::new();
+    let mut rest = html;
+    while let Some(start) = rest.find('<') {
+        let end = rest[start..].find('>').expect("an unclosed tag") + start;
+        let tag = &rest[start + 1..end];
+        rest = &rest[end + 1..];
+        if tag.starts_with('!') {
+            continue;
+        }
+        let name: String = tag
+            .trim_start_matches('/')
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric())
+            .collect();
+        if let Some(closing) = tag.strip_prefix('/') {
+            let closing: String = closing
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric())
+                .collect();
+            assert_eq!(
+                open.pop().as_deref(),
+                Some(closing.as_str()),
+                "misnested </{closing}>"
+            );
+        } else if VOID.contains(&name.as_str()) {
+            if name == "img" {
+                let src = tag.split("src=\"").nth(1).and_then(|s| s.split('"').next());
+                images.push(src.expect("an img with a src").to_owned());
+            }
+        } else {
+            open.push(name);
+        }
+    }
+    assert!(open.is_empty(), "unclosed elements: {open:?}");
+    images
+}
+
+#[test]
+fn relief_conform_writes_reports_a_ci_and_a_browser_read() {
+    let dir = common::scratch_dir("conform", "reports");
+    let out = dir.join("report");
+    let output = relief(&[
+        "conform",
+        "--validate",
+        "--case",
+        "flat-map,shared-diagonal,sliver",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        summary.contains("3 cases") && summary.contains("3 Pass"),
+        "{summary}"
+    );
+    // JUnit XML: well-formed, one testcase per case, no failures.
+    let xml = std::fs::read_to_string(out.join("results.xml")).expect("results.xml");
+    let mut reader = quick_xml::Reader::from_str(&xml);
+    let mut testcases = 0;
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e)
+                if e.name().as_ref() == b"testcase" =>
+            {
+                testcases += 1
+            }
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    assert_eq!(testcases, 3);
+    assert!(xml.contains("failures=\"0\""), "{xml}");
+    // JSON: the numbers behind each verdict.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).expect("json"))
+            .expect("JSON");
+    let cases = json["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 3);
+    assert!(cases
+        .iter()
+        .all(|c| c["verdict"] == "Pass" && c["interior_pixels"].as_u64() > Some(0)));
+    // HTML: properly nested, and every image it shows is there and decodes.
+    let html = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    let images = html_images(&html);
+    assert_eq!(images.len(), 9, "{images:?}");
+    for src in images {
+        image::open(out.join(&src)).unwrap_or_else(|e| panic!("{src}: {e}"));
+    }
+}
+
+#[test]
+fn bad_conform_arguments_fail_before_anything_renders() {
+    let dir = common::scratch_dir("conform", "bad");
+    let out = dir.join("out");
+    let out_arg = out.to_str().unwrap();
+    let line = common::the_error_line(&relief(&[
+        "conform", "--case", "nonsense", "--out", out_arg,
+    ]));
+    assert!(
+        line.contains("unknown case \"nonsense\"") && line.contains("default"),
+        "{line}"
+    );
+    assert!(
+        !out.exists(),
+        "an unknown case created the output directory"
+    );
+    let line = common::the_error_line(&relief(&["conform", "--device", "9", "--out", out_arg]));
+    assert!(line.contains("9"), "{line}");
+    assert!(!out.join("index.html").exists());
+    std::fs::write(dir.join("file"), b"").unwrap();
+    let blocked = dir.join("file").join("report");
+    let line = common::the_error_line(&relief(&["conform", "--out", blocked.to_str().unwrap()]));
+    assert!(line.contains("report"), "{line}");
+}

@@ -59,6 +59,20 @@ fn default_scene_matches_golden() {
     let actual = render_cli("default", &[]);
     let driver = current_driver();
     let exact = driver == recorded_on;
+    if !exact {
+        // Not silent: on another driver the exact check cannot apply. Say so on stderr and
+        // in a notes file `.ci/run` prints at the end, whether the test passes or not.
+        let note = format!(
+            "golden: {GOLDEN} was recorded on {recorded_on:?}; running on {driver:?}, so the exact check falls back to FLIP <= {FLIP_TOLERANCE} (relief conform judges such a driver pixel by pixel)\n"
+        );
+        eprint!("{note}");
+        let notes = Path::new(env!("CARGO_TARGET_TMPDIR")).join("test-notes.txt");
+        let _ = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(notes)
+            .and_then(|mut file| std::io::Write::write_all(&mut file, note.as_bytes()));
+    }
     let (verdict, difference) =
         compare::against_golden(&actual, &golden, exact, FLIP_TOLERANCE).expect("same size");
     if verdict != Verdict::Pass {

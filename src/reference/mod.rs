@@ -20,7 +20,7 @@ mod shade;
 use std::{collections::HashMap, ops::Range};
 
 use glam::{DMat4, Vec3, Vec4};
-use image::RgbaImage;
+use image::{Rgba, RgbaImage};
 
 use crate::{
     error::{Error, Result},
@@ -119,7 +119,13 @@ pub struct Reference {
     pub class: Vec<PixelClass>,
     pub low: RgbaImage,
     pub high: RgbaImage,
+    /// For single-sample frames, each edge pixel's candidates one by one (each a low and high
+    /// colour): the pixel must be one of them, not any mix the `low`..`high` box allows.
+    pub candidates: HashMap<u32, Vec<ColourRange>>,
 }
+
+/// The lowest and highest colour (per channel) one candidate can give.
+pub type ColourRange = (Rgba<u8>, Rgba<u8>);
 
 /// The standard 4-sample locations (Vulkan, "Multisampling").
 const STANDARD_4: [(f64, f64); 4] = [
@@ -298,6 +304,7 @@ pub fn render(
     let mut low = RgbaImage::new(width, height);
     let mut high = RgbaImage::new(width, height);
     let mut class = vec![PixelClass::Background; pixel_count];
+    let mut candidates = HashMap::new();
     let encode = |c: Vec3| {
         let e = |v: f32| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
         image::Rgba([e(c.x), e(c.y), e(c.z), 255])
@@ -336,7 +343,10 @@ pub fn render(
             // What any allowed outcome could show. The certain front hit, as LESS picks it
             // (hits are in draw order: a later one must be strictly nearer to replace it).
             let mut front: Option<Hit> = None;
-            for hit in list.iter().filter(|h| h.role == Role::Certain && (0.0..1.0).contains(&h.depth)) {
+            for hit in list
+                .iter()
+                .filter(|h| h.role == Role::Certain && (0.0..1.0).contains(&h.depth))
+            {
                 if front.is_none_or(|f| hit.depth < f.depth) {
                     front = Some(*hit);
                 }
@@ -373,6 +383,13 @@ pub fn render(
             }
             let sure = !background_possible && possible.len() == 1;
             certain &= sure;
+            if samples == 1 && !sure {
+                let one_by_one = ranges
+                    .iter()
+                    .map(|&(l, h)| (encode(l), encode(h)))
+                    .collect();
+                candidates.insert(pixel, one_by_one);
+            }
             winners.push(possible.first().copied());
             lo += ranges
                 .iter()
@@ -400,6 +417,7 @@ pub fn render(
         class,
         low,
         high,
+        candidates,
     })
 }
 
