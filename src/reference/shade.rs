@@ -224,7 +224,8 @@ pub(crate) struct Textures<'a> {
 
 /// mesh.frag: the linear colour of a fragment, and the lowest and highest colour (per
 /// channel) a conforming device may give it: the textures sampled anywhere in their allowed
-/// range ([`Texture::sample_range`]), the normal map at each corner of its range's box.
+/// range ([`Texture::sample_range`]), the normal map at the corners and midpoints of its
+/// range's box.
 pub(crate) fn fragment(
     frame: &FrameConstants,
     draw: &DrawConstants,
@@ -254,11 +255,16 @@ pub(crate) fn fragment(
         let (low, high) = textures
             .normal
             .sample_range(normal_uv, normal_d.0, normal_d.1, bias, precision);
-        (0..8)
-            .map(|k| {
-                let pick = |bit: u32, c: usize| if k & bit == 0 { low[c] } else { high[c] };
-                Vec3::new(pick(1, 0), pick(2, 1), pick(4, 2))
-            })
+        // The corners and the midpoints of the box: the shading is not monotonic in the
+        // normal (a highlight's peak can lie inside the box), so its ends alone do not bound
+        // it.
+        let at = |c: usize, k: u32| match k {
+            0 => low[c],
+            1 => 0.5 * (low[c] + high[c]),
+            _ => high[c],
+        };
+        (0..27)
+            .map(|k| Vec3::new(at(0, k % 3), at(1, k / 3 % 3), at(2, k / 9)))
             .collect()
     } else {
         vec![normal]

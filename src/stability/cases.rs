@@ -127,7 +127,7 @@ pub(super) fn obj_repair(renderer: &mut Renderer, report: &mut CaseReport) -> Re
 
 /// The mesh transformed as an exporter would write it: positions by `m`, normals by its
 /// inverse transpose, winding reversed when `m` mirrors, tangents regenerated.
-pub(super) fn pre_transformed(mesh: &Mesh, m: Mat4) -> Mesh {
+pub(crate) fn pre_transformed(mesh: &Mesh, m: Mat4) -> Mesh {
     let normal_matrix = glam::Mat3::from_mat4(m.inverse().transpose());
     let mirrors = m.determinant() < 0.0;
     let mut t = Triangles {
@@ -210,7 +210,7 @@ pub(super) fn negative_scale(renderer: &mut Renderer, report: &mut CaseReport) -
     scaled_against_pre_scaled(renderer, report, Vec3::new(-1.0, 1.0, 1.0), 0.2)
 }
 
-pub(super) fn moved(view: &FrameDesc, offset: Vec3) -> FrameDesc {
+pub(crate) fn moved(view: &FrameDesc, offset: Vec3) -> FrameDesc {
     let mut camera = view.camera;
     camera.eye += offset;
     camera.target += offset;

@@ -18,7 +18,7 @@ pub(super) const MOTION_FRAMES: usize = 60;
 pub(super) const SUPERSAMPLE: u32 = 4;
 
 /// A plane receding to the horizon, tiled 24 times with fine bumps; the camera drifts slowly.
-pub(super) fn receding_frame(t: usize, size: u32) -> FrameDesc {
+pub(crate) fn receding_frame(t: usize, size: u32) -> FrameDesc {
     let drift = t as f32 * 0.004;
     FrameDesc {
         width: size,
@@ -41,7 +41,7 @@ pub(super) fn receding_frame(t: usize, size: u32) -> FrameDesc {
     }
 }
 
-pub(super) fn receding_plane() -> Mesh {
+pub(crate) fn receding_plane() -> Mesh {
     let tiles = 24.0;
     let positions = [
         [-6.0, 0.0, 2.0],
@@ -63,7 +63,7 @@ pub(super) fn receding_plane() -> Mesh {
     })
 }
 
-pub(super) fn fine_bumps() -> RgbaImage {
+pub(crate) fn fine_bumps() -> RgbaImage {
     procedural::normal_map_from_height(128, 0.02, |u, v| {
         let (su, sv) = (
             (u * 8.0 * std::f32::consts::TAU).sin(),

@@ -6,10 +6,10 @@
 //! DirectX map read as OpenGL, mip settings, f32 matrices) are rows of their own, named
 //! `method+variant`, because they are how those failures happen in practice.
 
-mod cases;
+pub(crate) mod cases;
 mod metrics;
-mod minification;
-mod scenes;
+pub(crate) mod minification;
+pub(crate) mod scenes;
 
 use std::path::Path;
 
@@ -25,7 +25,7 @@ pub const DEFAULT_METHOD: Method = Method::Tangent;
 pub const CSV_HEADER: &str = "case,method,metric,value,verdict";
 
 /// Side of every case's frames, in pixels.
-const SIZE: u32 = 128;
+pub(crate) const SIZE: u32 = 128;
 
 /// How a metric is judged.
 #[derive(Clone, Copy, Debug, PartialEq)]

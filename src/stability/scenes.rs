@@ -10,7 +10,7 @@ use crate::{
     Draw, FrameDesc, MaterialHandle, MeasuredFrame, MeshHandle, Method, Renderer,
 };
 
-pub(super) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
+pub(crate) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
     FrameDesc {
         width: SIZE,
         height: SIZE,
@@ -41,7 +41,7 @@ pub(super) fn with_method(view: &FrameDesc, method: Method) -> FrameDesc {
 
 /// `view` with its scene placed by `model`. The frame's one draw carries only the model: the
 /// mesh and material are filled in by [`draw`].
-pub(super) fn placed(view: &FrameDesc, model: DMat4) -> FrameDesc {
+pub(crate) fn placed(view: &FrameDesc, model: DMat4) -> FrameDesc {
     FrameDesc {
         draws: vec![Draw {
             model,
@@ -52,18 +52,18 @@ pub(super) fn placed(view: &FrameDesc, model: DMat4) -> FrameDesc {
 }
 
 /// The model matrix a view places its scene with ([`placed`]); the identity by default.
-pub(super) fn model_of(view: &FrameDesc) -> DMat4 {
+pub(crate) fn model_of(view: &FrameDesc) -> DMat4 {
     view.draws.first().map_or(DMat4::IDENTITY, |d| d.model)
 }
 
-pub(super) fn front(light: Vec3) -> FrameDesc {
+pub(crate) fn front(light: Vec3) -> FrameDesc {
     frame(Vec3::new(0.0, 0.0, 3.0), light)
 }
 
 pub(super) const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
 
 /// Mirrors triangles in x, reversing the winding so that they still face the same way.
-pub(super) fn mirror_x(triangles: &Triangles) -> Triangles {
+pub(crate) fn mirror_x(triangles: &Triangles) -> Triangles {
     let mut mirrored = triangles.clone();
     for p in &mut mirrored.positions {
         p[0] = -p[0];
@@ -83,7 +83,7 @@ pub(super) fn mirror_x(triangles: &Triangles) -> Triangles {
     mirrored
 }
 
-pub(super) fn join(a: &Triangles, b: &Triangles) -> Triangles {
+pub(crate) fn join(a: &Triangles, b: &Triangles) -> Triangles {
     let mut joined = a.clone();
     joined.positions.extend(&b.positions);
     joined.uvs.extend(&b.uvs);
@@ -129,13 +129,13 @@ pub(super) fn sphere_half(segments: u32, rings: u32) -> Triangles {
 }
 
 /// A sphere whose two halves are mirrored UV islands: the -x half mirrors the +x half's UVs.
-pub(super) fn mirrored_uv_sphere() -> Mesh {
+pub(crate) fn mirrored_uv_sphere() -> Mesh {
     let half = sphere_half(8, 8);
     Mesh::from_triangles(&join(&half, &mirror_x(&half)))
 }
 
 /// A sphere with one UV island wrapping around (u from 0 to 1 all the way round).
-pub(super) fn sphere() -> Mesh {
+pub(crate) fn sphere() -> Mesh {
     let mut half = sphere_half(8, 8);
     let mut other = sphere_half(8, 8);
     // Rotate the second half by π about y so that it covers -x, continuing u from 1 to 2.
@@ -157,7 +157,7 @@ pub(super) fn sphere() -> Mesh {
     Mesh::from_triangles(&half)
 }
 
-pub(super) fn bump(size: u32, cx: f32, cy: f32, sigma: f32, depth: f32) -> RgbaImage {
+pub(crate) fn bump(size: u32, cx: f32, cy: f32, sigma: f32, depth: f32) -> RgbaImage {
     procedural::normal_map_from_height(size, depth, |u, v| {
         let d2 = (u - cx).powi(2) + (v - cy).powi(2);
         (-d2 / (2.0 * sigma * sigma)).exp()
@@ -171,7 +171,7 @@ pub(super) fn pixels(name: &str, image: RgbaImage) -> TextureSource {
     }
 }
 
-pub(super) fn material(normal_map: Option<RgbaImage>) -> MaterialDesc {
+pub(crate) fn material(normal_map: Option<RgbaImage>) -> MaterialDesc {
     MaterialDesc {
         albedo: None,
         normal_map: normal_map.map(|m| pixels("normal map", m)),

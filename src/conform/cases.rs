@@ -1,0 +1,676 @@
+//! The conformance cases: small scenes, each a point where a driver (or a renderer) can go
+//! wrong, and each stability case's scene with the default method.
+
+use glam::{DMat4, Mat4, Vec3};
+use image::{Rgba, RgbaImage};
+
+use super::{Case, CaseScene};
+use crate::{
+    error::Result,
+    scene::{
+        analytic::Surface, procedural, Camera, Light, MaterialDesc, Mesh, NormalMips, NormalY,
+        TextureSource, Triangles,
+    },
+    stability::{self, cases as stability_cases, minification, scenes},
+    FrameDesc, Method,
+};
+
+fn front_frame(width: u32, height: u32, light: Vec3) -> FrameDesc {
+    FrameDesc {
+        width,
+        height,
+        background: [0, 0, 0, 255],
+        camera: Camera {
+            eye: Vec3::new(0.0, 0.0, 3.0),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 40.0,
+            near: 0.5,
+            far: 20.0,
+        },
+        lights: vec![Light::directional(light, Vec3::ONE)],
+        ambient: Vec3::splat(0.05),
+        method: Method::Tangent,
+        samples: 1,
+        draws: Vec::new(),
+    }
+}
+
+fn default_cube(width: u32, height: u32, method: Method, samples: u32) -> Result<CaseScene> {
+    let scene = crate::default_scene()?;
+    let mut frame = FrameDesc::framing(&scene.mesh, width, height);
+    frame.method = method;
+    frame.samples = samples;
+    let draws = scene
+        .parts
+        .iter()
+        .map(|part| {
+            (
+                0,
+                part.material,
+                DMat4::IDENTITY,
+                Some(part.indices.clone()),
+            )
+        })
+        .collect();
+    Ok(CaseScene {
+        meshes: vec![scene.mesh],
+        materials: scene.materials,
+        draws,
+        frame,
+    })
+}
+
+fn pixels(name: &str, image: RgbaImage) -> TextureSource {
+    TextureSource::Pixels {
+        name: name.into(),
+        image,
+    }
+}
+
+fn grey(normal_map: Option<RgbaImage>) -> MaterialDesc {
+    MaterialDesc {
+        normal_map: normal_map.map(|m| pixels("normal map", m)),
+        base_color: [0.7, 0.7, 0.7],
+        specular: [0.3, 0.3, 0.3],
+        shininess: 32.0,
+        ..MaterialDesc::default()
+    }
+}
+
+/// A Gaussian bump's normal map.
+fn bump(size: u32) -> RgbaImage {
+    procedural::normal_map_from_height(size, 6.0, |u, v| {
+        let d2 = (u - 0.5).powi(2) + (v - 0.5).powi(2);
+        (-d2 / (2.0 * 0.18f32 * 0.18)).exp()
+    })
+}
+
+const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+
+fn one(mesh: Mesh, material: MaterialDesc, frame: FrameDesc) -> CaseScene {
+    CaseScene {
+        meshes: vec![mesh],
+        materials: vec![material],
+        draws: vec![(0, 0, DMat4::IDENTITY, None)],
+        frame,
+    }
+}
+
+fn quad_scene(light: Vec3, map: Option<RgbaImage>) -> CaseScene {
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    one(mesh, grey(map), front_frame(96, 96, light))
+}
+
+/// A quad pair whose right half mirrors U (failure-modes.md row 1).
+fn mirrored_quads() -> Result<CaseScene> {
+    let left = Triangles::quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
+    let right = Triangles::quad(
+        0.0,
+        1.0,
+        -0.5,
+        0.5,
+        [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [1.0, 1.0]],
+    );
+    let mut both = left;
+    both.positions.extend(right.positions);
+    if let (Some(a), Some(b)) = (&mut both.normals, right.normals) {
+        a.extend(b);
+    }
+    both.uvs.extend(right.uvs);
+    Ok(one(
+        Mesh::from_triangles(&both),
+        grey(Some(bump(64))),
+        front_frame(96, 64, Vec3::new(0.0, 0.7, 0.7)),
+    ))
+}
+
+/// A grid of quads whose UVs are rotated 0/90/180/270° and mirrored, with a map whose bump
+/// sits off-centre: each quad must show it where its UVs put it.
+fn orientation_card(samples: u32) -> Result<CaseScene> {
+    let map = procedural::normal_map_from_height(64, 5.0, |u, v| {
+        let d2 = (u - 0.7).powi(2) + (v - 0.3).powi(2);
+        (-d2 / (2.0 * 0.12f32 * 0.12)).exp()
+    });
+    let rotations: [[[f32; 2]; 4]; 8] = [
+        UNIT_UV,
+        [[1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]],
+        [[1.0, 1.0], [0.0, 1.0], [0.0, 0.0], [1.0, 0.0]],
+        [[0.0, 1.0], [0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+        [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [1.0, 1.0]],
+        [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]],
+        [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]],
+        [[1.0, 1.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+    ];
+    let mut meshes = Vec::new();
+    let mut draws = Vec::new();
+    for (k, uvs) in rotations.iter().enumerate() {
+        let (col, row) = ((k % 4) as f32, (k / 4) as f32);
+        let x0 = -1.0 + col * 0.5;
+        let y0 = 0.02 - row * 0.52;
+        meshes.push(Mesh::from_triangles(&Triangles::quad(
+            x0 + 0.02,
+            x0 + 0.48,
+            y0,
+            y0 + 0.46,
+            *uvs,
+        )));
+        draws.push((k, 0, DMat4::IDENTITY, None));
+    }
+    let mut frame = front_frame(128, 72, Vec3::new(0.4, 0.5, 0.75));
+    frame.samples = samples;
+    Ok(CaseScene {
+        meshes,
+        materials: vec![grey(Some(map))],
+        draws,
+        frame,
+    })
+}
+
+fn sliver() -> Result<CaseScene> {
+    let positions = vec![[-1.0, -0.02, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.005, 0.0]];
+    let t = Triangles {
+        positions,
+        normals: Some(vec![[0.0, 0.0, 1.0]; 3]),
+        uvs: vec![[0.0, 0.0], [1.0, 0.5], [0.0, 1.0]],
+    };
+    Ok(one(
+        Mesh::from_triangles(&t),
+        grey(None),
+        front_frame(97, 61, Vec3::Z),
+    ))
+}
+
+/// Two planes 10⁻⁵ apart, red behind green drawn second: about 6·10⁻⁷ apart in depth, under
+/// the depth precision the reference grants (2·10⁻⁶), so which wins is the device's call, and
+/// only the winner's colour may differ (it must be one of the two).
+fn depth_fight() -> Result<CaseScene> {
+    let plane = |z: f32| {
+        let mut t = Triangles::quad(-0.8, 0.8, -0.8, 0.8, UNIT_UV);
+        for p in &mut t.positions {
+            p[2] = z;
+        }
+        Mesh::from_triangles(&t)
+    };
+    let coloured = |rgb: [f32; 3]| MaterialDesc {
+        base_color: rgb,
+        ..grey(None)
+    };
+    Ok(CaseScene {
+        meshes: vec![plane(0.0), plane(1e-5)],
+        materials: vec![coloured([0.8, 0.1, 0.1]), coloured([0.1, 0.8, 0.1])],
+        draws: vec![(0, 0, DMat4::IDENTITY, None), (1, 1, DMat4::IDENTITY, None)],
+        frame: front_frame(64, 64, Vec3::Z),
+    })
+}
+
+/// A quad whose diagonal runs exactly through pixel centres: every sample on it is a tie the
+/// fill rule must give to exactly one of the two triangles (two draws, two colours).
+pub fn shared_diagonal(second_first: bool) -> Result<CaseScene> {
+    // The camera sees exactly [-1, 1]² on a 64×64 frame: the quad's corners are pixel corners.
+    let half_fov = (1.0f32 / 3.0).atan();
+    let mut frame = front_frame(64, 64, Vec3::Z);
+    frame.camera.fov_y_degrees = 2.0 * half_fov.to_degrees();
+    let lower = Triangles {
+        positions: vec![[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0]],
+        normals: Some(vec![[0.0, 0.0, 1.0]; 3]),
+        uvs: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+    };
+    let upper = Triangles {
+        positions: vec![[-1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]],
+        normals: Some(vec![[0.0, 0.0, 1.0]; 3]),
+        uvs: vec![[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+    };
+    let coloured = |rgb: [f32; 3]| MaterialDesc {
+        base_color: rgb,
+        ..grey(None)
+    };
+    let mut draws = vec![(0, 0, DMat4::IDENTITY, None), (1, 1, DMat4::IDENTITY, None)];
+    if second_first {
+        draws.reverse();
+    }
+    Ok(CaseScene {
+        meshes: vec![Mesh::from_triangles(&lower), Mesh::from_triangles(&upper)],
+        materials: vec![coloured([0.8, 0.2, 0.1]), coloured([0.1, 0.3, 0.8])],
+        draws,
+        frame,
+    })
+}
+
+fn surface_scene(method: Method, cells: u32) -> Result<CaseScene> {
+    let mesh = Surface::Bumps.grid(cells, true);
+    let map = Surface::Bumps.bake_normal_map(&mesh, cells, 128);
+    let mut frame = front_frame(96, 96, Vec3::new(-0.4, 0.5, 0.75));
+    frame.camera.eye = Vec3::new(0.0, -2.2, 2.2);
+    frame.camera.up = Vec3::Z;
+    frame.method = method;
+    Ok(one(mesh, grey(Some(map)), frame))
+}
+
+macro_rules! case {
+    ($name:expr, $what:expr, $build:expr) => {
+        Case {
+            name: $name,
+            what: $what,
+            build: $build,
+        }
+    };
+}
+
+/// Every case, in report order.
+pub fn cases() -> Vec<Case> {
+    vec![
+        case!("default", "the default scene, 512x512", || default_cube(
+            512,
+            512,
+            Method::Tangent,
+            1
+        )),
+        case!("default-4x", "the default scene, 4 samples", || {
+            default_cube(256, 256, Method::Tangent, 4)
+        }),
+        case!("method-vertex", "default scene, Gouraud", || default_cube(
+            192,
+            192,
+            Method::Vertex,
+            1
+        )),
+        case!(
+            "method-fragment",
+            "default scene, vertex normal per pixel",
+            || default_cube(192, 192, Method::Fragment, 1)
+        ),
+        case!("method-tangent", "default scene, vertex tangents", || {
+            default_cube(192, 192, Method::Tangent, 1)
+        }),
+        case!(
+            "method-derivative",
+            "default scene, screen-space frame",
+            || default_cube(192, 192, Method::Derivative, 1)
+        ),
+        case!("method-geometry", "default scene, geometry normals", || {
+            default_cube(192, 192, Method::Geometry, 1)
+        }),
+        case!(
+            "method-lesson",
+            "default scene, the lesson's listing",
+            || default_cube(192, 192, Method::Lesson, 1)
+        ),
+        case!(
+            "method-lesson-mv",
+            "default scene, the lesson with the model-view",
+            || default_cube(192, 192, Method::LessonModelView, 1)
+        ),
+        case!("size-1x1", "a 1x1 frame", || default_cube(
+            1,
+            1,
+            Method::Tangent,
+            1
+        )),
+        case!("size-257x131", "an odd frame size", || default_cube(
+            257,
+            131,
+            Method::Tangent,
+            1
+        )),
+        case!("size-1x509", "a one-pixel-wide frame", || default_cube(
+            1,
+            509,
+            Method::Tangent,
+            1
+        )),
+        case!(
+            "mirrored-uv",
+            "a quad pair with a mirrored UV island",
+            mirrored_quads
+        ),
+        case!(
+            "flat-map",
+            "a flat (128,128,255) map: the map-off picture",
+            || Ok(quad_scene(
+                Vec3::new(0.3, 0.4, 0.8),
+                Some(RgbaImage::from_pixel(8, 8, Rgba([128, 128, 255, 255])))
+            ))
+        ),
+        case!(
+            "orientation-card",
+            "UVs rotated 0/90/180/270 and mirrored",
+            || orientation_card(1)
+        ),
+        case!(
+            "orientation-card-4x",
+            "the orientation card, 4 samples",
+            || orientation_card(4)
+        ),
+        case!("sliver", "a near-degenerate sliver triangle", sliver),
+        case!(
+            "depth-fight",
+            "two planes 1e-7 apart: either colour",
+            depth_fight
+        ),
+        case!("shared-diagonal", "ties along a shared diagonal", || {
+            shared_diagonal(false)
+        }),
+        case!(
+            "point-lights",
+            "two point lights, one with a range",
+            point_lights
+        ),
+        case!(
+            "surface-tangent",
+            "the study's bumps surface, 24x24 cells with its baked map",
+            || surface_scene(Method::Tangent, 24)
+        ),
+        case!(
+            "surface-geometry",
+            "the bumps surface, 96x96 cells, geometry normals",
+            || surface_scene(Method::Geometry, 96)
+        ),
+    ]
+    .into_iter()
+    .chain(stability_scenes())
+    .collect()
+}
+
+fn point_lights() -> Result<CaseScene> {
+    let mut scene = quad_scene(Vec3::Z, Some(bump(64)));
+    scene.frame.lights = vec![
+        Light::point(Vec3::new(-0.8, 0.6, 0.7), Vec3::new(1.0, 0.8, 0.6), 4.0),
+        Light::point(Vec3::new(0.9, -0.5, 0.5), Vec3::new(0.5, 0.6, 1.0), 0.0),
+    ];
+    Ok(scene)
+}
+
+/// One scene of the stability suite, drawn with the default method.
+fn stability_scene(mesh: Mesh, material: MaterialDesc, view: FrameDesc) -> CaseScene {
+    let model = scenes::model_of(&view);
+    CaseScene {
+        meshes: vec![mesh],
+        materials: vec![material],
+        draws: vec![(0, 0, model, None)],
+        frame: FrameDesc {
+            method: stability::DEFAULT_METHOD,
+            draws: Vec::new(),
+            ..view
+        },
+    }
+}
+
+fn unit_quad() -> Mesh {
+    Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV))
+}
+
+/// Each case of `relief stability` (src/stability), its scene as the suite draws it with the
+/// default method: the same meshes, maps, cameras and lights.
+fn stability_scenes() -> Vec<Case> {
+    use scenes::{bump, frame, front, join, material, mirror_x};
+    vec![
+        case!(
+            "stability-mirrored-uv-quad",
+            "stability 1: a quad pair, the right half a mirrored UV island",
+            || {
+                let left = Triangles::quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
+                let view = FrameDesc {
+                    height: stability::SIZE / 2,
+                    ..front(Vec3::new(0.0, 0.8, 0.6))
+                };
+                Ok(stability_scene(
+                    Mesh::from_triangles(&join(&left, &mirror_x(&left))),
+                    material(Some(bump(64, 0.3, 0.6, 0.1, 0.1))),
+                    view,
+                ))
+            }
+        ),
+        case!(
+            "stability-mirrored-uv-sphere",
+            "stability 1: a sphere of two mirrored UV islands",
+            || {
+                Ok(stability_scene(
+                    scenes::mirrored_uv_sphere(),
+                    material(Some(procedural::brick_normal_map(128))),
+                    frame(Vec3::new(0.0, 0.6, 3.2), Vec3::new(0.0, 0.9, 0.5)),
+                ))
+            }
+        ),
+        case!(
+            "stability-degenerate-uv",
+            "stability 5: zero-area, collinear and sliver UVs",
+            || {
+                let mut strip = Triangles::quad(-1.0, -0.5, -0.5, 0.5, UNIT_UV);
+                let uv_sets: [[[f32; 2]; 4]; 3] = [
+                    [[0.5, 0.5]; 4],
+                    [[0.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.25, 0.25]],
+                    [[0.0, 0.0], [1.0, 0.0], [1.0, 1e-7], [0.0, 1e-7]],
+                ];
+                for (k, uvs) in uv_sets.iter().enumerate() {
+                    let x0 = -0.5 + 0.5 * k as f32;
+                    strip = join(&strip, &Triangles::quad(x0, x0 + 0.5, -0.5, 0.5, *uvs));
+                }
+                let view = FrameDesc {
+                    height: stability::SIZE / 2,
+                    ..front(Vec3::new(-0.3, 0.4, 0.9))
+                };
+                Ok(stability_scene(
+                    Mesh::from_triangles(&strip),
+                    material(Some(bump(64, 0.5, 0.5, 0.2, 0.1))),
+                    view,
+                ))
+            }
+        ),
+        case!(
+            "stability-obj-repair",
+            "stability 5: an OBJ with zero-length and missing normals",
+            || {
+                let obj = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+                       vn 0 0 0\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/2\nf 1/1 5/3 4/4\n";
+                let repaired = crate::scene::load_obj_bytes(
+                    std::path::Path::new("repair.obj"),
+                    obj.as_bytes(),
+                )?;
+                Ok(stability_scene(
+                    repaired.mesh,
+                    material(Some(bump(64, 0.5, 0.5, 0.2, 0.1))),
+                    front(Vec3::new(-0.3, 0.4, 0.9)),
+                ))
+            }
+        ),
+        case!(
+            "stability-nonuniform-scale",
+            "stability 6: a sphere under scale (1, 4, 1)",
+            || Ok(scaled(Vec3::new(1.0, 4.0, 1.0)))
+        ),
+        case!(
+            "stability-negative-scale",
+            "stability 6: a sphere under scale (-1, 1, 1)",
+            || Ok(scaled(Vec3::new(-1.0, 1.0, 1.0)))
+        ),
+        case!(
+            "stability-translation-1e3",
+            "stability 7: object and camera moved by 10^3",
+            || {
+                let view = front(Vec3::new(-0.4, 0.5, 0.8));
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(procedural::brick_normal_map(128))),
+                    stability_cases::moved(&view, Vec3::splat(1000.0)),
+                ))
+            }
+        ),
+        case!(
+            "stability-precision-1e5",
+            "stability 7: an oblique camera 10^5 from the origin",
+            || {
+                let view = frame(Vec3::new(0.875, 0.625, 2.625), Vec3::new(-0.4, 0.5, 0.8));
+                let offset = Vec3::new(100_000.5, 99_999.25, 100_000.75);
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(procedural::brick_normal_map(128))),
+                    stability_cases::moved(&view, offset),
+                ))
+            }
+        ),
+        case!(
+            "stability-colour-space",
+            "stability 3: a flat map must light as no map",
+            || {
+                let flat = RgbaImage::from_pixel(16, 16, Rgba([128, 128, 255, 255]));
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(flat)),
+                    front(Vec3::new(-0.4, 0.5, 0.8)),
+                ))
+            }
+        ),
+        case!(
+            "stability-green-channel",
+            "stability 2: a bump lit from +V",
+            || {
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(bump(128, 0.5, 0.5, 0.12, 0.12))),
+                    front(Vec3::new(0.0, 1.0, 0.35)),
+                ))
+            }
+        ),
+        case!(
+            "stability-green-channel-directx",
+            "stability 2: a DirectX map read as one",
+            || {
+                let mut dx = bump(128, 0.5, 0.5, 0.12, 0.12);
+                for p in dx.pixels_mut() {
+                    p[1] = 255 - p[1];
+                }
+                let material = MaterialDesc {
+                    normal_y: NormalY::Down,
+                    ..material(Some(dx))
+                };
+                Ok(stability_scene(
+                    unit_quad(),
+                    material,
+                    front(Vec3::new(0.0, 1.0, 0.35)),
+                ))
+            }
+        ),
+        case!(
+            "stability-below-horizon",
+            "stability 9: a light below the face's horizon",
+            || {
+                let steep = RgbaImage::from_pixel(
+                    16,
+                    16,
+                    procedural::encode_normal(Vec3::new(0.8, 0.0, 0.6)),
+                );
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(steep)),
+                    front(Vec3::new(1.0, 0.0, -0.15)),
+                ))
+            }
+        ),
+        case!(
+            "stability-leaning-normals",
+            "stability 9: vertex normals leaning 45 degrees",
+            || {
+                let mut quad = Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV);
+                let lean = |x: f32| Vec3::new(x, 0.0, 1.0).normalize().to_array();
+                quad.normals = Some(
+                    [0, 1, 2, 0, 2, 3]
+                        .iter()
+                        .map(|&c| lean(if c == 0 || c == 3 { -1.0 } else { 1.0 }))
+                        .collect(),
+                );
+                let light = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
+                Ok(stability_scene(
+                    Mesh::from_triangles(&quad),
+                    material(Some(procedural::brick_normal_map(128))),
+                    front(light),
+                ))
+            }
+        ),
+        case!(
+            "stability-silhouette",
+            "stability 12: a brick-mapped sphere's outline",
+            || {
+                Ok(stability_scene(
+                    scenes::sphere(),
+                    material(Some(procedural::brick_normal_map(128))),
+                    frame(Vec3::new(0.5, 0.4, 2.8), Vec3::new(-0.5, 0.6, 0.7)),
+                ))
+            }
+        ),
+        case!(
+            "stability-back-faces",
+            "stability 13: a quad seen from behind",
+            || {
+                let light = Vec3::new(0.3, 0.4, 0.85);
+                let back = frame(
+                    Vec3::new(0.0, 0.0, -3.0),
+                    Vec3::new(-light.x, light.y, -light.z),
+                );
+                Ok(stability_scene(
+                    unit_quad(),
+                    material(Some(bump(64, 0.5, 0.5, 0.15, 0.1))),
+                    back,
+                ))
+            }
+        ),
+        case!(
+            "stability-two-channel",
+            "stability 11: a two-channel map with x^2 + y^2 > 1",
+            || {
+                let map = RgbaImage::from_fn(16, 16, |x, _| {
+                    if x < 8 {
+                        Rgba([255, 255, 0, 255])
+                    } else {
+                        Rgba([128, 128, 0, 255])
+                    }
+                });
+                let material = MaterialDesc {
+                    normal_channels: crate::scene::NormalChannels::Rg,
+                    ..material(Some(map))
+                };
+                Ok(stability_scene(
+                    unit_quad(),
+                    material,
+                    front(Vec3::new(-0.3, 0.4, 0.9)),
+                ))
+            }
+        ),
+        case!(
+            "stability-minification",
+            "stability 10: fine bumps on a plane receding to the horizon",
+            || {
+                let material = MaterialDesc {
+                    normal_mips: NormalMips::Toksvig,
+                    specular: [0.6; 3],
+                    shininess: 64.0,
+                    ..material(Some(minification::fine_bumps()))
+                };
+                Ok(stability_scene(
+                    minification::receding_plane(),
+                    material,
+                    minification::receding_frame(0, stability::SIZE),
+                ))
+            }
+        ),
+    ]
+}
+
+/// Stability case 6: the sphere turned 45° about z, drawn under a scale.
+fn scaled(scale: Vec3) -> CaseScene {
+    let mesh = stability_cases::pre_transformed(
+        &scenes::sphere(),
+        Mat4::from_rotation_z(std::f32::consts::FRAC_PI_4),
+    );
+    let extent = scale.abs().max_element();
+    let view = scenes::frame(
+        Vec3::new(1.2, 0.8, 2.6) * extent.max(1.0) * 1.1,
+        Vec3::new(-0.5, 0.6, 0.7),
+    );
+    let view = scenes::placed(&view, DMat4::from_scale(scale.as_dvec3()));
+    stability_scene(
+        mesh,
+        scenes::material(Some(procedural::brick_normal_map(128))),
+        view,
+    )
+}
