@@ -629,6 +629,19 @@ fn triangle_gltf() -> (gltf_writer::Writer, serde_json::Value) {
     (w, root)
 }
 
+/// The triangle's `.gltf` with `change` made to its JSON, written as `name`.
+fn broken_gltf(
+    dir: &Path,
+    name: &str,
+    w: &gltf_writer::Writer,
+    root: &serde_json::Value,
+    change: &dyn Fn(&mut serde_json::Value),
+) -> String {
+    let mut value: serde_json::Value = serde_json::from_str(&w.gltf(root.clone())).expect("JSON");
+    change(&mut value);
+    write(dir, name, value.to_string().as_bytes())
+}
+
 #[test]
 fn a_valid_gltf_and_glb_render_and_outside_paths_need_allow_outside() {
     let dir = temp_dir("gltf-valid");
@@ -740,9 +753,7 @@ fn broken_gltf_json_and_accessors() {
     let syntax = write(&dir, "syntax.gltf", text.replacen('}', "},", 1).as_bytes());
     fails_cleanly(&dir, &[&syntax], &[], &["syntax.gltf", "JSON", "line"]);
     let broken = |name: &str, change: &dyn Fn(&mut serde_json::Value)| {
-        let mut value: serde_json::Value = serde_json::from_str(&w.gltf(root.clone())).unwrap();
-        change(&mut value);
-        write(&dir, name, value.to_string().as_bytes())
+        broken_gltf(&dir, name, &w, &root, change)
     };
     let past = broken("past.gltf", &|v| v["accessors"][0]["count"] = 4.into());
     fails_cleanly(
@@ -810,9 +821,7 @@ fn broken_gltf_buffers_and_images() {
     let dir = temp_dir("gltf-data");
     let (w, root) = triangle_gltf();
     let broken = |name: &str, change: &dyn Fn(&mut serde_json::Value)| {
-        let mut value: serde_json::Value = serde_json::from_str(&w.gltf(root.clone())).unwrap();
-        change(&mut value);
-        write(&dir, name, value.to_string().as_bytes())
+        broken_gltf(&dir, name, &w, &root, change)
     };
     let missing = broken("missing.gltf", &|v| {
         v["buffers"][0]["uri"] = "nowhere.bin".into()

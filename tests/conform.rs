@@ -278,6 +278,50 @@ fn relief_conform_writes_reports_a_ci_and_a_browser_read() {
     for src in images {
         image::open(out.join(&src)).unwrap_or_else(|e| panic!("{src}: {e}"));
     }
+    in_a_browser(&out.join("index.html"), 9);
+}
+
+/// Loads the report in headless Chromium and checks that every image it shows loaded (the
+/// page marks the count on its body once loaded). Without Chromium the test says so and
+/// skips this check, unless RELIEF_REQUIRE_TEST_DATA is set (CI installs it: `.ci/run`).
+fn in_a_browser(page: &std::path::Path, images: usize) {
+    let Some(browser) = ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|b| {
+            std::process::Command::new(b)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+    else {
+        assert!(
+            std::env::var_os("RELIEF_REQUIRE_TEST_DATA").is_none(),
+            "no headless browser (apt-get install chromium) and RELIEF_REQUIRE_TEST_DATA is set"
+        );
+        eprintln!("skipping the browser check: no chromium installed");
+        return;
+    };
+    let page = page.canonicalize().expect("report path");
+    let output = std::process::Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+        ])
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("run the browser");
+    let dom = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        dom.contains(&format!("data-images=\"{images}\"")),
+        "the page did not load its images: {dom}"
+    );
+    assert!(
+        dom.contains("data-broken-images=\"0\""),
+        "broken images in the report: {dom}"
+    );
 }
 
 #[test]

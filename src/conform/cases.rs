@@ -8,31 +8,20 @@ use super::{Case, CaseScene};
 use crate::{
     error::Result,
     scene::{
-        analytic::Surface, procedural, Camera, Light, MaterialDesc, Mesh, NormalMips, NormalY,
+        analytic::Surface, procedural, Light, MaterialDesc, Mesh, NormalMips, NormalY,
         TextureSource, Triangles,
     },
     stability::{self, cases as stability_cases, minification, scenes},
     FrameDesc, Method,
 };
 
+/// The stability suite's front view (a camera at (0, 0, 3) looking at the XY plane) at
+/// another size.
 fn front_frame(width: u32, height: u32, light: Vec3) -> FrameDesc {
     FrameDesc {
         width,
         height,
-        background: [0, 0, 0, 255],
-        camera: Camera {
-            eye: Vec3::new(0.0, 0.0, 3.0),
-            target: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y_degrees: 40.0,
-            near: 0.5,
-            far: 20.0,
-        },
-        lights: vec![Light::directional(light, Vec3::ONE)],
-        ambient: Vec3::splat(0.05),
-        method: Method::Tangent,
-        samples: 1,
-        draws: Vec::new(),
+        ..scenes::front(light)
     }
 }
 
@@ -436,16 +425,7 @@ fn stability_scenes() -> Vec<Case> {
             "stability-degenerate-uv",
             "stability 5: zero-area, collinear and sliver UVs",
             || {
-                let mut strip = Triangles::quad(-1.0, -0.5, -0.5, 0.5, UNIT_UV);
-                let uv_sets: [[[f32; 2]; 4]; 3] = [
-                    [[0.5, 0.5]; 4],
-                    [[0.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.25, 0.25]],
-                    [[0.0, 0.0], [1.0, 0.0], [1.0, 1e-7], [0.0, 1e-7]],
-                ];
-                for (k, uvs) in uv_sets.iter().enumerate() {
-                    let x0 = -0.5 + 0.5 * k as f32;
-                    strip = join(&strip, &Triangles::quad(x0, x0 + 0.5, -0.5, 0.5, *uvs));
-                }
+                let strip = stability_cases::degenerate_uv_strip();
                 let view = FrameDesc {
                     height: stability::SIZE / 2,
                     ..front(Vec3::new(-0.3, 0.4, 0.9))

@@ -705,16 +705,9 @@ mod tests {
 
     fn quad_frame(width: u32, height: u32) -> FrameDesc {
         FrameDesc {
-            camera: crate::Camera {
-                eye: Vec3::new(0.0, 0.0, 3.0),
-                target: Vec3::ZERO,
-                up: Vec3::Y,
-                fov_y_degrees: 40.0,
-                near: 0.5,
-                far: 10.0,
-            },
-            background: [0, 0, 0, 255],
-            ..FrameDesc::framing(&Mesh::default(), width, height)
+            width,
+            height,
+            ..crate::stability::scenes::front(Vec3::Z)
         }
     }
 

@@ -47,8 +47,8 @@ pub(super) fn mirrored_sphere(renderer: &mut Renderer, report: &mut CaseReport) 
     )
 }
 
-pub(super) fn degenerate_uv(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    // A strip of four quads: normal UVs, zero-area UVs (one point), collinear UVs, a sliver.
+/// A strip of four quads: normal UVs, zero-area UVs (one point), collinear UVs, a sliver.
+pub(crate) fn degenerate_uv_strip() -> Triangles {
     let mut strip = Triangles::quad(-1.0, -0.5, -0.5, 0.5, UNIT_UV);
     let uv_sets: [[[f32; 2]; 4]; 3] = [
         [[0.5, 0.5]; 4],
@@ -59,6 +59,11 @@ pub(super) fn degenerate_uv(renderer: &mut Renderer, report: &mut CaseReport) ->
         let x0 = -0.5 + 0.5 * k as f32;
         strip = join(&strip, &Triangles::quad(x0, x0 + 0.5, -0.5, 0.5, *uvs));
     }
+    strip
+}
+
+pub(super) fn degenerate_uv(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+    let strip = degenerate_uv_strip();
     let mesh = Mesh::from_triangles(&strip);
     let bad_tangents = mesh
         .vertices

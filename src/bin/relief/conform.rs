@@ -194,7 +194,7 @@ fn escape(text: &str) -> String {
 fn numbers(r: &CaseResult) -> String {
     let c = &r.comparison;
     format!(
-        "interior {}/{} covered pixels ({:.1}%), largest interior difference {} (threshold {}), {} interior failed; {} edge pixels, {} by position deviation, {} failed; {} background failed; fuzzy {:.4}, FLIP {:.4}",
+        "interior {}/{} covered pixels ({:.1}%), largest interior difference from the reference colour {} (allowed: the texture precision's range ± {}), {} interior failed; {} edge pixels, {} by position deviation, {} failed; {} background failed; fuzzy {:.4}, FLIP {:.4}",
         c.interior,
         c.covered,
         100.0 * interior_share(r),
@@ -301,6 +301,8 @@ fn html(results: &[CaseResult], device: &str, seconds: f64) -> String {
             if r.note.is_empty() { String::new() } else { format!("<br>{}", escape(&r.note)) }
         );
     }
-    page.push_str("</table>\n</body>\n</html>\n");
+    // Marks, once the page has loaded, how many images it has and how many failed to load:
+    // what a headless browser in the tests reads back.
+    page.push_str("</table>\n<script>\nwindow.addEventListener('load', () => {\n  const broken = [...document.images].filter(i => !i.complete || i.naturalWidth === 0);\n  document.body.dataset.images = document.images.length;\n  document.body.dataset.brokenImages = broken.length;\n});\n</script>\n</body>\n</html>\n");
     page
 }
