@@ -325,6 +325,40 @@ fn in_a_browser(page: &std::path::Path, images: usize) {
 }
 
 #[test]
+fn a_failing_case_gives_exit_status_1_and_a_junit_failure() {
+    let dir = common::scratch_dir("conform", "failing");
+    let out = dir.join("report");
+    let output = relief(&[
+        "conform",
+        "--case",
+        "flat-map,method-fragment",
+        "--inject-fault",
+        "srgb-normal-map",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    let line = common::the_error_line(&output);
+    assert!(line.contains("1 case(s) failed: flat-map"), "{line}");
+    let xml = std::fs::read_to_string(out.join("results.xml")).expect("results.xml");
+    assert!(
+        xml.contains("failures=\"1\"")
+            && xml.contains("<failure message=\"Fail (interior threshold)\""),
+        "{xml}"
+    );
+    let html = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    assert!(
+        html.contains("class=\"Fail\">Fail<"),
+        "the report shows no Fail"
+    );
+    // The failing pixels are red in the mask.
+    let mask = image::open(out.join("flat-map/mask.png"))
+        .expect("mask")
+        .to_rgba8();
+    assert!(mask.pixels().any(|p| p.0 == [255, 0, 0, 255]));
+}
+
+#[test]
 fn bad_conform_arguments_fail_before_anything_renders() {
     let dir = common::scratch_dir("conform", "bad");
     let out = dir.join("out");

@@ -7,6 +7,7 @@ use std::{fmt::Write as _, path::PathBuf};
 use anyhow::{bail, Context as _};
 use relief::{
     conform::{self, CaseResult, Verdict},
+    reference::{Faults, FillRule},
     RendererDesc,
 };
 
@@ -23,8 +24,73 @@ pub(crate) struct ConformArgs {
     /// Run only these cases (comma-separated); default: all. An unknown name is an error listing them.
     #[arg(long, value_delimiter = ',', value_name = "CASE,...")]
     pub(crate) case: Vec<String>,
+    /// Inject a mistake a driver could make into the reference side, to see how the
+    /// comparisons catch and report it (a self-test of the harness; every case that the
+    /// mistake affects should then Fail).
+    #[arg(long, value_enum, value_name = "FAULT")]
+    pub(crate) inject_fault: Option<FaultArg>,
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(crate) enum FaultArg {
+    /// The normal map decoded as sRGB.
+    SrgbNormalMap,
+    /// The normal map's green channel flipped.
+    FlipGreen,
+    /// The tangent's handedness sign dropped.
+    DropHandedness,
+    /// The viewport shifted by half a pixel.
+    HalfPixelOffset,
+    /// Samples on a shared edge covered by neither triangle.
+    Gap,
+    /// Samples on a shared edge covered by both.
+    DoubleHit,
+    /// The level of detail one too high.
+    LodPlusOne,
+    /// No perspective correction.
+    Affine,
+}
+
+impl FaultArg {
+    fn faults(self) -> Faults {
+        let none = Faults::default();
+        match self {
+            FaultArg::SrgbNormalMap => Faults {
+                srgb_normal_map: true,
+                ..none
+            },
+            FaultArg::FlipGreen => Faults {
+                flip_green: true,
+                ..none
+            },
+            FaultArg::DropHandedness => Faults {
+                drop_handedness: true,
+                ..none
+            },
+            FaultArg::HalfPixelOffset => Faults {
+                half_pixel_offset: true,
+                ..none
+            },
+            FaultArg::Gap => Faults {
+                fill_rule: FillRule::Gap,
+                ..none
+            },
+            FaultArg::DoubleHit => Faults {
+                fill_rule: FillRule::DoubleHit,
+                ..none
+            },
+            FaultArg::LodPlusOne => Faults {
+                lod_bias: 1.0,
+                ..none
+            },
+            FaultArg::Affine => Faults {
+                affine_interpolation: true,
+                ..none
+            },
+        }
+    }
 }
 
 pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
@@ -62,7 +128,8 @@ pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
     let mut results = Vec::new();
     for case in chosen {
         bar.set_message(case.name);
-        let result = conform::run_case(&mut renderer, case, Default::default())
+        let faults = args.inject_fault.map(FaultArg::faults).unwrap_or_default();
+        let result = conform::run_case(&mut renderer, case, faults)
             .with_context(|| format!("case {}", case.name))?;
         write_images(&args.out, &result)?;
         results.push(result);
