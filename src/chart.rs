@@ -210,12 +210,31 @@ pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Resu
     write_both(dir, &format!("{prefix}error-triangles"), &triangles)
 }
 
+/// `text` as XML character data or an attribute value: the five special characters escaped,
+/// and the control characters XML 1.0 forbids (all below U+0020 but tab, LF and CR) dropped.
+pub fn xml_escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\t' | '\n' | '\r' => out.push(c),
+            c if u32::from(c) < 0x20 => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// A white strip of `width`×`height` pixels with `text` on it in black, for contact sheets.
 ///
 /// # Errors
 /// The text cannot be laid out.
 pub fn label(text: &str, width: u32, height: u32) -> Result<image::RgbaImage> {
-    let escaped = text.replace('&', "&amp;").replace('<', "&lt;");
+    let escaped = xml_escape(text);
     let svg = format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}"><rect width="100%" height="100%" fill="white"/><text x="3" y="{}" font-family="DejaVu Sans" font-size="11" fill="black">{escaped}</text></svg>"#,
         height - 5

@@ -693,6 +693,17 @@ fn a_valid_gltf_and_glb_render_and_outside_paths_need_allow_outside() {
             "--allow-outside",
         ],
     );
+    // A symbolic link inside the folder that leads out of it is refused as well.
+    std::os::unix::fs::symlink(dir.join("outside.bin"), inner.join("link.bin")).unwrap();
+    let mut linked = outside.clone();
+    linked["buffers"][0]["uri"] = "link.bin".into();
+    let path_linked = write(&inner, "linked.gltf", linked.to_string().as_bytes());
+    fails_cleanly(
+        &dir,
+        &[&path_linked],
+        &[],
+        &["linked.gltf", "buffers[0]", "outside the model's folder"],
+    );
     let out = dir.join("allowed.png");
     let output = relief(
         &[
@@ -811,6 +822,37 @@ fn broken_gltf_json_and_accessors() {
         &[&required],
         &[],
         &["required.gltf", "KHR_draco_mesh_compression"],
+    );
+    // Offsets near 2^64 must not wrap into a passing bounds check (found in review).
+    let offset = broken("offset.gltf", &|v| {
+        v["bufferViews"][0]["byteOffset"] = serde_json::json!(u64::MAX - 8)
+    });
+    fails_cleanly(
+        &dir,
+        &[&offset],
+        &[],
+        &["offset.gltf", "bufferViews[0]", "past the end"],
+    );
+    let no_data = broken("no-data.gltf", &|v| {
+        v["accessors"][1]
+            .as_object_mut()
+            .unwrap()
+            .remove("bufferView");
+    });
+    fails_cleanly(
+        &dir,
+        &[&no_data],
+        &[],
+        &["no-data.gltf", "accessors[1]", "bufferView"],
+    );
+    let second_bin = broken("second-bin.gltf", &|v| {
+        v["buffers"] = serde_json::json!([v["buffers"][0].clone(), { "byteLength": 4 }]);
+    });
+    fails_cleanly(
+        &dir,
+        &[&second_bin],
+        &[],
+        &["second-bin.gltf", "buffers[1]", "only buffers[0]"],
     );
     let invalid = broken("invalid.gltf", &|v| v["nodes"][0]["mesh"] = 9.into());
     fails_cleanly(&dir, &[&invalid], &[], &["invalid.gltf", "nodes[0].mesh"]);

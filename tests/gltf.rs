@@ -860,3 +860,27 @@ fn external_files_normalized_coordinates_and_scenes() {
         "{error}"
     );
 }
+
+/// A node scaled to zero (glTF's way to hide one) is not drawn, with a warning naming it.
+#[test]
+fn a_zero_scale_node_is_skipped_with_a_warning() {
+    let dir = scratch("zero-scale");
+    let mut w = Writer::default();
+    let primitive = json!({
+        "attributes": { "POSITION": w.floats(&QUAD_POSITIONS) },
+        "indices": w.indices(&[0, 1, 2, 0, 2, 3], UNSIGNED_INT),
+    });
+    let mut root = one_primitive(primitive, json!([]), json!([]), json!([]));
+    root["nodes"] = json!([{ "mesh": 0 }, { "mesh": 0, "scale": [0.0, 0.0, 0.0] }]);
+    root["scenes"] = json!([{ "nodes": [0, 1] }]);
+    let model = load(&save(&dir, "hidden.gltf", w.gltf(root)));
+    assert_eq!(model.draws.len(), 1);
+    assert!(
+        model
+            .warnings
+            .iter()
+            .any(|w| w.contains("nodes[1]") && w.contains("zero scale")),
+        "{:?}",
+        model.warnings
+    );
+}

@@ -330,6 +330,23 @@ pub struct CaseResult {
     pub seconds: f64,
 }
 
+impl CaseResult {
+    /// A case that could not be run (its upload or render failed): a Fail, with why.
+    pub fn failed_to_run(case: &Case, note: String) -> CaseResult {
+        CaseResult {
+            name: case.name,
+            what: case.what,
+            verdict: Verdict::Fail,
+            comparison: Comparison::default(),
+            note,
+            result: None,
+            reference: None,
+            mask: None,
+            seconds: 0.0,
+        }
+    }
+}
+
 /// Renders a case on the device and on the reference (with `settings`' faults, if any) and
 /// compares them.
 ///
@@ -368,13 +385,19 @@ pub fn run_case(
             renderer.device_info().name
         )));
     }
+    if scene.frame.samples > 1 && !renderer.standard_sample_locations() {
+        return Ok(not_supported(format!(
+            "{} does not use the standard sample locations the reference samples at",
+            renderer.device_info().name
+        )));
+    }
     let (sub_texel_bits, mipmap_bits) = renderer.texel_precision_bits();
     let settings = Settings {
         sub_pixel_bits: renderer.sub_pixel_precision_bits(),
+        // As the device reports them (the spec's minimum is 4 for both).
         precision: reference::Precision {
             sub_texel_bits,
-            // The spec allows 0 bits; a blend kept to fewer than 4 bits is judged as if 4.
-            mipmap_bits: mipmap_bits.max(4),
+            mipmap_bits,
         },
         faults,
     };

@@ -79,7 +79,7 @@ pub struct Settings {
     /// The device's `subPixelPrecisionBits` (8 on lavapipe; at least 4 by the spec).
     pub sub_pixel_bits: u32,
     /// Its `subTexelPrecisionBits` and `mipmapPrecisionBits` (8 and 4 on lavapipe; the spec's
-    /// minimum 4 and 0... the reference assumes at least 4 for the mip blend).
+    /// minimum 4 for both).
     pub precision: Precision,
     pub faults: Faults,
 }
@@ -135,6 +135,9 @@ const STANDARD_4: [(f64, f64); 4] = [
     (0.625, 0.875),
 ];
 
+/// Clipping's guard band, in multiples of w: ±16 in normalised device coordinates.
+const GUARD_BAND: f32 = 16.0;
+
 /// How far (in snapping steps) a sample must be from an edge to be sure of its side: the
 /// device snaps its own f32 positions, which can round to the neighbouring step.
 const MARGIN_STEPS: f64 = 2.0;
@@ -164,6 +167,9 @@ struct Triangle {
     shared: [bool; 3],
     /// Whether each edge is a top or left edge (the tie rule).
     top_left: [bool; 3],
+    /// Whether the depth is the same at all three vertices: then every implementation
+    /// interpolates it exactly, and equal depths are really equal.
+    flat_depth: bool,
 }
 
 /// One triangle's claim on one sample.
@@ -353,14 +359,20 @@ pub fn render(
             }
             let front_certain = front.map_or(f32::INFINITY, |f| f.depth);
             // Any other hit may win too when it is nearer, or within the depth precision;
-            // one of exactly the same depth drawn after the certain front never does.
+            // one of exactly the same constant depth drawn after the certain front never does.
             let possible: Vec<u32> = list
                 .iter()
                 .filter(|h| h.role != Role::Excluded && (0.0..1.0).contains(&h.depth))
                 .filter(|h| match front {
                     None => true,
                     Some(f) if f.triangle == h.triangle => true,
-                    Some(f) if h.depth == f.depth => h.triangle < f.triangle,
+                    Some(f)
+                        if h.depth == f.depth
+                            && triangles[h.triangle as usize].flat_depth
+                            && triangles[f.triangle as usize].flat_depth =>
+                    {
+                        h.triangle < f.triangle
+                    }
                     Some(f) => h.depth <= f.depth + DEPTH_EPSILON,
                 })
                 .map(|h| h.triangle)
@@ -383,7 +395,7 @@ pub fn render(
             }
             let sure = !background_possible && possible.len() == 1;
             certain &= sure;
-            if samples == 1 && !sure {
+            if samples == 1 && !sure && !possible.is_empty() {
                 let one_by_one = ranges
                     .iter()
                     .map(|&(l, h)| (encode(l), encode(h)))
@@ -427,7 +439,16 @@ type ClipVertex = (Vec4, Attributes);
 /// left to the rasteriser's bounds (a guard band).
 fn clip(corners: &[ClipVertex; 3]) -> Option<Vec<ClipVertex>> {
     let mut polygon: Vec<ClipVertex> = corners.to_vec();
-    let planes: [fn(Vec4) -> f32; 2] = [|c| c.z, |c| c.w - c.z];
+    // Near and far, and a guard band 16 frames wide in x and y: beyond it a vertex's snapped
+    // position would not fit the fixed-point range, and no pixel of the frame changes.
+    let planes: [fn(Vec4) -> f32; 6] = [
+        |c| c.z,
+        |c| c.w - c.z,
+        |c| GUARD_BAND * c.w - c.x,
+        |c| GUARD_BAND * c.w + c.x,
+        |c| GUARD_BAND * c.w - c.y,
+        |c| GUARD_BAND * c.w + c.y,
+    ];
     for plane in planes {
         if polygon.iter().all(|v| plane(v.0) >= 0.0) {
             continue;
@@ -440,6 +461,13 @@ fn clip(corners: &[ClipVertex; 3]) -> Option<Vec<ClipVertex>> {
                 out.push(a);
             }
             if (da >= 0.0) != (db >= 0.0) {
+                // From the same end whichever way the edge is walked, so that two triangles
+                // sharing it get the same intersection.
+                let (a, b, da, db) = if a.0.to_array() < b.0.to_array() {
+                    (a, b, da, db)
+                } else {
+                    (b, a, db, da)
+                };
                 let t = da / (da - db);
                 let attributes: Attributes =
                     std::array::from_fn(|k| a.1[k] + (b.1[k] - a.1[k]) * t);
@@ -478,10 +506,6 @@ fn screen_triangle(
         let (nx, ny) = (c.x / c.w, c.y / c.w);
         let fx = (f64::from(nx) * 0.5 + 0.5) * f64::from(width) + shift;
         let fy = (f64::from(ny) * 0.5 + 0.5) * f64::from(height) + shift;
-        // Far outside any frame: nothing sensible to snap (the guard band).
-        if fx.abs() > 1e7 || fy.abs() > 1e7 {
-            return None;
-        }
         x[k] = round_half_away(fx * scale as f64);
         y[k] = round_half_away(fy * scale as f64);
         z[k] = c.z / c.w;
@@ -497,10 +521,10 @@ fn screen_triangle(
     let mut top_left = [false; 3];
     for i in 0..3 {
         let (dx, dy) = (x[(i + 1) % 3] - x[i], y[(i + 1) % 3] - y[i]);
-        // Oriented so that the inside is on the edge's left in a y-down frame with positive
-        // area: a top edge runs right, a left edge runs up (y decreasing).
+        // Oriented as for positive area: the inside lies clockwise of each edge in the y-down
+        // frame, so a top edge (inside below it) runs right and a left edge runs up.
         let (dx, dy) = if area2 > 0 { (dx, dy) } else { (-dx, -dy) };
-        top_left[i] = (dy == 0 && dx < 0) || dy > 0;
+        top_left[i] = (dy == 0 && dx > 0) || dy < 0;
     }
     Some(Triangle {
         draw,
@@ -513,6 +537,7 @@ fn screen_triangle(
         front_facing,
         shared: [false; 3],
         top_left,
+        flat_depth: z[0] == z[1] && z[1] == z[2],
     })
 }
 
@@ -709,6 +734,30 @@ mod tests {
             height,
             ..crate::stability::scenes::front(Vec3::Z)
         }
+    }
+
+    #[test]
+    fn the_tie_rule_keeps_top_and_left_edges() {
+        // (0,0), (1,0), (0,1) in a y-down frame: a top edge, a diagonal, a left edge.
+        let clip = |x: f32, y: f32| {
+            (
+                Vec4::new(x * 2.0 - 1.0, y * 2.0 - 1.0, 0.5, 1.0),
+                [0.0; shade::ATTRIBUTES],
+            )
+        };
+        let corners = [clip(0.0, 0.0), clip(1.0, 0.0), clip(0.0, 1.0)];
+        let t = screen_triangle(0, &corners, (1, 1), 256, &Faults::default()).expect("a triangle");
+        assert_eq!(t.top_left, [true, false, true]);
+        // The same triangle wound the other way has the same edges, walked backwards.
+        let t = screen_triangle(
+            0,
+            &[corners[0], corners[2], corners[1]],
+            (1, 1),
+            256,
+            &Faults::default(),
+        )
+        .expect("a triangle");
+        assert_eq!(t.top_left, [true, false, true]);
     }
 
     #[test]

@@ -46,7 +46,11 @@ impl Texture<'_> {
     /// `weight_bits` may be from it (the spread of the texels blended times 2^-bits, per axis).
     fn filtered(&self, level: usize, uv: Vec2, filter: Filter, weight_bits: u32) -> (Vec4, Vec4) {
         let (w, h) = self.levels[level].dimensions();
-        let (u, v) = (uv.x * w as f32, uv.y * h as f32);
+        // Far outside [0, 1] the wrap gives the same texels; kept in range for the integers.
+        let (u, v) = (
+            uv.x.clamp(-1e6, 1e6) * w as f32,
+            uv.y.clamp(-1e6, 1e6) * h as f32,
+        );
         match filter {
             Filter::Nearest => (
                 self.texel(level, u.floor() as i64, v.floor() as i64),

@@ -406,6 +406,12 @@ impl Renderer {
         )
     }
 
+    /// Whether the device uses the standard sample locations for multisampling (the
+    /// positions a reference renderer samples at).
+    pub fn standard_sample_locations(&self) -> bool {
+        self.context.limits.standard_sample_locations == vk::TRUE
+    }
+
     /// The validation layer's warnings and errors. The log is shared: keep it to read the
     /// messages the layer gives while the renderer is dropped (leaked objects).
     pub fn validation_log(&self) -> Arc<ValidationLog> {

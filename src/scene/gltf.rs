@@ -86,6 +86,7 @@ pub(crate) fn load_gltf_bytes(path: &Path, bytes: &[u8], options: &ModelOptions)
         meshes: HashMap::new(),
         model: Model::default(),
         default_material: None,
+        corners: std::cell::Cell::new(0),
     }
     .load()
     .map_err(fail)
@@ -198,6 +199,9 @@ struct Loader<'a> {
     meshes: HashMap<(usize, usize), Option<usize>>,
     model: Model,
     default_material: Option<usize>,
+    /// Triangle corners built so far, over every mesh: bounded like one accessor, so that
+    /// many primitives sharing large accessors cannot add up without limit.
+    corners: std::cell::Cell<u64>,
 }
 
 impl Loader<'_> {
@@ -296,6 +300,16 @@ impl Loader<'_> {
                 }
                 escapes |= depth < 0;
             }
+            // A symbolic link inside the folder can lead out of it too.
+            let joined = self.base.join(relative);
+            let folder = if self.base.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                &self.base
+            };
+            if let (Ok(target), Ok(folder)) = (joined.canonicalize(), folder.canonicalize()) {
+                escapes |= !target.starts_with(folder);
+            }
             if escapes {
                 return Err(format!(
                     "{what}: {uri:?} is outside the model's folder (--allow-outside permits it)"
@@ -312,6 +326,12 @@ impl Loader<'_> {
             let what = format!("buffers[{i}]");
             let data = match &buffer.uri {
                 Some(uri) => self.read_uri(uri, &what, Some(declared))?,
+                // Only the first buffer may be the BIN chunk (glTF 2.0, "GLB-stored Buffer").
+                None if i > 0 => {
+                    return Err(format!(
+                        "{what} has no uri; only buffers[0] may be the glb's BIN chunk"
+                    ))
+                }
                 None => self
                     .bin
                     .ok_or_else(|| format!("{what} is the glb's BIN chunk, and the file has none"))?
@@ -331,8 +351,9 @@ impl Loader<'_> {
     fn check_views(&self) -> std::result::Result<(), Failure> {
         for view in self.document.views() {
             let buffer = &self.buffers[view.buffer().index()];
-            let end = view.offset() as u64 + view.length() as u64;
-            if end > buffer.len() as u64 {
+            // In u128: offsets are up to 2^64 in a hostile file, and must not wrap.
+            let end = view.offset() as u128 + view.length() as u128;
+            if end > buffer.len() as u128 {
                 return Err(format!(
                     "bufferViews[{}] ends at byte {end}, past the end of buffers[{}] ({} bytes)",
                     view.index(),
@@ -369,8 +390,10 @@ impl Loader<'_> {
                     view.index()
                 ));
             }
-            let end = accessor.offset() as u64 + stride * (count - 1) + element;
-            if end > view.length() as u64 {
+            let end = accessor.offset() as u128
+                + u128::from(stride) * u128::from(count - 1)
+                + u128::from(element);
+            if end > view.length() as u128 {
                 return Err(format!(
                     "{what} reads {end} bytes of bufferViews[{}], which has {}",
                     view.index(),
@@ -395,8 +418,14 @@ impl Loader<'_> {
                            offset: usize,
                            bytes: u64,
                            part: &str| {
-                let end = offset as u64 + bytes;
-                if end > view.length() as u64 {
+                if view.stride().is_some() {
+                    return Err(format!(
+                        "{what}: the sparse {part}' bufferViews[{}] has a byteStride, which glTF forbids there",
+                        view.index()
+                    ));
+                }
+                let end = offset as u128 + u128::from(bytes);
+                if end > view.length() as u128 {
                     return Err(format!(
                         "{what}: the sparse {part} read {end} bytes of bufferViews[{}], which has {}",
                         view.index(),
@@ -574,7 +603,12 @@ impl Loader<'_> {
                 ));
             }
             let world = parent * local_matrix(&node.transform(), &what)?;
-            if let Some(mesh) = node.mesh() {
+            let singular = world.determinant() == 0.0;
+            if singular && node.mesh().is_some() {
+                // glTF allows scale 0 (it hides a node, in animation): nothing to draw.
+                self.warn(format!("{what} has a zero scale: its mesh is not drawn"));
+            }
+            if let Some(mesh) = node.mesh().filter(|_| !singular) {
                 for primitive in mesh.primitives() {
                     if let Some(index) = self.primitive_mesh(&mesh, &primitive)? {
                         let material = match primitive.material().index() {
@@ -689,6 +723,18 @@ impl Loader<'_> {
             check_attribute(&semantic, &accessor, what)?;
         }
         if let Some(indices) = primitive.indices() {
+            if indices.view().is_none() && indices.sparse().is_none() {
+                return Err(format!(
+                    "{what}: indices accessors[{}] has no bufferView (all zeros)",
+                    indices.index()
+                ));
+            }
+            if indices.view().is_some_and(|v| v.stride().is_some()) {
+                return Err(format!(
+                    "{what}: indices accessors[{}] is in a bufferView with a byteStride, which glTF forbids",
+                    indices.index()
+                ));
+            }
             let ok = indices.dimensions() == Dimensions::Scalar
                 && matches!(
                     indices.data_type(),
@@ -704,10 +750,13 @@ impl Loader<'_> {
         }
         let reader = primitive.reader(|buffer| self.buffers.get(buffer.index()).map(Vec::as_slice));
         let missing = |part: &str| format!("{what}: cannot read {part}");
-        let positions: Vec<[f32; 3]> = reader
-            .read_positions()
-            .ok_or_else(|| format!("{what} has no POSITION"))?
-            .collect();
+        let positions: Vec<[f32; 3]> = match reader.read_positions() {
+            Some(positions) => positions.collect(),
+            None if primitive.get(&::gltf::Semantic::Positions).is_some() => {
+                return Err(format!("{what}: POSITION has no bufferView (all zeros)"))
+            }
+            None => return Err(format!("{what} has no POSITION")),
+        };
         if positions.iter().flatten().any(|c| !c.is_finite()) {
             return Err(format!("{what}: POSITION holds a value that is not finite"));
         }
@@ -723,6 +772,23 @@ impl Loader<'_> {
         };
         let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(Iterator::collect);
         let tangents: Option<Vec<[f32; 4]>> = reader.read_tangents().map(Iterator::collect);
+        if let Some(normals) = &normals {
+            if !normals.iter().flatten().all(|c| c.is_finite())
+                || normals
+                    .iter()
+                    .any(|n| Vec3::from(*n).length_squared() < 1e-12)
+            {
+                return Err(format!(
+                    "{what}: NORMAL holds a value that is not finite or has no length"
+                ));
+            }
+        }
+        if tangents
+            .as_ref()
+            .is_some_and(|t| !t.iter().flatten().all(|c| c.is_finite()))
+        {
+            return Err(format!("{what}: TANGENT holds a value that is not finite"));
+        }
         // glTF's v runs down the image; relief's (OBJ's) up.
         let read_uvs = |set: u32| -> Option<Vec<[f32; 2]>> {
             reader
@@ -731,6 +797,16 @@ impl Loader<'_> {
         };
         let uvs0 = read_uvs(0);
         let uvs1 = read_uvs(1);
+        for (set, uvs) in [(0, &uvs0), (1, &uvs1)] {
+            if uvs
+                .as_ref()
+                .is_some_and(|uvs| !uvs.iter().flatten().all(|c| c.is_finite()))
+            {
+                return Err(format!(
+                    "{what}: TEXCOORD_{set} holds a value that is not finite"
+                ));
+            }
+        }
         for (name, len) in [
             ("NORMAL", normals.as_ref().map(Vec::len)),
             ("TANGENT", tangents.as_ref().map(Vec::len)),
@@ -754,6 +830,14 @@ impl Loader<'_> {
             ));
         }
         let triangles = triangle_list(&list, primitive.mode());
+        let most = (self.options.limits.obj_bytes / 16).max(1);
+        let corners = self.corners.get() + triangles.len() as u64;
+        if corners > most {
+            return Err(format!(
+                "{what}: the meshes reach {corners} triangle corners in all, over the limit of {most} (--max-obj-mib raises it)"
+            ));
+        }
+        self.corners.set(corners);
         let zeros = vec![[0.0f32; 2]; vertex_count];
         let uvs0 = uvs0.unwrap_or_else(|| zeros.clone());
         let uvs1 = uvs1.unwrap_or(zeros);

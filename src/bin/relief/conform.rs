@@ -6,6 +6,7 @@ use std::{fmt::Write as _, path::PathBuf};
 
 use anyhow::{bail, Context as _};
 use relief::{
+    chart::xml_escape as escape,
     conform::{self, CaseResult, Verdict},
     reference::{Faults, FillRule},
     RendererDesc,
@@ -129,8 +130,10 @@ pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
     for case in chosen {
         bar.set_message(case.name);
         let faults = args.inject_fault.map(FaultArg::faults).unwrap_or_default();
-        let result = conform::run_case(&mut renderer, case, faults)
-            .with_context(|| format!("case {}", case.name))?;
+        // A case that cannot run (an upload or a render failing) fails, and the others go on.
+        let result = conform::run_case(&mut renderer, case, faults).unwrap_or_else(|e| {
+            conform::CaseResult::failed_to_run(case, format!("the case did not run: {e}"))
+        });
         write_images(&args.out, &result)?;
         results.push(result);
         bar.inc(1);
@@ -138,7 +141,6 @@ pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     drop(renderer);
-    check_validation(&log)?;
     let device_line = format!("{} ({})", device.name, device.driver);
     write_bytes(
         &args.out.join("results.json"),
@@ -162,6 +164,8 @@ pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
         count(Verdict::Fail),
         args.out.join("index.html").display()
     );
+    // After the reports: they show what ran even when the validation layer objected.
+    check_validation(&log)?;
     let failed: Vec<&str> = results
         .iter()
         .filter(|r| r.verdict == Verdict::Fail)
@@ -250,14 +254,6 @@ fn json(results: &[CaseResult], device: &str, seconds: f64) -> String {
     serde_json::to_string_pretty(&report).unwrap_or_default() + "\n"
 }
 
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-        .replace('\'', "&apos;")
-}
-
 fn numbers(r: &CaseResult) -> String {
     let c = &r.comparison;
     format!(
@@ -312,7 +308,11 @@ fn junit(results: &[CaseResult], device: &str, seconds: f64) -> String {
                 let _ = write!(
                     xml,
                     "<failure message=\"{}\">{}</failure>",
-                    escape(&format!("Fail ({})", r.comparison.caught_by())),
+                    escape(&if r.note.is_empty() {
+                        format!("Fail ({})", r.comparison.caught_by())
+                    } else {
+                        r.note.clone()
+                    }),
                     escape(&numbers(r))
                 );
             }
