@@ -175,8 +175,18 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Re
     let named_gltf = path.extension().is_some_and(|extension| {
         extension.eq_ignore_ascii_case("glb") || extension.eq_ignore_ascii_case("gltf")
     });
-    if named_gltf || looks_like(bytes).is_some_and(|kind| kind.contains("glTF")) {
+    let kind = looks_like(bytes).filter(|kind| kind.contains("glTF"));
+    if named_gltf {
         load_gltf_bytes(path, bytes, options)
+    } else if let Some(kind) = kind {
+        // Named otherwise (model.obj): say why it was read as glTF.
+        load_gltf_bytes(path, bytes, options).map_err(|e| match e {
+            crate::Error::Mesh { path, message } => crate::Error::Mesh {
+                path,
+                message: format!("read as {kind}, by its content: {message}"),
+            },
+            other => other,
+        })
     } else {
         load_obj_bytes_with(path, bytes, &options.limits).map(Model::from)
     }
