@@ -598,13 +598,7 @@ fn stability_scenes() -> Vec<Case> {
             "stability-two-channel",
             "stability 11: a two-channel map with x^2 + y^2 > 1",
             || {
-                let map = RgbaImage::from_fn(16, 16, |x, _| {
-                    if x < 8 {
-                        Rgba([255, 255, 0, 255])
-                    } else {
-                        Rgba([128, 128, 0, 255])
-                    }
-                });
+                let map = stability_cases::two_channel_map();
                 let material = MaterialDesc {
                     normal_channels: crate::scene::NormalChannels::Rg,
                     ..material(Some(map))

@@ -589,16 +589,21 @@ pub(super) fn back_faces(renderer: &mut Renderer, report: &mut CaseReport) -> Re
     Ok(())
 }
 
-pub(super) fn two_channel(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
-    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
-    // Half the texels hold x = y = 1 (x² + y² = 2), as filtering or bad data can give.
-    let map = RgbaImage::from_fn(16, 16, |x, _| {
+/// A two-channel map whose left half holds x = y = 1 (x² + y² = 2), as filtering or bad data
+/// can give.
+pub(crate) fn two_channel_map() -> RgbaImage {
+    RgbaImage::from_fn(16, 16, |x, _| {
         if x < 8 {
             Rgba([255, 255, 0, 255])
         } else {
             Rgba([128, 128, 0, 255])
         }
-    });
+    })
+}
+
+pub(super) fn two_channel(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+    let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let map = two_channel_map();
     let material = MaterialDesc {
         normal_channels: NormalChannels::Rg,
         ..material(Some(map))
