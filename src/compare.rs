@@ -43,7 +43,11 @@ pub fn max_channel_difference(a: &RgbaImage, b: &RgbaImage) -> Result<u8> {
         .unwrap_or(0))
 }
 
-fn same_size(a: &RgbaImage, b: &RgbaImage) -> Result<()> {
+/// An error unless the two images have the same size.
+///
+/// # Errors
+/// [`Error::InvalidInput`] naming both sizes.
+pub fn same_size(a: &RgbaImage, b: &RgbaImage) -> Result<()> {
     if a.dimensions() != b.dimensions() {
         return Err(Error::InvalidInput(format!(
             "images differ in size: {:?} and {:?}",

@@ -551,17 +551,10 @@ fn stability_scenes() -> Vec<Case> {
             "stability-leaning-normals",
             "stability 9: vertex normals leaning 45 degrees",
             || {
-                let mut quad = Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV);
-                let lean = |x: f32| Vec3::new(x, 0.0, 1.0).normalize().to_array();
-                quad.normals = Some(
-                    [0, 1, 2, 0, 2, 3]
-                        .iter()
-                        .map(|&c| lean(if c == 0 || c == 3 { -1.0 } else { 1.0 }))
-                        .collect(),
-                );
-                let light = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
+                let angle = stability_cases::LEANING_LIGHT_DEGREES.to_radians();
+                let light = Vec3::new(angle.sin(), 0.0, angle.cos());
                 Ok(stability_scene(
-                    Mesh::from_triangles(&quad),
+                    stability_cases::leaning_quad(),
                     material(Some(procedural::brick_normal_map(128))),
                     front(light),
                 ))

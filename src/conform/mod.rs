@@ -153,7 +153,7 @@ fn fits(reference: &Reference, (x, y): (u32, u32), got: Rgba<u8>, t: u8) -> bool
 /// # Errors
 /// When the sizes differ.
 pub fn compare(reference: &Reference, result: &RgbaImage) -> Result<(Comparison, RgbaImage)> {
-    crate::compare::max_channel_difference(&reference.color, result)?;
+    crate::compare::same_size(&reference.color, result)?;
     let (width, height) = result.dimensions();
     let t = INTERIOR_THRESHOLD;
     let mut c = Comparison::default();

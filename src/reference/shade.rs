@@ -9,7 +9,7 @@ use super::{
     Faults,
 };
 use crate::{
-    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, Vertex},
+    scene::{MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, Vertex},
     FrameDesc,
 };
 
@@ -33,30 +33,9 @@ pub(crate) struct FrameConstants {
 }
 
 impl FrameConstants {
-    /// As `FrameUniforms::new`.
+    /// What `FrameUniforms::new` writes, from the same function.
     pub fn new(frame: &FrameDesc) -> FrameConstants {
-        let view = frame.camera.view();
-        let view_f64 = frame.camera.view_f64();
-        let lights = frame
-            .lights
-            .iter()
-            .map(|light| {
-                let radiance = light.color * light.intensity;
-                match light.kind {
-                    LightKind::Directional { direction } => (
-                        Vec4::from((view.transform_vector3(direction).normalize_or(Vec3::Z), 0.0)),
-                        Vec4::from((radiance, 0.0)),
-                    ),
-                    LightKind::Point { position, range } => (
-                        Vec4::from((
-                            view_f64.transform_point3(position.as_dvec3()).as_vec3(),
-                            1.0,
-                        )),
-                        Vec4::from((radiance, if range.is_finite() { range } else { 0.0 })),
-                    ),
-                }
-            })
-            .collect();
+        let lights = crate::renderer::uniforms::view_space_lights(frame);
         FrameConstants {
             lights,
             ambient: frame.ambient,

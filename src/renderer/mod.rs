@@ -40,7 +40,7 @@ mod desc;
 mod record;
 mod resources;
 mod slot;
-mod uniforms;
+pub(crate) mod uniforms;
 
 pub use crate::gpu::context::DeviceSelector;
 pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};

@@ -54,27 +54,44 @@ fn rgb(c: Vec3, w: f32) -> [f32; 4] {
     Vec4::from((c, w)).to_array()
 }
 
+/// Each light of the frame as the shaders read it: (position, radiance). The position is in
+/// view space, w = 0 for a direction towards a directional light, w = 1 for a point light's
+/// position; the radiance is colour times intensity, w a point light's range (0: none).
+/// Shared with the CPU reference, which must light exactly as the shaders are fed.
+pub(crate) fn view_space_lights(frame: &FrameDesc) -> Vec<(Vec4, Vec4)> {
+    let view = frame.camera.view();
+    let view_f64 = frame.camera.view_f64();
+    frame
+        .lights
+        .iter()
+        .map(|light| {
+            let radiance = light.color * light.intensity;
+            match light.kind {
+                LightKind::Directional { direction } => (
+                    Vec4::from((view.transform_vector3(direction).normalize_or(Vec3::Z), 0.0)),
+                    Vec4::from((radiance, 0.0)),
+                ),
+                // In f64 like the model-view: a light far from the origin stays put.
+                LightKind::Point { position, range } => (
+                    Vec4::from((
+                        view_f64.transform_point3(position.as_dvec3()).as_vec3(),
+                        1.0,
+                    )),
+                    Vec4::from((radiance, if range.is_finite() { range } else { 0.0 })),
+                ),
+            }
+        })
+        .collect()
+}
+
 impl FrameUniforms {
     /// The frame's lights in view space. The caller has checked there are at most MAX_LIGHTS.
     pub(super) fn new(frame: &FrameDesc) -> FrameUniforms {
-        let view = frame.camera.view();
-        let view_f64 = frame.camera.view_f64();
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
-        for (slot, light) in lights.iter_mut().zip(&frame.lights) {
-            let radiance = light.color * light.intensity;
-            *slot = match light.kind {
-                LightKind::Directional { direction } => LightUniform {
-                    position: rgb(view.transform_vector3(direction).normalize_or(Vec3::Z), 0.0),
-                    radiance: rgb(radiance, 0.0),
-                },
-                LightKind::Point { position, range } => LightUniform {
-                    // In f64 like the model-view: a light far from the origin stays put.
-                    position: rgb(
-                        view_f64.transform_point3(position.as_dvec3()).as_vec3(),
-                        1.0,
-                    ),
-                    radiance: rgb(radiance, if range.is_finite() { range } else { 0.0 }),
-                },
+        for (slot, (position, radiance)) in lights.iter_mut().zip(view_space_lights(frame)) {
+            *slot = LightUniform {
+                position: position.to_array(),
+                radiance: radiance.to_array(),
             };
         }
         FrameUniforms {

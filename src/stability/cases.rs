@@ -462,7 +462,8 @@ fn lit_and_ambient(
 /// interpolated vertex normal's N·L (the old horizon) cut the face's far side black, in the
 /// hard shape of the line where that normal turns away, though the face itself faces the light.
 /// (With the 30° of the issue that reported it, a 45° lean never turns away: 75° < 90°.)
-pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+/// The leaning-normals quad: vertex normals leaning 45° outwards at x = ±1.
+pub(crate) fn leaning_quad() -> Mesh {
     let mut quad = Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV);
     let lean = |x: f32| Vec3::new(x, 0.0, 1.0).normalize().to_array();
     // Corners 0 and 3 of the quad are at x = -1, 1 and 2 at x = +1 (`Triangles::quad`).
@@ -472,8 +473,16 @@ pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) 
             .map(|&c| lean(if c == 0 || c == 3 { -1.0 } else { 1.0 }))
             .collect(),
     );
-    let mesh = Mesh::from_triangles(&quad);
-    let light = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
+    Mesh::from_triangles(&quad)
+}
+
+/// The leaning-normals case's light: 60° off the face normal, towards +X.
+pub(crate) const LEANING_LIGHT_DEGREES: f32 = 60.0;
+
+pub(super) fn leaning_normals(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
+    let mesh = leaning_quad();
+    let angle = LEANING_LIGHT_DEGREES.to_radians();
+    let light = Vec3::new(angle.sin(), 0.0, angle.cos());
     let view = front(light);
     let light_view = view.camera.view().transform_vector3(light).normalize();
     let bricks = material(Some(procedural::brick_normal_map(128)));
