@@ -138,17 +138,6 @@ impl Model {
             })
             .collect()
     }
-
-    /// The number of triangles the draws draw.
-    pub fn triangle_count(&self) -> usize {
-        self.draws
-            .iter()
-            .map(|draw| match &draw.indices {
-                Some(range) => (range.end - range.start) as usize / 3,
-                None => self.meshes.get(draw.mesh).map_or(0, Mesh::triangle_count),
-            })
-            .sum()
-    }
 }
 
 /// Loads an OBJ (with its MTL and textures) or a glTF 2.0 file (`.gltf` with its buffers and
