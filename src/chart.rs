@@ -210,6 +210,86 @@ pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Resu
     write_both(dir, &format!("{prefix}error-triangles"), &triangles)
 }
 
+/// One series of a [`write_scatter`] chart: a name, an RGB colour and its points.
+pub type Series = (String, [u8; 3], Vec<(f64, f64)>);
+
+/// Writes `<stem>.svg/.png`: mean normal error against `x_label` (both axes logarithmic), a
+/// line and points per series, and `marked` (the chosen point) ringed in black.
+///
+/// # Errors
+/// A chart that cannot be drawn or written.
+pub fn write_scatter(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    x_label: &str,
+    series: &[Series],
+    marked: Option<(f64, f64)>,
+) -> Result<()> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let all = || series.iter().flat_map(|s| s.2.iter().copied());
+        let (x0, x1) = range(all().map(|p| p.0));
+        let (y0, y1) = range(all().map(|p| p.1));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(chart_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("mean normal error (degrees)")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(chart_error)?;
+        for (name, [r, g, b], points) in series {
+            let style = RGBColor(*r, *g, *b);
+            let mut points: Vec<_> = points
+                .iter()
+                .copied()
+                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+                .collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(LineSeries::new(points.clone(), style.stroke_width(2)))
+                .map_err(chart_error)?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
+                });
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 3, style.filled())))
+                .map_err(chart_error)?;
+        }
+        if let Some(point) = marked.filter(|p| p.0 > 0.0 && p.1 > 0.0) {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    point,
+                    8,
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(chart_error)?
+                .label("chosen")
+                .legend(|(x, y)| Circle::new((x + 10, y), 6, BLACK.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    write_both(dir, stem, &svg)
+}
+
 /// `text` as XML character data or an attribute value: the five special characters escaped,
 /// and the control characters XML 1.0 forbids (all below U+0020 but tab, LF and CR) dropped.
 pub fn xml_escape(text: &str) -> String {

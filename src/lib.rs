@@ -34,6 +34,8 @@
 //! Vulkan;
 //! `gpu` is the Vulkan layer; [`Renderer`] ties them together; [`compare`] measures images.
 
+#[cfg(feature = "bake")]
+pub mod bake;
 #[cfg(feature = "measure")]
 pub mod chart;
 #[cfg(feature = "measure")]

@@ -117,7 +117,7 @@ fn check_chain(chain: &[Texels]) -> std::result::Result<(), String> {
 }
 
 fn check_mesh(mesh: &Mesh) -> Result<u32> {
-    if mesh.indices.is_empty() || mesh.indices.len() % 3 != 0 {
+    if mesh.indices.is_empty() || !mesh.indices.len().is_multiple_of(3) {
         return Err(Error::InvalidInput(format!(
             "a mesh needs a whole number of triangles; it has {} indices",
             mesh.indices.len()

@@ -152,12 +152,6 @@ impl Surface {
     /// Unit tangent-space normals per texel, row-major from the top row.
     fn bake_normals(self, base: &Mesh, cells: u32, size: u32) -> Vec<Vec3> {
         let n = cells.max(1);
-        let frame_at = |corner: usize| {
-            let vertex = &base.vertices[base.indices[corner] as usize];
-            let normal = Vec3::from(vertex.normal);
-            let tangent = Vec3::from_slice(&vertex.tangent);
-            (tangent, vertex.tangent[3] * normal.cross(tangent), normal)
-        };
         let texel = |px: u32, row: u32| {
             let u = (px as f32 + 0.5) / size as f32;
             let v = 1.0 - (row as f32 + 0.5) / size as f32;
@@ -171,21 +165,38 @@ impl Surface {
             } else {
                 (2 * cell + 1, [1.0 - t, s, t - s])
             };
-            let mut tbn = [Vec3::ZERO; 3];
-            for (k, w) in weights.iter().enumerate() {
-                let (t_k, b_k, n_k) = frame_at(3 * triangle + k);
-                tbn[0] += t_k * *w;
-                tbn[1] += b_k * *w;
-                tbn[2] += n_k * *w;
-            }
+            let corners =
+                [0, 1, 2].map(|k| &base.vertices[base.indices[3 * triangle + k] as usize]);
+            let frame = interpolated_frame(corners, Vec3::from(weights));
             let exact = self.normal(u * 2.0 - 1.0, v * 2.0 - 1.0);
-            let frame = Mat3::from_cols(tbn[0], tbn[1], tbn[2]);
-            (frame.inverse() * exact).normalize_or(Vec3::Z)
+            to_tangent_space(frame, exact)
         };
         (0..size * size)
             .map(|i| texel(i % size, i / size))
             .collect()
     }
+}
+
+/// The tangent frame the shaders interpolate at a point of a triangle: the corners' tangents,
+/// bitangents (w · cross(N, T), per vertex) and normals, each blended by the barycentric
+/// `weights` and left unnormalised, as the rasteriser hands them to the fragment shader.
+/// A normal map baked against this frame is in sync with the renderer (MikkTSpace's rule).
+pub fn interpolated_frame(corners: [&Vertex; 3], weights: Vec3) -> Mat3 {
+    let mut tbn = [Vec3::ZERO; 3];
+    for (vertex, w) in corners.iter().zip(weights.to_array()) {
+        let normal = Vec3::from(vertex.normal);
+        let tangent = Vec3::from_slice(&vertex.tangent);
+        tbn[0] += tangent * w;
+        tbn[1] += vertex.tangent[3] * normal.cross(tangent) * w;
+        tbn[2] += normal * w;
+    }
+    Mat3::from_cols(tbn[0], tbn[1], tbn[2])
+}
+
+/// The unit tangent-space normal n that the shader's N = normalize(mTbn · n) turns into the
+/// direction `target` (object space), for the interpolated `frame`.
+pub fn to_tangent_space(frame: Mat3, target: Vec3) -> Vec3 {
+    (frame.inverse() * target).normalize_or(Vec3::Z)
 }
 
 fn encode(n: Vec3) -> Rgba<u8> {

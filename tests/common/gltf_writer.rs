@@ -22,7 +22,7 @@ pub struct Writer {
 impl Writer {
     /// Appends bytes as a buffer view (4-byte aligned); returns its index.
     pub fn view(&mut self, bytes: &[u8]) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         self.views.push(json!({
@@ -127,11 +127,11 @@ impl Writer {
     /// A `.glb`: the JSON chunk (space-padded) and the BIN chunk (zero-padded).
     pub fn glb(&self, root: Value) -> Vec<u8> {
         let mut json = serde_json::to_vec(&self.complete(root, None)).expect("JSON");
-        while json.len() % 4 != 0 {
+        while !json.len().is_multiple_of(4) {
             json.push(b' ');
         }
         let mut bin = self.bin.clone();
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let length = 12 + 8 + json.len() + 8 + bin.len();

@@ -18,6 +18,7 @@ macro_rules! out {
     }};
 }
 
+mod bake;
 mod bench;
 mod camera_path;
 mod capture;
@@ -67,6 +68,11 @@ enum Command {
     /// Where normal mapping breaks: every failure case for every method; writes
     /// DIR/stability.csv and a contact sheet per case (DIR/<case>.png).
     Stability(stability::StabilityArgs),
+    /// The least model for a dense mesh: simplify it (meshoptimizer) to a ladder of triangle
+    /// budgets, bake its detail into each low mesh's normal map by ray casting, and keep the
+    /// cheapest in bytes whose normals stay within --max-error of the high mesh's; writes
+    /// DIR/low.obj, low.mtl, normal.png, bake.csv, summary.txt and the charts.
+    Bake(bake::BakeArgs),
 }
 
 fn main() -> ExitCode {
@@ -81,6 +87,7 @@ fn main() -> ExitCode {
         Command::Study(args) => study::run(&args),
         Command::Stability(args) => stability::run(&args),
         Command::Conform(args) => conform::run(&args),
+        Command::Bake(args) => bake::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

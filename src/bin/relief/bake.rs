@@ -1,0 +1,347 @@
+//! `relief bake`: the fewest triangles and the smallest normal map that still shade like the
+//! user's dense mesh, measured; writes the low mesh, its maps, the table and the charts.
+
+use std::{
+    fmt::Write as _,
+    path::{Path, PathBuf},
+    time::Instant,
+};
+
+use anyhow::{bail, Context};
+use relief::{
+    bake::{self, HighMesh, Options},
+    RendererDesc,
+};
+
+use crate::scene_args::{check_validation, new_renderer, parse_map_bits, progress_bar, DeviceArgs};
+
+#[derive(clap::Args)]
+pub(crate) struct BakeArgs {
+    /// The dense mesh: an OBJ (with its MTL) or glTF, with a UV layout (the low mesh keeps it).
+    pub(crate) high: PathBuf,
+    /// The mean normal error (degrees) the low mesh with its map may have against the high
+    /// mesh, over every view.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
+    pub(crate) max_error: f32,
+    /// The silhouette pixels (coverage differing from the high mesh's) a candidate may have,
+    /// as a percentage of the pixels the high mesh covers.
+    #[arg(long, value_name = "PERCENT", default_value_t = 100.0 * bake::DEFAULT_MAX_SILHOUETTE)]
+    pub(crate) max_silhouette: f32,
+    /// Bits per channel of the normal map (UNORM).
+    #[arg(long, value_name = "8|16", default_value_t = 8, value_parser = parse_map_bits)]
+    pub(crate) map_bits: u8,
+    /// Views the candidates are judged from: N − 1 around the mesh, 35° up, and one from above.
+    #[arg(long, value_name = "N", default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub(crate) views: u32,
+    /// Padding around each UV island, in texels. Default: every empty texel takes its
+    /// nearest island's value, so no mip level averages in the background.
+    #[arg(long, value_name = "TEXELS")]
+    pub(crate) padding: Option<u32>,
+    /// Measure every candidate (for the charts), not only up to the first that qualifies.
+    #[arg(long)]
+    pub(crate) exhaustive: bool,
+    /// Smaller views (256²), maps up to 1024², 3 timed frames: for tests.
+    #[arg(long)]
+    pub(crate) quick: bool,
+    /// Directory for low.obj, low.mtl, normal.png (albedo.png), bake.csv, summary.txt and the
+    /// charts (created if missing). Files are written only when the search is done.
+    #[arg(long, value_name = "DIR")]
+    pub(crate) out: PathBuf,
+    /// Let a glTF file read buffers and images outside its own folder.
+    #[arg(long)]
+    pub(crate) allow_outside: bool,
+    #[command(flatten)]
+    pub(crate) gpu: DeviceArgs,
+}
+
+/// Files written into a hidden folder inside the output directory, then renamed into place
+/// together at the end: a failure leaves no file of this run behind.
+struct Staging {
+    dir: PathBuf,
+    out: PathBuf,
+    files: Vec<String>,
+}
+
+impl Staging {
+    fn new(out: &Path) -> anyhow::Result<Staging> {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let dir = out.join(format!(".relief-bake.{}.tmp", std::process::id()));
+        std::fs::create_dir(&dir)
+            .with_context(|| format!("{}: cannot write into it", out.display()))?;
+        Ok(Staging {
+            dir,
+            out: out.to_owned(),
+            files: Vec::new(),
+        })
+    }
+
+    fn path(&mut self, name: &str) -> PathBuf {
+        self.files.push(name.to_owned());
+        self.dir.join(name)
+    }
+
+    fn text(&mut self, name: &str, text: &str) -> anyhow::Result<()> {
+        let path = self.path(name);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// Moves every staged file into the output directory.
+    fn commit(self) -> anyhow::Result<()> {
+        for name in &self.files {
+            let to = self.out.join(name);
+            std::fs::rename(self.dir.join(name), &to)
+                .with_context(|| format!("writing {}", to.display()))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
+    if !(args.max_error > 0.0 && args.max_error.is_finite()) {
+        bail!(
+            "--max-error {} cannot be reached: give a positive number of degrees",
+            args.max_error
+        );
+    }
+    if !(args.max_silhouette >= 0.0 && args.max_silhouette.is_finite()) {
+        bail!(
+            "--max-silhouette {}: give a percentage, 0 or more",
+            args.max_silhouette
+        );
+    }
+    let mut staging = Staging::new(&args.out)?;
+    let started = Instant::now();
+    let limits = relief::scene::InputLimits::default();
+    let model = relief::scene::load_model(
+        &args.high,
+        &relief::scene::ModelOptions {
+            limits,
+            scene: None,
+            allow_outside: args.allow_outside,
+        },
+    )?;
+    for warning in &model.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    let high = HighMesh::from_model(&model, &limits)?;
+    drop(model);
+    for warning in bake::check_high(&high, &args.high)? {
+        eprintln!("relief: warning: {warning}");
+    }
+    let load_s = started.elapsed().as_secs_f64();
+    let options = Options {
+        max_silhouette: args.max_silhouette / 100.0,
+        map_bits: args.map_bits,
+        views: args.views as usize,
+        padding: args.padding,
+        exhaustive: args.exhaustive,
+        ..if args.quick {
+            Options::quick(args.max_error)
+        } else {
+            Options::full(args.max_error)
+        }
+    };
+    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
+    let log = renderer.validation_log();
+    let bar = progress_bar(1);
+    let outcome = bake::search(
+        &mut renderer,
+        &high,
+        &options,
+        &mut |done, total, message| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_message(message.to_owned());
+        },
+    )?;
+    bar.finish_and_clear();
+    for warning in &outcome.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    staging.text("bake.csv", &bake::csv(&outcome.rows, outcome.chosen))?;
+    write_charts(&mut staging, &outcome)?;
+    let Some((chosen, (rung, baked))) = outcome.chosen.zip(outcome.answer.as_ref()) else {
+        drop(renderer);
+        check_validation(&log)?;
+        let best = outcome
+            .rows
+            .iter()
+            .min_by(|a, b| a.mean_deg.total_cmp(&b.mean_deg));
+        staging.commit()?;
+        match best {
+            Some(b) => bail!(
+                "no candidate reaches a mean normal error of {}° with at most {}% silhouette pixels; the best was {} triangles with a {}² map: {:.3}° mean, {} silhouette pixels of {} (bake.csv has every candidate)",
+                args.max_error, args.max_silhouette, b.triangles, b.map_size, b.mean_deg, b.silhouette_px, b.high_px
+            ),
+            None => bail!("no candidate was measured"),
+        }
+    };
+    let row = &outcome.rows[chosen];
+    let rung = &outcome.rungs[*rung];
+    // Side by side: the high mesh and the answer at 1024², interleaved, 5 rounds.
+    let views = bake::measure::views(high.mesh.bounds(), 1, 1024);
+    let map = baked.normal.texture("normal.png");
+    let (mut high_ms, mut low_ms) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        high_ms.push(bake::time_frames(
+            &mut renderer,
+            &high.mesh,
+            None,
+            &views[0],
+            3,
+        )?);
+        low_ms.push(bake::time_frames(
+            &mut renderer,
+            &rung.mesh,
+            Some(map.clone()),
+            &views[0],
+            3,
+        )?);
+    }
+    drop(renderer);
+    check_validation(&log)?;
+    let (high_ms, low_ms) = (
+        relief::study::median(&mut high_ms),
+        relief::study::median(&mut low_ms),
+    );
+    let source = args.high.display().to_string();
+    let header = format!(
+        "relief bake of {source}: {} of {} triangles, {:.3}° mean normal error with normal.png ({}²)",
+        row.triangles,
+        high.mesh.indices.len() / 3,
+        row.mean_deg,
+        row.map_size
+    );
+    staging.text(
+        "low.obj",
+        &rung.low.obj_text(&header, Some(("low.mtl", "baked"))),
+    )?;
+    let mut mtl = String::new();
+    let (kd, albedo_line) = if baked.albedo.is_some() {
+        ([1.0; 3], "map_Kd albedo.png\n")
+    } else {
+        (high.albedo.first().map_or([0.8; 3], |a| a.0.to_array()), "")
+    };
+    let (ks, ns) = high.specular;
+    let _ = write!(
+        mtl,
+        "# {header}\nnewmtl baked\nKd {} {} {}\nKs {} {} {}\nNs {ns}\nmap_Bump normal.png\n{albedo_line}",
+        kd[0], kd[1], kd[2], ks[0], ks[1], ks[2]
+    );
+    staging.text("low.mtl", &mtl)?;
+    let normal_path = staging.path("normal.png");
+    match &baked.normal {
+        bake::NormalMap::Bits8(image) => image.save(&normal_path),
+        bake::NormalMap::Bits16(image) => image.save(&normal_path),
+    }
+    .with_context(|| format!("writing {}", normal_path.display()))?;
+    if let Some(albedo) = &baked.albedo {
+        let path = staging.path("albedo.png");
+        albedo
+            .save(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let rays_per_s = outcome.rows.iter().map(|r| r.rays as f64).sum::<f64>()
+        / outcome.rows.iter().map(|r| r.bake_s).sum::<f64>().max(1e-9);
+    let summary = format!(
+        "high: {source}, {} triangles (read in {load_s:.2} s)\n\
+         chosen: {} triangles ({} vertices), {}² map, {} bytes with mips: mean {:.3}°, p95 {:.3}°, max {:.2}°, {} silhouette px of {}\n\
+         target: mean ≤ {}°, silhouette ≤ {}%\n\
+         candidates measured: {} of {}\n\
+         simplification (whole ladder): {:.2} s; BVH build: {:.3} s; bake of the chosen map: {:.2} s; rays: {:.2} M/s over all bakes\n\
+         frame at 1024² (median of 5 rounds of 3, interleaved): high {high_ms:.2} ms, low {low_ms:.2} ms ({:.2}×)\n\
+         missed texels (no high surface within the cage): {} of {}\n\
+         total time: {:.1} s\n",
+        high.mesh.indices.len() / 3,
+        row.triangles,
+        row.vertices,
+        row.map_size,
+        row.bytes,
+        row.mean_deg,
+        row.p95_deg,
+        row.max_deg,
+        row.silhouette_px,
+        row.high_px,
+        args.max_error,
+        args.max_silhouette,
+        outcome.rows.len(),
+        outcome.rungs.len() * options.map_sizes.len(),
+        outcome.simplify_s,
+        outcome.bvh_build_s,
+        row.bake_s,
+        rays_per_s / 1e6,
+        high_ms / low_ms,
+        row.misses,
+        row.texels,
+        started.elapsed().as_secs_f64()
+    );
+    staging.text("summary.txt", &summary)?;
+    staging.commit()?;
+    out!("{summary}wrote {}/low.obj, low.mtl, normal.png{}, bake.csv, summary.txt, bake-triangles.svg/.png, bake-bytes.svg/.png", args.out.display(), if baked.albedo.is_some() { ", albedo.png" } else { "" });
+    Ok(())
+}
+
+/// Error against triangles and against bytes, a line per map size, the answer ringed.
+fn write_charts(staging: &mut Staging, outcome: &bake::Outcome) -> anyhow::Result<()> {
+    const COLOURS: [[u8; 3]; 6] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+    ];
+    let mut sizes: Vec<u32> = outcome.rows.iter().map(|r| r.map_size).collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    let chosen = outcome.chosen.map(|i| &outcome.rows[i]);
+    for (stem, x_label, x) in [
+        (
+            "bake-triangles",
+            "triangles",
+            (|r: &bake::Row| r.triangles as f64) as fn(&bake::Row) -> f64,
+        ),
+        (
+            "bake-bytes",
+            "bytes (vertices + indices + map with mips)",
+            |r: &bake::Row| r.bytes as f64,
+        ),
+    ] {
+        let series: Vec<relief::chart::Series> = sizes
+            .iter()
+            .enumerate()
+            .map(|(i, &size)| {
+                let points = outcome
+                    .rows
+                    .iter()
+                    .filter(|r| r.map_size == size)
+                    .map(|r| (x(r), f64::from(r.mean_deg)))
+                    .collect();
+                (format!("{size}² map"), COLOURS[i % COLOURS.len()], points)
+            })
+            .collect();
+        for name in [format!("{stem}.svg"), format!("{stem}.png")] {
+            staging.files.push(name);
+        }
+        relief::chart::write_scatter(
+            &staging.dir,
+            stem,
+            &format!("relief bake: normal error against {x_label}"),
+            x_label,
+            &series,
+            chosen.map(|r| (x(r), f64::from(r.mean_deg))),
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,408 @@
+//! `relief bake`: the least model for a dense mesh, with its accuracy measured. The meshes are
+//! made here: the study's `bumps` surface at 512² cells (524,288 triangles), a mirrored-UV
+//! height field, and small hostile files.
+
+mod common;
+
+use std::{fmt::Write as _, path::Path, process::Command};
+
+use relief::{
+    bake::{self, BakeFrame, BakeSettings, HighMesh},
+    glam::Vec3,
+    scene::{analytic::Surface, InputLimits, Model},
+    Method,
+};
+
+fn relief(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_relief"))
+        .args(args)
+        .output()
+        .expect("run relief")
+}
+
+/// OBJ text of triangles over shared vertices (position, UV, normal per vertex).
+fn obj(vertices: &[([f32; 3], [f32; 2], [f32; 3])], triangles: &[[u32; 3]]) -> String {
+    let mut text = String::new();
+    for (p, _, _) in vertices {
+        let _ = writeln!(text, "v {} {} {}", p[0], p[1], p[2]);
+    }
+    for (_, uv, _) in vertices {
+        let _ = writeln!(text, "vt {} {}", uv[0], uv[1]);
+    }
+    for (_, _, n) in vertices {
+        let _ = writeln!(text, "vn {} {} {}", n[0], n[1], n[2]);
+    }
+    for t in triangles {
+        let [a, b, c] = t.map(|i| i + 1);
+        let _ = writeln!(text, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
+    }
+    text
+}
+
+/// A height field over [-1, 1]² at `cells`² cells, with UVs from `uv_of(x, y)`.
+fn height_field(
+    cells: u32,
+    height: impl Fn(f32, f32) -> (f32, Vec3),
+    uv_of: impl Fn(f32, f32) -> [f32; 2],
+) -> String {
+    let mut vertices = Vec::new();
+    for j in 0..=cells {
+        for i in 0..=cells {
+            let (x, y) = (
+                i as f32 / cells as f32 * 2.0 - 1.0,
+                j as f32 / cells as f32 * 2.0 - 1.0,
+            );
+            let (z, normal) = height(x, y);
+            vertices.push(([x, y, z], uv_of(x, y), normal.to_array()));
+        }
+    }
+    let index = |i: u32, j: u32| j * (cells + 1) + i;
+    let mut triangles = Vec::new();
+    for j in 0..cells {
+        for i in 0..cells {
+            let (a, b, c, d) = (
+                index(i, j),
+                index(i + 1, j),
+                index(i + 1, j + 1),
+                index(i, j + 1),
+            );
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+    }
+    obj(&vertices, &triangles)
+}
+
+fn bumps(x: f32, y: f32) -> (f32, Vec3) {
+    (Surface::Bumps.point(x, y).z, Surface::Bumps.normal(x, y))
+}
+
+/// The bumps mirrored across x = 0 (smooth there: the sum of the surface and its mirror).
+fn mirrored_bumps(x: f32, y: f32) -> (f32, Vec3) {
+    let (h1, g1) = Surface::Bumps.height_and_gradient(x, y);
+    let (h2, g2) = Surface::Bumps.height_and_gradient(-x, y);
+    let gradient = (g1.x - g2.x, g1.y + g2.y);
+    (
+        h1 + h2,
+        Vec3::new(-gradient.0, -gradient.1, 1.0).normalize(),
+    )
+}
+
+fn square_uv(x: f32, y: f32) -> [f32; 2] {
+    [(x + 1.0) * 0.5, (y + 1.0) * 0.5]
+}
+
+/// The high mesh `relief bake` would read from `text`.
+fn high_mesh(text: &str) -> HighMesh {
+    let loaded = relief::scene::load_obj_bytes(Path::new("high.obj"), text.as_bytes())
+        .expect("test OBJ loads");
+    HighMesh::from_model(&Model::from(loaded), &InputLimits::default()).expect("high mesh")
+}
+
+/// A low mesh as relief's loader returns it.
+fn low_mesh(text: &str) -> relief::Mesh {
+    relief::scene::load_obj_bytes(Path::new("low.obj"), text.as_bytes())
+        .expect("test OBJ loads")
+        .mesh
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).expect("bake.csv");
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(bake::CSV_HEADER));
+    lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+#[test]
+fn bumps_at_524k_triangles_bake_within_half_a_degree_on_a_fiftieth_of_them() {
+    let dir = common::scratch_dir("bake", "bumps");
+    let high = dir.join("bumps-512.obj");
+    std::fs::write(&high, height_field(512, bumps, square_uv)).expect("write high mesh");
+    let out = dir.join("out");
+    let output = relief(&[
+        "bake",
+        high.to_str().unwrap(),
+        "--max-error",
+        "0.5",
+        "--quick",
+        "--validate",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let rows = csv_rows(&out.join("bake.csv"));
+    let chosen: Vec<&Vec<String>> = rows.iter().filter(|r| r[15] == "true").collect();
+    assert_eq!(chosen.len(), 1, "one chosen row");
+    let triangles: usize = chosen[0][0].parse().unwrap();
+    let mean: f32 = chosen[0][4].parse().unwrap();
+    let silhouette: usize = chosen[0][7].parse().unwrap();
+    let covered: usize = chosen[0][8].parse().unwrap();
+    assert!(triangles * 50 <= 524_288, "{triangles} triangles");
+    assert!(mean <= 0.5, "mean error {mean}°");
+    assert!(silhouette * 200 <= covered, "{silhouette} silhouette px");
+    // Every cheaper candidate measured failed (the choice is the cheapest that qualifies).
+    for row in &rows {
+        if row[15] != "true" && row[3].parse::<u64>().unwrap() < chosen[0][3].parse().unwrap() {
+            assert_eq!(row[14], "false", "{row:?}");
+        }
+    }
+    for name in [
+        "low.obj",
+        "low.mtl",
+        "normal.png",
+        "summary.txt",
+        "bake-triangles.svg",
+        "bake-bytes.png",
+    ] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    assert!(!out.join("albedo.png").exists(), "no albedo to transfer");
+    // `relief render DIR/low.obj` shows it with no further flags.
+    let png = dir.join("low.png");
+    let render = relief(&[
+        "render",
+        out.join("low.obj").to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    assert!(png.is_file());
+}
+
+/// The mean angular error of the low mesh with `map` against the high mesh over the views.
+fn rendered_error(
+    renderer: &mut relief::Renderer,
+    high: &HighMesh,
+    low: &relief::Mesh,
+    baked: &bake::Baked,
+) -> f32 {
+    let views = bake::measure::views(high.mesh.bounds(), 7, 160);
+    let high_frames =
+        bake::measure::render_views(renderer, &high.mesh, None, Method::Geometry, &views)
+            .expect("high views");
+    let (errors, _) =
+        bake::measure_candidate(renderer, low, baked, &views, &high_frames, 1).expect("low views");
+    relief::compare::angle_statistics(errors.angles).0
+}
+
+#[test]
+fn the_high_mesh_as_its_own_low_mesh_bakes_a_flat_map() {
+    let text = height_field(48, bumps, square_uv);
+    let high = high_mesh(&text);
+    let rungs = bake::rungs(&high, 256).expect("ladder");
+    assert_eq!(
+        rungs[0].mesh.indices.len(),
+        high.mesh.indices.len(),
+        "rung 0 is the input"
+    );
+    let target = bake::rays::Target::new(&high.mesh);
+    let settings = BakeSettings {
+        map_size: 256,
+        map_bits: 8,
+        padding: None,
+        cage: bake::cage(&rungs[0], &high),
+        frame: BakeFrame::MikkTSpace,
+    };
+    let baked = bake::bake(&high, &target, &rungs[0].mesh, &settings);
+    assert_eq!(baked.misses, 0);
+    let mean_from_z = baked
+        .normals
+        .iter()
+        .map(|n| relief::compare::angle_degrees(*n, Vec3::Z))
+        .sum::<f32>()
+        / baked.normals.len() as f32;
+    assert!(
+        mean_from_z < 0.01,
+        "unquantised map leans {mean_from_z}° on average"
+    );
+    // Rendered, the only error left is 8-bit quantisation: (0, 0, 1) encodes to 128, 128, 255,
+    // half a step off in x and y, atan(√2 · 0.5 / 127.5) = 0.318°.
+    let mut renderer = common::renderer();
+    let mean = rendered_error(&mut renderer, &high, &rungs[0].mesh, &baked);
+    common::finish(renderer);
+    let bound = (2f32.sqrt() * 0.5 / 127.5).atan().to_degrees();
+    assert!(
+        mean <= bound + 0.005,
+        "mean error {mean}° over the 8-bit bound {bound}°"
+    );
+}
+
+#[test]
+fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers() {
+    // Both halves map onto the same UVs (u = |x|), mirrored: MikkTSpace's w is −1 on one side.
+    let mirrored_uv = |x: f32, y: f32| [x.abs(), (y + 1.0) * 0.5];
+    let high = high_mesh(&height_field(160, mirrored_bumps, mirrored_uv));
+    let low_text = height_field(32, mirrored_bumps, mirrored_uv);
+    let low = low_mesh(&low_text);
+    let target = bake::rays::Target::new(&high.mesh);
+    let settings = |frame| BakeSettings {
+        map_size: 256,
+        map_bits: 8,
+        padding: None,
+        cage: 0.05,
+        frame,
+    };
+    let baked = bake::bake(&high, &target, &low, &settings(BakeFrame::MikkTSpace));
+    assert_eq!(baked.misses, 0);
+    assert!(
+        baked.overlapping > 0,
+        "the mirrored halves overlap in UV space"
+    );
+    let mut renderer = common::renderer();
+    let view = relief::FrameDesc {
+        method: Method::Tangent,
+        ..common::front_view(200, 200, Vec3::new(-0.5, 0.3, 1.0))
+    };
+    let render = |renderer: &mut relief::Renderer, mesh: &relief::Mesh, map, method| {
+        bake::measure::render_views(renderer, mesh, map, method, std::slice::from_ref(&view))
+            .expect("render")
+            .remove(0)
+    };
+    let high_frame = render(&mut renderer, &high.mesh, None, Method::Geometry);
+    let errors_by_band = |low_frame: &relief::MeasuredFrame| {
+        let (mut seam, mut rest) = (Vec::new(), Vec::new());
+        for ((h, l), p) in high_frame
+            .normals
+            .iter()
+            .zip(&low_frame.normals)
+            .zip(&low_frame.positions)
+        {
+            if h[3] > 0.5 && l[3] > 0.5 && p[0].abs() < 0.9 && p[1].abs() < 0.9 {
+                let angle = relief::compare::angle_degrees(
+                    Vec3::new(h[0], h[1], h[2]),
+                    Vec3::new(l[0], l[1], l[2]),
+                );
+                let band = if p[0].abs() < 0.04 {
+                    &mut seam
+                } else {
+                    &mut rest
+                };
+                band.push(angle);
+            }
+        }
+        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+        assert!(seam.len() > 100 && rest.len() > 1000);
+        (mean(&seam), mean(&rest))
+    };
+    let low_frame = render(
+        &mut renderer,
+        &low,
+        Some(baked.normal.texture("baked")),
+        Method::Tangent,
+    );
+    let (seam, rest) = errors_by_band(&low_frame);
+    eprintln!("seam {seam} rest {rest}");
+    assert!(rest < 0.6, "mean error {rest}° away from the mirror line");
+    assert!(
+        seam <= rest * 1.25 + 0.05,
+        "mirror line {seam}° against {rest}° elsewhere"
+    );
+    // In sync or not: a bake in each face's own frame is what a renderer in MikkTSpace shows
+    // as seams and tilts.
+    let per_face = bake::bake(&high, &target, &low, &settings(BakeFrame::PerFace));
+    let low_frame = render(
+        &mut renderer,
+        &low,
+        Some(per_face.normal.texture("per-face")),
+        Method::Tangent,
+    );
+    let (per_face_seam, per_face_rest) = errors_by_band(&low_frame);
+    common::finish(renderer);
+    assert!(
+        per_face_rest > 3.0 * rest && per_face_rest > 1.0,
+        "per-face frames: {per_face_rest}° (seam {per_face_seam}°) against {rest}°"
+    );
+}
+
+/// `relief bake ARGS` failed with one error line containing every needle, and wrote nothing
+/// into `out`.
+fn fails_cleanly(out: &Path, args: &[&str], needles: &[&str]) {
+    let output = relief(args);
+    assert!(!output.status.success(), "should fail: {args:?}");
+    let line = common::the_error_line(&output);
+    for needle in needles {
+        assert!(line.contains(needle), "{line:?} lacks {needle:?}");
+    }
+    let left: Vec<_> = std::fs::read_dir(out)
+        .map(|d| d.flatten().map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "files left in {}: {left:?}", out.display());
+}
+
+#[test]
+fn bad_input_is_refused_cleanly() {
+    let dir = common::scratch_dir("bake", "bad_input");
+    let out = dir.join("out");
+    let good = dir.join("good.obj");
+    std::fs::write(&good, height_field(8, bumps, square_uv)).unwrap();
+    let good = good.to_str().unwrap();
+    let out_arg = out.to_str().unwrap();
+    for error in ["0", "-1", "nan"] {
+        fails_cleanly(
+            &out,
+            &["bake", good, "--max-error", error, "--out", out_arg],
+            &["--max-error", "positive"],
+        );
+    }
+    // No UVs.
+    let no_uvs = dir.join("no-uvs.obj");
+    std::fs::write(&no_uvs, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    fails_cleanly(
+        &out,
+        &["bake", no_uvs.to_str().unwrap(), "--out", out_arg],
+        &["no-uvs.obj", "texture coordinates"],
+    );
+    // An empty mesh.
+    let empty = dir.join("empty.obj");
+    std::fs::write(&empty, "# nothing\nv 0 0 0\n").unwrap();
+    fails_cleanly(
+        &out,
+        &["bake", empty.to_str().unwrap(), "--out", out_arg],
+        &["empty.obj"],
+    );
+    // An output directory that cannot be made.
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let under_file = file.join("out");
+    let output = relief(&["bake", good, "--out", under_file.to_str().unwrap()]);
+    assert!(!output.status.success());
+    assert!(common::the_error_line(&output).contains("a-file"));
+}
+
+#[test]
+fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
+    let dir = common::scratch_dir("bake", "warnings");
+    // The bumps with both halves on the same UVs (u = |x|): the bake is ambiguous there.
+    let overlapping = dir.join("overlapping.obj");
+    let mut text = height_field(24, bumps, |x, y| [x.abs(), (y + 1.0) * 0.5]);
+    // And a fin: a third triangle on an inner edge (vertices 27 and 28) two others share.
+    text.push_str("v -0.9 -0.9 0.5\nvt 0.05 0.05\nvn 1 0 0\nf 27/27/27 28/28/28 626/626/626\n");
+    std::fs::write(&overlapping, text).unwrap();
+    let out = dir.join("out");
+    let output = relief(&[
+        "bake",
+        overlapping.to_str().unwrap(),
+        "--max-error",
+        "20",
+        "--max-silhouette",
+        "100",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("overlap") && stderr.contains("% of the covered texels"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("non-manifold"), "{stderr}");
+    assert!(out.join("low.obj").is_file());
+}
