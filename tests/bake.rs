@@ -3,6 +3,8 @@
 //! height field, and small hostile files.
 
 mod common;
+#[path = "common/gltf_writer.rs"]
+mod gltf_writer;
 
 use std::{fmt::Write as _, path::Path, process::Command};
 
@@ -405,4 +407,188 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
     );
     assert!(stderr.contains("non-manifold"), "{stderr}");
     assert!(out.join("low.obj").is_file());
+}
+
+/// The ripples (detail the low mesh cannot carry: the map holds all of it) as four UV islands,
+/// one per quadrant, each 0.42 wide in UV with gaps between.
+fn islands(cells_per_island: u32) -> String {
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for (qx, qy) in [(0u32, 0u32), (1, 0), (0, 1), (1, 1)] {
+        let base = vertices.len() as u32;
+        let n = cells_per_island;
+        for j in 0..=n {
+            for i in 0..=n {
+                let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
+                let (x, y) = (qx as f32 - 1.0 + s, qy as f32 - 1.0 + t);
+                let (z, normal) = (
+                    Surface::Ripples.point(x, y).z,
+                    Surface::Ripples.normal(x, y),
+                );
+                let uv = [
+                    0.04 + 0.5 * qx as f32 + 0.42 * s,
+                    0.04 + 0.5 * qy as f32 + 0.42 * t,
+                ];
+                vertices.push(([x, y, z], uv, normal.to_array()));
+            }
+        }
+        let index = |i: u32, j: u32| base + j * (n + 1) + i;
+        for j in 0..n {
+            for i in 0..n {
+                let (a, b, c, d) = (
+                    index(i, j),
+                    index(i + 1, j),
+                    index(i + 1, j + 1),
+                    index(i, j + 1),
+                );
+                triangles.push([a, b, c]);
+                triangles.push([a, c, d]);
+            }
+        }
+    }
+    obj(&vertices, &triangles)
+}
+
+#[test]
+fn padding_keeps_the_background_out_of_the_mips() {
+    let high = high_mesh(&islands(128));
+    let low = low_mesh(&islands(16));
+    let target = bake::rays::Target::new(&high.mesh);
+    // Seen whole at 96², the 512² map is read about three mip levels down.
+    let view = relief::FrameDesc {
+        method: Method::Tangent,
+        ..common::front_view(96, 96, Vec3::new(-0.5, 0.3, 1.0))
+    };
+    let mut renderer = common::renderer();
+    let high_frame = bake::measure::render_views(
+        &mut renderer,
+        &high.mesh,
+        None,
+        Method::Geometry,
+        std::slice::from_ref(&view),
+    )
+    .expect("render")
+    .remove(0);
+    let mut seam_and_rest = |padding| {
+        let settings = BakeSettings {
+            map_size: 512,
+            map_bits: 8,
+            padding,
+            cage: 0.05,
+            frame: BakeFrame::MikkTSpace,
+        };
+        let baked = bake::bake(&high, &target, &low, &settings);
+        let low_frame = bake::measure::render_views(
+            &mut renderer,
+            &low,
+            Some(baked.normal.texture("baked")),
+            Method::Tangent,
+            std::slice::from_ref(&view),
+        )
+        .expect("render")
+        .remove(0);
+        let (mut seam, mut rest) = (Vec::new(), Vec::new());
+        for ((h, l), p) in high_frame
+            .normals
+            .iter()
+            .zip(&low_frame.normals)
+            .zip(&low_frame.positions)
+        {
+            if h[3] > 0.5 && l[3] > 0.5 && p[0].abs() < 0.95 && p[1].abs() < 0.95 {
+                let angle = relief::compare::angle_degrees(
+                    Vec3::new(h[0], h[1], h[2]),
+                    Vec3::new(l[0], l[1], l[2]),
+                );
+                // Within a pixel and a half of where two islands meet.
+                let band = if p[0].abs() < 0.035 || p[1].abs() < 0.035 {
+                    &mut seam
+                } else {
+                    &mut rest
+                };
+                band.push(angle);
+            }
+        }
+        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+        assert!(seam.len() > 50 && rest.len() > 1000);
+        (mean(&seam), mean(&rest))
+    };
+    let (seam, rest) = seam_and_rest(None);
+    let (bare_seam, bare_rest) = seam_and_rest(Some(0));
+    common::finish(renderer);
+    eprintln!("padded: seam {seam}° rest {rest}°; unpadded: seam {bare_seam}° rest {bare_rest}°");
+    assert!(
+        seam <= rest * 1.25 + 0.1,
+        "padded seams {seam}° against {rest}° elsewhere"
+    );
+    // Without padding, the mip levels mix the flat background into the islands' edges.
+    assert!(
+        bare_seam > seam + 0.05,
+        "without padding the seams show: {bare_seam}° against {seam}°"
+    );
+}
+
+#[test]
+fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
+    let dir = common::scratch_dir("bake", "gltf_albedo");
+    // Red where u < 0.5, blue where u ≥ 0.5.
+    let albedo = image::RgbaImage::from_fn(64, 64, |x, _| {
+        if x < 32 {
+            image::Rgba([220, 30, 30, 255])
+        } else {
+            image::Rgba([30, 30, 220, 255])
+        }
+    });
+    albedo.save(dir.join("albedo-src.png")).unwrap();
+    let mesh = low_mesh(&height_field(48, bumps, square_uv));
+    let mut w = gltf_writer::Writer::default();
+    let primitive = gltf_writer::mesh_primitive(&mut w, &mesh, Some(0));
+    let root = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [primitive]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+        "textures": [{"source": 0}],
+        "images": [{"uri": "albedo-src.png"}],
+    });
+    let high = dir.join("high.glb");
+    std::fs::write(&high, w.glb(root)).unwrap();
+    let out = dir.join("out");
+    let output = relief(&[
+        "bake",
+        high.to_str().unwrap(),
+        "--max-error",
+        "5",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let mtl = std::fs::read_to_string(out.join("low.mtl")).unwrap();
+    assert!(
+        mtl.contains("map_Kd albedo.png") && mtl.contains("map_Bump normal.png"),
+        "{mtl}"
+    );
+    let baked = image::open(out.join("albedo.png")).unwrap().to_rgba8();
+    let (w, h) = (baked.width(), baked.height());
+    let left = baked.get_pixel(w / 4, h / 2);
+    let right = baked.get_pixel(3 * w / 4, h / 2);
+    assert!(left[0] > 180 && left[2] < 80, "left {left:?}");
+    assert!(right[2] > 180 && right[0] < 80, "right {right:?}");
+    let png = dir.join("low.png");
+    let render = relief(&[
+        "render",
+        out.join("low.obj").to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
 }
