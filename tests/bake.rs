@@ -369,6 +369,24 @@ fn bad_input_is_refused_cleanly() {
         &["bake", empty.to_str().unwrap(), "--out", out_arg],
         &["empty.obj"],
     );
+    // A target no candidate reaches: the table and charts say how close each came, and no
+    // low mesh is written.
+    let output = relief(&[
+        "bake",
+        good,
+        "--max-error",
+        "0.001",
+        "--quick",
+        "--out",
+        out_arg,
+    ]);
+    assert!(!output.status.success());
+    let line = common::the_error_line(&output);
+    assert!(
+        line.contains("no candidate reaches") && line.contains("the best was"),
+        "{line}"
+    );
+    assert!(out.join("bake.csv").is_file() && !out.join("low.obj").exists());
     // An output directory that cannot be made.
     let file = dir.join("a-file");
     std::fs::write(&file, "x").unwrap();
@@ -384,8 +402,10 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
     // The bumps with both halves on the same UVs (u = |x|): the bake is ambiguous there.
     let overlapping = dir.join("overlapping.obj");
     let mut text = height_field(24, bumps, |x, y| [x.abs(), (y + 1.0) * 0.5]);
-    // And a fin: a third triangle on an inner edge (vertices 27 and 28) two others share.
+    // And a fin: a third triangle on an inner edge (vertices 27 and 28) two others share; and
+    // a triangle with no area.
     text.push_str("v -0.9 -0.9 0.5\nvt 0.05 0.05\nvn 1 0 0\nf 27/27/27 28/28/28 626/626/626\n");
+    text.push_str("f 27/27/27 28/28/28 27/27/27\n");
     std::fs::write(&overlapping, text).unwrap();
     let out = dir.join("out");
     let output = relief(&[
@@ -406,6 +426,7 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
         "{stderr}"
     );
     assert!(stderr.contains("non-manifold"), "{stderr}");
+    assert!(stderr.contains("zero-area triangles dropped"), "{stderr}");
     assert!(out.join("low.obj").is_file());
 }
 
