@@ -212,7 +212,7 @@ fn the_high_mesh_as_its_own_low_mesh_bakes_a_flat_map() {
         cage: bake::cage(&rungs[0], &high),
         frame: BakeFrame::MikkTSpace,
     };
-    let baked = bake::bake(&high, &target, &rungs[0].mesh, &settings);
+    let baked = bake::bake(&high, &target, &rungs[0].mesh, &settings).expect("bake");
     assert_eq!(baked.misses, 0);
     let mean_from_z = baked
         .normals
@@ -251,7 +251,7 @@ fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers
         cage: 0.05,
         frame,
     };
-    let baked = bake::bake(&high, &target, &low, &settings(BakeFrame::MikkTSpace));
+    let baked = bake::bake(&high, &target, &low, &settings(BakeFrame::MikkTSpace)).expect("bake");
     assert_eq!(baked.misses, 0);
     assert!(
         baked.overlapping > 0,
@@ -308,7 +308,7 @@ fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers
     );
     // In sync or not: a bake in each face's own frame is what a renderer in MikkTSpace shows
     // as seams and tilts.
-    let per_face = bake::bake(&high, &target, &low, &settings(BakeFrame::PerFace));
+    let per_face = bake::bake(&high, &target, &low, &settings(BakeFrame::PerFace)).expect("bake");
     let low_frame = render(
         &mut renderer,
         &low,
@@ -406,6 +406,8 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
     // a triangle with no area.
     text.push_str("v -0.9 -0.9 0.5\nvt 0.05 0.05\nvn 1 0 0\nf 27/27/27 28/28/28 626/626/626\n");
     text.push_str("f 27/27/27 28/28/28 27/27/27\n");
+    // And a triangle whose UVs leave [0, 1].
+    text.push_str("v -0.85 -0.95 0.3\nvt 1.5 0.5\nvn 0 0 1\nf 27/27/27 28/28/28 627/627/627\n");
     std::fs::write(&overlapping, text).unwrap();
     let out = dir.join("out");
     let output = relief(&[
@@ -427,6 +429,7 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
     );
     assert!(stderr.contains("non-manifold"), "{stderr}");
     assert!(stderr.contains("zero-area triangles dropped"), "{stderr}");
+    assert!(stderr.contains("outside [0, 1]"), "{stderr}");
     assert!(out.join("low.obj").is_file());
 }
 
@@ -498,7 +501,7 @@ fn padding_keeps_the_background_out_of_the_mips() {
             cage: 0.05,
             frame: BakeFrame::MikkTSpace,
         };
-        let baked = bake::bake(&high, &target, &low, &settings);
+        let baked = bake::bake(&high, &target, &low, &settings).expect("bake");
         let low_frame = bake::measure::render_views(
             &mut renderer,
             &low,
@@ -551,9 +554,11 @@ fn padding_keeps_the_background_out_of_the_mips() {
 #[test]
 fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
     let dir = common::scratch_dir("bake", "gltf_albedo");
-    // Red where u < 0.5, blue where u ≥ 0.5.
-    let albedo = image::RgbaImage::from_fn(64, 64, |x, _| {
-        if x < 32 {
+    // Red where u < 0.5, blue where u ≥ 0.5; green in the top rows (v > 0.75) whatever u.
+    let albedo = image::RgbaImage::from_fn(64, 64, |x, y| {
+        if y < 16 {
+            image::Rgba([30, 220, 30, 255])
+        } else if x < 32 {
             image::Rgba([220, 30, 30, 255])
         } else {
             image::Rgba([30, 30, 220, 255])
@@ -566,7 +571,8 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
     let root = serde_json::json!({
         "asset": {"version": "2.0"},
         "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0}],
+        // Mirrored by its node: the winding is reversed when the mesh is flattened.
+        "nodes": [{"mesh": 0, "scale": [-1.0, 1.0, 1.0]}],
         "meshes": [{"primitives": [primitive]}],
         "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
         "textures": [{"source": 0}],
@@ -591,15 +597,17 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
     );
     let mtl = std::fs::read_to_string(out.join("low.mtl")).unwrap();
     assert!(
-        mtl.contains("map_Kd albedo.png") && mtl.contains("map_Bump normal.png"),
+        mtl.contains("map_Kd albedo.png") && mtl.contains("norm normal.png"),
         "{mtl}"
     );
     let baked = image::open(out.join("albedo.png")).unwrap().to_rgba8();
     let (w, h) = (baked.width(), baked.height());
     let left = baked.get_pixel(w / 4, h / 2);
     let right = baked.get_pixel(3 * w / 4, h / 2);
+    let top = baked.get_pixel(w / 2, h / 10);
     assert!(left[0] > 180 && left[2] < 80, "left {left:?}");
     assert!(right[2] > 180 && right[0] < 80, "right {right:?}");
+    assert!(top[1] > 180 && top[0] < 80, "top {top:?}");
     let png = dir.join("low.png");
     let render = relief(&[
         "render",
@@ -612,4 +620,99 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
         "{}",
         String::from_utf8_lossy(&render.stderr)
     );
+}
+
+#[test]
+fn low_obj_and_its_mtl_load_back_as_the_mesh_and_map_that_were_measured() {
+    let high = high_mesh(&height_field(32, bumps, square_uv));
+    let rungs = bake::rungs(&high, 256).expect("ladder");
+    assert!(rungs.len() >= 3);
+    let map = image::RgbaImage::from_pixel(8, 8, image::Rgba([140, 120, 250, 255]));
+    let mut png = std::io::Cursor::new(Vec::new());
+    map.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    for rung in &rungs {
+        let obj = rung
+            .low
+            .obj_text("a header\nover two lines", Some(("low.mtl", "baked")));
+        let mtl = bake::low_mtl("header", &high, false);
+        let loaded = relief::scene::load_obj_in_memory(
+            Path::new("low.obj"),
+            obj.as_bytes(),
+            &[("low.mtl", mtl.as_bytes()), ("normal.png", png.get_ref())],
+        )
+        .expect("low.obj loads");
+        assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+        // Bit for bit the mesh the bake was made against, tangents included.
+        assert_eq!(loaded.mesh.vertices, rung.mesh.vertices);
+        assert_eq!(loaded.mesh.indices, rung.mesh.indices);
+        let material = &loaded.materials[0];
+        assert!(material.normal_map.is_some(), "norm names the normal map");
+        assert_eq!(
+            material.bump_multiplier, None,
+            "read as a normal map, not a height map"
+        );
+    }
+}
+
+#[test]
+fn the_search_chooses_the_cheapest_candidate_that_qualifies_and_reruns_leave_nothing_stale() {
+    let dir = common::scratch_dir("bake", "choice");
+    let high = dir.join("high.obj");
+    std::fs::write(&high, height_field(48, bumps, square_uv)).unwrap();
+    let out = dir.join("out");
+    let run = |max_error: &str| {
+        relief(&[
+            "bake",
+            high.to_str().unwrap(),
+            "--max-error",
+            max_error,
+            "--quick",
+            "--exhaustive",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let output = run("0.6");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let rows = csv_rows(&out.join("bake.csv"));
+    let rungs = rows
+        .iter()
+        .map(|r| &r[0])
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    assert!(rungs >= 3, "{rungs} rungs");
+    assert_eq!(rows.len(), rungs * 4, "every rung at every quick map size");
+    let bytes = |r: &Vec<String>| r[3].parse::<u64>().unwrap();
+    let cheapest = rows
+        .iter()
+        .filter(|r| r[14] == "true")
+        .min_by_key(|r| bytes(r))
+        .expect("some candidate qualifies");
+    let chosen: Vec<_> = rows.iter().filter(|r| r[15] == "true").collect();
+    assert_eq!(chosen, vec![cheapest]);
+    // Some cheaper candidate failed: the choice was not the first row by accident.
+    assert!(rows
+        .iter()
+        .any(|r| bytes(r) < bytes(cheapest) && r[14] == "false"));
+    assert!(out.join("low.obj").is_file());
+    // A rerun into the same folder that finds nothing removes the earlier answer.
+    let output = run("0.01");
+    assert!(!output.status.success());
+    assert!(out.join("bake.csv").is_file());
+    for stale in ["low.obj", "low.mtl", "normal.png", "summary.txt"] {
+        assert!(
+            !out.join(stale).exists(),
+            "{stale} left from the earlier run"
+        );
+    }
+    let hidden: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "staging folder left behind");
 }

@@ -2,7 +2,9 @@
 //! (tangent method) rendered from the same views into the float normal target; the angle
 //! between their shading normals where both cover a pixel, and the pixels only one covers.
 
-use glam::{DMat4, Vec3};
+use std::time::Instant;
+
+use glam::Vec3;
 
 use crate::{
     compare,
@@ -73,6 +75,29 @@ pub fn views(bounds: (Vec3, Vec3), count: usize, size: u32) -> Vec<FrameDesc> {
         .collect()
 }
 
+/// Uploads `mesh` with the study's grey material and `normal_map`, runs `draw` with their
+/// handles, and destroys both whatever `draw` returned.
+fn with_uploaded<T>(
+    renderer: &mut Renderer,
+    mesh: &Mesh,
+    normal_map: Option<TextureSource>,
+    draw: impl FnOnce(&mut Renderer, Draw) -> Result<T>,
+) -> Result<T> {
+    let mesh_handle = renderer.upload_mesh(mesh)?;
+    let material: MaterialDesc = study::material(normal_map);
+    let material_handle = match renderer.upload_material(&material) {
+        Ok(handle) => handle,
+        Err(e) => {
+            renderer.destroy_mesh(mesh_handle)?;
+            return Err(e);
+        }
+    };
+    let result = draw(renderer, Draw::new(mesh_handle, material_handle));
+    renderer.destroy_mesh(mesh_handle)?;
+    renderer.destroy_material(material_handle)?;
+    result
+}
+
 /// Renders `mesh` (placed where it was modelled) with `normal_map` by `method` from every view,
 /// with the float targets.
 ///
@@ -85,31 +110,52 @@ pub fn render_views(
     method: Method,
     views: &[FrameDesc],
 ) -> Result<Vec<MeasuredFrame>> {
-    let mesh_handle = renderer.upload_mesh(mesh)?;
-    let material: MaterialDesc = study::material(normal_map);
-    let material_handle = match renderer.upload_material(&material) {
-        Ok(handle) => handle,
-        Err(e) => {
-            renderer.destroy_mesh(mesh_handle)?;
-            return Err(e);
-        }
-    };
-    let result = views
-        .iter()
-        .map(|view| {
-            renderer.render_measured(&FrameDesc {
-                method,
-                draws: vec![Draw {
-                    model: DMat4::IDENTITY,
-                    ..Draw::new(mesh_handle, material_handle)
-                }],
-                ..view.clone()
+    with_uploaded(renderer, mesh, normal_map, |renderer, draw| {
+        views
+            .iter()
+            .map(|view| {
+                renderer.render_measured(&FrameDesc {
+                    method,
+                    draws: vec![draw.clone()],
+                    ..view.clone()
+                })
             })
-        })
-        .collect();
-    renderer.destroy_mesh(mesh_handle)?;
-    renderer.destroy_material(material_handle)?;
-    result
+            .collect()
+    })
+}
+
+/// The median wall time of `frames` frames of `mesh` (render and readback) from `view`, ms:
+/// `tangent` with a normal map, `geometry` without.
+///
+/// # Errors
+/// A failed render or upload.
+pub fn time_frames(
+    renderer: &mut Renderer,
+    mesh: &Mesh,
+    normal_map: Option<TextureSource>,
+    view: &FrameDesc,
+    frames: usize,
+) -> Result<f64> {
+    let method = if normal_map.is_some() {
+        Method::Tangent
+    } else {
+        Method::Geometry
+    };
+    with_uploaded(renderer, mesh, normal_map, |renderer, draw| {
+        let frame = FrameDesc {
+            method,
+            draws: vec![draw],
+            ..view.clone()
+        };
+        renderer.render(&frame)?;
+        let mut times = Vec::with_capacity(frames);
+        for _ in 0..frames.max(1) {
+            let start = Instant::now();
+            renderer.render(&frame)?;
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(study::median(&mut times))
+    })
 }
 
 /// What a candidate's views measured against the high mesh's.

@@ -34,6 +34,7 @@ pub struct Hit {
 const EDGE_SLACK: f32 = 1e-6;
 
 impl Target {
+    /// Builds the BVH over the mesh's triangles.
     pub fn new(mesh: &Mesh) -> Target {
         let position = |i: u32| Vec3A::from(mesh.vertices[i as usize].position);
         let triangles: Vec<Triangle> = mesh
@@ -55,31 +56,43 @@ impl Target {
 
     /// The hit nearest `origin` on the segment from `origin − reach·direction` to
     /// `origin + reach·direction` (`direction` unit): the high surface found on either side of
-    /// the low one. `Hit::t` is signed, along `direction`. Every triangle the segment meets is
-    /// tested (an any-hit traversal), so the answer does not depend on which side the
-    /// traversal would reach first, and a surface through `origin` itself is in the middle of
-    /// the segment, not at an end where rounding decides.
-    pub fn nearest_on_segment(&self, origin: Vec3, direction: Vec3, reach: f32) -> Option<Hit> {
+    /// the low one, preferring hits that `facing` accepts (the caller's test that the high
+    /// surface faces the same way as the low one, so that the far wall of a thin shell is
+    /// taken only when nothing else is there). `Hit::t` is signed, along `direction`. Every
+    /// triangle the segment meets is tested (an any-hit traversal), so the answer does not
+    /// depend on which side the traversal reaches first, and a surface through `origin` itself
+    /// is in the middle of the segment, not at an end where rounding decides.
+    pub fn nearest_on_segment(
+        &self,
+        origin: Vec3,
+        direction: Vec3,
+        reach: f32,
+        facing: impl Fn(&Hit) -> bool,
+    ) -> Option<Hit> {
         // obvhs picks the ray's octant from `direction < 0`, but inverts −0.0 to −∞: adding
         // +0.0 turns −0.0 into +0.0 so that the two agree (else axis-aligned rays miss).
         let direction = direction + Vec3::ZERO;
         let start = origin - direction * reach;
         let ray = Ray::new(start.into(), direction.into(), 0.0, 2.0 * reach);
-        let mut best: Option<Hit> = None;
+        let (mut facing_best, mut any_best): (Option<Hit>, Option<Hit>) = (None, None);
+        let nearer = |best: &Option<Hit>, hit: &Hit| best.is_none_or(|b| hit.t.abs() < b.t.abs());
         self.bvh.ray_traverse_anyhit(ray, |ray, id| {
             let triangle = self.bvh.primitive_indices[id];
             if let Some((t, uv)) = intersect(&self.triangles[triangle as usize], ray) {
-                let offset = t - reach;
-                if best.is_none_or(|b| offset.abs() < b.t.abs()) {
-                    best = Some(Hit {
-                        triangle,
-                        t: offset,
-                        weights: Vec3::new(1.0 - uv.x - uv.y, uv.x, uv.y),
-                    });
+                let hit = Hit {
+                    triangle,
+                    t: t - reach,
+                    weights: Vec3::new(1.0 - uv.x - uv.y, uv.x, uv.y),
+                };
+                if nearer(&any_best, &hit) {
+                    any_best = Some(hit);
+                }
+                if nearer(&facing_best, &hit) && facing(&hit) {
+                    facing_best = Some(hit);
                 }
             }
         });
-        best
+        facing_best.or(any_best)
     }
 }
 
@@ -116,23 +129,31 @@ mod tests {
         for (x, y) in [(0.0, 0.0), (0.3, -0.2), (-0.7, 0.6), (0.5, 0.5)] {
             let exact = Surface::Bumps.point(x, y);
             let hit = target
-                .nearest_on_segment(Vec3::new(x, y, exact.z + 0.05), Vec3::Z, 0.2)
+                .nearest_on_segment(Vec3::new(x, y, exact.z + 0.05), Vec3::Z, 0.2, |_| true)
                 .expect("a hit");
             assert!((hit.t + 0.05).abs() < 0.01, "t {} at ({x}, {y})", hit.t);
-            assert!((hit.weights.element_sum() - 1.0).abs() < 1e-5);
+            // The weights give back the point where the segment meets the surface.
+            let corners = [0, 1, 2].map(|k| {
+                Vec3::from(
+                    mesh.vertices[mesh.indices[3 * hit.triangle as usize + k] as usize].position,
+                )
+            });
+            let point = (0..3).fold(Vec3::ZERO, |p, k| p + corners[k] * hit.weights[k]);
+            let along = Vec3::new(x, y, exact.z + 0.05) + Vec3::Z * hit.t;
+            assert!(point.distance(along) < 1e-5, "{point} against {along}");
         }
         // Through a vertex shared by six triangles (no crack), and from exactly on the surface.
         assert!(target
-            .nearest_on_segment(Vec3::new(0.0, 0.0, 1.0), -Vec3::Z, 2.0)
+            .nearest_on_segment(Vec3::new(0.0, 0.0, 1.0), -Vec3::Z, 2.0, |_| true)
             .is_some());
         let on = Vec3::from(mesh.vertices[700].position) * 0.5
             + Vec3::from(mesh.vertices[701].position) * 0.5;
         let hit = target
-            .nearest_on_segment(on, Vec3::Z, 0.01)
+            .nearest_on_segment(on, Vec3::Z, 0.01, |_| true)
             .expect("a hit on the surface");
         assert!(hit.t.abs() < 1e-5);
         assert!(target
-            .nearest_on_segment(Vec3::new(3.0, 0.0, 1.0), -Vec3::Z, 2.0)
+            .nearest_on_segment(Vec3::new(3.0, 0.0, 1.0), -Vec3::Z, 2.0, |_| true)
             .is_none());
     }
 }

@@ -6,7 +6,10 @@ use std::{collections::HashMap, fmt::Write as _};
 
 use meshopt::{SimplifyOptions, VertexDataAdapter};
 
-use crate::scene::Mesh;
+use crate::{
+    error::{Error, Result},
+    scene::Mesh,
+};
 
 /// What the simplifier works on: positions, normals and UVs welded (tangents play no part:
 /// the low mesh gets its own MikkTSpace tangents when it is loaded).
@@ -29,6 +32,7 @@ pub struct LowMesh {
 }
 
 impl LowMesh {
+    /// Triangles in the rung.
     pub fn triangle_count(&self) -> usize {
         self.welded.indices.len() / 3
     }
@@ -40,7 +44,7 @@ impl LowMesh {
         let w = &self.welded;
         let mut text = String::with_capacity(w.vertices.len() * 96 + w.indices.len() * 12);
         for line in header.lines() {
-            let _ = writeln!(text, "# {line}");
+            let _ = writeln!(text, "# {}", line.replace(char::is_control, " "));
         }
         if let Some((library, material)) = mtl {
             let _ = writeln!(text, "mtllib {library}\nusemtl {material}");
@@ -113,17 +117,28 @@ const NORMAL_WEIGHT: f32 = 1.0;
 
 /// Simplifies `welded` to about `target_triangles` (the simplifier may stop above it when the
 /// locks allow no more), returning the new indices and the error bound in object units.
-fn simplify_once(welded: &Welded, target_triangles: usize) -> (Vec<u32>, f32) {
-    let bytes: &[u8] = bytemuck_cast(&welded.vertices);
-    let Ok(adapter) = VertexDataAdapter::new(bytes, size_of::<[f32; 8]>(), 0) else {
-        return (welded.indices.clone(), 0.0);
-    };
+///
+/// # Errors
+/// Arrays out of step (a bug: meshopt reads them by the vertex count unchecked).
+fn simplify_once(welded: &Welded, target_triangles: usize) -> Result<(Vec<u32>, f32)> {
+    let bytes: &[u8] = bytemuck::cast_slice(&welded.vertices);
+    let adapter = VertexDataAdapter::new(bytes, size_of::<[f32; 8]>(), 0)
+        .map_err(|e| Error::Internal(format!("meshopt's vertex adapter: {e}")))?;
     // Normals and UVs, the attributes weighed beside the positions.
     let attributes: Vec<f32> = welded
         .vertices
         .iter()
         .flat_map(|v| v[3..8].to_vec())
         .collect();
+    // meshopt 0.7 hands these to C by pointer and reads vertex-count entries of each: they
+    // must be in step, or it reads past them.
+    let count = welded.vertices.len();
+    if welded.locked.len() != count
+        || attributes.len() != 5 * count
+        || welded.indices.iter().any(|&i| i as usize >= count)
+    {
+        return Err(Error::Internal("simplifier arrays out of step".into()));
+    }
     let weights = [
         NORMAL_WEIGHT,
         NORMAL_WEIGHT,
@@ -146,13 +161,7 @@ fn simplify_once(welded: &Welded, target_triangles: usize) -> (Vec<u32>, f32) {
         Some(&mut relative_error),
     );
     let scale = meshopt::simplify_scale(&adapter);
-    (indices, relative_error * scale)
-}
-
-fn bytemuck_cast(vertices: &[[f32; 8]]) -> &[u8] {
-    // SAFETY: [f32; 8] has no padding and every byte pattern is a valid u8; the slice covers
-    // exactly the vertices' memory for its lifetime.
-    unsafe { std::slice::from_raw_parts(vertices.as_ptr().cast::<u8>(), size_of_val(vertices)) }
+    Ok((indices, relative_error * scale))
 }
 
 /// Drops the vertices no triangle uses.
@@ -177,7 +186,10 @@ fn compact(welded: &Welded, indices: Vec<u32>) -> Welded {
 /// The ladder: the high mesh itself, then halving budgets down to `min_triangles`, each
 /// simplified from the last (the errors add). It stops early where the locks let the
 /// simplifier remove no more than a tenth of a rung's triangles.
-pub fn ladder(high: &Welded, min_triangles: usize) -> Vec<LowMesh> {
+///
+/// # Errors
+/// As [`simplify_once`].
+pub fn ladder(high: &Welded, min_triangles: usize) -> Result<Vec<LowMesh>> {
     let mut rungs = vec![LowMesh {
         welded: high.clone(),
         error: 0.0,
@@ -188,7 +200,7 @@ pub fn ladder(high: &Welded, min_triangles: usize) -> Vec<LowMesh> {
         if target < min_triangles {
             break;
         }
-        let (indices, error) = simplify_once(&last.welded, target);
+        let (indices, error) = simplify_once(&last.welded, target)?;
         let reached = indices.len() / 3;
         if reached == 0 || reached * 10 > current * 9 {
             break;
@@ -199,7 +211,7 @@ pub fn ladder(high: &Welded, min_triangles: usize) -> Vec<LowMesh> {
         };
         rungs.push(rung);
     }
-    rungs
+    Ok(rungs)
 }
 
 #[cfg(test)]
@@ -211,7 +223,7 @@ mod tests {
     fn ladder_halves_and_keeps_the_border() {
         let high = weld(&Surface::Bumps.grid(64, false));
         assert_eq!(high.indices.len() / 3, 2 * 64 * 64);
-        let rungs = ladder(&high, 300);
+        let rungs = ladder(&high, 300).expect("ladder");
         assert!(rungs.len() >= 4, "{} rungs", rungs.len());
         for pair in rungs.windows(2) {
             assert!(pair[1].triangle_count() < pair[0].triangle_count());

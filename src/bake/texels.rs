@@ -25,7 +25,7 @@ pub struct Layout {
     pub size: u32,
     pub samples: Vec<Option<TexelSample>>,
     /// Texels whose centre lies strictly inside two or more triangles: the bake is ambiguous
-    /// there (overlapping or mirrored-over islands).
+    /// there (overlapping or mirrored-over islands), and the first triangle keeps the texel.
     pub overlapping: usize,
     /// Texels whose centre some triangle covers.
     pub centre_covered: usize,
@@ -73,7 +73,7 @@ pub fn rasterise(uvs: &[[f32; 2]], size: u32) -> Layout {
     let mut samples: Vec<Option<TexelSample>> = vec![None; n * n];
     // 0 empty, 1 touched only, 2 centre covered.
     let mut rank = vec![0u8; n * n];
-    let mut overlapping = 0;
+    let mut overlapped = vec![false; n * n];
     for (triangle, corners) in uvs.chunks_exact(3).enumerate() {
         let mut points = [0, 1, 2].map(|k| texel_space(corners[k], size));
         let mut area = (points[1] - points[0]).perp_dot(points[2] - points[0]);
@@ -116,7 +116,7 @@ pub fn rasterise(uvs: &[[f32; 2]], size: u32) -> Layout {
                 let texel = y * n + x;
                 let new_rank = if inside { 2 } else { 1 };
                 if strictly && rank[texel] == 2 {
-                    overlapping += 1;
+                    overlapped[texel] = true;
                 }
                 if new_rank <= rank[texel] {
                     continue;
@@ -139,7 +139,7 @@ pub fn rasterise(uvs: &[[f32; 2]], size: u32) -> Layout {
         size,
         centre_covered: rank.iter().filter(|&&r| r == 2).count(),
         samples,
-        overlapping,
+        overlapping: overlapped.iter().filter(|&&o| o).count(),
     }
 }
 
@@ -204,9 +204,21 @@ mod tests {
         assert!(layout.samples.iter().all(Option::is_some));
         assert_eq!(layout.overlapping, 0);
         assert_eq!(layout.centre_covered, 256);
-        for sample in layout.samples.iter().flatten() {
+        for (texel, sample) in layout.samples.iter().enumerate() {
+            let sample = sample.expect("covered");
             assert!((sample.weights.element_sum() - 1.0).abs() < 1e-5);
             assert!(sample.weights.min_element() >= -1e-5);
+            // The weights give back the texel's centre in UV (v up, row 0 at v = 1).
+            let corners = &uvs[3 * sample.triangle as usize..3 * sample.triangle as usize + 3];
+            let uv = (0..3).fold(Vec2::ZERO, |uv, k| {
+                uv + Vec2::from(corners[k]) * sample.weights[k]
+            });
+            let (x, y) = ((texel % 16) as f32, (texel / 16) as f32);
+            let centre = Vec2::new((x + 0.5) / 16.0, 1.0 - (y + 0.5) / 16.0);
+            assert!(
+                uv.distance(centre) < 1e-5,
+                "texel {texel}: {uv} against {centre}"
+            );
         }
     }
 
@@ -228,6 +240,7 @@ mod tests {
         ];
         let layout = rasterise(&twice, 8);
         assert!(layout.overlapping >= 20, "{}", layout.overlapping);
+        assert!(layout.overlapping <= layout.centre_covered);
     }
 
     #[test]

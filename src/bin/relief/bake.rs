@@ -2,7 +2,6 @@
 //! user's dense mesh, measured; writes the low mesh, its maps, the table and the charts.
 
 use std::{
-    fmt::Write as _,
     path::{Path, PathBuf},
     time::Instant,
 };
@@ -59,8 +58,23 @@ pub(crate) struct BakeArgs {
     pub(crate) gpu: DeviceArgs,
 }
 
-/// Files written into a hidden folder inside the output directory, then renamed into place
-/// together at the end: a failure leaves no file of this run behind.
+/// What a run of `relief bake` may leave in its output directory; a run replaces them all, so
+/// that no file of an earlier run stays beside this run's table.
+const OUTPUTS: [&str; 10] = [
+    "low.obj",
+    "low.mtl",
+    "normal.png",
+    "albedo.png",
+    "bake.csv",
+    "summary.txt",
+    "bake-triangles.svg",
+    "bake-triangles.png",
+    "bake-bytes.svg",
+    "bake-bytes.png",
+];
+
+/// Files written (and synced) into a hidden folder inside the output directory, then renamed
+/// into place together at the end: a failure before that leaves no file of this run behind.
 struct Staging {
     dir: PathBuf,
     out: PathBuf,
@@ -70,7 +84,11 @@ struct Staging {
 impl Staging {
     fn new(out: &Path) -> anyhow::Result<Staging> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-        let dir = out.join(format!(".relief-bake.{}.tmp", std::process::id()));
+        // The process id and the time: ids repeat across containers sharing a folder.
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let dir = out.join(format!(".relief-bake.{}-{nanos}.tmp", std::process::id()));
         std::fs::create_dir(&dir)
             .with_context(|| format!("{}: cannot write into it", out.display()))?;
         Ok(Staging {
@@ -80,22 +98,54 @@ impl Staging {
         })
     }
 
-    fn path(&mut self, name: &str) -> PathBuf {
+    /// Writes `bytes` as the staged file `name`, synced.
+    fn bytes(&mut self, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+        let path = self.dir.join(name);
+        let write = || -> std::io::Result<()> {
+            let mut file = std::fs::File::create(&path)?;
+            std::io::Write::write_all(&mut file, bytes)?;
+            file.sync_all()
+        };
+        write().with_context(|| format!("writing {}", path.display()))?;
         self.files.push(name.to_owned());
-        self.dir.join(name)
+        Ok(())
     }
 
     fn text(&mut self, name: &str, text: &str) -> anyhow::Result<()> {
-        let path = self.path(name);
-        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+        self.bytes(name, text.as_bytes())
     }
 
-    /// Moves every staged file into the output directory.
+    fn png(&mut self, name: &str, image: &impl PngImage) -> anyhow::Result<()> {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        image
+            .encode_png(&mut bytes)
+            .with_context(|| format!("encoding {name}"))?;
+        self.bytes(name, bytes.get_ref())
+    }
+
+    /// Moves every staged file into the output directory, after removing what an earlier run
+    /// left there that this one does not replace.
     fn commit(self) -> anyhow::Result<()> {
+        for stale in OUTPUTS
+            .iter()
+            .filter(|name| !self.files.iter().any(|f| f == *name))
+        {
+            let path = self.out.join(stale);
+            match std::fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(e).with_context(|| format!("removing {}", path.display()));
+                }
+                _ => {}
+            }
+        }
         for name in &self.files {
             let to = self.out.join(name);
             std::fs::rename(self.dir.join(name), &to)
                 .with_context(|| format!("writing {}", to.display()))?;
+        }
+        // The renames are durable once the directory is; some filesystems cannot sync one.
+        if let Ok(dir) = std::fs::File::open(&self.out) {
+            let _ = dir.sync_all();
         }
         Ok(())
     }
@@ -104,6 +154,21 @@ impl Staging {
 impl Drop for Staging {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// An image the staging folder can write as PNG (8 or 16 bits a channel).
+trait PngImage {
+    fn encode_png(&self, to: &mut std::io::Cursor<Vec<u8>>) -> image::ImageResult<()>;
+}
+
+impl<P: image::PixelWithColorType, C: std::ops::Deref<Target = [P::Subpixel]>> PngImage
+    for image::ImageBuffer<P, C>
+where
+    [P::Subpixel]: image::EncodableLayout,
+{
+    fn encode_png(&self, to: &mut std::io::Cursor<Vec<u8>>) -> image::ImageResult<()> {
+        self.write_to(to, image::ImageFormat::Png)
     }
 }
 
@@ -120,7 +185,6 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
             args.max_silhouette
         );
     }
-    let mut staging = Staging::new(&args.out)?;
     let started = Instant::now();
     let limits = relief::scene::InputLimits::default();
     let model = relief::scene::load_model(
@@ -140,6 +204,8 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
         eprintln!("relief: warning: {warning}");
     }
     let load_s = started.elapsed().as_secs_f64();
+    // The input is good: now make sure the output can be written, before the long search.
+    let mut staging = Staging::new(&args.out)?;
     let options = Options {
         max_silhouette: args.max_silhouette / 100.0,
         map_bits: args.map_bits,
@@ -194,14 +260,14 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
     let map = baked.normal.texture("normal.png");
     let (mut high_ms, mut low_ms) = (Vec::new(), Vec::new());
     for _ in 0..5 {
-        high_ms.push(bake::time_frames(
+        high_ms.push(bake::measure::time_frames(
             &mut renderer,
             &high.mesh,
             None,
             &views[0],
             3,
         )?);
-        low_ms.push(bake::time_frames(
+        low_ms.push(bake::measure::time_frames(
             &mut renderer,
             &rung.mesh,
             Some(map.clone()),
@@ -227,30 +293,14 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
         "low.obj",
         &rung.low.obj_text(&header, Some(("low.mtl", "baked"))),
     )?;
-    let mut mtl = String::new();
-    let (kd, albedo_line) = if baked.albedo.is_some() {
-        ([1.0; 3], "map_Kd albedo.png\n")
-    } else {
-        (high.albedo.first().map_or([0.8; 3], |a| a.0.to_array()), "")
-    };
-    let (ks, ns) = high.specular;
-    let _ = write!(
-        mtl,
-        "# {header}\nnewmtl baked\nKd {} {} {}\nKs {} {} {}\nNs {ns}\nmap_Bump normal.png\n{albedo_line}",
-        kd[0], kd[1], kd[2], ks[0], ks[1], ks[2]
-    );
+    let mtl = bake::low_mtl(&header, &high, baked.albedo.is_some());
     staging.text("low.mtl", &mtl)?;
-    let normal_path = staging.path("normal.png");
     match &baked.normal {
-        bake::NormalMap::Bits8(image) => image.save(&normal_path),
-        bake::NormalMap::Bits16(image) => image.save(&normal_path),
+        bake::NormalMap::Bits8(image) => staging.png("normal.png", image)?,
+        bake::NormalMap::Bits16(image) => staging.png("normal.png", image)?,
     }
-    .with_context(|| format!("writing {}", normal_path.display()))?;
     if let Some(albedo) = &baked.albedo {
-        let path = staging.path("albedo.png");
-        albedo
-            .save(&path)
-            .with_context(|| format!("writing {}", path.display()))?;
+        staging.png("albedo.png", albedo)?;
     }
     let rays_per_s = outcome.rows.iter().map(|r| r.rays as f64).sum::<f64>()
         / outcome.rows.iter().map(|r| r.bake_s).sum::<f64>().max(1e-9);
@@ -259,7 +309,7 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
          chosen: {} triangles ({} vertices), {}² map, {} bytes with mips: mean {:.3}°, p95 {:.3}°, max {:.2}°, {} silhouette px of {}\n\
          target: mean ≤ {}°, silhouette ≤ {}%\n\
          candidates measured: {} of {}\n\
-         simplification (whole ladder): {:.2} s; BVH build: {:.3} s; bake of the chosen map: {:.2} s; rays: {:.2} M/s over all bakes\n\
+         simplification (whole ladder): {:.2} s; BVH build: {:.3} s; bake of the chosen map: {:.2} s; {:.2} M segments a second over all bakes (rasterising, casting, padding and encoding together)\n\
          frame at 1024² (median of 5 rounds of 3, interleaved): high {high_ms:.2} ms, low {low_ms:.2} ms ({:.2}×)\n\
          missed texels (no high surface within the cage): {} of {}\n\
          total time: {:.1} s\n",
@@ -342,6 +392,12 @@ fn write_charts(staging: &mut Staging, outcome: &bake::Outcome) -> anyhow::Resul
             &series,
             chosen.map(|r| (x(r), f64::from(r.mean_deg))),
         )?;
+        for name in [format!("{stem}.svg"), format!("{stem}.png")] {
+            let path = staging.dir.join(name);
+            std::fs::File::open(&path)
+                .and_then(|file| file.sync_all())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
     }
     Ok(())
 }
