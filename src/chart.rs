@@ -243,6 +243,8 @@ pub fn write_scatter(
         chart
             .configure_mesh()
             .x_desc(x_label)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.2}"))
             .y_desc("mean normal error (degrees)")
             .label_style(("sans-serif", 14))
             .draw()

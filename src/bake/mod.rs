@@ -110,6 +110,9 @@ pub struct Baked {
     pub overlapping: usize,
     /// Segments cast: one per texel, two where the first found nothing.
     pub rays: usize,
+    /// Time spent casting (and turning hits into texels), in parallel over the texels.
+    pub cast_seconds: f64,
+    /// The whole bake: rasterising, casting, padding and encoding.
     pub seconds: f64,
 }
 
@@ -149,6 +152,7 @@ pub fn bake(
             .map(|t| face_frame([0, 1, 2].map(|k| corner(t, k))))
             .collect(),
     };
+    let casting = Instant::now();
     let results: Vec<Option<TexelResult>> = layout
         .samples
         .par_iter()
@@ -193,6 +197,7 @@ pub fn bake(
             })
         })
         .collect();
+    let cast_seconds = casting.elapsed().as_secs_f64();
     let covered: Vec<bool> = results.iter().map(Option::is_some).collect();
     let misses = results.iter().flatten().filter(|r| !r.hit).count();
     let texel_count = covered.iter().filter(|&&c| c).count();
@@ -244,6 +249,7 @@ pub fn bake(
         misses,
         overlapping: layout.overlapping,
         rays: texel_count + second_tries.into_inner(),
+        cast_seconds,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

@@ -85,6 +85,8 @@ pub struct Row {
     /// Median wall time of a frame of the low mesh (first view), ms.
     pub frame_ms: f64,
     pub bake_s: f64,
+    /// Of which casting segments.
+    pub cast_s: f64,
     pub misses: usize,
     pub texels: usize,
     pub rays: usize,
@@ -290,6 +292,7 @@ pub fn search(
             high_px: errors.high_px,
             frame_ms,
             bake_s: baked.seconds,
+            cast_s: baked.cast_seconds,
             misses: baked.misses,
             texels: baked.texels,
             rays: baked.rays,

@@ -303,13 +303,13 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
         staging.png("albedo.png", albedo)?;
     }
     let rays_per_s = outcome.rows.iter().map(|r| r.rays as f64).sum::<f64>()
-        / outcome.rows.iter().map(|r| r.bake_s).sum::<f64>().max(1e-9);
+        / outcome.rows.iter().map(|r| r.cast_s).sum::<f64>().max(1e-9);
     let summary = format!(
         "high: {source}, {} triangles (read in {load_s:.2} s)\n\
          chosen: {} triangles ({} vertices), {}² map, {} bytes with mips: mean {:.3}°, p95 {:.3}°, max {:.2}°, {} silhouette px of {}\n\
          target: mean ≤ {}°, silhouette ≤ {}%\n\
          candidates measured: {} of {}\n\
-         simplification (whole ladder): {:.2} s; BVH build: {:.3} s; bake of the chosen map: {:.2} s; {:.2} M segments a second over all bakes (rasterising, casting, padding and encoding together)\n\
+         simplification (whole ladder): {:.2} s; BVH build: {:.3} s; bake of the chosen map: {:.2} s; ray casting {:.2} M segments a second (all bakes, both cores)\n\
          frame at 1024² (median of 5 rounds of 3, interleaved): high {high_ms:.2} ms, low {low_ms:.2} ms ({:.2}×)\n\
          missed texels (no high surface within the cage): {} of {}\n\
          total time: {:.1} s\n",
