@@ -46,6 +46,55 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
+/// A chart with both axes logarithmic over `points`, mean normal error up the side: `series`
+/// draws into it, then the legend goes top right. `whole_x` labels the x axis without decimals
+/// (counts and bytes). Returns the SVG text.
+fn log_log_svg(
+    title: &str,
+    x_label: &str,
+    whole_x: bool,
+    points: impl Iterator<Item = (f64, f64)> + Clone,
+    series: impl FnOnce(&mut LogLogChart<'_, '_>) -> Result<()>,
+) -> Result<String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_error)?;
+        let (x0, x1) = range(points.clone().map(|p| p.0));
+        let (y0, y1) = range(points.map(|p| p.1));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(chart_error)?;
+        let whole = |v: &f64| format!("{v:.0}");
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(x_label)
+            .y_desc("mean normal error (degrees)")
+            .label_style(("sans-serif", 14));
+        if whole_x {
+            mesh.x_label_formatter(&whole);
+        }
+        mesh.draw().map_err(chart_error)?;
+        series(&mut chart)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(chart_error)?;
+        root.present().map_err(chart_error)?;
+    }
+    Ok(svg)
+}
+
+type LogLogChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
 /// One chart: for each method, its points and the line through its own Pareto front; the
 /// overall front drawn over them in black.
 fn draw(
@@ -54,26 +103,8 @@ fn draw(
     series: &BTreeMap<Method, Vec<(f64, f64)>>,
     mark_front: bool,
 ) -> Result<String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let (x0, x1) = range(series.values().flatten().map(|p| p.0));
-        let (y0, y1) = range(series.values().flatten().map(|p| p.1));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(16)
-            .x_label_area_size(48)
-            .y_label_area_size(64)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(chart_error)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc("mean normal error (degrees)")
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(chart_error)?;
+    let all = series.values().flatten().copied();
+    log_log_svg(title, x_label, false, all, |chart| {
         for (&method, points) in series {
             let style = color(method);
             let points: Vec<_> = points
@@ -118,17 +149,8 @@ fn draw(
                 )
                 .map_err(chart_error)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(chart_error)?;
-        root.present().map_err(chart_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// SVG options with the embedded DejaVu Sans as every family: no system fonts needed.
@@ -226,29 +248,8 @@ pub fn write_scatter(
     series: &[Series],
     marked: Option<(f64, f64)>,
 ) -> Result<()> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(chart_error)?;
-        let all = || series.iter().flat_map(|s| s.2.iter().copied());
-        let (x0, x1) = range(all().map(|p| p.0));
-        let (y0, y1) = range(all().map(|p| p.1));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(16)
-            .x_label_area_size(48)
-            .y_label_area_size(64)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(chart_error)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.2}"))
-            .y_desc("mean normal error (degrees)")
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(chart_error)?;
+    let all = series.iter().flat_map(|s| s.2.iter().copied());
+    let svg = log_log_svg(title, x_label, true, all, |chart| {
         for (name, [r, g, b], points) in series {
             let style = RGBColor(*r, *g, *b);
             let mut points: Vec<_> = points
@@ -279,16 +280,8 @@ pub fn write_scatter(
                 .label("chosen")
                 .legend(|(x, y)| Circle::new((x + 10, y), 6, BLACK.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(chart_error)?;
-        root.present().map_err(chart_error)?;
-    }
+        Ok(())
+    })?;
     write_both(dir, stem, &svg)
 }
 

@@ -23,7 +23,7 @@ fn relief(args: &[&str]) -> std::process::Output {
 }
 
 /// OBJ text of triangles over shared vertices (position, UV, normal per vertex).
-fn obj(vertices: &[([f32; 3], [f32; 2], [f32; 3])], triangles: &[[u32; 3]]) -> String {
+fn obj(vertices: &[ObjVertex], triangles: &[[u32; 3]]) -> String {
     let mut text = String::new();
     for (p, _, _) in vertices {
         let _ = writeln!(text, "v {} {} {}", p[0], p[1], p[2]);
@@ -41,25 +41,23 @@ fn obj(vertices: &[([f32; 3], [f32; 2], [f32; 3])], triangles: &[[u32; 3]]) -> S
     text
 }
 
-/// A height field over [-1, 1]² at `cells`² cells, with UVs from `uv_of(x, y)`.
-fn height_field(
+type ObjVertex = ([f32; 3], [f32; 2], [f32; 3]);
+
+/// Appends a grid of `cells`² squares (two triangles each) whose vertex at (s, t) ∈ [0, 1]²
+/// is `vertex(s, t)`.
+fn append_grid(
     cells: u32,
-    height: impl Fn(f32, f32) -> (f32, Vec3),
-    uv_of: impl Fn(f32, f32) -> [f32; 2],
-) -> String {
-    let mut vertices = Vec::new();
+    vertices: &mut Vec<ObjVertex>,
+    triangles: &mut Vec<[u32; 3]>,
+    vertex: impl Fn(f32, f32) -> ObjVertex,
+) {
+    let base = vertices.len() as u32;
     for j in 0..=cells {
         for i in 0..=cells {
-            let (x, y) = (
-                i as f32 / cells as f32 * 2.0 - 1.0,
-                j as f32 / cells as f32 * 2.0 - 1.0,
-            );
-            let (z, normal) = height(x, y);
-            vertices.push(([x, y, z], uv_of(x, y), normal.to_array()));
+            vertices.push(vertex(i as f32 / cells as f32, j as f32 / cells as f32));
         }
     }
-    let index = |i: u32, j: u32| j * (cells + 1) + i;
-    let mut triangles = Vec::new();
+    let index = |i: u32, j: u32| base + j * (cells + 1) + i;
     for j in 0..cells {
         for i in 0..cells {
             let (a, b, c, d) = (
@@ -72,6 +70,20 @@ fn height_field(
             triangles.push([a, c, d]);
         }
     }
+}
+
+/// A height field over [-1, 1]² at `cells`² cells, with UVs from `uv_of(x, y)`.
+fn height_field(
+    cells: u32,
+    height: impl Fn(f32, f32) -> (f32, Vec3),
+    uv_of: impl Fn(f32, f32) -> [f32; 2],
+) -> String {
+    let (mut vertices, mut triangles) = (Vec::new(), Vec::new());
+    append_grid(cells, &mut vertices, &mut triangles, |s, t| {
+        let (x, y) = (s * 2.0 - 1.0, t * 2.0 - 1.0);
+        let (z, normal) = height(x, y);
+        ([x, y, z], uv_of(x, y), normal.to_array())
+    });
     obj(&vertices, &triangles)
 }
 
@@ -236,6 +248,35 @@ fn the_high_mesh_as_its_own_low_mesh_bakes_a_flat_map() {
     );
 }
 
+/// Mean angular errors (degrees) of `low` against `high`, pixel by pixel where both cover:
+/// over the pixels `band` puts in the seam band (`Some(true)`) and over the rest
+/// (`Some(false)`); `None` leaves a pixel out. `band` sees the low frame's position. At least
+/// `min_seam` pixels must fall in the band.
+fn seam_and_rest(
+    high: &relief::MeasuredFrame,
+    low: &relief::MeasuredFrame,
+    min_seam: usize,
+    band: impl Fn([f32; 4]) -> Option<bool>,
+) -> (f32, f32) {
+    let (mut seam, mut rest) = (Vec::new(), Vec::new());
+    for ((h, l), p) in high.normals.iter().zip(&low.normals).zip(&low.positions) {
+        if h[3] > 0.5 && l[3] > 0.5 {
+            let angle = relief::compare::angle_degrees(
+                Vec3::new(h[0], h[1], h[2]),
+                Vec3::new(l[0], l[1], l[2]),
+            );
+            match band(*p) {
+                Some(true) => seam.push(angle),
+                Some(false) => rest.push(angle),
+                None => {}
+            }
+        }
+    }
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+    assert!(seam.len() > min_seam && rest.len() > 1000);
+    (mean(&seam), mean(&rest))
+}
+
 #[test]
 fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers() {
     // Both halves map onto the same UVs (u = |x|), mirrored: MikkTSpace's w is −1 on one side.
@@ -269,29 +310,10 @@ fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers
     };
     let high_frame = render(&mut renderer, &high.mesh, None, Method::Geometry);
     let errors_by_band = |low_frame: &relief::MeasuredFrame| {
-        let (mut seam, mut rest) = (Vec::new(), Vec::new());
-        for ((h, l), p) in high_frame
-            .normals
-            .iter()
-            .zip(&low_frame.normals)
-            .zip(&low_frame.positions)
-        {
-            if h[3] > 0.5 && l[3] > 0.5 && p[0].abs() < 0.9 && p[1].abs() < 0.9 {
-                let angle = relief::compare::angle_degrees(
-                    Vec3::new(h[0], h[1], h[2]),
-                    Vec3::new(l[0], l[1], l[2]),
-                );
-                let band = if p[0].abs() < 0.04 {
-                    &mut seam
-                } else {
-                    &mut rest
-                };
-                band.push(angle);
-            }
-        }
-        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
-        assert!(seam.len() > 100 && rest.len() > 1000);
-        (mean(&seam), mean(&rest))
+        // Away from the outer border; the seam band is the mirror line.
+        seam_and_rest(&high_frame, low_frame, 100, |p| {
+            (p[0].abs() < 0.9 && p[1].abs() < 0.9).then_some(p[0].abs() < 0.04)
+        })
     };
     let low_frame = render(
         &mut renderer,
@@ -436,39 +458,17 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
 /// The ripples (detail the low mesh cannot carry: the map holds all of it) as four UV islands,
 /// one per quadrant, each 0.42 wide in UV with gaps between.
 fn islands(cells_per_island: u32) -> String {
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
-    for (qx, qy) in [(0u32, 0u32), (1, 0), (0, 1), (1, 1)] {
-        let base = vertices.len() as u32;
-        let n = cells_per_island;
-        for j in 0..=n {
-            for i in 0..=n {
-                let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
-                let (x, y) = (qx as f32 - 1.0 + s, qy as f32 - 1.0 + t);
-                let (z, normal) = (
-                    Surface::Ripples.point(x, y).z,
-                    Surface::Ripples.normal(x, y),
-                );
-                let uv = [
-                    0.04 + 0.5 * qx as f32 + 0.42 * s,
-                    0.04 + 0.5 * qy as f32 + 0.42 * t,
-                ];
-                vertices.push(([x, y, z], uv, normal.to_array()));
-            }
-        }
-        let index = |i: u32, j: u32| base + j * (n + 1) + i;
-        for j in 0..n {
-            for i in 0..n {
-                let (a, b, c, d) = (
-                    index(i, j),
-                    index(i + 1, j),
-                    index(i + 1, j + 1),
-                    index(i, j + 1),
-                );
-                triangles.push([a, b, c]);
-                triangles.push([a, c, d]);
-            }
-        }
+    let (mut vertices, mut triangles) = (Vec::new(), Vec::new());
+    for (qx, qy) in [(0.0f32, 0.0f32), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+        append_grid(cells_per_island, &mut vertices, &mut triangles, |s, t| {
+            let (x, y) = (qx - 1.0 + s, qy - 1.0 + t);
+            let (z, normal) = (
+                Surface::Ripples.point(x, y).z,
+                Surface::Ripples.normal(x, y),
+            );
+            let uv = [0.04 + 0.5 * qx + 0.42 * s, 0.04 + 0.5 * qy + 0.42 * t];
+            ([x, y, z], uv, normal.to_array())
+        });
     }
     obj(&vertices, &triangles)
 }
@@ -493,7 +493,7 @@ fn padding_keeps_the_background_out_of_the_mips() {
     )
     .expect("render")
     .remove(0);
-    let mut seam_and_rest = |padding| {
+    let mut errors_with = |padding| {
         let settings = BakeSettings {
             map_size: 512,
             map_bits: 8,
@@ -511,33 +511,14 @@ fn padding_keeps_the_background_out_of_the_mips() {
         )
         .expect("render")
         .remove(0);
-        let (mut seam, mut rest) = (Vec::new(), Vec::new());
-        for ((h, l), p) in high_frame
-            .normals
-            .iter()
-            .zip(&low_frame.normals)
-            .zip(&low_frame.positions)
-        {
-            if h[3] > 0.5 && l[3] > 0.5 && p[0].abs() < 0.95 && p[1].abs() < 0.95 {
-                let angle = relief::compare::angle_degrees(
-                    Vec3::new(h[0], h[1], h[2]),
-                    Vec3::new(l[0], l[1], l[2]),
-                );
-                // Within a pixel and a half of where two islands meet.
-                let band = if p[0].abs() < 0.035 || p[1].abs() < 0.035 {
-                    &mut seam
-                } else {
-                    &mut rest
-                };
-                band.push(angle);
-            }
-        }
-        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
-        assert!(seam.len() > 50 && rest.len() > 1000);
-        (mean(&seam), mean(&rest))
+        // Within a pixel and a half of where two islands meet.
+        seam_and_rest(&high_frame, &low_frame, 50, |p| {
+            (p[0].abs() < 0.95 && p[1].abs() < 0.95)
+                .then_some(p[0].abs() < 0.035 || p[1].abs() < 0.035)
+        })
     };
-    let (seam, rest) = seam_and_rest(None);
-    let (bare_seam, bare_rest) = seam_and_rest(Some(0));
+    let (seam, rest) = errors_with(None);
+    let (bare_seam, bare_rest) = errors_with(Some(0));
     common::finish(renderer);
     eprintln!("padded: seam {seam}° rest {rest}°; unpadded: seam {bare_seam}° rest {bare_rest}°");
     assert!(
