@@ -567,6 +567,8 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
         high.to_str().unwrap(),
         "--max-error",
         "5",
+        "--map-bits",
+        "16",
         "--quick",
         "--out",
         out.to_str().unwrap(),
@@ -576,6 +578,8 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
+    let normal = image::open(out.join("normal.png")).expect("normal.png decodes");
+    assert_eq!(normal.color(), image::ColorType::Rgba16, "--map-bits 16");
     let mtl = std::fs::read_to_string(out.join("low.mtl")).unwrap();
     assert!(
         mtl.contains("map_Kd albedo.png") && mtl.contains("norm normal.png"),

@@ -156,4 +156,33 @@ mod tests {
             .nearest_on_segment(Vec3::new(3.0, 0.0, 1.0), -Vec3::Z, 2.0, |_| true)
             .is_none());
     }
+
+    #[test]
+    fn the_facing_test_picks_between_sheets() {
+        // Two sheets 0.02 apart; the nearer loses to the farther when only the farther passes
+        // the caller's facing test.
+        let sheet = |z: f32| {
+            [[-1.0, -1.0], [1.0, -1.0], [0.0, 1.0]].map(|[x, y]| crate::scene::Vertex {
+                position: [x, y, z],
+                normal: [0.0, 0.0, 1.0],
+                uv: [0.0; 2],
+                tangent: [1.0, 0.0, 0.0, 1.0],
+                uv1: [0.0; 2],
+            })
+        };
+        let mut vertices = sheet(0.0).to_vec();
+        vertices.extend(sheet(0.02));
+        let two = Target::new(&Mesh {
+            vertices,
+            indices: vec![0, 1, 2, 3, 4, 5],
+        });
+        let origin = Vec3::new(0.0, 0.0, 0.015);
+        let nearest = two.nearest_on_segment(origin, Vec3::Z, 0.1, |_| true);
+        assert_eq!(nearest.map(|h| h.triangle), Some(1));
+        let facing = two.nearest_on_segment(origin, Vec3::Z, 0.1, |h| h.triangle == 0);
+        assert_eq!(facing.map(|h| h.triangle), Some(0));
+        // Nothing passes: the nearest of all.
+        let fallback = two.nearest_on_segment(origin, Vec3::Z, 0.1, |_| false);
+        assert_eq!(fallback.map(|h| h.triangle), Some(1));
+    }
 }
