@@ -22,6 +22,18 @@ fn relief(args: &[&str]) -> std::process::Output {
         .expect("run relief")
 }
 
+/// Runs `relief bake HIGH ARGS... --quick --out OUT`, checks it succeeded, and returns its
+/// stderr (the warnings).
+fn bake_succeeds(high: &Path, args: &[&str], out: &Path) -> String {
+    let mut all = vec!["bake", high.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--quick", "--out", out.to_str().unwrap()]);
+    let output = relief(&all);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "{all:?}: {stderr}");
+    stderr
+}
+
 /// OBJ text of triangles over shared vertices (position, UV, normal per vertex).
 fn obj(vertices: &[ObjVertex], triangles: &[[u32; 3]]) -> String {
     let mut text = String::new();
@@ -135,18 +147,7 @@ fn bumps_at_524k_triangles_bake_within_half_a_degree_on_a_fiftieth_of_them() {
     let high = dir.join("bumps-512.obj");
     std::fs::write(&high, height_field(512, bumps, square_uv)).expect("write high mesh");
     let out = dir.join("out");
-    let output = relief(&[
-        "bake",
-        high.to_str().unwrap(),
-        "--max-error",
-        "0.5",
-        "--quick",
-        "--validate",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stderr}");
+    bake_succeeds(&high, &["--max-error", "0.5", "--validate"], &out);
     let rows = csv_rows(&out.join("bake.csv"));
     let chosen: Vec<&Vec<String>> = rows.iter().filter(|r| r[15] == "true").collect();
     assert_eq!(chosen.len(), 1, "one chosen row");
@@ -432,19 +433,11 @@ fn overlapping_and_non_manifold_meshes_are_baked_with_warnings() {
     text.push_str("v -0.85 -0.95 0.3\nvt 1.5 0.5\nvn 0 0 1\nf 27/27/27 28/28/28 627/627/627\n");
     std::fs::write(&overlapping, text).unwrap();
     let out = dir.join("out");
-    let output = relief(&[
-        "bake",
-        overlapping.to_str().unwrap(),
-        "--max-error",
-        "20",
-        "--max-silhouette",
-        "100",
-        "--quick",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stderr}");
+    let stderr = bake_succeeds(
+        &overlapping,
+        &["--max-error", "20", "--max-silhouette", "100"],
+        &out,
+    );
     assert!(
         stderr.contains("overlap") && stderr.contains("% of the covered texels"),
         "{stderr}"
@@ -562,22 +555,7 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
     let high = dir.join("high.glb");
     std::fs::write(&high, w.glb(root)).unwrap();
     let out = dir.join("out");
-    let output = relief(&[
-        "bake",
-        high.to_str().unwrap(),
-        "--max-error",
-        "5",
-        "--map-bits",
-        "16",
-        "--quick",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    bake_succeeds(&high, &["--max-error", "5", "--map-bits", "16"], &out);
     let normal = image::open(out.join("normal.png")).expect("normal.png decodes");
     assert_eq!(normal.color(), image::ColorType::Rgba16, "--map-bits 16");
     let mtl = std::fs::read_to_string(out.join("low.mtl")).unwrap();
