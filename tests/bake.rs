@@ -34,6 +34,22 @@ fn bake_succeeds(high: &Path, args: &[&str], out: &Path) -> String {
     stderr
 }
 
+/// `relief render LOW --out PNG`, with no other flag, succeeds and writes the PNG.
+fn renders_with_no_flags(low: &Path, png: &Path) {
+    let render = relief(&[
+        "render",
+        low.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    assert!(png.is_file());
+}
+
 /// OBJ text of triangles over shared vertices (position, UV, normal per vertex).
 fn obj(vertices: &[ObjVertex], triangles: &[[u32; 3]]) -> String {
     let mut text = String::new();
@@ -158,12 +174,19 @@ fn bumps_at_524k_triangles_bake_within_half_a_degree_on_a_fiftieth_of_them() {
     assert!(triangles * 50 <= 524_288, "{triangles} triangles");
     assert!(mean <= 0.5, "mean error {mean}°");
     assert!(silhouette * 200 <= covered, "{silhouette} silhouette px");
-    // Every cheaper candidate measured failed (the choice is the cheapest that qualifies).
-    for row in &rows {
-        if row[15] != "true" && row[3].parse::<u64>().unwrap() < chosen[0][3].parse().unwrap() {
-            assert_eq!(row[14], "false", "{row:?}");
-        }
-    }
+    // Measured from the cheapest in bytes up, stopping at the first that qualifies: so the
+    // rows rise in bytes, and only the last one qualifies.
+    let bytes: Vec<u64> = rows.iter().map(|r| r[3].parse().unwrap()).collect();
+    assert!(
+        bytes.windows(2).all(|w| w[0] <= w[1]),
+        "rows not in order of bytes: {bytes:?}"
+    );
+    assert_eq!(
+        rows.last(),
+        Some(chosen[0]),
+        "the chosen row ends the search"
+    );
+    assert!(rows[..rows.len() - 1].iter().all(|r| r[14] == "false"));
     for name in [
         "low.obj",
         "low.mtl",
@@ -177,18 +200,7 @@ fn bumps_at_524k_triangles_bake_within_half_a_degree_on_a_fiftieth_of_them() {
     assert!(!out.join("albedo.png").exists(), "no albedo to transfer");
     // `relief render DIR/low.obj` shows it with no further flags.
     let png = dir.join("low.png");
-    let render = relief(&[
-        "render",
-        out.join("low.obj").to_str().unwrap(),
-        "--out",
-        png.to_str().unwrap(),
-    ]);
-    assert!(
-        render.status.success(),
-        "{}",
-        String::from_utf8_lossy(&render.stderr)
-    );
-    assert!(png.is_file());
+    renders_with_no_flags(&out.join("low.obj"), &png);
 }
 
 /// The mean angular error of the low mesh with `map` against the high mesh over the views.
@@ -572,17 +584,7 @@ fn a_gltf_high_mesh_with_an_albedo_texture_gets_its_albedo_baked_too() {
     assert!(right[2] > 180 && right[0] < 80, "right {right:?}");
     assert!(top[1] > 180 && top[0] < 80, "top {top:?}");
     let png = dir.join("low.png");
-    let render = relief(&[
-        "render",
-        out.join("low.obj").to_str().unwrap(),
-        "--out",
-        png.to_str().unwrap(),
-    ]);
-    assert!(
-        render.status.success(),
-        "{}",
-        String::from_utf8_lossy(&render.stderr)
-    );
+    renders_with_no_flags(&out.join("low.obj"), &png);
 }
 
 #[test]

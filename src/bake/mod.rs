@@ -26,7 +26,7 @@ use crate::{
     error::{Error, Result},
     scene::{
         analytic::{interpolated_frame, to_tangent_space},
-        procedural::encode_normal,
+        procedural::{encode_normal, encode_normal_16},
         Mesh, Rgba16Image, TextureSource, Vertex, MAX_TEXTURE_SIDE,
     },
 };
@@ -214,10 +214,8 @@ pub fn bake(
     );
     let size = settings.map_size;
     let normal = if settings.map_bits == 16 {
-        let channel = |c: f32| ((c * 0.5 + 0.5) * 65535.0).round().clamp(0.0, 65535.0) as u16;
         NormalMap::Bits16(Rgba16Image::from_fn(size, size, |x, y| {
-            let n = normals[(y * size + x) as usize];
-            Rgba([channel(n.x), channel(n.y), channel(n.z), u16::MAX])
+            encode_normal_16(normals[(y * size + x) as usize])
         }))
     } else {
         NormalMap::Bits8(RgbaImage::from_fn(size, size, |x, y| {

@@ -56,6 +56,45 @@ impl Options {
         }
     }
 
+    /// Checks what needs no device (the caller can fail before reading any mesh): a
+    /// positive finite error, a silhouette share of 0 or more, at least one view of at least
+    /// 1², and map sizes from 1 to [`MAX_TEXTURE_SIDE`].
+    ///
+    /// # Errors
+    /// The first of those that does not hold.
+    pub fn check(&self) -> Result<()> {
+        if !(self.max_error_deg > 0.0 && self.max_error_deg.is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "--max-error {} cannot be reached: it must be a positive number of degrees",
+                self.max_error_deg
+            )));
+        }
+        if !(self.max_silhouette >= 0.0 && self.max_silhouette.is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "--max-silhouette {}%: it must be a percentage, 0 or more",
+                self.max_silhouette * 100.0
+            )));
+        }
+        if self.views == 0 || self.view_size == 0 {
+            return Err(Error::InvalidInput(format!(
+                "{} views of {}²: there must be at least one view, of at least 1²",
+                self.views, self.view_size
+            )));
+        }
+        if self.map_sizes.is_empty()
+            || self
+                .map_sizes
+                .iter()
+                .any(|s| !(1..=MAX_TEXTURE_SIDE).contains(s))
+        {
+            return Err(Error::InvalidInput(format!(
+                "map sizes {:?}: give at least one, each 1 to {MAX_TEXTURE_SIDE}",
+                self.map_sizes
+            )));
+        }
+        Ok(())
+    }
+
     /// For tests: smaller views and maps, fewer timed frames.
     pub fn quick(max_error_deg: f32) -> Options {
         Options {
@@ -191,34 +230,12 @@ pub fn search(
     options: &Options,
     progress: Progress<'_>,
 ) -> Result<Outcome> {
-    if !(options.max_error_deg > 0.0 && options.max_error_deg.is_finite()) {
-        return Err(Error::InvalidInput(format!(
-            "--max-error {} cannot be reached: it must be a positive number of degrees",
-            options.max_error_deg
-        )));
-    }
-    if !(options.max_silhouette >= 0.0 && options.max_silhouette.is_finite()) {
-        return Err(Error::InvalidInput(format!(
-            "a silhouette bound of {}: it must be a share, 0 or more",
-            options.max_silhouette
-        )));
-    }
+    options.check()?;
     let max_side = renderer.max_image_side();
-    if options.views == 0 || options.view_size == 0 || options.view_size > max_side {
+    if options.view_size > max_side {
         return Err(Error::InvalidInput(format!(
-            "{} views of {}²: there must be at least one view, 1² to {max_side}²",
-            options.views, options.view_size
-        )));
-    }
-    if options.map_sizes.is_empty()
-        || options
-            .map_sizes
-            .iter()
-            .any(|s| !(1..=MAX_TEXTURE_SIDE).contains(s))
-    {
-        return Err(Error::InvalidInput(format!(
-            "map sizes {:?}: give at least one, each 1 to {MAX_TEXTURE_SIDE}",
-            options.map_sizes
+            "views of {}²: this device draws at most {max_side}²",
+            options.view_size
         )));
     }
     let started = Instant::now();

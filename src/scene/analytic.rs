@@ -142,10 +142,8 @@ impl Surface {
     /// 1/65535 instead of 1/255).
     pub fn bake_normal_map_16(self, base: &Mesh, cells: u32, size: u32) -> Rgba16Image {
         let normals = self.bake_normals(base, cells, size);
-        let channel = |c: f32| ((c * 0.5 + 0.5) * 65535.0).round().clamp(0.0, 65535.0) as u16;
         Rgba16Image::from_fn(size, size, |x, y| {
-            let n = normals[(y * size + x) as usize];
-            image::Rgba([channel(n.x), channel(n.y), channel(n.z), u16::MAX])
+            super::procedural::encode_normal_16(normals[(y * size + x) as usize])
         })
     }
 

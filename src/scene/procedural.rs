@@ -83,6 +83,12 @@ pub fn encode_normal(n: Vec3) -> Rgba<u8> {
     Rgba([byte(n.x), byte(n.y), byte(n.z), 255])
 }
 
+/// The same as UNORM16 (0 is still not exact, but off by 1/65535 instead of 1/255).
+pub fn encode_normal_16(n: Vec3) -> Rgba<u16> {
+    let channel = |c: f32| ((c * 0.5 + 0.5) * 65535.0).round().clamp(0.0, 65535.0) as u16;
+    Rgba([channel(n.x), channel(n.y), channel(n.z), u16::MAX])
+}
+
 /// The brick albedo (sRGB bytes): bricks varying in tone, lighter mortar.
 pub fn brick_albedo(size: u32) -> RgbaImage {
     let texel = 1.0 / size as f32;

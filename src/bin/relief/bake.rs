@@ -111,6 +111,17 @@ impl Staging {
         Ok(())
     }
 
+    /// Takes in a file something else wrote into the staging folder: syncs it and commits it
+    /// with the rest.
+    fn adopt(&mut self, name: &str) -> anyhow::Result<()> {
+        let path = self.dir.join(name);
+        std::fs::File::open(&path)
+            .and_then(|file| file.sync_all())
+            .with_context(|| format!("writing {}", path.display()))?;
+        self.files.push(name.to_owned());
+        Ok(())
+    }
+
     fn text(&mut self, name: &str, text: &str) -> anyhow::Result<()> {
         self.bytes(name, text.as_bytes())
     }
@@ -173,18 +184,20 @@ where
 }
 
 pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
-    if !(args.max_error > 0.0 && args.max_error.is_finite()) {
-        bail!(
-            "--max-error {} cannot be reached: give a positive number of degrees",
-            args.max_error
-        );
-    }
-    if !(args.max_silhouette >= 0.0 && args.max_silhouette.is_finite()) {
-        bail!(
-            "--max-silhouette {}: give a percentage, 0 or more",
-            args.max_silhouette
-        );
-    }
+    let options = Options {
+        max_silhouette: args.max_silhouette / 100.0,
+        map_bits: args.map_bits,
+        views: args.views as usize,
+        padding: args.padding,
+        exhaustive: args.exhaustive,
+        ..if args.quick {
+            Options::quick(args.max_error)
+        } else {
+            Options::full(args.max_error)
+        }
+    };
+    // Bad options fail before any mesh is read.
+    options.check()?;
     let started = Instant::now();
     let limits = relief::scene::InputLimits::default();
     let model = relief::scene::load_model(
@@ -206,18 +219,6 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
     let load_s = started.elapsed().as_secs_f64();
     // The input is good: now make sure the output can be written, before the long search.
     let mut staging = Staging::new(&args.out)?;
-    let options = Options {
-        max_silhouette: args.max_silhouette / 100.0,
-        map_bits: args.map_bits,
-        views: args.views as usize,
-        padding: args.padding,
-        exhaustive: args.exhaustive,
-        ..if args.quick {
-            Options::quick(args.max_error)
-        } else {
-            Options::full(args.max_error)
-        }
-    };
     let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
     let log = renderer.validation_log();
     let bar = progress_bar(1);
@@ -381,9 +382,6 @@ fn write_charts(staging: &mut Staging, outcome: &bake::Outcome) -> anyhow::Resul
                 (format!("{size}² map"), COLOURS[i % COLOURS.len()], points)
             })
             .collect();
-        for name in [format!("{stem}.svg"), format!("{stem}.png")] {
-            staging.files.push(name);
-        }
         relief::chart::write_scatter(
             &staging.dir,
             stem,
@@ -393,10 +391,7 @@ fn write_charts(staging: &mut Staging, outcome: &bake::Outcome) -> anyhow::Resul
             chosen.map(|r| (x(r), f64::from(r.mean_deg))),
         )?;
         for name in [format!("{stem}.svg"), format!("{stem}.png")] {
-            let path = staging.dir.join(name);
-            std::fs::File::open(&path)
-                .and_then(|file| file.sync_all())
-                .with_context(|| format!("writing {}", path.display()))?;
+            staging.adopt(&name)?;
         }
     }
     Ok(())
