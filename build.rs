@@ -219,6 +219,19 @@ fn compile(
     let info = Validator::new(ValidationFlags::all(), Capabilities::all())
         .validate(&module)
         .map_err(|e| e.emit_to_string_with_path(&source, &shown))?;
+    // lavapipe (Mesa 22.3) compiles a shader again every time a uniform block it branches on is
+    // bound, which was one compile a frame (mesh.vert, the frame block): blocks are storage
+    // buffers here, and a uniform block fails the build rather than the frame rate.
+    if let Some(name) = module
+        .global_variables
+        .iter()
+        .find(|(_, var)| var.space == naga::AddressSpace::Uniform)
+        .map(|(_, var)| var.name.clone().unwrap_or_default())
+    {
+        return Err(format!(
+            "{shown}: `{name}` is a uniform block; declare it `readonly buffer` (std430), see mesh.vert"
+        ));
+    }
     // No ADJUST_COORDINATE_SPACE: the shaders are written for Vulkan's clip space already (y down,
     // z in [0, 1]); naga's default flag would flip y a second time.
     let options = spv::Options {

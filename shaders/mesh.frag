@@ -14,8 +14,8 @@ struct LightUniform {
     vec4 radiance;   // linear colour times intensity; w = range of a point light (0: unlimited)
 };
 
-// Per frame: the lights, shared by every draw.
-layout(set = 0, binding = 0) uniform FrameUniforms {
+// Per frame: the lights, shared by every draw (a storage buffer: mesh.vert says why).
+layout(set = 0, binding = 0, std430) readonly buffer FrameUniforms {
     LightUniform lights[MAX_LIGHTS];
     vec4 ambientColor;
     uint lightCount;
@@ -24,7 +24,7 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     uint padding1;
 } frame;
 
-// Per draw: transforms and material constants, indexed by the push constant.
+// Per draw: transforms and material constants, indexed by the instance index (mesh.vert).
 struct DrawUniforms {
     mat4 modelViewProjection;
     mat4 modelView;
@@ -44,12 +44,6 @@ struct DrawUniforms {
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
     DrawUniforms draws[];
 } drawBlock;
-
-layout(push_constant) uniform DrawConstants {
-    uint drawIndex;
-} drawConstants;
-
-#define DRAW drawBlock.draws[drawConstants.drawIndex]
 
 #ifdef FIXED_METHOD
 #define METHOD FIXED_METHOD

@@ -15,8 +15,12 @@ struct LightUniform {
     vec4 radiance;   // linear colour times intensity; w = range of a point light (0: unlimited)
 };
 
-// Per frame: the lights, shared by every draw.
-layout(set = 0, binding = 0) uniform FrameUniforms {
+// Per frame: the lights, shared by every draw. A storage buffer, not a uniform block: lavapipe
+// (Mesa 22.3) bakes the uniform-block values that branches read (a light count, a kind) into the
+// shader and compiles it again each time the block is bound, every frame. Measured on the
+// cube at 512²: one compile and 150 page faults a frame, 3.2 against 1.7 ms. Every member is
+// a vec4 or a uint, so std430 lays the block out as std140 did.
+layout(set = 0, binding = 0, std430) readonly buffer FrameUniforms {
     LightUniform lights[MAX_LIGHTS];
     vec4 ambientColor;
     uint lightCount;
@@ -25,7 +29,7 @@ layout(set = 0, binding = 0) uniform FrameUniforms {
     uint padding1;
 } frame;
 
-// Per draw: transforms and material constants, indexed by the push constant.
+// Per draw: transforms and material constants, indexed by the instance index (mesh.vert).
 struct DrawUniforms {
     mat4 modelViewProjection;
     mat4 modelView;
@@ -46,11 +50,10 @@ layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
     DrawUniforms draws[];
 } drawBlock;
 
-layout(push_constant) uniform DrawConstants {
-    uint drawIndex;
-} drawConstants;
-
-#define DRAW drawBlock.draws[drawConstants.drawIndex]
+// The draw's index into the draw buffer is its instance index: each draw is one instance
+// whose firstInstance is the index. A push constant would do the same, but lavapipe uploads
+// push constants into a fresh 1 MiB buffer every submit (measured: 150 page faults a frame).
+#define DRAW drawBlock.draws[gl_InstanceIndex]
 
 #ifdef FIXED_METHOD
 #define METHOD FIXED_METHOD

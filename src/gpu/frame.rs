@@ -253,7 +253,7 @@ impl RenderTarget {
 }
 
 /// One indexed draw: its material's set, its buffers, its index range, and its slot in the
-/// frame's draw buffer (the push constant).
+/// frame's draw buffer (drawn as its first instance: mesh.vert's DRAW).
 pub struct DrawCall {
     pub material_set: vk::DescriptorSet,
     pub vertex_buffer: vk::Buffer,
@@ -611,14 +611,15 @@ fn record_draws(
                     device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
                     bound_indices = draw.index_buffer;
                 }
-                device.cmd_push_constants(
+                // One instance, whose index is the draw's record (mesh.vert's DRAW).
+                device.cmd_draw_indexed(
                     cmd,
-                    frame.layout,
-                    vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                    draw.index_count,
+                    1,
+                    draw.first_index,
                     0,
-                    &draw.draw_index.to_le_bytes(),
+                    draw.draw_index,
                 );
-                device.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
             }
         }
     }

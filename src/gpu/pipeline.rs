@@ -1,5 +1,5 @@
 //! The mesh pipelines: descriptor set layouts (per frame, per material), the pipeline layout
-//! with the per-draw push constant, one graphics pipeline per (shader variant, sample count),
+//! (no push constants: a draw's record is its instance index), one graphics pipeline per (shader variant, sample count),
 //! each built on first use and kept, and the descriptor pool every set comes from.
 
 use std::{collections::HashMap, mem::offset_of};
@@ -193,7 +193,7 @@ impl MeshPipeline {
         self.frame_set_layout = set_layout(&[
             (
                 FRAME_UNIFORM_BINDING,
-                vk::DescriptorType::UNIFORM_BUFFER,
+                vk::DescriptorType::STORAGE_BUFFER,
                 both,
             ),
             (
@@ -217,21 +217,13 @@ impl MeshPipeline {
             ),
         ])?;
         let set_layouts = [self.frame_set_layout, self.material_set_layout];
-        // The draw's index into the draw buffer: the only state that changes per draw.
-        let push_constants = [vk::PushConstantRange {
-            stage_flags: both,
-            offset: 0,
-            size: size_of::<u32>() as u32,
-        }];
-        let layout_info = vk::PipelineLayoutCreateInfo::default()
-            .set_layouts(&set_layouts)
-            .push_constant_ranges(&push_constants);
+        // No push constants: the draw's index travels as its instance index (mesh.vert).
+        let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         // SAFETY: the set layouts are live.
         self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
             .during("vkCreatePipelineLayout")?;
         let pool_sizes = [
-            (vk::DescriptorType::UNIFORM_BUFFER, FRAME_SETS),
-            (vk::DescriptorType::STORAGE_BUFFER, FRAME_SETS),
+            (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
             (vk::DescriptorType::SAMPLER, 2 * MAX_MATERIALS),
             (vk::DescriptorType::SAMPLED_IMAGE, 2 * MAX_MATERIALS),
         ]

@@ -61,7 +61,7 @@ impl FrameBuffers {
             &BufferDesc {
                 name: &format!("{name} uniforms"),
                 size: size_of::<FrameUniforms>() as u64,
-                usage: vk::BufferUsageFlags::UNIFORM_BUFFER,
+                usage: vk::BufferUsageFlags::STORAGE_BUFFER,
                 location: MemoryLocation::CpuToGpu,
             },
         )?;
@@ -126,7 +126,7 @@ impl FrameBuffers {
             vk::WriteDescriptorSet::default()
                 .dst_set(self.frame_set)
                 .dst_binding(FRAME_UNIFORM_BINDING)
-                .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
+                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                 .buffer_info(&uniform_info),
             vk::WriteDescriptorSet::default()
                 .dst_set(self.frame_set)
