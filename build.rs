@@ -40,22 +40,32 @@ fn variants() -> Vec<Variant> {
     let mut codes = BTreeSet::new();
     for row in &METHOD_TABLE {
         if codes.insert(row.code) {
-            variants.push(Variant {
-                suffix: format!("method{}", row.code),
-                label: format!("mesh, {} method", row.name),
-                defines: vec![("FIXED_METHOD".into(), format!("{}u", row.code))],
-            });
-            // The same for a frame of exactly one light: a loop of constant length one, which
-            // the driver unrolls (lavapipe ran a loop of unknown length, even of one pass, at
-            // about 1.25x the frame time; README, Speed).
-            variants.push(Variant {
-                suffix: format!("method{}.light1", row.code),
-                label: format!("mesh, {} method, one light", row.name),
-                defines: vec![
-                    ("FIXED_METHOD".into(), format!("{}u", row.code)),
-                    ("ONE_LIGHT".into(), "1".into()),
-                ],
-            });
+            // Also for a frame of exactly one light: a loop of constant length one, which the
+            // driver unrolls (lavapipe ran a loop of unknown length, even of one pass, at about
+            // 1.25x the frame time; README, Speed). And for frames whose lights are all
+            // directional: no point-light branch, which lavapipe would run masked.
+            for one_light in [false, true] {
+                for directional in [false, true] {
+                    let mut defines = vec![("FIXED_METHOD".into(), format!("{}u", row.code))];
+                    let mut suffix = format!("method{}", row.code);
+                    let mut label = format!("mesh, {} method", row.name);
+                    if one_light {
+                        defines.push(("ONE_LIGHT".into(), "1".into()));
+                        suffix.push_str(".light1");
+                        label.push_str(", one light");
+                    }
+                    if directional {
+                        defines.push(("DIRECTIONAL_LIGHTS".into(), "1".into()));
+                        suffix.push_str(".directional");
+                        label.push_str(", directional lights");
+                    }
+                    variants.push(Variant {
+                        suffix,
+                        label,
+                        defines,
+                    });
+                }
+            }
         }
     }
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).

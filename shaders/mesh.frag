@@ -120,8 +120,12 @@ void main() {
     vec4 specularColor = drawSpecularColor;
     float shininess = specularColor.w;
     float specularScale = 1.0;
-    // The lesson's useNormalTexture uniform: a per-draw value, from the draw's record.
-    bool useNormalTexture = drawFlags.z != 0.0;
+    // The lesson's useNormalTexture uniform: a per-draw value, from the draw's record. The
+    // methods that never sample the map (vertex, fragment: the renderer sets it 0 for them)
+    // compile the branch away; lavapipe would otherwise run the whole mapped path masked,
+    // and the frame without a map would cost what the mapped one does.
+    bool useNormalTexture = METHOD != METHOD_FRAGMENT && METHOD != METHOD_VERTEX
+        && drawFlags.z != 0.0;
     if (useNormalTexture) {
         mat3 mTbn = side * mat3(mTbnTangent, mTbnBitangent, mTbnNormal);
         if (METHOD == METHOD_DERIVATIVE) {
@@ -167,6 +171,9 @@ void main() {
             vec4 radiance = frame.lights[i].radiance;
             vec3 L = normalize(position.xyz);
             float attenuation = 1.0;
+#ifndef DIRECTIONAL_LIGHTS
+            // lavapipe runs both sides of every branch, masked: a frame whose lights are all
+            // directional (the renderer picks this variant then) is compiled without this one.
             if (position.w != 0.0) {
                 // Point light: inverse-square falloff, windowed to zero at its range
                 // (KHR_lights_punctual's recommended window).
@@ -178,6 +185,7 @@ void main() {
                     : 1.0;
                 attenuation = window * window / distanceSquared;
             }
+#endif
             vec3 H = normalize(L + V);
             // A map may tilt N towards a light that is below the surface's own horizon: such a
             // light must not shine (failure-modes.md, grazing light). It fades in over the

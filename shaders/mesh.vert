@@ -124,6 +124,7 @@ void main() {
             vec4 radiance = frame.lights[i].radiance;
             vec3 L = normalize(position.xyz);
             float attenuation = 1.0;
+#ifndef DIRECTIONAL_LIGHTS
             if (position.w != 0.0) {
                 vec3 toLight = position.xyz - viewPosition;
                 float distanceSquared = max(dot(toLight, toLight), 1e-8);
@@ -133,6 +134,7 @@ void main() {
                     : 1.0;
                 attenuation = window * window / distanceSquared;
             }
+#endif
             vec3 H = normalize(L + V);
             float diffuse = max(dot(normal, L), 0.0);
             float specular = diffuse > 0.0 ? pow(max(dot(normal, H), 0.0), shininess) : 0.0;

@@ -534,21 +534,41 @@ fn culling_closed_meshes_changes_no_pixel_from_outside_inside_or_through_the_nea
 }
 
 #[test]
-fn the_one_light_variant_draws_what_the_light_loop_draws() {
-    // One light takes the variant whose loop has a constant length; adding a black second
-    // light takes the general loop, which must add exactly nothing.
+fn the_light_variants_draw_what_the_light_loop_draws() {
+    // One light takes the variant whose loop has a constant length, and lights that are all
+    // directional the variant without the point-light branch; adding a black light takes the
+    // general loop (and a black point light the point-light branch), which must add exactly
+    // nothing. Each kind of light, each variant against the general one.
     let mut renderer = renderer_with(1);
-    let one = default_scene(&mut renderer, 96, 80);
-    assert_eq!(one.lights.len(), 1);
-    let mut two = one.clone();
-    two.lights
-        .push(Light::directional(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO));
-    let (a, b) = (
-        renderer.render(&one).expect("one light"),
-        renderer.render(&two).expect("two lights"),
-    );
-    let background = Rgba(one.background);
-    assert!(a.pixels().filter(|p| **p != background).count() > 1000);
-    assert!(a == b, "the one-light variant differs from the loop");
+    let directional = default_scene(&mut renderer, 96, 80);
+    assert_eq!(directional.lights.len(), 1);
+    let mut point = directional.clone();
+    point.lights = vec![Light::point(
+        Vec3::new(1.5, 2.0, 3.0),
+        Vec3::splat(8.0),
+        0.0,
+    )];
+    let black_directional = Light::directional(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO);
+    let black_point = Light::point(Vec3::new(-1.0, 0.5, 2.0), Vec3::ZERO, 0.0);
+    let with = |frame: &relief::FrameDesc, extra: &Light| {
+        let mut more = frame.clone();
+        more.lights.push(*extra);
+        more
+    };
+    let background = Rgba(directional.background);
+    for (name, one) in [("directional", &directional), ("point", &point)] {
+        let variant = renderer.render(one).expect("one light");
+        assert!(
+            variant.pixels().filter(|p| **p != background).count() > 1000,
+            "{name}: nothing drawn"
+        );
+        for (extra_name, extra) in [("directional", &black_directional), ("point", &black_point)] {
+            let general = renderer.render(&with(one, extra)).expect("two lights");
+            assert!(
+                variant == general,
+                "one {name} light: its variant differs from the loop with a black {extra_name} light"
+            );
+        }
+    }
     common::finish(renderer);
 }

@@ -78,8 +78,13 @@ const _: () = {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PipelineKind {
     /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use;
-    /// `one_light` for frames of exactly one light (the light loop's length a constant too).
-    Method { code: u32, one_light: bool },
+    /// `one_light` for frames of exactly one light (the light loop's length a constant too),
+    /// `directional` for frames whose lights are all directional (no point-light branch).
+    Method {
+        code: u32,
+        one_light: bool,
+        directional: bool,
+    },
     /// The method read from the `shadingMethod` uniform, one pipeline for all methods: kept
     /// to measure against (`relief bench --compare-variants`).
     UniformMethod,
@@ -251,9 +256,14 @@ impl MeshPipeline {
         }
         let color = key.color_format;
         let (variant, formats) = match key.kind {
-            PipelineKind::Method { code, one_light } => {
-                (shader::for_method(code, one_light)?, vec![color])
-            }
+            PipelineKind::Method {
+                code,
+                one_light,
+                directional,
+            } => (
+                shader::for_method(code, one_light, directional)?,
+                vec![color],
+            ),
             PipelineKind::UniformMethod => (shader::uniform_method()?, vec![color]),
             PipelineKind::Aux => (
                 shader::aux()?,

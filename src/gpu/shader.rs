@@ -35,12 +35,11 @@ fn find(suffix: &str) -> Result<Variant> {
 }
 
 /// The variant for a `Method::shader_code`, for frames of any number of lights or (with
-/// `one_light`) of exactly one.
-pub fn for_method(code: u32, one_light: bool) -> Result<Variant> {
-    match one_light {
-        true => find(&format!("method{code}.light1")),
-        false => find(&format!("method{code}")),
-    }
+/// `one_light`) of exactly one, of any kind or (with `directional`) directional only.
+pub fn for_method(code: u32, one_light: bool, directional: bool) -> Result<Variant> {
+    let lights = if one_light { ".light1" } else { "" };
+    let kinds = if directional { ".directional" } else { "" };
+    find(&format!("method{code}{lights}{kinds}"))
 }
 
 /// Every method in one pipeline, chosen by the `shadingMethod` uniform (for measurement).

@@ -687,6 +687,10 @@ impl Renderer {
             PipelineKind::Method {
                 code: frame.method.shader_code(),
                 one_light: frame.lights.len() == 1,
+                directional: frame
+                    .lights
+                    .iter()
+                    .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
             }
         };
         let key = |pass| PipelineKey {
