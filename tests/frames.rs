@@ -572,3 +572,101 @@ fn the_light_variants_draw_what_the_light_loop_draws() {
     }
     common::finish(renderer);
 }
+
+/// A latitude-longitude sphere of radius `radius` at `center`, smooth normals, as triangles.
+fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> relief::scene::Triangles {
+    let point = |r: u32, s: u32| {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        let phi = std::f32::consts::TAU * (s % segments) as f32 / segments as f32;
+        // sin(π) is not 0 in f32: the poles are put exactly on the axis.
+        let ring = if r == 0 || r == rings {
+            0.0
+        } else {
+            theta.sin()
+        };
+        let unit = Vec3::new(ring * phi.cos(), theta.cos(), ring * phi.sin());
+        (
+            (center + radius * unit).to_array(),
+            [s as f32 / segments as f32, r as f32 / rings as f32],
+        )
+    };
+    let mut triangles = relief::scene::Triangles::default();
+    for r in 0..rings {
+        for s in 0..segments {
+            // Counter-clockwise seen from outside (y up, phi turning from +x towards +z).
+            let quad = [
+                point(r, s),
+                point(r, s + 1),
+                point(r + 1, s + 1),
+                point(r + 1, s),
+            ];
+            let mut corners = vec![[quad[0], quad[2], quad[3]]];
+            if r > 0 {
+                corners.push([quad[0], quad[1], quad[2]]);
+            }
+            if r + 1 == rings {
+                corners = vec![[quad[0], quad[1], quad[2]]];
+            }
+            for (position, uv) in corners.into_iter().flatten() {
+                triangles.positions.push(position);
+                triangles.uvs.push(uv);
+            }
+        }
+    }
+    triangles
+}
+
+#[test]
+fn the_depth_test_is_left_out_only_where_no_two_fragments_meet() {
+    // A frame of one convex mesh, culled, draws without the depth test: each pixel gets one
+    // fragment anyway. Two spheres in one mesh are closed but not convex: one hides part of
+    // the other, and without the test the one drawn last would show through.
+    let mut renderer = renderer_with(1);
+    let base = default_scene(&mut renderer, 96, 80);
+    let sphere = uv_sphere(Vec3::ZERO, 0.6, 24, 12);
+    // The nearer sphere (seen from +z) first, so that the farther one would be drawn over it.
+    let mut two = uv_sphere(Vec3::new(0.0, 0.0, 0.6), 0.3, 16, 8);
+    let behind = uv_sphere(Vec3::new(0.0, 0.0, -0.5), 0.5, 16, 8);
+    two.positions.extend(behind.positions);
+    two.uvs.extend(behind.uvs);
+    let meshes = [
+        ("the cube", None),
+        ("a sphere", Some(relief::Mesh::from_triangles(&sphere))),
+        ("two spheres", Some(relief::Mesh::from_triangles(&two))),
+    ];
+    assert!(meshes[1].1.as_ref().is_some_and(relief::Mesh::is_convex));
+    let pair = meshes[2].1.as_ref().expect("two spheres");
+    assert!(pair.closed_winding().is_some() && !pair.is_convex());
+    let target = base.camera.target;
+    for (name, mesh) in meshes {
+        let mut frame = base.clone();
+        if let Some(mesh) = mesh {
+            frame.draws[0].mesh = renderer.upload_mesh(&mesh).expect("mesh");
+        }
+        for direction in [
+            Vec3::new(0.3, 0.4, 1.0),
+            Vec3::new(-1.0, 0.2, 0.1),
+            Vec3::new(0.1, -0.9, -0.4),
+            Vec3::new(0.05, 0.1, 1.0),
+        ] {
+            frame.camera.eye = target + 3.0 * direction.normalize();
+            renderer.use_convex_without_depth(true);
+            let without = renderer
+                .render(&frame)
+                .expect("convex frames without depth");
+            renderer.use_convex_without_depth(false);
+            let with = renderer.render(&frame).expect("every frame with depth");
+            let background = Rgba(frame.background);
+            assert!(
+                with.pixels().filter(|p| **p != background).count() > 500,
+                "{name} from {direction}: nothing drawn"
+            );
+            assert!(
+                without == with,
+                "{name} from {direction}: leaving the depth test out changed the picture"
+            );
+        }
+    }
+    renderer.use_convex_without_depth(true);
+    common::finish(renderer);
+}

@@ -263,6 +263,8 @@ pub struct DrawCall {
     pub draw_index: u32,
     /// The faces to cull: the inward ones of a closed mesh seen from outside, else none.
     pub cull: vk::CullModeFlags,
+    /// Whether the draw tests depth (not for a lone convex mesh, whose fragments never meet).
+    pub depth_test: bool,
 }
 
 /// What the draws of a frame bind.
@@ -577,6 +579,7 @@ fn record_draws(
     let mut bound_indices = vk::Buffer::null();
     // Dynamic state, set before the first draw and then when it changes.
     let mut bound_cull: Option<vk::CullModeFlags> = None;
+    let mut bound_depth_test: Option<bool> = None;
     // Twice: the depth pre-pass, then the shading pass. Both pipelines share the layout, so
     // sets and buffers stay bound across the switch.
     let passes = frame.depth_pipeline.map(|depth| (depth, false)).into_iter();
@@ -602,6 +605,10 @@ fn record_draws(
                 if bound_cull != Some(draw.cull) {
                     device.cmd_set_cull_mode(cmd, draw.cull);
                     bound_cull = Some(draw.cull);
+                }
+                if bound_depth_test != Some(draw.depth_test) {
+                    device.cmd_set_depth_test_enable(cmd, draw.depth_test);
+                    bound_depth_test = Some(draw.depth_test);
                 }
                 if draw.vertex_buffer != bound_vertices {
                     device.cmd_bind_vertex_buffers(cmd, 0, &[draw.vertex_buffer], &[0]);

@@ -446,6 +446,8 @@ fn build_pipeline(
         vk::DynamicState::VIEWPORT,
         vk::DynamicState::SCISSOR,
         vk::DynamicState::CULL_MODE,
+        // Off for a frame of one convex mesh (the renderer's draw calls).
+        vk::DynamicState::DEPTH_TEST_ENABLE,
     ];
     let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
     let mut rendering = vk::PipelineRenderingCreateInfo::default()

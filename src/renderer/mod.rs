@@ -160,6 +160,8 @@ pub struct Renderer {
     depth_prepass: bool,
     /// Cull the back faces of closed meshes seen from outside (the default).
     cull_closed: bool,
+    /// Draw a frame of one convex mesh, culled, without the depth test (the default).
+    convex_without_depth: bool,
     /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
     cache_file: Option<PathBuf>,
     /// What the cache file held when read (or was last written with).
@@ -304,6 +306,7 @@ impl Renderer {
             uniform_method: false,
             depth_prepass: false,
             cull_closed: true,
+            convex_without_depth: true,
             cache_file,
             cache_loaded: cache_data,
             notes,
@@ -573,6 +576,15 @@ impl Renderer {
         self.cull_closed = on;
     }
 
+    /// Whether a frame whose one draw is a whole convex mesh ([`crate::Mesh::is_convex`]),
+    /// culled as above, is drawn without the depth test (the default): its outward faces
+    /// cover each pixel once, so the test would pass every fragment, and lavapipe spends
+    /// about a tenth of such a frame on it. Off, it is tested as every other frame is
+    /// (`relief bench --compare-depth`).
+    pub fn use_convex_without_depth(&mut self, on: bool) {
+        self.convex_without_depth = on;
+    }
+
     /// GPU time of the last frame waited for (its clear and draws), from timestamp queries.
     pub fn last_gpu_ms(&self) -> Option<f64> {
         self.last_gpu_ms
@@ -745,6 +757,14 @@ impl Renderer {
                     _ => None,
                 }
             };
+            // One convex mesh seen from outside, its inward faces culled: no two fragments
+            // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
+            let depth_test = !(self.convex_without_depth
+                && !self.depth_prepass
+                && frame.draws.len() == 1
+                && mesh.convex
+                && material.desc.double_sided
+                && cull.is_some());
             records.push(DrawUniforms::new(
                 frame,
                 view_projection,
@@ -759,6 +779,7 @@ impl Renderer {
                 index_count: range.end - range.start,
                 draw_index: i as u32,
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
+                depth_test,
             });
         }
         Ok((records, calls))

@@ -22,6 +22,7 @@ use crate::{
 struct MeshShape {
     index_count: u32,
     closed: Option<Winding>,
+    convex: bool,
     bounds: (Vec3, Vec3),
 }
 
@@ -32,6 +33,9 @@ pub(super) struct GpuMesh {
     /// The outward winding of a closed mesh (`Mesh::closed_winding`): its back faces may be
     /// culled when the camera is outside it.
     pub(super) closed: Option<Winding>,
+    /// Closed and convex (`Mesh::is_convex`): seen from outside with its inward faces culled,
+    /// it needs no depth test on its own.
+    pub(super) convex: bool,
     /// Object-space bounds (min, max).
     pub(super) bounds: (Vec3, Vec3),
 }
@@ -157,9 +161,11 @@ impl Renderer {
         let index_counts = meshes
             .iter()
             .map(|m| {
+                let closed = m.closed_winding();
                 Ok(MeshShape {
                     index_count: check_mesh(m)?,
-                    closed: m.closed_winding(),
+                    closed,
+                    convex: closed.is_some_and(|winding| m.is_convex_given(winding)),
                     bounds: m.bounds(),
                 })
             })
@@ -329,6 +335,7 @@ impl Renderer {
                 indices,
                 index_count: shape.index_count,
                 closed: shape.closed,
+                convex: shape.convex,
                 bounds: shape.bounds,
             }));
             mesh_handles.push(MeshHandle {

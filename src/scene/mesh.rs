@@ -127,7 +127,6 @@ impl Mesh {
         self.indices.len() / 3
     }
 
-    /// Axis-aligned bounds (min, max); both zero for an empty mesh.
     /// How the mesh faces outward, when it is closed and consistently wound: every edge
     /// (between positions, so that vertices split at seams count as one) is shared by
     /// exactly two triangles that run along it in opposite directions, and no triangle is
@@ -179,6 +178,124 @@ impl Mesh {
         }
     }
 
+    /// Whether the mesh is a closed convex surface: closed and consistently wound
+    /// ([`Mesh::closed_winding`]), in one piece, bent outward (or flat)
+    /// at every edge, and wound once around every vertex. Seen from outside with its inward
+    /// faces culled, no two of its triangles then cover the same pixel, so it needs no depth
+    /// test. Local checks suffice: a closed surface convex at every edge and every vertex is
+    /// the boundary of a convex body (van Heijenoort, 1952); a vertex whose faces wind round
+    /// it twice (convex edges, but the surface crossing itself) is the case the edge test
+    /// alone misses. An edge may bend inward by 1e-6 of the mesh's size (flat faces split
+    /// into triangles round to either side); the faces either side of such an edge overlap
+    /// by at most that much.
+    pub fn is_convex(&self) -> bool {
+        self.closed_winding()
+            .is_some_and(|winding| self.is_convex_given(winding))
+    }
+
+    /// [`Mesh::is_convex`] for a mesh whose [`Mesh::closed_winding`] is `winding`.
+    pub(crate) fn is_convex_given(&self, winding: Winding) -> bool {
+        let outward = match winding {
+            Winding::CounterClockwise => 1.0,
+            Winding::Clockwise => -1.0,
+        };
+        // Positions, not vertices: seams split vertices but not the surface.
+        let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+        let mut points: Vec<glam::DVec3> = Vec::new();
+        let corners: Vec<[u32; 3]> = self
+            .indices
+            .chunks_exact(3)
+            .map(|triangle| {
+                [triangle[0], triangle[1], triangle[2]].map(|index| {
+                    // closed_winding checked every index.
+                    let p = self.vertices[index as usize].position;
+                    *ids.entry(p.map(|c| (c + 0.0).to_bits()))
+                        .or_insert_with(|| {
+                            points.push(glam::DVec3::from(p.map(f64::from)));
+                            (points.len() - 1) as u32
+                        })
+                })
+            })
+            .collect();
+        let (low, high) = self.bounds();
+        let tolerance = 1e-6 * f64::from((high - low).length());
+        // Outward unit normals; closed_winding refused degenerate triangles, but a sliver can
+        // still have a zero cross product in f64: then no plane to test against.
+        let mut normals = Vec::with_capacity(corners.len());
+        for c in &corners {
+            let [a, b, c] = c.map(|i| points[i as usize]);
+            let n = outward * (b - a).cross(c - a);
+            if n.length_squared() == 0.0 {
+                return false;
+            }
+            normals.push(n.normalize());
+        }
+        // Every edge: the far corner of the triangle across it lies behind (or on) this
+        // triangle's plane. Each directed edge is run once (closed_winding checked).
+        let mut across: HashMap<(u32, u32), u32> = HashMap::with_capacity(corners.len() * 3);
+        for c in &corners {
+            for k in 0..3 {
+                across.insert((c[k], c[(k + 1) % 3]), c[(k + 2) % 3]);
+            }
+        }
+        for (t, c) in corners.iter().enumerate() {
+            for k in 0..3 {
+                let Some(&far) = across.get(&(c[(k + 1) % 3], c[k])) else {
+                    return false;
+                };
+                let p = points[c[k] as usize];
+                if normals[t].dot(points[far as usize] - p) > tolerance {
+                    return false;
+                }
+            }
+        }
+        // One piece (two convex pieces pass every local test, and overlap on screen).
+        let mut parent: Vec<u32> = (0..points.len() as u32).collect();
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                parent[i as usize] = parent[parent[i as usize] as usize];
+                i = parent[i as usize];
+            }
+            i
+        }
+        for c in &corners {
+            for k in 1..3 {
+                let (a, b) = (root(&mut parent, c[0]), root(&mut parent, c[k]));
+                parent[a as usize] = b;
+            }
+        }
+        let first = root(&mut parent, 0);
+        if (0..points.len() as u32).any(|i| root(&mut parent, i) != first) {
+            return false;
+        }
+        // Each vertex's triangles wind once round it: their corner angles, seen along the
+        // vertex's normal, add up to one turn (two for a surface folded through itself).
+        let mut vertex_normals = vec![glam::DVec3::ZERO; points.len()];
+        for (t, c) in corners.iter().enumerate() {
+            for &i in c {
+                vertex_normals[i as usize] += normals[t];
+            }
+        }
+        let mut turns = vec![0.0f64; points.len()];
+        for c in &corners {
+            for k in 0..3 {
+                let (v, next, previous) = (c[k], c[(k + 1) % 3], c[(k + 2) % 3]);
+                let n = vertex_normals[v as usize].normalize_or_zero();
+                let flat = |i: u32| {
+                    let d = points[i as usize] - points[v as usize];
+                    d - n * n.dot(d)
+                };
+                let (a, b) = (flat(next), flat(previous));
+                // Counter-clockwise about the outward normal, whichever way the mesh is wound.
+                turns[v as usize] += outward * n.dot(a.cross(b)).atan2(a.dot(b));
+            }
+        }
+        turns
+            .iter()
+            .all(|&turn| (turn - std::f64::consts::TAU).abs() < 0.5)
+    }
+
+    /// Axis-aligned bounds (min, max); both zero for an empty mesh.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         let mut points = self.vertices.iter().map(|v| Vec3::from(v.position));
         let Some(first) = points.next() else {
@@ -373,6 +490,106 @@ mod tests {
             None,
             "one triangle wound the other way"
         );
+    }
+
+    /// A mesh of bare positions (the other attributes zero) and triangles.
+    fn positions_mesh(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Mesh {
+        Mesh {
+            vertices: positions
+                .iter()
+                .map(|&position| Vertex {
+                    position,
+                    ..Vertex::default()
+                })
+                .collect(),
+            indices: triangles.iter().flatten().copied().collect(),
+        }
+    }
+
+    /// An octahedron with its top apex at `top` on the z axis (1: regular; below 0: a dimple),
+    /// counter-clockwise seen from outside.
+    fn octahedron(top: f32) -> Mesh {
+        let positions = [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, top],
+            [0.0, 0.0, -1.0],
+        ];
+        let mut triangles = Vec::new();
+        for k in 0..4u32 {
+            let (a, b) = (k, (k + 1) % 4);
+            triangles.push([a, b, 4]);
+            triangles.push([b, a, 5]);
+        }
+        positions_mesh(&positions, &triangles)
+    }
+
+    /// A latitude-longitude sphere: the shape of the benchmark's and of most test spheres.
+    fn uv_sphere(segments: u32, rings: u32) -> Mesh {
+        let mut positions = vec![[0.0, 0.0, 1.0]];
+        for r in 1..rings {
+            let theta = std::f32::consts::PI * r as f32 / rings as f32;
+            for s in 0..segments {
+                let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+                positions.push([
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                ]);
+            }
+        }
+        positions.push([0.0, 0.0, -1.0]);
+        let ring = |r: u32, s: u32| 1 + (r - 1) * segments + s % segments;
+        let bottom = positions.len() as u32 - 1;
+        let mut triangles = Vec::new();
+        for s in 0..segments {
+            triangles.push([0, ring(1, s), ring(1, s + 1)]);
+            triangles.push([bottom, ring(rings - 1, s + 1), ring(rings - 1, s)]);
+            for r in 1..rings - 1 {
+                triangles.push([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1)]);
+                triangles.push([ring(r, s), ring(r + 1, s + 1), ring(r, s + 1)]);
+            }
+        }
+        positions_mesh(&positions, &triangles)
+    }
+
+    #[test]
+    fn convex_meshes_are_told_from_dented_split_and_open_ones() {
+        let cube = crate::scene::default_scene().expect("default scene").mesh;
+        assert!(cube.is_convex(), "the cube, its faces split at seams");
+        let mut flipped = cube.clone();
+        for triangle in flipped.indices.chunks_exact_mut(3) {
+            triangle.swap(1, 2);
+        }
+        assert!(flipped.is_convex(), "the cube wound clockwise");
+        let sphere = uv_sphere(24, 12);
+        assert_eq!(sphere.closed_winding(), Some(Winding::CounterClockwise));
+        assert!(sphere.is_convex(), "a UV sphere");
+        assert!(octahedron(1.0).is_convex(), "an octahedron");
+        assert!(
+            octahedron(0.01).is_convex(),
+            "an octahedron, nearly flat on top"
+        );
+        let dimpled = octahedron(-0.01);
+        assert_eq!(dimpled.closed_winding(), Some(Winding::CounterClockwise));
+        assert!(!dimpled.is_convex(), "a dimple in the top");
+        let mut two = octahedron(1.0);
+        let far = two.vertices.iter().map(|v| Vertex {
+            position: [v.position[0] + 3.0, v.position[1], v.position[2]],
+            ..*v
+        });
+        let offset = two.vertices.len() as u32;
+        let far: Vec<Vertex> = far.collect();
+        two.vertices.extend(far);
+        let more: Vec<u32> = two.indices.iter().map(|i| i + offset).collect();
+        two.indices.extend(more);
+        assert!(two.closed_winding().is_some());
+        assert!(!two.is_convex(), "two convex pieces overlap on screen");
+        let mut open = sphere;
+        open.indices.truncate(open.indices.len() - 3);
+        assert!(!open.is_convex(), "an open sphere");
     }
 
     fn quad(mirror_u: bool) -> Triangles {

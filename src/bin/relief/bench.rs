@@ -35,6 +35,10 @@ pub(crate) struct BenchArgs {
     /// every mesh double-sided, interleaved in blocks of 10 frames.
     #[arg(long)]
     pub(crate) compare_cull: bool,
+    /// Also time frames of one convex mesh without the depth test (the default) against
+    /// with it, interleaved in blocks of 10 frames.
+    #[arg(long)]
+    pub(crate) compare_depth: bool,
     /// Instead: frames of N copies of the scene on a grid (one draw each, own model matrix),
     /// for each N given, at the first size; prints ms per frame and ms per 1,000 draws
     /// above the 1-draw frame. Interleaved in blocks of 10 frames.
@@ -209,6 +213,15 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 args,
                 "depth pre-pass",
                 (Renderer::use_depth_prepass, false),
+            )?;
+        }
+        if args.compare_depth {
+            compare_toggle(
+                &mut renderer,
+                &mut frame,
+                args,
+                "convex mesh without the depth test",
+                (Renderer::use_convex_without_depth, true),
             )?;
         }
         if args.compare_cull {
