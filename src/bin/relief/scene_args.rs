@@ -341,14 +341,22 @@ pub(crate) fn load_scene(
         scene: args.scene,
         allow_outside: args.allow_outside,
     };
-    let mut model = match &args.model {
-        Some(path) => relief::scene::load_model(path, &options)?,
-        None => relief::scene::Model::from(relief::default_scene()?),
-    };
-    crate::timings::mark("model read, normals and tangents made");
-    for warning in &model.warnings {
-        eprintln!("relief: warning: {warning}");
-    }
+    // The model is read and its textures decoded (with their mip chains) while the device is
+    // made: both take a while (the device most, in the driver), and neither needs the other.
+    let (read, renderer) = std::thread::scope(|scope| {
+        let reader = scope.spawn(|| read_model(args, &options, &limits));
+        let renderer = new_renderer(&args.gpu, desc);
+        let read = reader
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (read, renderer)
+    });
+    crate::timings::mark(
+        "loader, instance, device, pipeline layouts, frame slots (model and textures beside them)",
+    );
+    // The file's error first, as when the two ran one after the other.
+    let (model, prepared) = read?;
+    let mut renderer = renderer?;
     if args.model.is_none() && (args.scene.is_some() || args.camera.is_some()) {
         bail!("--scene and --camera choose from a glTF file; the default scene has none");
     }
@@ -362,38 +370,6 @@ pub(crate) fn load_scene(
             None => bail!("the file has no camera {n} (it has {})", model.cameras.len()),
         }),
     };
-    for material in &mut model.materials {
-        if let Some(path) = &args.albedo {
-            material.albedo = Some(relief::scene::TextureSource::File(path.clone()));
-        }
-        if let Some(path) = &args.normal_map {
-            material.normal_map = Some(relief::scene::TextureSource::File(path.clone()));
-        }
-        material.normal_channels = match args.normal_channels {
-            NormalChannelsArg::Rgb => relief::scene::NormalChannels::Rgb,
-            NormalChannelsArg::Rg => relief::scene::NormalChannels::Rg,
-        };
-        material.normal_mips = match args.normal_mips {
-            NormalMipsArg::Off => relief::scene::NormalMips::Off,
-            NormalMipsArg::Renormalized => relief::scene::NormalMips::Renormalized,
-            NormalMipsArg::Toksvig => relief::scene::NormalMips::Toksvig,
-        };
-        material.normal_y = match args.normal_y {
-            NormalYArg::Up => NormalY::Up,
-            NormalYArg::Down => NormalY::Down,
-        };
-    }
-    let prepared = model
-        .materials
-        .iter()
-        .map(|m| m.prepare_with(&limits))
-        .collect::<relief::Result<Vec<PreparedMaterial>>>()?;
-    crate::timings::mark("textures decoded, mip chains made");
-    for note in prepared.iter().flat_map(|p| &p.notes) {
-        eprintln!("relief: warning: {note}");
-    }
-    let mut renderer = new_renderer(&args.gpu, desc)?;
-    crate::timings::mark("loader, instance, device, pipeline layouts, frame slots");
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
     let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
     let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
@@ -442,6 +418,52 @@ pub(crate) fn load_scene(
     })
 }
 
+/// The model the flags name (or the default scene), with the flags' texture and normal-map
+/// choices applied and every material's textures decoded: its warnings go to stderr.
+fn read_model(
+    args: &SceneArgs,
+    options: &relief::scene::ModelOptions,
+    limits: &relief::scene::InputLimits,
+) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>)> {
+    let mut model = match &args.model {
+        Some(path) => relief::scene::load_model(path, options)?,
+        None => relief::scene::Model::from(relief::default_scene()?),
+    };
+    for warning in &model.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    for material in &mut model.materials {
+        if let Some(path) = &args.albedo {
+            material.albedo = Some(relief::scene::TextureSource::File(path.clone()));
+        }
+        if let Some(path) = &args.normal_map {
+            material.normal_map = Some(relief::scene::TextureSource::File(path.clone()));
+        }
+        material.normal_channels = match args.normal_channels {
+            NormalChannelsArg::Rgb => relief::scene::NormalChannels::Rgb,
+            NormalChannelsArg::Rg => relief::scene::NormalChannels::Rg,
+        };
+        material.normal_mips = match args.normal_mips {
+            NormalMipsArg::Off => relief::scene::NormalMips::Off,
+            NormalMipsArg::Renormalized => relief::scene::NormalMips::Renormalized,
+            NormalMipsArg::Toksvig => relief::scene::NormalMips::Toksvig,
+        };
+        material.normal_y = match args.normal_y {
+            NormalYArg::Up => NormalY::Up,
+            NormalYArg::Down => NormalY::Down,
+        };
+    }
+    let prepared = model
+        .materials
+        .iter()
+        .map(|m| m.prepare_with(limits))
+        .collect::<relief::Result<Vec<PreparedMaterial>>>()?;
+    for note in prepared.iter().flat_map(|p| &p.notes) {
+        eprintln!("relief: warning: {note}");
+    }
+    Ok((model, prepared))
+}
+
 /// A renderer on the device the flags name, with validation if asked.
 pub(crate) fn new_renderer(gpu: &DeviceArgs, desc: RendererDesc) -> anyhow::Result<Renderer> {
     let renderer = Renderer::new(&RendererDesc {
@@ -479,8 +501,8 @@ pub(crate) fn png_output(path: &Path) -> anyhow::Result<image::ImageFormat> {
         .with_context(|| format!("{}: the output must be a .png file", path.display()))
 }
 
-/// Renders the frame, tears the renderer down (so that validation hears about leaks), and
-/// only then writes the PNG.
+/// Renders the frame, tears the renderer down (so that validation hears about leaks) while
+/// the PNG is encoded, and only then writes the PNG.
 pub(crate) fn render_and_write(
     mut renderer: Renderer,
     frame: &FrameDesc,
@@ -492,18 +514,27 @@ pub(crate) fn render_and_write(
     crate::timings::mark("pipelines built");
     let image = renderer.render(frame)?;
     crate::timings::mark("frame rendered and read back");
-    save_pipeline_cache(&mut renderer);
-    drop(renderer);
-    crate::timings::mark("pipeline cache saved, renderer torn down");
+    let encoded = std::thread::scope(|scope| {
+        let encoder = scope.spawn(|| {
+            let mut bytes = Vec::new();
+            image
+                .write_to(&mut std::io::Cursor::new(&mut bytes), format)
+                .map(|()| bytes)
+        });
+        save_pipeline_cache(&mut renderer);
+        drop(renderer);
+        encoder
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    });
+    crate::timings::mark("pipeline cache saved, renderer torn down (PNG encoded beside them)");
     check_validation(&log)?;
-    write_atomically(out, |file| {
-        let mut writer = std::io::BufWriter::new(file);
-        image.write_to(&mut writer, format)?;
-        // A BufWriter dropped unflushed swallows the error of its last write.
-        writer.flush()?;
+    let encoded = encoded.with_context(|| format!("{}: encoding the PNG", out.display()))?;
+    write_atomically(out, |mut file| {
+        file.write_all(&encoded)?;
         Ok(())
     })?;
-    crate::timings::mark("PNG encoded, written and synced");
+    crate::timings::mark("PNG written and synced");
     out!(
         "wrote {} ({}x{})",
         out.display(),
