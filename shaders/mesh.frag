@@ -70,6 +70,12 @@ layout(location = 9) flat in vec4 drawFlags;   // see mesh.vert
 #ifdef AUX_TARGETS
 layout(location = 10) in vec3 objectPosition;
 #endif
+// The frame block's ambient light and lone light, passed on flat (mesh.vert says why).
+layout(location = 11) flat in vec4 frameAmbient;
+#ifdef ONE_LIGHT
+layout(location = 12) flat in vec4 oneLightPosition;
+layout(location = 13) flat in vec4 oneLightRadiance;
+#endif
 
 layout(location = 0) out vec4 outColor;
 #ifdef AUX_TARGETS
@@ -154,7 +160,7 @@ void main() {
     }
 
     vec3 albedo = texture(sampler2D(albedoTexture, albedoSampler), texcoords.xy).rgb * drawMaterialColor.rgb;
-    vec3 color = frame.ambientColor.rgb * albedo;
+    vec3 color = frameAmbient.rgb * albedo;
     if (METHOD == METHOD_VERTEX) {
         color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;
     } else {
@@ -167,8 +173,13 @@ void main() {
         uint lightLoopCount = frame.lightCount;
 #endif
         for (uint i = 0u; i < lightLoopCount; i++) {
+#ifdef ONE_LIGHT
+            vec4 position = oneLightPosition;
+            vec4 radiance = oneLightRadiance;
+#else
             vec4 position = frame.lights[i].position;
             vec4 radiance = frame.lights[i].radiance;
+#endif
             vec3 L = normalize(position.xyz);
             float attenuation = 1.0;
 #ifndef DIRECTIONAL_LIGHTS

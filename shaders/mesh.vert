@@ -84,6 +84,16 @@ layout(location = 9) flat out vec4 drawFlags;
 #ifdef AUX_TARGETS
 layout(location = 10) out vec3 objectPosition;
 #endif
+// The frame's ambient light, and in the one-light variants its light, reach the fragment stage
+// the same way: per fragment, lavapipe would load them from the frame buffer again. Measured on
+// the cube at 512², three interleaved runs: 2.78 against 2.49 ms; the sphere 7.9-8.8 against
+// 7.1 ms. Frames of several lights read them from the frame buffer (a loop cannot index
+// separate inputs).
+layout(location = 11) flat out vec4 frameAmbient;
+#ifdef ONE_LIGHT
+layout(location = 12) flat out vec4 oneLightPosition;
+layout(location = 13) flat out vec4 oneLightRadiance;
+#endif
 
 void main() {
     mat4 modelView = DRAW.modelView;
@@ -150,6 +160,11 @@ void main() {
         float(DRAW.twoChannelNormals + 2u * DRAW.toksvig));
 #ifdef AUX_TARGETS
     objectPosition = vposition;
+#endif
+    frameAmbient = frame.ambientColor;
+#ifdef ONE_LIGHT
+    oneLightPosition = frame.lights[0].position;
+    oneLightRadiance = frame.lights[0].radiance;
 #endif
     gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }
