@@ -640,6 +640,44 @@ impl Context {
         .optimal_tiling_features
     }
 
+    /// Whether a colour target of this format and size can be a linear image in host memory
+    /// that the host reads in place, without a copy into a readback buffer. Only on a CPU
+    /// device: there all memory is the host's and the rasteriser writes any layout alike, so
+    /// the copy is one more pass over the frame for nothing (lavapipe, cube at 1024²: 9.9
+    /// against 9.3 ms a frame). A GPU renders fastest into its own tiled memory and copies
+    /// out of it.
+    pub(crate) fn reads_targets_in_place(
+        &self,
+        format: vk::Format,
+        width: u32,
+        height: u32,
+    ) -> bool {
+        // SAFETY: plain queries on the live instance's physical device.
+        let (properties, features, image) = unsafe {
+            (
+                self.instance
+                    .get_physical_device_properties(self.physical_device),
+                self.instance
+                    .get_physical_device_format_properties(self.physical_device, format),
+                self.instance.get_physical_device_image_format_properties(
+                    self.physical_device,
+                    format,
+                    vk::ImageType::TYPE_2D,
+                    vk::ImageTiling::LINEAR,
+                    vk::ImageUsageFlags::COLOR_ATTACHMENT,
+                    vk::ImageCreateFlags::empty(),
+                ),
+            )
+        };
+        properties.device_type == vk::PhysicalDeviceType::CPU
+            && features
+                .linear_tiling_features
+                .contains(vk::FormatFeatureFlags::COLOR_ATTACHMENT)
+            && image.is_ok_and(|limits| {
+                limits.max_extent.width >= width && limits.max_extent.height >= height
+            })
+    }
+
     pub(crate) fn allocator(&mut self) -> &mut Allocator {
         &mut self.allocator
     }

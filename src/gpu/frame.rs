@@ -1,6 +1,7 @@
 //! The offscreen frame: colour and depth targets (multisampled ones resolved into the
 //! single-sample colour target), optional float normal and position targets, host-visible
-//! readback buffers, and the recording of one frame (clear, draws, resolve, copy back).
+//! readback buffers (or, on a CPU device, targets the host reads in place), and the recording
+//! of one frame (clear, draws, resolve, copy back).
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -11,7 +12,7 @@ use super::{
     context::Context,
     image::{Image, ImageDesc},
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Colour target format: sRGB, so shaders write linear light and the bytes read back are the
 /// sRGB-encoded values a PNG stores.
@@ -42,6 +43,9 @@ pub struct TargetKey {
     pub color_format: vk::Format,
     /// With the float normal and position targets.
     pub aux: bool,
+    /// Let the host read the targets in place where the device allows it
+    /// (`Context::reads_targets_in_place`), rather than copy them to readback buffers.
+    pub read_in_place: bool,
 }
 
 fn attachment(
@@ -51,6 +55,7 @@ fn attachment(
     format: vk::Format,
     samples: vk::SampleCountFlags,
     usage: vk::ImageUsageFlags,
+    host_readable: bool,
 ) -> Result<Image> {
     let aspect = if DEPTH_FORMATS.contains(&format) {
         vk::ImageAspectFlags::DEPTH
@@ -68,23 +73,51 @@ fn attachment(
             aspect,
             mip_levels: 1,
             samples,
+            host_readable,
         },
     )
 }
 
-/// A colour target with the host-visible buffer it is copied into.
+/// A colour target and how the host reads it: in place, or from the host-visible buffer it
+/// is copied into.
 pub struct ReadbackImage {
-    /// Single-sample: copied to the readback buffer.
+    /// Single-sample: read in place (host-readable) or copied to the readback buffer.
     pub image: Image,
     /// Drawn into and resolved into `image` when the frame is multisampled.
     multisampled: Option<Image>,
-    /// `None` only while `create` runs.
+    /// The buffer `image` is copied into; `None` when `image` is host-readable.
     readback: Option<Buffer>,
+    /// Bytes of one pixel of `image`.
+    bytes_per_pixel: usize,
+}
+
+/// A frame's pixels as the host reads them: `height` rows of `row_bytes`, each `row_pitch`
+/// bytes after the last.
+pub struct HostPixels<'a> {
+    pub bytes: &'a [u8],
+    pub row_pitch: usize,
+    pub row_bytes: usize,
+    pub height: usize,
+}
+
+impl HostPixels<'_> {
+    /// The rows packed tightly, one copy.
+    pub fn to_packed(&self) -> Vec<u8> {
+        if self.row_pitch == self.row_bytes {
+            return self.bytes[..self.row_bytes * self.height].to_vec();
+        }
+        let mut packed = Vec::with_capacity(self.row_bytes * self.height);
+        for row in self.bytes.chunks(self.row_pitch).take(self.height) {
+            packed.extend_from_slice(&row[..self.row_bytes]);
+        }
+        packed
+    }
 }
 
 impl ReadbackImage {
-    /// A single-sample image to copy from and, with `samples` > 1, the multisampled image
-    /// drawn into and resolved into it.
+    /// A single-sample image the host reads (in place, when `key.read_in_place` and the
+    /// device reads this format so; else through a readback buffer) and, with `samples` > 1,
+    /// the multisampled image drawn into and resolved into it.
     fn create(
         context: &mut Context,
         name: &str,
@@ -93,44 +126,47 @@ impl ReadbackImage {
         bytes_per_pixel: u64,
     ) -> Result<Self> {
         let single = vk::SampleCountFlags::TYPE_1;
-        let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC;
-        let image = attachment(context, name, key, format, single, usage)?;
+        let in_place =
+            key.read_in_place && context.reads_targets_in_place(format, key.width, key.height);
+        let usage = match in_place {
+            true => vk::ImageUsageFlags::COLOR_ATTACHMENT,
+            false => vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
+        };
+        let image = attachment(context, name, key, format, single, usage, in_place)?;
         let mut target = ReadbackImage {
             image,
             multisampled: None,
             readback: None,
+            bytes_per_pixel: bytes_per_pixel as usize,
         };
-        if key.samples != single {
-            match attachment(
-                context,
-                &format!("{name}, multisampled"),
-                key,
-                format,
-                key.samples,
-                vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
-            ) {
-                Ok(image) => target.multisampled = Some(image),
-                Err(e) => {
-                    // SAFETY: nothing was submitted that uses the target.
-                    unsafe { target.destroy(context) };
-                    return Err(e);
-                }
+        let made = (|| {
+            if key.samples != single {
+                target.multisampled = Some(attachment(
+                    context,
+                    &format!("{name}, multisampled"),
+                    key,
+                    format,
+                    key.samples,
+                    vk::ImageUsageFlags::COLOR_ATTACHMENT
+                        | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
+                    false,
+                )?);
             }
-        }
-        let readback = Buffer::create(
-            context,
-            &BufferDesc {
-                name: &format!("{name} readback"),
-                size: u64::from(key.width) * u64::from(key.height) * bytes_per_pixel,
-                usage: vk::BufferUsageFlags::TRANSFER_DST,
-                location: MemoryLocation::GpuToCpu,
-            },
-        );
-        match readback {
-            Ok(readback) => {
-                target.readback = Some(readback);
-                Ok(target)
+            if !in_place {
+                target.readback = Some(Buffer::create(
+                    context,
+                    &BufferDesc {
+                        name: &format!("{name} readback"),
+                        size: u64::from(key.width) * u64::from(key.height) * bytes_per_pixel,
+                        usage: vk::BufferUsageFlags::TRANSFER_DST,
+                        location: MemoryLocation::GpuToCpu,
+                    },
+                )?);
             }
+            Ok(())
+        })();
+        match made {
+            Ok(()) => Ok(target),
             Err(e) => {
                 // SAFETY: nothing was submitted that uses the target.
                 unsafe { target.destroy(context) };
@@ -139,11 +175,41 @@ impl ReadbackImage {
         }
     }
 
-    /// The host-visible copy of the image.
-    pub fn readback(&self) -> &Buffer {
-        self.readback
-            .as_ref()
-            .expect("ReadbackImage::create returns only complete targets")
+    /// Whether the host reads `image` itself, with no copy.
+    fn in_place(&self) -> bool {
+        self.readback.is_none()
+    }
+
+    /// The frame's pixels, once its fence was waited on.
+    ///
+    /// # Errors
+    /// [`Error::Internal`] if the memory is not mapped or smaller than the frame.
+    pub fn pixels(&self) -> Result<HostPixels<'_>> {
+        let row_bytes = self.image.width as usize * self.bytes_per_pixel;
+        let height = self.image.height as usize;
+        let (bytes, row_pitch) = match &self.readback {
+            Some(buffer) => (buffer.mapped(), row_bytes),
+            None => match self.image.mapped() {
+                Some(mapped) => (Some(mapped.bytes), mapped.row_pitch),
+                None => (None, row_bytes),
+            },
+        };
+        let bytes = bytes
+            .ok_or_else(|| Error::Internal("a colour target's memory is not mapped".into()))?;
+        let needed = row_pitch * height.saturating_sub(1) + row_bytes;
+        if row_pitch < row_bytes || bytes.len() < needed {
+            return Err(Error::Internal(format!(
+                "a colour target's memory holds {} bytes, not {height} rows of {row_bytes} \
+                 every {row_pitch}",
+                bytes.len()
+            )));
+        }
+        Ok(HostPixels {
+            bytes,
+            row_pitch,
+            row_bytes,
+            height,
+        })
     }
 
     /// The image the draws write: the multisampled one when there is one.
@@ -351,6 +417,7 @@ pub fn create_depth_image(
         format,
         key.samples,
         vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+        false,
     )
 }
 
@@ -364,7 +431,8 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
         range: image.all_levels(),
         old_layout: L::UNDEFINED,
         new_layout: L::COLOR_ATTACHMENT_OPTIMAL,
-        // The previous frame on this target copied from it (write-after-read).
+        // The previous frame on this target copied from it (write-after-read); one read in
+        // place was read by the host after its fence, which orders it before this submission.
         src_stage: S::COPY,
         src_access: A::NONE,
         dst_stage: S::COLOR_ATTACHMENT_OUTPUT,
@@ -423,24 +491,37 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
         unsafe { device.cmd_write_timestamp2(cmd, S::ALL_GRAPHICS, pool, 1) };
     }
     // The resolve is part of the colour attachment output stage (and writes), like the draws.
-    let to_transfer: Vec<ImageBarrier> = target
+    // A target read in place goes to the host as it is (GENERAL: the layout the host may
+    // read a linear image in); the others are copied into their readback buffers first.
+    let rendered = |image: &Image, new_layout, dst_stage, dst_access| ImageBarrier {
+        image: image.raw,
+        range: image.all_levels(),
+        old_layout: L::COLOR_ATTACHMENT_OPTIMAL,
+        new_layout,
+        src_stage: S::COLOR_ATTACHMENT_OUTPUT,
+        src_access: A::COLOR_ATTACHMENT_WRITE,
+        dst_stage,
+        dst_access,
+    };
+    let after_rendering: Vec<ImageBarrier> = target
         .color_images()
-        .map(|color| ImageBarrier {
-            image: color.image.raw,
-            range: color.image.all_levels(),
-            old_layout: L::COLOR_ATTACHMENT_OPTIMAL,
-            new_layout: L::TRANSFER_SRC_OPTIMAL,
-            src_stage: S::COLOR_ATTACHMENT_OUTPUT,
-            src_access: A::COLOR_ATTACHMENT_WRITE,
-            dst_stage: S::COPY,
-            dst_access: A::TRANSFER_READ,
+        .map(|color| match color.in_place() {
+            true => rendered(&color.image, L::GENERAL, S::HOST, A::HOST_READ),
+            false => rendered(
+                &color.image,
+                L::TRANSFER_SRC_OPTIMAL,
+                S::COPY,
+                A::TRANSFER_READ,
+            ),
         })
         .collect();
-    barrier(device, cmd, &to_transfer, &[]);
+    barrier(device, cmd, &after_rendering, &[]);
     let mut to_host = Vec::new();
     for color in target.color_images() {
+        let Some(readback) = &color.readback else {
+            continue;
+        };
         let region = color.image.level0_copy();
-        let readback = color.readback();
         // SAFETY: the image is in TRANSFER_SRC_OPTIMAL; the buffer holds a whole tight copy.
         unsafe {
             device.cmd_copy_image_to_buffer(
@@ -464,7 +545,9 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
                 .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
         );
     }
-    barrier(device, cmd, &[], &to_host);
+    if !to_host.is_empty() {
+        barrier(device, cmd, &[], &to_host);
+    }
 }
 
 /// Records one rendering scope: begin (clearing or loading), the draws, end (resolving

@@ -24,6 +24,10 @@ pub struct ImageDesc<'a> {
     pub mip_levels: u32,
     /// Samples per pixel: 1 for textures and resolve targets, more for multisampled targets.
     pub samples: vk::SampleCountFlags,
+    /// Linear tiling in host-visible memory, mapped, for the host to read in place
+    /// (`Context::reads_targets_in_place` says where that is worth it); else optimal tiling
+    /// in device memory.
+    pub host_readable: bool,
 }
 
 /// A 2D image in device memory with a view over all its mip levels.
@@ -35,6 +39,15 @@ pub struct Image {
     pub aspect: vk::ImageAspectFlags,
     pub mip_levels: u32,
     allocation: Option<Allocation>,
+    /// Where level 0 lies in the mapped memory of a host-readable image.
+    host_layout: Option<vk::SubresourceLayout>,
+}
+
+/// The pixels of a host-readable image's level 0, as mapped: `height` rows, each
+/// `row_pitch` bytes apart.
+pub struct MappedPixels<'a> {
+    pub bytes: &'a [u8],
+    pub row_pitch: usize,
 }
 
 impl Image {
@@ -52,7 +65,10 @@ impl Image {
             .mip_levels(desc.mip_levels)
             .array_layers(1)
             .samples(desc.samples)
-            .tiling(vk::ImageTiling::OPTIMAL)
+            .tiling(match desc.host_readable {
+                true => vk::ImageTiling::LINEAR,
+                false => vk::ImageTiling::OPTIMAL,
+            })
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
             .initial_layout(vk::ImageLayout::UNDEFINED);
@@ -66,6 +82,7 @@ impl Image {
             aspect: desc.aspect,
             mip_levels: desc.mip_levels,
             allocation: None,
+            host_layout: None,
         };
         if let Err(e) = image.bind_and_view(context, desc) {
             // SAFETY: the image was never used by a command buffer.
@@ -83,8 +100,11 @@ impl Image {
             .allocate(&AllocationCreateDesc {
                 name: desc.name,
                 requirements,
-                location: MemoryLocation::GpuOnly,
-                linear: false,
+                location: match desc.host_readable {
+                    true => MemoryLocation::GpuToCpu,
+                    false => MemoryLocation::GpuOnly,
+                },
+                linear: desc.host_readable,
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
             })
             .map_err(|source| Error::allocation(desc.name, source))?;
@@ -96,6 +116,20 @@ impl Image {
                 .bind_image_memory(self.raw, allocation.memory(), allocation.offset())
         }
         .during("vkBindImageMemory")?;
+        if desc.host_readable {
+            let level0 = vk::ImageSubresource {
+                aspect_mask: desc.aspect,
+                mip_level: 0,
+                array_layer: 0,
+            };
+            // SAFETY: a linear image of this device, bound to memory.
+            let layout = unsafe {
+                context
+                    .device
+                    .get_image_subresource_layout(self.raw, level0)
+            };
+            self.host_layout = Some(layout);
+        }
         let view_info = vk::ImageViewCreateInfo::default()
             .image(self.raw)
             .view_type(vk::ImageViewType::TYPE_2D)
@@ -140,6 +174,19 @@ impl Image {
                 depth: 1,
             },
         }
+    }
+
+    /// Level 0 of a host-readable image as mapped (`None` for others). Read it only once the
+    /// device's writes are done and made visible to the host (the frame's fence).
+    pub fn mapped(&self) -> Option<MappedPixels<'_>> {
+        let layout = self.host_layout?;
+        let bytes = self.allocation.as_ref()?.mapped_slice()?;
+        let start = usize::try_from(layout.offset).ok()?;
+        let end = start.checked_add(usize::try_from(layout.size).ok()?)?;
+        Some(MappedPixels {
+            bytes: bytes.get(start..end)?,
+            row_pitch: usize::try_from(layout.row_pitch).ok()?,
+        })
     }
 
     /// Destroys the view and the image and frees the memory.

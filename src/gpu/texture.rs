@@ -47,6 +47,7 @@ pub fn create_texture(context: &mut Context, desc: &TextureDesc<'_>) -> Result<I
             aspect: vk::ImageAspectFlags::COLOR,
             mip_levels: levels as u32,
             samples: vk::SampleCountFlags::TYPE_1,
+            host_readable: false,
         },
     )
 }

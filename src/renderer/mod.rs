@@ -27,7 +27,7 @@ use crate::{
     gpu::{
         command::Commands,
         context::{Context, ContextDesc, DeviceInfo, RawVulkan, ValidationLog},
-        frame::{self, DrawCall, DrawState, FrameCommands, TargetKey},
+        frame::{self, DrawCall, DrawState, FrameCommands, HostPixels, TargetKey},
         image::Image,
         pipeline::{DepthPass, MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
         pipeline_cache,
@@ -162,6 +162,8 @@ pub struct Renderer {
     cull_closed: bool,
     /// Draw a frame of one convex mesh, culled, without the depth test (the default).
     convex_without_depth: bool,
+    /// See [`Renderer::read_targets_in_place`].
+    read_in_place: bool,
     /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
     cache_file: Option<PathBuf>,
     /// What the cache file held when read (or was last written with).
@@ -307,6 +309,7 @@ impl Renderer {
             depth_prepass: false,
             cull_closed: true,
             convex_without_depth: true,
+            read_in_place: true,
             cache_file,
             cache_loaded: cache_data,
             notes,
@@ -585,6 +588,24 @@ impl Renderer {
         self.convex_without_depth = on;
     }
 
+    /// Whether the host reads frames straight from their colour targets where the device
+    /// allows it (the default): on a CPU device the targets are then linear images in host
+    /// memory, and the copy into a readback buffer, one more pass over the frame, is left
+    /// out. The pixels are the same. Off, or on a GPU, every frame is copied
+    /// (`relief bench --compare-readback`).
+    pub fn read_targets_in_place(&mut self, on: bool) {
+        self.read_in_place = on;
+    }
+
+    /// Whether frames of this size ([`Renderer::render`]'s sRGB colour) are read straight
+    /// from their colour target, with no copy ([`Renderer::read_targets_in_place`]).
+    pub fn reads_in_place(&self, width: u32, height: u32) -> bool {
+        self.read_in_place
+            && self
+                .context
+                .reads_targets_in_place(frame::COLOR_FORMAT, width, height)
+    }
+
     /// GPU time of the last frame waited for (its clear and draws), from timestamp queries.
     pub fn last_gpu_ms(&self) -> Option<f64> {
         self.last_gpu_ms
@@ -810,6 +831,7 @@ impl Renderer {
             samples,
             color_format,
             aux: with_aux,
+            read_in_place: self.read_in_place,
         };
         let slot = &mut self.slots[slot_index];
         let prepared = slot
@@ -914,15 +936,15 @@ impl Renderer {
         let target = &slot.targets[in_flight.target];
         let read = (|| {
             let (width, height) = (target.key.width, target.key.height);
-            let readback = target.color.readback();
+            let pixels = target.color.pixels()?;
             let color = match target.key.color_format {
-                frame::LINEAR_FORMAT => FrameColor::Linear(read_linear(readback, width, height)?),
-                _ => FrameColor::Srgb8(read_color(readback, width, height)?),
+                frame::LINEAR_FORMAT => FrameColor::Linear(read_linear(&pixels, width, height)?),
+                _ => FrameColor::Srgb8(read_color(&pixels, width, height)?),
             };
             let mut floats = target
                 .aux
                 .iter()
-                .map(|aux| read_floats(aux.readback()))
+                .map(|aux| Ok(read_floats(&aux.pixels()?)))
                 .collect::<Result<Vec<_>>>()?
                 .into_iter();
             Ok(ReadFrame {
@@ -1009,36 +1031,29 @@ fn inward_faces(
     })
 }
 
-fn read_color(readback: &crate::gpu::buffer::Buffer, width: u32, height: u32) -> Result<RgbaImage> {
-    let bytes = readback
-        .mapped()
-        .ok_or_else(|| Error::Internal("readback memory is not host-visible".into()))?;
-    RgbaImage::from_raw(width, height, bytes.to_vec())
-        .ok_or_else(|| Error::Internal("readback buffer has the wrong size".into()))
+fn read_color(pixels: &HostPixels<'_>, width: u32, height: u32) -> Result<RgbaImage> {
+    RgbaImage::from_raw(width, height, pixels.to_packed())
+        .ok_or_else(|| Error::Internal("a colour target has the wrong size".into()))
 }
 
-fn read_linear(
-    readback: &crate::gpu::buffer::Buffer,
-    width: u32,
-    height: u32,
-) -> Result<Rgba32FImage> {
-    let floats: Vec<f32> = read_floats(readback)?.into_iter().flatten().collect();
+fn read_linear(pixels: &HostPixels<'_>, width: u32, height: u32) -> Result<Rgba32FImage> {
+    let floats: Vec<f32> = read_floats(pixels).into_iter().flatten().collect();
     Rgba32FImage::from_raw(width, height, floats)
-        .ok_or_else(|| Error::Internal("readback buffer has the wrong size".into()))
+        .ok_or_else(|| Error::Internal("a colour target has the wrong size".into()))
 }
 
-fn read_floats(readback: &crate::gpu::buffer::Buffer) -> Result<Vec<[f32; 4]>> {
-    let bytes = readback
-        .mapped()
-        .ok_or_else(|| Error::Internal("readback memory is not host-visible".into()))?;
-    Ok(bytes
-        .chunks_exact(16)
+fn read_floats(pixels: &HostPixels<'_>) -> Vec<[f32; 4]> {
+    pixels
+        .bytes
+        .chunks(pixels.row_pitch)
+        .take(pixels.height)
+        .flat_map(|row| row[..pixels.row_bytes].chunks_exact(16))
         .map(|texel| {
             let f =
                 |i: usize| f32::from_le_bytes([texel[i], texel[i + 1], texel[i + 2], texel[i + 3]]);
             [f(0), f(4), f(8), f(12)]
         })
-        .collect())
+        .collect()
 }
 
 /// sRGB byte to linear float, per channel (alpha stays linear), so that clearing an sRGB

@@ -203,6 +203,8 @@ impl Renderer {
             samples,
             color_format: target.color_format,
             aux: false,
+            // Only a depth image is made for an engine's frame: nothing is read back.
+            read_in_place: false,
         };
         let slot = self.ring.slots[index]
             .as_mut()

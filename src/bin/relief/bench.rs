@@ -39,6 +39,11 @@ pub(crate) struct BenchArgs {
     /// with it, interleaved in blocks of 10 frames.
     #[arg(long)]
     pub(crate) compare_depth: bool,
+    /// Also time frames read by the host straight from their colour targets (the default,
+    /// on a CPU device) against frames copied into a readback buffer first, interleaved in
+    /// blocks of 10 frames.
+    #[arg(long)]
+    pub(crate) compare_readback: bool,
     /// Instead: frames of N copies of the scene on a grid (one draw each, own model matrix),
     /// for each N given, at the first size; prints ms per frame and ms per 1,000 draws
     /// above the 1-draw frame. Interleaved in blocks of 10 frames.
@@ -222,6 +227,15 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 args,
                 "convex mesh without the depth test",
                 (Renderer::use_convex_without_depth, true),
+            )?;
+        }
+        if args.compare_readback {
+            compare_toggle(
+                &mut renderer,
+                &mut frame,
+                args,
+                "targets read in place",
+                (Renderer::read_targets_in_place, true),
             )?;
         }
         if args.compare_cull {
