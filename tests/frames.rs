@@ -10,7 +10,7 @@ use std::{collections::VecDeque, time::Duration};
 use glam::{DMat4, DVec3, Vec3};
 use image::{Rgba, RgbaImage};
 use relief::{
-    scene::{Mesh, Triangles},
+    scene::{Mesh, Triangles, Vertex},
     Draw, Error, FrameDesc, Light, Renderer, RendererDesc,
 };
 
@@ -614,6 +614,83 @@ fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> relief::sc
         }
     }
     triangles
+}
+
+/// A mesh of bare positions (the other attributes zero) and triangles.
+fn positions_mesh(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Mesh {
+    Mesh {
+        vertices: positions
+            .iter()
+            .map(|&position| Vertex {
+                position,
+                ..Vertex::default()
+            })
+            .collect(),
+        indices: triangles.iter().flatten().copied().collect(),
+    }
+}
+
+/// An octahedron with its top apex at `top` on the z axis (1: regular; below 0: a dimple),
+/// counter-clockwise seen from outside.
+fn octahedron(top: f32) -> Mesh {
+    let positions = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, top],
+        [0.0, 0.0, -1.0],
+    ];
+    let mut triangles = Vec::new();
+    for k in 0..4u32 {
+        let (a, b) = (k, (k + 1) % 4);
+        triangles.push([a, b, 4]);
+        triangles.push([b, a, 5]);
+    }
+    positions_mesh(&positions, &triangles)
+}
+
+#[test]
+fn convex_meshes_are_told_from_dented_split_and_open_ones() {
+    let cube = relief::default_scene().expect("default scene").mesh;
+    assert!(cube.is_convex(), "the cube, its faces split at seams");
+    let mut flipped = cube.clone();
+    for triangle in flipped.indices.chunks_exact_mut(3) {
+        triangle.swap(1, 2);
+    }
+    assert!(flipped.is_convex(), "the cube wound clockwise");
+    let sphere = Mesh::from_triangles(&uv_sphere(Vec3::ZERO, 1.0, 24, 12));
+    assert_eq!(
+        sphere.closed_winding(),
+        Some(relief::scene::Winding::CounterClockwise)
+    );
+    assert!(sphere.is_convex(), "a UV sphere");
+    assert!(octahedron(1.0).is_convex(), "an octahedron");
+    assert!(
+        octahedron(0.01).is_convex(),
+        "an octahedron, nearly flat on top"
+    );
+    let dimpled = octahedron(-0.01);
+    assert_eq!(
+        dimpled.closed_winding(),
+        Some(relief::scene::Winding::CounterClockwise)
+    );
+    assert!(!dimpled.is_convex(), "a dimple in the top");
+    let mut two = octahedron(1.0);
+    let far = two.vertices.iter().map(|v| Vertex {
+        position: [v.position[0] + 3.0, v.position[1], v.position[2]],
+        ..*v
+    });
+    let offset = two.vertices.len() as u32;
+    let far: Vec<Vertex> = far.collect();
+    two.vertices.extend(far);
+    let more: Vec<u32> = two.indices.iter().map(|i| i + offset).collect();
+    two.indices.extend(more);
+    assert!(two.closed_winding().is_some());
+    assert!(!two.is_convex(), "two convex pieces overlap on screen");
+    let mut open = sphere;
+    open.indices.truncate(open.indices.len() - 3);
+    assert!(!open.is_convex(), "an open sphere");
 }
 
 #[test]

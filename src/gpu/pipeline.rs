@@ -1,6 +1,7 @@
 //! The mesh pipelines: descriptor set layouts (per frame, per material), the pipeline layout
-//! (no push constants: a draw's record is its instance index), one graphics pipeline per (shader variant, sample count),
-//! each built on first use and kept, and the descriptor pool every set comes from.
+//! (no push constants: a draw's record is its instance index), one graphics pipeline per
+//! (shader variant, sample count), each built on first use and kept, and the descriptor pool
+//! every set comes from.
 
 use std::{collections::HashMap, mem::offset_of};
 

@@ -154,7 +154,8 @@ impl Renderer {
     ///
     /// `record` leaves the command buffer's bound state changed: the graphics pipeline,
     /// descriptor sets 0 and 1, vertex buffer 0, the index buffer, the cull mode, the depth
-    /// test enable, the viewport and the scissor are relief's afterwards. The engine binds its own again.
+    /// test enable, the viewport and the scissor are relief's afterwards. The engine binds its
+    /// own again.
     ///
     /// # Safety
     /// - `cmd` is a primary command buffer of the renderer's device in the recording state,

@@ -161,11 +161,12 @@ impl Renderer {
         let index_counts = meshes
             .iter()
             .map(|m| {
-                let closed = m.closed_winding();
+                let index_count = check_mesh(m)?;
+                let (closed, convex) = m.closed_shape();
                 Ok(MeshShape {
-                    index_count: check_mesh(m)?,
+                    index_count,
                     closed,
-                    convex: closed.is_some_and(|winding| m.is_convex_given(winding)),
+                    convex,
                     bounds: m.bounds(),
                 })
             })

@@ -1,6 +1,7 @@
 //! The blocks the shaders read: the frame's lights and one record per draw (the record's index
-//! is the draw's instance index), both storage buffers (mesh.vert says why). Their sizes are asserted against what naga
-//! measured in the GLSL (build.rs), so a field added on one side only fails the build.
+//! is the draw's instance index), both storage buffers (mesh.vert says why). Their sizes are
+//! asserted against what naga measured in the GLSL (build.rs), so a field added on one side
+//! only fails the build.
 
 use glam::{DMat4, Vec3, Vec4};
 

@@ -134,48 +134,7 @@ impl Mesh {
     /// need not be drawn. `None` for an open, non-manifold or inconsistently wound mesh (or
     /// one of zero volume), which must be drawn double-sided.
     pub fn closed_winding(&self) -> Option<Winding> {
-        let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
-        let mut position_id = |index: u32| -> Option<u32> {
-            let p = self.vertices.get(index as usize)?.position;
-            let next = ids.len() as u32;
-            Some(*ids.entry(p.map(|c| (c + 0.0).to_bits())).or_insert(next))
-        };
-        // Per undirected edge, how often it is run along low→high and high→low.
-        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
-        let mut volume = 0.0f64;
-        for triangle in self.indices.chunks_exact(3) {
-            let corners = [
-                position_id(triangle[0])?,
-                position_id(triangle[1])?,
-                position_id(triangle[2])?,
-            ];
-            if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2] {
-                return None;
-            }
-            for k in 0..3 {
-                let (a, b) = (corners[k], corners[(k + 1) % 3]);
-                let count = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
-                if a < b {
-                    count.0 += 1;
-                } else {
-                    count.1 += 1;
-                }
-            }
-            // Indices were checked above (position_id found each vertex).
-            let p = |k: usize| {
-                glam::DVec3::from(self.vertices[triangle[k] as usize].position.map(f64::from))
-            };
-            volume += p(0).dot(p(1).cross(p(2)));
-        }
-        // Closed and consistent: every edge run along once each way.
-        if edges.is_empty() || edges.values().any(|&count| count != (1, 1)) {
-            return None;
-        }
-        match volume {
-            v if v > 0.0 => Some(Winding::CounterClockwise),
-            v if v < 0.0 => Some(Winding::Clockwise),
-            _ => None,
-        }
+        self.welded()?.closed_winding()
     }
 
     /// Whether the mesh is a closed convex surface: closed and consistently wound
@@ -189,40 +148,102 @@ impl Mesh {
     /// into triangles round to either side); the faces either side of such an edge overlap
     /// by at most that much.
     pub fn is_convex(&self) -> bool {
-        self.closed_winding()
-            .is_some_and(|winding| self.is_convex_given(winding))
+        self.closed_shape().1
     }
 
-    /// [`Mesh::is_convex`] for a mesh whose [`Mesh::closed_winding`] is `winding`.
-    pub(crate) fn is_convex_given(&self, winding: Winding) -> bool {
+    /// [`Mesh::closed_winding`] and [`Mesh::is_convex`] from one welding of the positions.
+    pub(crate) fn closed_shape(&self) -> (Option<Winding>, bool) {
+        let Some(welded) = self.welded() else {
+            return (None, false);
+        };
+        let winding = welded.closed_winding();
+        let (low, high) = self.bounds();
+        let tolerance = 1e-6 * f64::from((high - low).length());
+        let convex = winding.is_some_and(|winding| welded.is_convex(winding, tolerance));
+        (winding, convex)
+    }
+
+    /// The triangles as corners of welded positions; `None` if an index is out of range.
+    fn welded(&self) -> Option<Welded> {
+        let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+        let mut points = Vec::new();
+        let mut corners = Vec::with_capacity(self.indices.len() / 3);
+        for triangle in self.indices.chunks_exact(3) {
+            let mut corner = [0; 3];
+            for (id, &index) in corner.iter_mut().zip(triangle) {
+                let p = self.vertices.get(index as usize)?.position;
+                *id = *ids.entry(position_key(&p)).or_insert_with(|| {
+                    points.push(glam::DVec3::from(p.map(f64::from)));
+                    (points.len() - 1) as u32
+                });
+            }
+            corners.push(corner);
+        }
+        Some(Welded { corners, points })
+    }
+
+    /// Axis-aligned bounds (min, max); both zero for an empty mesh.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut points = self.vertices.iter().map(|v| Vec3::from(v.position));
+        let Some(first) = points.next() else {
+            return (Vec3::ZERO, Vec3::ZERO);
+        };
+        points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)))
+    }
+}
+
+/// A mesh's surface: its triangles as corners of positions welded by value (seams split
+/// vertices, not the surface), in f64.
+struct Welded {
+    corners: Vec<[u32; 3]>,
+    points: Vec<glam::DVec3>,
+}
+
+impl Welded {
+    /// [`Mesh::closed_winding`].
+    fn closed_winding(&self) -> Option<Winding> {
+        // Per undirected edge, how often it is run along low→high and high→low.
+        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
+        let mut volume = 0.0f64;
+        for corners in &self.corners {
+            if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2] {
+                return None;
+            }
+            for k in 0..3 {
+                let (a, b) = (corners[k], corners[(k + 1) % 3]);
+                let count = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
+                if a < b {
+                    count.0 += 1;
+                } else {
+                    count.1 += 1;
+                }
+            }
+            let [a, b, c] = corners.map(|i| self.points[i as usize]);
+            volume += a.dot(b.cross(c));
+        }
+        // Closed and consistent: every edge run along once each way.
+        if edges.is_empty() || edges.values().any(|&count| count != (1, 1)) {
+            return None;
+        }
+        match volume {
+            v if v > 0.0 => Some(Winding::CounterClockwise),
+            v if v < 0.0 => Some(Winding::Clockwise),
+            _ => None,
+        }
+    }
+
+    /// [`Mesh::is_convex`] for a surface whose closed winding is `winding`; an edge may bend
+    /// inward by `tolerance`.
+    fn is_convex(&self, winding: Winding, tolerance: f64) -> bool {
+        let (corners, points) = (&self.corners, &self.points);
         let outward = match winding {
             Winding::CounterClockwise => 1.0,
             Winding::Clockwise => -1.0,
         };
-        // Positions, not vertices: seams split vertices but not the surface.
-        let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
-        let mut points: Vec<glam::DVec3> = Vec::new();
-        let corners: Vec<[u32; 3]> = self
-            .indices
-            .chunks_exact(3)
-            .map(|triangle| {
-                [triangle[0], triangle[1], triangle[2]].map(|index| {
-                    // closed_winding checked every index.
-                    let p = self.vertices[index as usize].position;
-                    *ids.entry(p.map(|c| (c + 0.0).to_bits()))
-                        .or_insert_with(|| {
-                            points.push(glam::DVec3::from(p.map(f64::from)));
-                            (points.len() - 1) as u32
-                        })
-                })
-            })
-            .collect();
-        let (low, high) = self.bounds();
-        let tolerance = 1e-6 * f64::from((high - low).length());
         // Outward unit normals; closed_winding refused degenerate triangles, but a sliver can
         // still have a zero cross product in f64: then no plane to test against.
         let mut normals = Vec::with_capacity(corners.len());
-        for c in &corners {
+        for c in corners {
             let [a, b, c] = c.map(|i| points[i as usize]);
             let n = outward * (b - a).cross(c - a);
             if n.length_squared() == 0.0 {
@@ -233,7 +254,7 @@ impl Mesh {
         // Every edge: the far corner of the triangle across it lies behind (or on) this
         // triangle's plane. Each directed edge is run once (closed_winding checked).
         let mut across: HashMap<(u32, u32), u32> = HashMap::with_capacity(corners.len() * 3);
-        for c in &corners {
+        for c in corners {
             for k in 0..3 {
                 across.insert((c[k], c[(k + 1) % 3]), c[(k + 2) % 3]);
             }
@@ -258,7 +279,7 @@ impl Mesh {
             }
             i
         }
-        for c in &corners {
+        for c in corners {
             for k in 1..3 {
                 let (a, b) = (root(&mut parent, c[0]), root(&mut parent, c[k]));
                 parent[a as usize] = b;
@@ -277,7 +298,7 @@ impl Mesh {
             }
         }
         let mut turns = vec![0.0f64; points.len()];
-        for c in &corners {
+        for c in corners {
             for k in 0..3 {
                 let (v, next, previous) = (c[k], c[(k + 1) % 3], c[(k + 2) % 3]);
                 let n = vertex_normals[v as usize].normalize_or_zero();
@@ -294,21 +315,17 @@ impl Mesh {
             .iter()
             .all(|&turn| (turn - std::f64::consts::TAU).abs() < 0.5)
     }
+}
 
-    /// Axis-aligned bounds (min, max); both zero for an empty mesh.
-    pub fn bounds(&self) -> (Vec3, Vec3) {
-        let mut points = self.vertices.iter().map(|v| Vec3::from(v.position));
-        let Some(first) = points.next() else {
-            return (Vec3::ZERO, Vec3::ZERO);
-        };
-        points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)))
-    }
+/// A position as a welding key: its bits, with -0.0 folded into 0.0.
+fn position_key(p: &[f32; 3]) -> [u32; 3] {
+    p.map(|c| (c + 0.0).to_bits())
 }
 
 /// Area-weighted vertex normals, shared between corners at the same position, so that a mesh
 /// split at UV seams still shades smoothly across them.
 fn smooth_normals(positions: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    let key = |p: &[f32; 3]| p.map(|c| (c + 0.0).to_bits());
+    let key = position_key;
     let mut sums: HashMap<[u32; 3], Vec3> = HashMap::new();
     for triangle in positions.chunks_exact(3) {
         let face = face_normal_weighted(triangle);
@@ -348,7 +365,7 @@ fn repair_normals(positions: &[[f32; 3]], normals: &mut [[f32; 3]]) {
 /// so a manifold mesh's tangents are bit-for-bit what one call gives.
 fn tangents(positions: &[[f32; 3]], normals: &[[f32; 3]], uvs: &[[f32; 2]]) -> Vec<[f32; 4]> {
     let triangle_count = positions.len() / 3;
-    let key = |p: &[f32; 3]| p.map(|c| (c + 0.0).to_bits());
+    let key = position_key;
     let edge = |t: usize, e: usize| {
         let (a, b) = (
             key(&positions[3 * t + e]),
@@ -490,106 +507,6 @@ mod tests {
             None,
             "one triangle wound the other way"
         );
-    }
-
-    /// A mesh of bare positions (the other attributes zero) and triangles.
-    fn positions_mesh(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Mesh {
-        Mesh {
-            vertices: positions
-                .iter()
-                .map(|&position| Vertex {
-                    position,
-                    ..Vertex::default()
-                })
-                .collect(),
-            indices: triangles.iter().flatten().copied().collect(),
-        }
-    }
-
-    /// An octahedron with its top apex at `top` on the z axis (1: regular; below 0: a dimple),
-    /// counter-clockwise seen from outside.
-    fn octahedron(top: f32) -> Mesh {
-        let positions = [
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [-1.0, 0.0, 0.0],
-            [0.0, -1.0, 0.0],
-            [0.0, 0.0, top],
-            [0.0, 0.0, -1.0],
-        ];
-        let mut triangles = Vec::new();
-        for k in 0..4u32 {
-            let (a, b) = (k, (k + 1) % 4);
-            triangles.push([a, b, 4]);
-            triangles.push([b, a, 5]);
-        }
-        positions_mesh(&positions, &triangles)
-    }
-
-    /// A latitude-longitude sphere: the shape of the benchmark's and of most test spheres.
-    fn uv_sphere(segments: u32, rings: u32) -> Mesh {
-        let mut positions = vec![[0.0, 0.0, 1.0]];
-        for r in 1..rings {
-            let theta = std::f32::consts::PI * r as f32 / rings as f32;
-            for s in 0..segments {
-                let phi = std::f32::consts::TAU * s as f32 / segments as f32;
-                positions.push([
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                ]);
-            }
-        }
-        positions.push([0.0, 0.0, -1.0]);
-        let ring = |r: u32, s: u32| 1 + (r - 1) * segments + s % segments;
-        let bottom = positions.len() as u32 - 1;
-        let mut triangles = Vec::new();
-        for s in 0..segments {
-            triangles.push([0, ring(1, s), ring(1, s + 1)]);
-            triangles.push([bottom, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-            for r in 1..rings - 1 {
-                triangles.push([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1)]);
-                triangles.push([ring(r, s), ring(r + 1, s + 1), ring(r, s + 1)]);
-            }
-        }
-        positions_mesh(&positions, &triangles)
-    }
-
-    #[test]
-    fn convex_meshes_are_told_from_dented_split_and_open_ones() {
-        let cube = crate::scene::default_scene().expect("default scene").mesh;
-        assert!(cube.is_convex(), "the cube, its faces split at seams");
-        let mut flipped = cube.clone();
-        for triangle in flipped.indices.chunks_exact_mut(3) {
-            triangle.swap(1, 2);
-        }
-        assert!(flipped.is_convex(), "the cube wound clockwise");
-        let sphere = uv_sphere(24, 12);
-        assert_eq!(sphere.closed_winding(), Some(Winding::CounterClockwise));
-        assert!(sphere.is_convex(), "a UV sphere");
-        assert!(octahedron(1.0).is_convex(), "an octahedron");
-        assert!(
-            octahedron(0.01).is_convex(),
-            "an octahedron, nearly flat on top"
-        );
-        let dimpled = octahedron(-0.01);
-        assert_eq!(dimpled.closed_winding(), Some(Winding::CounterClockwise));
-        assert!(!dimpled.is_convex(), "a dimple in the top");
-        let mut two = octahedron(1.0);
-        let far = two.vertices.iter().map(|v| Vertex {
-            position: [v.position[0] + 3.0, v.position[1], v.position[2]],
-            ..*v
-        });
-        let offset = two.vertices.len() as u32;
-        let far: Vec<Vertex> = far.collect();
-        two.vertices.extend(far);
-        let more: Vec<u32> = two.indices.iter().map(|i| i + offset).collect();
-        two.indices.extend(more);
-        assert!(two.closed_winding().is_some());
-        assert!(!two.is_convex(), "two convex pieces overlap on screen");
-        let mut open = sphere;
-        open.indices.truncate(open.indices.len() - 3);
-        assert!(!open.is_convex(), "an open sphere");
     }
 
     fn quad(mirror_u: bool) -> Triangles {

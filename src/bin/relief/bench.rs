@@ -211,41 +211,33 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
         }
-        if args.compare_prepass {
-            compare_toggle(
-                &mut renderer,
-                &mut frame,
-                args,
+        // Each renderer toggle asked for, with what it is called and its default.
+        let toggles: [(bool, &str, Toggle); 4] = [
+            (
+                args.compare_prepass,
                 "depth pre-pass",
                 (Renderer::use_depth_prepass, false),
-            )?;
-        }
-        if args.compare_depth {
-            compare_toggle(
-                &mut renderer,
-                &mut frame,
-                args,
+            ),
+            (
+                args.compare_depth,
                 "convex mesh without the depth test",
                 (Renderer::use_convex_without_depth, true),
-            )?;
-        }
-        if args.compare_readback {
-            compare_toggle(
-                &mut renderer,
-                &mut frame,
-                args,
+            ),
+            (
+                args.compare_readback,
                 "targets read in place",
                 (Renderer::read_targets_in_place, true),
-            )?;
-        }
-        if args.compare_cull {
-            compare_toggle(
-                &mut renderer,
-                &mut frame,
-                args,
+            ),
+            (
+                args.compare_cull,
                 "closed-mesh culling",
                 (Renderer::use_closed_mesh_culling, true),
-            )?;
+            ),
+        ];
+        for (asked, what, toggle) in toggles {
+            if asked {
+                compare_toggle(&mut renderer, &mut frame, args, what, toggle)?;
+            }
         }
     }
     drop(renderer);
@@ -276,6 +268,9 @@ fn compare_variants(
     Ok(())
 }
 
+/// A renderer setting's setter and its default.
+type Toggle = (fn(&mut Renderer, bool), bool);
+
 /// A renderer toggle on against off, side by side in one run; the toggle is set back to its
 /// default afterwards.
 fn compare_toggle(
@@ -283,7 +278,7 @@ fn compare_toggle(
     frame: &mut FrameDesc,
     args: &BenchArgs,
     what: &str,
-    (toggle, default_on): (fn(&mut Renderer, bool), bool),
+    (toggle, default_on): Toggle,
 ) -> anyhow::Result<()> {
     out!("{what} on against off (blocks of 10, interleaved)");
     for size in &args.sizes {
