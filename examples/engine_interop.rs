@@ -72,7 +72,7 @@ pub struct Engine {
 
 impl Engine {
     /// Creates the engine's instance and device on the first device with a graphics queue,
-    /// enabling the Vulkan 1.3 features in `features` (and no others).
+    /// enabling the Vulkan 1.2 and 1.3 features in `features` (and no others).
     pub fn new(validation: bool, features: EnabledFeatures) -> AnyResult<Engine> {
         // SAFETY: the system's Vulkan loader; its initialisers are sound.
         let entry = unsafe { ash::Entry::load() }?;
@@ -134,12 +134,15 @@ impl Engine {
         let queues = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
-        let mut enabled = vk::PhysicalDeviceVulkan13Features::default()
+        let mut enabled12 = vk::PhysicalDeviceVulkan12Features::default()
+            .separate_depth_stencil_layouts(features.separate_depth_stencil_layouts);
+        let mut enabled13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(features.dynamic_rendering)
             .synchronization2(features.synchronization2);
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
-            .push_next(&mut enabled);
+            .push_next(&mut enabled12)
+            .push_next(&mut enabled13);
         // SAFETY: the physical device is live; the features asked for are all optional.
         let device = unsafe { instance.create_device(physical_device, &device_info, None) }?;
         // SAFETY: queue 0 of the family was asked for.
@@ -217,10 +220,25 @@ impl Engine {
 
 /// What the engine's target is: relief's default (one sample, relief's own depth), or a
 /// multisampled colour resolved into the image read back, with the engine's own depth.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TargetOptions {
     pub samples: u32,
     pub engine_depth: bool,
+    /// The engine's depth format (depth-only or depth-stencil).
+    pub depth_format: vk::Format,
+    /// The engine draws before relief: it fills its images with these values and relief
+    /// loads them ([`TargetLoad::Load`]). Single-sample targets with the engine's depth only.
+    pub drawn_before: Option<DrawnBefore>,
+}
+
+/// What the engine's images hold before relief's pass loads them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawnBefore {
+    /// Linear colour (the target is sRGB: the byte read back is its encoding).
+    pub color: [f32; 4],
+    pub depth: f32,
+    /// Kept by relief, which never attaches the stencil.
+    pub stencil: u32,
 }
 
 impl Default for TargetOptions {
@@ -228,12 +246,79 @@ impl Default for TargetOptions {
         TargetOptions {
             samples: 1,
             engine_depth: false,
+            depth_format: vk::Format::D32_SFLOAT,
+            drawn_before: None,
         }
     }
 }
 
-/// The engine's depth format (lavapipe and every desktop driver attach it).
-const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
+/// One engine frame as read back: the colour, and with a single-sample engine depth, the
+/// depth (as 0..1 values) and the stencil (where the format has one).
+#[derive(Clone, Debug)]
+pub struct EngineReadback {
+    pub color: RgbaImage,
+    pub depth: Option<Vec<f32>>,
+    pub stencil: Option<Vec<u8>>,
+}
+
+fn has_stencil(format: vk::Format) -> bool {
+    matches!(
+        format,
+        vk::Format::D24_UNORM_S8_UINT
+            | vk::Format::D32_SFLOAT_S8_UINT
+            | vk::Format::D16_UNORM_S8_UINT
+    )
+}
+
+fn is_depth(format: vk::Format) -> bool {
+    has_stencil(format)
+        || matches!(
+            format,
+            vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 | vk::Format::D16_UNORM
+        )
+}
+
+/// The aspects of the whole image, for barriers that move all of it.
+fn all_aspects(format: vk::Format) -> vk::ImageAspectFlags {
+    match (is_depth(format), has_stencil(format)) {
+        (true, true) => vk::ImageAspectFlags::DEPTH | vk::ImageAspectFlags::STENCIL,
+        (true, false) => vk::ImageAspectFlags::DEPTH,
+        _ => vk::ImageAspectFlags::COLOR,
+    }
+}
+
+/// Bytes per texel of the depth aspect copied to a buffer, and its decoding to 0..1.
+fn decode_depth(format: vk::Format, bytes: &[u8]) -> Vec<f32> {
+    match format {
+        vk::Format::D16_UNORM | vk::Format::D16_UNORM_S8_UINT => bytes
+            .chunks_exact(2)
+            .map(|b| f32::from(u16::from_le_bytes([b[0], b[1]])) / 65535.0)
+            .collect(),
+        vk::Format::X8_D24_UNORM_PACK32 | vk::Format::D24_UNORM_S8_UINT => bytes
+            .chunks_exact(4)
+            .map(|b| {
+                (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) & 0xff_ffff) as f32 / 16_777_215.0
+            })
+            .collect(),
+        _ => bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+    }
+}
+
+fn depth_texel_bytes(format: vk::Format) -> u64 {
+    match format {
+        vk::Format::D16_UNORM | vk::Format::D16_UNORM_S8_UINT => 2,
+        _ => 4,
+    }
+}
+
+/// Where the readback buffer holds each aspect: colour, then depth, then stencil.
+const COLOR_BYTES: u64 = SIZE as u64 * SIZE as u64 * 4;
+const DEPTH_OFFSET: u64 = COLOR_BYTES;
+const STENCIL_OFFSET: u64 = DEPTH_OFFSET + COLOR_BYTES;
+const READBACK_BYTES: u64 = STENCIL_OFFSET + SIZE as u64 * SIZE as u64;
 
 /// An image of the engine's with its memory and view.
 struct EngineImage {
@@ -306,9 +391,10 @@ impl<'a> EngineFrames<'a> {
             .samples(vk::SampleCountFlags::from_raw(samples))
             .tiling(vk::ImageTiling::OPTIMAL)
             .usage(usage);
-        let aspect = match format {
-            DEPTH_FORMAT => vk::ImageAspectFlags::DEPTH,
-            _ => vk::ImageAspectFlags::COLOR,
+        // A depth-stencil image's view is of its depth aspect alone: what relief attaches.
+        let aspect = match is_depth(format) {
+            true => vk::ImageAspectFlags::DEPTH,
+            false => vk::ImageAspectFlags::COLOR,
         };
         // SAFETY: calls on the engine's live device with fully built infos; the objects are
         // destroyed in `Drop for EngineFrames`.
@@ -345,7 +431,8 @@ impl<'a> EngineFrames<'a> {
         let engine = self.engine;
         let device = &engine.device;
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT;
-        let color = self.make_image(TARGET_FORMAT, usage | vk::ImageUsageFlags::TRANSFER_SRC, 1)?;
+        let transfer = vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST;
+        let color = self.make_image(TARGET_FORMAT, usage | transfer, 1)?;
         let samples = self.options.samples;
         let multisampled = match samples {
             1 => None,
@@ -353,15 +440,14 @@ impl<'a> EngineFrames<'a> {
         };
         let depth = match self.options.engine_depth {
             true => Some(self.make_image(
-                DEPTH_FORMAT,
-                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+                self.options.depth_format,
+                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | transfer,
                 samples,
             )?),
             false => None,
         };
-        let size = u64::from(SIZE * SIZE * 4);
         let buffer_info = vk::BufferCreateInfo::default()
-            .size(size)
+            .size(READBACK_BYTES)
             .usage(vk::BufferUsageFlags::TRANSFER_DST);
         // SAFETY: as in make_image.
         unsafe {
@@ -398,14 +484,16 @@ impl<'a> EngineFrames<'a> {
         }
     }
 
-    /// Waits for the frame's last submission and returns which frame it was and its image.
-    fn finish(&mut self, slot: usize) -> AnyResult<Option<(usize, RgbaImage)>> {
+    /// Waits for the frame's last submission and returns which frame it was and its images.
+    fn finish(&mut self, slot: usize) -> AnyResult<Option<(usize, EngineReadback)>> {
         let device = &self.engine.device;
+        let reads_depth = self.options.engine_depth && self.options.samples == 1;
+        let depth_format = self.options.depth_format;
         let frame = &mut self.frames[slot];
         let Some(index) = frame.submitted.take() else {
             return Ok(None);
         };
-        let size = u64::from(SIZE * SIZE * 4);
+        let size = READBACK_BYTES;
         // SAFETY: the fence was submitted; once it signals the copy is done and visible to
         // the host (the command buffer ends with a HOST barrier), so the mapping can be read.
         let bytes = unsafe {
@@ -417,8 +505,20 @@ impl<'a> EngineFrames<'a> {
             device.unmap_memory(frame.readback_memory);
             bytes
         };
-        let image = RgbaImage::from_raw(SIZE, SIZE, bytes).ok_or("readback of the wrong size")?;
-        Ok(Some((index, image)))
+        let texels = (SIZE * SIZE) as usize;
+        let color = RgbaImage::from_raw(SIZE, SIZE, bytes[..COLOR_BYTES as usize].to_vec())
+            .ok_or("readback of the wrong size")?;
+        let depth_bytes =
+            &bytes[DEPTH_OFFSET as usize..][..texels * depth_texel_bytes(depth_format) as usize];
+        let stencil_bytes = &bytes[STENCIL_OFFSET as usize..][..texels];
+        Ok(Some((
+            index,
+            EngineReadback {
+                color,
+                depth: reads_depth.then(|| decode_depth(depth_format, depth_bytes)),
+                stencil: (reads_depth && has_stencil(depth_format)).then(|| stencil_bytes.to_vec()),
+            },
+        )))
     }
 }
 
@@ -456,7 +556,8 @@ fn range(aspect_mask: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
 }
 
 /// The target relief renders into for an engine frame.
-fn external_target(frame: &EngineFrame, samples: u32) -> ExternalTarget {
+fn external_target(frame: &EngineFrame, options: &TargetOptions) -> ExternalTarget {
+    let samples = options.samples;
     let drawn = frame.multisampled.as_ref().unwrap_or(&frame.color);
     ExternalTarget {
         color: drawn.view,
@@ -465,107 +566,222 @@ fn external_target(frame: &EngineFrame, samples: u32) -> ExternalTarget {
         resolve: frame.multisampled.as_ref().map(|_| frame.color.view),
         depth: frame.depth.as_ref().map(|depth| ExternalDepth {
             view: depth.view,
-            format: DEPTH_FORMAT,
+            format: options.depth_format,
         }),
-        load: TargetLoad::Clear,
+        load: match options.drawn_before {
+            Some(_) => TargetLoad::Load,
+            None => TargetLoad::Clear,
+        },
     }
 }
 
-/// Records one engine frame: its own barriers into the states relief's contract asks for,
-/// relief's pass, its own barrier out of them, and the copy back to the host.
+/// One image barrier of the engine's, over `aspect`.
+#[allow(clippy::too_many_arguments)]
+fn image_barrier(
+    image: vk::Image,
+    aspect: vk::ImageAspectFlags,
+    old: vk::ImageLayout,
+    new: vk::ImageLayout,
+    src_stage: vk::PipelineStageFlags2,
+    src_access: vk::AccessFlags2,
+    dst_stage: vk::PipelineStageFlags2,
+    dst_access: vk::AccessFlags2,
+) -> vk::ImageMemoryBarrier2<'static> {
+    vk::ImageMemoryBarrier2::default()
+        .image(image)
+        .subresource_range(range(aspect))
+        .old_layout(old)
+        .new_layout(new)
+        .src_stage_mask(src_stage)
+        .src_access_mask(src_access)
+        .dst_stage_mask(dst_stage)
+        .dst_access_mask(dst_access)
+}
+
+/// The engine's work before relief: its images into the states relief's contract asks for
+/// and, with `drawn_before`, filled with its values (as if it had drawn into them).
 ///
 /// # Safety
-/// The frame's last submission has finished; `renderer` is on the engine's device.
-unsafe fn record_engine_frame(
-    device: &ash::Device,
-    renderer: &mut Renderer,
-    frame: &EngineFrame,
-    samples: u32,
-    ring_slot: usize,
-    desc: &FrameDesc,
-) -> AnyResult<()> {
+/// `cmd` is recording, outside any rendering scope; the images are live.
+unsafe fn record_before(device: &ash::Device, frame: &EngineFrame, options: &TargetOptions) {
     use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
-    let image_barrier =
-        |image: &EngineImage, old, new, src_stage, src_access, dst_stage, dst_access| {
-            let aspect = match new {
-                L::DEPTH_ATTACHMENT_OPTIMAL => vk::ImageAspectFlags::DEPTH,
-                _ => vk::ImageAspectFlags::COLOR,
-            };
-            vk::ImageMemoryBarrier2::default()
-                .image(image.image)
-                .subresource_range(range(aspect))
-                .old_layout(old)
-                .new_layout(new)
-                .src_stage_mask(src_stage)
-                .src_access_mask(src_access)
-                .dst_stage_mask(dst_stage)
-                .dst_access_mask(dst_access)
-        };
     let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
-    // SAFETY: the caller's promise (the buffer is not pending); all objects are live.
-    unsafe {
-        device.begin_command_buffer(
-            frame.cmd,
-            &vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-        )?;
-        // Before relief: COLOR_ATTACHMENT_OPTIMAL, ready for COLOR_ATTACHMENT_OUTPUT writes
-        // (the last frame on the image copied from it: write after read), and the depth in
-        // DEPTH_ATTACHMENT_OPTIMAL after the last frame's depth writes.
-        let mut before = vec![image_barrier(
-            &frame.color,
-            L::UNDEFINED,
-            L::COLOR_ATTACHMENT_OPTIMAL,
-            S::COPY,
-            A::NONE,
-            S::COLOR_ATTACHMENT_OUTPUT,
-            A::COLOR_ATTACHMENT_WRITE,
-        )];
-        if let Some(multisampled) = &frame.multisampled {
-            before.push(image_barrier(
-                multisampled,
+    let (color_aspect, depth_aspect) = (vk::ImageAspectFlags::COLOR, vk::ImageAspectFlags::DEPTH);
+    let depth_all = all_aspects(options.depth_format);
+    let mut first = Vec::new();
+    let mut then = Vec::new();
+    match options.drawn_before {
+        None => {
+            // COLOR_ATTACHMENT_OPTIMAL, ready for COLOR_ATTACHMENT_OUTPUT writes (the last
+            // frame on the image copied from it: write after read), and the depth in
+            // DEPTH_ATTACHMENT_OPTIMAL after the last frame's depth writes and copy.
+            first.push(image_barrier(
+                frame.color.image,
+                color_aspect,
                 L::UNDEFINED,
                 L::COLOR_ATTACHMENT_OPTIMAL,
-                S::COLOR_ATTACHMENT_OUTPUT,
-                A::COLOR_ATTACHMENT_WRITE,
+                S::COPY,
+                A::NONE,
                 S::COLOR_ATTACHMENT_OUTPUT,
                 A::COLOR_ATTACHMENT_WRITE,
             ));
+            if let Some(multisampled) = &frame.multisampled {
+                first.push(image_barrier(
+                    multisampled.image,
+                    color_aspect,
+                    L::UNDEFINED,
+                    L::COLOR_ATTACHMENT_OPTIMAL,
+                    S::COLOR_ATTACHMENT_OUTPUT,
+                    A::COLOR_ATTACHMENT_WRITE,
+                    S::COLOR_ATTACHMENT_OUTPUT,
+                    A::COLOR_ATTACHMENT_WRITE,
+                ));
+            }
+            if let Some(depth) = &frame.depth {
+                first.push(image_barrier(
+                    depth.image,
+                    depth_aspect,
+                    L::UNDEFINED,
+                    L::DEPTH_ATTACHMENT_OPTIMAL,
+                    depth_tests | S::COPY,
+                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                    depth_tests,
+                    A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ));
+            }
         }
-        if let Some(depth) = &frame.depth {
-            before.push(image_barrier(
-                depth,
-                L::UNDEFINED,
-                L::DEPTH_ATTACHMENT_OPTIMAL,
-                depth_tests,
-                A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-                depth_tests,
-                A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+        Some(before) => {
+            let to_clear = |image, aspect| {
+                image_barrier(
+                    image,
+                    aspect,
+                    L::UNDEFINED,
+                    L::TRANSFER_DST_OPTIMAL,
+                    S::COPY,
+                    A::NONE,
+                    S::CLEAR,
+                    A::TRANSFER_WRITE,
+                )
+            };
+            first.push(to_clear(frame.color.image, color_aspect));
+            then.push(image_barrier(
+                frame.color.image,
+                color_aspect,
+                L::TRANSFER_DST_OPTIMAL,
+                L::COLOR_ATTACHMENT_OPTIMAL,
+                S::CLEAR,
+                A::TRANSFER_WRITE,
+                S::COLOR_ATTACHMENT_OUTPUT,
+                A::COLOR_ATTACHMENT_READ | A::COLOR_ATTACHMENT_WRITE,
             ));
+            if let Some(depth) = &frame.depth {
+                first.push(to_clear(depth.image, depth_all));
+                then.push(image_barrier(
+                    depth.image,
+                    depth_aspect,
+                    L::TRANSFER_DST_OPTIMAL,
+                    L::DEPTH_ATTACHMENT_OPTIMAL,
+                    S::CLEAR,
+                    A::TRANSFER_WRITE,
+                    depth_tests,
+                    A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ));
+                if has_stencil(options.depth_format) {
+                    // The stencil waits in its own layout while relief draws: relief never
+                    // attaches it (separateDepthStencilLayouts).
+                    then.push(image_barrier(
+                        depth.image,
+                        vk::ImageAspectFlags::STENCIL,
+                        L::TRANSFER_DST_OPTIMAL,
+                        L::TRANSFER_SRC_OPTIMAL,
+                        S::CLEAR,
+                        A::TRANSFER_WRITE,
+                        S::COPY,
+                        A::TRANSFER_READ,
+                    ));
+                }
+            }
+            // SAFETY: the caller's promise; the images were moved to TRANSFER_DST_OPTIMAL.
+            unsafe {
+                device.cmd_pipeline_barrier2(
+                    frame.cmd,
+                    &vk::DependencyInfo::default().image_memory_barriers(&first),
+                );
+                first.clear();
+                let color = vk::ClearColorValue {
+                    float32: before.color,
+                };
+                device.cmd_clear_color_image(
+                    frame.cmd,
+                    frame.color.image,
+                    L::TRANSFER_DST_OPTIMAL,
+                    &color,
+                    &[range(color_aspect)],
+                );
+                if let Some(depth) = &frame.depth {
+                    let value = vk::ClearDepthStencilValue {
+                        depth: before.depth,
+                        stencil: before.stencil,
+                    };
+                    device.cmd_clear_depth_stencil_image(
+                        frame.cmd,
+                        depth.image,
+                        L::TRANSFER_DST_OPTIMAL,
+                        &value,
+                        &[range(depth_all)],
+                    );
+                }
+            }
         }
+    }
+    first.extend(then);
+    // SAFETY: the caller's promise.
+    unsafe {
         device.cmd_pipeline_barrier2(
             frame.cmd,
-            &vk::DependencyInfo::default().image_memory_barriers(&before),
-        );
-        renderer.begin_frame(ring_slot)?;
-        renderer.record(desc, frame.cmd, &external_target(frame, samples))?;
-        // After relief: written in COLOR_ATTACHMENT_OUTPUT, still COLOR_ATTACHMENT_OPTIMAL.
-        let after = [image_barrier(
-            &frame.color,
-            L::COLOR_ATTACHMENT_OPTIMAL,
+            &vk::DependencyInfo::default().image_memory_barriers(&first),
+        )
+    };
+}
+
+/// The engine's work after relief: every image it reads back copied into the readback
+/// buffer, made visible to the host.
+///
+/// # Safety
+/// As [`record_before`], after relief's pass.
+unsafe fn record_after(device: &ash::Device, frame: &EngineFrame, options: &TargetOptions) {
+    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    let depth_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
+    // After relief: written in COLOR_ATTACHMENT_OUTPUT, still COLOR_ATTACHMENT_OPTIMAL; the
+    // depth written in the fragment tests, still DEPTH_ATTACHMENT_OPTIMAL.
+    let mut after = vec![image_barrier(
+        frame.color.image,
+        vk::ImageAspectFlags::COLOR,
+        L::COLOR_ATTACHMENT_OPTIMAL,
+        L::TRANSFER_SRC_OPTIMAL,
+        S::COLOR_ATTACHMENT_OUTPUT,
+        A::COLOR_ATTACHMENT_WRITE,
+        S::COPY,
+        A::TRANSFER_READ,
+    )];
+    let depth = frame.depth.as_ref().filter(|_| options.samples == 1);
+    if let Some(depth) = depth {
+        after.push(image_barrier(
+            depth.image,
+            vk::ImageAspectFlags::DEPTH,
+            L::DEPTH_ATTACHMENT_OPTIMAL,
             L::TRANSFER_SRC_OPTIMAL,
-            S::COLOR_ATTACHMENT_OUTPUT,
-            A::COLOR_ATTACHMENT_WRITE,
+            depth_tests,
+            A::DEPTH_STENCIL_ATTACHMENT_WRITE,
             S::COPY,
             A::TRANSFER_READ,
-        )];
-        device.cmd_pipeline_barrier2(
-            frame.cmd,
-            &vk::DependencyInfo::default().image_memory_barriers(&after),
-        );
-        let region = vk::BufferImageCopy::default()
+        ));
+    }
+    let copy = |aspect_mask, offset| {
+        vk::BufferImageCopy::default()
+            .buffer_offset(offset)
             .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
+                aspect_mask,
                 mip_level: 0,
                 base_array_layer: 0,
                 layer_count: 1,
@@ -574,25 +790,82 @@ unsafe fn record_engine_frame(
                 width: SIZE,
                 height: SIZE,
                 depth: 1,
-            });
+            })
+    };
+    let to_host = [vk::BufferMemoryBarrier2::default()
+        .buffer(frame.readback)
+        .size(vk::WHOLE_SIZE)
+        .src_stage_mask(S::COPY)
+        .src_access_mask(A::TRANSFER_WRITE)
+        .dst_stage_mask(S::HOST)
+        .dst_access_mask(A::HOST_READ)];
+    // SAFETY: the caller's promise; each image is in TRANSFER_SRC_OPTIMAL when copied (the
+    // stencil since `record_before`, which runs only with a drawn-before stencil).
+    unsafe {
+        device.cmd_pipeline_barrier2(
+            frame.cmd,
+            &vk::DependencyInfo::default().image_memory_barriers(&after),
+        );
+        let color = copy(vk::ImageAspectFlags::COLOR, 0);
+        let source = L::TRANSFER_SRC_OPTIMAL;
         device.cmd_copy_image_to_buffer(
             frame.cmd,
             frame.color.image,
-            L::TRANSFER_SRC_OPTIMAL,
+            source,
             frame.readback,
-            &[region],
+            &[color],
         );
-        let to_host = [vk::BufferMemoryBarrier2::default()
-            .buffer(frame.readback)
-            .size(vk::WHOLE_SIZE)
-            .src_stage_mask(S::COPY)
-            .src_access_mask(A::TRANSFER_WRITE)
-            .dst_stage_mask(S::HOST)
-            .dst_access_mask(A::HOST_READ)];
+        if let Some(depth) = depth {
+            let regions = [copy(vk::ImageAspectFlags::DEPTH, DEPTH_OFFSET)];
+            device.cmd_copy_image_to_buffer(
+                frame.cmd,
+                depth.image,
+                source,
+                frame.readback,
+                &regions,
+            );
+            if has_stencil(options.depth_format) && options.drawn_before.is_some() {
+                let regions = [copy(vk::ImageAspectFlags::STENCIL, STENCIL_OFFSET)];
+                device.cmd_copy_image_to_buffer(
+                    frame.cmd,
+                    depth.image,
+                    source,
+                    frame.readback,
+                    &regions,
+                );
+            }
+        }
         device.cmd_pipeline_barrier2(
             frame.cmd,
             &vk::DependencyInfo::default().buffer_memory_barriers(&to_host),
         );
+    }
+}
+
+/// Records one engine frame: its own barriers into the states relief's contract asks for,
+/// relief's pass, its own barrier out of them, and the copies back to the host.
+///
+/// # Safety
+/// The frame's last submission has finished; `renderer` is on the engine's device.
+unsafe fn record_engine_frame(
+    device: &ash::Device,
+    renderer: &mut Renderer,
+    frame: &EngineFrame,
+    options: &TargetOptions,
+    ring_slot: usize,
+    desc: &FrameDesc,
+) -> AnyResult<()> {
+    // SAFETY: the caller's promise (the buffer is not pending); all objects are live.
+    unsafe {
+        device.begin_command_buffer(
+            frame.cmd,
+            &vk::CommandBufferBeginInfo::default()
+                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+        )?;
+        record_before(device, frame, options);
+        renderer.begin_frame(ring_slot)?;
+        renderer.record(desc, frame.cmd, &external_target(frame, options))?;
+        record_after(device, frame, options);
         device.end_command_buffer(frame.cmd)?;
     }
     Ok(())
@@ -607,9 +880,23 @@ pub fn render_frames(
     descs: &[FrameDesc],
     options: TargetOptions,
 ) -> AnyResult<Vec<RgbaImage>> {
+    let frames = render_frames_read(engine, renderer, descs, options)?;
+    Ok(frames.into_iter().map(|frame| frame.color).collect())
+}
+
+/// As [`render_frames`], with the engine's depth and stencil read back too.
+pub fn render_frames_read(
+    engine: &Engine,
+    renderer: &mut Renderer,
+    descs: &[FrameDesc],
+    options: TargetOptions,
+) -> AnyResult<Vec<EngineReadback>> {
+    if options.drawn_before.is_some() && (options.samples != 1 || !options.engine_depth) {
+        return Err("drawn_before needs a single-sample target with the engine's depth".into());
+    }
     let device = &engine.device;
     let mut frames = EngineFrames::new(engine, options)?;
-    let mut images: Vec<Option<RgbaImage>> = vec![None; descs.len()];
+    let mut images: Vec<Option<EngineReadback>> = vec![None; descs.len()];
     let mut finish = |frames: &mut EngineFrames, slot: usize| -> AnyResult<()> {
         if let Some((index, image)) = frames.finish(slot)? {
             images[index] = Some(image);
@@ -623,7 +910,7 @@ pub fn render_frames(
         finish(&mut frames, slot)?;
         let frame = &frames.frames[slot];
         // SAFETY: the slot's last submission finished above; the renderer is on this device.
-        unsafe { record_engine_frame(device, renderer, frame, options.samples, slot, desc) }?;
+        unsafe { record_engine_frame(device, renderer, frame, &options, slot, desc) }?;
         let cmds = [frame.cmd];
         let submit = vk::SubmitInfo::default().command_buffers(&cmds);
         // SAFETY: the engine's queue, used by this thread only; the buffer is recorded.
@@ -711,7 +998,11 @@ fn bench(engine: &Engine) -> AnyResult<()> {
                 device.begin_command_buffer(frame.cmd, &vk::CommandBufferBeginInfo::default())?;
                 let start = Instant::now();
                 borrowed.begin_frame(0)?;
-                borrowed.record(&borrowed_frame, frame.cmd, &external_target(frame, 1))?;
+                borrowed.record(
+                    &borrowed_frame,
+                    frame.cmd,
+                    &external_target(frame, &TargetOptions::default()),
+                )?;
                 let took = start.elapsed();
                 device.end_command_buffer(frame.cmd)?;
                 took
@@ -741,6 +1032,7 @@ fn main() -> AnyResult<()> {
     let features = EnabledFeatures {
         dynamic_rendering: true,
         synchronization2: true,
+        separate_depth_stencil_layouts: true,
     };
     let validation = std::env::var_os("RELIEF_EXAMPLE_VALIDATION").is_some();
     let engine = Engine::new(validation, features)?;

@@ -44,6 +44,11 @@ pub enum Error {
     /// renderer is lost from then on: every later call returns [`Error::Lost`].
     #[error("timed out waiting for {0}")]
     Timeout(&'static str),
+    /// Waiting for a fence failed for another reason (`VK_ERROR_OUT_OF_HOST_MEMORY`,
+    /// `VK_ERROR_OUT_OF_DEVICE_MEMORY`): the work may still be running, so nothing it uses
+    /// can be freed or reused. The renderer is lost from then on, as after a timeout.
+    #[error("waiting for {op} failed: {result}; its work may still be running on the device")]
+    WaitFailed { op: &'static str, result: String },
     /// An earlier timeout or device loss left the renderer unusable; drop it and make another.
     #[error("the renderer is unusable after an earlier failure: {0}")]
     Lost(String),
@@ -84,11 +89,12 @@ pub enum Error {
 }
 
 impl Error {
-    /// Whether the error leaves the renderer unusable (a timeout or a lost device).
+    /// Whether the error leaves the renderer unusable (a timeout, a failed wait or a lost
+    /// device): work may still be pending on the device.
     pub fn is_fatal(&self) -> bool {
         matches!(
             self,
-            Error::DeviceLost(_) | Error::Timeout(_) | Error::Lost(_)
+            Error::DeviceLost(_) | Error::Timeout(_) | Error::WaitFailed { .. } | Error::Lost(_)
         )
     }
 

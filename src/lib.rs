@@ -60,9 +60,11 @@ pub use gpu::context::{
     list_devices, DeviceInfo, EnabledFeatures, RawVulkan, ValidationLog, LOADER_ENV,
 };
 pub use method::Method;
+#[cfg(feature = "measure")]
+pub use renderer::measure::{Measure, MeasuredFrame};
 pub use renderer::{
-    DeviceSelector, Draw, ExternalDepth, ExternalTarget, FrameDesc, MaterialHandle, MeasuredFrame,
-    MeshHandle, Pending, Renderer, RendererDesc, TargetLoad,
+    DeviceSelector, Draw, ExternalDepth, ExternalTarget, FrameDesc, MaterialHandle, MeshHandle,
+    Pending, Renderer, RendererDesc, TargetLoad,
 };
 pub use scene::{
     default_scene, load_model, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh,

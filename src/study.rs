@@ -9,6 +9,7 @@
 //! reference image is the geometry method at the densest tessellation, and its convergence is
 //! checked by comparing it with half that tessellation.
 
+use crate::Measure as _;
 use std::{fmt::Write as _, path::Path, time::Instant};
 
 use glam::Vec3;

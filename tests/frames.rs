@@ -3,6 +3,7 @@
 //! renderer lost but its teardown clean). Every renderer runs with validation and
 //! synchronization validation on; `common::finish` fails on any message, leaks included.
 
+use relief::Measure as _;
 mod common;
 
 use std::{collections::VecDeque, time::Duration};

@@ -3,13 +3,18 @@
 //! validation layer with synchronisation validation, and its messages (objects left alive
 //! when it destroys its device included) fail the tests.
 
+#[cfg(feature = "measure")]
+use relief::Measure as _;
 mod common;
 
 #[path = "../examples/engine_interop.rs"]
 #[allow(dead_code)] // the example's `main` and benchmark
 mod engine_interop;
 
-use engine_interop::{orbit_frames, render_frames, Engine, TargetOptions};
+use engine_interop::{
+    orbit_frames, render_frames, render_frames_read, DrawnBefore, Engine, EngineReadback,
+    TargetOptions,
+};
 use relief::{
     ash::vk::{self, Handle as _},
     EnabledFeatures, Error, ExternalTarget, FrameDesc, TargetLoad,
@@ -18,6 +23,7 @@ use relief::{
 const ALL_FEATURES: EnabledFeatures = EnabledFeatures {
     dynamic_rendering: true,
     synchronization2: true,
+    separate_depth_stencil_layouts: true,
 };
 
 fn engine(features: EnabledFeatures) -> Engine {
@@ -85,6 +91,7 @@ fn multisampled_frames_with_the_engines_depth_equal_owned_renders() {
     let options = TargetOptions {
         samples: 4,
         engine_depth: true,
+        ..TargetOptions::default()
     };
     let engine = engine(ALL_FEATURES);
     let mut borrowed = engine.renderer().expect("renderer");
@@ -133,6 +140,13 @@ fn a_borrowed_device_without_a_feature_is_refused_clearly() {
                 ..ALL_FEATURES
             },
             "dynamicRendering",
+        ),
+        (
+            EnabledFeatures {
+                separate_depth_stencil_layouts: false,
+                ..ALL_FEATURES
+            },
+            "separateDepthStencilLayouts",
         ),
     ] {
         let engine = engine(features);
@@ -225,6 +239,16 @@ fn record_needs_a_begun_ring_slot_for_each_frame() {
             matches!(&refused, Err(Error::Unsupported(m)) if m.contains("float colour")),
             "{refused:?}"
         );
+        // A packed integer format, whose name does not end in UINT.
+        let packed = ExternalTarget {
+            color_format: vk::Format::A2B10G10R10_UINT_PACK32,
+            ..integer
+        };
+        let refused = renderer.record(&descs[0], vk::CommandBuffer::null(), &packed);
+        assert!(
+            matches!(&refused, Err(Error::Unsupported(m)) if m.contains("float colour")),
+            "{refused:?}"
+        );
         let mismatched = ExternalTarget {
             color: vk::ImageView::from_raw(1),
             samples: 4,
@@ -237,5 +261,146 @@ fn record_needs_a_begun_ring_slot_for_each_frame() {
         );
     }
     drop(renderer);
+    assert_clean("the engine", engine.destroy());
+}
+
+/// One frame of the default cube alone (one draw of one convex, closed mesh: the frame relief
+/// draws without the depth test on its own depth) into the engine's depth of `format`.
+fn convex_cube_into_engine_depth(
+    engine: &Engine,
+    format: vk::Format,
+    drawn_before: Option<DrawnBefore>,
+) -> EngineReadback {
+    let mut renderer = engine.renderer().expect("renderer");
+    let descs = orbit_frames(&mut renderer, 1, 1).expect("scene");
+    assert_eq!(descs[0].draws.len(), 1, "one draw of the cube");
+    let options = TargetOptions {
+        engine_depth: true,
+        depth_format: format,
+        drawn_before,
+        ..TargetOptions::default()
+    };
+    let mut frames = render_frames_read(engine, &mut renderer, &descs, options)
+        .unwrap_or_else(|e| panic!("{format:?}: {e}"));
+    drop(renderer);
+    frames.remove(0)
+}
+
+/// relief's draws are tested against, and write, the engine's depth, whatever relief would
+/// do on its own depth; a depth-stencil image keeps the engine's stencil.
+#[test]
+fn a_convex_mesh_is_depth_tested_against_and_writes_the_engines_depth() {
+    let engine = engine(ALL_FEATURES);
+    for format in [
+        vk::Format::D32_SFLOAT,
+        vk::Format::D24_UNORM_S8_UINT,
+        vk::Format::D32_SFLOAT_S8_UINT,
+    ] {
+        // Cleared by relief: the depth afterwards is the mesh's wherever it is drawn.
+        let alone = convex_cube_into_engine_depth(&engine, format, None);
+        let depth = alone.depth.as_ref().expect("depth read back");
+        let background = alone.color.get_pixel(0, 0);
+        let covered: Vec<usize> = (0..depth.len())
+            .filter(|&i| alone.color.as_raw()[i * 4..i * 4 + 4] != background.0)
+            .collect();
+        assert!(
+            covered.len() > 1000,
+            "{format:?}: the cube covers {}",
+            covered.len()
+        );
+        let unwritten = covered.iter().filter(|&&i| depth[i] >= 1.0).count();
+        assert_eq!(
+            unwritten, 0,
+            "{format:?}: covered pixels whose depth stayed 1.0"
+        );
+        // The engine drew nearer geometry at the median depth of the cube: relief must hide
+        // the cube behind it and keep the engine's depth there.
+        let mut depths: Vec<f32> = covered.iter().map(|&i| depth[i]).collect();
+        depths.sort_by(f32::total_cmp);
+        let engine_depth = depths[depths.len() / 2];
+        let before = DrawnBefore {
+            color: [0.0, 1.0, 0.0, 1.0],
+            depth: engine_depth,
+            stencil: 0x5a,
+        };
+        let loaded = convex_cube_into_engine_depth(&engine, format, Some(before));
+        let after = loaded.depth.as_ref().expect("depth read back");
+        let engine_color = [0u8, 255, 0, 255];
+        let (mut hidden, mut drawn) = (0, 0);
+        for i in 0..after.len() {
+            let mesh = covered.binary_search(&i).is_ok().then_some(depth[i]);
+            let pixel = &loaded.color.as_raw()[i * 4..i * 4 + 4];
+            match mesh {
+                // Too close to tell which the test keeps (and D24 rounds the engine's value).
+                Some(d) if (d - engine_depth).abs() < 1e-5 => {}
+                Some(d) if d < engine_depth => {
+                    drawn += 1;
+                    assert_eq!(
+                        pixel,
+                        &alone.color.as_raw()[i * 4..i * 4 + 4],
+                        "{format:?}: pixel {i}"
+                    );
+                    assert!(
+                        (after[i] - d).abs() < 1e-6,
+                        "{format:?}: depth {} not the mesh's {d}",
+                        after[i]
+                    );
+                }
+                _ => {
+                    hidden += usize::from(mesh.is_some());
+                    assert_eq!(
+                        pixel, engine_color,
+                        "{format:?}: pixel {i} not the engine's"
+                    );
+                    assert!(
+                        (after[i] - engine_depth).abs() < 1e-6,
+                        "{format:?}: depth {} not the engine's {engine_depth}",
+                        after[i]
+                    );
+                }
+            }
+        }
+        assert!(
+            hidden > 300 && drawn > 300,
+            "{format:?}: hidden {hidden}, drawn {drawn}"
+        );
+        if let Some(stencil) = &loaded.stencil {
+            assert!(
+                stencil.iter().all(|&s| s == 0x5a),
+                "{format:?}: the stencil changed"
+            );
+        } else {
+            assert_eq!(
+                format,
+                vk::Format::D32_SFLOAT,
+                "{format:?}: no stencil read back"
+            );
+        }
+    }
+    assert_clean("the engine", engine.destroy());
+}
+
+/// A borrowed device that relief saw lost: relief still destroys every object it made, so
+/// the engine can destroy its device with none left (VUID-vkDestroyDevice-device-00378).
+#[cfg(feature = "measure")]
+#[test]
+fn a_lost_borrowed_device_gets_back_every_object_relief_made() {
+    let engine = engine(ALL_FEATURES);
+    let mut renderer = engine.renderer().expect("renderer");
+    let descs = orbit_frames(&mut renderer, 1, 3).expect("scene");
+    renderer.render(&descs[0]).expect("a first frame");
+    // The next frame's wait reports a lost device (the frame itself still runs).
+    renderer.inject_wait_failure(vk::Result::ERROR_DEVICE_LOST);
+    match renderer.render(&descs[0]) {
+        Err(Error::DeviceLost(_)) => {}
+        other => panic!("not a lost device: {other:?}"),
+    }
+    assert!(renderer.is_lost());
+    let log = renderer.validation_log();
+    drop(renderer);
+    assert_clean(
+        "relief's log (allocations alive at teardown)",
+        log.messages(),
+    );
     assert_clean("the engine", engine.destroy());
 }

@@ -2,6 +2,7 @@
 //! (row pitch, alignment, swizzle and sRGB mistakes all show here), and frames read in place
 //! are the frames copied out.
 
+use relief::Measure as _;
 mod common;
 
 use relief::FrameDesc;

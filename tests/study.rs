@@ -1,5 +1,6 @@
 //! Properties the speed/accuracy study must show (no timings are asserted).
 
+use relief::Measure as _;
 mod common;
 
 use std::{path::Path, process::Command};

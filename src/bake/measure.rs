@@ -2,6 +2,7 @@
 //! (tangent method) rendered from the same views into the float normal target; the angle
 //! between their shading normals where both cover a pixel, and the pixels only one covers.
 
+use crate::Measure as _;
 use std::time::Instant;
 
 use glam::Vec3;

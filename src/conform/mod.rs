@@ -13,6 +13,7 @@
 //! - A CTS-style fuzzy compare and the FLIP mean are second opinions: over their bounds a
 //!   passing case is a `QualityWarning`.
 
+use crate::Measure as _;
 mod cases;
 
 use glam::DMat4;

@@ -7,7 +7,19 @@
 use ash::vk;
 
 use super::context::Context;
-use crate::error::{Result, VkResultExt};
+use crate::error::{Error, Result, VkResultExt};
+
+/// Why [`Commands::submit_and_wait`] failed, and whether its work may still run.
+#[derive(Debug)]
+pub enum SubmitWaitError {
+    /// Recording or submitting failed: nothing was queued, and what it would have used can
+    /// be freed at once.
+    NotQueued(Error),
+    /// The wait failed (a timeout, a lost device, out of memory while waiting): the work may
+    /// still be pending, so everything it uses must be kept until the device is idle. The
+    /// error is fatal ([`Error::is_fatal`]).
+    MayBePending(Error),
+}
 
 /// A reusable command buffer with the fence that tells when its work is done.
 pub struct Commands {
@@ -91,31 +103,50 @@ impl Commands {
     /// Waits for the last submission's fence, at most the context's fence timeout.
     ///
     /// # Errors
-    /// [`crate::Error::Timeout`] when the fence did not signal in time, `DeviceLost`, or a
-    /// failed wait.
+    /// Always fatal ([`Error::is_fatal`]), since the work may still be pending after any
+    /// failed wait: [`Error::Timeout`] when the fence did not signal in time,
+    /// [`Error::DeviceLost`], or [`Error::WaitFailed`] (out of host or device memory).
     pub fn wait(&self, context: &Context, what: &'static str) -> Result<()> {
         let timeout = u64::try_from(context.fence_timeout.as_nanos()).unwrap_or(u64::MAX);
-        // SAFETY: the fence belongs to this device.
-        unsafe { context.device.wait_for_fences(&[self.fence], true, timeout) }.during(what)
+        let waited = match context.take_injected_wait_failure() {
+            Some(result) => Err(result),
+            // SAFETY: the fence belongs to this device.
+            None => unsafe { context.device.wait_for_fences(&[self.fence], true, timeout) },
+        };
+        waited.map_err(|result| match result {
+            vk::Result::ERROR_DEVICE_LOST => Error::DeviceLost(what),
+            vk::Result::TIMEOUT => Error::Timeout(what),
+            result => Error::WaitFailed {
+                op: what,
+                result: format!("{result}"),
+            },
+        })
     }
 
     /// Records, submits and waits: for uploads.
     ///
     /// # Safety
-    /// As [`Commands::submit`]; on an error the submission may still be pending, so the
-    /// resources it uses must then be kept until the device is idle.
+    /// As [`Commands::submit`].
     ///
     /// # Errors
-    /// As [`Commands::submit`] and [`Commands::wait`].
+    /// [`SubmitWaitError::NotQueued`] when recording or submitting failed (nothing pending);
+    /// [`SubmitWaitError::MayBePending`] when the wait failed: the resources the work uses
+    /// must then be kept until the device is idle, and this buffer never submitted again.
     pub unsafe fn submit_and_wait(
         &self,
         context: &Context,
         what: &'static str,
         record: impl FnOnce(&ash::Device, vk::CommandBuffer),
-    ) -> Result<()> {
+    ) -> std::result::Result<(), SubmitWaitError> {
         // SAFETY: the caller's promise, passed on.
-        unsafe { self.submit(context, what, record) }?;
-        self.wait(context, what)
+        match unsafe { self.submit(context, what, record) } {
+            // A lost device at submission: whether anything was queued is unknown.
+            Err(e) if e.is_fatal() => Err(SubmitWaitError::MayBePending(e)),
+            Err(e) => Err(SubmitWaitError::NotQueued(e)),
+            Ok(()) => self
+                .wait(context, what)
+                .map_err(SubmitWaitError::MayBePending),
+        }
     }
 
     /// Destroys the fence and the pool (and with it the command buffer).
@@ -123,7 +154,7 @@ impl Commands {
     /// # Safety
     /// No submission of this buffer may be pending (the device is idle, or its fence was
     /// waited on).
-    pub unsafe fn destroy(&self, context: &Context) {
+    pub unsafe fn destroy(self, context: &Context) {
         // SAFETY: the caller guarantees nothing is pending.
         unsafe { context.device.destroy_fence(self.fence, None) };
         // SAFETY: as above; the buffer is freed with its pool.

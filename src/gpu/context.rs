@@ -7,7 +7,10 @@ use std::{
     fmt,
     mem::ManuallyDrop,
     str::FromStr,
-    sync::{Arc, Mutex},
+    sync::{
+        atomic::{AtomicI32, Ordering},
+        Arc, Mutex,
+    },
 };
 
 use ash::vk;
@@ -140,6 +143,9 @@ pub struct Context {
     /// The instance and device belong to the caller ([`Context::from_raw`]): `Drop` frees
     /// only the allocator and never destroys them.
     borrowed: bool,
+    /// A `VkResult` the next fence wait returns instead of waiting (0: none), to test what
+    /// relief does when a wait fails ([`crate::Renderer::inject_wait_failure`]).
+    injected_wait_failure: AtomicI32,
 }
 
 /// The Vulkan 1.3 features a borrowed device was created with, as the caller enabled them
@@ -148,6 +154,9 @@ pub struct Context {
 pub struct EnabledFeatures {
     pub dynamic_rendering: bool,
     pub synchronization2: bool,
+    /// `VkPhysicalDeviceVulkan12Features::separateDepthStencilLayouts` (core in 1.2, which
+    /// every 1.2 device supports): relief moves depth images to `DEPTH_ATTACHMENT_OPTIMAL`.
+    pub separate_depth_stencil_layouts: bool,
 }
 
 /// Vulkan objects an engine owns and lends to relief: see [`crate::Renderer::from_raw`].
@@ -459,13 +468,21 @@ impl Context {
         // SAFETY: physical_device belongs to this live instance.
         let limits = unsafe { instance.get_physical_device_properties(physical_device) }.limits;
 
+        let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
-        let mut features = vk::PhysicalDeviceFeatures2::default().push_next(&mut features13);
-        // SAFETY: as above; the instance is 1.3, so the 1.3 feature struct is valid to chain.
+        let mut features = vk::PhysicalDeviceFeatures2::default()
+            .push_next(&mut features12)
+            .push_next(&mut features13);
+        // SAFETY: as above; the instance is 1.3, so the 1.2 and 1.3 feature structs are valid
+        // to chain.
         unsafe { instance.get_physical_device_features2(physical_device, &mut features) };
-        if features13.dynamic_rendering == vk::FALSE || features13.synchronization2 == vk::FALSE {
+        if features13.dynamic_rendering == vk::FALSE
+            || features13.synchronization2 == vk::FALSE
+            || features12.separate_depth_stencil_layouts == vk::FALSE
+        {
             return Err(Error::Unsupported(format!(
-                "device {}: needs dynamicRendering and synchronization2",
+                "device {}: needs dynamicRendering, synchronization2 and \
+                 separateDepthStencilLayouts",
                 info.name
             )));
         }
@@ -473,11 +490,14 @@ impl Context {
         let queue_infos = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
+        let mut enable12 =
+            vk::PhysicalDeviceVulkan12Features::default().separate_depth_stencil_layouts(true);
         let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true);
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_infos)
+            .push_next(&mut enable12)
             .push_next(&mut enable13);
         // SAFETY: the physical device is live and supports every feature enabled above.
         let device = unsafe { instance.create_device(physical_device, &device_info, None) }
@@ -509,6 +529,7 @@ impl Context {
             allocator: ManuallyDrop::new(allocator),
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
             leak_on_drop: false,
+            injected_wait_failure: AtomicI32::new(0),
             borrowed: false,
         })
     }
@@ -570,6 +591,10 @@ impl Context {
         let missing: Vec<&str> = [
             (enabled_features.dynamic_rendering, "dynamicRendering"),
             (enabled_features.synchronization2, "synchronization2"),
+            (
+                enabled_features.separate_depth_stencil_layouts,
+                "separateDepthStencilLayouts",
+            ),
         ]
         .into_iter()
         .filter(|(enabled, _)| !enabled)
@@ -577,8 +602,9 @@ impl Context {
         .collect();
         if !missing.is_empty() {
             return needs(format!(
-                "created without {} (VkPhysicalDeviceVulkan13Features); relief needs \
-                 dynamicRendering and synchronization2 enabled",
+                "created without {} (VkPhysicalDeviceVulkan13Features, \
+                 VkPhysicalDeviceVulkan12Features); relief needs dynamicRendering, \
+                 synchronization2 and separateDepthStencilLayouts enabled",
                 missing.join(" and ")
             ));
         }
@@ -603,8 +629,26 @@ impl Context {
             allocator: ManuallyDrop::new(allocator),
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
             leak_on_drop: false,
+            injected_wait_failure: AtomicI32::new(0),
             borrowed: true,
         })
+    }
+
+    /// Whether the device is an engine's ([`Context::from_raw`]).
+    pub(crate) fn is_borrowed(&self) -> bool {
+        self.borrowed
+    }
+
+    /// Makes the next fence wait fail with `result` without waiting.
+    pub(crate) fn inject_wait_failure(&self, result: vk::Result) {
+        self.injected_wait_failure
+            .store(result.as_raw(), Ordering::Relaxed);
+    }
+
+    /// The injected wait failure, if one is set; clears it.
+    pub(crate) fn take_injected_wait_failure(&self) -> Option<vk::Result> {
+        let raw = self.injected_wait_failure.swap(0, Ordering::Relaxed);
+        (raw != 0).then(|| vk::Result::from_raw(raw))
     }
 
     /// Waits until relief's submissions are done: the whole device when relief owns it,

@@ -3,6 +3,7 @@
 pub mod buffer;
 pub mod command;
 pub mod context;
+pub mod format;
 pub mod frame;
 pub mod image;
 pub mod pipeline;

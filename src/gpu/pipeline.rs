@@ -305,7 +305,7 @@ impl MeshPipeline {
     ///
     /// # Safety
     /// No submission that uses a pipeline or a descriptor set may be pending.
-    pub unsafe fn destroy(&self, context: &Context) {
+    pub unsafe fn destroy(self, context: &Context) {
         let device = &context.device;
         // SAFETY: the caller guarantees no pending work uses these objects; destroying a null
         // handle is a no-op.

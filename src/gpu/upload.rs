@@ -6,7 +6,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::{
     buffer::{Buffer, BufferDesc},
-    command::{barrier, Commands},
+    command::{barrier, Commands, SubmitWaitError},
     context::Context,
     image::Image,
     texture::{create_texture, level_regions, record_texture_copy, TextureDesc},
@@ -189,12 +189,13 @@ pub fn upload(
             unsafe { staging.destroy(context) };
             Ok(made)
         }
-        Err(e) if e.is_fatal() => {
+        Err(SubmitWaitError::MayBePending(e)) => {
+            // The copies may still be running: nothing they touch is freed before the device
+            // is idle, and the error (fatal) stops the renderer.
             deferred.keep(made.buffers.into_iter().chain([staging]), made.textures);
             Err(e)
         }
-        Err(e) => {
-            // A failed submit (not a failed wait): nothing was queued.
+        Err(SubmitWaitError::NotQueued(e)) => {
             destroy(context, made, Some(staging));
             Err(e)
         }

@@ -11,6 +11,7 @@
 //! - `Drop` waits for the device to go idle before it destroys anything.
 
 use std::{
+    mem::ManuallyDrop,
     path::PathBuf,
     sync::{
         atomic::{AtomicU32, Ordering},
@@ -37,6 +38,8 @@ use crate::{
 };
 
 mod desc;
+#[cfg(feature = "measure")]
+pub(crate) mod measure;
 mod record;
 mod resources;
 mod slot;
@@ -49,18 +52,6 @@ pub use record::{ExternalDepth, ExternalTarget, TargetLoad};
 use resources::{GpuMaterial, GpuMesh};
 use slot::{FrameSlot, InFlight};
 use uniforms::{DrawUniforms, FrameUniforms};
-
-/// A frame with the float targets read back, for measuring shading accuracy.
-#[derive(Clone, Debug)]
-pub struct MeasuredFrame {
-    pub color: RgbaImage,
-    /// View-space shading normal per pixel (row-major, top row first); w = 1 where covered.
-    pub normals: Vec<[f32; 4]>,
-    /// Object-space position per pixel; w = 1 where covered.
-    pub positions: Vec<[f32; 4]>,
-    /// GPU time of the frame's clear and draws from timestamp queries, when the queue has them.
-    pub gpu_ms: Option<f64>,
-}
 
 /// A frame submitted with [`Renderer::submit`] and not yet waited for. Hand it to
 /// [`Renderer::wait`] for the image; dropping it discards the frame.
@@ -96,7 +87,8 @@ enum Output {
     Srgb8,
     /// Linear f32: `submit_linear`/`wait_linear`.
     Linear,
-    /// sRGB bytes and the float normal and position targets: `render_measured`.
+    /// sRGB bytes and the float normal and position targets: `Measure::render_measured`.
+    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
     Measured,
 }
 
@@ -130,8 +122,10 @@ static NEXT_RENDERER_ID: AtomicU32 = AtomicU32::new(1);
 pub struct Renderer {
     context: Context,
     id: u32,
-    upload_commands: Commands,
-    pipeline: MeshPipeline,
+    /// Taken out and destroyed once, in `Drop`.
+    upload_commands: ManuallyDrop<Commands>,
+    /// Taken out and destroyed once, in `Drop`, after everything made from its layouts.
+    pipeline: ManuallyDrop<MeshPipeline>,
     /// One sampler per distinct description the materials ask for (few: most share the
     /// default), made at upload and kept to the end.
     samplers: Vec<(crate::scene::SamplerDesc, vk::Sampler)>,
@@ -156,6 +150,8 @@ pub struct Renderer {
     last_gpu_ms: Option<f64>,
     /// Draw with the one pipeline that reads the method from a uniform (for measurement).
     uniform_method: bool,
+    // The switches of `measure::Measure` (`relief bench --compare-*`): the defaults are the
+    // fastest paths measured, and every setting draws the same image.
     /// Draw a depth pre-pass before shading (off by default: measured slower).
     depth_prepass: bool,
     /// Cull the back faces of closed meshes seen from outside (the default).
@@ -288,8 +284,8 @@ impl Renderer {
         let mut renderer = Renderer {
             context,
             id: NEXT_RENDERER_ID.fetch_add(1, Ordering::Relaxed),
-            upload_commands,
-            pipeline,
+            upload_commands: ManuallyDrop::new(upload_commands),
+            pipeline: ManuallyDrop::new(pipeline),
             samplers: Vec::new(),
             depth_format,
             filter_16_bit,
@@ -394,28 +390,6 @@ impl Renderer {
     /// The device the renderer runs on.
     pub fn device_info(&self) -> &DeviceInfo {
         self.context.device_info()
-    }
-
-    /// The device's `subPixelPrecisionBits`: the fractional bits of framebuffer positions it
-    /// rasterises with (what a reference renderer snaps to).
-    pub fn sub_pixel_precision_bits(&self) -> u32 {
-        self.context.limits.sub_pixel_precision_bits
-    }
-
-    /// The device's `subTexelPrecisionBits` and `mipmapPrecisionBits`: the precision of its
-    /// filter weights and of the blend between mip levels.
-    pub fn texel_precision_bits(&self) -> (u32, u32) {
-        let limits = &self.context.limits;
-        (
-            limits.sub_texel_precision_bits,
-            limits.mipmap_precision_bits,
-        )
-    }
-
-    /// Whether the device uses the standard sample locations for multisampling (the
-    /// positions a reference renderer samples at).
-    pub fn standard_sample_locations(&self) -> bool {
-        self.context.limits.standard_sample_locations == vk::TRUE
     }
 
     /// The validation layer's warnings and errors. The log is shared: keep it to read the
@@ -536,74 +510,6 @@ impl Renderer {
                 "a frame of submit: wait for it with wait".into(),
             )),
         }
-    }
-
-    /// Renders one frame with the float normal and position targets and reads all back.
-    ///
-    /// # Errors
-    /// As [`Renderer::render`].
-    pub fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
-        let pending = self.submit_frame(frame, Output::Measured)?;
-        let read = self.wait_frame(pending)?;
-        match read.color {
-            FrameColor::Srgb8(color) => Ok(MeasuredFrame {
-                color,
-                normals: read.normals,
-                positions: read.positions,
-                gpu_ms: read.gpu_ms,
-            }),
-            FrameColor::Linear(_) => Err(Error::Internal("a measured frame in linear".into())),
-        }
-    }
-
-    /// Draws every frame with the one pipeline whose shaders read the method from the
-    /// `shadingMethod` uniform, instead of the pipeline compiled for the frame's method: the
-    /// same image, for measuring what the uniform costs (`relief bench --compare-variants`).
-    pub fn use_uniform_method_pipeline(&mut self, on: bool) {
-        self.uniform_method = on;
-    }
-
-    /// Whether frames draw a depth pre-pass first (the default), so that each pixel is shaded
-    /// once, by its visible surface. Off, every fragment that passes the depth test when it
-    /// is drawn is shaded: the same image, for measuring what the pre-pass buys
-    /// (`relief bench --compare-prepass`).
-    pub fn use_depth_prepass(&mut self, on: bool) {
-        self.depth_prepass = on;
-    }
-
-    /// Whether back faces of closed, consistently wound meshes are culled when the camera is
-    /// outside them (the default): they are hidden behind the front faces there, so the image
-    /// is the same and they are not shaded for nothing. Off, every mesh is drawn
-    /// double-sided (`relief bench --compare-cull`).
-    pub fn use_closed_mesh_culling(&mut self, on: bool) {
-        self.cull_closed = on;
-    }
-
-    /// Whether a frame whose one draw is a whole convex mesh ([`crate::Mesh::is_convex`]),
-    /// culled as above, is drawn without the depth test (the default): its outward faces
-    /// cover each pixel once, so the test would pass every fragment, and lavapipe spends
-    /// about a tenth of such a frame on it. Off, it is tested as every other frame is
-    /// (`relief bench --compare-depth`).
-    pub fn use_convex_without_depth(&mut self, on: bool) {
-        self.convex_without_depth = on;
-    }
-
-    /// Whether the host reads frames straight from their colour targets where the device
-    /// allows it (the default): on a CPU device the targets are then linear images in host
-    /// memory, and the copy into a readback buffer, one more pass over the frame, is left
-    /// out. The pixels are the same. Off, or on a GPU, every frame is copied
-    /// (`relief bench --compare-readback`).
-    pub fn read_targets_in_place(&mut self, on: bool) {
-        self.read_in_place = on;
-    }
-
-    /// Whether frames of this size ([`Renderer::render`]'s sRGB colour) are read straight
-    /// from their colour target, with no copy ([`Renderer::read_targets_in_place`]).
-    pub fn reads_in_place(&self, width: u32, height: u32) -> bool {
-        self.read_in_place
-            && self
-                .context
-                .reads_targets_in_place(frame::COLOR_FORMAT, width, height)
     }
 
     /// GPU time of the last frame waited for (its clear and draws), from timestamp queries.
@@ -750,7 +656,13 @@ impl Renderer {
     }
 
     /// Each draw's record for the draw buffer and its call (of a validated frame).
-    fn draw_calls(&self, frame: &FrameDesc) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
+    /// `own_depth`: the depth image is relief's, cleared for this frame; an engine's depth
+    /// holds other geometry, so no draw may leave the depth test out.
+    fn draw_calls(
+        &self,
+        frame: &FrameDesc,
+        own_depth: bool,
+    ) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
         let aspect = frame.width as f32 / frame.height as f32;
         let view_projection = (
             frame.camera.view_f64(),
@@ -781,6 +693,7 @@ impl Renderer {
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
             let depth_test = !(self.convex_without_depth
+                && own_depth
                 && !self.depth_prepass
                 && frame.draws.len() == 1
                 && mesh.convex
@@ -824,7 +737,7 @@ impl Renderer {
         };
         let (depth_pipeline, pipeline) =
             self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
-        let (records, calls) = self.draw_calls(frame)?;
+        let (records, calls) = self.draw_calls(frame, true)?;
         let key = TargetKey {
             width: frame.width,
             height: frame.height,
@@ -1069,19 +982,29 @@ fn srgb_to_linear(color: [u8; 4]) -> [f32; 4] {
 }
 
 impl Drop for Renderer {
-    /// Waits for the device to go idle, then frees every resource made on it; the context's
-    /// own Drop then tears the device down (see `Context`'s teardown order). When the device
-    /// is lost, nothing is destroyed: everything is leaked on purpose, and the log says so.
+    /// Waits for relief's work to finish, then frees every resource made on the device; the
+    /// context's own Drop then tears the device down (see `Context`'s teardown order).
+    ///
+    /// When the wait fails or the device was lost, an owned device is leaked whole, on
+    /// purpose (the log says so): a process that goes on has nothing to gain from freeing
+    /// objects a broken device may still use. A borrowed device is the engine's, which must
+    /// destroy it with no child object left (VUID-vkDestroyDevice-device-00378): relief
+    /// destroys its objects all the same, which is legal once the device is lost (the spec's
+    /// "Lost Device": destroying objects stays valid).
     fn drop(&mut self) {
         let device_lost = self.lost.as_ref().is_some_and(|l| l.device_lost);
-        let idle = !device_lost && self.context.wait_idle().is_ok();
-        if !idle {
+        let borrowed = self.context.is_borrowed();
+        // On a lost device the wait returns at once; an owned one is not even asked.
+        let idle = (borrowed || !device_lost) && self.context.wait_idle().is_ok();
+        if !idle && !borrowed {
             self.context.leak_on_drop = true;
             return;
         }
-        // SAFETY: every destroy below: relief's submissions are done (the device is idle, or on
-        // a borrowed device relief's queue is), and the engine's command buffers that `record`
-        // wrote into have finished (from_raw's and record's contract).
+        // SAFETY: every destroy below: relief's submissions are done (the device is idle, or
+        // on a borrowed device relief's queue is, or the device is lost), and the engine's
+        // command buffers that `record` wrote into have finished (from_raw's and record's
+        // contract). The two `ManuallyDrop::take`s happen once, here, and the fields are
+        // never used again.
         unsafe {
             for slot in std::mem::take(&mut self.slots) {
                 slot.destroy(&mut self.context, &self.pipeline);
@@ -1101,8 +1024,8 @@ impl Drop for Renderer {
             for (_, sampler) in std::mem::take(&mut self.samplers) {
                 self.context.device.destroy_sampler(sampler, None);
             }
-            self.pipeline.destroy(&self.context);
-            self.upload_commands.destroy(&self.context);
+            ManuallyDrop::take(&mut self.pipeline).destroy(&self.context);
+            ManuallyDrop::take(&mut self.upload_commands).destroy(&self.context);
         }
     }
 }

@@ -12,6 +12,7 @@ use crate::{
     gpu::{
         command::barrier,
         context::Context,
+        format::{color_numeric_class, NumericClass, EXTERNAL_DEPTH_FORMATS},
         frame::{self, Attachments, ColorAttachment, DepthAttachment, DrawState, TargetKey},
         image::Image,
         pipeline::MeshPipeline,
@@ -32,9 +33,13 @@ pub enum TargetLoad {
 /// A depth image the engine owns, for relief's draws to test against and write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ExternalDepth {
-    /// A view of the depth aspect of a 2D image made with `DEPTH_STENCIL_ATTACHMENT` usage.
+    /// A view of the depth aspect (`ImageAspectFlags::DEPTH` only) of a 2D image made with
+    /// `DEPTH_STENCIL_ATTACHMENT` usage.
     pub view: vk::ImageView,
-    /// A depth-only format: `D32_SFLOAT`, `X8_D24_UNORM_PACK32` or `D16_UNORM`.
+    /// The image's format: depth-only (`D32_SFLOAT`, `X8_D24_UNORM_PACK32`, `D16_UNORM`) or
+    /// depth-stencil (`D24_UNORM_S8_UINT`, `D32_SFLOAT_S8_UINT`). relief attaches the depth
+    /// aspect alone: a stencil is neither read, written nor transitioned, and stays in the
+    /// engine's layout (separateDepthStencilLayouts).
     pub format: vk::Format,
 }
 
@@ -197,7 +202,9 @@ impl Renderer {
         let depth_format = self.check_target(frame, target)?;
         let (depth_pipeline, pipeline) =
             self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
-        let (records, calls) = self.draw_calls(frame)?;
+        // The engine's depth holds the engine's geometry: every draw is tested against it.
+        let own_depth_image = target.depth.is_none();
+        let (records, calls) = self.draw_calls(frame, own_depth_image)?;
         let key = TargetKey {
             width: frame.width,
             height: frame.height,
@@ -313,12 +320,11 @@ impl Renderer {
             )));
         }
         // The shaders write floats: an integer attachment would take undefined values, and
-        // an AVERAGE resolve of one is invalid. The format's name says which it is.
-        let format_name = format!("{:?}", target.color_format);
-        if format_name.ends_with("UINT") || format_name.ends_with("SINT") {
+        // an AVERAGE resolve of one is invalid.
+        if color_numeric_class(target.color_format) == NumericClass::Integer {
             return Err(Error::Unsupported(format!(
-                "{format_name}: relief's shaders write float colour; use a UNORM, SRGB or \
-                 SFLOAT format"
+                "{:?}: relief's shaders write float colour; use a UNORM, SRGB or SFLOAT format",
+                target.color_format
             )));
         }
         if target.samples != frame.samples {
@@ -335,14 +341,13 @@ impl Renderer {
         let Some(depth) = target.depth else {
             return Ok(self.depth_format);
         };
-        if !frame::DEPTH_FORMATS.contains(&depth.format)
+        if !EXTERNAL_DEPTH_FORMATS.contains(&depth.format)
             || !attachable(depth.format, F::DEPTH_STENCIL_ATTACHMENT)
         {
             return Err(Error::Unsupported(format!(
-                "depth format {:?}: relief draws into a depth-only format {name} can attach \
-                 ({:?})",
+                "depth format {:?}: relief draws into a depth format {name} can attach, of \
+                 {EXTERNAL_DEPTH_FORMATS:?}",
                 depth.format,
-                frame::DEPTH_FORMATS
             )));
         }
         Ok(depth.format)

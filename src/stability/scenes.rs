@@ -1,5 +1,6 @@
 //! The small scenes the cases draw, and drawing them with every method.
 
+use crate::Measure as _;
 use glam::{DMat4, Vec3};
 use image::RgbaImage;
 

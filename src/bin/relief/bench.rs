@@ -1,6 +1,7 @@
 //! `relief bench`: frame times (median over repeated frames, interleaved where two setups
 //! are compared, so that machine noise falls on both alike).
 
+use relief::Measure as _;
 use std::{collections::VecDeque, time::Instant};
 
 use anyhow::{bail, Context as _};
