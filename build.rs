@@ -28,9 +28,11 @@ mod method_table {
 }
 use method_table::METHOD_TABLE;
 
-/// One compiled variant: file suffix, name for debug labels, extra definitions.
+/// One compiled variant: file suffix, its key (a `VariantKey` expression for
+/// `src/gpu/shader.rs`), name for debug labels, extra definitions.
 struct Variant {
     suffix: String,
+    key: String,
     label: String,
     defines: Vec<(String, String)>,
 }
@@ -59,8 +61,13 @@ fn variants() -> Vec<Variant> {
                         suffix.push_str(".directional");
                         label.push_str(", directional lights");
                     }
+                    let key = format!(
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional} }}",
+                        row.code
+                    );
                     variants.push(Variant {
                         suffix,
+                        key,
                         label,
                         defines,
                     });
@@ -71,12 +78,14 @@ fn variants() -> Vec<Variant> {
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
     variants.push(Variant {
         suffix: "uniform".into(),
+        key: "VariantKey::UniformMethod".into(),
         label: "mesh, method from a uniform".into(),
         defines: vec![],
     });
     // The same, also writing the float normal and position targets the study reads.
     variants.push(Variant {
         suffix: "aux".into(),
+        key: "VariantKey::Aux".into(),
         label: "mesh with normal targets".into(),
         defines: vec![("AUX_TARGETS".into(), "1".into())],
     });
@@ -144,13 +153,21 @@ fn main() {
     for variant in &variants {
         writeln!(
             table,
-            "    Variant {{ suffix: {:?}, name: {:?}, vertex: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.vert.{}.spv\")), fragment: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.frag.{}.spv\")) }},",
-            variant.suffix, variant.label, variant.suffix, variant.suffix
+            "    Variant {{ key: {}, name: {:?}, vertex: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.vert.{}.spv\")), fragment: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.frag.{}.spv\")) }},",
+            variant.key, variant.label, variant.suffix, variant.suffix
         )
         .expect("writing to a String");
     }
     table.push(']');
     write_out(&out_dir, "variants.rs", &table);
+    // The shaders' METHOD_* constants, for Rust code that branches on a method code as the
+    // shaders do (the CPU reference): the same names and values as the GLSL defines.
+    let mut codes = String::new();
+    for row in METHOD_TABLE.iter().filter(|row| !row.define.is_empty()) {
+        writeln!(codes, "pub const {}: u32 = {};", row.define, row.code)
+            .expect("writing to a String");
+    }
+    write_out(&out_dir, "method_codes.rs", &codes);
     write_out(&out_dir, "layout.rs", &layout);
 }
 

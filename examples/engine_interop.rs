@@ -942,7 +942,7 @@ pub fn orbit_frames(
         .collect::<relief::Result<Vec<_>>>()?;
     let prepared: Vec<_> = materials.iter().collect();
     let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &prepared)?;
-    let cube = scene.draws(meshes[0], &materials);
+    let cube = Draw::for_obj(&scene, meshes[0], &materials);
     let mut base = FrameDesc::framing(&scene.mesh, SIZE, SIZE);
     base.draws = (0..draws)
         .flat_map(|i| {

@@ -35,7 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
     let frame = FrameDesc {
         // One draw per OBJ material, or per glTF primitive and node.
-        draws: scene.frame_draws(&meshes, &materials),
+        draws: relief::Draw::for_model(&scene, &meshes, &materials),
         ..FrameDesc::framing_bounds(scene.bounds(), 512, 512)
     };
     renderer.render(&frame)?.save("with-map.png")?;

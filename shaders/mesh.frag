@@ -106,7 +106,7 @@ mat3 derivativeFrame(vec3 N, vec3 p, vec2 uv) {
 }
 
 void main() {
-    bool lesson = METHOD >= METHOD_LESSON;
+    bool lesson = METHOD == METHOD_LESSON || METHOD == METHOD_LESSON_MODEL_VIEW;
     // The surface's own plane, from screen-space derivatives (taken here, in uniform control
     // flow): the horizon a light must be above. The interpolated vertex normal is no horizon:
     // on real meshes it leans (45° on a bevelled box panel) and cut lit faces in hard shapes.

@@ -104,7 +104,7 @@ void main() {
     // MikkTSpace: bitangent = sign * cross(N, T); a mirroring model matrix flips the sign once more.
     vec3 bitangent = (vtangent.w * DRAW.tangentSign) * cross(normal, tangent);
 
-    if (METHOD >= METHOD_LESSON) {
+    if (METHOD == METHOD_LESSON || METHOD == METHOD_LESSON_MODEL_VIEW) {
         // The lesson: the tangent through the normal's matrix with w = 1, no handedness sign.
         mat4 mNormal = METHOD == METHOD_LESSON ? DRAW.normalMatrix : modelView;
         normal = normalize((mNormal * vec4(vnormal, 0.0)).xyz);

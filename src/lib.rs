@@ -5,7 +5,7 @@
 //! N = normalize(mTbn · (2·texel − 1)) from the normal map for all its lighting.
 //!
 //! ```no_run
-//! use relief::{load_obj, FrameDesc, Renderer, RendererDesc};
+//! use relief::{load_obj, Draw, FrameDesc, Renderer, RendererDesc};
 //!
 //! # fn main() -> relief::Result<()> {
 //! let scene = load_obj("model.obj".as_ref())?;
@@ -18,7 +18,7 @@
 //! let mut renderer = Renderer::new(&RendererDesc::default())?;
 //! let (meshes, materials) = renderer.upload_scene(&[&scene.mesh], &materials.iter().collect::<Vec<_>>())?;
 //! let frame = FrameDesc {
-//!     draws: scene.draws(meshes[0], &materials), // one draw per material
+//!     draws: Draw::for_obj(&scene, meshes[0], &materials), // one draw per material
 //!     ..FrameDesc::framing(&scene.mesh, 512, 512)
 //! };
 //! let image = renderer.render(&frame)?; // an image::RgbaImage
@@ -28,7 +28,7 @@
 //! ```
 //!
 //! A glTF scene (or an OBJ) of many meshes and nodes loads with [`load_model`] into a
-//! [`Model`], whose `frame_draws` gives one draw per primitive and node.
+//! [`Model`], which [`Draw::for_model`] turns into one draw per primitive and node.
 //!
 //! Modules: [`scene`] is plain data (meshes, materials, OBJ and glTF loading, camera) with no
 //! Vulkan;

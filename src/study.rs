@@ -443,6 +443,25 @@ pub fn measure(
     })
 }
 
+/// The mean normal error of one configuration against the analytic surface, from one
+/// frame: what [`measure`] reports as `normal_err_mean_deg`, without the reference the image
+/// comparisons need.
+///
+/// # Errors
+/// A failed render.
+pub fn mean_normal_error(renderer: &mut Renderer, plan: &Plan, config: &Config) -> Result<f32> {
+    let single = Plan {
+        frames: 1,
+        warmup: 0,
+        ..plan.clone()
+    };
+    let (measured, ..) = draw_and_time(renderer, &single, config)?;
+    let study_frame = frame(plan.width, plan.height);
+    let (mean, ..) =
+        compare::angle_statistics(normal_errors(config.scene, &study_frame, &measured));
+    Ok(mean)
+}
+
 /// Runs every configuration of the plan; `progress` hears each one as it finishes.
 ///
 /// # Errors

@@ -327,7 +327,7 @@ fn tinyobjloader_models_render_or_fail_cleanly() {
                 let prepared: Vec<_> = prepared.iter().collect();
                 let (meshes, materials) = renderer.upload_scene(&[&obj.mesh], &prepared)?;
                 let frame = relief::FrameDesc {
-                    draws: obj.draws(meshes[0], &materials),
+                    draws: relief::Draw::for_obj(&obj, meshes[0], &materials),
                     ..relief::FrameDesc::framing(&obj.mesh, 48, 48)
                 };
                 renderer.render(&frame)?;
@@ -930,4 +930,28 @@ fn broken_gltf_buffers_and_images() {
     std::fs::write(dir.join("fake.png"), b"not an image at all").unwrap();
     let fake = with_image("fake.gltf", serde_json::json!({ "uri": "fake.png" }));
     fails_cleanly(&dir, &[&fake], &[], &["fake.png"]);
+}
+
+/// A `--max-error` no configuration can reach is refused after the densest configuration of
+/// each method is measured, naming the best error they reach, not after the whole sweep.
+#[test]
+fn an_unreachable_max_error_is_refused_naming_the_best_reachable() {
+    let dir = temp_dir("unreachable-max-error");
+    let out = dir.join("frame.png");
+    let out = out.to_str().expect("a UTF-8 path");
+    let output = relief(&["render", "--max-error", "1e-9", "--out", out], &[]);
+    assert_eq!(output.status.code(), Some(1));
+    one_error_line(&output, &["cannot be reached", "at best"]);
+    let line = common::the_error_line(&output);
+    // The best it names is a real, positive error in degrees.
+    let best: f32 = line
+        .split("reach ")
+        .nth(1)
+        .and_then(|rest| rest.split('°').next())
+        .and_then(|number| number.parse().ok())
+        .unwrap_or_else(|| panic!("no best error in {line:?}"));
+    assert!(best > 0.0 && best < 1.0, "{line}");
+    // Refused before the sweep: it never got to choosing a configuration.
+    assert!(!String::from_utf8_lossy(&output.stdout).contains("chosen"));
+    assert!(!Path::new(out).exists());
 }

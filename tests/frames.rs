@@ -382,7 +382,7 @@ fn an_obj_with_two_materials_draws_each_with_its_own() {
         .upload_scene(&[&obj.mesh], &prepared)
         .expect("upload");
     let frame = FrameDesc {
-        draws: obj.draws(meshes[0], &materials),
+        draws: relief::Draw::for_obj(&obj, meshes[0], &materials),
         ..common::front_view(64, 64, Vec3::Z)
     };
     assert_eq!(frame.draws.len(), 2);

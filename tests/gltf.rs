@@ -45,7 +45,7 @@ fn render(model: &Model, frame: relief::FrameDesc) -> RgbaImage {
         .expect("upload");
     let image = renderer
         .render(&relief::FrameDesc {
-            draws: model.frame_draws(&meshes, &materials),
+            draws: relief::Draw::for_model(model, &meshes, &materials),
             ..frame
         })
         .expect("render");

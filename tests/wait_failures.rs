@@ -55,7 +55,7 @@ fn a_frame_whose_wait_fails_stops_the_renderer() {
         .upload_scene(&[&scene.mesh], &prepared)
         .expect("upload");
     let frame = relief::FrameDesc {
-        draws: scene.draws(meshes[0], &materials),
+        draws: relief::Draw::for_obj(&scene, meshes[0], &materials),
         ..relief::FrameDesc::framing(&scene.mesh, 64, 64)
     };
     renderer.render(&frame).expect("a first frame");

@@ -640,6 +640,7 @@ impl Context {
     }
 
     /// Makes the next fence wait fail with `result` without waiting.
+    #[cfg(feature = "measure")]
     pub(crate) fn inject_wait_failure(&self, result: vk::Result) {
         self.injected_wait_failure
             .store(result.as_raw(), Ordering::Relaxed);

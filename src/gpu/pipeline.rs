@@ -9,7 +9,7 @@ use ash::vk;
 
 use super::{
     context::Context,
-    shader::{self, layout::VERTEX_INPUTS},
+    shader::{self, layout::VERTEX_INPUTS, VariantKey},
 };
 use crate::{
     error::{Result, VkResultExt},
@@ -262,12 +262,16 @@ impl MeshPipeline {
                 one_light,
                 directional,
             } => (
-                shader::for_method(code, one_light, directional)?,
+                shader::find(VariantKey::Method {
+                    code,
+                    one_light,
+                    directional,
+                })?,
                 vec![color],
             ),
-            PipelineKind::UniformMethod => (shader::uniform_method()?, vec![color]),
+            PipelineKind::UniformMethod => (shader::find(VariantKey::UniformMethod)?, vec![color]),
             PipelineKind::Aux => (
-                shader::aux()?,
+                shader::find(VariantKey::Aux)?,
                 vec![color, self.aux_format, self.aux_format],
             ),
         };

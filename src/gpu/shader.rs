@@ -11,11 +11,27 @@ pub mod layout {
     include!(concat!(env!("OUT_DIR"), "/layout.rs"));
 }
 
+/// Which shader pair: build.rs writes one key per variant it compiles, so a variant that
+/// was not compiled is a lookup that fails, never a misspelt name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VariantKey {
+    /// The method a compile-time constant (`FIXED_METHOD`), for frames of any number of
+    /// lights or (`one_light`) of exactly one, of any kind or (`directional`) directional only.
+    Method {
+        code: u32,
+        one_light: bool,
+        directional: bool,
+    },
+    /// Every method in one pipeline, chosen by the `shadingMethod` uniform.
+    UniformMethod,
+    /// The uniform-method variant that also writes the float normal and position targets.
+    Aux,
+}
+
 /// A vertex and fragment shader pair.
 #[derive(Clone, Copy)]
 pub struct Variant {
-    /// `method<code>`, `uniform` or `aux` (build.rs).
-    pub suffix: &'static str,
+    pub key: VariantKey,
     pub name: &'static str,
     pub vertex: &'static [u8],
     pub fragment: &'static [u8],
@@ -26,30 +42,23 @@ pub struct Variant {
 /// uniform-method one and the one with the float normal and position targets.
 const VARIANTS: &[Variant] = include!(concat!(env!("OUT_DIR"), "/variants.rs"));
 
-fn find(suffix: &str) -> Result<Variant> {
+/// The shaders' `METHOD_*` codes, generated from `src/method_table.rs` by build.rs. Every
+/// row's code is here; Rust reads only those it branches on (the CPU reference).
+#[allow(dead_code)]
+pub mod method_codes {
+    include!(concat!(env!("OUT_DIR"), "/method_codes.rs"));
+}
+
+/// The compiled variant of this key.
+///
+/// # Errors
+/// [`Error::Internal`] when build.rs compiled none (a bug).
+pub fn find(key: VariantKey) -> Result<Variant> {
     VARIANTS
         .iter()
-        .find(|v| v.suffix == suffix)
+        .find(|v| v.key == key)
         .copied()
-        .ok_or_else(|| Error::Internal(format!("no shader variant {suffix}")))
-}
-
-/// The variant for a `Method::shader_code`, for frames of any number of lights or (with
-/// `one_light`) of exactly one, of any kind or (with `directional`) directional only.
-pub fn for_method(code: u32, one_light: bool, directional: bool) -> Result<Variant> {
-    let lights = if one_light { ".light1" } else { "" };
-    let kinds = if directional { ".directional" } else { "" };
-    find(&format!("method{code}{lights}{kinds}"))
-}
-
-/// Every method in one pipeline, chosen by the `shadingMethod` uniform (for measurement).
-pub fn uniform_method() -> Result<Variant> {
-    find("uniform")
-}
-
-/// The uniform-method variant that also writes the float normal and position targets.
-pub fn aux() -> Result<Variant> {
-    find("aux")
+        .ok_or_else(|| Error::Internal(format!("no shader variant {key:?}")))
 }
 
 /// Creates a shader module from SPIR-V bytes.

@@ -13,10 +13,10 @@ use crate::{
     FrameDesc,
 };
 
-/// The shaders' METHOD_* codes (src/method_table.rs).
-const VERTEX: u32 = 0;
-const DERIVATIVE: u32 = 3;
-const LESSON: u32 = 4;
+/// The shaders' METHOD_* codes, generated from src/method_table.rs as the shaders' are.
+use crate::gpu::shader::method_codes::{
+    METHOD_DERIVATIVE, METHOD_LESSON, METHOD_LESSON_MODEL_VIEW, METHOD_VERTEX,
+};
 const HORIZON_BAND: f32 = 0.052;
 
 /// The interpolated outputs of the vertex stage, in one array: view position (0..3), the
@@ -126,8 +126,8 @@ pub(crate) fn vertex(
         vtangent.w
     };
     let mut bitangent = (handedness * draw.tangent_sign) * normal.cross(tangent);
-    if frame.method >= LESSON {
-        let m_normal = if frame.method == LESSON {
+    if matches!(frame.method, METHOD_LESSON | METHOD_LESSON_MODEL_VIEW) {
+        let m_normal = if frame.method == METHOD_LESSON {
             draw.normal_matrix
         } else {
             model_view
@@ -149,7 +149,7 @@ pub(crate) fn vertex(
     let (albedo_uv, normal_uv) = (pick(1), pick(2));
     let mut diffuse_sum = Vec3::ZERO;
     let mut specular_sum = Vec3::ZERO;
-    if frame.method == VERTEX {
+    if frame.method == METHOD_VERTEX {
         let shininess = draw.specular_color.w;
         let view_dir = (-view_position).normalize();
         for &(position, radiance) in &frame.lights {
@@ -270,7 +270,7 @@ fn fragment_color(
     faults: &Faults,
 ) -> Vec3 {
     let method = frame.method;
-    let lesson = method >= LESSON;
+    let lesson = matches!(method, METHOD_LESSON | METHOD_LESSON_MODEL_VIEW);
     let view_position = vec3(&f.at, 0);
     let mut face_normal = vec3(&f.dx, 0).cross(vec3(&f.dy, 0));
     let front_facing = f.front_facing == (draw.tangent_sign > 0.0);
@@ -291,7 +291,7 @@ fn fragment_color(
     let mut specular_scale = 1.0;
     if draw.use_normal_texture {
         let mut m_tbn = side * Mat3::from_cols(vec3(&f.at, 7), vec3(&f.at, 10), m_tbn_normal);
-        if method == DERIVATIVE {
+        if method == METHOD_DERIVATIVE {
             m_tbn = derivative_frame(
                 vertex_normal,
                 (vec3(&f.dx, 0), vec3(&f.dy, 0)),
@@ -328,7 +328,7 @@ fn fragment_color(
     }
     let albedo = albedo_texel * draw.material_color.truncate();
     let mut color = frame.ambient * albedo;
-    if method == VERTEX {
+    if method == METHOD_VERTEX {
         color += albedo * vec3(&f.at, 16) + specular_color.truncate() * vec3(&f.at, 19);
     } else {
         let view_dir = (-view_position).normalize();

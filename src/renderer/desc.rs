@@ -7,7 +7,7 @@ use glam::{DMat4, Vec3};
 use crate::{
     gpu::context::{DeviceSelector, DEFAULT_FENCE_TIMEOUT},
     method::Method,
-    scene::{Camera, Light, Mesh, DEFAULT_AMBIENT},
+    scene::{Camera, Light, LoadedObj, Mesh, Model, DEFAULT_AMBIENT},
 };
 
 /// Creation parameters for a [`crate::Renderer`].
@@ -99,6 +99,43 @@ impl Draw {
             model: DMat4::IDENTITY,
             indices: None,
         }
+    }
+
+    /// One draw per part of a loaded OBJ (one per material), given its uploaded mesh and
+    /// materials (in `scene.materials`' order). A part whose material is missing from
+    /// `materials` is left out.
+    pub fn for_obj(scene: &LoadedObj, mesh: MeshHandle, materials: &[MaterialHandle]) -> Vec<Draw> {
+        scene
+            .parts
+            .iter()
+            .filter_map(|part| {
+                Some(Draw {
+                    indices: Some(part.indices.clone()),
+                    ..Draw::new(mesh, *materials.get(part.material)?)
+                })
+            })
+            .collect()
+    }
+
+    /// One draw per draw of a loaded model (a glTF primitive and node, or an OBJ part), given
+    /// its uploaded meshes and materials in the model's order. A draw whose mesh or material
+    /// is missing from them is left out.
+    pub fn for_model(
+        model: &Model,
+        meshes: &[MeshHandle],
+        materials: &[MaterialHandle],
+    ) -> Vec<Draw> {
+        model
+            .draws
+            .iter()
+            .filter_map(|draw| {
+                Some(Draw {
+                    model: draw.model,
+                    indices: draw.indices.clone(),
+                    ..Draw::new(*meshes.get(draw.mesh)?, *materials.get(draw.material)?)
+                })
+            })
+            .collect()
     }
 }
 

@@ -101,7 +101,10 @@ enum FrameColor {
 /// Everything read back of one frame.
 struct ReadFrame {
     color: FrameColor,
+    /// Read only by `Measure::render_measured`.
+    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
     normals: Vec<[f32; 4]>,
+    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
     positions: Vec<[f32; 4]>,
     gpu_ms: Option<f64>,
 }
@@ -824,8 +827,6 @@ impl Renderer {
         Ok(())
     }
 
-    /// Waits for the slot's fence and, when `read`, reads its target back. Leaves
-    /// `in_flight` set (the caller clears it).
     /// Waits for the slot's fence and, when `read`, reads its target back. After a
     /// successful wait the slot is idle whatever the reading gives: its `InFlight` is
     /// returned to the caller.

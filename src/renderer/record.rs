@@ -153,6 +153,15 @@ impl Renderer {
     /// | engine's depth | before | `DEPTH_ATTACHMENT_OPTIMAL` | `EARLY_FRAGMENT_TESTS \| LATE_FRAGMENT_TESTS` | visible to `DEPTH_STENCIL_ATTACHMENT_READ \| _WRITE` |
     /// | engine's depth | after | `DEPTH_ATTACHMENT_OPTIMAL` | written in `EARLY_ \| LATE_FRAGMENT_TESTS` | `DEPTH_STENCIL_ATTACHMENT_WRITE` |
     ///
+    /// With [`TargetLoad::Clear`] the images' contents before do not matter (they may come
+    /// from `UNDEFINED` into those layouts); with [`TargetLoad::Load`] relief draws over them.
+    /// An engine's depth is always tested and written. Only the render area (`frame.width` ×
+    /// `frame.height` from the origin) is touched, and of a depth-stencil image only the depth
+    /// aspect: the stencil is never attached and stays in the engine's layout. Every image
+    /// belongs to the renderer's queue family (relief records no ownership transfer). The
+    /// ring holds `frames_in_flight` slots, one frame each: an engine that draws two views a
+    /// frame needs twice as many. docs/interop.md has the whole contract.
+    ///
     /// relief's own depth image (when `target.depth` is `None`) gets its barrier inside the
     /// recording. The host writes to the ring slot happen before `record` returns, so the
     /// engine's `vkQueueSubmit` makes them visible to the device.

@@ -1,22 +1,28 @@
 //! Plain scene data with no Vulkan in it: meshes with tangents, materials and textures, the
 //! camera and light, OBJ loading, and generated content. Tests of this module need no device.
 
+// Generated content for measurement (the study, the stability suite, the reference and bake)
+// and for the tools that write the default scene: not part of the engine's API.
+#[cfg(feature = "measure")]
 pub mod analytic;
 mod camera;
 mod files;
 mod gltf;
+mod load;
 mod material;
 mod mesh;
 mod model;
 mod mtl;
 mod obj;
 mod obj_text;
+#[cfg(feature = "measure")]
 pub mod procedural;
 
 use std::path::{Path, PathBuf};
 
 pub use camera::{Camera, Light, LightKind, DEFAULT_AMBIENT, DEFAULT_VIEW_DIRECTION, MAX_LIGHTS};
 pub use files::InputLimits;
+pub use load::{load_model, load_model_bytes};
 pub(crate) use material::srgb_decode;
 pub use material::srgb_encode;
 pub use material::{
@@ -24,11 +30,9 @@ pub use material::{
     SamplerDesc, Texels, TextureSource, UvSet, Wrap, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{Mesh, Triangles, Vertex, Winding};
-pub use model::{load_model, load_model_bytes, Model, ModelCamera, ModelDraw, ModelOptions};
-pub use obj::{
-    load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, texture_file_name, LoadedObj,
-    MeshPart,
-};
+pub use model::{Model, ModelCamera, ModelDraw, ModelOptions};
+pub use mtl::texture_file_name;
+pub use obj::{load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, LoadedObj, MeshPart};
 
 use crate::error::Result;
 

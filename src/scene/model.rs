@@ -1,19 +1,13 @@
 //! A scene as the renderer draws it, whatever file it came from: meshes, materials, and the
 //! draws that place them (one per OBJ material, one per glTF primitive and node), with the
-//! glTF file's cameras. [`load_model`] chooses the format by the file's content.
+//! glTF file's cameras: plain data, which `load.rs` fills from either format and
+//! [`crate::Draw::for_model`] turns into the renderer's draws.
 
-use std::{ops::Range, path::Path};
+use std::ops::Range;
 
 use glam::{DMat4, DVec3, Vec3};
 
-use super::{
-    files::{looks_like, read_capped, InputKind, InputLimits},
-    gltf::load_gltf_bytes,
-    material::MaterialDesc,
-    mesh::Mesh,
-    obj::{load_obj_bytes_with, LoadedObj},
-};
-use crate::error::Result;
+use super::{files::InputLimits, material::MaterialDesc, mesh::Mesh, obj::LoadedObj};
 
 /// A loaded scene: meshes and materials by index, and the draws that place them.
 #[derive(Debug, Default)]
@@ -119,64 +113,5 @@ impl Model {
             return (Vec3::ZERO, Vec3::ZERO);
         }
         (min.as_vec3(), max.as_vec3())
-    }
-
-    /// The renderer's draws, given the uploaded meshes and materials in this model's order.
-    pub fn frame_draws(
-        &self,
-        meshes: &[crate::MeshHandle],
-        materials: &[crate::MaterialHandle],
-    ) -> Vec<crate::Draw> {
-        self.draws
-            .iter()
-            .filter_map(|draw| {
-                Some(crate::Draw {
-                    model: draw.model,
-                    indices: draw.indices.clone(),
-                    ..crate::Draw::new(*meshes.get(draw.mesh)?, *materials.get(draw.material)?)
-                })
-            })
-            .collect()
-    }
-}
-
-/// Loads an OBJ (with its MTL and textures) or a glTF 2.0 file (`.gltf` with its buffers and
-/// images, or `.glb`), told apart by the file's first bytes, not its name (a glb named
-/// `.obj` loads as glTF; a file named `.glb` or `.gltf` is only ever read as glTF).
-///
-/// # Errors
-/// As [`crate::scene::load_obj`] for an OBJ; for glTF, [`crate::Error::Mesh`] naming the
-/// file and the part of it at fault (chunk, accessor, buffer, image, node).
-pub fn load_model(path: &Path, options: &ModelOptions) -> Result<Model> {
-    let bytes = read_capped(path, InputKind::Obj, &options.limits)?;
-    load_model_bytes(path, &bytes, options)
-}
-
-/// [`load_model`] of a file already in memory: `path` names it in messages and anchors the
-/// relative paths it names (an MTL, textures, glTF buffers and images), which are read from
-/// disk.
-///
-/// # Errors
-/// As [`load_model`].
-pub fn load_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Result<Model> {
-    // By content first; a file named .glb or .gltf that is not one gets the glTF loader's
-    // error ("not a binary glTF", a JSON error), never an OBJ parser's.
-    let named_gltf = path.extension().is_some_and(|extension| {
-        extension.eq_ignore_ascii_case("glb") || extension.eq_ignore_ascii_case("gltf")
-    });
-    let kind = looks_like(bytes).filter(|kind| kind.contains("glTF"));
-    if named_gltf {
-        load_gltf_bytes(path, bytes, options)
-    } else if let Some(kind) = kind {
-        // Named otherwise (model.obj): say why it was read as glTF.
-        load_gltf_bytes(path, bytes, options).map_err(|e| match e {
-            crate::Error::Mesh { path, message } => crate::Error::Mesh {
-                path,
-                message: format!("read as {kind}, by its content: {message}"),
-            },
-            other => other,
-        })
-    } else {
-        load_obj_bytes_with(path, bytes, &options.limits).map(Model::from)
     }
 }

@@ -150,7 +150,7 @@ fn colour(rest: &str) -> std::result::Result<Option<[f32; 3]>, String> {
 }
 
 fn texture(rest: &str, line: usize) -> std::result::Result<TextureRef, String> {
-    let file = super::obj::texture_file_name(rest)
+    let file = texture_file_name(rest)
         .ok_or_else(|| format!("texture statement {rest:?} names no file"))?;
     let words: Vec<&str> = rest.split_whitespace().collect();
     let bump_multiplier = match words.iter().position(|w| *w == "-bm") {
@@ -165,6 +165,38 @@ fn texture(rest: &str, line: usize) -> std::result::Result<TextureRef, String> {
         line,
         bump_multiplier,
     })
+}
+
+/// The file name in an MTL texture statement, without its options (`-bm 1.5 a b.png` gives
+/// `a b.png`; options may also follow the name).
+pub fn texture_file_name(spec: &str) -> Option<String> {
+    // Options and how many values each takes (MTL spec; -o, -s and -t take one to three).
+    fn arity(option: &str) -> Option<(usize, usize)> {
+        Some(match option {
+            "-blendu" | "-blendv" | "-cc" | "-clamp" | "-bm" | "-boost" | "-texres"
+            | "-imfchan" | "-type" | "-colorspace" => (1, 1),
+            "-mm" => (2, 2),
+            "-o" | "-s" | "-t" => (1, 3),
+            _ => return None,
+        })
+    }
+    let words: Vec<&str> = spec.split_whitespace().collect();
+    let mut name = Vec::new();
+    let mut i = 0;
+    while i < words.len() {
+        if let Some((required, most)) = arity(words[i]) {
+            i += 1 + required;
+            let mut extra = required;
+            while extra < most && words.get(i).is_some_and(|w| w.parse::<f32>().is_ok()) {
+                i += 1;
+                extra += 1;
+            }
+        } else {
+            name.push(words[i]);
+            i += 1;
+        }
+    }
+    (!name.is_empty()).then(|| name.join(" "))
 }
 
 #[cfg(test)]
@@ -215,5 +247,21 @@ mod tests {
                 "{text:?}: {message}"
             );
         }
+    }
+
+    #[test]
+    fn texture_options_are_stripped() {
+        let cases = [
+            ("bump.png", "bump.png"),
+            ("-bm 1.0 bump.png", "bump.png"),
+            ("-imfchan r bumpmap2.jpg -bm 1.5", "bumpmap2.jpg"),
+            ("-o 0.1 0.2 -s 2 tex.png", "tex.png"),
+            ("-o 1 tex.png", "tex.png"),
+            ("-mm 0 1 my texture.png", "my texture.png"),
+        ];
+        for (spec, name) in cases {
+            assert_eq!(texture_file_name(spec).as_deref(), Some(name), "{spec}");
+        }
+        assert_eq!(texture_file_name("-bm 2"), None);
     }
 }

@@ -43,25 +43,6 @@ pub struct MeshPart {
     pub indices: std::ops::Range<u32>,
 }
 
-impl LoadedObj {
-    /// One draw per part, given the uploaded mesh and materials (in `materials`' order).
-    pub fn draws(
-        &self,
-        mesh: crate::MeshHandle,
-        materials: &[crate::MaterialHandle],
-    ) -> Vec<crate::Draw> {
-        self.parts
-            .iter()
-            .filter_map(|part| {
-                Some(crate::Draw {
-                    indices: Some(part.indices.clone()),
-                    ..crate::Draw::new(mesh, *materials.get(part.material)?)
-                })
-            })
-            .collect()
-    }
-}
-
 /// Reads files for the loader; the embedded default scene and in-memory loads supply their own.
 pub(crate) trait FileSource {
     fn read(&self, path: &Path, kind: InputKind) -> Result<Vec<u8>>;
@@ -488,57 +469,4 @@ fn material_from_mtl(
             .unwrap_or(defaults.shininess),
         ..defaults
     })
-}
-
-/// The file name in an MTL texture statement, without its options (`-bm 1.5 a b.png` gives
-/// `a b.png`; options may also follow the name).
-pub fn texture_file_name(spec: &str) -> Option<String> {
-    // Options and how many values each takes (MTL spec; -o, -s and -t take one to three).
-    fn arity(option: &str) -> Option<(usize, usize)> {
-        Some(match option {
-            "-blendu" | "-blendv" | "-cc" | "-clamp" | "-bm" | "-boost" | "-texres"
-            | "-imfchan" | "-type" | "-colorspace" => (1, 1),
-            "-mm" => (2, 2),
-            "-o" | "-s" | "-t" => (1, 3),
-            _ => return None,
-        })
-    }
-    let words: Vec<&str> = spec.split_whitespace().collect();
-    let mut name = Vec::new();
-    let mut i = 0;
-    while i < words.len() {
-        if let Some((required, most)) = arity(words[i]) {
-            i += 1 + required;
-            let mut extra = required;
-            while extra < most && words.get(i).is_some_and(|w| w.parse::<f32>().is_ok()) {
-                i += 1;
-                extra += 1;
-            }
-        } else {
-            name.push(words[i]);
-            i += 1;
-        }
-    }
-    (!name.is_empty()).then(|| name.join(" "))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::texture_file_name;
-
-    #[test]
-    fn texture_options_are_stripped() {
-        let cases = [
-            ("bump.png", "bump.png"),
-            ("-bm 1.0 bump.png", "bump.png"),
-            ("-imfchan r bumpmap2.jpg -bm 1.5", "bumpmap2.jpg"),
-            ("-o 0.1 0.2 -s 2 tex.png", "tex.png"),
-            ("-o 1 tex.png", "tex.png"),
-            ("-mm 0 1 my texture.png", "my texture.png"),
-        ];
-        for (spec, name) in cases {
-            assert_eq!(texture_file_name(spec).as_deref(), Some(name), "{spec}");
-        }
-        assert_eq!(texture_file_name("-bm 2"), None);
-    }
 }

@@ -189,6 +189,13 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
                             format!("face corner {corner:?} has no vertex index"),
                         ));
                     };
+                    // `v/vt/vn` at most: a fourth index is no OBJ a reader agrees on.
+                    if parts.next().is_some() {
+                        return Err(fail(
+                            number,
+                            format!("face corner {corner:?} has more than three indices (v/vt/vn)"),
+                        ));
+                    }
                     // Corners without a uv or normal in a file whose other faces have them
                     // take the extra (0, 0) uv and zero normal appended below.
                     let vt = match resolved[1] {

@@ -49,6 +49,37 @@ pub(crate) fn run(args: &RenderArgs) -> anyhow::Result<()> {
     render_and_write(renderer, &frame, &args.out, format)
 }
 
+/// Measures the plan's densest configuration of each method first (the most accurate it
+/// can draw: errors fall with triangles and map size) and refuses a target below all of
+/// them, naming the best, before the whole sweep runs.
+fn refuse_unreachable(
+    renderer: &mut relief::Renderer,
+    plan: &relief::study::Plan,
+    max_error: f32,
+) -> anyhow::Result<()> {
+    use relief::study;
+    let densest = |sizes: &[u32]| sizes.iter().copied().max().into_iter().collect::<Vec<_>>();
+    let ceiling = study::Plan {
+        geometry_cells: densest(&plan.geometry_cells),
+        base_cells: densest(&plan.base_cells),
+        map_sizes: densest(&plan.map_sizes),
+        msaa_samples: Vec::new(),
+        ..plan.clone()
+    };
+    let mut best = f32::MAX;
+    for config in ceiling.configs() {
+        best = best.min(study::mean_normal_error(renderer, &ceiling, &config)?);
+    }
+    if max_error < best {
+        bail!(
+            "--max-error {max_error}° cannot be reached: the most accurate configurations \
+             relief draws (the densest mesh and the largest map of each method) reach {best:.4}° \
+             at best"
+        );
+    }
+    Ok(())
+}
+
 fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
     use relief::{scene::analytic::Surface, study};
     if !(max_error.is_finite() && max_error > 0.0) {
@@ -58,6 +89,7 @@ fn render_least_model(args: &RenderArgs, max_error: f32) -> anyhow::Result<()> {
     let scene = Surface::Bumps;
     let plan = study::Plan::least_model(scene);
     let mut renderer = new_renderer(&args.scene.gpu, RendererDesc::default())?;
+    refuse_unreachable(&mut renderer, &plan, max_error)?;
     let bar = progress_bar(plan.configs().len() + 2);
     let (rows, _) = study::run(&mut renderer, &plan, |message| {
         bar.inc(1);

@@ -376,7 +376,7 @@ pub(crate) fn load_scene(
     crate::timings::mark("scene uploaded");
     let (min, max) = model.bounds();
     let mut frame = FrameDesc::framing_bounds((min, max), width, height);
-    frame.draws = model.frame_draws(&meshes, &materials);
+    frame.draws = relief::Draw::for_model(&model, &meshes, &materials);
     frame.method = if args.no_normal_map {
         relief::Method::Fragment
     } else {
