@@ -1,0 +1,347 @@
+//! `relief capture`: image sequences along a camera path, pipelined. The main thread keeps
+//! `--in-flight` frames on the GPU; `--jobs` threads encode; one writer thread puts the frames
+//! out in order, each file through a temporary and a rename. Credits bound the frames between
+//! rendering and writing, so memory stays a few frames whatever the disk does.
+
+use std::{path::PathBuf, time::Instant};
+
+use anyhow::bail;
+use relief::RendererDesc;
+
+use crate::{
+    camera_path::Interpolation,
+    scene_args::{load_scene, parse_size, save_pipeline_cache, Loaded, SceneArgs, Size},
+};
+
+mod encode;
+mod output;
+mod path;
+mod pipeline;
+mod resume;
+mod summary;
+
+pub(crate) use encode::{Format, PngCompression};
+pub(crate) use resume::{parse_shard, Shard};
+
+use output::{check_writable, choose_format, Output};
+use path::{frame_for, CameraPath, PlannedFrame};
+use pipeline::{pipeline, Pipeline};
+use resume::{plan_frames, sweep_temporaries};
+use summary::{print_summary, write_sidecar};
+
+#[derive(clap::Args)]
+pub(crate) struct CaptureArgs {
+    #[command(flatten)]
+    pub(crate) scene: SceneArgs,
+    /// Frame size.
+    #[arg(long, value_parser = parse_size, value_name = "WxH", default_value = "512x512", allow_hyphen_values = true)]
+    pub(crate) size: Size,
+    /// Where frames go: a pattern with one %d or %0Nd for the frame number (frames/%04d.png),
+    /// or - for raw frames on stdout (--format rgba or y4m). Missing directories are made.
+    #[arg(long, short, value_name = "PATTERN")]
+    pub(crate) out: String,
+    /// png: 8-bit sRGB; png16: 16-bit sRGB from a float target; exr: 32-bit float linear
+    /// colour; rgba: raw RGBA8 frames; y4m: YUV4MPEG2 4:4:4 (BT.709, limited range).
+    /// Default: from the pattern's extension (.png, .exr), rgba for -.
+    #[arg(long, value_enum)]
+    pub(crate) format: Option<Format>,
+    /// N frames on a circle around the model, starting from the default view.
+    #[arg(long, value_name = "N", conflicts_with = "path")]
+    pub(crate) orbit: Option<usize>,
+    /// Orbit: degrees above the horizontal plane. Default: the default view's.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub(crate) elevation: Option<f64>,
+    /// Orbit: distance from the model's centre. Default: the default view's.
+    #[arg(long, value_name = "DISTANCE")]
+    pub(crate) radius: Option<f64>,
+    /// Orbit: times round.
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub(crate) turns: f64,
+    /// Keyframes (CSV: time,eye_x,eye_y,eye_z,target_x,target_y,target_z[,light_x,light_y,
+    /// light_z]; or a JSON array of {time, eye, target, light}), sampled at --fps.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) path: Option<PathBuf>,
+    /// Frames per second along --path (and in the y4m header).
+    #[arg(long, default_value_t = 30.0)]
+    pub(crate) fps: f64,
+    /// Path: the first frame's time, in the keyframes' seconds. Default: the first keyframe.
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub(crate) start: Option<f64>,
+    /// Path: the last frame's time at most. Default: the last keyframe.
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub(crate) end: Option<f64>,
+    /// Path: how eye positions are interpolated (view and light directions are slerped).
+    #[arg(long, value_enum, default_value = "catmull-rom")]
+    pub(crate) interpolation: Interpolation,
+    /// Frames in flight on the GPU.
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub(crate) in_flight: usize,
+    /// Encoder threads. Default: the cores left over from the driver (all but one, at least 1).
+    #[arg(long, value_name = "N")]
+    pub(crate) jobs: Option<usize>,
+    /// Render frames I, I+N, I+2N, ... of the sequence (I from 0), e.g. --shard $INDEX/$COUNT.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub(crate) shard: Option<Shard>,
+    /// Skip frames whose files exist and are complete (a PNG's IEND trailer, an EXR that
+    /// decodes).
+    #[arg(long)]
+    pub(crate) resume: bool,
+    /// No progress and no summary; errors only.
+    #[arg(long, short)]
+    pub(crate) quiet: bool,
+    /// PNG compression: fast (fdeflate, adaptive filter: the default), fastest (fdeflate, Up
+    /// filter: about a third less encoding time, files about a quarter larger), none (stored:
+    /// almost no encoding time, files about five times larger), balanced (zlib: about 10%
+    /// smaller than fast, encoding several times slower).
+    #[arg(long, value_enum, default_value = "fast")]
+    pub(crate) png_compression: PngCompression,
+    /// Do not sync each frame to the disk before renaming it into place: faster, but a file
+    /// system that reports errors only at write-back (NFS, quotas) or a power cut can then
+    /// leave a short frame (which --resume finds).
+    #[arg(long)]
+    pub(crate) no_sync: bool,
+    /// Also write a JSON sidecar beside the frames (capture.json, or
+    /// capture-shard-I-of-N.json): per frame its number, time, camera, light, file and timings.
+    #[arg(long)]
+    pub(crate) sidecar: bool,
+}
+
+/// The most frames one run plans (over nine hours at 30 fps): the plan is kept in memory.
+const MOST_FRAMES: usize = 1_000_000;
+/// The most encoder threads: each can hold a frame and its encoding.
+const MOST_JOBS: usize = 64;
+
+/// What the flags give, checked before the device starts.
+struct Checked {
+    output: Output,
+    format: Format,
+    jobs: usize,
+    camera_path: CameraPath,
+}
+
+pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
+    // Everything that can be known before the device starts is checked first.
+    let Checked {
+        output,
+        format,
+        jobs,
+        camera_path,
+    } = check_args(args)?;
+    check_writable(&output)?;
+    let Loaded {
+        mut renderer,
+        frame: base,
+        bounds,
+    } = load_scene(
+        &args.scene,
+        args.size.width,
+        args.size.height,
+        RendererDesc {
+            frames_in_flight: args.in_flight,
+            ..RendererDesc::default()
+        },
+    )?;
+    let shots = camera_path.shots(args, &base);
+    let (planned, skipped) = plan_frames(args, &shots, &output, format);
+    // Every frame's camera and light are checked before the first frame is rendered; the
+    // descriptions are made again one by one as they render, not kept.
+    for frame in &planned {
+        frame_for(&base, frame, bounds)?;
+    }
+    if args.resume {
+        sweep_temporaries(&output, &planned);
+    }
+    let log = renderer.validation_log();
+    let started = Instant::now();
+    let (timers, written, sidecar) = pipeline(
+        &mut renderer,
+        &planned,
+        &|frame: &PlannedFrame| frame_for(&base, frame, bounds),
+        &Pipeline {
+            output: &output,
+            format,
+            compression: args.png_compression,
+            jobs,
+            size: args.size,
+            fps: args.fps,
+            quiet: args.quiet,
+            sidecar: args.sidecar,
+            sync: !args.no_sync,
+        },
+    )?;
+    let seconds = started.elapsed().as_secs_f64();
+    save_pipeline_cache(&mut renderer);
+    drop(renderer);
+    crate::scene_args::check_validation(&log)?;
+    if args.sidecar {
+        write_sidecar(&output, args.shard, sidecar, !args.no_sync)?;
+    }
+    if !args.quiet {
+        print_summary(&timers, written, skipped, seconds, jobs);
+    }
+    Ok(())
+}
+
+/// The output, format, encoder threads and camera path the flags give, each checked.
+fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
+    let output = Output::parse(&args.out)?;
+    let format = choose_format(args.format, &output, &args.out)?;
+    if !(1..=8).contains(&args.in_flight) {
+        bail!("--in-flight {}: 1 to 8 frames", args.in_flight);
+    }
+    let jobs = match args.jobs {
+        Some(jobs) if !(1..=MOST_JOBS).contains(&jobs) => {
+            bail!("--jobs {jobs}: 1 to {MOST_JOBS} encoder threads")
+        }
+        Some(jobs) => jobs,
+        None => {
+            std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
+        }
+    };
+    if output == Output::Stdout && args.resume {
+        bail!("--resume needs frames in files; stdout cannot be resumed");
+    }
+    if output == Output::Stdout && args.sidecar {
+        bail!("--sidecar writes beside the frames; with --out - there are no frames on disk");
+    }
+    let camera_path = CameraPath::from_args(args)?;
+    if matches!(output, Output::Files { width: None, .. }) && camera_path.frame_count() > 1 {
+        bail!(
+            "--out {:?} has no %d for the frame number, and the capture has {} frames",
+            args.out,
+            camera_path.frame_count()
+        );
+    }
+    Ok(Checked {
+        output,
+        format,
+        jobs,
+        camera_path,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::{sync::mpsc, time::Duration};
+
+    use glam::Vec3;
+    use image::RgbaImage;
+
+    use super::*;
+    use crate::camera_path::Shot;
+    use encode::{y4m_frame, y4m_rate};
+    use pipeline::{write_in_order, Encoded};
+    use summary::Progress;
+
+    /// Raw 1×1 frames to a stream.
+    fn stdout_config() -> Pipeline<'static> {
+        Pipeline {
+            output: &Output::Stdout,
+            format: Format::Rgba,
+            compression: PngCompression::Fast,
+            jobs: 2,
+            size: Size {
+                width: 1,
+                height: 1,
+            },
+            fps: 30.0,
+            quiet: true,
+            sidecar: false,
+            sync: false,
+        }
+    }
+
+    fn encoded(order: usize) -> Encoded {
+        Encoded {
+            order,
+            frame: PlannedFrame {
+                index: order,
+                shot: Shot {
+                    time: 0.0,
+                    eye: Vec3::ONE,
+                    target: Vec3::ZERO,
+                    light: None,
+                },
+            },
+            bytes: vec![order as u8; 3],
+            render: Duration::ZERO,
+            readback: Duration::ZERO,
+            encode: Duration::ZERO,
+        }
+    }
+
+    #[test]
+    fn frames_finished_out_of_order_are_written_in_order() {
+        let config = stdout_config();
+        let (tx, rx) = mpsc::channel();
+        for order in [2, 0, 3, 1] {
+            tx.send(Ok(encoded(order))).expect("send");
+        }
+        drop(tx);
+        let (credit_tx, credit_rx) = mpsc::sync_channel(8);
+        let mut stream = Vec::new();
+        let mut progress = Progress::new(4, true);
+        let (_, written, _) =
+            write_in_order(rx, credit_tx, &config, &mut progress, 4, &mut stream).expect("written");
+        assert_eq!(written, 4);
+        assert_eq!(stream, [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]);
+        assert_eq!(credit_rx.try_iter().count(), 4, "a credit back per frame");
+    }
+
+    #[test]
+    fn a_frame_missing_or_failed_is_an_error_not_a_short_sequence() {
+        let config = stdout_config();
+        let (tx, rx) = mpsc::channel();
+        tx.send(Ok(encoded(0))).expect("send");
+        tx.send(Err(anyhow::anyhow!("encoding frame 1 failed")))
+            .expect("send");
+        drop(tx);
+        let (credit_tx, _credit_rx) = mpsc::sync_channel(8);
+        let mut progress = Progress::new(3, true);
+        let error = write_in_order(rx, credit_tx, &config, &mut progress, 3, &mut Vec::new())
+            .expect_err("a failed frame");
+        assert!(
+            error.to_string().contains("encoding frame 1 failed"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn y4m_is_bt709_limited_range() {
+        let colours = [
+            [0, 0, 0],
+            [255, 255, 255],
+            [255, 0, 0],
+            [0, 255, 0],
+            [0, 0, 255],
+        ];
+        let mut image = RgbaImage::new(5, 1);
+        for (x, rgb) in colours.iter().enumerate() {
+            image.put_pixel(x as u32, 0, image::Rgba([rgb[0], rgb[1], rgb[2], 255]));
+        }
+        let frame = y4m_frame(&image);
+        assert_eq!(&frame[..6], b"FRAME\n");
+        let (y, cb, cr) = (&frame[6..11], &frame[11..16], &frame[16..21]);
+        // BT.709 limited range: black 16/128/128, white 235/128/128, the primaries' values
+        // from the standard's matrix (Y = 16 + 219 Kr·R..., Cb/Cr span 16..240).
+        assert_eq!(y, [16, 235, 63, 173, 32]);
+        assert_eq!(cb, [128, 128, 102, 42, 240]);
+        assert_eq!(cr, [128, 128, 240, 26, 118]);
+    }
+
+    #[test]
+    fn output_patterns_number_frames() {
+        let files = Output::parse("out/f%05d.png").expect("pattern");
+        assert_eq!(files.file(42), Some(PathBuf::from("out/f00042.png")));
+        let plain = Output::parse("f%d.exr").expect("pattern");
+        assert_eq!(plain.file(1234), Some(PathBuf::from("f1234.exr")));
+        assert_eq!(Output::parse("-").expect("stdout"), Output::Stdout);
+        assert!(Output::parse("f%x.png").is_err());
+        assert!(Output::parse("f%99d.png").is_err());
+        assert_eq!(y4m_rate(29.97), (30000, 1001));
+        assert_eq!(y4m_rate(30.0), (30, 1));
+        assert_eq!(y4m_rate(12.5), (25, 2));
+        assert_eq!(parse_shard("2/3"), Ok(Shard { index: 2, count: 3 }));
+        assert!(parse_shard("3/3").is_err() && parse_shard("0/0").is_err());
+    }
+}
