@@ -1,0 +1,261 @@
+//! Loading a scene onto a renderer: the model read and its textures decoded beside the
+//! device's start, the scene uploaded, the frame that shows it placed; the renderer made,
+//! its validation checked and its pipeline cache saved.
+
+use anyhow::bail;
+use glam::Vec3;
+use relief::{FrameDesc, Light, NormalY, PreparedMaterial, Renderer, RendererDesc};
+
+use super::{DeviceArgs, NormalChannelsArg, NormalMipsArg, NormalYArg, SceneArgs};
+
+/// Saves the renderer's pipeline cache for the next run; a failure is only a warning.
+pub(crate) fn save_pipeline_cache(renderer: &mut Renderer) {
+    if let Err(e) = renderer.save_pipeline_cache() {
+        eprintln!("relief: warning: pipeline cache not saved: {e}");
+    }
+}
+
+/// A renderer with the scene loaded, and the frame that shows it.
+pub(crate) struct Loaded {
+    pub(crate) renderer: Renderer,
+    pub(crate) frame: FrameDesc,
+    /// The mesh's bounds (min, max), for cameras placed later.
+    pub(crate) bounds: (Vec3, Vec3),
+}
+
+/// Sets the camera's near and far planes so that the whole of `bounds` lies between them,
+/// wherever the camera is.
+pub(crate) fn fit_depth_range(camera: &mut relief::Camera, (min, max): (Vec3, Vec3)) {
+    let center = (min + max) * 0.5;
+    let radius = ((max - min).length() * 0.5).max(1e-3);
+    let distance = (camera.eye - center).length();
+    camera.far = distance + radius * 1.5;
+    camera.near = (distance - radius * 1.5).max(camera.far * 1e-4);
+}
+
+/// The view through a glTF camera: its eye, direction and field of view, its near plane,
+/// and its far plane (or, for an infinite projection, one behind the whole model).
+fn file_view(camera: &relief::scene::ModelCamera, (min, max): (Vec3, Vec3)) -> relief::Camera {
+    let eye = camera.eye.as_vec3();
+    let forward = camera.forward.as_vec3();
+    let center = (min + max) * 0.5;
+    let radius = ((max - min).length() * 0.5).max(1e-3);
+    let far = camera
+        .far
+        .unwrap_or((center - eye).length() + radius * 1.5)
+        .max(camera.near * 2.0);
+    relief::Camera {
+        eye,
+        target: eye + forward,
+        up: camera.up.as_vec3(),
+        fov_y_degrees: camera.fov_y_degrees,
+        near: camera.near,
+        far,
+    }
+}
+
+/// Loads the model (or the default scene), decodes every texture and makes its mip chains,
+/// and only then creates the renderer and uploads the scene in one submission: a bad file
+/// fails before Vulkan starts.
+pub(crate) fn load_scene(
+    args: &SceneArgs,
+    width: u32,
+    height: u32,
+    desc: RendererDesc,
+) -> anyhow::Result<Loaded> {
+    let (model, prepared, mut renderer) = read_beside_device(args, desc)?;
+    let file_camera = file_camera(args, &model)?;
+    let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
+    let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
+    let (meshes, materials) = renderer.upload_scene(&meshes, &prepared)?;
+    crate::timings::mark("scene uploaded");
+    let (min, max) = model.bounds();
+    let mut frame = FrameDesc::framing_bounds((min, max), width, height);
+    frame.draws = relief::Draw::for_model(&model, &meshes, &materials);
+    apply_shading_flags(args, &mut frame);
+    place_camera(args, &mut frame.camera, (min, max), file_camera);
+    Ok(Loaded {
+        renderer,
+        frame,
+        bounds: (min, max),
+    })
+}
+
+/// The model read and its materials prepared on a thread while the renderer starts; the
+/// file's error first.
+fn read_beside_device(
+    args: &SceneArgs,
+    desc: RendererDesc,
+) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>, Renderer)> {
+    let limits = relief::scene::InputLimits {
+        obj_bytes: args.max_obj_mib.saturating_mul(1 << 20),
+        mtl_bytes: args.max_mtl_mib.saturating_mul(1 << 20),
+        texture_bytes: args.max_texture_mib.saturating_mul(1 << 20),
+    };
+    let options = relief::scene::ModelOptions {
+        limits,
+        scene: args.scene,
+        allow_outside: args.allow_outside,
+    };
+    // The model is read and its textures decoded (with their mip chains) while the device is
+    // made: both take a while (the device most, in the driver), and neither needs the other.
+    let (read, renderer) = std::thread::scope(|scope| {
+        let reader = scope.spawn(|| read_model(args, &options, &limits));
+        let renderer = new_renderer(&args.gpu, desc);
+        let read = reader
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (read, renderer)
+    });
+    crate::timings::mark(
+        "loader, instance, device, pipeline layouts, frame slots (model and textures beside them)",
+    );
+    // The file's error first, as when the two ran one after the other.
+    let (model, prepared) = read?;
+    let renderer = renderer?;
+    Ok((model, prepared, renderer))
+}
+
+/// The file's camera `--camera` names, if any; an error if it names none usable.
+fn file_camera(
+    args: &SceneArgs,
+    model: &relief::scene::Model,
+) -> anyhow::Result<Option<relief::scene::ModelCamera>> {
+    if args.model.is_none() && (args.scene.is_some() || args.camera.is_some()) {
+        bail!("--scene and --camera choose from a glTF file; the default scene has none");
+    }
+    let file_camera = match args.camera {
+        None => None,
+        Some(n) => Some(match model.cameras.get(n) {
+            Some(Some(camera)) => camera.clone(),
+            Some(None) => bail!(
+                "camera {n} of the file is orthographic, unusable or not placed in the scene; relief renders perspective cameras"
+            ),
+            None => bail!("the file has no camera {n} (it has {})", model.cameras.len()),
+        }),
+    };
+    Ok(file_camera)
+}
+
+/// The flags' shading method, samples, background, lights and ambient.
+fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc) {
+    frame.method = if args.no_normal_map {
+        relief::Method::Fragment
+    } else {
+        args.method
+    };
+    frame.samples = args.samples;
+    frame.background = args.background;
+    frame.lights = if args.light.is_empty() {
+        vec![Light::directional(args.light_dir, args.light_color)]
+    } else {
+        args.light.clone()
+    };
+    frame.ambient = Vec3::splat(args.ambient);
+}
+
+/// The flags' field of view, eye, target and up over the framing camera, or the file's
+/// camera in its place.
+fn place_camera(
+    args: &SceneArgs,
+    camera: &mut relief::Camera,
+    (min, max): (Vec3, Vec3),
+    file_camera: Option<relief::scene::ModelCamera>,
+) {
+    camera.fov_y_degrees = args.fov;
+    if let Some(target) = args.target {
+        camera.target = target;
+    }
+    if let Some(eye) = args.eye {
+        camera.eye = eye;
+    }
+    let forward = (camera.target - camera.eye).normalize_or_zero();
+    camera.up = match args.up {
+        Some(up) => up,
+        // Looking straight down or up the default up vector: take +Z as up instead.
+        None if forward.cross(Vec3::Y).length() < 1e-3 => Vec3::Z,
+        None => Vec3::Y,
+    };
+    if args.eye.is_some() || args.target.is_some() {
+        // Keep the whole mesh between the planes from wherever the camera now is.
+        fit_depth_range(camera, (min, max));
+    }
+    if let Some(file_camera) = file_camera {
+        *camera = file_view(&file_camera, (min, max));
+    }
+}
+
+/// The model the flags name (or the default scene), with the flags' texture and normal-map
+/// choices applied and every material's textures decoded: its warnings go to stderr.
+fn read_model(
+    args: &SceneArgs,
+    options: &relief::scene::ModelOptions,
+    limits: &relief::scene::InputLimits,
+) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>)> {
+    let mut model = match &args.model {
+        Some(path) => relief::scene::load_model(path, options)?,
+        None => relief::scene::Model::from(relief::default_scene()?),
+    };
+    for warning in &model.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    for material in &mut model.materials {
+        if let Some(path) = &args.albedo {
+            material.albedo = Some(relief::scene::TextureSource::File(path.clone()));
+        }
+        if let Some(path) = &args.normal_map {
+            material.normal_map = Some(relief::scene::TextureSource::File(path.clone()));
+        }
+        material.normal_channels = match args.normal_channels {
+            NormalChannelsArg::Rgb => relief::scene::NormalChannels::Rgb,
+            NormalChannelsArg::Rg => relief::scene::NormalChannels::Rg,
+        };
+        material.normal_mips = match args.normal_mips {
+            NormalMipsArg::Off => relief::scene::NormalMips::Off,
+            NormalMipsArg::Renormalized => relief::scene::NormalMips::Renormalized,
+            NormalMipsArg::Toksvig => relief::scene::NormalMips::Toksvig,
+        };
+        material.normal_y = match args.normal_y {
+            NormalYArg::Up => NormalY::Up,
+            NormalYArg::Down => NormalY::Down,
+        };
+    }
+    let prepared = model
+        .materials
+        .iter()
+        .map(|m| m.prepare_with(limits))
+        .collect::<relief::Result<Vec<PreparedMaterial>>>()?;
+    for note in prepared.iter().flat_map(|p| &p.notes) {
+        eprintln!("relief: warning: {note}");
+    }
+    Ok((model, prepared))
+}
+
+/// A renderer on the device the flags name, with validation if asked.
+pub(crate) fn new_renderer(gpu: &DeviceArgs, desc: RendererDesc) -> anyhow::Result<Renderer> {
+    let renderer = Renderer::new(&RendererDesc {
+        device: gpu.device.clone().unwrap_or_default(),
+        validation: gpu.validate,
+        pipeline_cache: gpu.pipeline_cache_dir(),
+        ..desc
+    })?;
+    for note in renderer.notes() {
+        eprintln!("relief: warning: {note}");
+    }
+    Ok(renderer)
+}
+
+/// Reports validation messages; an error if there were any.
+pub(crate) fn check_validation(log: &relief::ValidationLog) -> anyhow::Result<()> {
+    let messages = log.messages();
+    for message in &messages {
+        eprintln!("relief: validation: {message}");
+    }
+    if !messages.is_empty() {
+        bail!(
+            "the validation layer reported {} message(s)",
+            messages.len()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! What the commands share: the scene and device flags, their parsers, loading a scene onto
+//! a renderer, checking validation, and writing outputs whole or not at all.
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+use glam::Vec3;
+use relief::{DeviceSelector, Light};
+
+mod load;
+mod parse;
+mod write;
+
+pub(crate) use load::{
+    check_validation, fit_depth_range, load_scene, new_renderer, save_pipeline_cache, Loaded,
+};
+pub(crate) use parse::{
+    parse_fraction, parse_light, parse_map_bits, parse_rgb8, parse_size, parse_vec3, Size,
+};
+pub(crate) use write::{
+    create_dir, png_output, progress_bar, render_and_write, temporary_beside, write_atomically,
+};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum NormalYArg {
+    /// Green is +V (OpenGL, Blender, glTF): the default.
+    Up,
+    /// Green is −V (DirectX).
+    Down,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum NormalChannelsArg {
+    Rgb,
+    Rg,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum NormalMipsArg {
+    Off,
+    Renormalized,
+    Toksvig,
+}
+
+#[derive(clap::Args)]
+pub(crate) struct DeviceArgs {
+    /// Vulkan device: an index or part of a name from `relief devices`. Default: the first
+    /// hardware GPU, else the first device (lavapipe on a machine without a GPU).
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub(crate) device: Option<DeviceSelector>,
+    /// Enable VK_LAYER_KHRONOS_validation with synchronization validation; any warning or
+    /// error it reports is printed and makes the exit status non-zero.
+    #[arg(long)]
+    pub(crate) validate: bool,
+    /// Directory of the Vulkan pipeline cache, one file per device and driver version.
+    /// Default: $XDG_CACHE_HOME/relief, else ~/.cache/relief.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_pipeline_cache")]
+    pub(crate) pipeline_cache: Option<PathBuf>,
+    /// Compile every pipeline anew: neither read nor write the pipeline cache.
+    #[arg(long)]
+    pub(crate) no_pipeline_cache: bool,
+}
+
+impl DeviceArgs {
+    /// The pipeline cache directory the flags and the environment give, if any.
+    pub(super) fn pipeline_cache_dir(&self) -> Option<PathBuf> {
+        if self.no_pipeline_cache {
+            return None;
+        }
+        if let Some(dir) = &self.pipeline_cache {
+            return Some(dir.clone());
+        }
+        let from_env = |name: &str| std::env::var_os(name).filter(|v| !v.is_empty());
+        from_env("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .or_else(|| from_env("HOME").map(|home| PathBuf::from(home).join(".cache")))
+            .map(|cache| cache.join("relief"))
+    }
+}
+
+#[derive(clap::Args)]
+pub(crate) struct SceneArgs {
+    /// Model to render: an OBJ (with its MTL), a glTF 2.0 `.gltf` or a `.glb`, told apart by
+    /// the file's content. Without it, the built-in default scene (a brick cube).
+    pub(crate) model: Option<PathBuf>,
+    /// The glTF scene to draw, by index. Default: the file's default scene.
+    #[arg(long, value_name = "N")]
+    pub(crate) scene: Option<usize>,
+    /// Look through the glTF file's camera N (perspective; the aspect ratio is the frame's, and
+    /// its field of view replaces --fov). Default: frame the model's bounds, as for an OBJ.
+    #[arg(long, value_name = "N", conflicts_with_all = ["eye", "target", "up"])]
+    pub(crate) camera: Option<usize>,
+    /// Let a glTF file read buffers and images outside its own folder (absolute paths, or
+    /// `..` leading out), which is refused by default.
+    #[arg(long)]
+    pub(crate) allow_outside: bool,
+    /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
+    #[arg(long, value_name = "PATH")]
+    pub(crate) normal_map: Option<PathBuf>,
+    /// Albedo texture (sRGB) to use instead of the MTL's map_Kd.
+    #[arg(long, value_name = "PATH")]
+    pub(crate) albedo: Option<PathBuf>,
+    /// Shade with the interpolated vertex normal (useNormalTexture = 0); same as
+    /// `--method fragment`.
+    #[arg(long)]
+    pub(crate) no_normal_map: bool,
+    /// Shading method: vertex (Gouraud), fragment (vertex normal per pixel), tangent (normal
+    /// map with vertex tangents, the default), derivative (normal map with a screen-space
+    /// frame), geometry (per-pixel, no map: for dense meshes), lesson and lesson-mv (the
+    /// lesson's literal listing, with mNormal the inverse transpose or the model-view; kept
+    /// to show where it fails, see docs/stability.md).
+    #[arg(long, default_value = "tangent", value_name = "METHOD")]
+    pub(crate) method: relief::Method,
+    /// What the normal map's channels hold: rgb (x, y, z), or rg (x, y; z rebuilt).
+    #[arg(long, value_enum, default_value = "rgb")]
+    pub(crate) normal_channels: NormalChannelsArg,
+    /// Normal map filtering at a distance: off (no mips), renormalized (mips), toksvig (mips
+    /// and a specular lobe widened by the averaged normal's length: the stablest, measured).
+    #[arg(long, value_enum, default_value = "toksvig")]
+    pub(crate) normal_mips: NormalMipsArg,
+    /// Normal map green-channel convention.
+    #[arg(long, value_enum, value_name = "up|down", default_value = "up")]
+    pub(crate) normal_y: NormalYArg,
+    /// Camera position, world space. Default: framing the mesh from above, right and front.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub(crate) eye: Option<Vec3>,
+    /// Point the camera looks at. Default: the centre of the mesh's bounds.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub(crate) target: Option<Vec3>,
+    /// Camera up direction. Default: +Y, or +Z when the camera looks straight along Y.
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub(crate) up: Option<Vec3>,
+    /// Vertical field of view in degrees, in (0, 180).
+    #[arg(
+        long,
+        value_name = "DEGREES",
+        default_value_t = 35.0,
+        allow_hyphen_values = true
+    )]
+    pub(crate) fov: f32,
+    /// Largest model file (OBJ, glTF, glb) and glTF buffer read, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = 1024)]
+    pub(crate) max_obj_mib: u64,
+    /// Largest MTL file read, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = 16)]
+    pub(crate) max_mtl_mib: u64,
+    /// Largest texture, in MiB: the file, and its decoded texels with their mip chain
+    /// (checked from the header, before decoding).
+    #[arg(long, value_name = "MIB", default_value_t = 256)]
+    pub(crate) max_texture_mib: u64,
+    /// Direction towards the one directional light, world space (with --light-color; for
+    /// several lights or point lights use --light instead).
+    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_hyphen_values = true, default_value = "-0.55,0.75,0.45")]
+    pub(crate) light_dir: Vec3,
+    /// Colour of the one directional light, linear.
+    #[arg(long, value_parser = parse_vec3, value_name = "R,G,B", default_value = "1,1,1")]
+    pub(crate) light_color: Vec3,
+    /// A light, given once per light (up to 8), replacing the --light-dir one:
+    /// `dir:X,Y,Z:R,G,B[:INTENSITY]` (directional, X,Y,Z towards the light) or
+    /// `point:X,Y,Z:R,G,B:RANGE[:INTENSITY]` (a point light at X,Y,Z, inverse-square
+    /// falloff windowed to zero at RANGE; 0 = no range). Colours linear, intensity default 1.
+    #[arg(long, value_parser = parse_light, value_name = "dir:..|point:..", allow_hyphen_values = true, conflicts_with_all = ["light_dir", "light_color"])]
+    pub(crate) light: Vec<Light>,
+    /// Samples per pixel (1, 2, 4, 8: what the device supports), resolved before the PNG is
+    /// written. 1 (the default) matches the goldens exactly; 4 smooths silhouettes.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub(crate) samples: u32,
+    /// Ambient light, linear, as a fraction of the albedo.
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.08, value_parser = parse_fraction)]
+    pub(crate) ambient: f32,
+    /// Background colour as sRGB bytes.
+    #[arg(long, value_parser = parse_rgb8, value_name = "R,G,B", default_value = "24,26,31")]
+    pub(crate) background: [u8; 4],
+    #[command(flatten)]
+    pub(crate) gpu: DeviceArgs,
+}
