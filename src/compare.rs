@@ -212,3 +212,59 @@ pub fn write_failure_images(
     }
     Ok(())
 }
+
+/// What decides the low bits of a CPU driver's frame besides the driver itself: lavapipe
+/// (and SwiftShader) compile shaders for the host processor, so the same driver string gives
+/// frames that differ by a step in a few thousand pixels between processors (measured: the
+/// default scene's golden, recorded on another machine, differs in 3,593 pixels by one step
+/// on an AMD EPYC family 25 model 17, with AVX-512 or with `GALLIUM_OVERRIDE_CPU_CAPS=avx`).
+/// LLVM tunes for the host CPU model and uses its instruction-set extensions, and
+/// approximate instructions such as `rsqrtps` differ between vendors, so the fingerprint is
+/// the vendor, family and model with the extensions, plus a `GALLIUM_OVERRIDE_CPU_CAPS`
+/// that narrows them. An exact comparison holds only between frames of one fingerprint (and
+/// one driver string); "unknown" (no `/proc/cpuinfo`) matches nothing.
+pub fn cpu_fingerprint() -> String {
+    let Ok(info) = std::fs::read_to_string("/proc/cpuinfo") else {
+        return "unknown".into();
+    };
+    let field = |name: &str| {
+        info.lines()
+            .find(|line| line.split(':').next().is_some_and(|key| key.trim() == name))
+            .and_then(|line| line.split_once(':'))
+            .map(|(_, value)| value.trim().to_owned())
+            .unwrap_or_else(|| "?".into())
+    };
+    // The extensions LLVM's x86 back end selects instructions from (Mesa passes them on).
+    const EXTENSIONS: [&str; 14] = [
+        "sse4_1",
+        "sse4_2",
+        "avx",
+        "avx2",
+        "fma",
+        "f16c",
+        "avx512f",
+        "avx512dq",
+        "avx512bw",
+        "avx512vl",
+        "avx512cd",
+        "avx512vbmi",
+        "avx512ifma",
+        "avx512_vnni",
+    ];
+    let flags = field("flags");
+    let present: Vec<&str> = EXTENSIONS
+        .into_iter()
+        .filter(|extension| flags.split_whitespace().any(|flag| flag == *extension))
+        .collect();
+    let mut fingerprint = format!(
+        "{} family {} model {} | {}",
+        field("vendor_id"),
+        field("cpu family"),
+        field("model"),
+        present.join(" ")
+    );
+    if let Ok(caps) = std::env::var("GALLIUM_OVERRIDE_CPU_CAPS") {
+        fingerprint.push_str(&format!(" | GALLIUM_OVERRIDE_CPU_CAPS={caps}"));
+    }
+    fingerprint
+}

@@ -1,6 +1,7 @@
-//! The default scene against a committed golden: exact bytes when the driver is the one the
-//! golden was recorded on, FLIP mean within tolerance otherwise. A missing golden fails; this
-//! test never writes one (scripts/record-golden does, by hand).
+//! The default scene against a committed golden: exact bytes when the driver and the
+//! processor (what a CPU driver compiles its shaders for: `compare::cpu_fingerprint`) are the
+//! ones the golden was recorded on, FLIP mean within tolerance otherwise. A missing golden
+//! fails; this test never writes one (scripts/record-golden does, by hand).
 
 mod common;
 
@@ -16,26 +17,45 @@ const FLIP_TOLERANCE: f32 = 0.05;
 
 const GOLDEN: &str = "tests/golden/default-512.png";
 const GOLDEN_DRIVER: &str = "tests/golden/default-512.driver";
+const GOLDEN_CPU: &str = "tests/golden/default-512.cpu";
 
+fn read_recorded(path: &str) -> String {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{path}: {e}; record it with scripts/record-golden"))
+        .trim()
+        .to_owned()
+}
+
+/// The golden and what it was recorded on: the driver, and the processor where the driver
+/// runs on the CPU.
 fn golden() -> (RgbaImage, String) {
     let image = image::open(GOLDEN)
         .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; record it with scripts/record-golden"))
         .to_rgba8();
-    let driver = std::fs::read_to_string(GOLDEN_DRIVER)
-        .unwrap_or_else(|e| panic!("{GOLDEN_DRIVER}: {e}; record it with scripts/record-golden"));
-    (image, driver.trim().to_owned())
+    let recorded_on = format!(
+        "{} || {}",
+        read_recorded(GOLDEN_DRIVER),
+        read_recorded(GOLDEN_CPU)
+    );
+    (image, recorded_on)
 }
 
+/// The driver and processor the test runs on, in the form of `golden`'s.
 fn current_driver() -> String {
     let renderer = common::renderer();
     let info = renderer.device_info();
     let driver = format!("{} | {}", info.name, info.driver);
     common::finish(renderer);
-    driver
+    format!("{driver} || {}", compare::cpu_fingerprint())
 }
 
 /// Renders the default scene through the CLI, as a user would, with validation on.
 fn render_cli(name: &str, extra: &[&str]) -> RgbaImage {
+    render_cli_with(name, extra, &[])
+}
+
+/// As [`render_cli`], with environment variables set for the process.
+fn render_cli_with(name: &str, extra: &[&str], env: &[(&str, &str)]) -> RgbaImage {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden");
     std::fs::create_dir_all(&dir).expect("temp dir");
     let out = dir.join(format!("{name}.png"));
@@ -43,6 +63,7 @@ fn render_cli(name: &str, extra: &[&str]) -> RgbaImage {
         .args(["render", "--validate", "--out"])
         .arg(&out)
         .args(extra)
+        .envs(env.iter().copied())
         .output()
         .expect("run relief");
     assert!(
@@ -127,4 +148,33 @@ fn frames_are_deterministic_within_a_process() {
         );
     }
     common::finish(renderer);
+}
+
+/// What decides the bits, measured: lavapipe compiles for the host's instruction set, so the
+/// same driver narrowed to SSE4.1 (`GALLIUM_OVERRIDE_CPU_CAPS`, which Mesa reads) renders
+/// other low bits. Its fingerprint differs from the golden's, so the exact check does not
+/// apply there; the exact check would fail it, and the tolerance passes it.
+#[test]
+fn another_instruction_set_changes_the_bits_and_the_fingerprint() {
+    let (golden, recorded_on) = golden();
+    let driver = current_driver();
+    assert!(
+        driver.starts_with("llvmpipe"),
+        "this test measures lavapipe, which reads GALLIUM_OVERRIDE_CPU_CAPS; running on {driver:?}"
+    );
+    let narrowed = render_cli_with("sse4.1", &[], &[("GALLIUM_OVERRIDE_CPU_CAPS", "sse4.1")]);
+    let native = render_cli("native", &[]);
+    assert!(
+        narrowed.as_raw() != native.as_raw(),
+        "SSE4.1 rendered the same bits"
+    );
+    let narrowed_on = format!("{driver} | GALLIUM_OVERRIDE_CPU_CAPS=sse4.1");
+    assert_ne!(narrowed_on, recorded_on);
+    let (exact, difference) =
+        compare::against_golden(&narrowed, &golden, true, FLIP_TOLERANCE).expect("same size");
+    assert_eq!(exact, Verdict::Fail, "{difference:?}");
+    let (tolerant, difference) =
+        compare::against_golden(&narrowed, &golden, false, FLIP_TOLERANCE).expect("same size");
+    assert_ne!(tolerant, Verdict::Fail, "{difference:?}");
+    eprintln!("SSE4.1 against the golden: {difference:?}");
 }

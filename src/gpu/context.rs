@@ -3,20 +3,24 @@
 //! through it before the context drops; `Drop for Context` writes the teardown order down.
 
 use std::{
-    ffi::{c_void, CStr},
-    fmt,
+    ffi::CStr,
     mem::ManuallyDrop,
-    str::FromStr,
     sync::{
         atomic::{AtomicI32, Ordering},
-        Arc, Mutex,
+        Arc,
     },
 };
 
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 
-use super::pipeline_cache::CacheIdentity;
+pub use super::device::{DeviceInfo, DeviceSelector};
+pub use super::messenger::ValidationLog;
+use super::{
+    device::{choose, enumerate, graphics_queue_family, version_string},
+    messenger::{messenger_desc, Messenger},
+    pipeline_cache::CacheIdentity,
+};
 use crate::error::{Error, Result, VkResultExt};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
@@ -24,96 +28,12 @@ const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 /// Environment variable naming the Vulkan loader library to open instead of `libvulkan.so.1`.
 pub const LOADER_ENV: &str = "RELIEF_VULKAN_LOADER";
 
-/// Which physical device to use.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub enum DeviceSelector {
-    /// The first hardware GPU if there is one, else the first device (lavapipe on a CPU machine).
-    #[default]
-    Default,
-    /// The device at this index in `relief devices`.
-    Index(usize),
-    /// The first device whose name contains this text, ignoring case.
-    Name(String),
-}
-
-impl FromStr for DeviceSelector {
-    type Err = String;
-    fn from_str(text: &str) -> std::result::Result<Self, Self::Err> {
-        if text.trim().is_empty() {
-            return Err(
-                "an empty device name; give an index or part of a name from `relief devices`"
-                    .into(),
-            );
-        }
-        Ok(match text.parse::<usize>() {
-            Ok(index) => DeviceSelector::Index(index),
-            Err(_) => DeviceSelector::Name(text.to_owned()),
-        })
-    }
-}
-
-/// What a device is, as `relief devices` prints it.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct DeviceInfo {
-    pub index: usize,
-    pub name: String,
-    pub device_type: String,
-    /// Vulkan version the device supports, e.g. "1.3.230".
-    pub api_version: String,
-    /// Driver name and version string, e.g. "llvmpipe: Mesa 22.3.6 (LLVM 15.0.6)". Goldens record it.
-    pub driver: String,
-    /// Whether relief can run on it (Vulkan 1.3 with a graphics queue), or why not.
-    pub usable: std::result::Result<(), String>,
-}
-
-impl fmt::Display for DeviceInfo {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{}: {} ({}, Vulkan {}, {})",
-            self.index, self.name, self.device_type, self.api_version, self.driver
-        )?;
-        if let Err(why) = &self.usable {
-            write!(f, " [unusable: {why}]")?;
-        }
-        Ok(())
-    }
-}
-
-/// Warnings and errors the validation layer reported, collected by the debug messenger.
-#[derive(Debug, Default)]
-pub struct ValidationLog {
-    messages: Mutex<Vec<String>>,
-}
-
-impl ValidationLog {
-    /// Every warning and error so far, oldest first.
-    pub fn messages(&self) -> Vec<String> {
-        match self.messages.lock() {
-            Ok(messages) => messages.clone(),
-            Err(poisoned) => poisoned.into_inner().clone(),
-        }
-    }
-
-    pub(crate) fn push(&self, message: String) {
-        match self.messages.lock() {
-            Ok(mut messages) => messages.push(message),
-            Err(poisoned) => poisoned.into_inner().push(message),
-        }
-    }
-}
-
 /// Creation parameters for a [`Context`].
 #[derive(Clone, Debug, Default)]
 pub struct ContextDesc {
     pub device: DeviceSelector,
     /// Enable `VK_LAYER_KHRONOS_validation` with synchronization validation.
     pub validation: bool,
-}
-
-struct Messenger {
-    loader: ash::ext::debug_utils::Instance,
-    raw: vk::DebugUtilsMessengerEXT,
 }
 
 /// Instance, device, queue and allocator, owned together.
@@ -193,47 +113,6 @@ fn load_entry() -> Result<ash::Entry> {
     Ok(entry)
 }
 
-/// Keeps warnings and errors from the validation layer in the [`ValidationLog`].
-unsafe extern "system" fn on_validation_message(
-    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
-    _types: vk::DebugUtilsMessageTypeFlagsEXT,
-    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
-    user_data: *mut c_void,
-) -> vk::Bool32 {
-    if user_data.is_null() || data.is_null() {
-        return vk::FALSE;
-    }
-    // SAFETY: user_data is the `Arc<ValidationLog>` pointer given at creation; the context keeps
-    // that Arc alive until after the messenger and the instance are destroyed.
-    let log = unsafe { &*(user_data as *const ValidationLog) };
-    // SAFETY: the layer passes a valid callback-data struct for the duration of the call.
-    let message = unsafe { (*data).message_as_c_str() }
-        .map(|m| m.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let level = if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
-        "error"
-    } else {
-        "warning"
-    };
-    log.push(format!("[{level}] {message}"));
-    vk::FALSE
-}
-
-fn messenger_desc(log: &Arc<ValidationLog>) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
-    vk::DebugUtilsMessengerCreateInfoEXT::default()
-        .message_severity(
-            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-        )
-        .message_type(
-            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-        )
-        .pfn_user_callback(Some(on_validation_message))
-        .user_data(Arc::as_ptr(log) as *mut c_void)
-}
-
 fn create_instance(
     entry: &ash::Entry,
     validation: bool,
@@ -276,89 +155,6 @@ fn create_instance(
     })
 }
 
-fn version_string(version: u32) -> String {
-    format!(
-        "{}.{}.{}",
-        vk::api_version_major(version),
-        vk::api_version_minor(version),
-        vk::api_version_patch(version)
-    )
-}
-
-/// The first queue family with graphics, and its timestamp valid bits.
-fn graphics_queue_family(
-    instance: &ash::Instance,
-    physical_device: vk::PhysicalDevice,
-) -> Option<(u32, u32)> {
-    // SAFETY: physical_device was enumerated from this live instance.
-    let families = unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
-    let index = families
-        .iter()
-        .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))?;
-    Some((
-        u32::try_from(index).ok()?,
-        families[index].timestamp_valid_bits,
-    ))
-}
-
-fn describe(
-    instance: &ash::Instance,
-    index: usize,
-    physical_device: vk::PhysicalDevice,
-) -> DeviceInfo {
-    let mut driver = vk::PhysicalDeviceDriverProperties::default();
-    let mut properties = vk::PhysicalDeviceProperties2::default().push_next(&mut driver);
-    // SAFETY: physical_device belongs to this live instance; the instance is Vulkan 1.3, so
-    // vkGetPhysicalDeviceProperties2 and the driver-properties struct (core 1.2) are available.
-    unsafe { instance.get_physical_device_properties2(physical_device, &mut properties) };
-    let properties = properties.properties;
-    let name = properties
-        .device_name_as_c_str()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|_| "unnamed device".into());
-    let driver_name = driver
-        .driver_name_as_c_str()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let driver_info = driver
-        .driver_info_as_c_str()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let device_type = match properties.device_type {
-        vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",
-        vk::PhysicalDeviceType::INTEGRATED_GPU => "integrated GPU",
-        vk::PhysicalDeviceType::VIRTUAL_GPU => "virtual GPU",
-        vk::PhysicalDeviceType::CPU => "CPU",
-        _ => "other",
-    };
-    let usable = if properties.api_version < vk::API_VERSION_1_3 {
-        Err("needs Vulkan 1.3 (dynamic rendering, synchronization2)".to_owned())
-    } else if graphics_queue_family(instance, physical_device).is_none() {
-        Err("no graphics queue".to_owned())
-    } else {
-        Ok(())
-    };
-    DeviceInfo {
-        index,
-        name,
-        device_type: device_type.to_owned(),
-        api_version: version_string(properties.api_version),
-        driver: format!("{driver_name}: {driver_info}"),
-        usable,
-    }
-}
-
-fn enumerate(instance: &ash::Instance) -> Result<Vec<(vk::PhysicalDevice, DeviceInfo)>> {
-    // SAFETY: a plain query on a live instance.
-    let physical_devices =
-        unsafe { instance.enumerate_physical_devices() }.during("vkEnumeratePhysicalDevices")?;
-    Ok(physical_devices
-        .into_iter()
-        .enumerate()
-        .map(|(index, pd)| (pd, describe(instance, index, pd)))
-        .collect())
-}
-
 /// relief's memory allocator on a device (its own, or a borrowed one).
 fn create_allocator(
     instance: &ash::Instance,
@@ -388,51 +184,6 @@ pub fn list_devices() -> Result<Vec<DeviceInfo>> {
     // SAFETY: nothing was created from the instance; physical devices need no destruction.
     unsafe { instance.destroy_instance(None) };
     Ok(devices?.into_iter().map(|(_, info)| info).collect())
-}
-
-fn choose(
-    devices: &[(vk::PhysicalDevice, DeviceInfo)],
-    selector: &DeviceSelector,
-) -> Result<(vk::PhysicalDevice, DeviceInfo)> {
-    let available = || {
-        devices
-            .iter()
-            .map(|(_, d)| format!("{}: {}", d.index, d.name))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let found = match selector {
-        DeviceSelector::Default => devices
-            .iter()
-            .find(|(_, d)| d.device_type.ends_with("GPU") && d.usable.is_ok())
-            .or_else(|| devices.iter().find(|(_, d)| d.usable.is_ok()))
-            .or_else(|| devices.first()),
-        DeviceSelector::Index(index) => devices.get(*index),
-        DeviceSelector::Name(name) => {
-            let wanted = name.to_lowercase();
-            devices
-                .iter()
-                .find(|(_, d)| d.name.to_lowercase().contains(&wanted))
-        }
-    };
-    let Some((physical_device, info)) = found else {
-        if devices.is_empty() {
-            return Err(Error::NoDevice(String::new()));
-        }
-        let wanted = match selector {
-            DeviceSelector::Index(i) => i.to_string(),
-            DeviceSelector::Name(n) => n.clone(),
-            DeviceSelector::Default => String::new(),
-        };
-        return Err(Error::DeviceNotFound {
-            wanted,
-            available: available(),
-        });
-    };
-    if let Err(why) = &info.usable {
-        return Err(Error::Unsupported(format!("device {}: {why}", info.name)));
-    }
-    Ok((*physical_device, info.clone()))
 }
 
 impl Context {

@@ -28,16 +28,19 @@ use crate::{
     gpu::{
         command::Commands,
         context::{Context, ContextDesc, DeviceInfo, RawVulkan, ValidationLog},
-        frame::{self, DrawCall, DrawState, FrameCommands, HostPixels, TargetKey},
+        frame,
         image::Image,
-        pipeline::{DepthPass, MeshPipeline, PipelineKey, PipelineKind, MAX_FRAME_SLOTS},
+        pipeline::{MeshPipeline, MAX_FRAME_SLOTS},
         pipeline_cache,
+        sampler::Samplers,
         upload::Deferred,
     },
-    scene::{srgb_decode, MAX_LIGHTS},
+    scene::srgb_decode,
 };
 
 mod desc;
+mod draws;
+mod frames;
 #[cfg(feature = "measure")]
 pub(crate) mod measure;
 mod record;
@@ -47,67 +50,12 @@ pub(crate) mod uniforms;
 
 pub use crate::gpu::context::DeviceSelector;
 pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};
+pub use frames::Pending;
+use frames::{Finished, FrameColor, Output};
 use record::Ring;
 pub use record::{ExternalDepth, ExternalTarget, TargetLoad};
 use resources::{GpuMaterial, GpuMesh};
-use slot::{FrameSlot, InFlight};
-use uniforms::{DrawUniforms, FrameUniforms};
-
-/// A frame submitted with [`Renderer::submit`] and not yet waited for. Hand it to
-/// [`Renderer::wait`] for the image; dropping it discards the frame.
-#[must_use = "a submitted frame is read back by Renderer::wait"]
-#[derive(Debug)]
-pub struct Pending {
-    renderer: u32,
-    serial: u64,
-    slot: usize,
-    /// The slot (or the finished list) holds a `Weak` to this: a dropped `Pending` tells the
-    /// renderer that nobody will read its frame.
-    _alive: Arc<()>,
-}
-
-impl Pending {
-    /// The frame's number in submission order, from 0.
-    pub fn serial(&self) -> u64 {
-        self.serial
-    }
-}
-
-/// A frame read back from its slot before its `Pending` was waited for.
-struct Finished {
-    serial: u64,
-    waiter: std::sync::Weak<()>,
-    frame: ReadFrame,
-}
-
-/// What a frame's colour target is, and so what its readback gives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Output {
-    /// sRGB bytes: `submit`/`wait`, `render`.
-    Srgb8,
-    /// Linear f32: `submit_linear`/`wait_linear`.
-    Linear,
-    /// sRGB bytes and the float normal and position targets: `Measure::render_measured`.
-    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
-    Measured,
-}
-
-/// A frame's colour as read back.
-enum FrameColor {
-    Srgb8(RgbaImage),
-    Linear(Rgba32FImage),
-}
-
-/// Everything read back of one frame.
-struct ReadFrame {
-    color: FrameColor,
-    /// Read only by `Measure::render_measured`.
-    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
-    normals: Vec<[f32; 4]>,
-    #[cfg_attr(not(feature = "measure"), allow(dead_code))]
-    positions: Vec<[f32; 4]>,
-    gpu_ms: Option<f64>,
-}
+use slot::{IdleSlot, Slot};
 
 /// Why the renderer refuses further work.
 #[derive(Clone, Debug)]
@@ -129,9 +77,9 @@ pub struct Renderer {
     upload_commands: ManuallyDrop<Commands>,
     /// Taken out and destroyed once, in `Drop`, after everything made from its layouts.
     pipeline: ManuallyDrop<MeshPipeline>,
-    /// One sampler per distinct description the materials ask for (few: most share the
-    /// default), made at upload and kept to the end.
-    samplers: Vec<(crate::scene::SamplerDesc, vk::Sampler)>,
+    /// One sampler per distinct description the materials ask for, made at upload and kept
+    /// to the end. Taken out and destroyed once, in `Drop`.
+    samplers: Samplers,
     depth_format: vk::Format,
     /// Whether 16-bit normal maps can be filtered linearly; if not they are uploaded as 8-bit.
     filter_16_bit: bool,
@@ -140,7 +88,9 @@ pub struct Renderer {
     /// The 1×1 white albedo and flat normal map of materials without textures. Empty only
     /// while `Renderer::new` runs.
     defaults: Vec<Image>,
-    slots: Vec<FrameSlot>,
+    /// The owned path's frame slots, each in its state; `None` only while a slot is taken
+    /// out to change state (`frames.rs`).
+    slots: Vec<Option<Slot>>,
     next_slot: usize,
     next_serial: u64,
     finished: Vec<Finished>,
@@ -289,7 +239,7 @@ impl Renderer {
             id: NEXT_RENDERER_ID.fetch_add(1, Ordering::Relaxed),
             upload_commands: ManuallyDrop::new(upload_commands),
             pipeline: ManuallyDrop::new(pipeline),
-            samplers: Vec::new(),
+            samplers: Samplers::default(),
             depth_format,
             filter_16_bit,
             aux_targets,
@@ -314,8 +264,8 @@ impl Renderer {
             notes,
         };
         for index in 0..slot_count {
-            let slot = FrameSlot::create(&mut renderer.context, &renderer.pipeline, index)?;
-            renderer.slots.push(slot);
+            let slot = IdleSlot::create(&mut renderer.context, &renderer.pipeline, index)?;
+            renderer.slots.push(Some(Slot::Idle(slot)));
         }
         renderer.defaults = renderer.upload_default_textures()?;
         Ok(renderer)
@@ -537,437 +487,6 @@ impl Renderer {
         }
         error
     }
-
-    /// Checks a frame against the device and the renderer's handles; nothing is touched.
-    fn validate_frame(&self, frame: &FrameDesc) -> Result<vk::SampleCountFlags> {
-        let (width, height) = (frame.width, frame.height);
-        let max = self.max_image_side();
-        if width == 0 || height == 0 || width > max || height > max {
-            return Err(Error::InvalidSize {
-                width,
-                height,
-                reason: format!("each side must be 1..={max} on {}", self.context.info.name),
-            });
-        }
-        let supported = self.supported_sample_counts();
-        if !supported.contains(&frame.samples) {
-            return Err(Error::Unsupported(format!(
-                "{} samples per pixel: {} supports {supported:?}",
-                frame.samples, self.context.info.name
-            )));
-        }
-        frame.camera.validate()?;
-        if frame.lights.len() > MAX_LIGHTS {
-            return Err(Error::InvalidInput(format!(
-                "{} lights in a frame; at most {MAX_LIGHTS}",
-                frame.lights.len()
-            )));
-        }
-        for light in &frame.lights {
-            light.validate()?;
-        }
-        if !frame.ambient.is_finite() || frame.ambient.min_element() < 0.0 {
-            return Err(Error::InvalidInput(format!(
-                "ambient light {} must be finite and not negative",
-                frame.ambient
-            )));
-        }
-        let record = size_of::<DrawUniforms>() as u64;
-        let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
-        if frame.draws.len() as u64 > most_draws {
-            return Err(Error::InvalidInput(format!(
-                "{} draws in a frame; {} takes at most {most_draws}",
-                frame.draws.len(),
-                self.context.info.name
-            )));
-        }
-        for (i, draw) in frame.draws.iter().enumerate() {
-            let mesh = self.mesh(draw.mesh)?;
-            self.material(draw.material)?;
-            if let Some(range) = &draw.indices {
-                if range.start > range.end
-                    || range.end > mesh.index_count
-                    || range.start % 3 != 0
-                    || range.end % 3 != 0
-                {
-                    return Err(Error::InvalidInput(format!(
-                        "draw {i}: indices {range:?} are not whole triangles of its mesh's {}",
-                        mesh.index_count
-                    )));
-                }
-            }
-            if !draw.model.is_finite() {
-                return Err(Error::InvalidInput(format!(
-                    "draw {i}: the model matrix is not finite"
-                )));
-            }
-            // Its inverse transpose carries the normals: a singular matrix has none.
-            if draw.model.determinant() == 0.0 {
-                return Err(Error::InvalidInput(format!(
-                    "draw {i}: the model matrix is singular (determinant 0)"
-                )));
-            }
-        }
-        Ok(vk::SampleCountFlags::from_raw(frame.samples))
-    }
-
-    /// The pipelines a frame draws with (depth pre-pass, shading), into attachments of
-    /// these formats.
-    fn pipeline_for(
-        &mut self,
-        frame: &FrameDesc,
-        with_aux: bool,
-        samples: vk::SampleCountFlags,
-        color_format: vk::Format,
-        depth_format: vk::Format,
-    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
-        let kind = if with_aux {
-            PipelineKind::Aux
-        } else if self.uniform_method {
-            PipelineKind::UniformMethod
-        } else {
-            PipelineKind::Method {
-                code: frame.method.shader_code(),
-                one_light: frame.lights.len() == 1,
-                directional: frame
-                    .lights
-                    .iter()
-                    .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
-            }
-        };
-        let key = |pass| PipelineKey {
-            kind,
-            samples,
-            color_format,
-            depth_format,
-            pass,
-        };
-        let built = if self.depth_prepass {
-            self.pipeline
-                .get(&self.context, key(DepthPass::Prepass))
-                .and_then(|depth| {
-                    let shade = self
-                        .pipeline
-                        .get(&self.context, key(DepthPass::AfterPrepass))?;
-                    Ok((Some(depth), shade))
-                })
-        } else {
-            let shade = self.pipeline.get(&self.context, key(DepthPass::Single));
-            shade.map(|shade| (None, shade))
-        };
-        built.map_err(|e| self.note_fatal(e))
-    }
-
-    /// Each draw's record for the draw buffer and its call (of a validated frame).
-    /// `own_depth`: the depth image is relief's, cleared for this frame; an engine's depth
-    /// holds other geometry, so no draw may leave the depth test out.
-    fn draw_calls(
-        &self,
-        frame: &FrameDesc,
-        own_depth: bool,
-    ) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
-        let aspect = frame.width as f32 / frame.height as f32;
-        let view_projection = (
-            frame.camera.view_f64(),
-            frame.camera.projection(aspect).as_dmat4(),
-        );
-        let mut records = Vec::with_capacity(frame.draws.len());
-        let mut calls = Vec::with_capacity(frame.draws.len());
-        for (i, draw) in frame.draws.iter().enumerate() {
-            let mesh = self.mesh(draw.mesh)?;
-            let material = self.material(draw.material)?;
-            let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
-            let whole = range.start == 0 && range.end == mesh.index_count;
-            let cull = if !material.desc.double_sided {
-                // glTF's doubleSided: false. The front face is counter-clockwise, and a
-                // mirroring model matrix reverses the winding (glTF's rule as well).
-                Some(match draw.model.determinant() < 0.0 {
-                    false => vk::CullModeFlags::BACK,
-                    true => vk::CullModeFlags::FRONT,
-                })
-            } else {
-                match mesh.closed {
-                    Some(winding) if whole && self.cull_closed => {
-                        inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
-                    }
-                    _ => None,
-                }
-            };
-            // One convex mesh seen from outside, its inward faces culled: no two fragments
-            // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
-            let depth_test = !(self.convex_without_depth
-                && own_depth
-                && !self.depth_prepass
-                && frame.draws.len() == 1
-                && mesh.convex
-                && material.desc.double_sided
-                && cull.is_some());
-            records.push(DrawUniforms::new(
-                frame,
-                view_projection,
-                draw.model,
-                &material.desc,
-            ));
-            calls.push(DrawCall {
-                material_set: material.descriptor_set,
-                vertex_buffer: mesh.vertices.raw,
-                index_buffer: mesh.indices.raw,
-                first_index: range.start,
-                index_count: range.end - range.start,
-                draw_index: i as u32,
-                cull: cull.unwrap_or(vk::CullModeFlags::NONE),
-                depth_test,
-            });
-        }
-        Ok((records, calls))
-    }
-
-    fn submit_frame(&mut self, frame: &FrameDesc, output: Output) -> Result<Pending> {
-        self.check_usable()?;
-        let samples = self.validate_frame(frame)?;
-        if output != Output::Srgb8 && !self.aux_targets {
-            return Err(Error::Unsupported(format!(
-                "{} cannot render to RGBA32F targets (linear and measured frames)",
-                self.context.info.name
-            )));
-        }
-        let slot_index = self.next_slot;
-        self.retire(slot_index)?;
-        let with_aux = output == Output::Measured;
-        let color_format = match output {
-            Output::Linear => frame::LINEAR_FORMAT,
-            Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
-        };
-        let (depth_pipeline, pipeline) =
-            self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
-        let (records, calls) = self.draw_calls(frame, true)?;
-        let key = TargetKey {
-            width: frame.width,
-            height: frame.height,
-            samples,
-            color_format,
-            aux: with_aux,
-            read_in_place: self.read_in_place,
-        };
-        let slot = &mut self.slots[slot_index];
-        let prepared = slot
-            .buffers
-            .reserve_draws(&mut self.context, records.len())
-            .and_then(|()| slot.target(&mut self.context, key, self.depth_format))
-            .and_then(|target| {
-                slot.buffers.write(&FrameUniforms::new(frame), &records)?;
-                Ok(target)
-            });
-        let target_index = prepared.map_err(|e| self.note_fatal(e))?;
-        let slot = &self.slots[slot_index];
-        let commands = FrameCommands {
-            target: &slot.targets[target_index],
-            clear: srgb_to_linear(frame.background),
-            draw: DrawState {
-                depth_pipeline,
-                pipeline,
-                layout: self.pipeline.layout,
-                frame_set: slot.buffers.frame_set,
-                draws: &calls,
-            },
-            timestamps: (slot.timestamps != vk::QueryPool::null()).then_some(slot.timestamps),
-        };
-        // SAFETY: the slot is idle (retired above), so its command buffer is not pending; the
-        // target, buffers and sets recorded stay alive while the frame is in flight (slots are
-        // retired before reuse, meshes and materials only destroyed with no frame in flight).
-        let submitted = unsafe {
-            slot.commands
-                .submit(&self.context, "submitting a frame", |device, cmd| {
-                    frame::record_frame(device, cmd, &commands);
-                })
-        };
-        submitted.map_err(|e| self.note_fatal(e))?;
-        let alive = Arc::new(());
-        let serial = self.next_serial;
-        self.next_serial += 1;
-        self.slots[slot_index].in_flight = Some(InFlight {
-            serial,
-            target: target_index,
-            waiter: Arc::downgrade(&alive),
-        });
-        self.next_slot = (slot_index + 1) % self.slots.len();
-        Ok(Pending {
-            renderer: self.id,
-            serial,
-            slot: slot_index,
-            _alive: alive,
-        })
-    }
-
-    /// Waits for the slot's frame, if one is in flight, and keeps its image when its
-    /// `Pending` is still held. Afterwards the slot is idle.
-    fn retire(&mut self, slot_index: usize) -> Result<()> {
-        let Some(in_flight) = &self.slots[slot_index].in_flight else {
-            return Ok(());
-        };
-        let wanted = in_flight.waiter.upgrade().is_some();
-        let (in_flight, frame) = self.finish_slot(slot_index, wanted)?;
-        if let Some(frame) = frame {
-            self.finished.push(Finished {
-                serial: in_flight.serial,
-                waiter: in_flight.waiter,
-                frame: frame?,
-            });
-        }
-        // Frames whose Pending was dropped are nobody's any more.
-        self.finished.retain(|f| f.waiter.strong_count() > 0);
-        Ok(())
-    }
-
-    /// Waits for every frame in flight (keeping the images still wanted).
-    fn retire_all(&mut self) -> Result<()> {
-        for slot in 0..self.slots.len() {
-            self.retire(slot)?;
-        }
-        Ok(())
-    }
-
-    /// Waits for the slot's fence and, when `read`, reads its target back. After a
-    /// successful wait the slot is idle whatever the reading gives: its `InFlight` is
-    /// returned to the caller.
-    fn finish_slot(
-        &mut self,
-        slot_index: usize,
-        read: bool,
-    ) -> Result<(InFlight, Option<Result<ReadFrame>>)> {
-        let waited = self.slots[slot_index]
-            .commands
-            .wait(&self.context, "a frame to finish");
-        waited.map_err(|e| self.note_fatal(e))?;
-        let in_flight = self.slots[slot_index]
-            .in_flight
-            .take()
-            .ok_or_else(|| Error::Internal("finishing an idle frame slot".into()))?;
-        if !read {
-            return Ok((in_flight, None));
-        }
-        let slot = &self.slots[slot_index];
-        let target = &slot.targets[in_flight.target];
-        let read = (|| {
-            let (width, height) = (target.key.width, target.key.height);
-            let pixels = target.color.pixels()?;
-            let color = match target.key.color_format {
-                frame::LINEAR_FORMAT => FrameColor::Linear(read_linear(&pixels, width, height)?),
-                _ => FrameColor::Srgb8(read_color(&pixels, width, height)?),
-            };
-            let mut floats = target
-                .aux
-                .iter()
-                .map(|aux| Ok(read_floats(&aux.pixels()?)))
-                .collect::<Result<Vec<_>>>()?
-                .into_iter();
-            Ok(ReadFrame {
-                color,
-                normals: floats.next().unwrap_or_default(),
-                positions: floats.next().unwrap_or_default(),
-                gpu_ms: slot.gpu_ms(&self.context)?,
-            })
-        })();
-        let read = read.map_err(|e| self.note_fatal(e));
-        Ok((in_flight, Some(read)))
-    }
-
-    fn wait_frame(&mut self, pending: Pending) -> Result<ReadFrame> {
-        self.check_usable()?;
-        if pending.renderer != self.id {
-            return Err(Error::InvalidHandle(
-                "a pending frame of another renderer".into(),
-            ));
-        }
-        let frame = if let Some(i) = self
-            .finished
-            .iter()
-            .position(|f| f.serial == pending.serial)
-        {
-            self.finished.swap_remove(i).frame
-        } else {
-            let slot = pending.slot;
-            let ours = self.slots[slot]
-                .in_flight
-                .as_ref()
-                .is_some_and(|f| f.serial == pending.serial);
-            if !ours {
-                return Err(Error::Internal(format!(
-                    "frame {} is neither in flight nor finished",
-                    pending.serial
-                )));
-            }
-            let (_, frame) = self.finish_slot(slot, true)?;
-            frame.ok_or_else(|| Error::Internal("a read frame has no image".into()))??
-        };
-        self.last_gpu_ms = frame.gpu_ms;
-        Ok(frame)
-    }
-}
-
-/// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the
-/// near plane: every corner of its world-space bounds is further along the view than the
-/// near plane. Then every ray from the eye enters the mesh through an outward face first,
-/// which is drawn (or lies past the far plane with all that is behind it), so the inward
-/// faces are never seen; a near plane that cut the mesh open would show them. `None` draws
-/// both sides.
-fn inward_faces(
-    winding: crate::scene::Winding,
-    model: glam::DMat4,
-    (min, max): (glam::Vec3, glam::Vec3),
-    camera: &crate::Camera,
-) -> Option<vk::CullModeFlags> {
-    let eye = camera.eye.as_dvec3();
-    let forward = (camera.target.as_dvec3() - eye).normalize_or_zero();
-    let nearest = (0..8)
-        .map(|k| {
-            let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
-            let corner = glam::DVec3::new(
-                pick(1, min.x, max.x),
-                pick(2, min.y, max.y),
-                pick(4, min.z, max.z),
-            );
-            (model.transform_point3(corner) - eye).dot(forward)
-        })
-        .fold(f64::INFINITY, f64::min);
-    // A margin for the rounding of the clip-space transform.
-    if nearest.is_nan() || nearest <= f64::from(camera.near) * 1.001 {
-        return None;
-    }
-    // The pipelines' front face is counter-clockwise (the shaders' gl_FrontFacing is the
-    // outward side of a counter-clockwise mesh, as OBJ and glTF wind them); a clockwise mesh
-    // or a mirroring model matrix turns it round, and the other side is culled.
-    let outward_is_front =
-        (winding == crate::scene::Winding::CounterClockwise) == (model.determinant() > 0.0);
-    Some(match outward_is_front {
-        true => vk::CullModeFlags::BACK,
-        false => vk::CullModeFlags::FRONT,
-    })
-}
-
-fn read_color(pixels: &HostPixels<'_>, width: u32, height: u32) -> Result<RgbaImage> {
-    RgbaImage::from_raw(width, height, pixels.to_packed())
-        .ok_or_else(|| Error::Internal("a colour target has the wrong size".into()))
-}
-
-fn read_linear(pixels: &HostPixels<'_>, width: u32, height: u32) -> Result<Rgba32FImage> {
-    let floats: Vec<f32> = read_floats(pixels).into_iter().flatten().collect();
-    Rgba32FImage::from_raw(width, height, floats)
-        .ok_or_else(|| Error::Internal("a colour target has the wrong size".into()))
-}
-
-fn read_floats(pixels: &HostPixels<'_>) -> Vec<[f32; 4]> {
-    pixels
-        .bytes
-        .chunks(pixels.row_pitch)
-        .take(pixels.height)
-        .flat_map(|row| row[..pixels.row_bytes].chunks_exact(16))
-        .map(|texel| {
-            let f =
-                |i: usize| f32::from_le_bytes([texel[i], texel[i + 1], texel[i + 2], texel[i + 3]]);
-            [f(0), f(4), f(8), f(12)]
-        })
-        .collect()
 }
 
 /// sRGB byte to linear float, per channel (alpha stays linear), so that clearing an sRGB
@@ -1007,7 +526,7 @@ impl Drop for Renderer {
         // contract). The two `ManuallyDrop::take`s happen once, here, and the fields are
         // never used again.
         unsafe {
-            for slot in std::mem::take(&mut self.slots) {
+            for slot in std::mem::take(&mut self.slots).into_iter().flatten() {
                 slot.destroy(&mut self.context, &self.pipeline);
             }
             std::mem::take(&mut self.ring).destroy(&mut self.context, &self.pipeline);
@@ -1022,9 +541,7 @@ impl Drop for Renderer {
             }
             self.deferred.destroy(&mut self.context);
             // No material's descriptor set refers to a sampler any more.
-            for (_, sampler) in std::mem::take(&mut self.samplers) {
-                self.context.device.destroy_sampler(sampler, None);
-            }
+            std::mem::take(&mut self.samplers).destroy(&self.context);
             ManuallyDrop::take(&mut self.pipeline).destroy(&self.context);
             ManuallyDrop::take(&mut self.upload_commands).destroy(&self.context);
         }

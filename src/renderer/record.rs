@@ -226,9 +226,13 @@ impl Renderer {
         let slot = self.ring.slots[index]
             .as_mut()
             .ok_or_else(|| Error::Internal("a begun ring slot was never made".into()))?;
-        slot.buffers
-            .reserve_draws(&mut self.context, records.len())?;
-        slot.buffers.write(&FrameUniforms::new(frame), &records)?;
+        // SAFETY: begin_frame's promise: no command buffer recorded with this ring slot is
+        // pending, so nothing reads its buffers or set.
+        unsafe {
+            slot.buffers
+                .reserve_draws(&mut self.context, records.len())?;
+            slot.buffers.write(&FrameUniforms::new(frame), &records)?;
+        }
         let own_depth = match target.depth {
             Some(_) => None,
             None => {

@@ -9,7 +9,8 @@ use crate::{
     gpu::{
         buffer::Buffer,
         context::Context,
-        image::{create_sampler, Image},
+        descriptor::{self, MaterialBindings, SetKind},
+        image::Image,
         pipeline::{self, MeshPipeline},
         texture::TextureDesc,
         upload::{upload, BufferContents},
@@ -17,7 +18,6 @@ use crate::{
     scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex, Winding},
 };
 
-/// A mesh's buffers on the device.
 /// What the renderer keeps of a mesh besides its buffers.
 struct MeshShape {
     index_count: u32,
@@ -63,19 +63,8 @@ impl GpuMaterial {
     /// # Safety
     /// No frame in flight may use the material.
     pub(super) unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
-        if self.descriptor_set != vk::DescriptorSet::null() {
-            // SAFETY: the caller's promise: no command buffer uses the set.
-            let freed = unsafe {
-                context
-                    .device
-                    .free_descriptor_sets(pipeline.descriptor_pool, &[self.descriptor_set])
-            };
-            if let Err(e) = freed {
-                context
-                    .validation_log()
-                    .push(format!("[relief] freeing a descriptor set: {e}"));
-            }
-        }
+        // SAFETY: the caller's promise: no command buffer uses the set.
+        unsafe { descriptor::free(context, pipeline, self.descriptor_set) };
         for image in self.textures {
             // SAFETY: as above.
             unsafe { image.destroy(context) };
@@ -350,10 +339,12 @@ impl Renderer {
             let albedo = take(slot.albedo);
             let normal_map = take(slot.normal_map);
             let samplers = (
-                self.sampler_for(&material.desc.albedo_sampler)?,
-                self.sampler_for(&material.desc.normal_sampler)?,
+                self.samplers
+                    .get(&self.context, &material.desc.albedo_sampler)?,
+                self.samplers
+                    .get(&self.context, &material.desc.normal_sampler)?,
             );
-            let set = self.write_material_set(albedo.as_ref(), normal_map.as_ref(), samplers);
+            let set = self.material_set(albedo.as_ref(), normal_map.as_ref(), samplers);
             let gpu = GpuMaterial {
                 desc: material.desc.clone(),
                 textures: albedo.into_iter().chain(normal_map).collect(),
@@ -431,76 +422,27 @@ impl Renderer {
         Ok(uploaded.textures)
     }
 
-    /// The sampler for a description, made the first time one is asked for.
-    fn sampler_for(&mut self, desc: &crate::scene::SamplerDesc) -> Result<vk::Sampler> {
-        if let Some((_, sampler)) = self.samplers.iter().find(|(made, _)| made == desc) {
-            return Ok(*sampler);
-        }
-        let sampler = create_sampler(&self.context, desc)?;
-        self.samplers.push((*desc, sampler));
-        Ok(sampler)
-    }
-
-    fn write_material_set(
+    /// A new material set pointing at the textures (the defaults where a material has none).
+    fn material_set(
         &self,
         albedo: Option<&Image>,
         normal_map: Option<&Image>,
         (albedo_sampler, normal_sampler): (vk::Sampler, vk::Sampler),
     ) -> Result<vk::DescriptorSet> {
-        let device = &self.context.device;
-        let layouts = [self.pipeline.material_set_layout];
-        let info = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.pipeline.descriptor_pool)
-            .set_layouts(&layouts);
-        // SAFETY: pool and layout are live; the pool is only used through `&mut self`.
-        let set =
-            unsafe { device.allocate_descriptor_sets(&info) }.map_err(|result| match result {
-                vk::Result::ERROR_OUT_OF_POOL_MEMORY | vk::Result::ERROR_FRAGMENTED_POOL => {
-                    Error::Unsupported(format!(
-                        "a renderer holds at most {} materials",
-                        pipeline::MAX_MATERIALS
-                    ))
-                }
-                result => Error::vulkan("vkAllocateDescriptorSets", result),
-            })?[0];
         let [white, flat] = &self.defaults[..] else {
             return Err(Error::Internal(
                 "the default textures are made before any material".into(),
             ));
         };
-        let albedo_sampler_info = [vk::DescriptorImageInfo::default().sampler(albedo_sampler)];
-        let normal_sampler_info = [vk::DescriptorImageInfo::default().sampler(normal_sampler)];
-        let image_info = |image: &Image| {
-            [vk::DescriptorImageInfo::default()
-                .image_view(image.view)
-                .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)]
+        let set = descriptor::allocate(&self.context, &self.pipeline, SetKind::Material)?;
+        let bindings = MaterialBindings {
+            albedo: albedo.unwrap_or(white).view,
+            normal_map: normal_map.unwrap_or(flat).view,
+            albedo_sampler,
+            normal_sampler,
         };
-        let albedo_info = image_info(albedo.unwrap_or(white));
-        let normal_info = image_info(normal_map.unwrap_or(flat));
-        let write = |binding, kind| {
-            vk::WriteDescriptorSet::default()
-                .dst_set(set)
-                .dst_binding(binding)
-                .descriptor_type(kind)
-        };
-        let writes = [
-            write(
-                pipeline::ALBEDO_SAMPLER_BINDING,
-                vk::DescriptorType::SAMPLER,
-            )
-            .image_info(&albedo_sampler_info),
-            write(
-                pipeline::NORMAL_SAMPLER_BINDING,
-                vk::DescriptorType::SAMPLER,
-            )
-            .image_info(&normal_sampler_info),
-            write(pipeline::ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE)
-                .image_info(&albedo_info),
-            write(pipeline::NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE)
-                .image_info(&normal_info),
-        ];
         // SAFETY: the set is freshly allocated and not in use by any command buffer.
-        unsafe { device.update_descriptor_sets(&writes, &[]) };
+        unsafe { descriptor::write_material_set(&self.context, set, &bindings) };
         Ok(set)
     }
 

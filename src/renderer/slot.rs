@@ -1,8 +1,10 @@
 //! A frame slot: what one frame in flight owns (command buffer and fence, uniform and draw
-//! buffers with their descriptor set, timestamp queries, render targets with readbacks).
+//! buffers with their descriptor set, timestamp queries, render targets with readbacks), and
+//! its lifecycle as types. An [`IdleSlot`] (its last frame waited for, or none yet) is the
+//! only state in which the slot may be written, given a target or freed; submitting consumes
+//! it and gives an [`InFlightSlot`]; waiting gives the idle slot back, or a [`StuckSlot`]
+//! when the wait failed and the frame may still run, which keeps every resource alive.
 //! The buffers are their own type: the ring that `Renderer::record` writes has them too.
-//! Nothing in a slot is written or freed while its frame is in flight: the renderer retires
-//! the slot (waits for its fence) first.
 
 use std::sync::Weak;
 
@@ -11,13 +13,15 @@ use gpu_allocator::MemoryLocation;
 
 use super::uniforms::{DrawUniforms, FrameUniforms};
 use crate::{
-    error::{Error, Result, VkResultExt},
+    error::{Error, Result},
     gpu::{
         buffer::{Buffer, BufferDesc},
         command::Commands,
         context::Context,
+        descriptor::{self, SetKind},
         frame::{RenderTarget, TargetKey},
-        pipeline::{MeshPipeline, DRAW_BUFFER_BINDING, FRAME_UNIFORM_BINDING},
+        pipeline::MeshPipeline,
+        query::TimestampPool,
     },
 };
 
@@ -28,20 +32,10 @@ const TARGETS_KEPT: usize = 4;
 /// The frame a slot is rendering.
 pub(super) struct InFlight {
     pub serial: u64,
-    /// Index into `FrameSlot::targets`.
+    /// Index into the slot's targets.
     pub target: usize,
     /// Alive while the caller holds the frame's `Pending`.
     pub waiter: Weak<()>,
-}
-
-pub(super) struct FrameSlot {
-    pub commands: Commands,
-    pub buffers: FrameBuffers,
-    /// Two timestamps around the frame's rendering; null when the queue has none.
-    pub timestamps: vk::QueryPool,
-    /// Most recently used last.
-    pub targets: Vec<RenderTarget>,
-    pub in_flight: Option<InFlight>,
 }
 
 /// What the shaders read of one frame: the frame uniforms and the per-draw records, with the
@@ -71,16 +65,11 @@ impl FrameBuffers {
             draw_capacity: 0,
             frame_set: vk::DescriptorSet::null(),
         };
-        let made = (|| {
-            let layouts = [pipeline.frame_set_layout];
-            let info = vk::DescriptorSetAllocateInfo::default()
-                .descriptor_pool(pipeline.descriptor_pool)
-                .set_layouts(&layouts);
-            // SAFETY: pool and layout are live; the pool is only used through `&mut Renderer`.
-            buffers.frame_set = unsafe { context.device.allocate_descriptor_sets(&info) }
-                .during("vkAllocateDescriptorSets")?[0];
-            buffers.reserve_draws(context, 16)
-        })();
+        let made = descriptor::allocate(context, pipeline, SetKind::Frame).and_then(|set| {
+            buffers.frame_set = set;
+            // SAFETY: nothing was submitted with these buffers yet.
+            unsafe { buffers.reserve_draws(context, 16) }
+        });
         match made {
             Ok(()) => Ok(buffers),
             Err(e) => {
@@ -92,8 +81,10 @@ impl FrameBuffers {
     }
 
     /// Makes room for `draws` records in the draw buffer and points the frame set at it.
-    /// No pending submission may read the buffers, as for every method that writes them.
-    pub fn reserve_draws(&mut self, context: &mut Context, draws: usize) -> Result<()> {
+    ///
+    /// # Safety
+    /// No pending submission may read the buffers or use the set.
+    pub unsafe fn reserve_draws(&mut self, context: &mut Context, draws: usize) -> Result<()> {
         if draws <= self.draw_capacity && self.draw_buffer.is_some() {
             return Ok(());
         }
@@ -112,37 +103,25 @@ impl FrameBuffers {
                 location: MemoryLocation::CpuToGpu,
             },
         )?;
-        let uniform_info = [vk::DescriptorBufferInfo {
-            buffer: self.frame_uniforms.raw,
-            offset: 0,
-            range: vk::WHOLE_SIZE,
-        }];
-        let draw_info = [vk::DescriptorBufferInfo {
-            buffer: buffer.raw,
-            offset: 0,
-            range: vk::WHOLE_SIZE,
-        }];
-        let writes = [
-            vk::WriteDescriptorSet::default()
-                .dst_set(self.frame_set)
-                .dst_binding(FRAME_UNIFORM_BINDING)
-                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                .buffer_info(&uniform_info),
-            vk::WriteDescriptorSet::default()
-                .dst_set(self.frame_set)
-                .dst_binding(DRAW_BUFFER_BINDING)
-                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                .buffer_info(&draw_info),
-        ];
-        // SAFETY: no pending command buffer uses the set (the caller's promise).
-        unsafe { context.device.update_descriptor_sets(&writes, &[]) };
+        // SAFETY: the caller's promise: no pending command buffer uses the set.
+        unsafe {
+            descriptor::write_frame_set(
+                context,
+                self.frame_set,
+                self.frame_uniforms.raw,
+                buffer.raw,
+            )
+        };
         self.draw_buffer = Some(buffer);
         self.draw_capacity = capacity;
         Ok(())
     }
 
-    /// Writes the frame's uniforms and draw records. No pending submission may read them.
-    pub fn write(&mut self, frame: &FrameUniforms, draws: &[DrawUniforms]) -> Result<()> {
+    /// Writes the frame's uniforms and draw records.
+    ///
+    /// # Safety
+    /// No pending submission may read the buffers.
+    pub unsafe fn write(&mut self, frame: &FrameUniforms, draws: &[DrawUniforms]) -> Result<()> {
         let not_mapped = || Error::Internal("frame buffers are not host-visible".into());
         let uniforms = self.frame_uniforms.mapped_mut().ok_or_else(not_mapped)?;
         uniforms.copy_from_slice(frame.as_bytes());
@@ -152,6 +131,11 @@ impl FrameBuffers {
             .as_mut()
             .and_then(Buffer::mapped_mut)
             .ok_or_else(not_mapped)?;
+        if bytes.len() > records.len() {
+            return Err(Error::Internal(
+                "draw records over the reserved room".into(),
+            ));
+        }
         records[..bytes.len()].copy_from_slice(bytes);
         Ok(())
     }
@@ -165,26 +149,82 @@ impl FrameBuffers {
                 buffer.destroy(context);
             }
             self.frame_uniforms.destroy(context);
-            if self.frame_set != vk::DescriptorSet::null() {
-                if let Err(e) = context
-                    .device
-                    .free_descriptor_sets(pipeline.descriptor_pool, &[self.frame_set])
-                {
-                    context
-                        .validation_log()
-                        .push(format!("[relief] freeing a frame set: {e}"));
-                }
-            }
+            descriptor::free(context, pipeline, self.frame_set);
         }
     }
 }
 
-impl FrameSlot {
-    pub fn create(
-        context: &mut Context,
-        pipeline: &MeshPipeline,
-        index: usize,
-    ) -> Result<FrameSlot> {
+/// Everything one frame slot owns, whatever its state.
+struct SlotParts {
+    commands: Commands,
+    buffers: FrameBuffers,
+    /// Two timestamps around the frame's rendering; `None` when the queue has none.
+    timestamps: Option<TimestampPool>,
+    /// Most recently used last.
+    targets: Vec<RenderTarget>,
+}
+
+impl SlotParts {
+    /// # Safety
+    /// No submission of the slot may be pending.
+    unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        // SAFETY: the caller's promise: nothing of the slot is in use.
+        unsafe {
+            for target in self.targets {
+                target.destroy(context);
+            }
+            self.buffers.destroy(context, pipeline);
+            if let Some(timestamps) = self.timestamps {
+                timestamps.destroy(context);
+            }
+            self.commands.destroy(context);
+        }
+    }
+}
+
+/// What a frame's commands use of its slot, for recording them.
+pub(super) struct SlotResources<'a> {
+    pub target: &'a RenderTarget,
+    pub frame_set: vk::DescriptorSet,
+    pub timestamps: Option<vk::QueryPool>,
+}
+
+/// A slot with no frame pending: its last frame was waited for, or it never rendered.
+pub(super) struct IdleSlot(SlotParts);
+
+/// A slot whose frame was submitted and not yet waited for.
+pub(super) struct InFlightSlot {
+    parts: SlotParts,
+    pub frame: InFlight,
+}
+
+/// A slot whose submission or wait failed fatally: its frame may still run, so everything
+/// of it stays alive until the device is idle (or is leaked with a lost device).
+pub(super) struct StuckSlot(SlotParts);
+
+/// What [`IdleSlot::submit`] gives: the slot in flight, or the slot back (idle when nothing
+/// was queued, stuck when the error is fatal) with the error.
+pub(super) enum Submitted {
+    InFlight(InFlightSlot),
+    Failed(Slot, Error),
+}
+
+/// What [`InFlightSlot::wait`] gives: the idle slot and its frame, or the stuck slot with
+/// the (fatal) error.
+pub(super) enum Waited {
+    Idle(IdleSlot, InFlight),
+    Stuck(StuckSlot, Error),
+}
+
+/// A slot in one of its states, as the renderer keeps it.
+pub(super) enum Slot {
+    Idle(IdleSlot),
+    InFlight(InFlightSlot),
+    Stuck(StuckSlot),
+}
+
+impl IdleSlot {
+    pub fn create(context: &mut Context, pipeline: &MeshPipeline, index: usize) -> Result<Self> {
         let name = format!("frame slot {index}");
         let commands = Commands::create(context, &name)?;
         let buffers = match FrameBuffers::create(context, pipeline, &name) {
@@ -195,95 +235,149 @@ impl FrameSlot {
                 return Err(e);
             }
         };
-        let mut slot = FrameSlot {
+        let mut parts = SlotParts {
             commands,
             buffers,
-            timestamps: vk::QueryPool::null(),
+            timestamps: None,
             targets: Vec::new(),
-            in_flight: None,
         };
-        if context.timestamp_valid_bits > 0 {
-            let info = vk::QueryPoolCreateInfo::default()
-                .query_type(vk::QueryType::TIMESTAMP)
-                .query_count(2);
-            // SAFETY: the device is live.
-            match unsafe { context.device.create_query_pool(&info, None) }
-                .during("vkCreateQueryPool")
-            {
-                Ok(pool) => slot.timestamps = pool,
-                Err(e) => {
-                    // SAFETY: nothing was submitted.
-                    unsafe { slot.destroy(context, pipeline) };
-                    return Err(e);
-                }
+        match TimestampPool::create(context, &name) {
+            Ok(timestamps) => parts.timestamps = timestamps,
+            Err(e) => {
+                // SAFETY: nothing was submitted.
+                unsafe { parts.destroy(context, pipeline) };
+                return Err(e);
             }
         }
-        Ok(slot)
+        Ok(IdleSlot(parts))
     }
 
-    /// The index of a render target for `key`, made if the slot has none. The slot must be idle.
-    pub fn target(
+    /// Writes the frame's uniforms and draw records (making room for them) and finds or
+    /// makes its render target; returns the target's index.
+    pub fn prepare(
         &mut self,
         context: &mut Context,
-        key: TargetKey,
-        depth_format: vk::Format,
+        (key, depth_format): (TargetKey, vk::Format),
+        frame: &FrameUniforms,
+        draws: &[DrawUniforms],
     ) -> Result<usize> {
-        if let Some(i) = self.targets.iter().position(|t| t.key == key) {
-            let target = self.targets.remove(i);
-            self.targets.push(target);
+        let parts = &mut self.0;
+        // SAFETY: the slot is idle: no pending submission reads its buffers or set.
+        unsafe {
+            parts.buffers.reserve_draws(context, draws.len())?;
+            parts.buffers.write(frame, draws)?;
+        }
+        if let Some(i) = parts.targets.iter().position(|t| t.key == key) {
+            let target = parts.targets.remove(i);
+            parts.targets.push(target);
         } else {
-            if self.targets.len() >= TARGETS_KEPT {
-                let oldest = self.targets.remove(0);
+            if parts.targets.len() >= TARGETS_KEPT {
+                let oldest = parts.targets.remove(0);
                 // SAFETY: the slot is idle: no pending frame uses its targets.
                 unsafe { oldest.destroy(context) };
             }
-            self.targets
-                .push(RenderTarget::create(context, key, depth_format)?);
+            let target = RenderTarget::create(context, key, depth_format)?;
+            parts.targets.push(target);
         }
-        Ok(self.targets.len() - 1)
+        Ok(parts.targets.len() - 1)
     }
 
-    /// GPU time between the two timestamps of the slot's last frame, in ms.
-    pub fn gpu_ms(&self, context: &Context) -> Result<Option<f64>> {
-        if self.timestamps == vk::QueryPool::null() {
-            return Ok(None);
-        }
-        let mut ticks = [0u64; 2];
-        // SAFETY: both queries were written by the submission whose fence was waited on.
-        unsafe {
-            context.device.get_query_pool_results(
-                self.timestamps,
-                0,
-                &mut ticks,
-                vk::QueryResultFlags::TYPE_64,
-            )
-        }
-        .during("vkGetQueryPoolResults")?;
-        let bits = context.timestamp_valid_bits;
-        let mask = if bits >= 64 {
-            u64::MAX
-        } else {
-            (1u64 << bits) - 1
-        };
-        let elapsed = (ticks[1] & mask).wrapping_sub(ticks[0] & mask) & mask;
-        Ok(Some(
-            elapsed as f64 * f64::from(context.limits.timestamp_period) * 1e-6,
-        ))
+    /// A render target of the slot, to read after its frame.
+    pub fn target(&self, index: usize) -> Result<&RenderTarget> {
+        self.0
+            .targets
+            .get(index)
+            .ok_or_else(|| Error::Internal(format!("frame slot has no target {index}")))
     }
 
-    /// Destroys everything the slot owns.
+    /// Records the frame with `record` and submits it; the slot is in flight afterwards.
+    /// `frame.target` indexes the slot's targets ([`IdleSlot::prepare`]'s answer).
     ///
     /// # Safety
-    /// The slot's frame must not be in flight (the device is idle or its fence was waited on).
-    pub unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
-        // SAFETY: the caller's promise: nothing of the slot is in use.
-        unsafe {
-            for target in self.targets {
-                target.destroy(context);
-            }
-            self.buffers.destroy(context, pipeline);
-            context.device.destroy_query_pool(self.timestamps, None);
-            self.commands.destroy(context);
+    /// Everything `record` uses besides the slot's own resources stays alive until the frame
+    /// is waited for.
+    ///
+    /// A failed submission gives the slot back with the error: idle when nothing was
+    /// queued, stuck when the error is fatal (a lost device: whether anything was queued is
+    /// unknown).
+    pub unsafe fn submit(
+        self,
+        context: &Context,
+        frame: InFlight,
+        record: impl FnOnce(&ash::Device, vk::CommandBuffer, &SlotResources<'_>),
+    ) -> Submitted {
+        let parts = self.0;
+        let Some(target) = parts.targets.get(frame.target) else {
+            let e = Error::Internal(format!("frame slot has no target {}", frame.target));
+            return Submitted::Failed(Slot::Idle(IdleSlot(parts)), e);
+        };
+        let resources = SlotResources {
+            target,
+            frame_set: parts.buffers.frame_set,
+            timestamps: parts.timestamps.as_ref().map(|t| t.raw),
+        };
+        // SAFETY: the slot is idle, so its command buffer is not pending; its own resources
+        // live in the slot, which stays alive (in flight or stuck) until waited for; the rest
+        // is the caller's promise.
+        let submitted = unsafe {
+            parts
+                .commands
+                .submit(context, "submitting a frame", |device, cmd| {
+                    record(device, cmd, &resources)
+                })
+        };
+        match submitted {
+            Ok(()) => Submitted::InFlight(InFlightSlot { parts, frame }),
+            Err(e) if e.is_fatal() => Submitted::Failed(Slot::Stuck(StuckSlot(parts)), e),
+            Err(e) => Submitted::Failed(Slot::Idle(IdleSlot(parts)), e),
         }
+    }
+
+    /// GPU time of the slot's last frame, in ms, when the queue has timestamps.
+    ///
+    /// # Errors
+    /// A failed `vkGetQueryPoolResults`.
+    pub fn gpu_ms(&self, context: &Context) -> Result<Option<f64>> {
+        match &self.0.timestamps {
+            // SAFETY: an idle slot's last frame was waited for, and it wrote both queries.
+            Some(pool) => unsafe { pool.elapsed_ms(context) }.map(Some),
+            None => Ok(None),
+        }
+    }
+}
+
+impl InFlightSlot {
+    /// Waits for the frame's fence: the slot is idle again, or stuck (with the error, always
+    /// fatal) when the wait failed.
+    pub fn wait(self, context: &Context) -> Waited {
+        match self.parts.commands.wait(context, "a frame to finish") {
+            Ok(()) => Waited::Idle(IdleSlot(self.parts), self.frame),
+            Err(e) => Waited::Stuck(StuckSlot(self.parts), e),
+        }
+    }
+}
+
+impl Slot {
+    /// The slot's frame number when one is in flight.
+    pub fn serial(&self) -> Option<u64> {
+        match self {
+            Slot::InFlight(slot) => Some(slot.frame.serial),
+            _ => None,
+        }
+    }
+
+    /// Destroys the slot in whatever state it is.
+    ///
+    /// # Safety
+    /// The device is idle (relief's queue is, on a borrowed device) or lost: no submission of
+    /// the slot is pending any more.
+    pub unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        let parts = match self {
+            Slot::Idle(IdleSlot(parts))
+            | Slot::InFlight(InFlightSlot { parts, .. })
+            | Slot::Stuck(StuckSlot(parts)) => parts,
+        };
+        // SAFETY: the caller's promise.
+        unsafe { parts.destroy(context, pipeline) };
     }
 }

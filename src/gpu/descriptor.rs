@@ -1,0 +1,152 @@
+//! Descriptor sets: allocated from the mesh pipeline's pool, written, and freed. A frame set
+//! points at one frame's uniforms and draw records; a material set at its two textures and
+//! samplers. The pool and the set layouts are the pipeline's (`pipeline.rs`).
+
+use ash::vk;
+
+use super::{
+    context::Context,
+    pipeline::{
+        MeshPipeline, ALBEDO_BINDING, ALBEDO_SAMPLER_BINDING, DRAW_BUFFER_BINDING,
+        FRAME_UNIFORM_BINDING, MAX_MATERIALS, NORMAL_BINDING, NORMAL_SAMPLER_BINDING,
+    },
+};
+use crate::error::{Error, Result};
+
+/// Which layout a set is allocated with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetKind {
+    Frame,
+    Material,
+}
+
+/// Allocates one set of `kind` from the pipeline's pool.
+///
+/// # Errors
+/// The pool is exhausted (at most [`MAX_MATERIALS`] materials: [`Error::Unsupported`]), or a
+/// failed allocation.
+pub fn allocate(
+    context: &Context,
+    pipeline: &MeshPipeline,
+    kind: SetKind,
+) -> Result<vk::DescriptorSet> {
+    let layouts = [match kind {
+        SetKind::Frame => pipeline.frame_set_layout,
+        SetKind::Material => pipeline.material_set_layout,
+    }];
+    let info = vk::DescriptorSetAllocateInfo::default()
+        .descriptor_pool(pipeline.descriptor_pool)
+        .set_layouts(&layouts);
+    // SAFETY: pool and layout are live; the pool is only used through `&mut Renderer`.
+    let sets = unsafe { context.device.allocate_descriptor_sets(&info) };
+    let sets = sets.map_err(|result| match result {
+        vk::Result::ERROR_OUT_OF_POOL_MEMORY | vk::Result::ERROR_FRAGMENTED_POOL => {
+            Error::Unsupported(format!(
+                "a renderer holds at most {MAX_MATERIALS} materials"
+            ))
+        }
+        result => Error::vulkan("vkAllocateDescriptorSets", result),
+    })?;
+    sets.first()
+        .copied()
+        .ok_or_else(|| Error::Internal("vkAllocateDescriptorSets returned no set".into()))
+}
+
+/// Points a frame set at the frame's uniforms and draw records.
+///
+/// # Safety
+/// No pending submission uses the set.
+pub unsafe fn write_frame_set(
+    context: &Context,
+    set: vk::DescriptorSet,
+    uniforms: vk::Buffer,
+    draws: vk::Buffer,
+) {
+    let info = |buffer| {
+        [vk::DescriptorBufferInfo {
+            buffer,
+            offset: 0,
+            range: vk::WHOLE_SIZE,
+        }]
+    };
+    let (uniform_info, draw_info) = (info(uniforms), info(draws));
+    let writes = [
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(FRAME_UNIFORM_BINDING)
+            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+            .buffer_info(&uniform_info),
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(DRAW_BUFFER_BINDING)
+            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+            .buffer_info(&draw_info),
+    ];
+    // SAFETY: the caller's promise: no pending command buffer uses the set.
+    unsafe { context.device.update_descriptor_sets(&writes, &[]) };
+}
+
+/// What a material set points at: the two image views (in `SHADER_READ_ONLY_OPTIMAL`) and
+/// their samplers.
+pub struct MaterialBindings {
+    pub albedo: vk::ImageView,
+    pub normal_map: vk::ImageView,
+    pub albedo_sampler: vk::Sampler,
+    pub normal_sampler: vk::Sampler,
+}
+
+/// Writes a material set.
+///
+/// # Safety
+/// No pending submission uses the set (it is new, or its material's frames are done).
+pub unsafe fn write_material_set(
+    context: &Context,
+    set: vk::DescriptorSet,
+    bindings: &MaterialBindings,
+) {
+    let sampler = |sampler| [vk::DescriptorImageInfo::default().sampler(sampler)];
+    let image = |view| {
+        [vk::DescriptorImageInfo::default()
+            .image_view(view)
+            .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)]
+    };
+    let albedo_sampler = sampler(bindings.albedo_sampler);
+    let normal_sampler = sampler(bindings.normal_sampler);
+    let albedo = image(bindings.albedo);
+    let normal = image(bindings.normal_map);
+    let write = |binding, kind| {
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(binding)
+            .descriptor_type(kind)
+    };
+    let writes = [
+        write(ALBEDO_SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&albedo_sampler),
+        write(NORMAL_SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&normal_sampler),
+        write(ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&albedo),
+        write(NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&normal),
+    ];
+    // SAFETY: the caller's promise.
+    unsafe { context.device.update_descriptor_sets(&writes, &[]) };
+}
+
+/// Returns a set to the pool; a failure is logged (the pool frees it at teardown anyway).
+///
+/// # Safety
+/// No pending submission uses the set, and it is never used again.
+pub unsafe fn free(context: &Context, pipeline: &MeshPipeline, set: vk::DescriptorSet) {
+    if set == vk::DescriptorSet::null() {
+        return;
+    }
+    // SAFETY: the caller's promise; the pool was made with FREE_DESCRIPTOR_SET.
+    let freed = unsafe {
+        context
+            .device
+            .free_descriptor_sets(pipeline.descriptor_pool, &[set])
+    };
+    if let Err(e) = freed {
+        context
+            .validation_log()
+            .push(format!("[relief] freeing a descriptor set: {e}"));
+    }
+}

@@ -1,0 +1,242 @@
+//! What a frame draws: the checks of a frame against the device and the renderer's handles,
+//! the pipelines it draws with, and each draw's record and call, with the fast paths decided
+//! here (inward faces of closed meshes culled, a lone convex mesh drawn without the depth
+//! test on relief's own depth).
+
+use ash::vk;
+
+use super::{uniforms::DrawUniforms, FrameDesc, Renderer};
+use crate::{
+    error::{Error, Result},
+    gpu::{
+        frame::DrawCall,
+        pipeline::{DepthPass, PipelineKey, PipelineKind},
+    },
+    scene::MAX_LIGHTS,
+};
+
+impl Renderer {
+    /// Checks a frame against the device and the renderer's handles; nothing is touched.
+    pub(super) fn validate_frame(&self, frame: &FrameDesc) -> Result<vk::SampleCountFlags> {
+        let (width, height) = (frame.width, frame.height);
+        let max = self.max_image_side();
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(Error::InvalidSize {
+                width,
+                height,
+                reason: format!("each side must be 1..={max} on {}", self.context.info.name),
+            });
+        }
+        let supported = self.supported_sample_counts();
+        if !supported.contains(&frame.samples) {
+            return Err(Error::Unsupported(format!(
+                "{} samples per pixel: {} supports {supported:?}",
+                frame.samples, self.context.info.name
+            )));
+        }
+        frame.camera.validate()?;
+        if frame.lights.len() > MAX_LIGHTS {
+            return Err(Error::InvalidInput(format!(
+                "{} lights in a frame; at most {MAX_LIGHTS}",
+                frame.lights.len()
+            )));
+        }
+        for light in &frame.lights {
+            light.validate()?;
+        }
+        if !frame.ambient.is_finite() || frame.ambient.min_element() < 0.0 {
+            return Err(Error::InvalidInput(format!(
+                "ambient light {} must be finite and not negative",
+                frame.ambient
+            )));
+        }
+        let record = size_of::<DrawUniforms>() as u64;
+        let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
+        if frame.draws.len() as u64 > most_draws {
+            return Err(Error::InvalidInput(format!(
+                "{} draws in a frame; {} takes at most {most_draws}",
+                frame.draws.len(),
+                self.context.info.name
+            )));
+        }
+        for (i, draw) in frame.draws.iter().enumerate() {
+            let mesh = self.mesh(draw.mesh)?;
+            self.material(draw.material)?;
+            if let Some(range) = &draw.indices {
+                if range.start > range.end
+                    || range.end > mesh.index_count
+                    || range.start % 3 != 0
+                    || range.end % 3 != 0
+                {
+                    return Err(Error::InvalidInput(format!(
+                        "draw {i}: indices {range:?} are not whole triangles of its mesh's {}",
+                        mesh.index_count
+                    )));
+                }
+            }
+            if !draw.model.is_finite() {
+                return Err(Error::InvalidInput(format!(
+                    "draw {i}: the model matrix is not finite"
+                )));
+            }
+            // Its inverse transpose carries the normals: a singular matrix has none.
+            if draw.model.determinant() == 0.0 {
+                return Err(Error::InvalidInput(format!(
+                    "draw {i}: the model matrix is singular (determinant 0)"
+                )));
+            }
+        }
+        Ok(vk::SampleCountFlags::from_raw(frame.samples))
+    }
+
+    /// The pipelines a frame draws with (depth pre-pass, shading), into attachments of
+    /// these formats.
+    pub(super) fn pipeline_for(
+        &mut self,
+        frame: &FrameDesc,
+        with_aux: bool,
+        samples: vk::SampleCountFlags,
+        color_format: vk::Format,
+        depth_format: vk::Format,
+    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
+        let kind = if with_aux {
+            PipelineKind::Aux
+        } else if self.uniform_method {
+            PipelineKind::UniformMethod
+        } else {
+            PipelineKind::Method {
+                code: frame.method.shader_code(),
+                one_light: frame.lights.len() == 1,
+                directional: frame
+                    .lights
+                    .iter()
+                    .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
+            }
+        };
+        let key = |pass| PipelineKey {
+            kind,
+            samples,
+            color_format,
+            depth_format,
+            pass,
+        };
+        let built = if self.depth_prepass {
+            self.pipeline
+                .get(&self.context, key(DepthPass::Prepass))
+                .and_then(|depth| {
+                    let shade = self
+                        .pipeline
+                        .get(&self.context, key(DepthPass::AfterPrepass))?;
+                    Ok((Some(depth), shade))
+                })
+        } else {
+            let shade = self.pipeline.get(&self.context, key(DepthPass::Single));
+            shade.map(|shade| (None, shade))
+        };
+        built.map_err(|e| self.note_fatal(e))
+    }
+
+    /// Each draw's record for the draw buffer and its call (of a validated frame).
+    /// `own_depth`: the depth image is relief's, cleared for this frame; an engine's depth
+    /// holds other geometry, so no draw may leave the depth test out.
+    pub(super) fn draw_calls(
+        &self,
+        frame: &FrameDesc,
+        own_depth: bool,
+    ) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
+        let aspect = frame.width as f32 / frame.height as f32;
+        let view_projection = (
+            frame.camera.view_f64(),
+            frame.camera.projection(aspect).as_dmat4(),
+        );
+        let mut records = Vec::with_capacity(frame.draws.len());
+        let mut calls = Vec::with_capacity(frame.draws.len());
+        for (i, draw) in frame.draws.iter().enumerate() {
+            let mesh = self.mesh(draw.mesh)?;
+            let material = self.material(draw.material)?;
+            let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
+            let whole = range.start == 0 && range.end == mesh.index_count;
+            let cull = if !material.desc.double_sided {
+                // glTF's doubleSided: false. The front face is counter-clockwise, and a
+                // mirroring model matrix reverses the winding (glTF's rule as well).
+                Some(match draw.model.determinant() < 0.0 {
+                    false => vk::CullModeFlags::BACK,
+                    true => vk::CullModeFlags::FRONT,
+                })
+            } else {
+                match mesh.closed {
+                    Some(winding) if whole && self.cull_closed => {
+                        inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
+                    }
+                    _ => None,
+                }
+            };
+            // One convex mesh seen from outside, its inward faces culled: no two fragments
+            // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
+            let depth_test = !(self.convex_without_depth
+                && own_depth
+                && !self.depth_prepass
+                && frame.draws.len() == 1
+                && mesh.convex
+                && material.desc.double_sided
+                && cull.is_some());
+            records.push(DrawUniforms::new(
+                frame,
+                view_projection,
+                draw.model,
+                &material.desc,
+            ));
+            calls.push(DrawCall {
+                material_set: material.descriptor_set,
+                vertex_buffer: mesh.vertices.raw,
+                index_buffer: mesh.indices.raw,
+                first_index: range.start,
+                index_count: range.end - range.start,
+                draw_index: i as u32,
+                cull: cull.unwrap_or(vk::CullModeFlags::NONE),
+                depth_test,
+            });
+        }
+        Ok((records, calls))
+    }
+}
+
+/// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the
+/// near plane: every corner of its world-space bounds is further along the view than the
+/// near plane. Then every ray from the eye enters the mesh through an outward face first,
+/// which is drawn (or lies past the far plane with all that is behind it), so the inward
+/// faces are never seen; a near plane that cut the mesh open would show them. `None` draws
+/// both sides.
+fn inward_faces(
+    winding: crate::scene::Winding,
+    model: glam::DMat4,
+    (min, max): (glam::Vec3, glam::Vec3),
+    camera: &crate::Camera,
+) -> Option<vk::CullModeFlags> {
+    let eye = camera.eye.as_dvec3();
+    let forward = (camera.target.as_dvec3() - eye).normalize_or_zero();
+    let nearest = (0..8)
+        .map(|k| {
+            let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
+            let corner = glam::DVec3::new(
+                pick(1, min.x, max.x),
+                pick(2, min.y, max.y),
+                pick(4, min.z, max.z),
+            );
+            (model.transform_point3(corner) - eye).dot(forward)
+        })
+        .fold(f64::INFINITY, f64::min);
+    // A margin for the rounding of the clip-space transform.
+    if nearest.is_nan() || nearest <= f64::from(camera.near) * 1.001 {
+        return None;
+    }
+    // The pipelines' front face is counter-clockwise (the shaders' gl_FrontFacing is the
+    // outward side of a counter-clockwise mesh, as OBJ and glTF wind them); a clockwise mesh
+    // or a mirroring model matrix turns it round, and the other side is culled.
+    let outward_is_front =
+        (winding == crate::scene::Winding::CounterClockwise) == (model.determinant() > 0.0);
+    Some(match outward_is_front {
+        true => vk::CullModeFlags::BACK,
+        false => vk::CullModeFlags::FRONT,
+    })
+}
