@@ -1,0 +1,173 @@
+//! Materials: base colour, normal map and their samplers and UV sets, images read as
+//! texture sources, and glTF's default material.
+
+use ::gltf::texture::{MagFilter, MinFilter, WrappingMode};
+
+use super::{Failure, Loader};
+use crate::scene::{
+    files::shown,
+    material::{Filter, MaterialDesc, SamplerDesc, TextureSource, UvSet, Wrap},
+};
+
+impl Loader<'_> {
+    pub(super) fn texture(
+        &mut self,
+        texture: &::gltf::Texture<'_>,
+    ) -> std::result::Result<TextureSource, Failure> {
+        let index = texture.source().index();
+        if let Some(source) = self.textures.get(&index) {
+            return Ok(source.clone());
+        }
+        let json = &self.document.as_json().images[index];
+        let what = format!("images[{index}]");
+        let check_type = |mime: &str| match mime {
+            "image/png" | "image/jpeg" => Ok(()),
+            other => Err(format!(
+                "{what} is {other}; relief decodes PNG and JPEG images"
+            )),
+        };
+        let name = format!("{} {what}", shown(self.path).display());
+        let source = match (&json.buffer_view, &json.uri) {
+            (Some(view), _) => {
+                let mime = json.mime_type.as_ref().map(|m| m.0.as_str());
+                check_type(
+                    mime.ok_or_else(|| format!("{what} has a bufferView and no mimeType"))?,
+                )?;
+                let view = self
+                    .document
+                    .views()
+                    .nth(view.value())
+                    .ok_or_else(|| format!("{what}: no bufferViews[{}]", view.value()))?;
+                let start = view.offset();
+                let bytes =
+                    self.buffers[view.buffer().index()][start..start + view.length()].to_vec();
+                TextureSource::Memory {
+                    name,
+                    bytes: bytes.into(),
+                }
+            }
+            (None, Some(uri)) if uri.starts_with("data:") => {
+                let mime = uri[5..].split([';', ',']).next().unwrap_or("");
+                check_type(mime)?;
+                TextureSource::Memory {
+                    name,
+                    bytes: self.read_uri(uri, &what, None)?.into(),
+                }
+            }
+            (None, Some(uri)) => {
+                if let Some(mime) = json.mime_type.as_ref() {
+                    check_type(&mime.0)?;
+                }
+                let path = self.resolve(uri, &what)?;
+                if !path.is_file() {
+                    return Err(format!("{what}: {} is not there", shown(&path).display()));
+                }
+                TextureSource::File(path)
+            }
+            (None, None) => return Err(format!("{what} has neither a uri nor a bufferView")),
+        };
+        self.textures.insert(index, source.clone());
+        Ok(source)
+    }
+
+    pub(super) fn load_materials(&mut self) -> std::result::Result<(), Failure> {
+        let document = self.document;
+        let mut unshaded = false;
+        for material in document.materials() {
+            let what = format!(
+                "materials[{}]{}",
+                material.index().unwrap_or(0),
+                material
+                    .name()
+                    .map(|n| format!(" ({n})"))
+                    .unwrap_or_default()
+            );
+            let pbr = material.pbr_metallic_roughness();
+            let mut desc = MaterialDesc {
+                base_color: {
+                    let [r, g, b, _] = pbr.base_color_factor();
+                    [r, g, b]
+                },
+                double_sided: material.double_sided(),
+                ..MaterialDesc::default()
+            };
+            if let Some(info) = pbr.base_color_texture() {
+                desc.albedo = Some(self.texture(&info.texture())?);
+                desc.albedo_uv = uv_set(info.tex_coord(), &what)?;
+                desc.albedo_sampler = sampler(&info.texture().sampler());
+            }
+            if let Some(normal) = material.normal_texture() {
+                desc.normal_map = Some(self.texture(&normal.texture())?);
+                desc.normal_uv = uv_set(normal.tex_coord(), &what)?;
+                desc.normal_sampler = sampler(&normal.texture().sampler());
+                desc.normal_scale = normal.scale();
+            }
+            match material.alpha_mode() {
+                ::gltf::material::AlphaMode::Opaque => {}
+                mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
+            }
+            unshaded |= pbr.metallic_roughness_texture().is_some()
+                || pbr.metallic_factor() != 1.0
+                || pbr.roughness_factor() != 1.0
+                || material.occlusion_texture().is_some()
+                || material.emissive_texture().is_some()
+                || material.emissive_factor() != [0.0; 3];
+            self.model.materials.push(desc);
+        }
+        if unshaded {
+            self.warn(
+                "metallic-roughness, occlusion and emissive are not shaded by relief's Blinn-Phong; they are ignored".into(),
+            );
+        }
+        Ok(())
+    }
+
+    /// glTF's default material: white, no textures, single-sided.
+    pub(super) fn default_material(&mut self) -> usize {
+        *self.default_material.get_or_insert_with(|| {
+            self.model.materials.push(MaterialDesc {
+                double_sided: false,
+                ..MaterialDesc::default()
+            });
+            self.model.materials.len() - 1
+        })
+    }
+}
+
+pub(super) fn uv_set(tex_coord: u32, what: &str) -> std::result::Result<UvSet, Failure> {
+    match tex_coord {
+        0 => Ok(UvSet::First),
+        1 => Ok(UvSet::Second),
+        n => Err(format!(
+            "{what}: a texture reads TEXCOORD_{n}; relief reads TEXCOORD_0 and TEXCOORD_1"
+        )),
+    }
+}
+
+pub(super) fn sampler(sampler: &::gltf::texture::Sampler<'_>) -> SamplerDesc {
+    let wrap = |mode| match mode {
+        WrappingMode::Repeat => Wrap::Repeat,
+        WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+    };
+    let default = SamplerDesc::default();
+    let (min, mipmap) = match sampler.min_filter() {
+        None => (default.min, default.mipmap),
+        Some(MinFilter::Nearest) => (Filter::Nearest, None),
+        Some(MinFilter::Linear) => (Filter::Linear, None),
+        Some(MinFilter::NearestMipmapNearest) => (Filter::Nearest, Some(Filter::Nearest)),
+        Some(MinFilter::LinearMipmapNearest) => (Filter::Linear, Some(Filter::Nearest)),
+        Some(MinFilter::NearestMipmapLinear) => (Filter::Nearest, Some(Filter::Linear)),
+        Some(MinFilter::LinearMipmapLinear) => (Filter::Linear, Some(Filter::Linear)),
+    };
+    SamplerDesc {
+        wrap_u: wrap(sampler.wrap_s()),
+        wrap_v: wrap(sampler.wrap_t()),
+        mag: match sampler.mag_filter() {
+            Some(MagFilter::Nearest) => Filter::Nearest,
+            Some(MagFilter::Linear) | None => Filter::Linear,
+        },
+        min,
+        mipmap,
+    }
+}
