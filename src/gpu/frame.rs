@@ -99,34 +99,9 @@ pub fn depth_to_attachment(depth: &Image) -> ImageBarrier {
 /// Records a whole frame: clear, draw, resolve (multisampled), copy every target to its
 /// readback buffer.
 pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameCommands<'_>) {
-    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    use vk::PipelineStageFlags2 as S;
     let target = frame.target;
-    let to_attachment = |image: &Image| ImageBarrier {
-        image: image.raw,
-        range: image.all_levels(),
-        old_layout: L::UNDEFINED,
-        new_layout: L::COLOR_ATTACHMENT_OPTIMAL,
-        // The previous frame on this target copied from it (write-after-read); one read in
-        // place was read by the host after its fence, which orders it before this submission.
-        src_stage: S::COPY,
-        src_access: A::NONE,
-        dst_stage: S::COLOR_ATTACHMENT_OUTPUT,
-        dst_access: A::COLOR_ATTACHMENT_WRITE,
-    };
-    let mut barriers: Vec<ImageBarrier> = Vec::new();
-    for color in target.color_images() {
-        barriers.push(to_attachment(&color.image));
-        if let Some(multisampled) = &color.multisampled {
-            barriers.push(ImageBarrier {
-                // The previous frame resolved from it (write-after-write on the attachment).
-                src_stage: S::COLOR_ATTACHMENT_OUTPUT,
-                src_access: A::COLOR_ATTACHMENT_WRITE,
-                ..to_attachment(multisampled)
-            });
-        }
-    }
-    barriers.push(depth_to_attachment(target.depth()));
-    barrier(device, cmd, &barriers, &[]);
+    barrier(device, cmd, &to_attachments(target), &[]);
     if let Some(pool) = frame.timestamps {
         // SAFETY: outside any rendering scope; the pool has two queries and the previous
         // frame's results were read after its fence.
@@ -165,6 +140,44 @@ pub fn record_frame(device: &ash::Device, cmd: vk::CommandBuffer, frame: &FrameC
         // SAFETY: query 1 was reset above and is written once.
         unsafe { device.cmd_write_timestamp2(cmd, S::ALL_GRAPHICS, pool, 1) };
     }
+    record_readback(device, cmd, target);
+}
+
+/// The barriers that put every attachment of the target in its attachment layout.
+fn to_attachments(target: &RenderTarget) -> Vec<ImageBarrier> {
+    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+    let to_attachment = |image: &Image| ImageBarrier {
+        image: image.raw,
+        range: image.all_levels(),
+        old_layout: L::UNDEFINED,
+        new_layout: L::COLOR_ATTACHMENT_OPTIMAL,
+        // The previous frame on this target copied from it (write-after-read); one read in
+        // place was read by the host after its fence, which orders it before this submission.
+        src_stage: S::COPY,
+        src_access: A::NONE,
+        dst_stage: S::COLOR_ATTACHMENT_OUTPUT,
+        dst_access: A::COLOR_ATTACHMENT_WRITE,
+    };
+    let mut barriers: Vec<ImageBarrier> = Vec::new();
+    for color in target.color_images() {
+        barriers.push(to_attachment(&color.image));
+        if let Some(multisampled) = &color.multisampled {
+            barriers.push(ImageBarrier {
+                // The previous frame resolved from it (write-after-write on the attachment).
+                src_stage: S::COLOR_ATTACHMENT_OUTPUT,
+                src_access: A::COLOR_ATTACHMENT_WRITE,
+                ..to_attachment(multisampled)
+            });
+        }
+    }
+    barriers.push(depth_to_attachment(target.depth()));
+    barriers
+}
+
+/// After the rendering: each colour target to the host, read in place or copied into its
+/// readback buffer.
+fn record_readback(device: &ash::Device, cmd: vk::CommandBuffer, target: &RenderTarget) {
+    use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
     // The resolve is part of the colour attachment output stage (and writes), like the draws.
     // A target read in place goes to the host as it is (GENERAL: the layout the host may
     // read a linear image in); the others are copied into their readback buffers first.

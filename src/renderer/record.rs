@@ -79,6 +79,37 @@ pub(super) struct Ring {
     current: Option<(usize, bool)>,
 }
 
+impl RingSlot {
+    /// relief's own depth image for a frame of `key` in `format`, made anew when the last one
+    /// was for another.
+    ///
+    /// # Safety
+    /// No command buffer recorded with this slot is pending.
+    unsafe fn own_depth(
+        &mut self,
+        context: &mut Context,
+        key: TargetKey,
+        format: vk::Format,
+    ) -> Result<&Image> {
+        let current = self
+            .depth
+            .as_ref()
+            .is_some_and(|(k, f, _)| *k == key && *f == format);
+        if !current {
+            if let Some((_, _, old)) = self.depth.take() {
+                // SAFETY: the caller's promise.
+                unsafe { old.destroy(context) };
+            }
+            let image = frame::create_depth_image(context, &key, format)?;
+            self.depth = Some((key, format, image));
+        }
+        self.depth
+            .as_ref()
+            .map(|(_, _, image)| image)
+            .ok_or_else(|| Error::Internal("a ring slot's depth image was not made".into()))
+    }
+}
+
 impl Ring {
     pub fn new(size: usize) -> Self {
         Ring {
@@ -193,20 +224,7 @@ impl Renderer {
         target: &ExternalTarget,
     ) -> Result<()> {
         self.check_usable()?;
-        let index = match self.ring.current {
-            Some((index, false)) => index,
-            Some((index, true)) => {
-                return Err(Error::InvalidInput(format!(
-                    "a frame was already recorded into ring slot {index}; call begin_frame \
-                     for the next one"
-                )))
-            }
-            None => {
-                return Err(Error::InvalidInput(
-                    "record before any begin_frame: choose a ring slot first".into(),
-                ))
-            }
-        };
+        let index = self.begun_ring_slot()?;
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
         let (depth_pipeline, pipeline) =
@@ -233,30 +251,11 @@ impl Renderer {
                 .reserve_draws(&mut self.context, records.len())?;
             slot.buffers.write(&FrameUniforms::new(frame), &records)?;
         }
-        let own_depth = match target.depth {
-            Some(_) => None,
-            None => {
-                let current = slot
-                    .depth
-                    .as_ref()
-                    .is_some_and(|(k, f, _)| *k == key && *f == depth_format);
-                if !current {
-                    if let Some((_, _, old)) = slot.depth.take() {
-                        // SAFETY: begin_frame's promise: no command buffer of this slot is
-                        // pending.
-                        unsafe { old.destroy(&mut self.context) };
-                    }
-                    let image = frame::create_depth_image(&mut self.context, &key, depth_format)?;
-                    slot.depth = Some((key, depth_format, image));
-                }
-                slot.depth.as_ref().map(|(_, _, image)| image)
-            }
-        };
         let clearing = target.load == TargetLoad::Clear;
         // Everything is decided before the first command goes into the engine's buffer, so
         // that an error leaves it as it was.
-        let (depth, depth_barrier) = match (target.depth, own_depth) {
-            (Some(external), _) => (
+        let (depth, depth_barrier) = match target.depth {
+            Some(external) => (
                 DepthAttachment {
                     view: external.view,
                     clear: clearing,
@@ -264,15 +263,18 @@ impl Renderer {
                 },
                 None,
             ),
-            (None, Some(own)) => (
-                DepthAttachment {
-                    view: own.view,
-                    clear: true,
-                    store: false,
-                },
-                Some(frame::depth_to_attachment(own)),
-            ),
-            (None, None) => return Err(Error::Internal("no depth attachment".into())),
+            None => {
+                // SAFETY: begin_frame's promise: no command buffer of this slot is pending.
+                let own = unsafe { slot.own_depth(&mut self.context, key, depth_format) }?;
+                (
+                    DepthAttachment {
+                        view: own.view,
+                        clear: true,
+                        store: false,
+                    },
+                    Some(frame::depth_to_attachment(own)),
+                )
+            }
         };
         let clear = [srgb_to_linear(frame.background)];
         let colors = [ColorAttachment {
@@ -307,6 +309,20 @@ impl Renderer {
         unsafe { frame::record_rendering(device, cmd, &attachments, &draw) };
         self.ring.current = Some((index, true));
         Ok(())
+    }
+
+    /// The ring slot `begin_frame` chose, when no frame was recorded into it since.
+    fn begun_ring_slot(&self) -> Result<usize> {
+        match self.ring.current {
+            Some((index, false)) => Ok(index),
+            Some((index, true)) => Err(Error::InvalidInput(format!(
+                "a frame was already recorded into ring slot {index}; call begin_frame for \
+                 the next one"
+            ))),
+            None => Err(Error::InvalidInput(
+                "record before any begin_frame: choose a ring slot first".into(),
+            )),
+        }
     }
 
     /// Checks an engine's target against the device; returns the depth format to draw with.

@@ -13,7 +13,7 @@ use crate::{
         image::Image,
         pipeline::{self, MeshPipeline},
         texture::TextureDesc,
-        upload::{upload, BufferContents},
+        upload::{upload, BufferContents, Uploaded},
     },
     scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex, Winding},
 };
@@ -127,6 +127,133 @@ fn check_mesh(mesh: &Mesh) -> Result<u32> {
         .map_err(|_| Error::InvalidInput("a mesh has over 2^32 indices".into()))
 }
 
+/// A mesh's shape as the renderer keeps it, checked.
+fn mesh_shape(mesh: &Mesh) -> Result<MeshShape> {
+    let index_count = check_mesh(mesh)?;
+    let (closed, convex) = mesh.closed_shape();
+    Ok(MeshShape {
+        index_count,
+        closed,
+        convex,
+        bounds: mesh.bounds(),
+    })
+}
+
+/// A PreparedMaterial's fields are public: its chains are checked, not trusted.
+fn check_material_chains(materials: &[&PreparedMaterial]) -> Result<()> {
+    for (i, material) in materials.iter().enumerate() {
+        for (chain, what) in [
+            (&material.albedo, "albedo"),
+            (&material.normal_map, "normal map"),
+        ] {
+            if let Some(chain) = chain {
+                check_chain(chain).map_err(|e| {
+                    Error::InvalidInput(format!("material {i}: {what} mip chain: {e}"))
+                })?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Each mesh's vertex and index bytes, in upload order.
+fn mesh_bytes(meshes: &[&Mesh]) -> Vec<(Vec<u8>, Vec<u8>)> {
+    meshes
+        .iter()
+        .map(|m| {
+            let indices = m.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+            (vertex_bytes(&m.vertices), indices)
+        })
+        .collect()
+}
+
+/// The device-local buffers of the meshes: a vertex and an index buffer each.
+fn mesh_buffers(mesh_bytes: &[(Vec<u8>, Vec<u8>)]) -> Vec<BufferContents<'_>> {
+    let mut buffers = Vec::with_capacity(2 * mesh_bytes.len());
+    for (vertices, indices) in mesh_bytes {
+        buffers.push(BufferContents {
+            name: "vertex buffer",
+            usage: vk::BufferUsageFlags::VERTEX_BUFFER,
+            bytes: vertices,
+        });
+        buffers.push(BufferContents {
+            name: "index buffer",
+            usage: vk::BufferUsageFlags::INDEX_BUFFER,
+            bytes: indices,
+        });
+    }
+    buffers
+}
+
+/// The chains to upload in place of a material's, where the device needs other texels:
+/// 16-bit albedo (no sRGB format at 16 bits) and, where the device cannot filter them,
+/// 16-bit normal maps become 8-bit (docs/command.md).
+fn narrowed_chains(
+    materials: &[&PreparedMaterial],
+    filter_16_bit: bool,
+) -> Vec<[Option<Vec<Texels>>; 2]> {
+    let narrow = |chain: &Option<Vec<Texels>>, keep_16: bool| -> Option<Vec<Texels>> {
+        let chain = chain.as_ref()?;
+        let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
+        (sixteen && !keep_16).then(|| chain.iter().map(Texels::to_rgba8).collect())
+    };
+    materials
+        .iter()
+        .map(|m| {
+            [
+                narrow(&m.albedo, false),
+                narrow(&m.normal_map, filter_16_bit),
+            ]
+        })
+        .collect()
+}
+
+/// One texture per chain that a material has, and where each material's textures are.
+fn texture_descs<'a>(
+    chains: &[[Option<&Vec<Texels>>; 2]],
+    level_bytes: &'a [Vec<std::borrow::Cow<'_, [u8]>>],
+) -> Result<(Vec<TextureDesc<'a>>, Vec<MaterialTextures>)> {
+    let mut textures = Vec::new();
+    let mut slots = Vec::with_capacity(chains.len());
+    let mut next = level_bytes.iter();
+    for [albedo, normal] in chains {
+        let mut slot = MaterialTextures {
+            albedo: None,
+            normal_map: None,
+        };
+        for (chain, srgb, name) in [
+            (*albedo, true, "albedo texture"),
+            (*normal, false, "normal map"),
+        ] {
+            let Some(chain) = chain else { continue };
+            let levels = next
+                .next()
+                .ok_or_else(|| Error::Internal("texture levels out of step".into()))?;
+            let (width, height) = chain[0].dimensions();
+            let format = match (&chain[0], srgb) {
+                (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
+                (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
+                (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
+            };
+            let index = Some(textures.len());
+            if srgb {
+                slot.albedo = index;
+            } else {
+                slot.normal_map = index;
+            }
+            textures.push(TextureDesc {
+                name,
+                width,
+                height,
+                format,
+                levels: levels.iter().map(|l| l.as_ref()).collect(),
+            });
+        }
+        slots.push(slot);
+    }
+    Ok((textures, slots))
+}
+
 impl Renderer {
     /// Uploads meshes and prepared materials (textures decoded, mip chains made) in one
     /// submission through one staging buffer.
@@ -147,68 +274,14 @@ impl Renderer {
                 pipeline::MAX_MATERIALS
             )));
         }
-        let index_counts = meshes
+        let shapes = meshes
             .iter()
-            .map(|m| {
-                let index_count = check_mesh(m)?;
-                let (closed, convex) = m.closed_shape();
-                Ok(MeshShape {
-                    index_count,
-                    closed,
-                    convex,
-                    bounds: m.bounds(),
-                })
-            })
+            .map(|m| mesh_shape(m))
             .collect::<Result<Vec<_>>>()?;
-        let mesh_bytes: Vec<(Vec<u8>, Vec<u8>)> = meshes
-            .iter()
-            .map(|m| {
-                let indices = m.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-                (vertex_bytes(&m.vertices), indices)
-            })
-            .collect();
-        let mut buffers = Vec::with_capacity(2 * meshes.len());
-        for (vertices, indices) in &mesh_bytes {
-            buffers.push(BufferContents {
-                name: "vertex buffer",
-                usage: vk::BufferUsageFlags::VERTEX_BUFFER,
-                bytes: vertices,
-            });
-            buffers.push(BufferContents {
-                name: "index buffer",
-                usage: vk::BufferUsageFlags::INDEX_BUFFER,
-                bytes: indices,
-            });
-        }
-        // A PreparedMaterial's fields are public: its chains are checked, not trusted.
-        for (i, material) in materials.iter().enumerate() {
-            for (chain, what) in [
-                (&material.albedo, "albedo"),
-                (&material.normal_map, "normal map"),
-            ] {
-                if let Some(chain) = chain {
-                    check_chain(chain).map_err(|e| {
-                        Error::InvalidInput(format!("material {i}: {what} mip chain: {e}"))
-                    })?;
-                }
-            }
-        }
-        // 16-bit albedo (no sRGB format at 16 bits) and 16-bit normal maps where the device
-        // cannot filter them become 8-bit (README).
-        let narrow = |chain: &Option<Vec<Texels>>, keep_16: bool| -> Option<Vec<Texels>> {
-            let chain = chain.as_ref()?;
-            let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
-            (sixteen && !keep_16).then(|| chain.iter().map(Texels::to_rgba8).collect())
-        };
-        let narrowed: Vec<[Option<Vec<Texels>>; 2]> = materials
-            .iter()
-            .map(|m| {
-                [
-                    narrow(&m.albedo, false),
-                    narrow(&m.normal_map, self.filter_16_bit),
-                ]
-            })
-            .collect();
+        let mesh_bytes = mesh_bytes(meshes);
+        let buffers = mesh_buffers(&mesh_bytes);
+        check_material_chains(materials)?;
+        let narrowed = narrowed_chains(materials, self.filter_16_bit);
         let chains: Vec<[Option<&Vec<Texels>>; 2]> = materials
             .iter()
             .zip(&narrowed)
@@ -226,44 +299,7 @@ impl Renderer {
             .flatten()
             .map(|chain| chain.iter().map(Texels::bytes).collect())
             .collect();
-        let mut textures = Vec::new();
-        let mut slots = Vec::with_capacity(materials.len());
-        let mut next = level_bytes.iter();
-        for [albedo, normal] in &chains {
-            let mut slot = MaterialTextures {
-                albedo: None,
-                normal_map: None,
-            };
-            for (chain, srgb, name) in [
-                (*albedo, true, "albedo texture"),
-                (*normal, false, "normal map"),
-            ] {
-                let Some(chain) = chain else { continue };
-                let levels = next
-                    .next()
-                    .ok_or_else(|| Error::Internal("texture levels out of step".into()))?;
-                let (width, height) = chain[0].dimensions();
-                let format = match (&chain[0], srgb) {
-                    (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
-                    (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
-                    (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
-                };
-                let index = Some(textures.len());
-                if srgb {
-                    slot.albedo = index;
-                } else {
-                    slot.normal_map = index;
-                }
-                textures.push(TextureDesc {
-                    name,
-                    width,
-                    height,
-                    format,
-                    levels: levels.iter().map(|l| l.as_ref()).collect(),
-                });
-            }
-            slots.push(slot);
-        }
+        let (textures, slots) = texture_descs(&chains, &level_bytes)?;
         let uploaded = upload(
             &mut self.context,
             &self.upload_commands,
@@ -272,19 +308,29 @@ impl Renderer {
             &textures,
         )
         .map_err(|e| self.note_fatal(e))?;
+        self.keep_or_destroy(uploaded, &shapes, materials, slots)
+    }
 
+    /// Keeps what an upload made, or, when keeping fails, destroys all of it: its handles
+    /// were never returned.
+    fn keep_or_destroy(
+        &mut self,
+        uploaded: Uploaded,
+        shapes: &[MeshShape],
+        materials: &[&PreparedMaterial],
+        slots: Vec<MaterialTextures>,
+    ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
         let (meshes_before, materials_before) = (self.meshes.len(), self.materials.len());
         let mut made_textures: Vec<Option<Image>> =
             uploaded.textures.into_iter().map(Some).collect();
         let made = self.keep_uploads(
             uploaded.buffers,
             &mut made_textures,
-            &index_counts,
+            shapes,
             materials,
             slots,
         );
         if made.is_err() {
-            // Nothing is kept: what this call made goes, and its handles were never returned.
             let meshes: Vec<GpuMesh> = self.meshes.drain(meshes_before..).flatten().collect();
             let gpu_materials: Vec<GpuMaterial> =
                 self.materials.drain(materials_before..).flatten().collect();

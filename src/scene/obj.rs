@@ -196,9 +196,68 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     let normalized = normalize(path, &bytes)?;
     drop(bytes);
     let mut warnings = normalized.warnings;
+    let libraries = read_libraries(path, &normalized.mtllibs, files, &mut warnings)?;
+    // Every material by name, the first definition winning (as tinyobjloader does).
+    let mut all: Vec<(&Library, &MtlMaterial)> = Vec::new();
+    for library in &libraries {
+        for material in &library.materials {
+            if !all.iter().any(|(_, m)| m.name == material.name) {
+                all.push((library, material));
+            }
+        }
+    }
+    for (name, line) in &normalized.usemtl {
+        if !all.iter().any(|(_, m)| &m.name == name) {
+            warnings.push(format!(
+                "{}: line {line}: usemtl {name:?} names a material no library defines; drawn with the default material",
+                shown(path).display()
+            ));
+        }
+    }
+    let models = parse_normalized(path, &normalized.text, &all)?;
+    // Group the faces by material (tobj starts a model at each `usemtl`), so that each
+    // material is one range of indices and one draw.
+    let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
+    ids.sort_unstable_by_key(|id| id.map_or(usize::MAX, |i| i));
+    ids.dedup();
+    let groups: Vec<Vec<&tobj::Model>> = ids
+        .iter()
+        .map(|id| {
+            models
+                .iter()
+                .filter(|m| m.mesh.material_id == *id)
+                .collect()
+        })
+        .collect();
+    let (mesh, group_sizes, dropped) = merge_models(&groups).map_err(mesh_error)?;
+    check_bounds(&mesh).map_err(mesh_error)?;
+    if dropped.duplicates + dropped.degenerate > 0 {
+        warnings.push(format!(
+            "{}: {} duplicated and {} zero-area triangles dropped",
+            shown(path).display(),
+            dropped.duplicates,
+            dropped.degenerate
+        ));
+    }
+    let (materials, parts) = parts_by_material(path, &ids, &group_sizes, &all, files)?;
+    Ok(LoadedObj {
+        mesh,
+        materials,
+        parts,
+        warnings,
+    })
+}
+
+/// The material libraries the OBJ names, read and parsed; a missing one is a warning.
+fn read_libraries(
+    path: &Path,
+    mtllibs: &[(String, usize)],
+    files: &dyn FileSource,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Library>> {
     let base = path.parent().unwrap_or(Path::new("")).to_owned();
     let mut libraries = Vec::new();
-    for (name, line) in &normalized.mtllibs {
+    for (name, line) in mtllibs {
         let mtl_path = base.join(name);
         match files.read(&mtl_path, InputKind::Mtl) {
             Ok(text) => {
@@ -219,23 +278,15 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
             Err(e) => return Err(e),
         }
     }
-    // Every material by name, the first definition winning (as tinyobjloader does).
-    let mut all: Vec<(&Library, &MtlMaterial)> = Vec::new();
-    for library in &libraries {
-        for material in &library.materials {
-            if !all.iter().any(|(_, m)| m.name == material.name) {
-                all.push((library, material));
-            }
-        }
-    }
-    for (name, line) in &normalized.usemtl {
-        if !all.iter().any(|(_, m)| &m.name == name) {
-            warnings.push(format!(
-                "{}: line {line}: usemtl {name:?} names a material no library defines; drawn with the default material",
-                shown(path).display()
-            ));
-        }
-    }
+    Ok(libraries)
+}
+
+/// The normalised OBJ text through tobj, with the materials by name.
+fn parse_normalized(
+    path: &Path,
+    text: &str,
+    all: &[(&Library, &MtlMaterial)],
+) -> Result<Vec<tobj::Model>> {
     let tobj_materials: Vec<tobj::Material> = all
         .iter()
         .map(|(_, m)| tobj::Material {
@@ -264,42 +315,35 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     // ours, but it must not reach the user as one.
     let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         tobj::load_obj_buf(
-            &mut BufReader::new(Cursor::new(normalized.text.as_bytes())),
+            &mut BufReader::new(Cursor::new(text.as_bytes())),
             &options,
             load_mtl,
         )
     }))
     .map_err(|_| Error::Internal(format!("{}: the OBJ parser failed", shown(path).display())))?;
-    let (models, _) = loaded.map_err(|e| mesh_error(format!("malformed OBJ: {e}")))?;
-    // Group the faces by material (tobj starts a model at each `usemtl`), so that each
-    // material is one range of indices and one draw.
-    let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
-    ids.sort_unstable_by_key(|id| id.map_or(usize::MAX, |i| i));
-    ids.dedup();
-    let groups: Vec<Vec<&tobj::Model>> = ids
-        .iter()
-        .map(|id| {
-            models
-                .iter()
-                .filter(|m| m.mesh.material_id == *id)
-                .collect()
-        })
-        .collect();
-    let (mesh, group_sizes, dropped) = merge_models(&groups).map_err(mesh_error)?;
-    check_bounds(&mesh).map_err(mesh_error)?;
-    if dropped.duplicates + dropped.degenerate > 0 {
-        warnings.push(format!(
-            "{}: {} duplicated and {} zero-area triangles dropped",
-            shown(path).display(),
-            dropped.duplicates,
-            dropped.degenerate
-        ));
-    }
+    let (models, _) = loaded.map_err(|e| Error::Mesh {
+        path: shown(path),
+        message: format!("malformed OBJ: {e}"),
+    })?;
+    Ok(models)
+}
+
+/// One part (a range of indices) and one material per material group that has faces.
+fn parts_by_material(
+    path: &Path,
+    ids: &[Option<usize>],
+    group_sizes: &[usize],
+    all: &[(&Library, &MtlMaterial)],
+    files: &dyn FileSource,
+) -> Result<(Vec<MaterialDesc>, Vec<MeshPart>)> {
     let mut parts = Vec::with_capacity(ids.len());
-    let mut loaded_materials = Vec::with_capacity(ids.len());
+    let mut materials = Vec::with_capacity(ids.len());
     let mut start = 0u32;
-    for (id, size) in ids.iter().zip(group_sizes) {
-        let size = u32::try_from(size).map_err(|_| mesh_error("over 2^32 face corners".into()))?;
+    for (id, &size) in ids.iter().zip(group_sizes) {
+        let size = u32::try_from(size).map_err(|_| Error::Mesh {
+            path: shown(path),
+            message: "over 2^32 face corners".into(),
+        })?;
         if size == 0 {
             continue;
         }
@@ -308,18 +352,13 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
             None => MaterialDesc::default(),
         };
         parts.push(MeshPart {
-            material: loaded_materials.len(),
+            material: materials.len(),
             indices: start..start + size,
         });
-        loaded_materials.push(material);
+        materials.push(material);
         start += size;
     }
-    Ok(LoadedObj {
-        mesh,
-        materials: loaded_materials,
-        parts,
-        warnings,
-    })
+    Ok((materials, parts))
 }
 
 /// The mesh must fit the camera's arithmetic: its coordinates squared stay finite in f32.
