@@ -7,7 +7,7 @@
 use relief::Measure as _;
 mod common;
 
-#[path = "../examples/engine_interop.rs"]
+#[path = "../examples/engine_interop/main.rs"]
 #[allow(dead_code)] // the example's `main` and benchmark
 mod engine_interop;
 
