@@ -56,12 +56,31 @@ fn statement(text: &str) -> Option<(&str, &str)> {
 /// face index that is not a number or out of range, a face of too many corners, no faces.
 pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
-    let fail = |line: usize, message: String| Error::Mesh {
-        path: shown(path),
-        message: format!("line {line}: {message}"),
-    };
-    // First pass: how many of each vertex kind the file defines, and whether any face corner
-    // names a uv or a normal (then every corner gets one).
+    let mut normalizer = Normalizer::new(path, survey(bytes), bytes.len());
+    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let number = index + 1;
+        let text = line_text(raw);
+        let Some((keyword, rest)) = statement(&text) else {
+            continue;
+        };
+        normalizer.statement(number, keyword, rest)?;
+    }
+    normalizer.finish()
+}
+
+/// What the first pass finds: how many of each vertex kind the file defines, and whether any
+/// face corner names a uv or a normal (then every corner gets one).
+struct Survey {
+    totals: Counts,
+    any_vt: bool,
+    any_vn: bool,
+    /// Faces name uvs (normals) in a file that defines none.
+    dangling_vt: bool,
+    dangling_vn: bool,
+}
+
+/// The first pass.
+fn survey(bytes: &[u8]) -> Survey {
     let mut totals = Counts { v: 0, vt: 0, vn: 0 };
     let (mut any_vt, mut any_vn) = (false, false);
     for raw in bytes.split(|&b| b == b'\n') {
@@ -88,249 +107,328 @@ pub(crate) fn normalize(path: &Path, bytes: &[u8]) -> Result<NormalizedObj> {
     let dangling_vn = any_vn && totals.vn == 0;
     any_vt &= totals.vt > 0;
     any_vn &= totals.vn > 0;
-    let mut vertices = String::with_capacity(bytes.len() / 2);
-    let mut rest_text = String::with_capacity(bytes.len() / 2);
-    let mut seen = Counts { v: 0, vt: 0, vn: 0 };
-    let mut mtllibs = Vec::new();
-    let mut usemtl: Vec<(String, usize)> = Vec::new();
-    let mut warnings = Vec::new();
-    let (mut w_ignored, mut lines_skipped, mut small_faces, mut faces) = (0usize, 0usize, 0, 0);
-    let (mut missing_vn, mut missing_vt) = (0usize, 0usize);
-    let mut unsupported: Vec<String> = Vec::new();
-    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-        let number = index + 1;
-        let text = line_text(raw);
-        let Some((keyword, rest)) = statement(&text) else {
-            continue;
-        };
+    Survey {
+        totals,
+        any_vt,
+        any_vn,
+        dangling_vt,
+        dangling_vn,
+    }
+}
+
+/// The second pass: the normalised text written statement by statement, with what it
+/// skipped or filled in counted for the warnings.
+struct Normalizer<'a> {
+    path: &'a Path,
+    survey: Survey,
+    /// The vertex data, written first.
+    vertices: String,
+    /// The faces, groups and materials, in their order.
+    rest_text: String,
+    /// The vertex data defined so far.
+    seen: Counts,
+    mtllibs: Vec<(String, usize)>,
+    usemtl: Vec<(String, usize)>,
+    warnings: Vec<String>,
+    w_ignored: usize,
+    lines_skipped: usize,
+    small_faces: usize,
+    faces: usize,
+    missing_vn: usize,
+    missing_vt: usize,
+    unsupported: Vec<String>,
+}
+
+impl<'a> Normalizer<'a> {
+    fn new(path: &'a Path, survey: Survey, len: usize) -> Self {
+        Normalizer {
+            path,
+            survey,
+            vertices: String::with_capacity(len / 2),
+            rest_text: String::with_capacity(len / 2),
+            seen: Counts { v: 0, vt: 0, vn: 0 },
+            mtllibs: Vec::new(),
+            usemtl: Vec::new(),
+            warnings: Vec::new(),
+            w_ignored: 0,
+            lines_skipped: 0,
+            small_faces: 0,
+            faces: 0,
+            missing_vn: 0,
+            missing_vt: 0,
+            unsupported: Vec::new(),
+        }
+    }
+
+    fn fail(&self, line: usize, message: String) -> Error {
+        Error::Mesh {
+            path: shown(self.path),
+            message: format!("line {line}: {message}"),
+        }
+    }
+
+    /// One statement, `keyword` and `rest`, of line `number`.
+    fn statement(&mut self, number: usize, keyword: &str, rest: &str) -> Result<()> {
         match keyword {
-            "v" | "vt" | "vn" => {
-                let values = numbers(rest).map_err(|m| fail(number, format!("{keyword}: {m}")))?;
-                let (least, most) = match keyword {
-                    "v" => (3, 7),
-                    "vt" => (1, 3),
-                    _ => (3, 3),
-                };
-                if values.len() < least || values.len() > most {
-                    return Err(fail(
-                        number,
-                        format!(
-                            "{keyword} needs {least} to {most} numbers, has {}",
-                            values.len()
-                        ),
-                    ));
-                }
-                match keyword {
-                    "v" => {
-                        // x y z, then w (4 numbers) or a colour (6 or 7): neither is drawn.
-                        w_ignored += usize::from(values.len() == 4);
-                        seen.v += 1;
-                        push_line(&mut vertices, "v", &values[..3]);
-                    }
-                    "vt" => {
-                        seen.vt += 1;
-                        let uv = [values[0], values.get(1).copied().unwrap_or(0.0)];
-                        push_line(&mut vertices, "vt", &uv);
-                    }
-                    _ => {
-                        seen.vn += 1;
-                        push_line(&mut vertices, "vn", &values);
-                    }
-                }
-            }
-            "f" => {
-                let corners: Vec<&str> = rest.split_whitespace().collect();
-                if corners.len() > MAX_FACE_CORNERS {
-                    return Err(fail(
-                        number,
-                        format!(
-                            "a face of {} corners; relief takes at most {MAX_FACE_CORNERS}",
-                            corners.len()
-                        ),
-                    ));
-                }
-                if corners.len() < 3 {
-                    small_faces += 1;
-                    continue;
-                }
-                faces += 1;
-                rest_text.push('f');
-                for corner in corners {
-                    if corner.starts_with('/') {
-                        return Err(fail(
-                            number,
-                            format!("face corner {corner:?} has no vertex index"),
-                        ));
-                    }
-                    let mut parts = corner.split('/');
-                    let kinds = [
-                        ("vertex", seen.v, totals.v),
-                        ("texture coordinate", seen.vt, totals.vt),
-                        ("normal", seen.vn, totals.vn),
-                    ];
-                    let mut resolved = [None; 3];
-                    for (kind, (slot, (what, before, total))) in
-                        resolved.iter_mut().zip(kinds).enumerate()
-                    {
-                        let Some(p) = parts.next().filter(|p| !p.is_empty()) else {
-                            continue;
-                        };
-                        // A positive uv or normal index where the file defines none is
-                        // dropped (above); a relative one is malformed.
-                        let dangling = kind > 0 && total == 0 && !p.starts_with('-');
-                        if !dangling {
-                            *slot =
-                                Some(resolve(p, what, before, total).map_err(|m| fail(number, m))?);
-                        }
-                    }
-                    let Some(v) = resolved[0] else {
-                        return Err(fail(
-                            number,
-                            format!("face corner {corner:?} has no vertex index"),
-                        ));
-                    };
-                    // `v/vt/vn` at most: a fourth index is no OBJ a reader agrees on.
-                    if parts.next().is_some() {
-                        return Err(fail(
-                            number,
-                            format!("face corner {corner:?} has more than three indices (v/vt/vn)"),
-                        ));
-                    }
-                    // Corners without a uv or normal in a file whose other faces have them
-                    // take the extra (0, 0) uv and zero normal appended below.
-                    let vt = match resolved[1] {
-                        Some(vt) => Some(vt),
-                        None if any_vt => {
-                            missing_vt += 1;
-                            Some(totals.vt + 1)
-                        }
-                        None => None,
-                    };
-                    let vn = match resolved[2] {
-                        Some(vn) => Some(vn),
-                        None if any_vn => {
-                            missing_vn += 1;
-                            Some(totals.vn + 1)
-                        }
-                        None => None,
-                    };
-                    use std::fmt::Write as _;
-                    let _ = match (vt, vn) {
-                        (None, None) => write!(rest_text, " {v}"),
-                        (Some(vt), None) => write!(rest_text, " {v}/{vt}"),
-                        (None, Some(vn)) => write!(rest_text, " {v}//{vn}"),
-                        (Some(vt), Some(vn)) => write!(rest_text, " {v}/{vt}/{vn}"),
-                    };
-                }
-                rest_text.push('\n');
-            }
+            "v" | "vt" | "vn" => self.vertex_data(number, keyword, rest)?,
+            "f" => self.face(number, rest)?,
             "usemtl" => {
                 if rest.is_empty() {
-                    warnings.push(format!(
+                    self.warnings.push(format!(
                         "{}: line {number}: usemtl names no material; ignored",
-                        shown(path).display()
+                        shown(self.path).display()
                     ));
-                    continue;
+                    return Ok(());
                 }
-                if !usemtl.iter().any(|(name, _)| name == rest) {
-                    usemtl.push((rest.to_owned(), number));
+                if !self.usemtl.iter().any(|(name, _)| name == rest) {
+                    self.usemtl.push((rest.to_owned(), number));
                 }
-                rest_text.push_str("usemtl ");
-                rest_text.push_str(rest);
-                rest_text.push('\n');
+                self.rest_text.push_str("usemtl ");
+                self.rest_text.push_str(rest);
+                self.rest_text.push('\n');
             }
             "mtllib" => {
                 if rest.is_empty() {
-                    warnings.push(format!(
+                    self.warnings.push(format!(
                         "{}: line {number}: mtllib names no file; ignored",
-                        shown(path).display()
+                        shown(self.path).display()
                     ));
                 }
                 for name in rest.split_whitespace() {
-                    mtllibs.push((name.to_owned(), number));
+                    self.mtllibs.push((name.to_owned(), number));
                 }
             }
             "o" | "g" => {
-                rest_text.push_str(keyword);
-                rest_text.push(' ');
-                rest_text.push_str(rest);
-                rest_text.push('\n');
+                self.rest_text.push_str(keyword);
+                self.rest_text.push(' ');
+                self.rest_text.push_str(rest);
+                self.rest_text.push('\n');
             }
             "s" => {}
-            "l" | "p" => lines_skipped += 1,
+            "l" | "p" => self.lines_skipped += 1,
             other => {
-                if unsupported.len() < 8 && !unsupported.iter().any(|u| u == other) {
-                    unsupported.push(other.chars().take(32).collect());
+                if self.unsupported.len() < 8 && !self.unsupported.iter().any(|u| u == other) {
+                    self.unsupported.push(other.chars().take(32).collect());
                 }
             }
         }
+        Ok(())
     }
-    let name = shown(path);
-    if faces == 0 {
-        let skipped = if lines_skipped > 0 {
-            format!(" ({lines_skipped} line or point elements, which relief does not draw)")
-        } else {
-            String::new()
+
+    /// A `v`, `vt` or `vn` line: its numbers checked, written to the vertex data.
+    fn vertex_data(&mut self, number: usize, keyword: &str, rest: &str) -> Result<()> {
+        let values = numbers(rest).map_err(|m| self.fail(number, format!("{keyword}: {m}")))?;
+        let (least, most) = match keyword {
+            "v" => (3, 7),
+            "vt" => (1, 3),
+            _ => (3, 3),
         };
-        return Err(Error::Mesh {
-            path: name,
-            message: format!("no triangles: the file has no faces{skipped}"),
-        });
+        if values.len() < least || values.len() > most {
+            return Err(self.fail(
+                number,
+                format!(
+                    "{keyword} needs {least} to {most} numbers, has {}",
+                    values.len()
+                ),
+            ));
+        }
+        match keyword {
+            "v" => {
+                // x y z, then w (4 numbers) or a colour (6 or 7): neither is drawn.
+                self.w_ignored += usize::from(values.len() == 4);
+                self.seen.v += 1;
+                push_line(&mut self.vertices, "v", &values[..3]);
+            }
+            "vt" => {
+                self.seen.vt += 1;
+                let uv = [values[0], values.get(1).copied().unwrap_or(0.0)];
+                push_line(&mut self.vertices, "vt", &uv);
+            }
+            _ => {
+                self.seen.vn += 1;
+                push_line(&mut self.vertices, "vn", &values);
+            }
+        }
+        Ok(())
     }
-    let name = name.display();
-    if w_ignored > 0 {
-        warnings.push(format!(
-            "{name}: {w_ignored} vertices have a w weight, which polygons ignore"
-        ));
+
+    /// An `f` line: skipped with fewer than three corners, refused with too many.
+    fn face(&mut self, number: usize, rest: &str) -> Result<()> {
+        let corners: Vec<&str> = rest.split_whitespace().collect();
+        if corners.len() > MAX_FACE_CORNERS {
+            return Err(self.fail(
+                number,
+                format!(
+                    "a face of {} corners; relief takes at most {MAX_FACE_CORNERS}",
+                    corners.len()
+                ),
+            ));
+        }
+        if corners.len() < 3 {
+            self.small_faces += 1;
+            return Ok(());
+        }
+        self.faces += 1;
+        self.rest_text.push('f');
+        for corner in corners {
+            self.face_corner(number, corner)?;
+        }
+        self.rest_text.push('\n');
+        Ok(())
     }
-    if lines_skipped > 0 {
-        warnings.push(format!(
-            "{name}: {lines_skipped} line or point elements skipped; relief draws faces"
-        ));
+
+    /// One face corner: its indices resolved to absolute ones, a uv or normal filled in
+    /// where other corners have them.
+    fn face_corner(&mut self, number: usize, corner: &str) -> Result<()> {
+        if corner.starts_with('/') {
+            return Err(self.fail(
+                number,
+                format!("face corner {corner:?} has no vertex index"),
+            ));
+        }
+        let (seen, totals) = (&self.seen, &self.survey.totals);
+        let mut parts = corner.split('/');
+        let kinds = [
+            ("vertex", seen.v, totals.v),
+            ("texture coordinate", seen.vt, totals.vt),
+            ("normal", seen.vn, totals.vn),
+        ];
+        let mut resolved = [None; 3];
+        for (kind, (slot, (what, before, total))) in resolved.iter_mut().zip(kinds).enumerate() {
+            let Some(p) = parts.next().filter(|p| !p.is_empty()) else {
+                continue;
+            };
+            // A positive uv or normal index where the file defines none is
+            // dropped (above); a relative one is malformed.
+            let dangling = kind > 0 && total == 0 && !p.starts_with('-');
+            if !dangling {
+                *slot = Some(resolve(p, what, before, total).map_err(|m| self.fail(number, m))?);
+            }
+        }
+        let Some(v) = resolved[0] else {
+            return Err(self.fail(
+                number,
+                format!("face corner {corner:?} has no vertex index"),
+            ));
+        };
+        // `v/vt/vn` at most: a fourth index is no OBJ a reader agrees on.
+        if parts.next().is_some() {
+            return Err(self.fail(
+                number,
+                format!("face corner {corner:?} has more than three indices (v/vt/vn)"),
+            ));
+        }
+        // Corners without a uv or normal in a file whose other faces have them
+        // take the extra (0, 0) uv and zero normal appended below.
+        let vt = match resolved[1] {
+            Some(vt) => Some(vt),
+            None if self.survey.any_vt => {
+                self.missing_vt += 1;
+                Some(self.survey.totals.vt + 1)
+            }
+            None => None,
+        };
+        let vn = match resolved[2] {
+            Some(vn) => Some(vn),
+            None if self.survey.any_vn => {
+                self.missing_vn += 1;
+                Some(self.survey.totals.vn + 1)
+            }
+            None => None,
+        };
+        use std::fmt::Write as _;
+        let _ = match (vt, vn) {
+            (None, None) => write!(self.rest_text, " {v}"),
+            (Some(vt), None) => write!(self.rest_text, " {v}/{vt}"),
+            (None, Some(vn)) => write!(self.rest_text, " {v}//{vn}"),
+            (Some(vt), Some(vn)) => write!(self.rest_text, " {v}/{vt}/{vn}"),
+        };
+        Ok(())
     }
-    if small_faces > 0 {
-        warnings.push(format!(
-            "{name}: {small_faces} faces with fewer than 3 corners skipped"
-        ));
+
+    /// The normalised OBJ: an error if it has no faces; the warnings of what was skipped or
+    /// filled in, and the extra uv and normal the filled-in corners name.
+    fn finish(mut self) -> Result<NormalizedObj> {
+        if self.faces == 0 {
+            let lines_skipped = self.lines_skipped;
+            let skipped = if lines_skipped > 0 {
+                format!(" ({lines_skipped} line or point elements, which relief does not draw)")
+            } else {
+                String::new()
+            };
+            return Err(Error::Mesh {
+                path: shown(self.path),
+                message: format!("no triangles: the file has no faces{skipped}"),
+            });
+        }
+        self.summarize();
+        let mut text = format!("mtllib {MATERIALS_LIBRARY}\n");
+        text.reserve(self.vertices.len() + self.rest_text.len());
+        text.push_str(&self.vertices);
+        text.push_str(&self.rest_text);
+        Ok(NormalizedObj {
+            text,
+            mtllibs: self.mtllibs,
+            usemtl: self.usemtl,
+            warnings: self.warnings,
+        })
     }
-    if missing_vn > 0 {
-        warnings.push(format!(
-            "{name}: {missing_vn} face corners have no normal while others do; their faces are shaded flat"
-        ));
-        vertices.push_str("vn 0 0 0\n");
-    }
-    if missing_vt > 0 {
-        warnings.push(format!(
-            "{name}: {missing_vt} face corners have no texture coordinate while others do; they take (0, 0)"
-        ));
-        vertices.push_str("vt 0 0\n");
-    }
-    for (dangling, what) in [
-        (dangling_vt, "texture coordinates"),
-        (dangling_vn, "normals"),
-    ] {
-        if dangling {
+
+    /// One warning per kind of thing skipped or filled in; the extra zero normal and (0, 0)
+    /// uv appended to the vertex data where corners take them.
+    fn summarize(&mut self) {
+        let name = shown(self.path);
+        let name = name.display();
+        let warnings = &mut self.warnings;
+        let w_ignored = self.w_ignored;
+        if w_ignored > 0 {
             warnings.push(format!(
-                "{name}: faces name {what} but the file defines none; drawn without them"
+                "{name}: {w_ignored} vertices have a w weight, which polygons ignore"
+            ));
+        }
+        let lines_skipped = self.lines_skipped;
+        if lines_skipped > 0 {
+            warnings.push(format!(
+                "{name}: {lines_skipped} line or point elements skipped; relief draws faces"
+            ));
+        }
+        let small_faces = self.small_faces;
+        if small_faces > 0 {
+            warnings.push(format!(
+                "{name}: {small_faces} faces with fewer than 3 corners skipped"
+            ));
+        }
+        let missing_vn = self.missing_vn;
+        if missing_vn > 0 {
+            warnings.push(format!(
+                "{name}: {missing_vn} face corners have no normal while others do; their faces are shaded flat"
+            ));
+            self.vertices.push_str("vn 0 0 0\n");
+        }
+        let missing_vt = self.missing_vt;
+        if missing_vt > 0 {
+            warnings.push(format!(
+                "{name}: {missing_vt} face corners have no texture coordinate while others do; they take (0, 0)"
+            ));
+            self.vertices.push_str("vt 0 0\n");
+        }
+        for (dangling, what) in [
+            (self.survey.dangling_vt, "texture coordinates"),
+            (self.survey.dangling_vn, "normals"),
+        ] {
+            if dangling {
+                warnings.push(format!(
+                    "{name}: faces name {what} but the file defines none; drawn without them"
+                ));
+            }
+        }
+        if !self.unsupported.is_empty() {
+            warnings.push(format!(
+                "{name}: statements relief does not draw were skipped: {}",
+                self.unsupported.join(", ")
             ));
         }
     }
-    if !unsupported.is_empty() {
-        warnings.push(format!(
-            "{name}: statements relief does not draw were skipped: {}",
-            unsupported.join(", ")
-        ));
-    }
-    let mut text = format!("mtllib {MATERIALS_LIBRARY}\n");
-    text.reserve(vertices.len() + rest_text.len());
-    text.push_str(&vertices);
-    text.push_str(&rest_text);
-    Ok(NormalizedObj {
-        text,
-        mtllibs,
-        usemtl,
-        warnings,
-    })
 }
 
 fn numbers(rest: &str) -> std::result::Result<Vec<f32>, String> {
