@@ -184,7 +184,57 @@ where
 }
 
 pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
-    let options = Options {
+    let options = bake_options(args);
+    // Bad options fail before any mesh is read.
+    options.check()?;
+    let started = Instant::now();
+    let high = load_high(args)?;
+    let load_s = started.elapsed().as_secs_f64();
+    // The input is good: now make sure the output can be written, before the long search.
+    let mut staging = Staging::new(&args.out)?;
+    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
+    let log = renderer.validation_log();
+    let outcome = search_with_progress(&mut renderer, &high, &options)?;
+    for warning in &outcome.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    staging.text("bake.csv", &bake::csv(&outcome.rows, outcome.chosen))?;
+    write_charts(&mut staging, &outcome)?;
+    let Some((chosen, (rung, baked))) = outcome.chosen.zip(outcome.answer.as_ref()) else {
+        drop(renderer);
+        check_validation(&log)?;
+        return no_answer(args, &outcome, staging);
+    };
+    let row = &outcome.rows[chosen];
+    let rung = &outcome.rungs[*rung];
+    let (high_ms, low_ms) = time_side_by_side(&mut renderer, &high, rung, baked)?;
+    drop(renderer);
+    check_validation(&log)?;
+    let source = args.high.display().to_string();
+    let header = format!(
+        "relief bake of {source}: {} of {} triangles, {:.3}° mean normal error with normal.png ({}²)",
+        row.triangles,
+        high.mesh.indices.len() / 3,
+        row.mean_deg,
+        row.map_size
+    );
+    write_low(&mut staging, &header, &high, rung, baked)?;
+    let times = Times {
+        started,
+        load_s,
+        high_ms,
+        low_ms,
+    };
+    let summary = summary(args, &options, &high, &outcome, row, &times);
+    staging.text("summary.txt", &summary)?;
+    staging.commit()?;
+    out!("{summary}wrote {}/low.obj, low.mtl, normal.png{}, bake.csv, summary.txt, bake-triangles.svg/.png, bake-bytes.svg/.png", args.out.display(), if baked.albedo.is_some() { ", albedo.png" } else { "" });
+    Ok(())
+}
+
+/// The search's options from the command line.
+fn bake_options(args: &BakeArgs) -> Options {
+    Options {
         max_silhouette: args.max_silhouette / 100.0,
         map_bits: args.map_bits,
         views: args.views as usize,
@@ -195,10 +245,11 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
         } else {
             Options::full(args.max_error)
         }
-    };
-    // Bad options fail before any mesh is read.
-    options.check()?;
-    let started = Instant::now();
+    }
+}
+
+/// Reads the high mesh and checks it, printing the loader's and the check's warnings.
+fn load_high(args: &BakeArgs) -> anyhow::Result<HighMesh> {
     let limits = relief::scene::InputLimits::default();
     let model = relief::scene::load_model(
         &args.high,
@@ -216,85 +267,83 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
     for warning in bake::check_high(&high, &args.high)? {
         eprintln!("relief: warning: {warning}");
     }
-    let load_s = started.elapsed().as_secs_f64();
-    // The input is good: now make sure the output can be written, before the long search.
-    let mut staging = Staging::new(&args.out)?;
-    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
-    let log = renderer.validation_log();
+    Ok(high)
+}
+
+/// The search, with a progress bar.
+fn search_with_progress(
+    renderer: &mut relief::Renderer,
+    high: &HighMesh,
+    options: &Options,
+) -> anyhow::Result<bake::Outcome> {
     let bar = progress_bar(1);
-    let outcome = bake::search(
-        &mut renderer,
-        &high,
-        &options,
-        &mut |done, total, message| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-            bar.set_message(message.to_owned());
-        },
-    )?;
+    let outcome = bake::search(renderer, high, options, &mut |done, total, message| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(message.to_owned());
+    })?;
     bar.finish_and_clear();
-    for warning in &outcome.warnings {
-        eprintln!("relief: warning: {warning}");
+    Ok(outcome)
+}
+
+/// No candidate qualified: commits the table and the charts, and fails naming the best.
+fn no_answer(args: &BakeArgs, outcome: &bake::Outcome, staging: Staging) -> anyhow::Result<()> {
+    let best = outcome
+        .rows
+        .iter()
+        .min_by(|a, b| a.mean_deg.total_cmp(&b.mean_deg));
+    staging.commit()?;
+    match best {
+        Some(b) => bail!(
+            "no candidate reaches a mean normal error of {}° with at most {}% silhouette pixels; the best was {} triangles with a {}² map: {:.3}° mean, {} silhouette pixels of {} (bake.csv has every candidate)",
+            args.max_error, args.max_silhouette, b.triangles, b.map_size, b.mean_deg, b.silhouette_px, b.high_px
+        ),
+        None => bail!("no candidate was measured"),
     }
-    staging.text("bake.csv", &bake::csv(&outcome.rows, outcome.chosen))?;
-    write_charts(&mut staging, &outcome)?;
-    let Some((chosen, (rung, baked))) = outcome.chosen.zip(outcome.answer.as_ref()) else {
-        drop(renderer);
-        check_validation(&log)?;
-        let best = outcome
-            .rows
-            .iter()
-            .min_by(|a, b| a.mean_deg.total_cmp(&b.mean_deg));
-        staging.commit()?;
-        match best {
-            Some(b) => bail!(
-                "no candidate reaches a mean normal error of {}° with at most {}% silhouette pixels; the best was {} triangles with a {}² map: {:.3}° mean, {} silhouette pixels of {} (bake.csv has every candidate)",
-                args.max_error, args.max_silhouette, b.triangles, b.map_size, b.mean_deg, b.silhouette_px, b.high_px
-            ),
-            None => bail!("no candidate was measured"),
-        }
-    };
-    let row = &outcome.rows[chosen];
-    let rung = &outcome.rungs[*rung];
+}
+
+/// The median frame times (ms) of the high mesh and of the answer.
+fn time_side_by_side(
+    renderer: &mut relief::Renderer,
+    high: &HighMesh,
+    rung: &bake::Rung,
+    baked: &bake::Baked,
+) -> anyhow::Result<(f64, f64)> {
     // Side by side: the high mesh and the answer at 1024², interleaved, 5 rounds.
     let views = bake::measure::views(high.mesh.bounds(), 1, 1024);
     let map = baked.normal.texture("normal.png");
     let (mut high_ms, mut low_ms) = (Vec::new(), Vec::new());
     for _ in 0..5 {
         high_ms.push(bake::measure::time_frames(
-            &mut renderer,
-            &high.mesh,
-            None,
-            &views[0],
-            3,
+            renderer, &high.mesh, None, &views[0], 3,
         )?);
         low_ms.push(bake::measure::time_frames(
-            &mut renderer,
+            renderer,
             &rung.mesh,
             Some(map.clone()),
             &views[0],
             3,
         )?);
     }
-    drop(renderer);
-    check_validation(&log)?;
-    let (high_ms, low_ms) = (
+    Ok((
         relief::study::median(&mut high_ms),
         relief::study::median(&mut low_ms),
-    );
-    let source = args.high.display().to_string();
-    let header = format!(
-        "relief bake of {source}: {} of {} triangles, {:.3}° mean normal error with normal.png ({}²)",
-        row.triangles,
-        high.mesh.indices.len() / 3,
-        row.mean_deg,
-        row.map_size
-    );
+    ))
+}
+
+/// Stages the low mesh, its material and its maps.
+fn write_low(
+    staging: &mut Staging,
+    header: &str,
+    high: &HighMesh,
+    rung: &bake::Rung,
+    baked: &bake::Baked,
+) -> anyhow::Result<()> {
     staging.text(
         "low.obj",
-        &rung.low.obj_text(&header, Some(("low.mtl", "baked"))),
+        &rung.low.obj_text(header, Some(("low.mtl", "baked"))),
     )?;
-    let mtl = bake::low_mtl(&header, &high, baked.albedo.is_some());
+    let mtl = bake::low_mtl(header, high, baked.albedo.is_some());
     staging.text("low.mtl", &mtl)?;
     match &baked.normal {
         bake::NormalMap::Bits8(image) => staging.png("normal.png", image)?,
@@ -303,9 +352,38 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
     if let Some(albedo) = &baked.albedo {
         staging.png("albedo.png", albedo)?;
     }
+    Ok(())
+}
+
+/// The run's times that the summary reports.
+struct Times {
+    started: Instant,
+    /// Reading and checking the high mesh, in seconds.
+    load_s: f64,
+    /// Median frame times at 1024², high mesh and answer.
+    high_ms: f64,
+    low_ms: f64,
+}
+
+/// summary.txt: the high mesh, the answer, the target, the search's costs and the frame times.
+fn summary(
+    args: &BakeArgs,
+    options: &Options,
+    high: &HighMesh,
+    outcome: &bake::Outcome,
+    row: &bake::Row,
+    times: &Times,
+) -> String {
+    let source = args.high.display().to_string();
+    let Times {
+        started,
+        load_s,
+        high_ms,
+        low_ms,
+    } = *times;
     let rays_per_s = outcome.rows.iter().map(|r| r.rays as f64).sum::<f64>()
         / outcome.rows.iter().map(|r| r.cast_s).sum::<f64>().max(1e-9);
-    let summary = format!(
+    format!(
         "high: {source}, {} triangles (read in {load_s:.2} s)\n\
          chosen: {} triangles ({} vertices), {}² map, {} bytes with mips: mean {:.3}°, p95 {:.3}°, max {:.2}°, {} silhouette px of {}\n\
          target: mean ≤ {}°, silhouette ≤ {}%\n\
@@ -336,11 +414,7 @@ pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
         row.misses,
         row.texels,
         started.elapsed().as_secs_f64()
-    );
-    staging.text("summary.txt", &summary)?;
-    staging.commit()?;
-    out!("{summary}wrote {}/low.obj, low.mtl, normal.png{}, bake.csv, summary.txt, bake-triangles.svg/.png, bake-bytes.svg/.png", args.out.display(), if baked.albedo.is_some() { ", albedo.png" } else { "" });
-    Ok(())
+    )
 }
 
 /// Error against triangles and against bytes, a line per map size, the answer ringed.
