@@ -270,7 +270,7 @@ fn convex_cube_into_engine_depth(
     engine: &Engine,
     format: vk::Format,
     drawn_before: Option<DrawnBefore>,
-) -> EngineReadback {
+) -> Option<EngineReadback> {
     let mut renderer = engine.renderer().expect("renderer");
     let descs = orbit_frames(&mut renderer, 1, 1).expect("scene");
     assert_eq!(descs[0].draws.len(), 1, "one draw of the cube");
@@ -280,10 +280,37 @@ fn convex_cube_into_engine_depth(
         drawn_before,
         ..TargetOptions::default()
     };
+    if !engine.supports_depth(format) {
+        // A format the device cannot attach is refused, naming it and why, before anything
+        // is recorded (the views are never looked at: any non-null handle does).
+        let target = ExternalTarget {
+            color: vk::ImageView::from_raw(1),
+            color_format: vk::Format::R8G8B8A8_SRGB,
+            samples: 1,
+            resolve: None,
+            depth: Some(relief::ExternalDepth {
+                view: vk::ImageView::from_raw(2),
+                format,
+            }),
+            load: TargetLoad::Clear,
+        };
+        // SAFETY: record fails its checks before recording into the (null) command buffer.
+        let refused = unsafe {
+            renderer.begin_frame(0).expect("slot 0");
+            renderer.record(&descs[0], vk::CommandBuffer::null(), &target)
+        };
+        match refused {
+            Err(Error::Unsupported(m)) if m.contains("cannot use it as a depth attachment") => {
+                eprintln!("{format:?}: refused as relief should: {m}")
+            }
+            other => panic!("{format:?} on a device without it: {other:?}"),
+        }
+        return None;
+    }
     let mut frames = render_frames_read(engine, &mut renderer, &descs, options)
         .unwrap_or_else(|e| panic!("{format:?}: {e}"));
     drop(renderer);
-    frames.remove(0)
+    Some(frames.remove(0))
 }
 
 /// relief's draws are tested against, and write, the engine's depth, whatever relief would
@@ -291,13 +318,19 @@ fn convex_cube_into_engine_depth(
 #[test]
 fn a_convex_mesh_is_depth_tested_against_and_writes_the_engines_depth() {
     let engine = engine(ALL_FEATURES);
+    // The formats the device can attach (Vulkan requires D32_SFLOAT or X8_D24, and one of
+    // the two depth-stencil formats; SwiftShader has no D24_UNORM_S8_UINT).
+    let mut tested = Vec::new();
     for format in [
         vk::Format::D32_SFLOAT,
         vk::Format::D24_UNORM_S8_UINT,
         vk::Format::D32_SFLOAT_S8_UINT,
     ] {
         // Cleared by relief: the depth afterwards is the mesh's wherever it is drawn.
-        let alone = convex_cube_into_engine_depth(&engine, format, None);
+        let Some(alone) = convex_cube_into_engine_depth(&engine, format, None) else {
+            continue;
+        };
+        tested.push(format);
         let depth = alone.depth.as_ref().expect("depth read back");
         let background = alone.color.get_pixel(0, 0);
         let covered: Vec<usize> = (0..depth.len())
@@ -323,7 +356,8 @@ fn a_convex_mesh_is_depth_tested_against_and_writes_the_engines_depth() {
             depth: engine_depth,
             stencil: 0x5a,
         };
-        let loaded = convex_cube_into_engine_depth(&engine, format, Some(before));
+        let loaded = convex_cube_into_engine_depth(&engine, format, Some(before))
+            .unwrap_or_else(|| panic!("{format:?} attached once and then refused"));
         let after = loaded.depth.as_ref().expect("depth read back");
         let engine_color = [0u8, 255, 0, 255];
         let (mut hidden, mut drawn) = (0, 0);
@@ -377,6 +411,10 @@ fn a_convex_mesh_is_depth_tested_against_and_writes_the_engines_depth() {
             );
         }
     }
+    assert!(
+        tested.contains(&vk::Format::D32_SFLOAT) && tested.len() >= 2,
+        "tested only {tested:?}"
+    );
     assert_clean("the engine", engine.destroy());
 }
 

@@ -205,6 +205,18 @@ impl Engine {
         messages
     }
 
+    /// Whether the device can make an optimal-tiling depth attachment of `format`.
+    pub fn supports_depth(&self, format: vk::Format) -> bool {
+        // SAFETY: a plain query on the engine's live instance.
+        let properties = unsafe {
+            self.instance
+                .get_physical_device_format_properties(self.physical_device, format)
+        };
+        properties
+            .optimal_tiling_features
+            .contains(vk::FormatFeatureFlags::DEPTH_STENCIL_ATTACHMENT)
+    }
+
     fn memory_type(&self, bits: u32, flags: vk::MemoryPropertyFlags) -> AnyResult<u32> {
         // SAFETY: a plain query.
         let props = unsafe {

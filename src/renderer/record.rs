@@ -370,12 +370,15 @@ impl Renderer {
         let Some(depth) = target.depth else {
             return Ok(self.depth_format);
         };
-        if !EXTERNAL_DEPTH_FORMATS.contains(&depth.format)
-            || !attachable(depth.format, F::DEPTH_STENCIL_ATTACHMENT)
-        {
+        if !EXTERNAL_DEPTH_FORMATS.contains(&depth.format) {
             return Err(Error::Unsupported(format!(
-                "depth format {:?}: relief draws into a depth format {name} can attach, of \
-                 {EXTERNAL_DEPTH_FORMATS:?}",
+                "depth format {:?}: relief draws into one of {EXTERNAL_DEPTH_FORMATS:?}",
+                depth.format,
+            )));
+        }
+        if !attachable(depth.format, F::DEPTH_STENCIL_ATTACHMENT) {
+            return Err(Error::Unsupported(format!(
+                "depth format {:?}: {name} cannot use it as a depth attachment",
                 depth.format,
             )));
         }
