@@ -127,16 +127,8 @@ pub fn bake(
     low: &Mesh,
     settings: &BakeSettings,
 ) -> Result<Baked> {
-    if !(1..=MAX_TEXTURE_SIDE).contains(&settings.map_size) || ![8, 16].contains(&settings.map_bits)
-    {
-        return Err(Error::InvalidInput(format!(
-            "a {}² map of {} bits a channel: maps are 1² to {MAX_TEXTURE_SIDE}², 8 or 16 bits",
-            settings.map_size, settings.map_bits
-        )));
-    }
+    check_settings(settings)?;
     let started = Instant::now();
-    let corner =
-        |triangle: u32, k: usize| &low.vertices[low.indices[3 * triangle as usize + k] as usize];
     let uvs: Vec<[f32; 2]> = low
         .indices
         .iter()
@@ -145,20 +137,91 @@ pub fn bake(
     let layout = texels::rasterise(&uvs, settings.map_size);
     let with_albedo = high.has_albedo();
     let fallback = fallback_cage(settings.cage, high);
-    let second_tries = std::sync::atomic::AtomicUsize::new(0);
     let per_face: Vec<Mat3> = match settings.frame {
         BakeFrame::MikkTSpace => Vec::new(),
         BakeFrame::PerFace => (0..low.indices.len() as u32 / 3)
-            .map(|t| face_frame([0, 1, 2].map(|k| corner(t, k))))
+            .map(|t| face_frame(corners(low, t)))
             .collect(),
     };
     let casting = Instant::now();
+    let (results, second_tries) = cast_texels(
+        high,
+        target,
+        low,
+        settings,
+        &layout,
+        &per_face,
+        fallback,
+        with_albedo,
+    );
+    let cast_seconds = casting.elapsed().as_secs_f64();
+    let covered: Vec<bool> = results.iter().map(Option::is_some).collect();
+    let misses = results.iter().flatten().filter(|r| !r.hit).count();
+    let texel_count = covered.iter().filter(|&&c| c).count();
+    let mut normals: Vec<Vec3> = results
+        .iter()
+        .map(|r| r.map_or(Vec3::Z, |r| r.normal))
+        .collect();
+    texels::pad(
+        settings.map_size,
+        &mut normals,
+        &covered,
+        settings.padding,
+        Vec3::Z,
+    );
+    let normal = encode_normals(&normals, settings);
+    let albedo = with_albedo.then(|| albedo_map(&results, settings));
+    Ok(Baked {
+        normal,
+        albedo,
+        normals,
+        texels: texel_count,
+        misses,
+        overlapping: layout.overlapping,
+        rays: texel_count + second_tries,
+        cast_seconds,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// A map size from 1 to [`MAX_TEXTURE_SIDE`], and 8 or 16 bits a channel.
+fn check_settings(settings: &BakeSettings) -> Result<()> {
+    if !(1..=MAX_TEXTURE_SIDE).contains(&settings.map_size) || ![8, 16].contains(&settings.map_bits)
+    {
+        return Err(Error::InvalidInput(format!(
+            "a {}² map of {} bits a channel: maps are 1² to {MAX_TEXTURE_SIDE}², 8 or 16 bits",
+            settings.map_size, settings.map_bits
+        )));
+    }
+    Ok(())
+}
+
+/// The three corners of the low mesh's triangle `triangle`.
+fn corners(low: &Mesh, triangle: u32) -> [&Vertex; 3] {
+    [0, 1, 2].map(|k| &low.vertices[low.indices[3 * triangle as usize + k] as usize])
+}
+
+/// Casts every covered texel's segment (within the cage, then the fallback cage), in
+/// parallel: what each found (`None` for a texel no triangle covers), and how many texels
+/// needed the second try.
+#[allow(clippy::too_many_arguments)]
+fn cast_texels(
+    high: &HighMesh,
+    target: &rays::Target,
+    low: &Mesh,
+    settings: &BakeSettings,
+    layout: &texels::Layout,
+    per_face: &[Mat3],
+    fallback: f32,
+    with_albedo: bool,
+) -> (Vec<Option<TexelResult>>, usize) {
+    let second_tries = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<Option<TexelResult>> = layout
         .samples
         .par_iter()
         .map(|sample| {
             let sample = (*sample)?;
-            let corners = [0, 1, 2].map(|k| corner(sample.triangle, k));
+            let corners = corners(low, sample.triangle);
             let frame = match settings.frame {
                 BakeFrame::MikkTSpace => interpolated_frame(corners, sample.weights),
                 BakeFrame::PerFace => per_face[sample.triangle as usize],
@@ -197,23 +260,13 @@ pub fn bake(
             })
         })
         .collect();
-    let cast_seconds = casting.elapsed().as_secs_f64();
-    let covered: Vec<bool> = results.iter().map(Option::is_some).collect();
-    let misses = results.iter().flatten().filter(|r| !r.hit).count();
-    let texel_count = covered.iter().filter(|&&c| c).count();
-    let mut normals: Vec<Vec3> = results
-        .iter()
-        .map(|r| r.map_or(Vec3::Z, |r| r.normal))
-        .collect();
-    texels::pad(
-        settings.map_size,
-        &mut normals,
-        &covered,
-        settings.padding,
-        Vec3::Z,
-    );
+    (results, second_tries.into_inner())
+}
+
+/// The padded tangent-space normals encoded as the map, 8 or 16 bits a channel.
+fn encode_normals(normals: &[Vec3], settings: &BakeSettings) -> NormalMap {
     let size = settings.map_size;
-    let normal = if settings.map_bits == 16 {
+    if settings.map_bits == 16 {
         NormalMap::Bits16(Rgba16Image::from_fn(size, size, |x, y| {
             encode_normal_16(normals[(y * size + x) as usize])
         }))
@@ -221,34 +274,25 @@ pub fn bake(
         NormalMap::Bits8(RgbaImage::from_fn(size, size, |x, y| {
             encode_normal(normals[(y * size + x) as usize])
         }))
-    };
-    let albedo = with_albedo.then(|| {
-        let found: Vec<Option<[f32; 4]>> =
-            results.iter().map(|r| r.and_then(|r| r.albedo)).collect();
-        let baked: Vec<bool> = found.iter().map(Option::is_some).collect();
-        let mut colours: Vec<[f32; 4]> = found.iter().map(|c| c.unwrap_or([0.0; 4])).collect();
-        texels::pad(
-            size,
-            &mut colours,
-            &baked,
-            settings.padding,
-            [0.0, 0.0, 0.0, 1.0],
-        );
-        RgbaImage::from_fn(size, size, |x, y| {
-            let c = colours[(y * size + x) as usize];
-            Rgba(c.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8))
-        })
-    });
-    Ok(Baked {
-        normal,
-        albedo,
-        normals,
-        texels: texel_count,
-        misses,
-        overlapping: layout.overlapping,
-        rays: texel_count + second_tries.into_inner(),
-        cast_seconds,
-        seconds: started.elapsed().as_secs_f64(),
+    }
+}
+
+/// The high mesh's albedo where the segments hit, padded, as an 8-bit map.
+fn albedo_map(results: &[Option<TexelResult>], settings: &BakeSettings) -> RgbaImage {
+    let size = settings.map_size;
+    let found: Vec<Option<[f32; 4]>> = results.iter().map(|r| r.and_then(|r| r.albedo)).collect();
+    let baked: Vec<bool> = found.iter().map(Option::is_some).collect();
+    let mut colours: Vec<[f32; 4]> = found.iter().map(|c| c.unwrap_or([0.0; 4])).collect();
+    texels::pad(
+        size,
+        &mut colours,
+        &baked,
+        settings.padding,
+        [0.0, 0.0, 0.0, 1.0],
+    );
+    RgbaImage::from_fn(size, size, |x, y| {
+        let c = colours[(y * size + x) as usize];
+        Rgba(c.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8))
     })
 }
 

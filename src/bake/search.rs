@@ -241,15 +241,7 @@ pub fn search(
     let started = Instant::now();
     let rungs = rungs(high, options.min_triangles)?;
     let simplify_s = started.elapsed().as_secs_f64();
-    let albedo_bits = if high.has_albedo() { 8 } else { 0 };
-    let mut candidates: Vec<(u64, usize, u32)> = Vec::new();
-    for (r, rung) in rungs.iter().enumerate() {
-        for &size in &options.map_sizes {
-            let maps = map_bytes(size, options.map_bits) + map_bytes(size, albedo_bits);
-            candidates.push((mesh_bytes(&rung.mesh) + maps, r, size));
-        }
-    }
-    candidates.sort();
+    let candidates = candidates(&rungs, high, options);
     let total = candidates.len() + 1;
     progress(0, total, "rendering the high mesh");
     let views = measure::views(high.mesh.bounds(), options.views, options.view_size);
@@ -268,14 +260,7 @@ pub fn search(
             total,
             &format!("{} triangles, {size}² map", rung.low.triangle_count()),
         );
-        let settings = BakeSettings {
-            map_size: size,
-            map_bits: options.map_bits,
-            padding: options.padding,
-            cage: cage(rung, high),
-            frame: BakeFrame::MikkTSpace,
-        };
-        let baked = bake(high, &target, &rung.mesh, &settings)?;
+        let baked = bake_candidate(high, &target, rung, size, options)?;
         let (errors, frame_ms) = measure_candidate(
             renderer,
             &rung.mesh,
@@ -284,12 +269,7 @@ pub fn search(
             &high_frames,
             options.timed_frames,
         )?;
-        let (mean, p95, max) = crate::compare::angle_statistics(errors.angles.clone());
-        // A candidate no pixel of which could be compared proves nothing.
-        let qualifies = !errors.angles.is_empty()
-            && errors.high_px > 0
-            && mean <= options.max_error_deg
-            && (errors.silhouette_px as f32) <= options.max_silhouette * errors.high_px as f32;
+        let row = candidate_row(rung, size, bytes, &baked, &errors, frame_ms, options);
         if baked.overlapping > 0 && warnings.is_empty() {
             warnings.push(format!(
                 "the low mesh's UV islands overlap on {:.2} % of the covered texels: the bake is \
@@ -297,25 +277,8 @@ pub fn search(
                 100.0 * baked.overlapping as f64 / baked.texels.max(1) as f64
             ));
         }
-        rows.push(Row {
-            triangles: rung.mesh.indices.len() / 3,
-            vertices: rung.mesh.vertices.len(),
-            map_size: size,
-            bytes,
-            mean_deg: mean,
-            p95_deg: p95,
-            max_deg: max,
-            silhouette_px: errors.silhouette_px,
-            high_px: errors.high_px,
-            frame_ms,
-            bake_s: baked.seconds,
-            cast_s: baked.cast_seconds,
-            misses: baked.misses,
-            texels: baked.texels,
-            rays: baked.rays,
-            overlapping: baked.overlapping,
-            qualifies,
-        });
+        let qualifies = row.qualifies;
+        rows.push(row);
         if qualifies && chosen.is_none() {
             chosen = Some(rows.len() - 1);
             answer = Some((r, baked));
@@ -333,6 +296,75 @@ pub fn search(
         simplify_s,
         warnings,
     })
+}
+
+/// Every candidate as (bytes, rung, map size), the cheapest in bytes first.
+fn candidates(rungs: &[Rung], high: &HighMesh, options: &Options) -> Vec<(u64, usize, u32)> {
+    let albedo_bits = if high.has_albedo() { 8 } else { 0 };
+    let mut candidates: Vec<(u64, usize, u32)> = Vec::new();
+    for (r, rung) in rungs.iter().enumerate() {
+        for &size in &options.map_sizes {
+            let maps = map_bytes(size, options.map_bits) + map_bytes(size, albedo_bits);
+            candidates.push((mesh_bytes(&rung.mesh) + maps, r, size));
+        }
+    }
+    candidates.sort();
+    candidates
+}
+
+/// Bakes a candidate's maps: a `size`² map into the rung's layout, within the rung's cage.
+fn bake_candidate(
+    high: &HighMesh,
+    target: &rays::Target,
+    rung: &Rung,
+    size: u32,
+    options: &Options,
+) -> Result<Baked> {
+    let settings = BakeSettings {
+        map_size: size,
+        map_bits: options.map_bits,
+        padding: options.padding,
+        cage: cage(rung, high),
+        frame: BakeFrame::MikkTSpace,
+    };
+    bake(high, target, &rung.mesh, &settings)
+}
+
+/// A measured candidate's row of the table, and whether it qualifies.
+fn candidate_row(
+    rung: &Rung,
+    size: u32,
+    bytes: u64,
+    baked: &Baked,
+    errors: &ViewErrors,
+    frame_ms: f64,
+    options: &Options,
+) -> Row {
+    let (mean, p95, max) = crate::compare::angle_statistics(errors.angles.clone());
+    // A candidate no pixel of which could be compared proves nothing.
+    let qualifies = !errors.angles.is_empty()
+        && errors.high_px > 0
+        && mean <= options.max_error_deg
+        && (errors.silhouette_px as f32) <= options.max_silhouette * errors.high_px as f32;
+    Row {
+        triangles: rung.mesh.indices.len() / 3,
+        vertices: rung.mesh.vertices.len(),
+        map_size: size,
+        bytes,
+        mean_deg: mean,
+        p95_deg: p95,
+        max_deg: max,
+        silhouette_px: errors.silhouette_px,
+        high_px: errors.high_px,
+        frame_ms,
+        bake_s: baked.seconds,
+        cast_s: baked.cast_seconds,
+        misses: baked.misses,
+        texels: baked.texels,
+        rays: baked.rays,
+        overlapping: baked.overlapping,
+        qualifies,
+    }
 }
 
 /// Renders a candidate from every view, compares it with the high mesh's frames, and times
