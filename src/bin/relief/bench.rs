@@ -162,87 +162,119 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if !args.draws.is_empty() {
         bench_draws(&mut renderer, &frame, args)?;
     } else if !args.compare_samples.is_empty() {
-        for size in &args.sizes {
-            frame.width = size.width;
-            frame.height = size.height;
-            let counts = &args.compare_samples;
-            let mut times = interleaved(&mut renderer, counts.len(), args, |_, i| FrameDesc {
-                samples: counts[i],
-                ..frame.clone()
-            })?;
-            let label = format!("{}x{}", size.width, size.height);
-            let medians: Vec<f64> = times
-                .iter_mut()
-                .zip(counts)
-                .map(|(t, n)| print_timing(&format!("{label} {n} samples"), t))
-                .collect();
-            for (n, m) in counts.iter().zip(&medians).skip(1) {
-                out!(
-                    "{label}: {n} samples / {} = {:.3}",
-                    counts[0],
-                    m / medians[0]
-                );
-            }
-        }
+        bench_samples(&mut renderer, &mut frame, args)?;
     } else {
-        for size in &args.sizes {
-            frame.width = size.width;
-            frame.height = size.height;
-            time_frames(&mut renderer, &frame, args.warmup)?;
-            let mut times = Vec::with_capacity(args.frames);
-            let mut gpu = Vec::with_capacity(args.frames);
-            for _ in 0..args.frames {
-                let start = Instant::now();
-                renderer.render(&frame)?;
-                times.push(start.elapsed().as_secs_f64() * 1e3);
-                gpu.extend(renderer.last_gpu_ms());
-            }
-            let label = format!("{}x{}", size.width, size.height);
-            let wall = print_timing(&label, &mut times);
-            // How close each frame is to the driver's floor: the GPU time of its clear and
-            // draws (timestamp queries) against the whole frame as the caller sees it.
-            if !gpu.is_empty() {
-                let gpu_median = median(&mut gpu);
-                out!(
-                    "{label:>22}: GPU {gpu_median:.3} ms (timestamps, median), frame / GPU = {:.2}",
-                    wall / gpu_median
-                );
-            }
-        }
+        bench_sizes(&mut renderer, &mut frame, args)?;
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
         }
-        // Each renderer toggle asked for, with what it is called and its default.
-        let toggles: [(bool, &str, Toggle); 4] = [
-            (
-                args.compare_prepass,
-                "depth pre-pass",
-                (Renderer::use_depth_prepass, false),
-            ),
-            (
-                args.compare_depth,
-                "convex mesh without the depth test",
-                (Renderer::use_convex_without_depth, true),
-            ),
-            (
-                args.compare_readback,
-                "targets read in place",
-                (Renderer::read_targets_in_place, true),
-            ),
-            (
-                args.compare_cull,
-                "closed-mesh culling",
-                (Renderer::use_closed_mesh_culling, true),
-            ),
-        ];
-        for (asked, what, toggle) in toggles {
-            if asked {
-                compare_toggle(&mut renderer, &mut frame, args, what, toggle)?;
-            }
-        }
+        compare_toggles(&mut renderer, &mut frame, args)?;
     }
     drop(renderer);
     check_validation(&log)
+}
+
+/// `--compare-samples`: each sample count against the first, interleaved, at every size.
+fn bench_samples(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+) -> anyhow::Result<()> {
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        let counts = &args.compare_samples;
+        let mut times = interleaved(renderer, counts.len(), args, |_, i| FrameDesc {
+            samples: counts[i],
+            ..frame.clone()
+        })?;
+        let label = format!("{}x{}", size.width, size.height);
+        let medians: Vec<f64> = times
+            .iter_mut()
+            .zip(counts)
+            .map(|(t, n)| print_timing(&format!("{label} {n} samples"), t))
+            .collect();
+        for (n, m) in counts.iter().zip(&medians).skip(1) {
+            out!(
+                "{label}: {n} samples / {} = {:.3}",
+                counts[0],
+                m / medians[0]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The plain bench: the frame time at every size, beside the GPU time where the device has
+/// timestamps.
+fn bench_sizes(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+) -> anyhow::Result<()> {
+    for size in &args.sizes {
+        frame.width = size.width;
+        frame.height = size.height;
+        time_frames(renderer, frame, args.warmup)?;
+        let mut times = Vec::with_capacity(args.frames);
+        let mut gpu = Vec::with_capacity(args.frames);
+        for _ in 0..args.frames {
+            let start = Instant::now();
+            renderer.render(frame)?;
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+            gpu.extend(renderer.last_gpu_ms());
+        }
+        let label = format!("{}x{}", size.width, size.height);
+        let wall = print_timing(&label, &mut times);
+        // How close each frame is to the driver's floor: the GPU time of its clear and
+        // draws (timestamp queries) against the whole frame as the caller sees it.
+        if !gpu.is_empty() {
+            let gpu_median = median(&mut gpu);
+            out!(
+                "{label:>22}: GPU {gpu_median:.3} ms (timestamps, median), frame / GPU = {:.2}",
+                wall / gpu_median
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Each renderer toggle asked for (`--compare-prepass`, `--compare-depth`,
+/// `--compare-readback`, `--compare-cull`), on against off.
+fn compare_toggles(
+    renderer: &mut Renderer,
+    frame: &mut FrameDesc,
+    args: &BenchArgs,
+) -> anyhow::Result<()> {
+    // Each renderer toggle asked for, with what it is called and its default.
+    let toggles: [(bool, &str, Toggle); 4] = [
+        (
+            args.compare_prepass,
+            "depth pre-pass",
+            (Renderer::use_depth_prepass, false),
+        ),
+        (
+            args.compare_depth,
+            "convex mesh without the depth test",
+            (Renderer::use_convex_without_depth, true),
+        ),
+        (
+            args.compare_readback,
+            "targets read in place",
+            (Renderer::read_targets_in_place, true),
+        ),
+        (
+            args.compare_cull,
+            "closed-mesh culling",
+            (Renderer::use_closed_mesh_culling, true),
+        ),
+    ];
+    for (asked, what, toggle) in toggles {
+        if asked {
+            compare_toggle(renderer, frame, args, what, toggle)?;
+        }
+    }
+    Ok(())
 }
 
 /// Uniform against compiled-in method, side by side in one run.
