@@ -96,64 +96,16 @@ impl FaultArg {
 
 pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
     let all = conform::cases();
-    let chosen: Vec<&conform::Case> = if args.case.is_empty() {
-        all.iter().collect()
-    } else {
-        let mut chosen = Vec::new();
-        for name in &args.case {
-            match all.iter().find(|c| c.name == name) {
-                Some(case) => chosen.push(case),
-                None => {
-                    let names: Vec<&str> = all.iter().map(|c| c.name).collect();
-                    bail!("unknown case {name:?}; the cases are: {}", names.join(", "));
-                }
-            }
-        }
-        chosen
-    };
+    let chosen = choose_cases(&all, &args.case)?;
     // Everything that can be known before rendering is checked first.
-    create_dir(&args.out)?;
-    let probe = args.out.join(".relief-write-test");
-    std::fs::write(&probe, b"").with_context(|| {
-        format!(
-            "{}: the output directory cannot be written",
-            args.out.display()
-        )
-    })?;
-    let _ = std::fs::remove_file(&probe);
+    check_writable(&args.out)?;
     let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
     let log = renderer.validation_log();
     let device = renderer.device_info().clone();
-    let bar = progress_bar(chosen.len());
-    let started = std::time::Instant::now();
-    let mut results = Vec::new();
-    for case in chosen {
-        bar.set_message(case.name);
-        let faults = args.inject_fault.map(FaultArg::faults).unwrap_or_default();
-        // A case that cannot run (an upload or a render failing) fails, and the others go on.
-        let result = conform::run_case(&mut renderer, case, faults).unwrap_or_else(|e| {
-            conform::CaseResult::failed_to_run(case, format!("the case did not run: {e}"))
-        });
-        write_images(&args.out, &result)?;
-        results.push(result);
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
+    let (results, seconds) = run_cases(&mut renderer, chosen, args)?;
     drop(renderer);
     let device_line = format!("{} ({})", device.name, device.driver);
-    write_bytes(
-        &args.out.join("results.json"),
-        json(&results, &device_line, seconds).as_bytes(),
-    )?;
-    write_bytes(
-        &args.out.join("results.xml"),
-        junit(&results, &device_line, seconds).as_bytes(),
-    )?;
-    write_bytes(
-        &args.out.join("index.html"),
-        html(&results, &device_line, seconds).as_bytes(),
-    )?;
+    write_reports(&args.out, &results, &device_line, seconds)?;
     let count = |v: Verdict| results.iter().filter(|r| r.verdict == v).count();
     out!(
         "{} cases on {device_line} in {seconds:.1} s: {} Pass, {} QualityWarning, {} NotSupported, {} Fail; report in {}",
@@ -174,6 +126,87 @@ pub(crate) fn run(args: &ConformArgs) -> anyhow::Result<()> {
     if !failed.is_empty() {
         bail!("{} case(s) failed: {}", failed.len(), failed.join(", "));
     }
+    Ok(())
+}
+
+/// The cases `--case` names, in its order (all of them when it names none); an unknown name
+/// fails, listing the cases.
+fn choose_cases<'a>(
+    all: &'a [conform::Case],
+    names: &[String],
+) -> anyhow::Result<Vec<&'a conform::Case>> {
+    let chosen: Vec<&conform::Case> = if names.is_empty() {
+        all.iter().collect()
+    } else {
+        let mut chosen = Vec::new();
+        for name in names {
+            match all.iter().find(|c| c.name == name) {
+                Some(case) => chosen.push(case),
+                None => {
+                    let names: Vec<&str> = all.iter().map(|c| c.name).collect();
+                    bail!("unknown case {name:?}; the cases are: {}", names.join(", "));
+                }
+            }
+        }
+        chosen
+    };
+    Ok(chosen)
+}
+
+/// Creates the output directory and proves a file can be written into it.
+fn check_writable(out: &std::path::Path) -> anyhow::Result<()> {
+    create_dir(out)?;
+    let probe = out.join(".relief-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("{}: the output directory cannot be written", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Runs every chosen case with a progress bar, writing each case's images as it goes: the
+/// results and the seconds they took.
+fn run_cases(
+    renderer: &mut relief::Renderer,
+    chosen: Vec<&conform::Case>,
+    args: &ConformArgs,
+) -> anyhow::Result<(Vec<CaseResult>, f64)> {
+    let bar = progress_bar(chosen.len());
+    let started = std::time::Instant::now();
+    let mut results = Vec::new();
+    for case in chosen {
+        bar.set_message(case.name);
+        let faults = args.inject_fault.map(FaultArg::faults).unwrap_or_default();
+        // A case that cannot run (an upload or a render failing) fails, and the others go on.
+        let result = conform::run_case(renderer, case, faults).unwrap_or_else(|e| {
+            conform::CaseResult::failed_to_run(case, format!("the case did not run: {e}"))
+        });
+        write_images(&args.out, &result)?;
+        results.push(result);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok((results, started.elapsed().as_secs_f64()))
+}
+
+/// results.json, results.xml (JUnit) and index.html.
+fn write_reports(
+    out: &std::path::Path,
+    results: &[CaseResult],
+    device_line: &str,
+    seconds: f64,
+) -> anyhow::Result<()> {
+    write_bytes(
+        &out.join("results.json"),
+        json(results, device_line, seconds).as_bytes(),
+    )?;
+    write_bytes(
+        &out.join("results.xml"),
+        junit(results, device_line, seconds).as_bytes(),
+    )?;
+    write_bytes(
+        &out.join("index.html"),
+        html(results, device_line, seconds).as_bytes(),
+    )?;
     Ok(())
 }
 
