@@ -1,19 +1,30 @@
 //! The conformance cases: small scenes, each a point where a driver (or a renderer) can go
 //! wrong, and each stability case's scene with the default method.
 
-use glam::{DMat4, Mat4, Vec3};
+use glam::{DMat4, Vec3};
 use image::{Rgba, RgbaImage};
 
 use super::{Case, CaseScene};
 use crate::{
     error::Result,
-    scene::{
-        analytic::Surface, procedural, Light, MaterialDesc, Mesh, NormalMips, NormalY,
-        TextureSource, Triangles,
-    },
-    stability::{self, cases as stability_cases, minification, scenes},
+    scene::{analytic::Surface, procedural, Light, MaterialDesc, Mesh, TextureSource, Triangles},
+    stability::scenes,
     FrameDesc, Method,
 };
+
+macro_rules! case {
+    ($name:expr, $what:expr, $build:expr) => {
+        Case {
+            name: $name,
+            what: $what,
+            build: $build,
+        }
+    };
+}
+
+mod stability_suite;
+
+use stability_suite::stability_scenes;
 
 /// The stability suite's front view (a camera at (0, 0, 3) looking at the XY plane) at
 /// another size.
@@ -236,18 +247,17 @@ fn surface_scene(method: Method, cells: u32) -> Result<CaseScene> {
     Ok(one(mesh, grey(Some(map)), frame))
 }
 
-macro_rules! case {
-    ($name:expr, $what:expr, $build:expr) => {
-        Case {
-            name: $name,
-            what: $what,
-            build: $build,
-        }
-    };
-}
-
 /// Every case, in report order.
 pub fn cases() -> Vec<Case> {
+    default_scene_cases()
+        .into_iter()
+        .chain(synthetic_cases())
+        .chain(stability_scenes())
+        .collect()
+}
+
+/// The default scene: each method, multisampling and odd frame sizes.
+fn default_scene_cases() -> Vec<Case> {
     vec![
         case!("default", "the default scene, 512x512", || default_cube(
             512,
@@ -308,6 +318,13 @@ pub fn cases() -> Vec<Case> {
             Method::Tangent,
             1
         )),
+    ]
+}
+
+/// Small scenes, each a point where a driver can go wrong: mirrored and rotated UVs, slivers,
+/// depth fights, ties, point lights and a dense surface.
+fn synthetic_cases() -> Vec<Case> {
+    vec![
         case!(
             "mirrored-uv",
             "a quad pair with a mirrored UV island",
@@ -356,9 +373,6 @@ pub fn cases() -> Vec<Case> {
             || surface_scene(Method::Geometry, 96)
         ),
     ]
-    .into_iter()
-    .chain(stability_scenes())
-    .collect()
 }
 
 fn point_lights() -> Result<CaseScene> {
@@ -368,276 +382,4 @@ fn point_lights() -> Result<CaseScene> {
         Light::point(Vec3::new(0.9, -0.5, 0.5), Vec3::new(0.5, 0.6, 1.0), 0.0),
     ];
     Ok(scene)
-}
-
-/// One scene of the stability suite, drawn with the default method.
-fn stability_scene(mesh: Mesh, material: MaterialDesc, view: FrameDesc) -> CaseScene {
-    let model = scenes::model_of(&view);
-    CaseScene {
-        meshes: vec![mesh],
-        materials: vec![material],
-        draws: vec![(0, 0, model, None)],
-        frame: FrameDesc {
-            method: stability::DEFAULT_METHOD,
-            draws: Vec::new(),
-            ..view
-        },
-    }
-}
-
-fn unit_quad() -> Mesh {
-    Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV))
-}
-
-/// Each case of `relief stability` (src/stability), its scene as the suite draws it with the
-/// default method: the same meshes, maps, cameras and lights.
-fn stability_scenes() -> Vec<Case> {
-    use scenes::{bump, frame, front, join, material, mirror_x};
-    vec![
-        case!(
-            "stability-mirrored-uv-quad",
-            "stability 1: a quad pair, the right half a mirrored UV island",
-            || {
-                let left = Triangles::quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
-                let view = FrameDesc {
-                    height: stability::SIZE / 2,
-                    ..front(Vec3::new(0.0, 0.8, 0.6))
-                };
-                Ok(stability_scene(
-                    Mesh::from_triangles(&join(&left, &mirror_x(&left))),
-                    material(Some(bump(64, 0.3, 0.6, 0.1, 0.1))),
-                    view,
-                ))
-            }
-        ),
-        case!(
-            "stability-mirrored-uv-sphere",
-            "stability 1: a sphere of two mirrored UV islands",
-            || {
-                Ok(stability_scene(
-                    scenes::mirrored_uv_sphere(),
-                    material(Some(procedural::brick_normal_map(128))),
-                    frame(Vec3::new(0.0, 0.6, 3.2), Vec3::new(0.0, 0.9, 0.5)),
-                ))
-            }
-        ),
-        case!(
-            "stability-degenerate-uv",
-            "stability 5: zero-area, collinear and sliver UVs",
-            || {
-                let strip = stability_cases::degenerate_uv_strip();
-                let view = FrameDesc {
-                    height: stability::SIZE / 2,
-                    ..front(Vec3::new(-0.3, 0.4, 0.9))
-                };
-                Ok(stability_scene(
-                    Mesh::from_triangles(&strip),
-                    material(Some(bump(64, 0.5, 0.5, 0.2, 0.1))),
-                    view,
-                ))
-            }
-        ),
-        case!(
-            "stability-obj-repair",
-            "stability 5: an OBJ with zero-length and missing normals",
-            || {
-                let obj = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
-                       vn 0 0 0\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/2\nf 1/1 5/3 4/4\n";
-                let repaired = crate::scene::load_obj_bytes(
-                    std::path::Path::new("repair.obj"),
-                    obj.as_bytes(),
-                )?;
-                Ok(stability_scene(
-                    repaired.mesh,
-                    material(Some(bump(64, 0.5, 0.5, 0.2, 0.1))),
-                    front(Vec3::new(-0.3, 0.4, 0.9)),
-                ))
-            }
-        ),
-        case!(
-            "stability-nonuniform-scale",
-            "stability 6: a sphere under scale (1, 4, 1)",
-            || Ok(scaled(Vec3::new(1.0, 4.0, 1.0)))
-        ),
-        case!(
-            "stability-negative-scale",
-            "stability 6: a sphere under scale (-1, 1, 1)",
-            || Ok(scaled(Vec3::new(-1.0, 1.0, 1.0)))
-        ),
-        case!(
-            "stability-translation-1e3",
-            "stability 7: object and camera moved by 10^3",
-            || {
-                let view = front(Vec3::new(-0.4, 0.5, 0.8));
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(procedural::brick_normal_map(128))),
-                    stability_cases::moved(&view, Vec3::splat(1000.0)),
-                ))
-            }
-        ),
-        case!(
-            "stability-precision-1e5",
-            "stability 7: an oblique camera 10^5 from the origin",
-            || {
-                let view = frame(Vec3::new(0.875, 0.625, 2.625), Vec3::new(-0.4, 0.5, 0.8));
-                let offset = Vec3::new(100_000.5, 99_999.25, 100_000.75);
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(procedural::brick_normal_map(128))),
-                    stability_cases::moved(&view, offset),
-                ))
-            }
-        ),
-        case!(
-            "stability-colour-space",
-            "stability 3: a flat map must light as no map",
-            || {
-                let flat = RgbaImage::from_pixel(16, 16, Rgba([128, 128, 255, 255]));
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(flat)),
-                    front(Vec3::new(-0.4, 0.5, 0.8)),
-                ))
-            }
-        ),
-        case!(
-            "stability-green-channel",
-            "stability 2: a bump lit from +V",
-            || {
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(bump(128, 0.5, 0.5, 0.12, 0.12))),
-                    front(Vec3::new(0.0, 1.0, 0.35)),
-                ))
-            }
-        ),
-        case!(
-            "stability-green-channel-directx",
-            "stability 2: a DirectX map read as one",
-            || {
-                let mut dx = bump(128, 0.5, 0.5, 0.12, 0.12);
-                for p in dx.pixels_mut() {
-                    p[1] = 255 - p[1];
-                }
-                let material = MaterialDesc {
-                    normal_y: NormalY::Down,
-                    ..material(Some(dx))
-                };
-                Ok(stability_scene(
-                    unit_quad(),
-                    material,
-                    front(Vec3::new(0.0, 1.0, 0.35)),
-                ))
-            }
-        ),
-        case!(
-            "stability-below-horizon",
-            "stability 9: a light below the face's horizon",
-            || {
-                let steep = RgbaImage::from_pixel(
-                    16,
-                    16,
-                    procedural::encode_normal(Vec3::new(0.8, 0.0, 0.6)),
-                );
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(steep)),
-                    front(Vec3::new(1.0, 0.0, -0.15)),
-                ))
-            }
-        ),
-        case!(
-            "stability-leaning-normals",
-            "stability 9: vertex normals leaning 45 degrees",
-            || {
-                let angle = stability_cases::LEANING_LIGHT_DEGREES.to_radians();
-                let light = Vec3::new(angle.sin(), 0.0, angle.cos());
-                Ok(stability_scene(
-                    stability_cases::leaning_quad(),
-                    material(Some(procedural::brick_normal_map(128))),
-                    front(light),
-                ))
-            }
-        ),
-        case!(
-            "stability-silhouette",
-            "stability 12: a brick-mapped sphere's outline",
-            || {
-                Ok(stability_scene(
-                    scenes::sphere(),
-                    material(Some(procedural::brick_normal_map(128))),
-                    frame(Vec3::new(0.5, 0.4, 2.8), Vec3::new(-0.5, 0.6, 0.7)),
-                ))
-            }
-        ),
-        case!(
-            "stability-back-faces",
-            "stability 13: a quad seen from behind",
-            || {
-                let light = Vec3::new(0.3, 0.4, 0.85);
-                let back = frame(
-                    Vec3::new(0.0, 0.0, -3.0),
-                    Vec3::new(-light.x, light.y, -light.z),
-                );
-                Ok(stability_scene(
-                    unit_quad(),
-                    material(Some(bump(64, 0.5, 0.5, 0.15, 0.1))),
-                    back,
-                ))
-            }
-        ),
-        case!(
-            "stability-two-channel",
-            "stability 11: a two-channel map with x^2 + y^2 > 1",
-            || {
-                let map = stability_cases::two_channel_map();
-                let material = MaterialDesc {
-                    normal_channels: crate::scene::NormalChannels::Rg,
-                    ..material(Some(map))
-                };
-                Ok(stability_scene(
-                    unit_quad(),
-                    material,
-                    front(Vec3::new(-0.3, 0.4, 0.9)),
-                ))
-            }
-        ),
-        case!(
-            "stability-minification",
-            "stability 10: fine bumps on a plane receding to the horizon",
-            || {
-                let material = MaterialDesc {
-                    normal_mips: NormalMips::Toksvig,
-                    specular: [0.6; 3],
-                    shininess: 64.0,
-                    ..material(Some(minification::fine_bumps()))
-                };
-                Ok(stability_scene(
-                    minification::receding_plane(),
-                    material,
-                    minification::receding_frame(0, stability::SIZE),
-                ))
-            }
-        ),
-    ]
-}
-
-/// Stability case 6: the sphere turned 45° about z, drawn under a scale.
-fn scaled(scale: Vec3) -> CaseScene {
-    let mesh = stability_cases::pre_transformed(
-        &scenes::sphere(),
-        Mat4::from_rotation_z(std::f32::consts::FRAC_PI_4),
-    );
-    let extent = scale.abs().max_element();
-    let view = scenes::frame(
-        Vec3::new(1.2, 0.8, 2.6) * extent.max(1.0) * 1.1,
-        Vec3::new(-0.5, 0.6, 0.7),
-    );
-    let view = scenes::placed(&view, DMat4::from_scale(scale.as_dvec3()));
-    stability_scene(
-        mesh,
-        scenes::material(Some(procedural::brick_normal_map(128))),
-        view,
-    )
 }
