@@ -13,19 +13,22 @@
 //! - A CTS-style fuzzy compare and the FLIP mean are second opinions: over their bounds a
 //!   passing case is a `QualityWarning`.
 
-use crate::Measure as _;
 mod cases;
+mod judge;
+mod run;
 
 use glam::DMat4;
-use image::{Rgba, RgbaImage};
+use image::RgbaImage;
 
 pub use cases::{cases, shared_diagonal};
+pub use judge::{compare, fuzzy_compare};
+pub use run::run_case;
 
 use crate::{
     error::Result,
-    reference::{self, PixelClass, Reference, ReferenceDraw, Settings},
+    reference::Reference,
     scene::{MaterialDesc, Mesh},
-    Draw, FrameDesc, Renderer,
+    FrameDesc,
 };
 
 /// Per-channel tolerance on interior pixels, in 8-bit sRGB steps, on top of the range the
@@ -120,186 +123,6 @@ impl Comparison {
     }
 }
 
-/// The CTS error-mask colours.
-const GREEN: Rgba<u8> = Rgba([0, 255, 0, 255]);
-const RED: Rgba<u8> = Rgba([255, 0, 0, 255]);
-const YELLOW: Rgba<u8> = Rgba([255, 255, 0, 255]);
-
-fn within(value: u8, low: u8, high: u8, threshold: u8) -> bool {
-    value >= low.saturating_sub(threshold) && value <= high.saturating_add(threshold)
-}
-
-fn matches(a: Rgba<u8>, low: Rgba<u8>, high: Rgba<u8>, threshold: u8) -> bool {
-    (0..3).all(|c| within(a[c], low[c], high[c], threshold))
-}
-
-/// Whether `got` is a colour the reference allows at a pixel: one of its candidates
-/// (single-sample edge pixels), or within its low..high range, ± `t`.
-fn fits(reference: &Reference, (x, y): (u32, u32), got: Rgba<u8>, t: u8) -> bool {
-    let index = y * reference.color.width() + x;
-    match reference.candidates.get(&index) {
-        Some(each) => each.iter().any(|&(l, h)| matches(got, l, h, t)),
-        None => matches(
-            got,
-            *reference.low.get_pixel(x, y),
-            *reference.high.get_pixel(x, y),
-            t,
-        ),
-    }
-}
-
-/// Compares a device's frame with the reference; returns the numbers and the error mask
-/// (green passed, yellow passed by the position-deviation allowance, red failed).
-///
-/// # Errors
-/// When the sizes differ.
-pub fn compare(reference: &Reference, result: &RgbaImage) -> Result<(Comparison, RgbaImage)> {
-    crate::compare::same_size(&reference.color, result)?;
-    let (width, height) = result.dimensions();
-    let t = INTERIOR_THRESHOLD;
-    let mut c = Comparison::default();
-    let mut mask = RgbaImage::from_pixel(width, height, GREEN);
-    for y in 0..height {
-        for x in 0..width {
-            let index = (y * width + x) as usize;
-            let got = *result.get_pixel(x, y);
-            let want = *reference.color.get_pixel(x, y);
-            let ok = match reference.class[index] {
-                PixelClass::Interior => {
-                    c.covered += 1;
-                    c.interior += 1;
-                    let difference = (0..3).map(|k| got[k].abs_diff(want[k])).max().unwrap_or(0);
-                    c.interior_max_difference = c.interior_max_difference.max(difference);
-                    let (low, high) = (
-                        *reference.low.get_pixel(x, y),
-                        *reference.high.get_pixel(x, y),
-                    );
-                    let ok = matches(got, low, high, t);
-                    c.interior_failed += usize::from(!ok);
-                    ok
-                }
-                PixelClass::Background => {
-                    c.background += 1;
-                    let ok = matches(got, want, want, 1);
-                    c.background_failed += usize::from(!ok);
-                    ok
-                }
-                PixelClass::Edge => {
-                    c.covered += 1;
-                    c.edge += 1;
-                    if fits(reference, (x, y), got, t) {
-                        true
-                    } else {
-                        let neighbour = (-1i64..=1).any(|dy| {
-                            (-1i64..=1).any(|dx| {
-                                let (nx, ny) = (i64::from(x) + dx, i64::from(y) + dy);
-                                let outside = nx < 0
-                                    || ny < 0
-                                    || nx >= i64::from(width)
-                                    || ny >= i64::from(height);
-                                !outside
-                                    && (dx, dy) != (0, 0)
-                                    && fits(reference, (nx as u32, ny as u32), got, t)
-                            })
-                        });
-                        if neighbour {
-                            c.edge_by_deviation += 1;
-                            mask.put_pixel(x, y, YELLOW);
-                            continue;
-                        }
-                        c.edge_failed += 1;
-                        false
-                    }
-                }
-            };
-            if !ok {
-                mask.put_pixel(x, y, RED);
-            }
-        }
-    }
-    c.fuzzy = fuzzy_compare(&reference.color, result);
-    c.flip_mean = crate::compare::flip_mean(&reference.color, result)?;
-    Ok((c, mask))
-}
-
-/// A fuzzy compare after tcuFuzzyImageCompare: both images blurred by the kernel
-/// {0.1, 0.8, 0.1} in x and y; each pixel of one matched to the best of the other's 3×3
-/// neighbourhood, both ways; channel differences under 4 steps ignored; the error is the
-/// mean of (difference / 255)⁴ summed over the channels, scaled by 2⁴ so that a pixel off
-/// by half the range scores 1 (the CTS's own scaling; its docs: valid images score under
-/// 0.01, thresholds 0.02-0.05).
-pub fn fuzzy_compare(a: &RgbaImage, b: &RgbaImage) -> f32 {
-    let (width, height) = a.dimensions();
-    let blur = |image: &RgbaImage| -> Vec<[f32; 3]> {
-        let at = |x: i64, y: i64| {
-            let x = x.clamp(0, i64::from(width) - 1) as u32;
-            let y = y.clamp(0, i64::from(height) - 1) as u32;
-            let p = image.get_pixel(x, y);
-            [f32::from(p[0]), f32::from(p[1]), f32::from(p[2])]
-        };
-        let kernel = [(-1, 0.1f32), (0, 0.8), (1, 0.1)];
-        let mut horizontal = vec![[0.0f32; 3]; (width * height) as usize];
-        for y in 0..i64::from(height) {
-            for x in 0..i64::from(width) {
-                let mut sum = [0.0; 3];
-                for (d, w) in kernel {
-                    let p = at(x + d, y);
-                    (0..3).for_each(|c| sum[c] += p[c] * w);
-                }
-                horizontal[(y * i64::from(width) + x) as usize] = sum;
-            }
-        }
-        let h_at = |x: i64, y: i64| {
-            let y = y.clamp(0, i64::from(height) - 1);
-            horizontal[(y * i64::from(width) + x) as usize]
-        };
-        (0..i64::from(height))
-            .flat_map(|y| (0..i64::from(width)).map(move |x| (x, y)))
-            .map(|(x, y)| {
-                let mut sum = [0.0; 3];
-                for (d, w) in kernel {
-                    let p = h_at(x, y + d);
-                    (0..3).for_each(|c| sum[c] += p[c] * w);
-                }
-                sum
-            })
-            .collect()
-    };
-    let (ba, bb) = (blur(a), blur(b));
-    let one_way = |from: &[[f32; 3]], to: &[[f32; 3]]| -> f64 {
-        let mut total = 0.0f64;
-        for y in 0..height as i64 {
-            for x in 0..width as i64 {
-                let p = from[(y * i64::from(width) + x) as usize];
-                let mut best = f64::INFINITY;
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= i64::from(width) || ny >= i64::from(height) {
-                            continue;
-                        }
-                        let q = to[(ny * i64::from(width) + nx) as usize];
-                        let error: f64 = (0..3)
-                            .map(|c| {
-                                let d = (p[c] - q[c]).abs();
-                                if d < 4.0 {
-                                    0.0
-                                } else {
-                                    (f64::from(d) / 255.0 * 2.0).powi(4)
-                                }
-                            })
-                            .sum();
-                        best = best.min(error);
-                    }
-                }
-                total += best;
-            }
-        }
-        total / f64::from(width * height)
-    };
-    one_way(&ba, &bb).max(one_way(&bb, &ba)) as f32
-}
-
 /// One case's scene: meshes, materials, and the draws that place them in its frame.
 pub struct CaseScene {
     pub meshes: Vec<Mesh>,
@@ -348,115 +171,13 @@ impl CaseResult {
     }
 }
 
-/// Renders a case on the device and on the reference (with `settings`' faults, if any) and
-/// compares them.
-///
-/// # Errors
-/// A failed render, upload or texture decode.
-pub fn run_case(
-    renderer: &mut Renderer,
-    case: &Case,
-    faults: reference::Faults,
-) -> Result<CaseResult> {
-    let start = std::time::Instant::now();
-    let scene = (case.build)()?;
-    let prepared = scene
-        .materials
-        .iter()
-        .map(MaterialDesc::prepare)
-        .collect::<Result<Vec<_>>>()?;
-    let not_supported = |note: String| CaseResult {
-        name: case.name,
-        what: case.what,
-        verdict: Verdict::NotSupported,
-        comparison: Comparison::default(),
-        note,
-        result: None,
-        reference: None,
-        mask: None,
-        seconds: start.elapsed().as_secs_f64(),
-    };
-    if !renderer
-        .supported_sample_counts()
-        .contains(&scene.frame.samples)
-    {
-        return Ok(not_supported(format!(
-            "{} samples are not supported by {}",
-            scene.frame.samples,
-            renderer.device_info().name
-        )));
-    }
-    if scene.frame.samples > 1 && !renderer.standard_sample_locations() {
-        return Ok(not_supported(format!(
-            "{} does not use the standard sample locations the reference samples at",
-            renderer.device_info().name
-        )));
-    }
-    let (sub_texel_bits, mipmap_bits) = renderer.texel_precision_bits();
-    let settings = Settings {
-        sub_pixel_bits: renderer.sub_pixel_precision_bits(),
-        // As the device reports them (the spec's minimum is 4 for both).
-        precision: reference::Precision {
-            sub_texel_bits,
-            mipmap_bits,
-        },
-        faults,
-    };
-    let draws: Vec<ReferenceDraw<'_>> = scene
-        .draws
-        .iter()
-        .map(|(mesh, material, model, indices)| ReferenceDraw {
-            mesh: &scene.meshes[*mesh],
-            material: &prepared[*material],
-            model: *model,
-            indices: indices.clone(),
-        })
-        .collect();
-    let reference = match reference::render(&scene.frame, &draws, &settings) {
-        Ok(reference) => reference,
-        Err(crate::Error::Unsupported(why)) => return Ok(not_supported(why)),
-        Err(e) => return Err(e),
-    };
-    let meshes: Vec<&Mesh> = scene.meshes.iter().collect();
-    let (mesh_handles, material_handles) =
-        renderer.upload_scene(&meshes, &prepared.iter().collect::<Vec<_>>())?;
-    let frame = FrameDesc {
-        draws: scene
-            .draws
-            .iter()
-            .map(|(mesh, material, model, indices)| Draw {
-                model: *model,
-                indices: indices.clone(),
-                ..Draw::new(mesh_handles[*mesh], material_handles[*material])
-            })
-            .collect(),
-        ..scene.frame.clone()
-    };
-    let rendered = renderer.render(&frame);
-    for handle in mesh_handles {
-        renderer.destroy_mesh(handle)?;
-    }
-    for handle in material_handles {
-        renderer.destroy_material(handle)?;
-    }
-    let result = rendered?;
-    let (comparison, mask) = compare(&reference, &result)?;
-    Ok(CaseResult {
-        name: case.name,
-        what: case.what,
-        verdict: comparison.verdict(),
-        comparison,
-        note: String::new(),
-        result: Some(result),
-        reference: Some(reference),
-        mask: Some(mask),
-        seconds: start.elapsed().as_secs_f64(),
-    })
-}
-
 #[cfg(test)]
 mod tests {
+    use image::Rgba;
+
     use super::*;
+    use crate::reference::PixelClass;
+    use judge::{GREEN, RED, YELLOW};
 
     fn flat(width: u32, height: u32, rgb: [u8; 3]) -> RgbaImage {
         RgbaImage::from_pixel(width, height, Rgba([rgb[0], rgb[1], rgb[2], 255]))
