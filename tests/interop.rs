@@ -1,5 +1,5 @@
 //! Engine interop: relief on a borrowed device, recording into the engine's command buffers.
-//! The engine is `examples/engine_interop.rs`, compiled in here: its instance runs the
+//! The engine is `examples/engine_interop/`, compiled in here: its instance runs the
 //! validation layer with synchronisation validation, and its messages (objects left alive
 //! when it destroys its device included) fail the tests.
 
