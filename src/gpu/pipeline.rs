@@ -75,28 +75,11 @@ const _: () = {
     assert!(end == size_of::<Vertex>());
 };
 
-/// Which shader variant a pipeline runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum PipelineKind {
-    /// The shading method (`Method::shader_code`) compiled in as a constant: what frames use;
-    /// `one_light` for frames of exactly one light (the light loop's length a constant too),
-    /// `directional` for frames whose lights are all directional (no point-light branch).
-    Method {
-        code: u32,
-        one_light: bool,
-        directional: bool,
-    },
-    /// The method read from the `shadingMethod` uniform, one pipeline for all methods: kept
-    /// to measure against (`relief bench --compare-variants`).
-    UniformMethod,
-    /// The uniform-method variant that also writes the float normal and position targets.
-    Aux,
-}
-
 /// What a pipeline is built for: its shader variant and the attachments it renders into.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct PipelineKey {
-    pub kind: PipelineKind,
+    /// The shader variant it runs.
+    pub kind: VariantKey,
     pub samples: vk::SampleCountFlags,
     /// The first colour attachment's format (relief's target, or an engine's image).
     pub color_format: vk::Format,
@@ -256,25 +239,11 @@ impl MeshPipeline {
             return Ok(pipeline);
         }
         let color = key.color_format;
-        let (variant, formats) = match key.kind {
-            PipelineKind::Method {
-                code,
-                one_light,
-                directional,
-            } => (
-                shader::find(VariantKey::Method {
-                    code,
-                    one_light,
-                    directional,
-                })?,
-                vec![color],
-            ),
-            PipelineKind::UniformMethod => (shader::find(VariantKey::UniformMethod)?, vec![color]),
-            PipelineKind::Aux => (
-                shader::find(VariantKey::Aux)?,
-                vec![color, self.aux_format, self.aux_format],
-            ),
+        let formats = match key.kind {
+            VariantKey::Aux => vec![color, self.aux_format, self.aux_format],
+            VariantKey::Method { .. } | VariantKey::UniformMethod => vec![color],
         };
+        let variant = shader::find(key.kind)?;
         let targets = Targets {
             color_formats: &formats,
             depth_format: key.depth_format,

@@ -11,18 +11,21 @@ pub mod layout {
     include!(concat!(env!("OUT_DIR"), "/layout.rs"));
 }
 
-/// Which shader pair: build.rs writes one key per variant it compiles, so a variant that
-/// was not compiled is a lookup that fails, never a misspelt name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which shader pair (and so which pipeline kind): build.rs writes one key per variant it
+/// compiles, so a variant that was not compiled is a lookup that fails, never a misspelt name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum VariantKey {
-    /// The method a compile-time constant (`FIXED_METHOD`), for frames of any number of
-    /// lights or (`one_light`) of exactly one, of any kind or (`directional`) directional only.
+    /// The method (`Method::shader_code`) a compile-time constant (`FIXED_METHOD`): what
+    /// frames use; `one_light` for frames of exactly one light (the light loop's length a
+    /// constant too), `directional` for frames whose lights are all directional (no
+    /// point-light branch).
     Method {
         code: u32,
         one_light: bool,
         directional: bool,
     },
-    /// Every method in one pipeline, chosen by the `shadingMethod` uniform.
+    /// Every method in one pipeline, chosen by the `shadingMethod` uniform: kept to measure
+    /// against (`relief bench --compare-variants`).
     UniformMethod,
     /// The uniform-method variant that also writes the float normal and position targets.
     Aux,

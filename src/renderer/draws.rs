@@ -10,7 +10,8 @@ use crate::{
     error::{Error, Result},
     gpu::{
         frame::DrawCall,
-        pipeline::{DepthPass, PipelineKey, PipelineKind},
+        pipeline::{DepthPass, PipelineKey},
+        shader::VariantKey,
     },
     scene::MAX_LIGHTS,
 };
@@ -100,11 +101,11 @@ impl Renderer {
         depth_format: vk::Format,
     ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
         let kind = if with_aux {
-            PipelineKind::Aux
+            VariantKey::Aux
         } else if self.uniform_method {
-            PipelineKind::UniformMethod
+            VariantKey::UniformMethod
         } else {
-            PipelineKind::Method {
+            VariantKey::Method {
                 code: frame.method.shader_code(),
                 one_light: frame.lights.len() == 1,
                 directional: frame
