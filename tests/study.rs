@@ -290,6 +290,8 @@ fn max_error_picks_a_model_that_meets_the_bound() {
         .output()
         .expect("run relief");
     assert!(!impossible.status.success());
-    assert!(String::from_utf8_lossy(&impossible.stderr).contains("no configuration reaches"));
+    // Below what the densest configurations reach: refused before the sweep, naming the best.
+    let stderr = String::from_utf8_lossy(&impossible.stderr);
+    assert!(stderr.contains("cannot be reached") && stderr.contains("at best"), "{stderr}");
     assert!(!dir.join("never.png").exists());
 }
