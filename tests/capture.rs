@@ -18,6 +18,21 @@ fn temp_dir(name: &str) -> PathBuf {
 /// Runs `relief ARGS` in `dir` under `sh -c PREFIX`, stdout into `dir/stdout`, killed after
 /// 60 s: a hang fails the test instead of hanging it. The pipeline cache lives in `dir`.
 fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
+    relief_env(dir, prefix, &[], args)
+}
+
+/// The variables a batch system sets, which `--shard slurm` and `--shard k8s` read: removed
+/// from every run (the tests may run inside a Slurm job), set where a test gives them.
+const BATCH_VARIABLES: [&str; 5] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_MAX",
+    "JOB_COMPLETION_INDEX",
+];
+
+/// `relief_in` with environment variables set on the command.
+fn relief_env(dir: &Path, prefix: &str, env: &[(&str, &str)], args: &[&str]) -> (Output, Vec<u8>) {
     let mut script = format!("{prefix} exec \"$0\"");
     for i in 0..args.len() {
         script.push_str(&format!(" \"${{{}}}\"", i + 1));
@@ -28,7 +43,12 @@ fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
     let stderr_path = dir.join("stderr");
     let stdout = std::fs::File::create(&stdout_path).expect("stdout file");
     let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
-    let mut child = Command::new("sh")
+    let mut command = Command::new("sh");
+    for name in BATCH_VARIABLES {
+        command.env_remove(name);
+    }
+    let mut child = command
+        .envs(env.iter().copied())
         .arg("-c")
         .arg(&script)
         .arg(env!("CARGO_BIN_EXE_relief"))
@@ -404,10 +424,15 @@ fn a_path_file_is_sampled_at_the_frame_rate_and_bad_rows_name_their_line() {
 /// Runs a capture into `dir/bad/` that must fail with one error line containing `needle`
 /// and leave no file.
 fn fails_before_any_frame(dir: &Path, args: &[&str], needle: &str) {
+    fails_before_any_frame_with(dir, &[], args, needle);
+}
+
+/// `fails_before_any_frame` with environment variables set.
+fn fails_before_any_frame_with(dir: &Path, env: &[(&str, &str)], args: &[&str], needle: &str) {
     let _ = std::fs::remove_dir_all(dir.join("bad"));
     let mut all = vec!["capture", "--size", "64x48", "--out", "bad/%d.png"];
     all.extend_from_slice(args);
-    let (output, _) = relief_in(dir, "", &all);
+    let (output, _) = relief_env(dir, "", env, &all);
     assert!(!output.status.success(), "{args:?} succeeded");
     let error = common::the_error_line(&output);
     assert!(
@@ -615,4 +640,142 @@ fn the_pipeline_cache_is_written_and_a_damaged_one_is_ignored_with_a_warning() {
     assert!(std::fs::read(dir.join("a.png")).unwrap() == std::fs::read(dir.join("b.png")).unwrap());
     // Rewritten whole by that run.
     assert!(std::fs::read(&cached[0]).unwrap().len() > bytes.len() / 2);
+}
+
+#[test]
+fn shards_from_slurm_and_kubernetes_variables_are_the_same_frames_as_i_of_n() {
+    let dir = temp_dir("batch-shards");
+    let run = |name: &str, env: &[(&str, &str)], shard: &[&str]| {
+        let sub = dir.join(name);
+        std::fs::create_dir_all(&sub).unwrap();
+        let mut args = vec![
+            "capture", "--size", "64x48", "--quiet", "--orbit", "5", "--out", "f/%d.png",
+        ];
+        args.extend_from_slice(shard);
+        let (output, _) = relief_env(&sub, "", env, &args);
+        assert!(
+            output.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        files(&sub.join("f"))
+    };
+    let fixed = run("fixed", &[], &["--shard", "1/2"]);
+    let pngs: Vec<&str> = fixed
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    assert_eq!(pngs, ["1.png", "3.png"], "shard 1/2 of 5 frames");
+    let slurm_count = run(
+        "slurm-count",
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ],
+        &["--shard", "slurm"],
+    );
+    let slurm_min_max = run(
+        "slurm-min-max",
+        &[
+            ("SLURM_ARRAY_TASK_ID", "8"),
+            ("SLURM_ARRAY_TASK_MIN", "7"),
+            ("SLURM_ARRAY_TASK_MAX", "8"),
+        ],
+        &["--shard", "slurm"],
+    );
+    let k8s = run(
+        "k8s",
+        &[("JOB_COMPLETION_INDEX", "1")],
+        &["--shard", "k8s", "--shard-count", "2"],
+    );
+    assert!(
+        slurm_count == fixed,
+        "--shard slurm (COUNT) differs from 1/2"
+    );
+    assert!(
+        slurm_min_max == fixed,
+        "--shard slurm (MIN/MAX) differs from 1/2"
+    );
+    assert!(k8s == fixed, "--shard k8s differs from 1/2");
+}
+
+#[test]
+fn missing_or_bad_batch_variables_are_refused_before_any_frame() {
+    let dir = temp_dir("batch-errors");
+    let slurm = &["--orbit", "3", "--shard", "slurm"][..];
+    let k8s = &["--orbit", "3", "--shard", "k8s", "--shard-count", "2"][..];
+    for (env, args, needle) in [
+        (
+            &[][..],
+            slurm,
+            "--shard slurm: SLURM_ARRAY_TASK_ID is not set",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID is \"x\", not a whole number",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "0"),
+                ("SLURM_ARRAY_TASK_COUNT", "two"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_COUNT is \"two\", not a whole number",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID 2 is not below SLURM_ARRAY_TASK_COUNT 2",
+        ),
+        (
+            &[("SLURM_ARRAY_TASK_ID", "0")][..],
+            slurm,
+            "SLURM_ARRAY_TASK_COUNT is not set, nor both SLURM_ARRAY_TASK_MIN and",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "9"),
+                ("SLURM_ARRAY_TASK_MIN", "7"),
+                ("SLURM_ARRAY_TASK_MAX", "8"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID 9 is outside SLURM_ARRAY_TASK_MIN 7 to SLURM_ARRAY_TASK_MAX 8",
+        ),
+        (
+            &[("JOB_COMPLETION_INDEX", "0")][..],
+            &["--orbit", "3", "--shard", "k8s"][..],
+            "--shard k8s needs --shard-count N",
+        ),
+        (&[][..], k8s, "--shard k8s: JOB_COMPLETION_INDEX is not set"),
+        (
+            &[("JOB_COMPLETION_INDEX", "-1")][..],
+            k8s,
+            "JOB_COMPLETION_INDEX is \"-1\", not a whole number",
+        ),
+        (
+            &[("JOB_COMPLETION_INDEX", "2")][..],
+            k8s,
+            "JOB_COMPLETION_INDEX 2 is not below --shard-count 2",
+        ),
+        (
+            &[][..],
+            &["--orbit", "3", "--shard", "0/2", "--shard-count", "2"][..],
+            "--shard-count is for --shard k8s",
+        ),
+        (
+            &[][..],
+            &["--orbit", "3", "--shard-count", "2"][..],
+            "--shard-count is for --shard k8s",
+        ),
+    ] {
+        fails_before_any_frame_with(&dir, env, args, needle);
+    }
 }

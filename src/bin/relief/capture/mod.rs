@@ -21,12 +21,12 @@ mod resume;
 mod summary;
 
 pub(crate) use encode::{Format, PngCompression};
-pub(crate) use resume::{parse_shard, Shard};
+pub(crate) use resume::{parse_shard, Shard, ShardArg};
 
 use output::{check_writable, choose_format, Output};
 use path::{frame_for, CameraPath, PlannedFrame};
 use pipeline::{pipeline, Pipeline};
-use resume::{plan_frames, sweep_temporaries};
+use resume::{plan_frames, resolve_shard, sweep_temporaries};
 use summary::{print_summary, write_sidecar};
 
 #[derive(clap::Args)]
@@ -79,9 +79,15 @@ pub(crate) struct CaptureArgs {
     /// Encoder threads. Default: the cores left over from the driver (all but one, at least 1).
     #[arg(long, value_name = "N")]
     pub(crate) jobs: Option<usize>,
-    /// Render frames I, I+N, I+2N, ... of the sequence (I from 0), e.g. --shard $INDEX/$COUNT.
-    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
-    pub(crate) shard: Option<Shard>,
+    /// Render frames I, I+N, I+2N, ... of the sequence (I from 0), e.g. --shard $INDEX/$COUNT;
+    /// or `slurm`: I and N from a Slurm job array (SLURM_ARRAY_TASK_ID, with
+    /// SLURM_ARRAY_TASK_COUNT or SLURM_ARRAY_TASK_MIN/MAX); or `k8s`: I from a Kubernetes
+    /// Indexed Job (JOB_COMPLETION_INDEX), N from --shard-count.
+    #[arg(long, value_name = "I/N|slurm|k8s", value_parser = parse_shard)]
+    pub(crate) shard: Option<ShardArg>,
+    /// With --shard k8s: the number of shards (the Indexed Job's completions).
+    #[arg(long, value_name = "N")]
+    pub(crate) shard_count: Option<usize>,
     /// Skip frames whose files exist and are complete (a PNG's IEND trailer, an EXR that
     /// decodes).
     #[arg(long)]
@@ -117,6 +123,7 @@ struct Checked {
     format: Format,
     jobs: usize,
     camera_path: CameraPath,
+    shard: Option<Shard>,
 }
 
 pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
@@ -126,6 +133,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         format,
         jobs,
         camera_path,
+        shard,
     } = check_args(args)?;
     check_writable(&output)?;
     let Loaded {
@@ -142,7 +150,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         },
     )?;
     let shots = camera_path.shots(args, &base);
-    let (planned, skipped) = plan_frames(args, &shots, &output, format);
+    let (planned, skipped) = plan_frames(args, shard, &shots, &output, format);
     // Every frame's camera and light are checked before the first frame is rendered; the
     // descriptions are made again one by one as they render, not kept.
     for frame in &planned {
@@ -174,10 +182,10 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     drop(renderer);
     crate::scene_args::check_validation(&log)?;
     if args.sidecar {
-        write_sidecar(&output, args.shard, sidecar, !args.no_sync)?;
+        write_sidecar(&output, shard, sidecar, !args.no_sync)?;
     }
     if !args.quiet {
-        print_summary(&timers, written, skipped, seconds, jobs);
+        print_summary(&timers, written, skipped.len(), seconds, jobs);
     }
     Ok(())
 }
@@ -204,6 +212,9 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
     if output == Output::Stdout && args.sidecar {
         bail!("--sidecar writes beside the frames; with --out - there are no frames on disk");
     }
+    let shard = resolve_shard(args.shard, args.shard_count, &|name| {
+        std::env::var(name).ok()
+    })?;
     let camera_path = CameraPath::from_args(args)?;
     if matches!(output, Output::Files { width: None, .. }) && camera_path.frame_count() > 1 {
         bail!(
@@ -217,6 +228,7 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
         format,
         jobs,
         camera_path,
+        shard,
     })
 }
 
@@ -341,7 +353,101 @@ mod tests {
         assert_eq!(y4m_rate(29.97), (30000, 1001));
         assert_eq!(y4m_rate(30.0), (30, 1));
         assert_eq!(y4m_rate(12.5), (25, 2));
-        assert_eq!(parse_shard("2/3"), Ok(Shard { index: 2, count: 3 }));
+        assert_eq!(
+            parse_shard("2/3"),
+            Ok(ShardArg::Fixed(Shard { index: 2, count: 3 }))
+        );
         assert!(parse_shard("3/3").is_err() && parse_shard("0/0").is_err());
+        assert_eq!(parse_shard("slurm"), Ok(ShardArg::Slurm));
+        assert_eq!(parse_shard("k8s"), Ok(ShardArg::K8s));
+    }
+
+    #[test]
+    fn shards_from_slurm_and_kubernetes_variables() {
+        let resolve = |shard: ShardArg, count: Option<usize>, vars: &[(&str, &str)]| {
+            let vars: Vec<(String, String)> = vars
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+                .collect();
+            resolve_shard(Some(shard), count, &|name| {
+                vars.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
+            })
+            .map_err(|e| e.to_string())
+        };
+        let shard = |index, count| Ok(Some(Shard { index, count }));
+        let slurm = ShardArg::Slurm;
+        let (id, n, min, max) = (
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_COUNT",
+            "SLURM_ARRAY_TASK_MIN",
+            "SLURM_ARRAY_TASK_MAX",
+        );
+        assert_eq!(resolve(slurm, None, &[(id, "2"), (n, "4")]), shard(2, 4));
+        assert_eq!(
+            resolve(slurm, None, &[(id, "5"), (min, "3"), (max, "6")]),
+            shard(2, 4)
+        );
+        assert_eq!(
+            resolve(slurm, None, &[(id, "5"), (n, "4"), (min, "3"), (max, "6")]),
+            shard(2, 4)
+        );
+        let fails = |result: Result<Option<Shard>, String>, needle: &str| {
+            let error = result.expect_err(needle);
+            assert!(error.contains(needle), "{needle:?} not in {error}");
+        };
+        fails(
+            resolve(slurm, None, &[(n, "4")]),
+            "SLURM_ARRAY_TASK_ID is not set",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "x"), (n, "4")]),
+            "SLURM_ARRAY_TASK_ID is \"x\"",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "1"), (n, "-4")]),
+            "SLURM_ARRAY_TASK_COUNT is \"-4\"",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "4"), (n, "4")]),
+            "SLURM_ARRAY_TASK_ID 4 is not below SLURM_ARRAY_TASK_COUNT 4",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "2"), (min, "3"), (max, "6")]),
+            "SLURM_ARRAY_TASK_ID 2 is outside",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "4"), (n, "2"), (min, "0"), (max, "4")]),
+            "steps or gaps",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "0"), (min, "0")]),
+            "SLURM_ARRAY_TASK_COUNT is not set",
+        );
+        fails(resolve(slurm, None, &[(id, "0"), (n, "0")]), "COUNT is 0");
+        let k8s = ShardArg::K8s;
+        let index = "JOB_COMPLETION_INDEX";
+        assert_eq!(resolve(k8s, Some(3), &[(index, "1")]), shard(1, 3));
+        fails(resolve(k8s, None, &[(index, "1")]), "needs --shard-count");
+        fails(
+            resolve(k8s, Some(3), &[]),
+            "JOB_COMPLETION_INDEX is not set",
+        );
+        fails(
+            resolve(k8s, Some(3), &[(index, "3")]),
+            "JOB_COMPLETION_INDEX 3 is not below --shard-count 3",
+        );
+        fails(
+            resolve(k8s, Some(3), &[(index, "one")]),
+            "JOB_COMPLETION_INDEX is \"one\"",
+        );
+        fails(resolve(k8s, Some(0), &[(index, "0")]), "--shard-count 0");
+        fails(
+            resolve(slurm, Some(2), &[(id, "0"), (n, "2")]),
+            "--shard-count is for --shard k8s",
+        );
+        fails(
+            resolve_shard(None, Some(2), &|_| None).map_err(|e| e.to_string()),
+            "--shard-count is for --shard k8s",
+        );
     }
 }

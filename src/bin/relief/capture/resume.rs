@@ -1,10 +1,12 @@
-//! Sharding and resuming: `--shard I/N`, which frames a run plans, whether an earlier run's
+//! Sharding and resuming: `--shard I/N` (or from Slurm's or Kubernetes' variables), which frames a run plans, whether an earlier run's
 //! file is complete, and the temporaries an interrupted run left.
 
 use std::{
     collections::BTreeMap,
     path::{Path, PathBuf},
 };
+
+use anyhow::bail;
 
 use super::{output::Output, path::PlannedFrame, CaptureArgs, Format};
 use crate::{camera_path::Shot, scene_args::Size};
@@ -15,10 +17,26 @@ pub(crate) struct Shard {
     pub(crate) count: usize,
 }
 
-pub(crate) fn parse_shard(text: &str) -> Result<Shard, String> {
+/// What `--shard` says: `I/N`, or where a batch system's variables give them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum ShardArg {
+    Fixed(Shard),
+    /// A Slurm job array's task: SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_COUNT or the
+    /// MIN/MAX variables.
+    Slurm,
+    /// A Kubernetes Indexed Job's pod: JOB_COMPLETION_INDEX, with `--shard-count N`.
+    K8s,
+}
+
+pub(crate) fn parse_shard(text: &str) -> Result<ShardArg, String> {
+    match text.trim() {
+        "slurm" => return Ok(ShardArg::Slurm),
+        "k8s" => return Ok(ShardArg::K8s),
+        _ => {}
+    }
     let (index, count) = text
         .split_once('/')
-        .ok_or_else(|| format!("{text:?} is not I/N, e.g. 0/4"))?;
+        .ok_or_else(|| format!("{text:?} is not I/N (e.g. 0/4), slurm or k8s"))?;
     let number = |s: &str| {
         s.trim()
             .parse::<usize>()
@@ -33,19 +51,113 @@ pub(crate) fn parse_shard(text: &str) -> Result<Shard, String> {
             "{text:?}: the shard index counts from 0 and must be below the count {count}"
         ));
     }
-    Ok(Shard { index, count })
+    Ok(ShardArg::Fixed(Shard { index, count }))
+}
+
+/// The shard `--shard` and `--shard-count` give, reading the batch system's variables
+/// through `var` (the environment in a run); an error names the variable or flag at fault.
+pub(super) fn resolve_shard(
+    shard: Option<ShardArg>,
+    shard_count: Option<usize>,
+    var: &dyn Fn(&str) -> Option<String>,
+) -> anyhow::Result<Option<Shard>> {
+    if shard_count.is_some() && shard != Some(ShardArg::K8s) {
+        bail!("--shard-count is for --shard k8s (with --shard I/N give the count in N)");
+    }
+    // A variable as a number: None when unset, an error when set but not a number.
+    let number = |name: &str, flag: &str| -> anyhow::Result<Option<usize>> {
+        match var(name) {
+            None => Ok(None),
+            Some(text) => text.trim().parse::<usize>().map(Some).map_err(|_| {
+                anyhow::anyhow!("--shard {flag}: {name} is {text:?}, not a whole number")
+            }),
+        }
+    };
+    match shard {
+        None => Ok(None),
+        Some(ShardArg::Fixed(shard)) => Ok(Some(shard)),
+        Some(ShardArg::Slurm) => {
+            let Some(id) = number("SLURM_ARRAY_TASK_ID", "slurm")? else {
+                bail!("--shard slurm: SLURM_ARRAY_TASK_ID is not set (not a Slurm array task?)");
+            };
+            let count = number("SLURM_ARRAY_TASK_COUNT", "slurm")?;
+            let min = number("SLURM_ARRAY_TASK_MIN", "slurm")?;
+            let max = number("SLURM_ARRAY_TASK_MAX", "slurm")?;
+            let (index, count) = match (count, min, max) {
+                (_, Some(min), Some(max)) => {
+                    if max < min {
+                        bail!(
+                            "--shard slurm: SLURM_ARRAY_TASK_MAX {max} is below \
+                             SLURM_ARRAY_TASK_MIN {min}"
+                        );
+                    }
+                    let span = max - min + 1;
+                    if count.is_some_and(|count| count != span) {
+                        bail!(
+                            "--shard slurm: SLURM_ARRAY_TASK_COUNT {} is not the {span} tasks \
+                             from SLURM_ARRAY_TASK_MIN {min} to SLURM_ARRAY_TASK_MAX {max} \
+                             (an array with steps or gaps): give --shard I/N",
+                            count.unwrap_or(0)
+                        );
+                    }
+                    if !(min..=max).contains(&id) {
+                        bail!(
+                            "--shard slurm: SLURM_ARRAY_TASK_ID {id} is outside \
+                             SLURM_ARRAY_TASK_MIN {min} to SLURM_ARRAY_TASK_MAX {max}"
+                        );
+                    }
+                    (id - min, span)
+                }
+                (Some(count), _, _) => {
+                    if count == 0 {
+                        bail!("--shard slurm: SLURM_ARRAY_TASK_COUNT is 0");
+                    }
+                    if id >= count {
+                        bail!(
+                            "--shard slurm: SLURM_ARRAY_TASK_ID {id} is not below \
+                             SLURM_ARRAY_TASK_COUNT {count}"
+                        );
+                    }
+                    (id, count)
+                }
+                _ => bail!(
+                    "--shard slurm: SLURM_ARRAY_TASK_COUNT is not set, nor both \
+                     SLURM_ARRAY_TASK_MIN and SLURM_ARRAY_TASK_MAX"
+                ),
+            };
+            Ok(Some(Shard { index, count }))
+        }
+        Some(ShardArg::K8s) => {
+            let Some(count) = shard_count else {
+                bail!("--shard k8s needs --shard-count N (the Indexed Job's completions)");
+            };
+            if count == 0 {
+                bail!("--shard-count 0: at least 1 shard");
+            }
+            let Some(index) = number("JOB_COMPLETION_INDEX", "k8s")? else {
+                bail!("--shard k8s: JOB_COMPLETION_INDEX is not set (not an Indexed Job's pod?)");
+            };
+            if index >= count {
+                bail!(
+                    "--shard k8s: JOB_COMPLETION_INDEX {index} is not below --shard-count {count}"
+                );
+            }
+            Ok(Some(Shard { index, count }))
+        }
+    }
 }
 
 /// The frames this run renders: its shard's, less those `--resume` finds complete; and how
-/// many it skipped so.
+/// the frames it skipped so.
 pub(super) fn plan_frames(
     args: &CaptureArgs,
+    shard: Option<Shard>,
     shots: &[Shot],
     output: &Output,
     format: Format,
-) -> (Vec<PlannedFrame>, usize) {
-    let shard = args.shard.unwrap_or(Shard { index: 0, count: 1 });
-    let mut skipped = 0;
+) -> (Vec<PlannedFrame>, Vec<usize>) {
+    let shard = shard.unwrap_or(Shard { index: 0, count: 1 });
+    let mut skipped = Vec::new();
     let planned: Vec<PlannedFrame> = shots
         .iter()
         .enumerate()
@@ -56,7 +168,9 @@ pub(super) fn plan_frames(
                 && output
                     .file(frame.index)
                     .is_some_and(|path| complete(&path, format, args.size));
-            skipped += usize::from(done);
+            if done {
+                skipped.push(frame.index);
+            }
             !done
         })
         .collect();
