@@ -87,12 +87,17 @@ fn capture(dir: &Path, args: &[&str]) -> Output {
     output
 }
 
-/// The files of a directory, sorted, with their bytes; fails on any temporary left.
+/// The files of a directory but the manifests (`manifest*.tsv`, checked on their own),
+/// sorted, with their bytes; fails on any temporary left.
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .expect("read dir")
         .flatten()
         .filter(|e| e.path().is_file())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            !(name.starts_with("manifest") && name.ends_with(".tsv"))
+        })
         .map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
             assert!(!name.ends_with(".tmp"), "a temporary file was left: {name}");
@@ -778,4 +783,126 @@ fn missing_or_bad_batch_variables_are_refused_before_any_frame() {
     ] {
         fails_before_any_frame_with(&dir, env, args, needle);
     }
+}
+
+/// Copies the files of `from` into a new directory `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
+}
+
+/// `relief capture --verify DIR`: its exit status and stdout lines.
+fn verify(dir: &Path, frames: &str) -> (Option<i32>, Vec<String>) {
+    let (output, stdout) = relief_in(dir, "", &["capture", "--verify", frames]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let lines = String::from_utf8_lossy(&stdout)
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    (output.status.code(), lines)
+}
+
+#[test]
+fn each_shard_writes_a_manifest_and_verify_checks_the_job() {
+    let dir = temp_dir("manifest");
+    for shard in ["0/2", "1/2"] {
+        capture(
+            &dir,
+            &["--orbit", "5", "--out", "f/%03d.png", "--shard", shard],
+        );
+    }
+    let manifest = std::fs::read_to_string(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap();
+    let lines: Vec<&str> = manifest.lines().collect();
+    assert_eq!(
+        lines[..5],
+        [
+            "# relief capture manifest 1",
+            "frames\t5",
+            "shard\t0/2",
+            "pattern\tf/%03d.png",
+            "frame\tfile\tbytes\tsha256"
+        ]
+    );
+    let frame_2 = std::fs::read(dir.join("f/002.png")).unwrap();
+    let row: Vec<&str> = lines[6].split('\t').collect();
+    assert_eq!(lines.len(), 8, "frames 0, 2 and 4: {manifest}");
+    assert_eq!(row[..3], ["2", "002.png", &frame_2.len().to_string()]);
+    assert_eq!(row[3].len(), 64, "a SHA-256 in hex");
+    assert_eq!(
+        verify(&dir, "f"),
+        (Some(0), vec!["5 frames verified".to_owned()])
+    );
+
+    // Each damage is one problem, named.
+    type Damage = fn(&Path);
+    let cases: [(&str, Damage, &str); 4] = [
+        (
+            "deleted",
+            |f| std::fs::remove_file(f.join("003.png")).unwrap(),
+            "frame 3: 003.png is missing",
+        ),
+        (
+            "truncated",
+            |f| {
+                let bytes = std::fs::read(f.join("002.png")).unwrap();
+                std::fs::write(f.join("002.png"), &bytes[..bytes.len() - 12]).unwrap();
+            },
+            "frame 2: 002.png is ",
+        ),
+        (
+            "changed",
+            |f| {
+                let mut bytes = std::fs::read(f.join("004.png")).unwrap();
+                let middle = bytes.len() / 2;
+                bytes[middle] ^= 1;
+                std::fs::write(f.join("004.png"), &bytes).unwrap();
+            },
+            "frame 4: 004.png's SHA-256 is not the manifest's",
+        ),
+        (
+            "no-shard",
+            |f| std::fs::remove_file(f.join("manifest-shard-1-of-2.tsv")).unwrap(),
+            "shard 1/2: no manifest (manifest-shard-1-of-2.tsv is missing)",
+        ),
+    ];
+    for (name, damage, needle) in cases {
+        copy_dir(&dir.join("f"), &dir.join(name));
+        damage(&dir.join(name));
+        let (code, lines) = verify(&dir, name);
+        assert_eq!(code, Some(1), "{name}: {lines:?}");
+        assert!(
+            lines[0].starts_with(needle),
+            "{name}: {needle:?} not in {lines:?}"
+        );
+        assert_eq!(lines[1..], ["1 problem"], "{name}: {lines:?}");
+    }
+
+    // A resumed run's manifest lists the frames it found complete too.
+    std::fs::remove_file(dir.join("f/002.png")).unwrap();
+    std::fs::remove_file(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap();
+    capture(
+        &dir,
+        &[
+            "--orbit",
+            "5",
+            "--out",
+            "f/%03d.png",
+            "--shard",
+            "0/2",
+            "--resume",
+        ],
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap(),
+        manifest,
+        "the resumed run's manifest"
+    );
+    assert_eq!(
+        verify(&dir, "f"),
+        (Some(0), vec!["5 frames verified".to_owned()])
+    );
 }

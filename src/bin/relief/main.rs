@@ -91,6 +91,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<capture::Exit>().is_some() => {
+            ExitCode::from(e.downcast_ref::<capture::Exit>().map_or(1, |exit| exit.0))
+        }
         Err(e) => {
             let chain: Vec<String> = e.chain().map(ToString::to_string).collect();
             eprintln!("relief: error: {}", chain.join(": "));

@@ -14,6 +14,7 @@ use crate::{
 };
 
 mod encode;
+mod manifest;
 mod output;
 mod path;
 mod pipeline;
@@ -23,9 +24,10 @@ mod summary;
 pub(crate) use encode::{Format, PngCompression};
 pub(crate) use resume::{parse_shard, Shard, ShardArg};
 
+use manifest::write_manifest;
 use output::{check_writable, choose_format, Output};
 use path::{frame_for, CameraPath, PlannedFrame};
-use pipeline::{pipeline, Pipeline};
+use pipeline::{pipeline, Pipeline, Written};
 use resume::{plan_frames, resolve_shard, sweep_temporaries};
 use summary::{print_summary, write_sidecar};
 
@@ -38,8 +40,18 @@ pub(crate) struct CaptureArgs {
     pub(crate) size: Size,
     /// Where frames go: a pattern with one %d or %0Nd for the frame number (frames/%04d.png),
     /// or - for raw frames on stdout (--format rgba or y4m). Missing directories are made.
-    #[arg(long, short, value_name = "PATTERN")]
-    pub(crate) out: String,
+    #[arg(
+        long,
+        short,
+        value_name = "PATTERN",
+        required_unless_present = "verify"
+    )]
+    pub(crate) out: Option<String>,
+    /// Check a finished job instead of capturing: every shard's manifest in DIR, every frame
+    /// of the sequence listed once, each file there with its size and SHA-256. Prints a line
+    /// per problem, then "N frames verified" (exit status 0) or "M problems" (1).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "orbit", "path", "shard", "shard_count", "resume", "sidecar"])]
+    pub(crate) verify: Option<PathBuf>,
     /// png: 8-bit sRGB; png16: 16-bit sRGB from a float target; exr: 32-bit float linear
     /// colour; rgba: raw RGBA8 frames; y4m: YUV4MPEG2 4:4:4 (BT.709, limited range).
     /// Default: from the pattern's extension (.png, .exr), rgba for -.
@@ -117,6 +129,18 @@ const MOST_FRAMES: usize = 1_000_000;
 /// The most encoder threads: each can hold a frame and its encoding.
 const MOST_JOBS: usize = 64;
 
+/// A run that ends with this exit status, having said why already (`--verify`'s problems).
+#[derive(Debug)]
+pub(crate) struct Exit(pub(crate) u8);
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "exit status {}", self.0)
+    }
+}
+
+impl std::error::Error for Exit {}
+
 /// What the flags give, checked before the device starts.
 struct Checked {
     output: Output,
@@ -127,6 +151,9 @@ struct Checked {
 }
 
 pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
+    if let Some(dir) = &args.verify {
+        return manifest::verify(dir);
+    }
     // Everything that can be known before the device starts is checked first.
     let Checked {
         output,
@@ -161,7 +188,12 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     }
     let log = renderer.validation_log();
     let started = Instant::now();
-    let (timers, written, sidecar) = pipeline(
+    let Written {
+        timers,
+        count: written,
+        sidecar,
+        manifest,
+    } = pipeline(
         &mut renderer,
         &planned,
         &|frame: &PlannedFrame| frame_for(&base, frame, bounds),
@@ -181,6 +213,17 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     save_pipeline_cache(&mut renderer);
     drop(renderer);
     crate::scene_args::check_validation(&log)?;
+    if let Some(pattern) = &args.out {
+        write_manifest(
+            &output,
+            pattern,
+            shots.len(),
+            shard,
+            manifest,
+            &skipped,
+            !args.no_sync,
+        )?;
+    }
     if args.sidecar {
         write_sidecar(&output, shard, sidecar, !args.no_sync)?;
     }
@@ -192,8 +235,11 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
 
 /// The output, format, encoder threads and camera path the flags give, each checked.
 fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
-    let output = Output::parse(&args.out)?;
-    let format = choose_format(args.format, &output, &args.out)?;
+    let Some(out) = args.out.as_deref() else {
+        bail!("give --out PATTERN (or --verify DIR)");
+    };
+    let output = Output::parse(out)?;
+    let format = choose_format(args.format, &output, out)?;
     if !(1..=8).contains(&args.in_flight) {
         bail!("--in-flight {}: 1 to 8 frames", args.in_flight);
     }
@@ -219,7 +265,7 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
     if matches!(output, Output::Files { width: None, .. }) && camera_path.frame_count() > 1 {
         bail!(
             "--out {:?} has no %d for the frame number, and the capture has {} frames",
-            args.out,
+            out,
             camera_path.frame_count()
         );
     }
@@ -276,6 +322,7 @@ mod tests {
                 },
             },
             bytes: vec![order as u8; 3],
+            sha256: None,
             render: Duration::ZERO,
             readback: Duration::ZERO,
             encode: Duration::ZERO,
@@ -293,8 +340,9 @@ mod tests {
         let (credit_tx, credit_rx) = mpsc::sync_channel(8);
         let mut stream = Vec::new();
         let mut progress = Progress::new(4, true);
-        let (_, written, _) =
-            write_in_order(rx, credit_tx, &config, &mut progress, 4, &mut stream).expect("written");
+        let written = write_in_order(rx, credit_tx, &config, &mut progress, 4, &mut stream)
+            .expect("written")
+            .count;
         assert_eq!(written, 4);
         assert_eq!(stream, [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]);
         assert_eq!(credit_rx.try_iter().count(), 4, "a credit back per frame");

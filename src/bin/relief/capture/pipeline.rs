@@ -12,6 +12,7 @@ use relief::{FrameDesc, Pending, Renderer};
 
 use super::{
     encode::{encode, y4m_rate, Pixels},
+    manifest::{sha256, ManifestEntry},
     output::{write_frame, Output},
     path::PlannedFrame,
     summary::{Progress, SidecarFrame},
@@ -32,6 +33,8 @@ pub(super) struct Encoded {
     pub(super) order: usize,
     pub(super) frame: PlannedFrame,
     pub(super) bytes: Vec<u8>,
+    /// The bytes' SHA-256, for the manifest (frames to files only).
+    pub(super) sha256: Option<[u8; 32]>,
     pub(super) render: Duration,
     pub(super) readback: Duration,
     pub(super) encode: Duration,
@@ -44,6 +47,16 @@ pub(super) struct Timers {
     pub(super) readback: Duration,
     pub(super) encode: Duration,
     pub(super) write: Duration,
+}
+
+/// What the writer wrote: the stage timers, the frames written, and their sidecar and
+/// manifest entries.
+#[derive(Debug, Default)]
+pub(super) struct Written {
+    pub(super) timers: Timers,
+    pub(super) count: usize,
+    pub(super) sidecar: Vec<SidecarFrame>,
+    pub(super) manifest: Vec<ManifestEntry>,
 }
 
 /// What the stages share.
@@ -60,15 +73,15 @@ pub(super) struct Pipeline<'a> {
     pub(super) sync: bool,
 }
 
-/// Renders, encodes and writes the frames; returns the stage timers, the frames written
-/// and the sidecar entries.
+/// Renders, encodes and writes the frames; returns what was written.
 pub(super) fn pipeline(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
     describe: &dyn Fn(&PlannedFrame) -> anyhow::Result<FrameDesc>,
     config: &Pipeline<'_>,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
+) -> anyhow::Result<Written> {
     let (format, compression) = (config.format, config.compression);
+    let hash = *config.output != Output::Stdout;
     // Frames between the GPU and the disk at once: enough to keep every encoder busy.
     let credits_total = 2 * config.jobs + renderer.frames_in_flight(); // jobs ≤ 64, slots ≤ 8
     let (credit_tx, credit_rx) = mpsc::sync_channel::<()>(credits_total);
@@ -88,6 +101,7 @@ pub(super) fn pipeline(
             &encoded_tx,
             format,
             compression,
+            hash,
         ) {
             // The encoders already started stop when the job sender goes.
             drop(job_tx);
@@ -135,6 +149,7 @@ pub(super) fn spawn_encoders<'scope>(
     encoded_tx: &mpsc::Sender<anyhow::Result<Encoded>>,
     format: Format,
     compression: PngCompression,
+    hash: bool,
 ) -> anyhow::Result<()> {
     for _ in 0..jobs {
         let job_rx = Arc::clone(job_rx);
@@ -142,19 +157,21 @@ pub(super) fn spawn_encoders<'scope>(
         std::thread::Builder::new()
             .name("relief encoder".into())
             .spawn_scoped(scope, move || {
-                encode_jobs(&job_rx, &encoded_tx, format, compression)
+                encode_jobs(&job_rx, &encoded_tx, format, compression, hash)
             })
             .map_err(|e| anyhow::Error::from(e).context("starting an encoder thread"))?;
     }
     Ok(())
 }
 
-/// An encoder thread: encodes frames until the jobs end, the writer goes or one fails.
+/// An encoder thread: encodes (and with `hash`, hashes) frames until the jobs end, the
+/// writer goes or one fails.
 pub(super) fn encode_jobs(
     job_rx: &Mutex<mpsc::Receiver<Rendered>>,
     encoded_tx: &mpsc::Sender<anyhow::Result<Encoded>>,
     format: Format,
     compression: PngCompression,
+    hash: bool,
 ) {
     loop {
         let job = match job_rx.lock() {
@@ -166,6 +183,7 @@ pub(super) fn encode_jobs(
         let result = encode(&job.pixels, format, compression).map(|bytes| Encoded {
             order: job.order,
             frame: job.frame,
+            sha256: hash.then(|| sha256(&bytes)),
             bytes,
             render: job.render,
             readback: job.readback,
@@ -183,8 +201,8 @@ pub(super) fn encode_jobs(
 /// renderer's is (the writer then only sees frames missing).
 pub(super) fn combine(
     rendered: anyhow::Result<(Duration, Duration)>,
-    written: anyhow::Result<(Timers, usize, Vec<SidecarFrame>)>,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
+    written: anyhow::Result<Written>,
+) -> anyhow::Result<Written> {
     let (render, readback) = match rendered {
         Err(e) if e.downcast_ref::<Downstream>().is_some() => {
             written?;
@@ -192,16 +210,15 @@ pub(super) fn combine(
         }
         rendered => rendered?,
     };
-    let (timers, count, sidecar) = written?;
-    Ok((
-        Timers {
+    let written = written?;
+    Ok(Written {
+        timers: Timers {
             render,
             readback,
-            ..timers
+            ..written.timers
         },
-        count,
-        sidecar,
-    ))
+        ..written
+    })
 }
 
 /// The renderer stopped because a later stage did: that stage's error says why.
@@ -285,8 +302,9 @@ pub(super) fn write_in_order(
     progress: &mut Progress,
     total: usize,
     stream: &mut dyn std::io::Write,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
+) -> anyhow::Result<Written> {
     let mut timers = Timers::default();
+    let mut manifest = Vec::new();
     let mut waiting: BTreeMap<usize, Encoded> = BTreeMap::new();
     let mut next = 0;
     let mut sidecar = Vec::new();
@@ -298,7 +316,17 @@ pub(super) fn write_in_order(
                 let start = Instant::now();
                 let file = config.output.file(frame.frame.index);
                 match &file {
-                    Some(path) => write_frame(path, &frame.bytes, config.sync)?,
+                    Some(path) => {
+                        write_frame(path, &frame.bytes, config.sync)?;
+                        manifest.push(ManifestEntry {
+                            frame: frame.frame.index,
+                            path: path.clone(),
+                            bytes: frame.bytes.len() as u64,
+                            sha256: frame
+                                .sha256
+                                .context("internal: a frame to a file was not hashed")?,
+                        });
+                    }
                     None => {
                         if next == 0 && config.format == Format::Y4m {
                             let Size { width, height } = config.size;
@@ -339,5 +367,10 @@ pub(super) fn write_in_order(
         anyhow::Ok(())
     })();
     progress.finish();
-    result.map(|()| (timers, next, sidecar))
+    result.map(|()| Written {
+        timers,
+        count: next,
+        sidecar,
+        manifest,
+    })
 }
