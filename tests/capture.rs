@@ -906,3 +906,185 @@ fn each_shard_writes_a_manifest_and_verify_checks_the_job() {
         (Some(0), vec!["5 frames verified".to_owned()])
     );
 }
+
+/// The frames of the long capture the signal tests interrupt (about 2.5 s here).
+const LONG_FRAMES: usize = 1000;
+
+/// The arguments of the long capture, of `LONG_FRAMES` frames.
+const LONG_CAPTURE: [&str; 9] = [
+    "capture",
+    "--size",
+    "64x64",
+    "--orbit",
+    "1000",
+    "--out",
+    "f/%03d.png",
+    "--jobs",
+    "1",
+];
+
+/// Starts the long capture in `dir` and waits until `frames` frame files exist there.
+fn start_long_capture(dir: &Path, frames: usize) -> std::process::Child {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut command = Command::new(env!("CARGO_BIN_EXE_relief"));
+    for name in BATCH_VARIABLES {
+        command.env_remove(name);
+    }
+    let mut child = command
+        .args(LONG_CAPTURE)
+        .current_dir(dir)
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .stdout(std::fs::File::create(dir.join("stdout")).unwrap())
+        .stderr(std::fs::File::create(dir.join("stderr")).unwrap())
+        .spawn()
+        .expect("run relief");
+    let start = Instant::now();
+    loop {
+        let written = std::fs::read_dir(dir.join("f")).map_or(0, |d| {
+            d.flatten()
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".png"))
+                .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                .count()
+        });
+        if written >= frames {
+            return child;
+        }
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "the capture ended before {frames} frames were written"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no frames in 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Sends `signal` (TERM, INT, KILL) to the child with kill(1) and waits for it (60 s).
+fn signal_and_wait(child: &mut std::process::Child, signal: &str) -> std::process::ExitStatus {
+    let sent = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill");
+    assert!(sent.success(), "kill -{signal}");
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            return status;
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("relief did not stop within 60 s of SIG{signal}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The frame files under their final names in `dir`, each checked whole (it decodes), and
+/// the temporaries left.
+fn whole_frames(dir: &Path) -> (Vec<String>, Vec<String>) {
+    let (mut frames, mut temporaries) = (Vec::new(), Vec::new());
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".tmp") {
+            temporaries.push(name);
+        } else if name.ends_with(".png") {
+            let bytes = std::fs::read(entry.path()).unwrap();
+            assert!(
+                image::load_from_memory(&bytes).is_ok(),
+                "{name} is a partial frame under its final name"
+            );
+            frames.push(name);
+        }
+    }
+    frames.sort();
+    (frames, temporaries)
+}
+
+#[cfg(unix)]
+#[test]
+fn a_signalled_capture_stops_cleanly_and_resume_completes_it_byte_for_byte() {
+    use std::os::unix::process::ExitStatusExt as _;
+
+    let dir = temp_dir("signals");
+    // The same capture uninterrupted.
+    let whole = dir.join("whole");
+    std::fs::create_dir_all(&whole).unwrap();
+    let (output, _) = relief_in(&whole, "", &LONG_CAPTURE);
+    assert!(output.status.success());
+    let expected = files(&whole.join("f"));
+    assert_eq!(expected.len(), LONG_FRAMES);
+    let resume = |sub: &Path| {
+        let mut args = LONG_CAPTURE.to_vec();
+        args.push("--resume");
+        let (output, _) = relief_in(sub, "", &args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "--resume: {stderr}");
+        assert!(stderr.contains("complete already, skipped"), "{stderr}");
+        assert!(files(&sub.join("f")) == expected, "resumed frames differ");
+        assert_eq!(
+            verify(sub, "f"),
+            (Some(0), vec![format!("{LONG_FRAMES} frames verified")])
+        );
+    };
+
+    // SIGTERM: exit status 143, the summary names the frame it stopped at, no temporary,
+    // every frame written whole and in the manifest, the rest reported missing by --verify.
+    let term = dir.join("term");
+    let mut child = start_long_capture(&term, 3);
+    let status = signal_and_wait(&mut child, "TERM");
+    let stderr = std::fs::read_to_string(term.join("stderr")).unwrap();
+    assert_eq!(status.code(), Some(143), "{stderr}");
+    let (frames, temporaries) = whole_frames(&term.join("f"));
+    assert!(temporaries.is_empty(), "temporaries left: {temporaries:?}");
+    assert!(
+        frames.len() >= 3 && frames.len() < LONG_FRAMES,
+        "{} frames",
+        frames.len()
+    );
+    for (k, name) in frames.iter().enumerate() {
+        assert_eq!(name, &format!("{k:03}.png"), "frames in order from 0");
+    }
+    let stopped = format!(
+        "relief: SIGTERM: stopped at frame {}; captured {} frames",
+        frames.len(),
+        frames.len()
+    );
+    assert!(stderr.contains(&stopped), "{stopped:?} not in {stderr}");
+    let (code, lines) = verify(&term, "f");
+    assert_eq!(code, Some(1));
+    assert_eq!(
+        lines[0],
+        format!("frame {}: not in manifest.tsv", frames.len())
+    );
+    assert_eq!(lines.len(), LONG_FRAMES - frames.len() + 1, "{lines:?}");
+    resume(&term);
+
+    // SIGINT: the same stop, exit status 130.
+    let int = dir.join("int");
+    let mut child = start_long_capture(&int, 1);
+    let status = signal_and_wait(&mut child, "INT");
+    let stderr = std::fs::read_to_string(int.join("stderr")).unwrap();
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("relief: SIGINT: stopped at frame"),
+        "{stderr}"
+    );
+    assert!(whole_frames(&int.join("f")).1.is_empty());
+
+    // SIGKILL: no partial frame under a final name (a temporary may be left), and resume
+    // sweeps the temporaries and completes the job.
+    let kill = dir.join("kill");
+    let mut child = start_long_capture(&kill, 3);
+    let status = signal_and_wait(&mut child, "KILL");
+    assert_eq!(status.signal(), Some(9));
+    let (frames, _) = whole_frames(&kill.join("f"));
+    assert!(
+        frames.len() >= 3 && frames.len() < LONG_FRAMES,
+        "{} frames",
+        frames.len()
+    );
+    resume(&kill);
+}

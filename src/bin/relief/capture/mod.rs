@@ -19,6 +19,7 @@ mod output;
 mod path;
 mod pipeline;
 mod resume;
+mod signals;
 mod summary;
 
 pub(crate) use encode::{Format, PngCompression};
@@ -129,7 +130,8 @@ const MOST_FRAMES: usize = 1_000_000;
 /// The most encoder threads: each can hold a frame and its encoding.
 const MOST_JOBS: usize = 64;
 
-/// A run that ends with this exit status, having said why already (`--verify`'s problems).
+/// A run that ends with this exit status, having said why already (`--verify`'s problems,
+/// a capture stopped by a signal).
 #[derive(Debug)]
 pub(crate) struct Exit(pub(crate) u8);
 
@@ -163,6 +165,8 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         shard,
     } = check_args(args)?;
     check_writable(&output)?;
+    // From here a SIGTERM or SIGINT stops the capture between frames, not the process.
+    let stop = signals::Stop::catch()?;
     let Loaded {
         mut renderer,
         frame: base,
@@ -208,6 +212,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             sidecar: args.sidecar,
             sync: !args.no_sync,
         },
+        &|| stop.caught().is_some(),
     )?;
     let seconds = started.elapsed().as_secs_f64();
     save_pipeline_cache(&mut renderer);
@@ -227,8 +232,27 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     if args.sidecar {
         write_sidecar(&output, shard, sidecar, !args.no_sync)?;
     }
-    if !args.quiet {
-        print_summary(&timers, written, skipped.len(), seconds, jobs);
+    let caught = stop.caught();
+    // Stopped by a signal: the summary is printed even with --quiet, to say where.
+    let stopped = caught.map(|signal| {
+        let at = planned.get(written).map_or_else(
+            || "after the last frame".to_owned(),
+            |frame| format!("at frame {}", frame.index),
+        );
+        format!("{}: stopped {at}; ", signals::name(signal))
+    });
+    if !args.quiet || stopped.is_some() {
+        print_summary(
+            &timers,
+            written,
+            skipped.len(),
+            seconds,
+            jobs,
+            stopped.as_deref(),
+        );
+    }
+    if let Some(signal) = caught {
+        return Err(Exit(u8::try_from(128 + signal).unwrap_or(1)).into());
     }
     Ok(())
 }
@@ -340,7 +364,7 @@ mod tests {
         let (credit_tx, credit_rx) = mpsc::sync_channel(8);
         let mut stream = Vec::new();
         let mut progress = Progress::new(4, true);
-        let written = write_in_order(rx, credit_tx, &config, &mut progress, 4, &mut stream)
+        let written = write_in_order(rx, credit_tx, &config, &mut progress, &mut stream)
             .expect("written")
             .count;
         assert_eq!(written, 4);
@@ -358,12 +382,31 @@ mod tests {
         drop(tx);
         let (credit_tx, _credit_rx) = mpsc::sync_channel(8);
         let mut progress = Progress::new(3, true);
-        let error = write_in_order(rx, credit_tx, &config, &mut progress, 3, &mut Vec::new())
+        let error = write_in_order(rx, credit_tx, &config, &mut progress, &mut Vec::new())
             .expect_err("a failed frame");
         assert!(
             error.to_string().contains("encoding frame 1 failed"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn fewer_frames_written_than_handed_on_is_an_error() {
+        let written = || {
+            Ok(Written {
+                count: 2,
+                ..Written::default()
+            })
+        };
+        let error = pipeline::combine(Ok((Duration::ZERO, Duration::ZERO, 3)), written())
+            .expect_err("a short sequence");
+        assert!(
+            error.to_string().contains("2 of 3 frames written"),
+            "{error}"
+        );
+        // A stop after two frames: both written is the whole of it.
+        let stopped = pipeline::combine(Ok((Duration::ZERO, Duration::ZERO, 2)), written());
+        assert_eq!(stopped.expect("two of two").count, 2);
     }
 
     #[test]

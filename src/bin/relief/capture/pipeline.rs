@@ -79,6 +79,7 @@ pub(super) fn pipeline(
     planned: &[PlannedFrame],
     describe: &dyn Fn(&PlannedFrame) -> anyhow::Result<FrameDesc>,
     config: &Pipeline<'_>,
+    stop: &dyn Fn() -> bool,
 ) -> anyhow::Result<Written> {
     let (format, compression) = (config.format, config.compression);
     let hash = *config.output != Output::Stdout;
@@ -115,14 +116,7 @@ pub(super) fn pipeline(
             .name("relief writer".into())
             .spawn_scoped(scope, move || {
                 let mut stdout = std::io::stdout().lock();
-                write_in_order(
-                    encoded_rx,
-                    credit_tx,
-                    config,
-                    &mut progress,
-                    planned.len(),
-                    &mut stdout,
-                )
+                write_in_order(encoded_rx, credit_tx, config, &mut progress, &mut stdout)
             });
 
         let writer = match writer {
@@ -132,7 +126,9 @@ pub(super) fn pipeline(
                 return Err(anyhow::Error::from(e).context("starting the writer thread"));
             }
         };
-        let rendered = render_all(renderer, planned, describe, format, &job_tx, &credit_rx);
+        let rendered = render_all(
+            renderer, planned, describe, format, &job_tx, &credit_rx, stop,
+        );
         drop(job_tx);
         let written = writer
             .join()
@@ -198,12 +194,13 @@ pub(super) fn encode_jobs(
 
 /// The pipeline's result from the renderer's and the writer's. When the renderer stopped
 /// because the encoders or the writer did, their error is the cause; otherwise the
-/// renderer's is (the writer then only sees frames missing).
+/// renderer's is (the writer then only sees frames missing). Every frame the renderer
+/// handed on must have been written.
 pub(super) fn combine(
-    rendered: anyhow::Result<(Duration, Duration)>,
+    rendered: anyhow::Result<(Duration, Duration, usize)>,
     written: anyhow::Result<Written>,
 ) -> anyhow::Result<Written> {
-    let (render, readback) = match rendered {
+    let (render, readback, handed_on) = match rendered {
         Err(e) if e.downcast_ref::<Downstream>().is_some() => {
             written?;
             return Err(e);
@@ -211,6 +208,9 @@ pub(super) fn combine(
         rendered => rendered?,
     };
     let written = written?;
+    if written.count != handed_on {
+        bail!("internal: {} of {handed_on} frames written", written.count);
+    }
     Ok(Written {
         timers: Timers {
             render,
@@ -233,7 +233,9 @@ impl std::fmt::Display for Downstream {
 
 impl std::error::Error for Downstream {}
 
-/// The main thread's part: keeps frames in flight and hands each finished one on.
+/// The main thread's part: keeps frames in flight and hands each finished one on; once
+/// `stop` says so (a signal), takes no new frame and hands on those in flight. Returns the
+/// render and readback times and the frames handed on.
 pub(super) fn render_all(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
@@ -241,7 +243,8 @@ pub(super) fn render_all(
     format: Format,
     jobs: &mpsc::SyncSender<Rendered>,
     credits: &mpsc::Receiver<()>,
-) -> anyhow::Result<(Duration, Duration)> {
+    stop: &dyn Fn() -> bool,
+) -> anyhow::Result<(Duration, Duration, usize)> {
     let (mut render, mut readback) = (Duration::ZERO, Duration::ZERO);
     let mut in_flight: std::collections::VecDeque<(usize, Pending, Duration)> = Default::default();
     let slots = renderer.frames_in_flight();
@@ -270,7 +273,11 @@ pub(super) fn render_all(
         }
         anyhow::Ok(())
     };
+    let mut submitted = 0;
     for (order, frame) in planned.iter().enumerate() {
+        if stop() {
+            break;
+        }
         let desc = describe(frame)?;
         let desc = &desc;
         if in_flight.len() == slots {
@@ -286,11 +293,12 @@ pub(super) fn render_all(
         let took = start.elapsed();
         render += took;
         in_flight.push_back((order, pending, took));
+        submitted += 1;
     }
     while let Some((order, pending, took)) = in_flight.pop_front() {
         hand_on(renderer, order, pending, took)?;
     }
-    Ok((render, readback))
+    Ok((render, readback, submitted))
 }
 
 /// The writer thread: puts encoded frames out in order, returning a credit for each.
@@ -300,7 +308,6 @@ pub(super) fn write_in_order(
     credits: mpsc::SyncSender<()>,
     config: &Pipeline<'_>,
     progress: &mut Progress,
-    total: usize,
     stream: &mut dyn std::io::Write,
 ) -> anyhow::Result<Written> {
     let mut timers = Timers::default();
@@ -361,9 +368,6 @@ pub(super) fn write_in_order(
             }
         }
         stream.flush().context("writing to stdout")?;
-        if next != total {
-            bail!("internal: {next} of {total} frames written");
-        }
         anyhow::Ok(())
     })();
     progress.finish();

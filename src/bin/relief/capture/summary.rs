@@ -128,11 +128,13 @@ pub(super) fn print_summary(
     skipped: usize,
     seconds: f64,
     jobs: usize,
+    stopped: Option<&str>,
 ) {
     let s = |d: Duration| d.as_secs_f64();
     eprintln!(
-        "relief: captured {written} frames{} in {seconds:.2} s ({:.1} fps); render {:.2} s, \
+        "relief: {}captured {written} frames{} in {seconds:.2} s ({:.1} fps); render {:.2} s, \
          readback {:.2} s, encode {:.2} s on {jobs} thread(s), write {:.2} s",
+        stopped.unwrap_or(""),
         if skipped > 0 {
             format!(" ({skipped} complete already, skipped)")
         } else {
