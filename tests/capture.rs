@@ -18,6 +18,21 @@ fn temp_dir(name: &str) -> PathBuf {
 /// Runs `relief ARGS` in `dir` under `sh -c PREFIX`, stdout into `dir/stdout`, killed after
 /// 60 s: a hang fails the test instead of hanging it. The pipeline cache lives in `dir`.
 fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
+    relief_env(dir, prefix, &[], args)
+}
+
+/// The variables a batch system sets, which `--shard slurm` and `--shard k8s` read: removed
+/// from every run (the tests may run inside a Slurm job), set where a test gives them.
+const BATCH_VARIABLES: [&str; 5] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_MAX",
+    "JOB_COMPLETION_INDEX",
+];
+
+/// `relief_in` with environment variables set on the command.
+fn relief_env(dir: &Path, prefix: &str, env: &[(&str, &str)], args: &[&str]) -> (Output, Vec<u8>) {
     let mut script = format!("{prefix} exec \"$0\"");
     for i in 0..args.len() {
         script.push_str(&format!(" \"${{{}}}\"", i + 1));
@@ -28,7 +43,12 @@ fn relief_in(dir: &Path, prefix: &str, args: &[&str]) -> (Output, Vec<u8>) {
     let stderr_path = dir.join("stderr");
     let stdout = std::fs::File::create(&stdout_path).expect("stdout file");
     let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
-    let mut child = Command::new("sh")
+    let mut command = Command::new("sh");
+    for name in BATCH_VARIABLES {
+        command.env_remove(name);
+    }
+    let mut child = command
+        .envs(env.iter().copied())
         .arg("-c")
         .arg(&script)
         .arg(env!("CARGO_BIN_EXE_relief"))
@@ -67,12 +87,17 @@ fn capture(dir: &Path, args: &[&str]) -> Output {
     output
 }
 
-/// The files of a directory, sorted, with their bytes; fails on any temporary left.
+/// The files of a directory but the manifests (`manifest*.tsv`, checked on their own),
+/// sorted, with their bytes; fails on any temporary left.
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .expect("read dir")
         .flatten()
         .filter(|e| e.path().is_file())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            !(name.starts_with("manifest") && name.ends_with(".tsv"))
+        })
         .map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
             assert!(!name.ends_with(".tmp"), "a temporary file was left: {name}");
@@ -404,10 +429,15 @@ fn a_path_file_is_sampled_at_the_frame_rate_and_bad_rows_name_their_line() {
 /// Runs a capture into `dir/bad/` that must fail with one error line containing `needle`
 /// and leave no file.
 fn fails_before_any_frame(dir: &Path, args: &[&str], needle: &str) {
+    fails_before_any_frame_with(dir, &[], args, needle);
+}
+
+/// `fails_before_any_frame` with environment variables set.
+fn fails_before_any_frame_with(dir: &Path, env: &[(&str, &str)], args: &[&str], needle: &str) {
     let _ = std::fs::remove_dir_all(dir.join("bad"));
     let mut all = vec!["capture", "--size", "64x48", "--out", "bad/%d.png"];
     all.extend_from_slice(args);
-    let (output, _) = relief_in(dir, "", &all);
+    let (output, _) = relief_env(dir, "", env, &all);
     assert!(!output.status.success(), "{args:?} succeeded");
     let error = common::the_error_line(&output);
     assert!(
@@ -615,4 +645,446 @@ fn the_pipeline_cache_is_written_and_a_damaged_one_is_ignored_with_a_warning() {
     assert!(std::fs::read(dir.join("a.png")).unwrap() == std::fs::read(dir.join("b.png")).unwrap());
     // Rewritten whole by that run.
     assert!(std::fs::read(&cached[0]).unwrap().len() > bytes.len() / 2);
+}
+
+#[test]
+fn shards_from_slurm_and_kubernetes_variables_are_the_same_frames_as_i_of_n() {
+    let dir = temp_dir("batch-shards");
+    let run = |name: &str, env: &[(&str, &str)], shard: &[&str]| {
+        let sub = dir.join(name);
+        std::fs::create_dir_all(&sub).unwrap();
+        let mut args = vec![
+            "capture", "--size", "64x48", "--quiet", "--orbit", "5", "--out", "f/%d.png",
+        ];
+        args.extend_from_slice(shard);
+        let (output, _) = relief_env(&sub, "", env, &args);
+        assert!(
+            output.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        files(&sub.join("f"))
+    };
+    let fixed = run("fixed", &[], &["--shard", "1/2"]);
+    let pngs: Vec<&str> = fixed
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    assert_eq!(pngs, ["1.png", "3.png"], "shard 1/2 of 5 frames");
+    let slurm_count = run(
+        "slurm-count",
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ],
+        &["--shard", "slurm"],
+    );
+    let slurm_min_max = run(
+        "slurm-min-max",
+        &[
+            ("SLURM_ARRAY_TASK_ID", "8"),
+            ("SLURM_ARRAY_TASK_MIN", "7"),
+            ("SLURM_ARRAY_TASK_MAX", "8"),
+        ],
+        &["--shard", "slurm"],
+    );
+    let k8s = run(
+        "k8s",
+        &[("JOB_COMPLETION_INDEX", "1")],
+        &["--shard", "k8s", "--shard-count", "2"],
+    );
+    assert!(
+        slurm_count == fixed,
+        "--shard slurm (COUNT) differs from 1/2"
+    );
+    assert!(
+        slurm_min_max == fixed,
+        "--shard slurm (MIN/MAX) differs from 1/2"
+    );
+    assert!(k8s == fixed, "--shard k8s differs from 1/2");
+}
+
+#[test]
+fn missing_or_bad_batch_variables_are_refused_before_any_frame() {
+    let dir = temp_dir("batch-errors");
+    let slurm = &["--orbit", "3", "--shard", "slurm"][..];
+    let k8s = &["--orbit", "3", "--shard", "k8s", "--shard-count", "2"][..];
+    for (env, args, needle) in [
+        (
+            &[][..],
+            slurm,
+            "--shard slurm: SLURM_ARRAY_TASK_ID is not set",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID is \"x\", not a whole number",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "0"),
+                ("SLURM_ARRAY_TASK_COUNT", "two"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_COUNT is \"two\", not a whole number",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID 2 is not below SLURM_ARRAY_TASK_COUNT 2",
+        ),
+        (
+            &[("SLURM_ARRAY_TASK_ID", "0")][..],
+            slurm,
+            "SLURM_ARRAY_TASK_COUNT is not set, nor both SLURM_ARRAY_TASK_MIN and",
+        ),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "9"),
+                ("SLURM_ARRAY_TASK_MIN", "7"),
+                ("SLURM_ARRAY_TASK_MAX", "8"),
+            ][..],
+            slurm,
+            "SLURM_ARRAY_TASK_ID 9 is outside SLURM_ARRAY_TASK_MIN 7 to SLURM_ARRAY_TASK_MAX 8",
+        ),
+        (
+            &[("JOB_COMPLETION_INDEX", "0")][..],
+            &["--orbit", "3", "--shard", "k8s"][..],
+            "--shard k8s needs --shard-count N",
+        ),
+        (&[][..], k8s, "--shard k8s: JOB_COMPLETION_INDEX is not set"),
+        (
+            &[("JOB_COMPLETION_INDEX", "-1")][..],
+            k8s,
+            "JOB_COMPLETION_INDEX is \"-1\", not a whole number",
+        ),
+        (
+            &[("JOB_COMPLETION_INDEX", "2")][..],
+            k8s,
+            "JOB_COMPLETION_INDEX 2 is not below --shard-count 2",
+        ),
+        (
+            &[][..],
+            &["--orbit", "3", "--shard", "0/2", "--shard-count", "2"][..],
+            "--shard-count is for --shard k8s",
+        ),
+        (
+            &[][..],
+            &["--orbit", "3", "--shard-count", "2"][..],
+            "--shard-count is for --shard k8s",
+        ),
+    ] {
+        fails_before_any_frame_with(&dir, env, args, needle);
+    }
+}
+
+/// Copies the files of `from` into a new directory `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
+}
+
+/// `relief capture --verify DIR`: its exit status and stdout lines.
+fn verify(dir: &Path, frames: &str) -> (Option<i32>, Vec<String>) {
+    let (output, stdout) = relief_in(dir, "", &["capture", "--verify", frames]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let lines = String::from_utf8_lossy(&stdout)
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    (output.status.code(), lines)
+}
+
+#[test]
+fn each_shard_writes_a_manifest_and_verify_checks_the_job() {
+    let dir = temp_dir("manifest");
+    for shard in ["0/2", "1/2"] {
+        capture(
+            &dir,
+            &["--orbit", "5", "--out", "f/%03d.png", "--shard", shard],
+        );
+    }
+    let manifest = std::fs::read_to_string(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap();
+    let lines: Vec<&str> = manifest.lines().collect();
+    assert_eq!(
+        lines[..5],
+        [
+            "# relief capture manifest 1",
+            "frames\t5",
+            "shard\t0/2",
+            "pattern\tf/%03d.png",
+            "frame\tfile\tbytes\tsha256"
+        ]
+    );
+    let frame_2 = std::fs::read(dir.join("f/002.png")).unwrap();
+    let row: Vec<&str> = lines[6].split('\t').collect();
+    assert_eq!(lines.len(), 8, "frames 0, 2 and 4: {manifest}");
+    assert_eq!(row[..3], ["2", "002.png", &frame_2.len().to_string()]);
+    assert_eq!(row[3].len(), 64, "a SHA-256 in hex");
+    assert_eq!(
+        verify(&dir, "f"),
+        (Some(0), vec!["5 frames verified".to_owned()])
+    );
+
+    // Each damage is one problem, named.
+    type Damage = fn(&Path);
+    let cases: [(&str, Damage, &str); 4] = [
+        (
+            "deleted",
+            |f| std::fs::remove_file(f.join("003.png")).unwrap(),
+            "frame 3: 003.png is missing",
+        ),
+        (
+            "truncated",
+            |f| {
+                let bytes = std::fs::read(f.join("002.png")).unwrap();
+                std::fs::write(f.join("002.png"), &bytes[..bytes.len() - 12]).unwrap();
+            },
+            "frame 2: 002.png is ",
+        ),
+        (
+            "changed",
+            |f| {
+                let mut bytes = std::fs::read(f.join("004.png")).unwrap();
+                let middle = bytes.len() / 2;
+                bytes[middle] ^= 1;
+                std::fs::write(f.join("004.png"), &bytes).unwrap();
+            },
+            "frame 4: 004.png's SHA-256 is not the manifest's",
+        ),
+        (
+            "no-shard",
+            |f| std::fs::remove_file(f.join("manifest-shard-1-of-2.tsv")).unwrap(),
+            "shard 1/2: no manifest (manifest-shard-1-of-2.tsv is missing)",
+        ),
+    ];
+    for (name, damage, needle) in cases {
+        copy_dir(&dir.join("f"), &dir.join(name));
+        damage(&dir.join(name));
+        let (code, lines) = verify(&dir, name);
+        assert_eq!(code, Some(1), "{name}: {lines:?}");
+        assert!(
+            lines[0].starts_with(needle),
+            "{name}: {needle:?} not in {lines:?}"
+        );
+        assert_eq!(lines[1..], ["1 problem"], "{name}: {lines:?}");
+    }
+
+    // A resumed run's manifest lists the frames it found complete too.
+    std::fs::remove_file(dir.join("f/002.png")).unwrap();
+    std::fs::remove_file(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap();
+    capture(
+        &dir,
+        &[
+            "--orbit",
+            "5",
+            "--out",
+            "f/%03d.png",
+            "--shard",
+            "0/2",
+            "--resume",
+        ],
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("f/manifest-shard-0-of-2.tsv")).unwrap(),
+        manifest,
+        "the resumed run's manifest"
+    );
+    assert_eq!(
+        verify(&dir, "f"),
+        (Some(0), vec!["5 frames verified".to_owned()])
+    );
+}
+
+/// The frames of the long capture the signal tests interrupt (about 2.5 s here).
+const LONG_FRAMES: usize = 1000;
+
+/// The arguments of the long capture, of `LONG_FRAMES` frames.
+const LONG_CAPTURE: [&str; 9] = [
+    "capture",
+    "--size",
+    "64x64",
+    "--orbit",
+    "1000",
+    "--out",
+    "f/%03d.png",
+    "--jobs",
+    "1",
+];
+
+/// Starts the long capture in `dir` and waits until `frames` frame files exist there.
+fn start_long_capture(dir: &Path, frames: usize) -> std::process::Child {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut command = Command::new(env!("CARGO_BIN_EXE_relief"));
+    for name in BATCH_VARIABLES {
+        command.env_remove(name);
+    }
+    let mut child = command
+        .args(LONG_CAPTURE)
+        .current_dir(dir)
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .stdout(std::fs::File::create(dir.join("stdout")).unwrap())
+        .stderr(std::fs::File::create(dir.join("stderr")).unwrap())
+        .spawn()
+        .expect("run relief");
+    let start = Instant::now();
+    loop {
+        let written = std::fs::read_dir(dir.join("f")).map_or(0, |d| {
+            d.flatten()
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".png"))
+                .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                .count()
+        });
+        if written >= frames {
+            return child;
+        }
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "the capture ended before {frames} frames were written"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no frames in 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Sends `signal` (TERM, INT, KILL) to the child with kill(1) and waits for it (60 s).
+fn signal_and_wait(child: &mut std::process::Child, signal: &str) -> std::process::ExitStatus {
+    let sent = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill");
+    assert!(sent.success(), "kill -{signal}");
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            return status;
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("relief did not stop within 60 s of SIG{signal}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The frame files under their final names in `dir`, each checked whole (it decodes), and
+/// the temporaries left.
+fn whole_frames(dir: &Path) -> (Vec<String>, Vec<String>) {
+    let (mut frames, mut temporaries) = (Vec::new(), Vec::new());
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".tmp") {
+            temporaries.push(name);
+        } else if name.ends_with(".png") {
+            let bytes = std::fs::read(entry.path()).unwrap();
+            assert!(
+                image::load_from_memory(&bytes).is_ok(),
+                "{name} is a partial frame under its final name"
+            );
+            frames.push(name);
+        }
+    }
+    frames.sort();
+    (frames, temporaries)
+}
+
+#[cfg(unix)]
+#[test]
+fn a_signalled_capture_stops_cleanly_and_resume_completes_it_byte_for_byte() {
+    use std::os::unix::process::ExitStatusExt as _;
+
+    let dir = temp_dir("signals");
+    // The same capture uninterrupted.
+    let whole = dir.join("whole");
+    std::fs::create_dir_all(&whole).unwrap();
+    let (output, _) = relief_in(&whole, "", &LONG_CAPTURE);
+    assert!(output.status.success());
+    let expected = files(&whole.join("f"));
+    assert_eq!(expected.len(), LONG_FRAMES);
+    let resume = |sub: &Path| {
+        let mut args = LONG_CAPTURE.to_vec();
+        args.push("--resume");
+        let (output, _) = relief_in(sub, "", &args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "--resume: {stderr}");
+        assert!(stderr.contains("complete already, skipped"), "{stderr}");
+        assert!(files(&sub.join("f")) == expected, "resumed frames differ");
+        assert_eq!(
+            verify(sub, "f"),
+            (Some(0), vec![format!("{LONG_FRAMES} frames verified")])
+        );
+    };
+
+    // SIGTERM: exit status 143, the summary names the frame it stopped at, no temporary,
+    // every frame written whole and in the manifest, the rest reported missing by --verify.
+    let term = dir.join("term");
+    let mut child = start_long_capture(&term, 3);
+    let status = signal_and_wait(&mut child, "TERM");
+    let stderr = std::fs::read_to_string(term.join("stderr")).unwrap();
+    assert_eq!(status.code(), Some(143), "{stderr}");
+    let (frames, temporaries) = whole_frames(&term.join("f"));
+    assert!(temporaries.is_empty(), "temporaries left: {temporaries:?}");
+    assert!(
+        frames.len() >= 3 && frames.len() < LONG_FRAMES,
+        "{} frames",
+        frames.len()
+    );
+    for (k, name) in frames.iter().enumerate() {
+        assert_eq!(name, &format!("{k:03}.png"), "frames in order from 0");
+    }
+    let stopped = format!(
+        "relief: SIGTERM: stopped at frame {}; captured {} frames",
+        frames.len(),
+        frames.len()
+    );
+    assert!(stderr.contains(&stopped), "{stopped:?} not in {stderr}");
+    let (code, lines) = verify(&term, "f");
+    assert_eq!(code, Some(1));
+    assert_eq!(
+        lines[0],
+        format!("frame {}: not in manifest.tsv", frames.len())
+    );
+    assert_eq!(lines.len(), LONG_FRAMES - frames.len() + 1, "{lines:?}");
+    resume(&term);
+
+    // SIGINT: the same stop, exit status 130.
+    let int = dir.join("int");
+    let mut child = start_long_capture(&int, 1);
+    let status = signal_and_wait(&mut child, "INT");
+    let stderr = std::fs::read_to_string(int.join("stderr")).unwrap();
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("relief: SIGINT: stopped at frame"),
+        "{stderr}"
+    );
+    assert!(whole_frames(&int.join("f")).1.is_empty());
+
+    // SIGKILL: no partial frame under a final name (a temporary may be left), and resume
+    // sweeps the temporaries and completes the job.
+    let kill = dir.join("kill");
+    let mut child = start_long_capture(&kill, 3);
+    let status = signal_and_wait(&mut child, "KILL");
+    assert_eq!(status.signal(), Some(9));
+    let (frames, _) = whole_frames(&kill.join("f"));
+    assert!(
+        frames.len() >= 3 && frames.len() < LONG_FRAMES,
+        "{} frames",
+        frames.len()
+    );
+    resume(&kill);
 }

@@ -14,19 +14,22 @@ use crate::{
 };
 
 mod encode;
+mod manifest;
 mod output;
 mod path;
 mod pipeline;
 mod resume;
+mod signals;
 mod summary;
 
 pub(crate) use encode::{Format, PngCompression};
-pub(crate) use resume::{parse_shard, Shard};
+pub(crate) use resume::{parse_shard, Shard, ShardArg};
 
+use manifest::write_manifest;
 use output::{check_writable, choose_format, Output};
 use path::{frame_for, CameraPath, PlannedFrame};
-use pipeline::{pipeline, Pipeline};
-use resume::{plan_frames, sweep_temporaries};
+use pipeline::{pipeline, Pipeline, Written};
+use resume::{plan_frames, resolve_shard, sweep_temporaries};
 use summary::{print_summary, write_sidecar};
 
 #[derive(clap::Args)]
@@ -38,8 +41,18 @@ pub(crate) struct CaptureArgs {
     pub(crate) size: Size,
     /// Where frames go: a pattern with one %d or %0Nd for the frame number (frames/%04d.png),
     /// or - for raw frames on stdout (--format rgba or y4m). Missing directories are made.
-    #[arg(long, short, value_name = "PATTERN")]
-    pub(crate) out: String,
+    #[arg(
+        long,
+        short,
+        value_name = "PATTERN",
+        required_unless_present = "verify"
+    )]
+    pub(crate) out: Option<String>,
+    /// Check a finished job instead of capturing: every shard's manifest in DIR, every frame
+    /// of the sequence listed once, each file there with its size and SHA-256. Prints a line
+    /// per problem, then "N frames verified" (exit status 0) or "M problems" (1).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "orbit", "path", "shard", "shard_count", "resume", "sidecar"])]
+    pub(crate) verify: Option<PathBuf>,
     /// png: 8-bit sRGB; png16: 16-bit sRGB from a float target; exr: 32-bit float linear
     /// colour; rgba: raw RGBA8 frames; y4m: YUV4MPEG2 4:4:4 (BT.709, limited range).
     /// Default: from the pattern's extension (.png, .exr), rgba for -.
@@ -79,9 +92,15 @@ pub(crate) struct CaptureArgs {
     /// Encoder threads. Default: the cores left over from the driver (all but one, at least 1).
     #[arg(long, value_name = "N")]
     pub(crate) jobs: Option<usize>,
-    /// Render frames I, I+N, I+2N, ... of the sequence (I from 0), e.g. --shard $INDEX/$COUNT.
-    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
-    pub(crate) shard: Option<Shard>,
+    /// Render frames I, I+N, I+2N, ... of the sequence (I from 0), e.g. --shard $INDEX/$COUNT;
+    /// or `slurm`: I and N from a Slurm job array (SLURM_ARRAY_TASK_ID, with
+    /// SLURM_ARRAY_TASK_COUNT or SLURM_ARRAY_TASK_MIN/MAX); or `k8s`: I from a Kubernetes
+    /// Indexed Job (JOB_COMPLETION_INDEX), N from --shard-count.
+    #[arg(long, value_name = "I/N|slurm|k8s", value_parser = parse_shard)]
+    pub(crate) shard: Option<ShardArg>,
+    /// With --shard k8s: the number of shards (the Indexed Job's completions).
+    #[arg(long, value_name = "N")]
+    pub(crate) shard_count: Option<usize>,
     /// Skip frames whose files exist and are complete (a PNG's IEND trailer, an EXR that
     /// decodes).
     #[arg(long)]
@@ -111,23 +130,43 @@ const MOST_FRAMES: usize = 1_000_000;
 /// The most encoder threads: each can hold a frame and its encoding.
 const MOST_JOBS: usize = 64;
 
+/// A run that ends with this exit status, having said why already (`--verify`'s problems,
+/// a capture stopped by a signal).
+#[derive(Debug)]
+pub(crate) struct Exit(pub(crate) u8);
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "exit status {}", self.0)
+    }
+}
+
+impl std::error::Error for Exit {}
+
 /// What the flags give, checked before the device starts.
 struct Checked {
     output: Output,
     format: Format,
     jobs: usize,
     camera_path: CameraPath,
+    shard: Option<Shard>,
 }
 
 pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
+    if let Some(dir) = &args.verify {
+        return manifest::verify(dir);
+    }
     // Everything that can be known before the device starts is checked first.
     let Checked {
         output,
         format,
         jobs,
         camera_path,
+        shard,
     } = check_args(args)?;
     check_writable(&output)?;
+    // From here a SIGTERM or SIGINT stops the capture between frames, not the process.
+    let stop = signals::Stop::catch()?;
     let Loaded {
         mut renderer,
         frame: base,
@@ -142,7 +181,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         },
     )?;
     let shots = camera_path.shots(args, &base);
-    let (planned, skipped) = plan_frames(args, &shots, &output, format);
+    let (planned, skipped) = plan_frames(args, shard, &shots, &output, format);
     // Every frame's camera and light are checked before the first frame is rendered; the
     // descriptions are made again one by one as they render, not kept.
     for frame in &planned {
@@ -153,7 +192,12 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     }
     let log = renderer.validation_log();
     let started = Instant::now();
-    let (timers, written, sidecar) = pipeline(
+    let Written {
+        timers,
+        count: written,
+        sidecar,
+        manifest,
+    } = pipeline(
         &mut renderer,
         &planned,
         &|frame: &PlannedFrame| frame_for(&base, frame, bounds),
@@ -168,24 +212,58 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             sidecar: args.sidecar,
             sync: !args.no_sync,
         },
+        &|| stop.caught().is_some(),
     )?;
     let seconds = started.elapsed().as_secs_f64();
     save_pipeline_cache(&mut renderer);
     drop(renderer);
     crate::scene_args::check_validation(&log)?;
-    if args.sidecar {
-        write_sidecar(&output, args.shard, sidecar, !args.no_sync)?;
+    if let Some(pattern) = &args.out {
+        write_manifest(
+            &output,
+            pattern,
+            shots.len(),
+            shard,
+            manifest,
+            &skipped,
+            !args.no_sync,
+        )?;
     }
-    if !args.quiet {
-        print_summary(&timers, written, skipped, seconds, jobs);
+    if args.sidecar {
+        write_sidecar(&output, shard, sidecar, !args.no_sync)?;
+    }
+    let caught = stop.caught();
+    // Stopped by a signal: the summary is printed even with --quiet, to say where.
+    let stopped = caught.map(|signal| {
+        let at = planned.get(written).map_or_else(
+            || "after the last frame".to_owned(),
+            |frame| format!("at frame {}", frame.index),
+        );
+        format!("{}: stopped {at}; ", signals::name(signal))
+    });
+    if !args.quiet || stopped.is_some() {
+        print_summary(
+            &timers,
+            written,
+            skipped.len(),
+            seconds,
+            jobs,
+            stopped.as_deref(),
+        );
+    }
+    if let Some(signal) = caught {
+        return Err(Exit(u8::try_from(128 + signal).unwrap_or(1)).into());
     }
     Ok(())
 }
 
 /// The output, format, encoder threads and camera path the flags give, each checked.
 fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
-    let output = Output::parse(&args.out)?;
-    let format = choose_format(args.format, &output, &args.out)?;
+    let Some(out) = args.out.as_deref() else {
+        bail!("give --out PATTERN (or --verify DIR)");
+    };
+    let output = Output::parse(out)?;
+    let format = choose_format(args.format, &output, out)?;
     if !(1..=8).contains(&args.in_flight) {
         bail!("--in-flight {}: 1 to 8 frames", args.in_flight);
     }
@@ -204,11 +282,14 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
     if output == Output::Stdout && args.sidecar {
         bail!("--sidecar writes beside the frames; with --out - there are no frames on disk");
     }
+    let shard = resolve_shard(args.shard, args.shard_count, &|name| {
+        std::env::var(name).ok()
+    })?;
     let camera_path = CameraPath::from_args(args)?;
     if matches!(output, Output::Files { width: None, .. }) && camera_path.frame_count() > 1 {
         bail!(
             "--out {:?} has no %d for the frame number, and the capture has {} frames",
-            args.out,
+            out,
             camera_path.frame_count()
         );
     }
@@ -217,6 +298,7 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
         format,
         jobs,
         camera_path,
+        shard,
     })
 }
 
@@ -264,6 +346,7 @@ mod tests {
                 },
             },
             bytes: vec![order as u8; 3],
+            sha256: None,
             render: Duration::ZERO,
             readback: Duration::ZERO,
             encode: Duration::ZERO,
@@ -281,8 +364,9 @@ mod tests {
         let (credit_tx, credit_rx) = mpsc::sync_channel(8);
         let mut stream = Vec::new();
         let mut progress = Progress::new(4, true);
-        let (_, written, _) =
-            write_in_order(rx, credit_tx, &config, &mut progress, 4, &mut stream).expect("written");
+        let written = write_in_order(rx, credit_tx, &config, &mut progress, &mut stream)
+            .expect("written")
+            .count;
         assert_eq!(written, 4);
         assert_eq!(stream, [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]);
         assert_eq!(credit_rx.try_iter().count(), 4, "a credit back per frame");
@@ -298,12 +382,31 @@ mod tests {
         drop(tx);
         let (credit_tx, _credit_rx) = mpsc::sync_channel(8);
         let mut progress = Progress::new(3, true);
-        let error = write_in_order(rx, credit_tx, &config, &mut progress, 3, &mut Vec::new())
+        let error = write_in_order(rx, credit_tx, &config, &mut progress, &mut Vec::new())
             .expect_err("a failed frame");
         assert!(
             error.to_string().contains("encoding frame 1 failed"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn fewer_frames_written_than_handed_on_is_an_error() {
+        let written = || {
+            Ok(Written {
+                count: 2,
+                ..Written::default()
+            })
+        };
+        let error = pipeline::combine(Ok((Duration::ZERO, Duration::ZERO, 3)), written())
+            .expect_err("a short sequence");
+        assert!(
+            error.to_string().contains("2 of 3 frames written"),
+            "{error}"
+        );
+        // A stop after two frames: both written is the whole of it.
+        let stopped = pipeline::combine(Ok((Duration::ZERO, Duration::ZERO, 2)), written());
+        assert_eq!(stopped.expect("two of two").count, 2);
     }
 
     #[test]
@@ -341,7 +444,101 @@ mod tests {
         assert_eq!(y4m_rate(29.97), (30000, 1001));
         assert_eq!(y4m_rate(30.0), (30, 1));
         assert_eq!(y4m_rate(12.5), (25, 2));
-        assert_eq!(parse_shard("2/3"), Ok(Shard { index: 2, count: 3 }));
+        assert_eq!(
+            parse_shard("2/3"),
+            Ok(ShardArg::Fixed(Shard { index: 2, count: 3 }))
+        );
         assert!(parse_shard("3/3").is_err() && parse_shard("0/0").is_err());
+        assert_eq!(parse_shard("slurm"), Ok(ShardArg::Slurm));
+        assert_eq!(parse_shard("k8s"), Ok(ShardArg::K8s));
+    }
+
+    #[test]
+    fn shards_from_slurm_and_kubernetes_variables() {
+        let resolve = |shard: ShardArg, count: Option<usize>, vars: &[(&str, &str)]| {
+            let vars: Vec<(String, String)> = vars
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+                .collect();
+            resolve_shard(Some(shard), count, &|name| {
+                vars.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
+            })
+            .map_err(|e| e.to_string())
+        };
+        let shard = |index, count| Ok(Some(Shard { index, count }));
+        let slurm = ShardArg::Slurm;
+        let (id, n, min, max) = (
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_COUNT",
+            "SLURM_ARRAY_TASK_MIN",
+            "SLURM_ARRAY_TASK_MAX",
+        );
+        assert_eq!(resolve(slurm, None, &[(id, "2"), (n, "4")]), shard(2, 4));
+        assert_eq!(
+            resolve(slurm, None, &[(id, "5"), (min, "3"), (max, "6")]),
+            shard(2, 4)
+        );
+        assert_eq!(
+            resolve(slurm, None, &[(id, "5"), (n, "4"), (min, "3"), (max, "6")]),
+            shard(2, 4)
+        );
+        let fails = |result: Result<Option<Shard>, String>, needle: &str| {
+            let error = result.expect_err(needle);
+            assert!(error.contains(needle), "{needle:?} not in {error}");
+        };
+        fails(
+            resolve(slurm, None, &[(n, "4")]),
+            "SLURM_ARRAY_TASK_ID is not set",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "x"), (n, "4")]),
+            "SLURM_ARRAY_TASK_ID is \"x\"",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "1"), (n, "-4")]),
+            "SLURM_ARRAY_TASK_COUNT is \"-4\"",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "4"), (n, "4")]),
+            "SLURM_ARRAY_TASK_ID 4 is not below SLURM_ARRAY_TASK_COUNT 4",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "2"), (min, "3"), (max, "6")]),
+            "SLURM_ARRAY_TASK_ID 2 is outside",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "4"), (n, "2"), (min, "0"), (max, "4")]),
+            "steps or gaps",
+        );
+        fails(
+            resolve(slurm, None, &[(id, "0"), (min, "0")]),
+            "SLURM_ARRAY_TASK_COUNT is not set",
+        );
+        fails(resolve(slurm, None, &[(id, "0"), (n, "0")]), "COUNT is 0");
+        let k8s = ShardArg::K8s;
+        let index = "JOB_COMPLETION_INDEX";
+        assert_eq!(resolve(k8s, Some(3), &[(index, "1")]), shard(1, 3));
+        fails(resolve(k8s, None, &[(index, "1")]), "needs --shard-count");
+        fails(
+            resolve(k8s, Some(3), &[]),
+            "JOB_COMPLETION_INDEX is not set",
+        );
+        fails(
+            resolve(k8s, Some(3), &[(index, "3")]),
+            "JOB_COMPLETION_INDEX 3 is not below --shard-count 3",
+        );
+        fails(
+            resolve(k8s, Some(3), &[(index, "one")]),
+            "JOB_COMPLETION_INDEX is \"one\"",
+        );
+        fails(resolve(k8s, Some(0), &[(index, "0")]), "--shard-count 0");
+        fails(
+            resolve(slurm, Some(2), &[(id, "0"), (n, "2")]),
+            "--shard-count is for --shard k8s",
+        );
+        fails(
+            resolve_shard(None, Some(2), &|_| None).map_err(|e| e.to_string()),
+            "--shard-count is for --shard k8s",
+        );
     }
 }

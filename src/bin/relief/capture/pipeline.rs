@@ -12,6 +12,7 @@ use relief::{FrameDesc, Pending, Renderer};
 
 use super::{
     encode::{encode, y4m_rate, Pixels},
+    manifest::{sha256, ManifestEntry},
     output::{write_frame, Output},
     path::PlannedFrame,
     summary::{Progress, SidecarFrame},
@@ -32,6 +33,8 @@ pub(super) struct Encoded {
     pub(super) order: usize,
     pub(super) frame: PlannedFrame,
     pub(super) bytes: Vec<u8>,
+    /// The bytes' SHA-256, for the manifest (frames to files only).
+    pub(super) sha256: Option<[u8; 32]>,
     pub(super) render: Duration,
     pub(super) readback: Duration,
     pub(super) encode: Duration,
@@ -44,6 +47,16 @@ pub(super) struct Timers {
     pub(super) readback: Duration,
     pub(super) encode: Duration,
     pub(super) write: Duration,
+}
+
+/// What the writer wrote: the stage timers, the frames written, and their sidecar and
+/// manifest entries.
+#[derive(Debug, Default)]
+pub(super) struct Written {
+    pub(super) timers: Timers,
+    pub(super) count: usize,
+    pub(super) sidecar: Vec<SidecarFrame>,
+    pub(super) manifest: Vec<ManifestEntry>,
 }
 
 /// What the stages share.
@@ -60,15 +73,16 @@ pub(super) struct Pipeline<'a> {
     pub(super) sync: bool,
 }
 
-/// Renders, encodes and writes the frames; returns the stage timers, the frames written
-/// and the sidecar entries.
+/// Renders, encodes and writes the frames; returns what was written.
 pub(super) fn pipeline(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
     describe: &dyn Fn(&PlannedFrame) -> anyhow::Result<FrameDesc>,
     config: &Pipeline<'_>,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
+    stop: &dyn Fn() -> bool,
+) -> anyhow::Result<Written> {
     let (format, compression) = (config.format, config.compression);
+    let hash = *config.output != Output::Stdout;
     // Frames between the GPU and the disk at once: enough to keep every encoder busy.
     let credits_total = 2 * config.jobs + renderer.frames_in_flight(); // jobs ≤ 64, slots ≤ 8
     let (credit_tx, credit_rx) = mpsc::sync_channel::<()>(credits_total);
@@ -88,6 +102,7 @@ pub(super) fn pipeline(
             &encoded_tx,
             format,
             compression,
+            hash,
         ) {
             // The encoders already started stop when the job sender goes.
             drop(job_tx);
@@ -101,14 +116,7 @@ pub(super) fn pipeline(
             .name("relief writer".into())
             .spawn_scoped(scope, move || {
                 let mut stdout = std::io::stdout().lock();
-                write_in_order(
-                    encoded_rx,
-                    credit_tx,
-                    config,
-                    &mut progress,
-                    planned.len(),
-                    &mut stdout,
-                )
+                write_in_order(encoded_rx, credit_tx, config, &mut progress, &mut stdout)
             });
 
         let writer = match writer {
@@ -118,7 +126,9 @@ pub(super) fn pipeline(
                 return Err(anyhow::Error::from(e).context("starting the writer thread"));
             }
         };
-        let rendered = render_all(renderer, planned, describe, format, &job_tx, &credit_rx);
+        let rendered = render_all(
+            renderer, planned, describe, format, &job_tx, &credit_rx, stop,
+        );
         drop(job_tx);
         let written = writer
             .join()
@@ -135,6 +145,7 @@ pub(super) fn spawn_encoders<'scope>(
     encoded_tx: &mpsc::Sender<anyhow::Result<Encoded>>,
     format: Format,
     compression: PngCompression,
+    hash: bool,
 ) -> anyhow::Result<()> {
     for _ in 0..jobs {
         let job_rx = Arc::clone(job_rx);
@@ -142,19 +153,21 @@ pub(super) fn spawn_encoders<'scope>(
         std::thread::Builder::new()
             .name("relief encoder".into())
             .spawn_scoped(scope, move || {
-                encode_jobs(&job_rx, &encoded_tx, format, compression)
+                encode_jobs(&job_rx, &encoded_tx, format, compression, hash)
             })
             .map_err(|e| anyhow::Error::from(e).context("starting an encoder thread"))?;
     }
     Ok(())
 }
 
-/// An encoder thread: encodes frames until the jobs end, the writer goes or one fails.
+/// An encoder thread: encodes (and with `hash`, hashes) frames until the jobs end, the
+/// writer goes or one fails.
 pub(super) fn encode_jobs(
     job_rx: &Mutex<mpsc::Receiver<Rendered>>,
     encoded_tx: &mpsc::Sender<anyhow::Result<Encoded>>,
     format: Format,
     compression: PngCompression,
+    hash: bool,
 ) {
     loop {
         let job = match job_rx.lock() {
@@ -166,6 +179,7 @@ pub(super) fn encode_jobs(
         let result = encode(&job.pixels, format, compression).map(|bytes| Encoded {
             order: job.order,
             frame: job.frame,
+            sha256: hash.then(|| sha256(&bytes)),
             bytes,
             render: job.render,
             readback: job.readback,
@@ -180,28 +194,31 @@ pub(super) fn encode_jobs(
 
 /// The pipeline's result from the renderer's and the writer's. When the renderer stopped
 /// because the encoders or the writer did, their error is the cause; otherwise the
-/// renderer's is (the writer then only sees frames missing).
+/// renderer's is (the writer then only sees frames missing). Every frame the renderer
+/// handed on must have been written.
 pub(super) fn combine(
-    rendered: anyhow::Result<(Duration, Duration)>,
-    written: anyhow::Result<(Timers, usize, Vec<SidecarFrame>)>,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
-    let (render, readback) = match rendered {
+    rendered: anyhow::Result<(Duration, Duration, usize)>,
+    written: anyhow::Result<Written>,
+) -> anyhow::Result<Written> {
+    let (render, readback, handed_on) = match rendered {
         Err(e) if e.downcast_ref::<Downstream>().is_some() => {
             written?;
             return Err(e);
         }
         rendered => rendered?,
     };
-    let (timers, count, sidecar) = written?;
-    Ok((
-        Timers {
+    let written = written?;
+    if written.count != handed_on {
+        bail!("internal: {} of {handed_on} frames written", written.count);
+    }
+    Ok(Written {
+        timers: Timers {
             render,
             readback,
-            ..timers
+            ..written.timers
         },
-        count,
-        sidecar,
-    ))
+        ..written
+    })
 }
 
 /// The renderer stopped because a later stage did: that stage's error says why.
@@ -216,7 +233,9 @@ impl std::fmt::Display for Downstream {
 
 impl std::error::Error for Downstream {}
 
-/// The main thread's part: keeps frames in flight and hands each finished one on.
+/// The main thread's part: keeps frames in flight and hands each finished one on; once
+/// `stop` says so (a signal), takes no new frame and hands on those in flight. Returns the
+/// render and readback times and the frames handed on.
 pub(super) fn render_all(
     renderer: &mut Renderer,
     planned: &[PlannedFrame],
@@ -224,7 +243,8 @@ pub(super) fn render_all(
     format: Format,
     jobs: &mpsc::SyncSender<Rendered>,
     credits: &mpsc::Receiver<()>,
-) -> anyhow::Result<(Duration, Duration)> {
+    stop: &dyn Fn() -> bool,
+) -> anyhow::Result<(Duration, Duration, usize)> {
     let (mut render, mut readback) = (Duration::ZERO, Duration::ZERO);
     let mut in_flight: std::collections::VecDeque<(usize, Pending, Duration)> = Default::default();
     let slots = renderer.frames_in_flight();
@@ -253,7 +273,11 @@ pub(super) fn render_all(
         }
         anyhow::Ok(())
     };
+    let mut submitted = 0;
     for (order, frame) in planned.iter().enumerate() {
+        if stop() {
+            break;
+        }
         let desc = describe(frame)?;
         let desc = &desc;
         if in_flight.len() == slots {
@@ -269,11 +293,12 @@ pub(super) fn render_all(
         let took = start.elapsed();
         render += took;
         in_flight.push_back((order, pending, took));
+        submitted += 1;
     }
     while let Some((order, pending, took)) = in_flight.pop_front() {
         hand_on(renderer, order, pending, took)?;
     }
-    Ok((render, readback))
+    Ok((render, readback, submitted))
 }
 
 /// The writer thread: puts encoded frames out in order, returning a credit for each.
@@ -283,10 +308,10 @@ pub(super) fn write_in_order(
     credits: mpsc::SyncSender<()>,
     config: &Pipeline<'_>,
     progress: &mut Progress,
-    total: usize,
     stream: &mut dyn std::io::Write,
-) -> anyhow::Result<(Timers, usize, Vec<SidecarFrame>)> {
+) -> anyhow::Result<Written> {
     let mut timers = Timers::default();
+    let mut manifest = Vec::new();
     let mut waiting: BTreeMap<usize, Encoded> = BTreeMap::new();
     let mut next = 0;
     let mut sidecar = Vec::new();
@@ -298,7 +323,17 @@ pub(super) fn write_in_order(
                 let start = Instant::now();
                 let file = config.output.file(frame.frame.index);
                 match &file {
-                    Some(path) => write_frame(path, &frame.bytes, config.sync)?,
+                    Some(path) => {
+                        write_frame(path, &frame.bytes, config.sync)?;
+                        manifest.push(ManifestEntry {
+                            frame: frame.frame.index,
+                            path: path.clone(),
+                            bytes: frame.bytes.len() as u64,
+                            sha256: frame
+                                .sha256
+                                .context("internal: a frame to a file was not hashed")?,
+                        });
+                    }
                     None => {
                         if next == 0 && config.format == Format::Y4m {
                             let Size { width, height } = config.size;
@@ -333,11 +368,13 @@ pub(super) fn write_in_order(
             }
         }
         stream.flush().context("writing to stdout")?;
-        if next != total {
-            bail!("internal: {next} of {total} frames written");
-        }
         anyhow::Ok(())
     })();
     progress.finish();
-    result.map(|()| (timers, next, sidecar))
+    result.map(|()| Written {
+        timers,
+        count: next,
+        sidecar,
+        manifest,
+    })
 }
