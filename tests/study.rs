@@ -292,6 +292,9 @@ fn max_error_picks_a_model_that_meets_the_bound() {
     assert!(!impossible.status.success());
     // Below what the densest configurations reach: refused before the sweep, naming the best.
     let stderr = String::from_utf8_lossy(&impossible.stderr);
-    assert!(stderr.contains("cannot be reached") && stderr.contains("at best"), "{stderr}");
+    assert!(
+        stderr.contains("cannot be reached") && stderr.contains("at best"),
+        "{stderr}"
+    );
     assert!(!dir.join("never.png").exists());
 }
