@@ -192,12 +192,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     }
     let log = renderer.validation_log();
     let started = Instant::now();
-    let Written {
-        timers,
-        count: written,
-        sidecar,
-        manifest,
-    } = pipeline(
+    let written = pipeline(
         &mut renderer,
         &planned,
         &|frame: &PlannedFrame| frame_for(&base, frame, bounds),
@@ -218,24 +213,60 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     save_pipeline_cache(&mut renderer);
     drop(renderer);
     crate::scene_args::check_validation(&log)?;
+    let job = Job {
+        output: &output,
+        shard,
+        frames: shots.len(),
+        planned: &planned,
+        skipped: &skipped,
+        jobs,
+    };
+    finish(args, &job, written, seconds, &stop)
+}
+
+/// What a run was asked to capture, for what it writes at the end.
+struct Job<'a> {
+    output: &'a Output,
+    shard: Option<Shard>,
+    /// Frames of the whole sequence (every shard's).
+    frames: usize,
+    planned: &'a [PlannedFrame],
+    skipped: &'a [usize],
+    jobs: usize,
+}
+
+/// After the frames: the manifest and sidecar for what was written, the summary line (even
+/// with --quiet when a signal stopped the run, to say where), and the signal's exit status.
+fn finish(
+    args: &CaptureArgs,
+    job: &Job<'_>,
+    written: Written,
+    seconds: f64,
+    stop: &signals::Stop,
+) -> anyhow::Result<()> {
+    let Written {
+        timers,
+        count: written,
+        sidecar,
+        manifest,
+    } = written;
     if let Some(pattern) = &args.out {
         write_manifest(
-            &output,
+            job.output,
             pattern,
-            shots.len(),
-            shard,
+            job.frames,
+            job.shard,
             manifest,
-            &skipped,
+            job.skipped,
             !args.no_sync,
         )?;
     }
     if args.sidecar {
-        write_sidecar(&output, shard, sidecar, !args.no_sync)?;
+        write_sidecar(job.output, job.shard, sidecar, !args.no_sync)?;
     }
     let caught = stop.caught();
-    // Stopped by a signal: the summary is printed even with --quiet, to say where.
     let stopped = caught.map(|signal| {
-        let at = planned.get(written).map_or_else(
+        let at = job.planned.get(written).map_or_else(
             || "after the last frame".to_owned(),
             |frame| format!("at frame {}", frame.index),
         );
@@ -245,9 +276,9 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         print_summary(
             &timers,
             written,
-            skipped.len(),
+            job.skipped.len(),
             seconds,
-            jobs,
+            job.jobs,
             stopped.as_deref(),
         );
     }
