@@ -54,18 +54,24 @@ fn render_cli(name: &str, extra: &[&str]) -> RgbaImage {
     render_cli_with(name, extra, &[])
 }
 
-/// As [`render_cli`], with environment variables set for the process.
-fn render_cli_with(name: &str, extra: &[&str], env: &[(&str, &str)]) -> RgbaImage {
+/// As [`render_cli`], with environment variables set (`Some`) or removed (`None`) for the
+/// process.
+fn render_cli_with(name: &str, extra: &[&str], env: &[(&str, Option<&str>)]) -> RgbaImage {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden");
     std::fs::create_dir_all(&dir).expect("temp dir");
     let out = dir.join(format!("{name}.png"));
-    let output = Command::new(env!("CARGO_BIN_EXE_relief"))
+    let mut command = Command::new(env!("CARGO_BIN_EXE_relief"));
+    command
         .args(["render", "--validate", "--out"])
         .arg(&out)
-        .args(extra)
-        .envs(env.iter().copied())
-        .output()
-        .expect("run relief");
+        .args(extra);
+    for (key, value) in env {
+        match value {
+            Some(value) => command.env(key, value),
+            None => command.env_remove(key),
+        };
+    }
+    let output = command.output().expect("run relief");
     assert!(
         output.status.success(),
         "relief failed: {}",
@@ -162,14 +168,22 @@ fn another_instruction_set_changes_the_bits_and_the_fingerprint() {
         driver.starts_with("llvmpipe"),
         "this test measures lavapipe, which reads GALLIUM_OVERRIDE_CPU_CAPS; running on {driver:?}"
     );
-    let narrowed = render_cli_with("sse4.1", &[], &[("GALLIUM_OVERRIDE_CPU_CAPS", "sse4.1")]);
-    let native = render_cli("native", &[]);
+    let narrowed = render_cli_with(
+        "sse4.1",
+        &[],
+        &[("GALLIUM_OVERRIDE_CPU_CAPS", Some("sse4.1"))],
+    );
+    // Native even when the tests themselves run under an override.
+    let native = render_cli_with("native", &[], &[("GALLIUM_OVERRIDE_CPU_CAPS", None)]);
     assert!(
         narrowed.as_raw() != native.as_raw(),
         "SSE4.1 rendered the same bits"
     );
-    let narrowed_on = format!("{driver} | GALLIUM_OVERRIDE_CPU_CAPS=sse4.1");
-    assert_ne!(narrowed_on, recorded_on);
+    // The exact check is for the recording's processor only: the narrowed run is not it.
+    assert!(
+        !recorded_on.contains("GALLIUM_OVERRIDE_CPU_CAPS"),
+        "the golden was recorded with an override: {recorded_on}"
+    );
     let (exact, difference) =
         compare::against_golden(&narrowed, &golden, true, FLIP_TOLERANCE).expect("same size");
     assert_eq!(exact, Verdict::Fail, "{difference:?}");

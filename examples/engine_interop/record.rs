@@ -256,7 +256,10 @@ unsafe fn record_after(device: &ash::Device, frame: &EngineFrame, options: &Targ
             &[color],
         );
         if let Some(depth) = depth {
-            let regions = [copy(vk::ImageAspectFlags::DEPTH, DEPTH_OFFSET)];
+            let mut regions = vec![copy(vk::ImageAspectFlags::DEPTH, DEPTH_OFFSET)];
+            if has_stencil(options.depth_format) && options.drawn_before.is_some() {
+                regions.push(copy(vk::ImageAspectFlags::STENCIL, STENCIL_OFFSET));
+            }
             device.cmd_copy_image_to_buffer(
                 frame.cmd,
                 depth.image,
@@ -264,16 +267,6 @@ unsafe fn record_after(device: &ash::Device, frame: &EngineFrame, options: &Targ
                 frame.readback,
                 &regions,
             );
-            if has_stencil(options.depth_format) && options.drawn_before.is_some() {
-                let regions = [copy(vk::ImageAspectFlags::STENCIL, STENCIL_OFFSET)];
-                device.cmd_copy_image_to_buffer(
-                    frame.cmd,
-                    depth.image,
-                    source,
-                    frame.readback,
-                    &regions,
-                );
-            }
         }
         device.cmd_pipeline_barrier2(
             frame.cmd,

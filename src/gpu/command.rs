@@ -21,6 +21,19 @@ pub enum SubmitWaitError {
     MayBePending(Error),
 }
 
+/// A failed fence wait as an error, always fatal: after any failed wait the work may still be
+/// pending.
+fn wait_error(what: &'static str, result: vk::Result) -> Error {
+    match result {
+        vk::Result::ERROR_DEVICE_LOST => Error::DeviceLost(what),
+        vk::Result::TIMEOUT => Error::Timeout(what),
+        result => Error::WaitFailed {
+            op: what,
+            result: format!("{result}"),
+        },
+    }
+}
+
 /// A reusable command buffer with the fence that tells when its work is done.
 pub struct Commands {
     pool: vk::CommandPool,
@@ -108,19 +121,15 @@ impl Commands {
     /// [`Error::DeviceLost`], or [`Error::WaitFailed`] (out of host or device memory).
     pub fn wait(&self, context: &Context, what: &'static str) -> Result<()> {
         let timeout = u64::try_from(context.fence_timeout.as_nanos()).unwrap_or(u64::MAX);
-        let waited = match context.take_injected_wait_failure() {
-            Some(result) => Err(result),
-            // SAFETY: the fence belongs to this device.
-            None => unsafe { context.device.wait_for_fences(&[self.fence], true, timeout) },
-        };
-        waited.map_err(|result| match result {
-            vk::Result::ERROR_DEVICE_LOST => Error::DeviceLost(what),
-            vk::Result::TIMEOUT => Error::Timeout(what),
-            result => Error::WaitFailed {
-                op: what,
-                result: format!("{result}"),
-            },
-        })
+        // A failure injected by a test (`Measure::inject_wait_failure`) returns at once; an
+        // engine's build (no `measure`) has no hook on this path.
+        #[cfg(feature = "measure")]
+        if let Some(result) = context.take_injected_wait_failure() {
+            return Err(wait_error(what, result));
+        }
+        // SAFETY: the fence belongs to this device.
+        unsafe { context.device.wait_for_fences(&[self.fence], true, timeout) }
+            .map_err(|result| wait_error(what, result))
     }
 
     /// Records, submits and waits: for uploads.

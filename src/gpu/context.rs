@@ -2,14 +2,7 @@
 //! memory allocator. Every other GPU object is created from a `&mut Context` and destroyed
 //! through it before the context drops; `Drop for Context` writes the teardown order down.
 
-use std::{
-    ffi::CStr,
-    mem::ManuallyDrop,
-    sync::{
-        atomic::{AtomicI32, Ordering},
-        Arc,
-    },
-};
+use std::{ffi::CStr, mem::ManuallyDrop, sync::Arc};
 
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
@@ -65,7 +58,8 @@ pub struct Context {
     borrowed: bool,
     /// A `VkResult` the next fence wait returns instead of waiting (0: none), to test what
     /// relief does when a wait fails ([`crate::Renderer::inject_wait_failure`]).
-    injected_wait_failure: AtomicI32,
+    #[cfg(feature = "measure")]
+    injected_wait_failure: std::sync::atomic::AtomicI32,
 }
 
 /// The Vulkan 1.3 features a borrowed device was created with, as the caller enabled them
@@ -280,7 +274,8 @@ impl Context {
             allocator: ManuallyDrop::new(allocator),
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
             leak_on_drop: false,
-            injected_wait_failure: AtomicI32::new(0),
+            #[cfg(feature = "measure")]
+            injected_wait_failure: std::sync::atomic::AtomicI32::new(0),
             borrowed: false,
         })
     }
@@ -380,7 +375,8 @@ impl Context {
             allocator: ManuallyDrop::new(allocator),
             fence_timeout: DEFAULT_FENCE_TIMEOUT,
             leak_on_drop: false,
-            injected_wait_failure: AtomicI32::new(0),
+            #[cfg(feature = "measure")]
+            injected_wait_failure: std::sync::atomic::AtomicI32::new(0),
             borrowed: true,
         })
     }
@@ -394,12 +390,15 @@ impl Context {
     #[cfg(feature = "measure")]
     pub(crate) fn inject_wait_failure(&self, result: vk::Result) {
         self.injected_wait_failure
-            .store(result.as_raw(), Ordering::Relaxed);
+            .store(result.as_raw(), std::sync::atomic::Ordering::Relaxed);
     }
 
     /// The injected wait failure, if one is set; clears it.
+    #[cfg(feature = "measure")]
     pub(crate) fn take_injected_wait_failure(&self) -> Option<vk::Result> {
-        let raw = self.injected_wait_failure.swap(0, Ordering::Relaxed);
+        let raw = self
+            .injected_wait_failure
+            .swap(0, std::sync::atomic::Ordering::Relaxed);
         (raw != 0).then(|| vk::Result::from_raw(raw))
     }
 
