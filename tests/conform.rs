@@ -268,9 +268,13 @@ fn relief_conform_writes_reports_a_ci_and_a_browser_read() {
             .expect("JSON");
     let cases = json["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 3);
+    assert!(cases.iter().all(|c| c["verdict"] == "Pass"), "{json}");
+    // The sliver may have no interior pixel where the device snaps to 4 sub-pixel bits
+    // (SwiftShader): two steps of margin are then an eighth of a pixel.
     assert!(cases
         .iter()
-        .all(|c| c["verdict"] == "Pass" && c["interior_pixels"].as_u64() > Some(0)));
+        .filter(|c| c["name"] != "sliver")
+        .all(|c| c["interior_pixels"].as_u64() > Some(0)));
     // HTML: properly nested, and every image it shows is there and decodes.
     let html = std::fs::read_to_string(out.join("index.html")).expect("index.html");
     let images = html_images(&html);

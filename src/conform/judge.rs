@@ -3,7 +3,7 @@
 
 use image::{Rgba, RgbaImage};
 
-use super::{Comparison, INTERIOR_THRESHOLD};
+use super::{Comparison, PixelFailure, INTERIOR_THRESHOLD, MAX_LISTED_FAILURES};
 use crate::{
     error::Result,
     reference::{PixelClass, Reference},
@@ -103,6 +103,18 @@ pub fn compare(reference: &Reference, result: &RgbaImage) -> Result<(Comparison,
             };
             if !ok {
                 mask.put_pixel(x, y, RED);
+                if c.failures.len() < MAX_LISTED_FAILURES {
+                    let rgb = |p: Rgba<u8>| [p[0], p[1], p[2]];
+                    c.failures.push(PixelFailure {
+                        x,
+                        y,
+                        class: reference.class[index],
+                        got: rgb(got),
+                        want: rgb(want),
+                        low: rgb(*reference.low.get_pixel(x, y)),
+                        high: rgb(*reference.high.get_pixel(x, y)),
+                    });
+                }
             }
         }
     }

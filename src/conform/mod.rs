@@ -88,6 +88,24 @@ pub struct Comparison {
     pub background_failed: usize,
     pub fuzzy: f32,
     pub flip_mean: f32,
+    /// The failed pixels, in scan order, the first [`MAX_LISTED_FAILURES`] of them.
+    pub failures: Vec<PixelFailure>,
+}
+
+/// How many failed pixels a comparison lists (it counts them all).
+pub const MAX_LISTED_FAILURES: usize = 64;
+
+/// One failed pixel: where, its class, what the device gave, the reference's own colour and
+/// the range it allowed there (before the threshold).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PixelFailure {
+    pub x: u32,
+    pub y: u32,
+    pub class: crate::reference::PixelClass,
+    pub got: [u8; 3],
+    pub want: [u8; 3],
+    pub low: [u8; 3],
+    pub high: [u8; 3],
 }
 
 impl Comparison {

@@ -144,3 +144,48 @@ fn render_on_device(
     }
     rendered
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reference::{PixelClass, Precision};
+
+    /// The reference of a case as a device with these precisions would be judged.
+    fn reference_of(name: &str, sub_pixel_bits: u32) -> Reference {
+        let case = super::super::cases()
+            .into_iter()
+            .find(|c| c.name == name)
+            .expect("the case exists");
+        let scene = (case.build)().expect("the case builds");
+        let prepared: Vec<PreparedMaterial> = scene
+            .materials
+            .iter()
+            .map(|m| m.prepare().expect("material"))
+            .collect();
+        let settings = Settings {
+            sub_pixel_bits,
+            precision: Precision {
+                sub_texel_bits: 8,
+                mipmap_bits: 6,
+            },
+            ..Settings::default()
+        };
+        render_reference(&scene, &prepared, &settings).expect("reference")
+    }
+
+    /// Measured on SwiftShader (4 sub-pixel bits): at (4, 50) of surface-tangent the sample is
+    /// just outside a silhouette triangle, near an edge another triangle continues across, but
+    /// outside that triangle by more than the snapping margin. Neither covers it, on the
+    /// device or by the reference's own rule; the background must be allowed there.
+    #[test]
+    fn near_a_continued_edge_the_background_shows_where_the_triangle_across_misses() {
+        let reference = reference_of("surface-tangent", 4);
+        let index = (50 * reference.color.width() + 4) as usize;
+        assert_eq!(reference.class[index], PixelClass::Edge);
+        assert_eq!(reference.low.get_pixel(4, 50).0, [0, 0, 0, 255]);
+        // Inside the surface the continued edges still keep the background out.
+        let middle = (48 * reference.color.width() + 48) as usize;
+        assert_ne!(reference.class[middle], PixelClass::Background);
+        assert!(reference.low.get_pixel(48, 48)[0] > 50);
+    }
+}

@@ -26,8 +26,8 @@ pub(super) struct Triangle {
     /// Twice the signed area, in fixed units²; never 0.
     pub(super) area2: i128,
     pub(super) front_facing: bool,
-    /// Whether each edge (i → i+1) is shared with another triangle of the draw.
-    pub(super) shared: [bool; 3],
+    /// The triangle that continues across each edge (i → i+1), if another does.
+    pub(super) across: [Option<u32>; 3],
     /// Whether each edge is a top or left edge (the tie rule).
     pub(super) top_left: [bool; 3],
     /// Whether the depth is the same at all three vertices: then every implementation
@@ -43,9 +43,8 @@ pub(super) struct Hit {
     /// Whether the reference's own rule covers the sample.
     pub(super) covered: bool,
     pub(super) role: Role,
-    /// Whether every edge the sample is near is shared with another triangle (so that some
-    /// triangle of the mesh covers it whichever way the snapping goes).
-    pub(super) near_shared_only: bool,
+    /// The edges the sample is within the snapping margin of (either side).
+    pub(super) near: [bool; 3],
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -160,17 +159,17 @@ pub(super) fn screen_triangle(
         attributes: [corners[0].1, corners[1].1, corners[2].1],
         area2,
         front_facing,
-        shared: [false; 3],
+        across: [None; 3],
         top_left,
         flat_depth: z[0] == z[1] && z[1] == z[2],
     })
 }
 
-/// Marks the edges another triangle of the draw continues across: the same two snapped
-/// vertices with the other triangle's third vertex on the far side of the edge in the
-/// frame. Samples near such an edge are covered by one triangle or the other. (A silhouette
-/// edge shared by a front and a back face has both on the same side: the background can
-/// show there.)
+/// Finds, for each edge, a triangle that continues across it: the same two snapped vertices
+/// with the other triangle's third vertex on the far side of the edge in the frame. A sample
+/// near such an edge is covered by one triangle or the other, if it is well inside both
+/// triangles' other edges (see `Hit::sealed`). (A silhouette edge shared by a front and a
+/// back face has both on the same side: the background can show there.)
 pub(super) fn mark_shared_edges(triangles: &mut [Triangle]) {
     type Point = (i64, i64);
     let side_of = |t: &Triangle, i: usize| -> (Point, Point, i8) {
@@ -182,23 +181,28 @@ pub(super) fn mark_shared_edges(triangles: &mut [Triangle]) {
             - i128::from(q.1 - p.1) * i128::from(c.0 - p.0);
         (p, q, cross.signum() as i8)
     };
-    let mut sides: HashMap<(Point, Point), (bool, bool)> = HashMap::new();
-    for t in triangles.iter() {
+    // The first triangle on each side of each edge.
+    let mut sides: HashMap<(Point, Point), (Option<u32>, Option<u32>)> = HashMap::new();
+    for (index, t) in (0u32..).zip(triangles.iter()) {
         for i in 0..3 {
             let (p, q, side) = side_of(t, i);
             let entry = sides.entry((p, q)).or_default();
             if side > 0 {
-                entry.0 = true;
+                entry.0.get_or_insert(index);
             } else if side < 0 {
-                entry.1 = true;
+                entry.1.get_or_insert(index);
             }
         }
     }
     for t in triangles.iter_mut() {
         for i in 0..3 {
-            let (p, q, _) = side_of(t, i);
+            let (p, q, side) = side_of(t, i);
             let (positive, negative) = sides[&(p, q)];
-            t.shared[i] = positive && negative;
+            t.across[i] = match side {
+                1 => negative,
+                -1 => positive,
+                _ => None,
+            };
         }
     }
 }
@@ -239,8 +243,7 @@ pub(super) fn cover(
         for px in lo(&t.x)..=hi(&t.x, width) {
             for (s, &(ox, oy)) in offsets.iter().enumerate() {
                 let e = edges(t, px * scale + ox, py * scale + oy);
-                let mut near_any = false;
-                let mut near_shared_only = true;
+                let mut near = [false; 3];
                 let mut outside = false;
                 let mut tie = false;
                 let mut covered = true;
@@ -250,10 +253,7 @@ pub(super) fn cover(
                         outside = true;
                         break;
                     }
-                    if distance <= MARGIN_STEPS {
-                        near_any = true;
-                        near_shared_only &= t.shared[i];
-                    }
+                    near[i] = distance <= MARGIN_STEPS;
                     if e[i] == 0 {
                         tie = true;
                         covered &= match fill {
@@ -271,7 +271,7 @@ pub(super) fn cover(
                 let role = match (fill, tie) {
                     (FillRule::Gap, true) => Role::Excluded,
                     (FillRule::DoubleHit, true) => Role::Certain,
-                    _ if near_any => Role::Maybe,
+                    _ if near.contains(&true) => Role::Maybe,
                     _ => Role::Certain,
                 };
                 // Barycentrics: the weight of vertex k is the edge opposite it over the area.
@@ -285,7 +285,7 @@ pub(super) fn cover(
                     depth,
                     covered,
                     role,
-                    near_shared_only,
+                    near,
                 });
             }
         }
@@ -315,4 +315,24 @@ pub(super) fn attributes_at(
             + weights[1] * f64::from(t.attributes[1][k])
             + weights[2] * f64::from(t.attributes[2][k])) as f32
     })
+}
+
+/// Whether a triangle surely covers the sample that `hit` (one of the sample's hits, `list`)
+/// is only near: every edge of `hit`'s triangle that the sample is near is continued across
+/// by a triangle that also claims the sample, whose own near edges are each continued across
+/// too. Then whichever way the snapping and the tie rule go, one of them covers it. Being
+/// near a continued edge is not enough alone: where the mesh turns away from the eye, the
+/// triangle across is a sliver the sample may lie outside of (measured on SwiftShader's 4
+/// sub-pixel bits, where such samples showed the background).
+pub(super) fn sealed(hit: &Hit, list: &[Hit], triangles: &[Triangle]) -> bool {
+    let continued = |h: &Hit| {
+        let t = &triangles[h.triangle as usize];
+        (0..3).all(|i| !h.near[i] || t.across[i].is_some())
+    };
+    let claims = |triangle: u32| {
+        list.iter()
+            .any(|o| o.triangle == triangle && o.role != Role::Excluded && continued(o))
+    };
+    let t = &triangles[hit.triangle as usize];
+    hit.role != Role::Excluded && (0..3).all(|i| !hit.near[i] || t.across[i].is_some_and(claims))
 }

@@ -8,7 +8,7 @@ use glam::Vec3;
 use image::{Rgba, RgbaImage};
 
 use super::{
-    raster::{attributes_at, Hit, Role, Triangle},
+    raster::{attributes_at, sealed, Hit, Role, Triangle},
     shade::{self, Fragment, FrameConstants, Textures},
     DrawState, PixelClass, Reference, Settings,
 };
@@ -178,7 +178,7 @@ impl Resolver<'_, '_> {
             && list
                 .iter()
                 .filter(|h| h.role == Role::Maybe)
-                .all(|h| !h.near_shared_only);
+                .all(|h| !sealed(h, list, triangles));
         let mut ranges: Vec<(Vec3, Vec3)> = possible
             .iter()
             .map(|&t| {

@@ -273,6 +273,10 @@ fn json(results: &[CaseResult], device: &str, seconds: f64) -> String {
                 "fuzzy": c.fuzzy,
                 "flip_mean": c.flip_mean,
                 "caught_by": c.caught_by(),
+                "failures": c.failures.iter().map(|f| serde_json::json!({
+                    "x": f.x, "y": f.y, "class": format!("{:?}", f.class),
+                    "got": f.got, "reference": f.want, "low": f.low, "high": f.high,
+                })).collect::<Vec<_>>(),
             })
         })
         .collect();
