@@ -335,7 +335,7 @@ fn a_failing_case_gives_exit_status_1_and_a_junit_failure() {
     let output = relief(&[
         "conform",
         "--case",
-        "flat-map,method-fragment",
+        "method-fragment,flat-map",
         "--inject-fault",
         "srgb-normal-map",
         "--out",
@@ -360,6 +360,136 @@ fn a_failing_case_gives_exit_status_1_and_a_junit_failure() {
         .expect("mask")
         .to_rgba8();
     assert!(mask.pixels().any(|p| p.0 == [255, 0, 0, 255]));
+    // Failures come first: flat-map fails and ran second, method-fragment passes.
+    let row = |name: &str| html.find(&format!("<tr id=\"{name}\">")).expect("a row");
+    assert!(row("flat-map") < row("method-fragment"));
+    // Each listed failed pixel has its zoomed crop, the pixel outlined in magenta at the
+    // middle of the result panel, and JSON and JUnit name the pixel.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).expect("json"))
+            .expect("JSON");
+    let flat_map = json["cases"]
+        .as_array()
+        .expect("cases")
+        .iter()
+        .find(|c| c["name"] == "flat-map")
+        .expect("flat-map in the JSON");
+    let failures = flat_map["failures"].as_array().expect("failures");
+    assert!(!failures.is_empty());
+    let (x, y) = (
+        failures[0]["x"].as_u64().unwrap(),
+        failures[0]["y"].as_u64().unwrap(),
+    );
+    let crop_name = format!("flat-map/failure-{x}-{y}.png");
+    assert!(html.contains(&crop_name), "no crop in the report");
+    let crop = image::open(out.join(&crop_name)).expect("crop").to_rgba8();
+    assert_eq!((crop.width(), crop.height()), (3 * 108 + 12, 108));
+    assert_eq!(crop.get_pixel(48, 54).0, [255, 0, 255, 255]);
+    assert!(
+        xml.contains(&format!("({x}, {y}) Interior: device")),
+        "{xml}"
+    );
+    let images = html_images(&html);
+    in_a_browser(&out.join("index.html"), images.len());
+}
+
+/// The manifests of the two CPU drivers, where they are installed.
+const LAVAPIPE_MANIFEST: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
+const SWIFTSHADER_MANIFEST: &str = "/usr/lib/chromium/vk_swiftshader_icd.json";
+
+#[test]
+fn conform_on_every_device_writes_a_matrix_and_a_junit_suite_per_device() {
+    // Both CPU drivers where both are installed (CI installs both: .ci/run); else what the
+    // loader has.
+    let both = [LAVAPIPE_MANIFEST, SWIFTSHADER_MANIFEST]
+        .iter()
+        .all(|m| std::path::Path::new(m).exists());
+    assert!(
+        both || std::env::var_os("RELIEF_REQUIRE_TEST_DATA").is_none(),
+        "RELIEF_REQUIRE_TEST_DATA is set and a CPU driver is missing"
+    );
+    let dir = common::scratch_dir("conform", "every-device");
+    let out = dir.join("report");
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_relief"));
+    command.args([
+        "conform",
+        "--validate",
+        "--device",
+        "all",
+        "--case",
+        "flat-map,sliver",
+        "--out",
+    ]);
+    command.arg(&out);
+    if both {
+        command.env(
+            "VK_ICD_FILENAMES",
+            format!("{LAVAPIPE_MANIFEST}:{SWIFTSHADER_MANIFEST}"),
+        );
+        command.env("RELIEF_DEVICE", "lavapipe");
+    }
+    let output = command.output().expect("run relief");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).expect("json"))
+            .expect("JSON");
+    let devices = json["devices"].as_array().expect("devices");
+    if both {
+        assert_eq!(devices.len(), 2, "{json}");
+        // RELIEF_DEVICE's device first: the one the others are compared with.
+        assert!(devices[0]["device"]
+            .as_str()
+            .unwrap()
+            .starts_with("llvmpipe"));
+        assert!(devices[1]["device"]
+            .as_str()
+            .unwrap()
+            .starts_with("SwiftShader"));
+    }
+    let cases = json["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 2);
+    for case in cases {
+        let verdicts = case["verdicts"].as_array().expect("verdicts");
+        assert_eq!(verdicts.len(), devices.len());
+        assert!(verdicts.iter().all(|v| v == "Pass"), "{case}");
+        assert_eq!(
+            case["differences_from_first_device"]
+                .as_array()
+                .unwrap()
+                .len(),
+            devices.len() - 1
+        );
+    }
+    // JUnit: one testsuite per device, each with both cases.
+    let xml = std::fs::read_to_string(out.join("results.xml")).expect("results.xml");
+    let mut reader = quick_xml::Reader::from_str(&xml);
+    let (mut suites, mut testcases) = (0, 0);
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            quick_xml::events::Event::Start(e) if e.name().as_ref() == b"testsuite" => suites += 1,
+            quick_xml::events::Event::Start(e) if e.name().as_ref() == b"testcase" => {
+                testcases += 1
+            }
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    assert_eq!((suites, testcases), (devices.len(), 2 * devices.len()));
+    // Each device's own report, linked from the matrix.
+    let html = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    html_images(&html);
+    for device in devices {
+        let sub = device["directory"].as_str().expect("directory");
+        assert!(
+            html.contains(&format!("{sub}/index.html#flat-map")),
+            "{html}"
+        );
+        assert!(out.join(sub).join("flat-map/result.png").exists());
+    }
 }
 
 #[test]

@@ -19,6 +19,7 @@ const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
 
 fn renderer_with(slots: usize) -> Renderer {
     Renderer::new(&RendererDesc {
+        device: common::device(),
         validation: true,
         frames_in_flight: slots,
         ..RendererDesc::default()

@@ -122,7 +122,16 @@ impl Engine {
             None
         };
         // SAFETY: plain queries on the live instance.
-        let physical_devices = unsafe { instance.enumerate_physical_devices() }?;
+        let mut physical_devices = unsafe { instance.enumerate_physical_devices() }?;
+        // The device RELIEF_DEVICE names, as relief would pick it (the loader lists devices
+        // in the same order for every instance).
+        let wanted = relief::DeviceSelector::from_env()?;
+        if wanted != relief::DeviceSelector::Default {
+            let index = wanted
+                .position_in(&relief::list_devices()?)
+                .ok_or(format!("RELIEF_DEVICE names no device: {wanted:?}"))?;
+            physical_devices = physical_devices.get(index).into_iter().copied().collect();
+        }
         let (physical_device, queue_family) = physical_devices
             .iter()
             .find_map(|&pd| {

@@ -16,8 +16,55 @@ pub enum DeviceSelector {
     Default,
     /// The device at this index in `relief devices`.
     Index(usize),
-    /// The first device whose name contains this text, ignoring case.
+    /// The first device whose name or driver contains this text, ignoring case;
+    /// `lavapipe` (Mesa's Vulkan driver) also finds the device it names `llvmpipe`.
     Name(String),
+}
+
+/// The environment variable (`RELIEF_DEVICE`) the tests, `relief` and the scripts choose a device by, as
+/// `--device` does (an index or part of a name).
+pub(crate) const DEVICE_VARIABLE: &str = "RELIEF_DEVICE";
+
+impl DeviceSelector {
+    /// The device `RELIEF_DEVICE` names; `Default` when it is unset or empty. relief's
+    /// own `Renderer::new` never reads it: a test harness or a tool opts in.
+    ///
+    /// # Errors
+    /// When it is set to text that is not valid Unicode.
+    pub fn from_env() -> std::result::Result<DeviceSelector, String> {
+        match std::env::var(DEVICE_VARIABLE) {
+            Ok(text) if text.trim().is_empty() => Ok(DeviceSelector::Default),
+            Ok(text) => text.parse(),
+            Err(std::env::VarError::NotPresent) => Ok(DeviceSelector::Default),
+            Err(std::env::VarError::NotUnicode(_)) => {
+                Err(format!("{DEVICE_VARIABLE} is not valid Unicode"))
+            }
+        }
+    }
+
+    /// Where in `devices` (as [`crate::list_devices`] lists them) the device this selector
+    /// chooses is, if it is there: what an engine that makes its own device uses to honour
+    /// `--device` or `RELIEF_DEVICE`.
+    pub fn position_in(&self, devices: &[DeviceInfo]) -> Option<usize> {
+        match self {
+            DeviceSelector::Default => devices
+                .iter()
+                .position(|d| d.device_type.ends_with("GPU") && d.usable.is_ok())
+                .or_else(|| devices.iter().position(|d| d.usable.is_ok()))
+                .or(if devices.is_empty() { None } else { Some(0) }),
+            DeviceSelector::Index(index) => (*index < devices.len()).then_some(*index),
+            DeviceSelector::Name(name) => devices.iter().position(|d| Self::names(name, d)),
+        }
+    }
+
+    /// Whether a device is the one this name chooses (ignoring case, in its name or driver).
+    fn names(wanted: &str, info: &DeviceInfo) -> bool {
+        let wanted = wanted.to_lowercase();
+        let found = |text: &str| text.to_lowercase().contains(&wanted);
+        found(&info.name)
+            || found(&info.driver)
+            || (wanted == "lavapipe" && info.name.to_lowercase().contains("llvmpipe"))
+    }
 }
 
 impl FromStr for DeviceSelector {
@@ -158,20 +205,8 @@ pub(crate) fn choose(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let found = match selector {
-        DeviceSelector::Default => devices
-            .iter()
-            .find(|(_, d)| d.device_type.ends_with("GPU") && d.usable.is_ok())
-            .or_else(|| devices.iter().find(|(_, d)| d.usable.is_ok()))
-            .or_else(|| devices.first()),
-        DeviceSelector::Index(index) => devices.get(*index),
-        DeviceSelector::Name(name) => {
-            let wanted = name.to_lowercase();
-            devices
-                .iter()
-                .find(|(_, d)| d.name.to_lowercase().contains(&wanted))
-        }
-    };
+    let infos: Vec<DeviceInfo> = devices.iter().map(|(_, d)| d.clone()).collect();
+    let found = selector.position_in(&infos).and_then(|i| devices.get(i));
     let Some((physical_device, info)) = found else {
         if devices.is_empty() {
             return Err(Error::NoDevice(String::new()));

@@ -33,11 +33,16 @@ pub fn the_error_line(output: &std::process::Output) -> String {
     errors[0].to_owned()
 }
 
-/// A renderer on the default device with VK_LAYER_KHRONOS_validation and synchronization
-/// validation; drop it with [`finish`] so the teardown is checked too.
+/// The device the tests run on: `RELIEF_DEVICE` (as `--device` takes it), else the default.
+pub fn device() -> relief::DeviceSelector {
+    relief::DeviceSelector::from_env().unwrap_or_else(|why| panic!("{why}"))
+}
+
+/// A renderer on the chosen device ([`device`]) with VK_LAYER_KHRONOS_validation and
+/// synchronization validation; drop it with [`finish`] so the teardown is checked too.
 pub fn renderer() -> Renderer {
     match Renderer::new(&RendererDesc {
-        device: Default::default(),
+        device: device(),
         validation: true,
         ..Default::default()
     }) {

@@ -42,11 +42,12 @@ pub(crate) enum NormalMipsArg {
     Toksvig,
 }
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub(crate) struct DeviceArgs {
-    /// Vulkan device: an index or part of a name from `relief devices`. Default: the first
-    /// hardware GPU, else the first device (lavapipe on a machine without a GPU).
-    #[arg(long, value_name = "NAME|INDEX")]
+    /// Vulkan device: an index, or part of a name or driver from `relief devices`
+    /// (`lavapipe` and `swiftshader` name the CPU drivers). Default: the first hardware GPU,
+    /// else the first device (lavapipe on a machine without a GPU).
+    #[arg(long, value_name = "NAME|INDEX", env = "RELIEF_DEVICE")]
     pub(crate) device: Option<DeviceSelector>,
     /// Enable VK_LAYER_KHRONOS_validation with synchronization validation; any warning or
     /// error it reports is printed and makes the exit status non-zero.
