@@ -216,7 +216,7 @@ fn malformed_texture() {
 fn texture_larger_than_the_device_allows() {
     let dir = temp_dir("large-texture");
     let renderer = common::renderer();
-    let max = renderer.max_image_side();
+    let max = renderer.max_texture_side();
     common::finish(renderer);
     let wide = write(&dir, "wide.png", &png(max + 1, 1));
     fails_cleanly(
@@ -453,7 +453,10 @@ fn a_full_disk_leaves_the_old_file_and_no_temporary() {
     let out = dir.join("frame.png");
     std::fs::write(&out, b"the previous frame").unwrap();
     let output = relief_with_deadline(
-        "trap '' XFSZ; ulimit -f 64;",
+        &format!(
+            "{} trap '' XFSZ; ulimit -f 64;",
+            common::on_lavapipe_prefix()
+        ),
         &["render", "--out", out.to_str().unwrap()],
     );
     one_error_line(&output, &["frame.png"]);

@@ -572,7 +572,10 @@ fn a_full_disk_stops_the_capture_with_no_partial_frame() {
     .unwrap();
     let (output, _) = relief_in(
         &dir,
-        "trap '' XFSZ; ulimit -f 64;",
+        &format!(
+            "{} trap '' XFSZ; ulimit -f 64;",
+            common::on_lavapipe_prefix()
+        ),
         &[
             "capture",
             "--size",
@@ -1087,4 +1090,81 @@ fn a_signalled_capture_stops_cleanly_and_resume_completes_it_byte_for_byte() {
         frames.len()
     );
     resume(&kill);
+}
+
+/// `--cpu-caps` pins lavapipe's instruction set: the pinned frames are what lavapipe gives on
+/// a processor with only that set (here emulated by Mesa's own override, which is what a
+/// narrower processor would detect), whatever wider set this machine has; without the pin
+/// the bits follow the processor. On a driver that does not read the pin it is refused.
+#[test]
+fn pinned_frames_have_the_bits_of_the_pinned_instruction_set_whatever_the_processor() {
+    let dir = temp_dir("cpu-caps");
+    let lavapipe = common::on_lavapipe_prefix();
+    let run = |name: &str, prefix: &str, pin: &[&str]| -> Vec<(String, Vec<u8>)> {
+        let out = format!("{name}/%03d.png");
+        let mut args = vec![
+            "capture", "--size", "96x72", "--quiet", "--orbit", "3", "--out",
+        ];
+        args.push(&out);
+        args.extend_from_slice(pin);
+        let (output, _) = relief_in(&dir, &format!("{lavapipe} {prefix}"), &args);
+        assert!(
+            output.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        files(&dir.join(name))
+    };
+    let native = run("native", "unset GALLIUM_OVERRIDE_CPU_CAPS;", &[]);
+    let narrow_machine = run("narrow", "export GALLIUM_OVERRIDE_CPU_CAPS=sse4.1;", &[]);
+    let pinned = run(
+        "pinned",
+        "unset GALLIUM_OVERRIDE_CPU_CAPS;",
+        &["--cpu-caps", "sse4.1"],
+    );
+    // A machine narrowed to AVX, pinned to SSE4.1: the pin wins.
+    let pinned_on_avx = run(
+        "pinned-avx",
+        "export GALLIUM_OVERRIDE_CPU_CAPS=avx;",
+        &["--cpu-caps", "sse4.1"],
+    );
+    let avx = run(
+        "avx",
+        "unset GALLIUM_OVERRIDE_CPU_CAPS;",
+        &["--cpu-caps", "avx"],
+    );
+    assert_eq!(pinned.len(), 3);
+    assert!(pinned == narrow_machine, "the pin is not SSE4.1's bits");
+    assert!(pinned == pinned_on_avx, "an outer override beat the pin");
+    assert!(
+        pinned != native,
+        "pinning changed nothing on this processor"
+    );
+    assert!(avx != pinned, "AVX and SSE4.1 rendered the same bits");
+    // SwiftShader does not read it: refused, naming the device, nothing written.
+    if std::path::Path::new(common::SWIFTSHADER_MANIFEST).exists() {
+        let (output, _) = relief_in(
+            &dir,
+            &format!(
+                "export VK_ICD_FILENAMES={} RELIEF_DEVICE=swiftshader;",
+                common::SWIFTSHADER_MANIFEST
+            ),
+            &[
+                "capture",
+                "--orbit",
+                "2",
+                "--out",
+                "ss/%03d.png",
+                "--cpu-caps",
+                "sse4.1",
+            ],
+        );
+        assert_eq!(output.status.code(), Some(1));
+        let line = common::the_error_line(&output);
+        assert!(
+            line.contains("--cpu-caps") && line.contains("SwiftShader"),
+            "{line}"
+        );
+        assert!(!dir.join("ss").join("000.png").exists());
+    }
 }

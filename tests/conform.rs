@@ -393,17 +393,12 @@ fn a_failing_case_gives_exit_status_1_and_a_junit_failure() {
     in_a_browser(&out.join("index.html"), images.len());
 }
 
-/// The manifests of the two CPU drivers, where they are installed.
-const LAVAPIPE_MANIFEST: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
-const SWIFTSHADER_MANIFEST: &str = "/usr/lib/chromium/vk_swiftshader_icd.json";
-
 #[test]
 fn conform_on_every_device_writes_a_matrix_and_a_junit_suite_per_device() {
     // Both CPU drivers where both are installed (CI installs both: .ci/run); else what the
     // loader has.
-    let both = [LAVAPIPE_MANIFEST, SWIFTSHADER_MANIFEST]
-        .iter()
-        .all(|m| std::path::Path::new(m).exists());
+    let lavapipe = common::find_lavapipe_manifest();
+    let both = lavapipe.is_some() && std::path::Path::new(common::SWIFTSHADER_MANIFEST).exists();
     assert!(
         both || std::env::var_os("RELIEF_REQUIRE_TEST_DATA").is_none(),
         "RELIEF_REQUIRE_TEST_DATA is set and a CPU driver is missing"
@@ -424,7 +419,11 @@ fn conform_on_every_device_writes_a_matrix_and_a_junit_suite_per_device() {
     if both {
         command.env(
             "VK_ICD_FILENAMES",
-            format!("{LAVAPIPE_MANIFEST}:{SWIFTSHADER_MANIFEST}"),
+            format!(
+                "{}:{}",
+                lavapipe.unwrap_or_default(),
+                common::SWIFTSHADER_MANIFEST
+            ),
         );
         command.env("RELIEF_DEVICE", "lavapipe");
     }

@@ -1,6 +1,7 @@
-//! The default scene against a committed golden: exact bytes when the driver and the
-//! processor (what a CPU driver compiles its shaders for: `compare::cpu_fingerprint`) are the
-//! ones the golden was recorded on, FLIP mean within tolerance otherwise. A missing golden
+//! The default scene against a committed golden, one per driver (lavapipe and SwiftShader):
+//! exact bytes when the driver and the processor (what a CPU driver compiles its shaders for:
+//! `compare::cpu_fingerprint`) are the ones its golden was recorded on, FLIP mean within
+//! tolerance otherwise (against lavapipe's golden on a driver with none). A missing golden
 //! fails; this test never writes one (scripts/record-golden does, by hand).
 
 mod common;
@@ -15,9 +16,13 @@ use relief::compare::{self, Verdict};
 /// ≥ 0.249. The tests below check that the broken maps of this scene land above it.
 const FLIP_TOLERANCE: f32 = 0.05;
 
-const GOLDEN: &str = "tests/golden/default-512.png";
-const GOLDEN_DRIVER: &str = "tests/golden/default-512.driver";
-const GOLDEN_CPU: &str = "tests/golden/default-512.cpu";
+/// The goldens, one per driver, each with the driver string and the processor it was
+/// recorded on (scripts/record-golden writes them): lavapipe's first, the one a driver
+/// without its own golden is compared with.
+const GOLDENS: [&str; 2] = [
+    "tests/golden/default-512",
+    "tests/golden/default-512-swiftshader",
+];
 
 fn read_recorded(path: &str) -> String {
     std::fs::read_to_string(path)
@@ -26,18 +31,49 @@ fn read_recorded(path: &str) -> String {
         .to_owned()
 }
 
-/// The golden and what it was recorded on: the driver, and the processor where the driver
+/// A golden and what it was recorded on: the driver, and the processor where the driver
 /// runs on the CPU.
-fn golden() -> (RgbaImage, String) {
-    let image = image::open(GOLDEN)
-        .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; record it with scripts/record-golden"))
+struct Golden {
+    path: String,
+    image: RgbaImage,
+    driver: String,
+    cpu: String,
+}
+
+fn load(stem: &str) -> Golden {
+    let path = format!("{stem}.png");
+    let image = image::open(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e}; record it with scripts/record-golden"))
         .to_rgba8();
-    let recorded_on = format!(
-        "{} || {}",
-        read_recorded(GOLDEN_DRIVER),
-        read_recorded(GOLDEN_CPU)
-    );
-    (image, recorded_on)
+    Golden {
+        image,
+        driver: read_recorded(&format!("{stem}.driver")),
+        cpu: read_recorded(&format!("{stem}.cpu")),
+        path,
+    }
+}
+
+impl Golden {
+    fn recorded_on(&self) -> String {
+        format!("{} || {}", self.driver, self.cpu)
+    }
+}
+
+/// The golden recorded on this driver, else lavapipe's.
+fn golden_for(driver: &str) -> Golden {
+    let goldens: Vec<Golden> = GOLDENS.iter().map(|stem| load(stem)).collect();
+    let mine = goldens.iter().position(|g| driver.starts_with(&g.driver));
+    goldens
+        .into_iter()
+        .nth(mine.unwrap_or(0))
+        .expect("lavapipe's golden")
+}
+
+/// lavapipe's golden.
+fn golden() -> (RgbaImage, String) {
+    let golden = load(GOLDENS[0]);
+    let recorded_on = golden.recorded_on();
+    (golden.image, recorded_on)
 }
 
 /// The driver and processor the test runs on, in the form of `golden`'s.
@@ -82,15 +118,17 @@ fn render_cli_with(name: &str, extra: &[&str], env: &[(&str, Option<&str>)]) -> 
 
 #[test]
 fn default_scene_matches_golden() {
-    let (golden, recorded_on) = golden();
     let actual = render_cli("default", &[]);
     let driver = current_driver();
+    let golden = golden_for(&driver);
+    let recorded_on = golden.recorded_on();
     let exact = driver == recorded_on;
     if !exact {
-        // Not silent: on another driver the exact check cannot apply. Say so on stderr and
-        // in a notes file `.ci/run` prints at the end, whether the test passes or not.
+        // Not silent: where the exact check cannot apply, say so on stderr and in a notes
+        // file `.ci/run` prints at the end, whether the test passes or not.
         let note = format!(
-            "golden: {GOLDEN} was recorded on {recorded_on:?}; running on {driver:?}, so the exact check falls back to FLIP <= {FLIP_TOLERANCE} (relief conform judges such a driver pixel by pixel)\n"
+            "golden: {} was recorded on {recorded_on:?}; running on {driver:?}, so the exact check falls back to FLIP <= {FLIP_TOLERANCE} (relief conform judges such a driver pixel by pixel)\n",
+            golden.path
         );
         eprint!("{note}");
         let notes = Path::new(env!("CARGO_TARGET_TMPDIR")).join("test-notes.txt");
@@ -101,23 +139,49 @@ fn default_scene_matches_golden() {
             .and_then(|mut file| std::io::Write::write_all(&mut file, note.as_bytes()));
     }
     let (verdict, difference) =
-        compare::against_golden(&actual, &golden, exact, FLIP_TOLERANCE).expect("same size");
+        compare::against_golden(&actual, &golden.image, exact, FLIP_TOLERANCE).expect("same size");
     if verdict != Verdict::Pass {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-failures");
-        compare::write_failure_images(&dir, "default-512", &actual, &golden)
+        compare::write_failure_images(&dir, "default-512", &actual, &golden.image)
             .expect("write failure images");
         eprintln!("{verdict:?}: {difference:?}; images in {}", dir.display());
     }
     assert_ne!(
         verdict,
         Verdict::Fail,
-        "default scene differs from {GOLDEN} ({difference:?}); exact = {exact} (recorded on {recorded_on:?}, running on {driver:?})"
+        "default scene differs from {} ({difference:?}); exact = {exact} (recorded on {recorded_on:?}, running on {driver:?})",
+        golden.path
     );
+}
+
+/// The two drivers' goldens are both the default scene: within the tolerance of each other
+/// (so neither was recorded from a broken frame), and not the same bits (so each driver's
+/// exact check is its own).
+#[test]
+fn the_drivers_goldens_agree_within_the_tolerance() {
+    let lavapipe = load(GOLDENS[0]);
+    let swiftshader = load(GOLDENS[1]);
+    assert!(
+        lavapipe.driver.starts_with("llvmpipe"),
+        "{}",
+        lavapipe.driver
+    );
+    assert!(
+        swiftshader.driver.starts_with("SwiftShader"),
+        "{}",
+        swiftshader.driver
+    );
+    let (verdict, difference) =
+        compare::against_golden(&swiftshader.image, &lavapipe.image, false, FLIP_TOLERANCE)
+            .expect("same size");
+    assert_ne!(verdict, Verdict::Fail, "{difference:?}");
+    assert!(swiftshader.image.as_raw() != lavapipe.image.as_raw());
+    eprintln!("SwiftShader's golden against lavapipe's: {difference:?}");
 }
 
 #[test]
 fn golden_tolerance_rejects_broken_normal_maps() {
-    let (golden, _) = golden();
+    let golden = golden_for(&current_driver()).image;
     for (name, flags) in [
         ("no-normal-map", &["--no-normal-map"][..]),
         ("green-flipped", &["--normal-y", "down"][..]),
@@ -163,18 +227,31 @@ fn frames_are_deterministic_within_a_process() {
 #[test]
 fn another_instruction_set_changes_the_bits_and_the_fingerprint() {
     let (golden, recorded_on) = golden();
-    let driver = current_driver();
-    assert!(
-        driver.starts_with("llvmpipe"),
-        "this test measures lavapipe, which reads GALLIUM_OVERRIDE_CPU_CAPS; running on {driver:?}"
-    );
+    // On lavapipe whichever driver the suite runs on: this measures what Mesa reads.
+    let manifest = common::lavapipe_manifest();
+    let lavapipe = [
+        ("VK_ICD_FILENAMES", Some(manifest.as_str())),
+        ("RELIEF_DEVICE", Some("lavapipe")),
+    ];
     let narrowed = render_cli_with(
         "sse4.1",
         &[],
-        &[("GALLIUM_OVERRIDE_CPU_CAPS", Some("sse4.1"))],
+        &[
+            lavapipe[0],
+            lavapipe[1],
+            ("GALLIUM_OVERRIDE_CPU_CAPS", Some("sse4.1")),
+        ],
     );
     // Native even when the tests themselves run under an override.
-    let native = render_cli_with("native", &[], &[("GALLIUM_OVERRIDE_CPU_CAPS", None)]);
+    let native = render_cli_with(
+        "native",
+        &[],
+        &[
+            lavapipe[0],
+            lavapipe[1],
+            ("GALLIUM_OVERRIDE_CPU_CAPS", None),
+        ],
+    );
     assert!(
         narrowed.as_raw() != native.as_raw(),
         "SSE4.1 rendered the same bits"

@@ -104,10 +104,12 @@ fn frames_read_in_place_are_the_frames_copied_out() {
             "{width}x{height}x{samples}: positions differ"
         );
     }
-    if renderer.device_info().device_type == "CPU" {
+    // lavapipe renders to linear images the host maps, so it reads in place; SwiftShader
+    // cannot render to linear sRGB images and copies.
+    if renderer.device_info().name.starts_with("llvmpipe") {
         assert!(
             renderer.reads_in_place(301, 199),
-            "a CPU device reads its frames in place"
+            "lavapipe reads its frames in place"
         );
     }
     common::finish(renderer);

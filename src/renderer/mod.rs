@@ -351,7 +351,14 @@ impl Renderer {
         self.context.validation_log()
     }
 
-    /// The largest frame or texture side the device takes.
+    /// The largest texture side the device takes (`maxImageDimension2D`).
+    pub fn max_texture_side(&self) -> u32 {
+        self.context.limits.max_image_dimension2_d
+    }
+
+    /// The largest frame side the device takes, which is also a texture side it takes: the
+    /// smaller of `maxImageDimension2D` and the framebuffer limits (8,192 on SwiftShader,
+    /// whose textures may be 16,384 wide).
     pub fn max_image_side(&self) -> u32 {
         self.context
             .limits

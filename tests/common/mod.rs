@@ -122,3 +122,37 @@ pub fn render(
         })
         .expect("render")
 }
+
+/// Mesa's manifest for lavapipe (`lvp_icd.<arch>.json`), if it is installed.
+pub fn find_lavapipe_manifest() -> Option<String> {
+    std::fs::read_dir("/usr/share/vulkan/icd.d")
+        .ok()?
+        .flatten()
+        .map(|entry| entry.path())
+        .find(|path| {
+            path.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("lvp_icd.") && n.ends_with(".json"))
+        })
+        .map(|path| path.display().to_string())
+}
+
+/// lavapipe's manifest, for a test that must run on it whichever driver the suite runs on;
+/// fails when lavapipe is not installed.
+pub fn lavapipe_manifest() -> String {
+    find_lavapipe_manifest()
+        .unwrap_or_else(|| panic!("no lavapipe manifest (apt-get install mesa-vulkan-drivers)"))
+}
+
+/// SwiftShader's manifest as Debian's chromium package ships it.
+pub const SWIFTSHADER_MANIFEST: &str = "/usr/lib/chromium/vk_swiftshader_icd.json";
+
+/// A shell prefix that puts a command on lavapipe: for tests whose subject is not the driver
+/// but which need what only lavapipe tolerates (`ulimit -f` also caps SwiftShader's
+/// memfd-backed device memory, and it dies of SIGBUS).
+pub fn on_lavapipe_prefix() -> String {
+    format!(
+        "export VK_ICD_FILENAMES='{}' RELIEF_DEVICE=lavapipe;",
+        lavapipe_manifest()
+    )
+}

@@ -43,6 +43,11 @@ struct Cli {
     command: Option<Command>,
     #[command(flatten)]
     render: render::RenderArgs,
+    /// Pin lavapipe's instruction set, so that frames have the same bits on every x86-64
+    /// processor that has it (lavapipe compiles shaders for the host processor). Sets
+    /// GALLIUM_OVERRIDE_CPU_CAPS before the driver loads; refused on any other driver.
+    #[arg(long, global = true, value_enum, value_name = "CAPS")]
+    cpu_caps: Option<scene_args::cpu_caps::CpuCaps>,
 }
 
 #[derive(Subcommand)]
@@ -78,6 +83,10 @@ enum Command {
 fn main() -> ExitCode {
     timings::start();
     let cli = Cli::parse();
+    // Before any Vulkan call and any thread: Mesa reads it once, when the driver loads.
+    if let Some(caps) = cli.cpu_caps {
+        scene_args::cpu_caps::pin(caps);
+    }
     let command = cli.command.unwrap_or(Command::Render(cli.render));
     let result = match command {
         Command::Render(args) => render::run(&args),

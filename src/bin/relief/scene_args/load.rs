@@ -239,6 +239,7 @@ pub(crate) fn new_renderer(gpu: &DeviceArgs, desc: RendererDesc) -> anyhow::Resu
         pipeline_cache: gpu.pipeline_cache_dir(),
         ..desc
     })?;
+    super::cpu_caps::check_device(renderer.device_info())?;
     for note in renderer.notes() {
         eprintln!("relief: warning: {note}");
     }

@@ -7,6 +7,7 @@ use clap::ValueEnum;
 use glam::Vec3;
 use relief::{DeviceSelector, Light};
 
+pub(crate) mod cpu_caps;
 mod load;
 mod parse;
 mod write;
