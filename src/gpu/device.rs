@@ -178,7 +178,12 @@ pub(crate) fn describe(
         name,
         device_type: device_type.to_owned(),
         api_version: version_string(properties.api_version),
-        driver: format!("{driver_name}: {driver_info}"),
+        // SwiftShader gives no driver info: its name alone, with no dangling separator.
+        driver: if driver_info.trim().is_empty() {
+            driver_name
+        } else {
+            format!("{driver_name}: {driver_info}")
+        },
         usable,
     }
 }
