@@ -577,6 +577,27 @@ fn the_light_variants_draw_what_the_light_loop_draws() {
 
 /// A latitude-longitude sphere of radius `radius` at `center`, smooth normals, as triangles.
 fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> relief::scene::Triangles {
+    sphere_of_quads(center, radius, segments, rings, false)
+}
+
+/// A UV sphere as many exporters write it: every ring of quads split in two, so each quad
+/// at a pole gives one triangle with two corners at the pole (zero area).
+fn uv_sphere_with_degenerate_poles(
+    center: Vec3,
+    radius: f32,
+    segments: u32,
+    rings: u32,
+) -> relief::scene::Triangles {
+    sphere_of_quads(center, radius, segments, rings, true)
+}
+
+fn sphere_of_quads(
+    center: Vec3,
+    radius: f32,
+    segments: u32,
+    rings: u32,
+    degenerate_poles: bool,
+) -> relief::scene::Triangles {
     let point = |r: u32, s: u32| {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
         let phi = std::f32::consts::TAU * (s % segments) as f32 / segments as f32;
@@ -603,10 +624,10 @@ fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> relief::sc
                 point(r + 1, s),
             ];
             let mut corners = vec![[quad[0], quad[2], quad[3]]];
-            if r > 0 {
+            if r > 0 || degenerate_poles {
                 corners.push([quad[0], quad[1], quad[2]]);
             }
-            if r + 1 == rings {
+            if r + 1 == rings && !degenerate_poles {
                 corners = vec![[quad[0], quad[1], quad[2]]];
             }
             for (position, uv) in corners.into_iter().flatten() {
@@ -667,6 +688,12 @@ fn convex_meshes_are_told_from_dented_split_and_open_ones() {
         Some(relief::scene::Winding::CounterClockwise)
     );
     assert!(sphere.is_convex(), "a UV sphere");
+    let poles = Mesh::from_triangles(&uv_sphere_with_degenerate_poles(Vec3::ZERO, 1.0, 24, 12));
+    assert_eq!(poles.indices.len(), 2 * 24 * 12 * 3, "every quad in two");
+    assert!(
+        poles.is_convex(),
+        "a UV sphere with zero-area triangles at its poles"
+    );
     assert!(octahedron(1.0).is_convex(), "an octahedron");
     assert!(
         octahedron(0.01).is_convex(),
@@ -711,10 +738,17 @@ fn the_depth_test_is_left_out_only_where_no_two_fragments_meet() {
     let meshes = [
         ("the cube", None),
         ("a sphere", Some(relief::Mesh::from_triangles(&sphere))),
+        (
+            "a sphere with degenerate poles",
+            Some(relief::Mesh::from_triangles(
+                &uv_sphere_with_degenerate_poles(Vec3::ZERO, 0.6, 24, 12),
+            )),
+        ),
         ("two spheres", Some(relief::Mesh::from_triangles(&two))),
     ];
     assert!(meshes[1].1.as_ref().is_some_and(relief::Mesh::is_convex));
-    let pair = meshes[2].1.as_ref().expect("two spheres");
+    assert!(meshes[2].1.as_ref().is_some_and(relief::Mesh::is_convex));
+    let pair = meshes[3].1.as_ref().expect("two spheres");
     assert!(pair.closed_winding().is_some() && !pair.is_convex());
     let target = base.camera.target;
     for (name, mesh) in meshes {

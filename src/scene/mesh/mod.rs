@@ -135,9 +135,9 @@ impl Mesh {
 
     /// How the mesh faces outward, when it is closed and consistently wound: every edge
     /// (between positions, so that vertices split at seams count as one) is shared by
-    /// exactly two triangles that run along it in opposite directions, and no triangle is
-    /// degenerate. Then, seen from outside, every back face is hidden behind a front face and
-    /// need not be drawn. `None` for an open, non-manifold or inconsistently wound mesh (or
+    /// exactly two triangles that run along it in opposite directions (triangles with two
+    /// corners at one position, which cover nothing, are left out). Then, seen from outside,
+    /// every back face is hidden behind a front face and need not be drawn. `None` for an open, non-manifold or inconsistently wound mesh (or
     /// one of zero volume), which must be drawn double-sided.
     pub fn closed_winding(&self) -> Option<Winding> {
         self.welded()?.closed_winding()
@@ -170,19 +170,29 @@ impl Mesh {
     }
 
     /// The triangles as corners of welded positions; `None` if an index is out of range.
+    /// A triangle with two corners at one position (a UV sphere's pole, a collapsed edge) is
+    /// left out: it covers nothing, and the edge it runs along twice (once each way) would
+    /// otherwise make a closed surface look open.
     fn welded(&self) -> Option<Welded> {
         let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
         let mut points = Vec::new();
         let mut corners = Vec::with_capacity(self.indices.len() / 3);
         for triangle in self.indices.chunks_exact(3) {
-            let mut corner = [0; 3];
-            for (id, &index) in corner.iter_mut().zip(triangle) {
-                let p = self.vertices.get(index as usize)?.position;
-                *id = *ids.entry(position_key(&p)).or_insert_with(|| {
-                    points.push(glam::DVec3::from(p.map(f64::from)));
-                    (points.len() - 1) as u32
-                });
+            let mut keys = [[0u32; 3]; 3];
+            let mut positions = [[0f32; 3]; 3];
+            for k in 0..3 {
+                positions[k] = self.vertices.get(triangle[k] as usize)?.position;
+                keys[k] = position_key(&positions[k]);
             }
+            if keys[0] == keys[1] || keys[1] == keys[2] || keys[0] == keys[2] {
+                continue;
+            }
+            let corner = std::array::from_fn(|k| {
+                *ids.entry(keys[k]).or_insert_with(|| {
+                    points.push(glam::DVec3::from(positions[k].map(f64::from)));
+                    (points.len() - 1) as u32
+                })
+            });
             corners.push(corner);
         }
         Some(Welded { corners, points })
@@ -244,6 +254,13 @@ mod tests {
         let mut open = cube.clone();
         open.indices.truncate(open.indices.len() - 3);
         assert_eq!(open.closed_winding(), None, "a missing triangle opens it");
+        // A triangle with two corners at one position (a pole, a collapsed edge) covers
+        // nothing: the cube with one stays closed and convex.
+        let mut collapsed = cube.clone();
+        let [a, b] = [collapsed.indices[0], collapsed.indices[1]];
+        collapsed.indices.extend([a, a, b]);
+        assert_eq!(collapsed.closed_winding(), Some(Winding::CounterClockwise));
+        assert!(collapsed.is_convex());
         let mut inconsistent = cube;
         inconsistent.indices.swap(1, 2);
         assert_eq!(

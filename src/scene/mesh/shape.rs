@@ -20,10 +20,8 @@ impl Welded {
         // Per undirected edge, how often it is run along low→high and high→low.
         let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
         let mut volume = 0.0f64;
+        // Triangles with a repeated corner were left out when welding (`Mesh::welded`).
         for corners in &self.corners {
-            if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2] {
-                return None;
-            }
             for k in 0..3 {
                 let (a, b) = (corners[k], corners[(k + 1) % 3]);
                 let count = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
@@ -62,7 +60,7 @@ impl Welded {
             && self.winds_once(&normals, outward)
     }
 
-    /// Outward unit normals; closed_winding refused degenerate triangles, but a sliver can
+    /// Outward unit normals; welding left out triangles with a repeated corner, but a sliver can
     /// still have a zero cross product in f64: then no plane to test against (`None`).
     fn outward_normals(&self, outward: f64) -> Option<Vec<glam::DVec3>> {
         let (corners, points) = (&self.corners, &self.points);
