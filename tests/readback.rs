@@ -114,3 +114,78 @@ fn frames_read_in_place_are_the_frames_copied_out() {
     }
     common::finish(renderer);
 }
+
+/// `render_into` gives the frames `render` gives, one image shared by frames of changing
+/// sizes, and a loop of equal frames fills the same memory again rather than allocating.
+#[test]
+fn frames_rendered_into_one_image_are_the_rendered_frames_in_reused_memory() {
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    let frame = |width, height| FrameDesc {
+        draws: vec![relief::Draw::new(mesh, material)],
+        ..FrameDesc::framing(&scene.mesh, width, height)
+    };
+    let mut image = image::RgbaImage::default();
+    for (width, height) in [(96, 64), (257, 131), (8, 8), (96, 64)] {
+        renderer
+            .render_into(&frame(width, height), &mut image)
+            .expect("render into");
+        let rendered = renderer.render(&frame(width, height)).expect("render");
+        assert!(image == rendered, "{width}x{height}: render_into differs");
+    }
+    // Counted on this thread only: the other tests of this binary run beside it.
+    count_allocations_from(96 * 64 * 4);
+    for _ in 0..3 {
+        renderer
+            .render_into(&frame(96, 64), &mut image)
+            .expect("render into");
+    }
+    assert_eq!(
+        count_allocations_from(0),
+        0,
+        "frames were read into new memory"
+    );
+    common::finish(renderer);
+}
+
+/// Counts, per thread, the allocations of at least a size, so that a test can tell whether
+/// a frame was read into memory allocated for it.
+struct Counting;
+
+thread_local! {
+    /// The size from which this thread's allocations are counted (0: not counting).
+    static FROM: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    static COUNT: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: every call is passed to the system allocator unchanged; the bookkeeping is two
+// const-initialised thread-local cells, which never allocate.
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let from = FROM.try_with(std::cell::Cell::get).unwrap_or(0);
+        if from > 0 && layout.size() >= from {
+            let _ = COUNT.try_with(|count| count.set(count.get() + 1));
+        }
+        // SAFETY: the caller's layout, as GlobalAlloc requires.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: ptr came from System.alloc with this layout.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+/// Starts counting this thread's allocations of at least `bytes` (0 stops), and returns how
+/// many there were since the last call.
+fn count_allocations_from(bytes: usize) -> usize {
+    FROM.with(|from| from.set(bytes));
+    COUNT.with(|count| count.replace(0))
+}

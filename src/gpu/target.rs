@@ -99,16 +99,17 @@ pub struct HostPixels<'a> {
 }
 
 impl HostPixels<'_> {
-    /// The rows packed tightly, one copy.
-    pub fn to_packed(&self) -> Vec<u8> {
+    /// The rows packed tightly into `out` (emptied first), one copy, reusing its memory.
+    pub fn pack_into(&self, out: &mut Vec<u8>) {
+        out.clear();
+        out.reserve(self.row_bytes * self.height);
         if self.row_pitch == self.row_bytes {
-            return self.bytes[..self.row_bytes * self.height].to_vec();
+            out.extend_from_slice(&self.bytes[..self.row_bytes * self.height]);
+            return;
         }
-        let mut packed = Vec::with_capacity(self.row_bytes * self.height);
         for row in self.bytes.chunks(self.row_pitch).take(self.height) {
-            packed.extend_from_slice(&row[..self.row_bytes]);
+            out.extend_from_slice(&row[..self.row_bytes]);
         }
-        packed
     }
 }
 

@@ -224,14 +224,18 @@ impl Renderer {
         }
     }
 
-    /// Reads target `target` of an idle slot back.
-    fn read_frame(&self, slot: &IdleSlot, target: usize) -> Result<ReadFrame> {
+    /// Reads target `target` of an idle slot back (an sRGB frame into the spare colour
+    /// buffer, if [`Renderer::wait_into`] left one).
+    fn read_frame(&mut self, slot: &IdleSlot, target: usize) -> Result<ReadFrame> {
         let target = slot.target(target)?;
         let (width, height) = (target.key.width, target.key.height);
         let pixels = target.color.pixels()?;
         let color = match target.key.color_format {
             frame::LINEAR_FORMAT => FrameColor::Linear(read_linear(&pixels, width, height)?),
-            _ => FrameColor::Srgb8(read_color(&pixels, width, height)?),
+            _ => {
+                let buffer = std::mem::take(&mut self.spare_color);
+                FrameColor::Srgb8(read_color(&pixels, width, height, buffer)?)
+            }
         };
         let mut floats = target
             .aux
@@ -254,6 +258,18 @@ impl Renderer {
             let idle = self.idle_slot(index)?;
             self.slots[index] = Some(Slot::Idle(idle));
         }
+        Ok(())
+    }
+
+    /// As [`Renderer::wait`], into `image`: its memory is handed to the readback, which
+    /// fills it (when the frame is still in flight; a frame read back early, to free its
+    /// slot, has its own). Frames of every size may share one image.
+    ///
+    /// # Errors
+    /// As [`Renderer::wait`]; `image` is then left empty.
+    pub fn wait_into(&mut self, pending: Pending, image: &mut RgbaImage) -> Result<()> {
+        self.spare_color = std::mem::take(image).into_raw();
+        *image = self.wait(pending)?;
         Ok(())
     }
 
@@ -291,8 +307,14 @@ impl Renderer {
     }
 }
 
-fn read_color(pixels: &HostPixels<'_>, width: u32, height: u32) -> Result<RgbaImage> {
-    RgbaImage::from_raw(width, height, pixels.to_packed())
+fn read_color(
+    pixels: &HostPixels<'_>,
+    width: u32,
+    height: u32,
+    mut buffer: Vec<u8>,
+) -> Result<RgbaImage> {
+    pixels.pack_into(&mut buffer);
+    RgbaImage::from_raw(width, height, buffer)
         .ok_or_else(|| Error::Internal("a colour target has the wrong size".into()))
 }
 

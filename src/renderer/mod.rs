@@ -119,6 +119,9 @@ pub struct Renderer {
     cache_loaded: Vec<u8>,
     /// What the renderer chose to ignore or work around, for the caller to show.
     notes: Vec<String>,
+    /// A colour buffer given back by [`Renderer::wait_into`], which the next readback fills
+    /// instead of allocating (a fresh frame-sized allocation costs a page fault per 4 KiB).
+    spare_color: Vec<u8>,
 }
 
 fn check_slot_count(slot_count: usize) -> Result<()> {
@@ -262,6 +265,7 @@ impl Renderer {
             cache_file,
             cache_loaded: cache_data,
             notes,
+            spare_color: Vec::new(),
         };
         for index in 0..slot_count {
             let slot = IdleSlot::create(&mut renderer.context, &renderer.pipeline, index)?;
@@ -400,6 +404,16 @@ impl Renderer {
     pub fn render(&mut self, frame: &FrameDesc) -> Result<RgbaImage> {
         let pending = self.submit(frame)?;
         self.wait(pending)
+    }
+
+    /// As [`Renderer::render`], into `image`, whose memory the readback reuses: a loop of
+    /// frames allocates nothing after the first (see [`Renderer::wait_into`]).
+    ///
+    /// # Errors
+    /// As [`Renderer::render`]; `image` is then left empty.
+    pub fn render_into(&mut self, frame: &FrameDesc, image: &mut RgbaImage) -> Result<()> {
+        let pending = self.submit(frame)?;
+        self.wait_into(pending, image)
     }
 
     /// Builds the pipelines a frame like this one will draw with (its method, light count,

@@ -71,12 +71,15 @@ fn time_frames(
     frame: &FrameDesc,
     count: usize,
 ) -> relief::Result<Vec<f64>> {
+    // One image for every frame, as an engine or a capture loop keeps one (and as the wgpu
+    // peer reuses its Vec): the readback fills it instead of faulting in fresh pages.
+    let mut image = image::RgbaImage::default();
     (0..count)
         .map(|_| {
             let start = Instant::now();
             renderer
-                .render(frame)
-                .map(|_| start.elapsed().as_secs_f64() * 1e3)
+                .render_into(frame, &mut image)
+                .map(|()| start.elapsed().as_secs_f64() * 1e3)
         })
         .collect()
 }

@@ -18,6 +18,7 @@ macro_rules! out {
     }};
 }
 
+mod allocator;
 mod bake;
 mod bench;
 mod camera_path;
@@ -81,6 +82,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    allocator::tune_for_frame_loops();
     timings::start();
     let cli = Cli::parse();
     // Before any Vulkan call and any thread: Mesa reads it once, when the driver loads.
