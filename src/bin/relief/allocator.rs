@@ -1,9 +1,9 @@
 //! glibc's allocator, tuned for lavapipe. lavapipe shades vertices into buffers it allocates
-//! and frees on every draw: for relief's 15 outputs a vertex, megabytes a frame. glibc by
+//! and frees on every draw: for relief's 14 outputs a vertex, megabytes a frame. glibc by
 //! default hands such memory back to the system (trims the heap, or unmaps the chunk) on
 //! every free and faults it in, zeroed, on the next frame. Measured on a 4,912-triangle mesh
 //! at 512² (`relief bench`, 3 rounds): 5.5-6.7 ms a frame by default, 3.9-4.2 ms with
-//! these thresholds (the wgpu peer, with its 4 outputs, is not affected). Freed memory stays
+//! these thresholds (the wgpu peer, with its 5 outputs, is not affected). Freed memory stays
 //! in the process up to the peak it reached, as a frame loop wants.
 
 /// Heap top the allocator keeps rather than trims.
