@@ -783,3 +783,83 @@ fn the_depth_test_is_left_out_only_where_no_two_fragments_meet() {
     renderer.use_convex_without_depth(true);
     common::finish(renderer);
 }
+
+/// The path each frame took is reported, and says why: a convex mesh culled and drawn
+/// without the depth test, the same with the near plane through it, an open mesh, part of a
+/// mesh, a single-sided material, two draws; and the variant.
+#[test]
+fn the_path_a_frame_took_is_reported_with_its_reasons() {
+    use relief::{DrawPath, Faces};
+    let mut renderer = renderer_with(1);
+    assert!(renderer.last_frame_path().is_none(), "no frame yet");
+    let base = default_scene(&mut renderer, 48, 40);
+    let path_of = |renderer: &mut Renderer, frame: &FrameDesc| {
+        renderer.render(frame).expect("render");
+        renderer.last_frame_path().expect("a path").clone()
+    };
+    let culled = DrawPath {
+        faces: Faces::InwardCulled,
+        depth_test: false,
+    };
+    let path = path_of(&mut renderer, &base);
+    assert_eq!(path.draws, [culled]);
+    assert!(
+        path.variant.starts_with("tangent method, one light"),
+        "{}",
+        path.variant
+    );
+    assert!(
+        path.to_string().contains("no depth test (one convex mesh)"),
+        "{path}"
+    );
+    // The eye inside the cube: the near plane cuts it, both sides are drawn and tested.
+    let mut inside = base.clone();
+    inside.camera.eye = inside.camera.target + Vec3::new(0.05, 0.02, 0.1);
+    let path = path_of(&mut renderer, &inside);
+    assert_eq!(path.draws[0].faces, Faces::BothNearPlane);
+    assert!(path.draws[0].depth_test);
+    // An open mesh (the cube less one triangle), and part of the closed one.
+    let scene = relief::default_scene().expect("default scene");
+    let mut open = scene.mesh.clone();
+    open.indices.truncate(open.indices.len() - 3);
+    let mut open_frame = base.clone();
+    open_frame.draws[0].mesh = renderer.upload_mesh(&open).expect("mesh");
+    assert_eq!(
+        path_of(&mut renderer, &open_frame).draws[0].faces,
+        Faces::BothOpen
+    );
+    let mut part = base.clone();
+    part.draws[0].indices = Some(0..6);
+    assert_eq!(
+        path_of(&mut renderer, &part).draws[0].faces,
+        Faces::BothPartial
+    );
+    // A single-sided material; then two draws, which leave the depth test on.
+    let single = renderer
+        .upload_material(&relief::MaterialDesc {
+            double_sided: false,
+            ..scene.materials[0].clone()
+        })
+        .expect("material");
+    let mut one_sided = base.clone();
+    one_sided.draws[0].material = single;
+    assert_eq!(
+        path_of(&mut renderer, &one_sided).draws[0].faces,
+        Faces::BackCulled
+    );
+    let mut two = base.clone();
+    two.draws.push(two.draws[0].clone());
+    let path = path_of(&mut renderer, &two);
+    assert_eq!(
+        path.draws,
+        [DrawPath {
+            faces: Faces::InwardCulled,
+            depth_test: true
+        }; 2]
+    );
+    assert!(
+        path.to_string().starts_with("2 draws: inward faces culled"),
+        "{path}"
+    );
+    common::finish(renderer);
+}

@@ -5,7 +5,11 @@
 
 use ash::vk;
 
-use super::{uniforms::DrawUniforms, FrameDesc, Renderer};
+use super::{
+    path::{DrawPath, Faces, FramePath},
+    uniforms::DrawUniforms,
+    FrameDesc, Renderer,
+};
 use crate::{
     error::{Error, Result},
     gpu::{
@@ -144,7 +148,7 @@ impl Renderer {
         &self,
         frame: &FrameDesc,
         own_depth: bool,
-    ) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>)> {
+    ) -> Result<(Vec<DrawUniforms>, Vec<DrawCall>, Vec<DrawPath>)> {
         let aspect = frame.width as f32 / frame.height as f32;
         let view_projection = (
             frame.camera.view_f64(),
@@ -152,24 +156,31 @@ impl Renderer {
         );
         let mut records = Vec::with_capacity(frame.draws.len());
         let mut calls = Vec::with_capacity(frame.draws.len());
+        let mut paths = Vec::with_capacity(frame.draws.len());
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;
             let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
             let whole = range.start == 0 && range.end == mesh.index_count;
-            let cull = if !material.desc.double_sided {
+            let (cull, faces) = if !material.desc.double_sided {
                 // glTF's doubleSided: false. The front face is counter-clockwise, and a
                 // mirroring model matrix reverses the winding (glTF's rule as well).
-                Some(match draw.model.determinant() < 0.0 {
+                let back = match draw.model.determinant() < 0.0 {
                     false => vk::CullModeFlags::BACK,
                     true => vk::CullModeFlags::FRONT,
-                })
+                };
+                (Some(back), Faces::BackCulled)
             } else {
                 match mesh.closed {
                     Some(winding) if whole && self.cull_closed => {
-                        inward_faces(winding, draw.model, mesh.bounds, &frame.camera)
+                        match inward_faces(winding, draw.model, mesh.bounds, &frame.camera) {
+                            Some(inward) => (Some(inward), Faces::InwardCulled),
+                            None => (None, Faces::BothNearPlane),
+                        }
                     }
-                    _ => None,
+                    Some(_) if !whole => (None, Faces::BothPartial),
+                    Some(_) => (None, Faces::BothCullingOff),
+                    None => (None, Faces::BothOpen),
                 }
             };
             // One convex mesh seen from outside, its inward faces culled: no two fragments
@@ -197,8 +208,41 @@ impl Renderer {
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
             });
+            paths.push(DrawPath { faces, depth_test });
         }
-        Ok((records, calls))
+        Ok((records, calls, paths))
+    }
+
+    /// The path of the frame last submitted or recorded (`None` before the first): which
+    /// faces each draw culled and why, whether it tested depth, the shader variant and the
+    /// pre-pass. `RELIEF_LOG=timings` and `relief bench` print it.
+    pub fn last_frame_path(&self) -> Option<&FramePath> {
+        self.last_path.as_ref()
+    }
+
+    /// Notes the path of a frame about to be submitted or recorded.
+    pub(super) fn note_path(&mut self, frame: &FrameDesc, draws: Vec<DrawPath>) {
+        let variant = if self.uniform_method {
+            "the method from a uniform".to_owned()
+        } else {
+            let mut variant = format!("{} method", frame.method.name());
+            if frame.lights.len() == 1 {
+                variant.push_str(", one light");
+            }
+            if frame
+                .lights
+                .iter()
+                .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. }))
+            {
+                variant.push_str(", directional lights");
+            }
+            variant
+        };
+        self.last_path = Some(FramePath {
+            variant,
+            depth_prepass: self.depth_prepass,
+            draws,
+        });
     }
 }
 

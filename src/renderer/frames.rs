@@ -90,7 +90,8 @@ impl Renderer {
         };
         let (depth_pipeline, pipeline) =
             self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
-        let (records, calls) = self.draw_calls(frame, true)?;
+        let (records, calls, paths) = self.draw_calls(frame, true)?;
+        self.note_path(frame, paths);
         let key = TargetKey {
             width: frame.width,
             height: frame.height,

@@ -43,6 +43,7 @@ mod draws;
 mod frames;
 #[cfg(feature = "measure")]
 pub(crate) mod measure;
+mod path;
 mod record;
 mod resources;
 mod slot;
@@ -52,6 +53,7 @@ pub use crate::gpu::context::DeviceSelector;
 pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};
 pub use frames::Pending;
 use frames::{Finished, FrameColor, Output};
+pub use path::{DrawPath, Faces, FramePath};
 use record::Ring;
 pub use record::{ExternalDepth, ExternalTarget, TargetLoad};
 use resources::{GpuMaterial, GpuMesh};
@@ -122,6 +124,8 @@ pub struct Renderer {
     /// A colour buffer given back by [`Renderer::wait_into`], which the next readback fills
     /// instead of allocating (a fresh frame-sized allocation costs a page fault per 4 KiB).
     spare_color: Vec<u8>,
+    /// The path of the last frame submitted or recorded ([`Renderer::last_frame_path`]).
+    last_path: Option<FramePath>,
 }
 
 fn check_slot_count(slot_count: usize) -> Result<()> {
@@ -266,6 +270,7 @@ impl Renderer {
             cache_loaded: cache_data,
             notes,
             spare_color: Vec::new(),
+            last_path: None,
         };
         for index in 0..slot_count {
             let slot = IdleSlot::create(&mut renderer.context, &renderer.pipeline, index)?;

@@ -231,7 +231,8 @@ impl Renderer {
             self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.
         let own_depth_image = target.depth.is_none();
-        let (records, calls) = self.draw_calls(frame, own_depth_image)?;
+        let (records, calls, paths) = self.draw_calls(frame, own_depth_image)?;
+        self.note_path(frame, paths);
         let key = TargetKey {
             width: frame.width,
             height: frame.height,

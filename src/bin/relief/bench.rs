@@ -168,6 +168,9 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
         bench_samples(&mut renderer, &mut frame, args)?;
     } else {
         bench_sizes(&mut renderer, &mut frame, args)?;
+        if let Some(path) = renderer.last_frame_path() {
+            out!("path: {path}");
+        }
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
         }

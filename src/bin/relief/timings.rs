@@ -37,3 +37,10 @@ pub(crate) fn mark(stage: &str) {
     );
     *last = now;
 }
+
+/// Prints a line of what a stage did (the path a frame took), under `RELIEF_LOG=timings`.
+pub(crate) fn note(line: &str) {
+    if let Some(Some(_)) = CLOCK.get() {
+        eprintln!("relief: timing: {line}");
+    }
+}

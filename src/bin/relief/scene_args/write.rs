@@ -32,6 +32,9 @@ pub(crate) fn render_and_write(
     crate::timings::mark("pipelines built");
     let image = renderer.render(frame)?;
     crate::timings::mark("frame rendered and read back");
+    if let Some(path) = renderer.last_frame_path() {
+        crate::timings::note(&format!("path: {path}"));
+    }
     let encoded = std::thread::scope(|scope| {
         let encoder = scope.spawn(|| {
             let mut bytes = Vec::new();

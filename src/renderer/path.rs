@@ -1,0 +1,84 @@
+//! The path a frame took through the renderer's fast paths, and why: which faces each draw
+//! culled, whether it tested depth, the shader variant and the pre-pass. For
+//! `RELIEF_LOG=timings` and `relief bench`, and for engines that want to know what a frame
+//! costs them.
+
+use std::fmt;
+
+/// Which faces a draw drew, and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Faces {
+    /// A closed mesh wholly in front of the near plane: its inward faces are never seen.
+    InwardCulled,
+    /// A single-sided material (glTF's `doubleSided: false`): back faces culled.
+    BackCulled,
+    /// Both sides drawn: an open (or non-manifold, or inconsistently wound) mesh.
+    BothOpen,
+    /// Both sides drawn: a closed mesh the near plane may cut open.
+    BothNearPlane,
+    /// Both sides drawn: part of a closed mesh (an index range), which may be open.
+    BothPartial,
+    /// Both sides drawn: culling of closed meshes switched off (`Measure`).
+    BothCullingOff,
+}
+
+impl Faces {
+    fn describe(self) -> &'static str {
+        match self {
+            Faces::InwardCulled => "inward faces culled (closed, seen from outside)",
+            Faces::BackCulled => "back faces culled (single-sided material)",
+            Faces::BothOpen => "both sides drawn (open mesh)",
+            Faces::BothNearPlane => "both sides drawn (closed, but the near plane may cut it)",
+            Faces::BothPartial => "both sides drawn (part of a closed mesh)",
+            Faces::BothCullingOff => "both sides drawn (closed-mesh culling off)",
+        }
+    }
+}
+
+/// One draw's path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DrawPath {
+    pub faces: Faces,
+    /// False for a lone convex mesh drawn culled into relief's own depth: no two of its
+    /// fragments meet in a pixel.
+    pub depth_test: bool,
+}
+
+/// A frame's path: every draw's, the shader variant and whether a depth pre-pass ran.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FramePath {
+    /// The shader variant, e.g. "tangent method, one light, directional lights".
+    pub variant: String,
+    pub depth_prepass: bool,
+    pub draws: Vec<DrawPath>,
+}
+
+impl fmt::Display for FramePath {
+    /// One line: the draws grouped by path, with their counts, then the variant.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut groups: Vec<(DrawPath, usize)> = Vec::new();
+        for draw in &self.draws {
+            match groups.iter_mut().find(|(path, _)| path == draw) {
+                Some((_, count)) => *count += 1,
+                None => groups.push((*draw, 1)),
+            }
+        }
+        let parts: Vec<String> = groups
+            .iter()
+            .map(|(path, count)| {
+                let depth = if path.depth_test {
+                    "depth-tested"
+                } else {
+                    "no depth test (one convex mesh)"
+                };
+                let noun = if *count == 1 { "draw" } else { "draws" };
+                format!("{count} {noun}: {}, {depth}", path.faces.describe())
+            })
+            .collect();
+        write!(f, "{}; {}", parts.join("; "), self.variant)?;
+        if self.depth_prepass {
+            write!(f, "; depth pre-pass")?;
+        }
+        Ok(())
+    }
+}
