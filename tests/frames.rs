@@ -27,19 +27,6 @@ fn renderer_with(slots: usize) -> Renderer {
     .expect("a validated renderer")
 }
 
-/// The default scene uploaded, and a frame of it at `size`.
-fn default_scene(renderer: &mut Renderer, width: u32, height: u32) -> FrameDesc {
-    let scene = relief::default_scene().expect("default scene");
-    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
-    FrameDesc {
-        draws: vec![Draw::new(mesh, material)],
-        ..FrameDesc::framing(&scene.mesh, width, height)
-    }
-}
-
 /// 20 frames of the default scene from cameras around it.
 fn orbit(base: &FrameDesc) -> Vec<FrameDesc> {
     (0..20)
@@ -57,7 +44,7 @@ fn orbit(base: &FrameDesc) -> Vec<FrameDesc> {
 #[test]
 fn frames_in_flight_give_the_images_of_render_one_by_one() {
     let mut reference_renderer = renderer_with(1);
-    let base = default_scene(&mut reference_renderer, 96, 80);
+    let base = common::default_frame(&mut reference_renderer, 96, 80);
     let reference: Vec<RgbaImage> = orbit(&base)
         .iter()
         .map(|f| reference_renderer.render(f).expect("render"))
@@ -67,7 +54,7 @@ fn frames_in_flight_give_the_images_of_render_one_by_one() {
     assert!(reference.windows(2).all(|w| w[0] != w[1]));
     for slots in [1, 2, 3] {
         let mut renderer = renderer_with(slots);
-        let base = default_scene(&mut renderer, 96, 80);
+        let base = common::default_frame(&mut renderer, 96, 80);
         let frames = orbit(&base);
         // Keep `slots` frames in flight, waiting for the oldest.
         let mut pending = VecDeque::new();
@@ -104,7 +91,7 @@ fn frames_in_flight_give_the_images_of_render_one_by_one() {
 #[test]
 fn a_timeout_makes_the_renderer_lost_and_teardown_stays_clean() {
     let mut renderer = renderer_with(2);
-    let frame = default_scene(&mut renderer, 1024, 1024);
+    let frame = common::default_frame(&mut renderer, 1024, 1024);
     renderer
         .render(&frame)
         .expect("a frame with the normal timeout");
@@ -145,9 +132,9 @@ fn a_timeout_makes_the_renderer_lost_and_teardown_stays_clean() {
 #[test]
 fn bad_frames_are_refused_and_the_renderer_stays_usable() {
     let mut renderer = renderer_with(2);
-    let good = default_scene(&mut renderer, 32, 32);
+    let good = common::default_frame(&mut renderer, 32, 32);
     let mut other = renderer_with(1);
-    let foreign = default_scene(&mut other, 32, 32).draws;
+    let foreign = common::default_frame(&mut other, 32, 32).draws;
     let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let destroyed = renderer.upload_mesh(&quad).expect("mesh");
     renderer.destroy_mesh(destroyed).expect("destroy");
@@ -499,7 +486,7 @@ fn uploads_align_16_bit_maps_and_refuse_broken_mip_chains() {
 #[test]
 fn culling_closed_meshes_changes_no_pixel_from_outside_inside_or_through_the_near_plane() {
     let mut renderer = renderer_with(1);
-    let base = default_scene(&mut renderer, 96, 80);
+    let base = common::default_frame(&mut renderer, 96, 80);
     let target = base.camera.target;
     let cameras = [
         // Outside, as framed: culled.
@@ -542,7 +529,7 @@ fn the_light_variants_draw_what_the_light_loop_draws() {
     // general loop (and a black point light the point-light branch), which must add exactly
     // nothing. Each kind of light, each variant against the general one.
     let mut renderer = renderer_with(1);
-    let directional = default_scene(&mut renderer, 96, 80);
+    let directional = common::default_frame(&mut renderer, 96, 80);
     assert_eq!(directional.lights.len(), 1);
     let mut point = directional.clone();
     point.lights = vec![Light::point(
@@ -728,7 +715,7 @@ fn the_depth_test_is_left_out_only_where_no_two_fragments_meet() {
     // fragment anyway. Two spheres in one mesh are closed but not convex: one hides part of
     // the other, and without the test the one drawn last would show through.
     let mut renderer = renderer_with(1);
-    let base = default_scene(&mut renderer, 96, 80);
+    let base = common::default_frame(&mut renderer, 96, 80);
     let sphere = uv_sphere(Vec3::ZERO, 0.6, 24, 12);
     // The nearer sphere (seen from +z) first, so that the farther one would be drawn over it.
     let mut two = uv_sphere(Vec3::new(0.0, 0.0, 0.6), 0.3, 16, 8);
@@ -792,7 +779,7 @@ fn the_path_a_frame_took_is_reported_with_its_reasons() {
     use relief::{DrawPath, Faces};
     let mut renderer = renderer_with(1);
     assert!(renderer.last_frame_path().is_none(), "no frame yet");
-    let base = default_scene(&mut renderer, 48, 40);
+    let base = common::default_frame(&mut renderer, 48, 40);
     let path_of = |renderer: &mut Renderer, frame: &FrameDesc| {
         renderer.render(frame).expect("render");
         renderer.last_frame_path().expect("a path").clone()
@@ -803,10 +790,9 @@ fn the_path_a_frame_took_is_reported_with_its_reasons() {
     };
     let path = path_of(&mut renderer, &base);
     assert_eq!(path.draws, [culled]);
-    assert!(
-        path.variant.starts_with("tangent method, one light"),
-        "{}",
-        path.variant
+    assert_eq!(
+        path.variant,
+        "tangent method, one light, directional lights"
     );
     assert!(
         path.to_string().contains("no depth test (one convex mesh)"),

@@ -201,15 +201,7 @@ fn golden_tolerance_rejects_broken_normal_maps() {
 #[test]
 fn frames_are_deterministic_within_a_process() {
     let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
-    let frame = relief::FrameDesc {
-        draws: vec![relief::Draw::new(mesh, material)],
-        ..relief::FrameDesc::framing(&scene.mesh, 200, 150)
-    };
+    let frame = common::default_frame(&mut renderer, 200, 150);
     let first = renderer.render(&frame).expect("render");
     for _ in 0..3 {
         assert!(

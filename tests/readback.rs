@@ -47,16 +47,13 @@ fn clear_colour_reads_back_exactly_at_odd_sizes() {
 #[test]
 fn frames_read_in_place_are_the_frames_copied_out() {
     let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh upload");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material upload");
+    let base = common::default_frame(&mut renderer, 1, 1);
     for (width, height, samples) in [(301, 199, 1), (257, 131, 4), (64, 64, 1)] {
         let frame = FrameDesc {
+            width,
+            height,
             samples,
-            draws: vec![relief::Draw::new(mesh, material)],
-            ..FrameDesc::framing(&scene.mesh, width, height)
+            ..base.clone()
         };
         let mut read = |in_place: bool| {
             renderer.read_targets_in_place(in_place);
@@ -120,14 +117,11 @@ fn frames_read_in_place_are_the_frames_copied_out() {
 #[test]
 fn frames_rendered_into_one_image_are_the_rendered_frames_in_reused_memory() {
     let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
+    let base = common::default_frame(&mut renderer, 1, 1);
     let frame = |width, height| FrameDesc {
-        draws: vec![relief::Draw::new(mesh, material)],
-        ..FrameDesc::framing(&scene.mesh, width, height)
+        width,
+        height,
+        ..base.clone()
     };
     let mut image = image::RgbaImage::default();
     for (width, height) in [(96, 64), (257, 131), (8, 8), (96, 64)] {

@@ -15,7 +15,7 @@ use crate::{
     gpu::{
         frame::DrawCall,
         pipeline::{DepthPass, PipelineKey},
-        shader::VariantKey,
+        shader::{self, VariantKey},
     },
     scene::MAX_LIGHTS,
 };
@@ -94,17 +94,10 @@ impl Renderer {
         Ok(vk::SampleCountFlags::from_raw(frame.samples))
     }
 
-    /// The pipelines a frame draws with (depth pre-pass, shading), into attachments of
-    /// these formats.
-    pub(super) fn pipeline_for(
-        &mut self,
-        frame: &FrameDesc,
-        with_aux: bool,
-        samples: vk::SampleCountFlags,
-        color_format: vk::Format,
-        depth_format: vk::Format,
-    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
-        let kind = if with_aux {
+    /// The shader variant a frame draws with: its method, and whether it has exactly one
+    /// light and only directional ones (or the measuring variants).
+    pub(super) fn variant_key(&self, frame: &FrameDesc, with_aux: bool) -> VariantKey {
+        if with_aux {
             VariantKey::Aux
         } else if self.uniform_method {
             VariantKey::UniformMethod
@@ -117,7 +110,18 @@ impl Renderer {
                     .iter()
                     .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
             }
-        };
+        }
+    }
+
+    /// The pipelines a frame draws with (depth pre-pass, shading) in variant `kind`, into
+    /// attachments of these formats.
+    pub(super) fn pipeline_for(
+        &mut self,
+        kind: VariantKey,
+        samples: vk::SampleCountFlags,
+        color_format: vk::Format,
+        depth_format: vk::Format,
+    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
         let key = |pass| PipelineKey {
             kind,
             samples,
@@ -220,24 +224,11 @@ impl Renderer {
         self.last_path.as_ref()
     }
 
-    /// Notes the path of a frame about to be submitted or recorded.
-    pub(super) fn note_path(&mut self, frame: &FrameDesc, draws: Vec<DrawPath>) {
-        let variant = if self.uniform_method {
-            "the method from a uniform".to_owned()
-        } else {
-            let mut variant = format!("{} method", frame.method.name());
-            if frame.lights.len() == 1 {
-                variant.push_str(", one light");
-            }
-            if frame
-                .lights
-                .iter()
-                .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. }))
-            {
-                variant.push_str(", directional lights");
-            }
-            variant
-        };
+    /// Notes the path of a frame about to be submitted or recorded, drawn in variant `kind`.
+    pub(super) fn note_path(&mut self, kind: VariantKey, draws: Vec<DrawPath>) {
+        let variant = shader::find(kind).map_or("an unknown variant", |v| {
+            v.name.trim_start_matches("mesh, ")
+        });
         self.last_path = Some(FramePath {
             variant,
             depth_prepass: self.depth_prepass,

@@ -84,14 +84,15 @@ impl Renderer {
             )));
         }
         let with_aux = output == Output::Measured;
+        let kind = self.variant_key(frame, with_aux);
         let color_format = match output {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
         let (depth_pipeline, pipeline) =
-            self.pipeline_for(frame, with_aux, samples, color_format, self.depth_format)?;
+            self.pipeline_for(kind, samples, color_format, self.depth_format)?;
         let (records, calls, paths) = self.draw_calls(frame, true)?;
-        self.note_path(frame, paths);
+        self.note_path(kind, paths);
         let key = TargetKey {
             width: frame.width,
             height: frame.height,

@@ -430,13 +430,8 @@ impl Renderer {
     pub fn prepare(&mut self, frame: &FrameDesc) -> Result<()> {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
-        self.pipeline_for(
-            frame,
-            false,
-            samples,
-            frame::COLOR_FORMAT,
-            self.depth_format,
-        )?;
+        let kind = self.variant_key(frame, false);
+        self.pipeline_for(kind, samples, frame::COLOR_FORMAT, self.depth_format)?;
         Ok(())
     }
 

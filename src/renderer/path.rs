@@ -48,7 +48,7 @@ pub struct DrawPath {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FramePath {
     /// The shader variant, e.g. "tangent method, one light, directional lights".
-    pub variant: String,
+    pub variant: &'static str,
     pub depth_prepass: bool,
     pub draws: Vec<DrawPath>,
 }

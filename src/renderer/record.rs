@@ -227,12 +227,13 @@ impl Renderer {
         let index = self.begun_ring_slot()?;
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
+        let kind = self.variant_key(frame, false);
         let (depth_pipeline, pipeline) =
-            self.pipeline_for(frame, false, samples, target.color_format, depth_format)?;
+            self.pipeline_for(kind, samples, target.color_format, depth_format)?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.
         let own_depth_image = target.depth.is_none();
         let (records, calls, paths) = self.draw_calls(frame, own_depth_image)?;
-        self.note_path(frame, paths);
+        self.note_path(kind, paths);
         let key = TargetKey {
             width: frame.width,
             height: frame.height,

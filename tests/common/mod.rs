@@ -51,6 +51,20 @@ pub fn renderer() -> Renderer {
     }
 }
 
+/// The default scene uploaded, and a frame of it at this size (one draw; the camera framing
+/// the cube, whatever the size).
+pub fn default_frame(renderer: &mut Renderer, width: u32, height: u32) -> FrameDesc {
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    FrameDesc {
+        draws: vec![relief::Draw::new(mesh, material)],
+        ..FrameDesc::framing(&scene.mesh, width, height)
+    }
+}
+
 /// Drops the renderer and fails if the validation layer (or the allocator check at teardown)
 /// reported anything during its whole life, leaked objects included.
 pub fn finish(renderer: Renderer) {

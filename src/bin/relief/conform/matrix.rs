@@ -68,11 +68,13 @@ fn freedoms(d: Differences) -> String {
     }
 }
 
-/// One row of the matrix: a case's result on each device.
+/// One row of the matrix: a case's result on each device, and each later device's
+/// differences from the first (compared once, for both the page and the JSON).
 struct Row<'a> {
     name: &'static str,
     what: &'static str,
     results: Vec<Option<&'a CaseResult>>,
+    differences: Vec<Option<Differences>>,
 }
 
 impl Row<'_> {
@@ -84,16 +86,6 @@ impl Row<'_> {
             .min()
             .unwrap_or(u8::MAX)
     }
-
-    /// Each later device's differences from the first.
-    fn differences(&self) -> Vec<Option<Differences>> {
-        let first = self.results.first().copied().flatten();
-        self.results
-            .iter()
-            .skip(1)
-            .map(|r| first.zip(*r).and_then(|(a, b)| differences(a, b)))
-            .collect()
-    }
 }
 
 fn rows(runs: &[DeviceRun]) -> Vec<Row<'_>> {
@@ -103,13 +95,23 @@ fn rows(runs: &[DeviceRun]) -> Vec<Row<'_>> {
     let mut rows: Vec<Row<'_>> = first
         .results
         .iter()
-        .map(|case| Row {
-            name: case.name,
-            what: case.what,
-            results: runs
+        .map(|case| {
+            let results: Vec<Option<&CaseResult>> = runs
                 .iter()
                 .map(|run| run.results.iter().find(|r| r.name == case.name))
-                .collect(),
+                .collect();
+            let first = results.first().copied().flatten();
+            let differences = results
+                .iter()
+                .skip(1)
+                .map(|r| first.zip(*r).and_then(|(a, b)| differences(a, b)))
+                .collect();
+            Row {
+                name: case.name,
+                what: case.what,
+                results,
+                differences,
+            }
         })
         .collect();
     rows.sort_by_key(Row::worst);
@@ -146,8 +148,8 @@ fn json(runs: &[DeviceRun], rows: &[Row<'_>]) -> String {
         .iter()
         .map(|row| {
             let differing: Vec<serde_json::Value> = row
-                .differences()
-                .into_iter()
+                .differences
+                .iter()
                 .map(|d| match d {
                     Some(d) => serde_json::json!({
                         "edge_pixels": d.edge,
@@ -219,11 +221,11 @@ fn html(runs: &[DeviceRun], rows: &[Row<'_>]) -> String {
             }
         }
         let notes: Vec<String> = row
-            .differences()
-            .into_iter()
+            .differences
+            .iter()
             .zip(runs.iter().skip(1))
             .map(|(d, run)| match d {
-                Some(d) => format!("{}: {}", run.info.name, freedoms(d)),
+                Some(d) => format!("{}: {}", run.info.name, freedoms(*d)),
                 None => format!("{}: not compared", run.info.name),
             })
             .collect();
