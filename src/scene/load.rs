@@ -14,6 +14,8 @@ use crate::error::Result;
 /// Loads an OBJ (with its MTL and textures) or a glTF 2.0 file (`.gltf` with its buffers and
 /// images, or `.glb`), told apart by the file's first bytes, not its name (a glb named
 /// `.obj` loads as glTF; a file named `.glb` or `.gltf` is only ever read as glTF).
+/// A mesh with many layers is put in an order with less overdraw
+/// ([`Model::order_for_overdraw`]) as `options.triangle_order` says.
 ///
 /// # Errors
 /// As [`crate::scene::load_obj`] for an OBJ; for glTF, [`crate::Error::Mesh`] naming the
@@ -30,6 +32,13 @@ pub fn load_model(path: &Path, options: &ModelOptions) -> Result<Model> {
 /// # Errors
 /// As [`load_model`].
 pub fn load_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Result<Model> {
+    let mut model = read_model_bytes(path, bytes, options)?;
+    model.order_for_overdraw(options.triangle_order);
+    Ok(model)
+}
+
+/// Either loader, by content, as it read the file.
+fn read_model_bytes(path: &Path, bytes: &[u8], options: &ModelOptions) -> Result<Model> {
     // By content first; a file named .glb or .gltf that is not one gets the glTF loader's
     // error ("not a binary glTF", a JSON error), never an OBJ parser's.
     let named_gltf = path.extension().is_some_and(|extension| {

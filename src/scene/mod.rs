@@ -29,8 +29,10 @@ pub use material::{
     Filter, MaterialDesc, NormalChannels, NormalMips, NormalY, PreparedMaterial, Rgba16Image,
     SamplerDesc, Texels, TextureSource, UvSet, Wrap, MAX_TEXTURE_SIDE,
 };
-pub use mesh::{Mesh, Triangles, Vertex, Winding};
-pub use model::{Model, ModelCamera, ModelDraw, ModelOptions};
+pub use mesh::{
+    depth_complexity, order_for_overdraw, Mesh, Triangles, Vertex, Winding, OVERDRAW_ORDER_FROM,
+};
+pub use model::{Model, ModelCamera, ModelDraw, ModelOptions, TriangleOrder};
 pub use mtl::texture_file_name;
 pub use obj::{load_obj, load_obj_bytes, load_obj_in_memory, load_obj_with, LoadedObj, MeshPart};
 

@@ -7,7 +7,12 @@ use std::ops::Range;
 
 use glam::{DMat4, DVec3, Vec3};
 
-use super::{files::InputLimits, material::MaterialDesc, mesh::Mesh, obj::LoadedObj};
+use super::{
+    files::InputLimits,
+    material::MaterialDesc,
+    mesh::{depth_complexity, order_for_overdraw, Mesh, OVERDRAW_ORDER_FROM},
+    obj::LoadedObj,
+};
 
 /// A loaded scene: meshes and materials by index, and the draws that place them.
 #[derive(Debug, Default)]
@@ -60,6 +65,22 @@ pub struct ModelOptions {
     /// path, or `..` leading out). Off by default: a file from elsewhere must not read the
     /// machine's other files.
     pub allow_outside: bool,
+    /// The order the triangles are drawn in: by default a mesh whose depth complexity is
+    /// high is put in an order with less overdraw ([`Model::order_for_overdraw`]).
+    pub triangle_order: TriangleOrder,
+}
+
+/// The order a model's triangles are drawn in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TriangleOrder {
+    /// meshoptimizer's overdraw order for each draw whose depth complexity is at least
+    /// [`OVERDRAW_ORDER_FROM`], the file's order for the rest.
+    #[default]
+    Auto,
+    /// The file's order.
+    File,
+    /// meshoptimizer's overdraw order for every draw (for measuring).
+    Overdraw,
 }
 
 impl From<LoadedObj> for Model {
@@ -85,6 +106,40 @@ impl From<LoadedObj> for Model {
 }
 
 impl Model {
+    /// Puts each draw's triangles in meshoptimizer's overdraw order where the range's depth
+    /// complexity ([`depth_complexity`]) is at least [`OVERDRAW_ORDER_FROM`]; each range of a
+    /// mesh is ordered on its own, and a mesh whose draws' ranges overlap is left as it is.
+    /// Returns how many ranges were ordered. With [`TriangleOrder::Overdraw`] every range is.
+    pub fn order_for_overdraw(&mut self, order: TriangleOrder) -> usize {
+        let from = match order {
+            TriangleOrder::Auto => OVERDRAW_ORDER_FROM,
+            TriangleOrder::File => return 0,
+            TriangleOrder::Overdraw => f32::NEG_INFINITY,
+        };
+        let mut ordered = 0;
+        for (index, mesh) in self.meshes.iter_mut().enumerate() {
+            let whole = 0..mesh.indices.len() as u32;
+            let mut ranges: Vec<Range<u32>> = self
+                .draws
+                .iter()
+                .filter(|draw| draw.mesh == index)
+                .map(|draw| draw.indices.clone().unwrap_or(whole.clone()))
+                .collect();
+            ranges.sort_by_key(|r| (r.start, r.end));
+            ranges.dedup();
+            if ranges.windows(2).any(|pair| pair[1].start < pair[0].end) {
+                continue;
+            }
+            for range in ranges {
+                if depth_complexity(mesh, range.clone()) >= from {
+                    order_for_overdraw(mesh, range);
+                    ordered += 1;
+                }
+            }
+        }
+        ordered
+    }
+
     /// The world-space bounds (min, max) of every draw; both zero when there are none.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         let mut min = DVec3::splat(f64::INFINITY);

@@ -255,8 +255,8 @@ fn load_high(args: &BakeArgs) -> anyhow::Result<HighMesh> {
         &args.high,
         &relief::scene::ModelOptions {
             limits,
-            scene: None,
             allow_outside: args.allow_outside,
+            ..Default::default()
         },
     )?;
     for warning in &model.warnings {

@@ -147,6 +147,7 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let Loaded {
         mut renderer,
         mut frame,
+        triangle_order,
         ..
     } = load_scene(
         &args.scene,
@@ -171,6 +172,7 @@ pub(crate) fn run(args: &BenchArgs) -> anyhow::Result<()> {
         if let Some(path) = renderer.last_frame_path() {
             out!("path: {path}");
         }
+        out!("triangle order: {triangle_order}");
         if args.compare_variants {
             compare_variants(&mut renderer, &mut frame, args)?;
         }

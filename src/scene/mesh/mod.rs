@@ -10,8 +10,11 @@ use glam::Vec3;
 
 use super::material::UvSet;
 
+mod order;
 mod shape;
 mod tangents;
+
+pub use order::{depth_complexity, order_for_overdraw, OVERDRAW_ORDER_FROM};
 
 use shape::Welded;
 use tangents::{repair_normals, smooth_normals, tangents};

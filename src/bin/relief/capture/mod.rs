@@ -171,6 +171,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         mut renderer,
         frame: base,
         bounds,
+        ..
     } = load_scene(
         &args.scene,
         args.size.width,

@@ -21,6 +21,8 @@ pub(crate) struct Loaded {
     pub(crate) frame: FrameDesc,
     /// The mesh's bounds (min, max), for cameras placed later.
     pub(crate) bounds: (Vec3, Vec3),
+    /// Which draws' triangles were put in overdraw order, and their depth complexity.
+    pub(crate) triangle_order: String,
 }
 
 /// Sets the camera's near and far planes so that the whole of `bounds` lies between them,
@@ -78,7 +80,41 @@ pub(crate) fn load_scene(
         renderer,
         frame,
         bounds: (min, max),
+        triangle_order: triangle_order(&model, args.triangle_order.into()),
     })
+}
+
+/// What the loader did with each draw's triangle order, and the depth complexity that
+/// decided it, for `relief bench`: e.g. "1 draw in overdraw order (depth complexity 5.52)".
+fn triangle_order(model: &relief::scene::Model, order: relief::scene::TriangleOrder) -> String {
+    use relief::scene::TriangleOrder;
+    let complexities: Vec<f32> = model
+        .draws
+        .iter()
+        .map(|draw| {
+            let mesh = &model.meshes[draw.mesh];
+            let range = draw.indices.clone().unwrap_or(0..mesh.indices.len() as u32);
+            relief::scene::depth_complexity(mesh, range)
+        })
+        .collect();
+    let listed: Vec<String> = complexities.iter().map(|c| format!("{c:.2}")).collect();
+    let ordered = match order {
+        TriangleOrder::Auto => complexities
+            .iter()
+            .filter(|&&c| c >= relief::scene::OVERDRAW_ORDER_FROM)
+            .count(),
+        TriangleOrder::File => 0,
+        TriangleOrder::Overdraw => complexities.len(),
+    };
+    let what = match ordered {
+        0 => "the file's order".to_owned(),
+        n => format!("overdraw order for {n} of {} draws", complexities.len()),
+    };
+    format!(
+        "{what}; depth complexity {} (overdraw order from {})",
+        listed.join(", "),
+        relief::scene::OVERDRAW_ORDER_FROM
+    )
 }
 
 /// The model read and its materials prepared on a thread while the renderer starts; the
@@ -96,6 +132,7 @@ fn read_beside_device(
         limits,
         scene: args.scene,
         allow_outside: args.allow_outside,
+        triangle_order: args.triangle_order.into(),
     };
     // The model is read and its textures decoded (with their mip chains) while the device is
     // made: both take a while (the device most, in the driver), and neither needs the other.

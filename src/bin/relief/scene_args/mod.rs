@@ -96,6 +96,13 @@ pub(crate) struct SceneArgs {
     /// `..` leading out), which is refused by default.
     #[arg(long)]
     pub(crate) allow_outside: bool,
+    /// The order triangles are drawn in. auto: meshoptimizer's overdraw order for a draw
+    /// with many layers (a depth complexity of at least 2.5: 2 × its triangles' area over
+    /// its bounding box's), the file's order for the rest; file: the file's order;
+    /// overdraw: the overdraw order for every draw. The order decides only which of two
+    /// fragments at exactly the same depth wins.
+    #[arg(long, value_enum, value_name = "ORDER", default_value = "auto")]
+    pub(crate) triangle_order: TriangleOrderArg,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
     #[arg(long, value_name = "PATH")]
     pub(crate) normal_map: Option<PathBuf>,
@@ -175,4 +182,22 @@ pub(crate) struct SceneArgs {
     pub(crate) background: [u8; 4],
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
+}
+
+/// `--triangle-order`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum TriangleOrderArg {
+    Auto,
+    File,
+    Overdraw,
+}
+
+impl From<TriangleOrderArg> for relief::scene::TriangleOrder {
+    fn from(order: TriangleOrderArg) -> Self {
+        match order {
+            TriangleOrderArg::Auto => relief::scene::TriangleOrder::Auto,
+            TriangleOrderArg::File => relief::scene::TriangleOrder::File,
+            TriangleOrderArg::Overdraw => relief::scene::TriangleOrder::Overdraw,
+        }
+    }
 }
