@@ -1,7 +1,7 @@
-//! The loader's triangle order: a mesh with many layers is put in meshoptimizer's overdraw
-//! order, and renders the same pixels as in the file's order (its boxes never meet at one
-//! depth, so no fragment wins by order alone); a mesh with few layers keeps the file's order.
-//! Validation on, as everywhere.
+//! The loader's triangle order: a mesh whose overdraw meshoptimizer's order cuts (many small
+//! boxes) is put in that order, and renders the same pixels as in the file's order (its
+//! boxes never meet at one depth, so no fragment wins by order alone); a mesh whose overdraw
+//! it does not cut (one box) keeps the file's order. Validation on, as everywhere.
 
 mod common;
 
@@ -9,9 +9,7 @@ use std::{fmt::Write as _, path::Path};
 
 use image::RgbaImage;
 use relief::{
-    scene::{
-        depth_complexity, load_model, Model, ModelOptions, TriangleOrder, OVERDRAW_ORDER_FROM,
-    },
+    scene::{load_model, Model, ModelOptions, TriangleOrder, OVERDRAW_KEPT_AT_MOST},
     Draw, FrameDesc,
 };
 
@@ -98,12 +96,15 @@ fn many_layers_are_put_in_overdraw_order_and_render_the_same_pixels() {
     std::fs::write(&path, boxes_obj(300)).expect("writing the OBJ");
     let file = load(&path, TriangleOrder::File);
     let auto = load(&path, TriangleOrder::Auto);
-    let whole = 0..file.meshes[0].indices.len() as u32;
-    let complexity = depth_complexity(&file.meshes[0], whole);
+    let done = load(&path, TriangleOrder::File).order_for_overdraw(TriangleOrder::Auto);
     assert!(
-        complexity >= OVERDRAW_ORDER_FROM,
-        "depth complexity {complexity}"
+        done.len() == 1 && done[0].kept,
+        "{done:?}: the boxes' overdraw must be cut"
     );
+    assert!(done[0].overdraw_after <= OVERDRAW_KEPT_AT_MOST * done[0].overdraw_before);
+    assert!(load(&path, TriangleOrder::File)
+        .order_for_overdraw(TriangleOrder::File)
+        .is_empty());
     // The order changed, and it is the forced overdraw order.
     assert_ne!(file.meshes[0].indices, auto.meshes[0].indices);
     assert_eq!(
@@ -130,8 +131,8 @@ fn few_layers_keep_the_files_order() {
     std::fs::write(&path, boxes_obj(1)).expect("writing the OBJ");
     let file = load(&path, TriangleOrder::File);
     let auto = load(&path, TriangleOrder::Auto);
-    let whole = 0..file.meshes[0].indices.len() as u32;
-    assert!(depth_complexity(&file.meshes[0], whole) < OVERDRAW_ORDER_FROM);
+    let done = load(&path, TriangleOrder::File).order_for_overdraw(TriangleOrder::Auto);
+    assert!(done.len() == 1 && !done[0].kept, "{done:?}");
     assert_eq!(file.meshes[0].indices, auto.meshes[0].indices);
     assert_ne!(
         file.meshes[0].indices,

@@ -11,6 +11,7 @@
 
 pub mod high;
 pub mod measure;
+pub mod onto;
 pub mod rays;
 pub mod search;
 pub mod simplify;

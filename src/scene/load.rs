@@ -14,7 +14,7 @@ use crate::error::Result;
 /// Loads an OBJ (with its MTL and textures) or a glTF 2.0 file (`.gltf` with its buffers and
 /// images, or `.glb`), told apart by the file's first bytes, not its name (a glb named
 /// `.obj` loads as glTF; a file named `.glb` or `.gltf` is only ever read as glTF).
-/// A mesh with many layers is put in an order with less overdraw
+/// A mesh whose overdraw meshoptimizer's order cuts is put in that order
 /// ([`Model::order_for_overdraw`]) as `options.triangle_order` says.
 ///
 /// # Errors

@@ -30,7 +30,7 @@ pub use material::{
     SamplerDesc, Texels, TextureSource, UvSet, Wrap, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{
-    depth_complexity, order_for_overdraw, Mesh, Triangles, Vertex, Winding, OVERDRAW_ORDER_FROM,
+    order_for_overdraw, Mesh, Reordered, Triangles, Vertex, Winding, OVERDRAW_KEPT_AT_MOST,
 };
 pub use model::{Model, ModelCamera, ModelDraw, ModelOptions, TriangleOrder};
 pub use mtl::texture_file_name;

@@ -10,7 +10,7 @@ use glam::{DMat4, DVec3, Vec3};
 use super::{
     files::InputLimits,
     material::MaterialDesc,
-    mesh::{depth_complexity, order_for_overdraw, Mesh, OVERDRAW_ORDER_FROM},
+    mesh::{order_for_overdraw, Mesh, Reordered, OVERDRAW_KEPT_AT_MOST},
     obj::LoadedObj,
 };
 
@@ -65,16 +65,16 @@ pub struct ModelOptions {
     /// path, or `..` leading out). Off by default: a file from elsewhere must not read the
     /// machine's other files.
     pub allow_outside: bool,
-    /// The order the triangles are drawn in: by default a mesh whose depth complexity is
-    /// high is put in an order with less overdraw ([`Model::order_for_overdraw`]).
+    /// The order the triangles are drawn in: by default a mesh whose overdraw the order cuts
+    /// is put in it ([`Model::order_for_overdraw`]).
     pub triangle_order: TriangleOrder,
 }
 
 /// The order a model's triangles are drawn in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum TriangleOrder {
-    /// meshoptimizer's overdraw order for each draw whose depth complexity is at least
-    /// [`OVERDRAW_ORDER_FROM`], the file's order for the rest.
+    /// meshoptimizer's overdraw order for each draw where it cuts the overdraw to
+    /// [`OVERDRAW_KEPT_AT_MOST`] of the file order's or less, the file's order for the rest.
     #[default]
     Auto,
     /// The file's order.
@@ -106,17 +106,18 @@ impl From<LoadedObj> for Model {
 }
 
 impl Model {
-    /// Puts each draw's triangles in meshoptimizer's overdraw order where the range's depth
-    /// complexity ([`depth_complexity`]) is at least [`OVERDRAW_ORDER_FROM`]; each range of a
-    /// mesh is ordered on its own, and a mesh whose draws' ranges overlap is left as it is.
-    /// Returns how many ranges were ordered. With [`TriangleOrder::Overdraw`] every range is.
-    pub fn order_for_overdraw(&mut self, order: TriangleOrder) -> usize {
-        let from = match order {
-            TriangleOrder::Auto => OVERDRAW_ORDER_FROM,
-            TriangleOrder::File => return 0,
-            TriangleOrder::Overdraw => f32::NEG_INFINITY,
+    /// Puts each draw's triangles in meshoptimizer's overdraw order where that cuts their
+    /// overdraw (meshoptimizer's measure) to [`OVERDRAW_KEPT_AT_MOST`] of the file order's or
+    /// less ([`TriangleOrder::Auto`]), or everywhere ([`TriangleOrder::Overdraw`]). Each
+    /// distinct range of a mesh is ordered on its own; a mesh whose draws' ranges overlap is
+    /// left as it is. Returns what was measured for each range tried.
+    pub fn order_for_overdraw(&mut self, order: TriangleOrder) -> Vec<Reordered> {
+        let keep_at_most = match order {
+            TriangleOrder::Auto => OVERDRAW_KEPT_AT_MOST,
+            TriangleOrder::File => return Vec::new(),
+            TriangleOrder::Overdraw => f32::INFINITY,
         };
-        let mut ordered = 0;
+        let mut done = Vec::new();
         for (index, mesh) in self.meshes.iter_mut().enumerate() {
             let whole = 0..mesh.indices.len() as u32;
             let mut ranges: Vec<Range<u32>> = self
@@ -130,14 +131,13 @@ impl Model {
             if ranges.windows(2).any(|pair| pair[1].start < pair[0].end) {
                 continue;
             }
-            for range in ranges {
-                if depth_complexity(mesh, range.clone()) >= from {
-                    order_for_overdraw(mesh, range);
-                    ordered += 1;
-                }
-            }
+            done.extend(
+                ranges
+                    .into_iter()
+                    .filter_map(|range| order_for_overdraw(mesh, range, keep_at_most)),
+            );
         }
-        ordered
+        done
     }
 
     /// The world-space bounds (min, max) of every draw; both zero when there are none.

@@ -16,8 +16,28 @@ use crate::scene_args::{check_validation, new_renderer, parse_map_bits, progress
 
 #[derive(clap::Args)]
 pub(crate) struct BakeArgs {
-    /// The dense mesh: an OBJ (with its MTL) or glTF, with a UV layout (the low mesh keeps it).
+    /// The dense mesh: an OBJ (with its MTL) or glTF. Without --low it needs a UV layout
+    /// (the simplified low mesh keeps it); with --low it needs none.
     pub(crate) high: PathBuf,
+    /// Bake onto this low mesh (OBJ or glTF, with its own UVs) instead of simplifying HIGH:
+    /// rays from its surface, in its MikkTSpace frame, to HIGH. Writes low.obj (the low mesh
+    /// as relief reads it), low.mtl, normal.png, bake.csv and summary.txt, measured from
+    /// --views views.
+    #[arg(long, value_name = "LOW", conflicts_with_all = ["max_error", "max_silhouette", "exhaustive"])]
+    pub(crate) low: Option<PathBuf>,
+    /// With --low: the map's side. Default: a texel about as wide as HIGH's mean edge over
+    /// LOW's surface as its UVs spread it (a power of two, 64 to 4096).
+    #[arg(long, value_name = "N", requires = "low", value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub(crate) map_size: Option<u32>,
+    /// With --low: how far the rays look for HIGH, each way from LOW's surface (model
+    /// units). Default: 1.25 × the 99th percentile of LOW's vertices' distances to HIGH.
+    #[arg(
+        long,
+        value_name = "D",
+        requires = "low",
+        allow_negative_numbers = true
+    )]
+    pub(crate) ray_distance: Option<f32>,
     /// The mean normal error (degrees) the low mesh with its map may have against the high
     /// mesh, over every view.
     #[arg(
@@ -75,14 +95,14 @@ const OUTPUTS: [&str; 10] = [
 
 /// Files written (and synced) into a hidden folder inside the output directory, then renamed
 /// into place together at the end: a failure before that leaves no file of this run behind.
-struct Staging {
-    dir: PathBuf,
+pub(crate) struct Staging {
+    pub(crate) dir: PathBuf,
     out: PathBuf,
     files: Vec<String>,
 }
 
 impl Staging {
-    fn new(out: &Path) -> anyhow::Result<Staging> {
+    pub(crate) fn new(out: &Path) -> anyhow::Result<Staging> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         // The process id and the time: ids repeat across containers sharing a folder.
         let nanos = std::time::SystemTime::now()
@@ -99,7 +119,7 @@ impl Staging {
     }
 
     /// Writes `bytes` as the staged file `name`, synced.
-    fn bytes(&mut self, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+    pub(crate) fn bytes(&mut self, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
         let path = self.dir.join(name);
         let write = || -> std::io::Result<()> {
             let mut file = std::fs::File::create(&path)?;
@@ -122,11 +142,11 @@ impl Staging {
         Ok(())
     }
 
-    fn text(&mut self, name: &str, text: &str) -> anyhow::Result<()> {
+    pub(crate) fn text(&mut self, name: &str, text: &str) -> anyhow::Result<()> {
         self.bytes(name, text.as_bytes())
     }
 
-    fn png(&mut self, name: &str, image: &impl PngImage) -> anyhow::Result<()> {
+    pub(crate) fn png(&mut self, name: &str, image: &impl PngImage) -> anyhow::Result<()> {
         let mut bytes = std::io::Cursor::new(Vec::new());
         image
             .encode_png(&mut bytes)
@@ -136,7 +156,7 @@ impl Staging {
 
     /// Moves every staged file into the output directory, after removing what an earlier run
     /// left there that this one does not replace.
-    fn commit(self) -> anyhow::Result<()> {
+    pub(crate) fn commit(self) -> anyhow::Result<()> {
         for stale in OUTPUTS
             .iter()
             .filter(|name| !self.files.iter().any(|f| f == *name))
@@ -169,7 +189,7 @@ impl Drop for Staging {
 }
 
 /// An image the staging folder can write as PNG (8 or 16 bits a channel).
-trait PngImage {
+pub(crate) trait PngImage {
     fn encode_png(&self, to: &mut std::io::Cursor<Vec<u8>>) -> image::ImageResult<()>;
 }
 
@@ -184,6 +204,9 @@ where
 }
 
 pub(crate) fn run(args: &BakeArgs) -> anyhow::Result<()> {
+    if let Some(low) = &args.low {
+        return crate::bake_low::run(args, low);
+    }
     let options = bake_options(args);
     // Bad options fail before any mesh is read.
     options.check()?;
@@ -331,6 +354,18 @@ fn time_side_by_side(
     ))
 }
 
+/// Stages the maps (normal.png, and albedo.png when the bake made one).
+pub(crate) fn write_maps(staging: &mut Staging, baked: &bake::Baked) -> anyhow::Result<()> {
+    match &baked.normal {
+        bake::NormalMap::Bits8(image) => staging.png("normal.png", image)?,
+        bake::NormalMap::Bits16(image) => staging.png("normal.png", image)?,
+    }
+    if let Some(albedo) = &baked.albedo {
+        staging.png("albedo.png", albedo)?;
+    }
+    Ok(())
+}
+
 /// Stages the low mesh, its material and its maps.
 fn write_low(
     staging: &mut Staging,
@@ -345,14 +380,7 @@ fn write_low(
     )?;
     let mtl = bake::low_mtl(header, high, baked.albedo.is_some());
     staging.text("low.mtl", &mtl)?;
-    match &baked.normal {
-        bake::NormalMap::Bits8(image) => staging.png("normal.png", image)?,
-        bake::NormalMap::Bits16(image) => staging.png("normal.png", image)?,
-    }
-    if let Some(albedo) = &baked.albedo {
-        staging.png("albedo.png", albedo)?;
-    }
-    Ok(())
+    write_maps(staging, baked)
 }
 
 /// The run's times that the summary reports.

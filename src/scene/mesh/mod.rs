@@ -14,7 +14,7 @@ mod order;
 mod shape;
 mod tangents;
 
-pub use order::{depth_complexity, order_for_overdraw, OVERDRAW_ORDER_FROM};
+pub use order::{order_for_overdraw, Reordered, OVERDRAW_KEPT_AT_MOST};
 
 use shape::Welded;
 use tangents::{repair_normals, smooth_normals, tangents};

@@ -1,78 +1,77 @@
-//! Triangle order for less overdraw, where a mesh's depth complexity says it pays.
+//! Triangle order for less overdraw, where meshoptimizer's own measure says it pays.
 //!
 //! A software rasteriser shades a hidden fragment whenever its triangle comes before the one
 //! that hides it. meshoptimizer's overdraw order (after its vertex-cache order) puts the
-//! triangles that tend to be in front first. It pays on a mesh with many layers (measured:
-//! 0.69-0.79 of the frame on 400 small open boxes) and costs where there are few, since it
-//! gives up some vertex-cache order (1.07-1.18 on an open chest and a character): so it is
-//! applied only from a measured depth complexity up ([`OVERDRAW_ORDER_FROM`], docs/speed.md).
+//! triangles that tend to be in front first. On lavapipe it pays on a mesh of many small
+//! parts (0.65-0.79 of the frame's instructions on 25 to 400 small open boxes) and costs on
+//! a character of long open parts (1.13), where it cuts little overdraw and gives up the
+//! file's coherent order. So the order is measured at load: meshoptimizer's software
+//! rasteriser counts the overdraw of both orders from six directions, and the new order is
+//! kept only where it cuts that overdraw to [`OVERDRAW_KEPT_AT_MOST`] of the file's or less
+//! (docs/speed.md, "Triangle order").
 
 use std::ops::Range;
 
-use glam::Vec3;
-
 use super::Mesh;
 
-/// The depth complexity from which a range is put in overdraw order: measured with
-/// `scripts/frame-instructions` on open boxes scattered through a volume at rising counts
-/// (docs/speed.md, "Overdraw order").
-pub const OVERDRAW_ORDER_FROM: f32 = 2.5;
+/// The share of the file order's overdraw (meshoptimizer's measure) at or below which the
+/// overdraw order is kept: the boxes measured 0.33-0.58 (and gained), the character 0.92
+/// (and lost), the open chest 1.0 (no change).
+pub const OVERDRAW_KEPT_AT_MOST: f32 = 0.8;
 
 /// How much the overdraw order may cost the vertex cache (meshoptimizer's advice: 1.05).
 const VERTEX_CACHE_SLACK: f32 = 1.05;
 
-/// The mean number of times a random line through the range's bounding box crosses its
-/// triangles: 2 × their area / the box's surface area (Cauchy-Crofton). A convex mesh that
-/// fills its box gives 2, a sphere 1.05, a flat sheet 1; layers of parts give more.
-pub fn depth_complexity(mesh: &Mesh, range: Range<u32>) -> f32 {
-    let Some(indices) = mesh.indices.get(range.start as usize..range.end as usize) else {
-        return 0.0;
-    };
-    let position = |i: u32| {
-        mesh.vertices
-            .get(i as usize)
-            .map_or(Vec3::ZERO, |v| Vec3::from(v.position))
-    };
-    let mut area = 0.0f64;
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for triangle in indices.chunks_exact(3) {
-        let [a, b, c] = [0, 1, 2].map(|k| position(triangle[k]));
-        area += 0.5 * f64::from((b - a).cross(c - a).length());
-        lo = lo.min(a).min(b).min(c);
-        hi = hi.max(a).max(b).max(c);
-    }
-    let size = (hi - lo).max(Vec3::ZERO);
-    let box_area = 2.0 * f64::from(size.x * size.y + size.y * size.z + size.z * size.x);
-    if !(box_area > 0.0 && area.is_finite()) {
-        return 0.0;
-    }
-    (2.0 * area / box_area) as f32
+/// What ordering a range for overdraw did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reordered {
+    /// meshoptimizer's overdraw (pixels shaded over pixels covered, six directions) in the
+    /// file's order and in the overdraw order.
+    pub overdraw_before: f32,
+    pub overdraw_after: f32,
+    /// Whether the range is now in the overdraw order.
+    pub kept: bool,
 }
 
-/// Puts the triangles of `range` in meshoptimizer's vertex-cache then overdraw order. The
-/// same triangles, each with its corners in the same cyclic order (so its winding is kept);
-/// only which triangle comes first changes, which decides only exact depth ties.
-pub fn order_for_overdraw(mesh: &mut Mesh, range: Range<u32>) {
+/// Puts the triangles of `range` in meshoptimizer's vertex-cache then overdraw order when
+/// that cuts its overdraw to `keep_at_most` of the file order's or less (any ratio: always
+/// keep it); else leaves the range as it was. The same triangles, each with its corners in
+/// the same cyclic order (so its winding is kept); only which triangle comes first changes,
+/// which decides only exact depth ties. `None`: a range that is not whole triangles of the
+/// mesh's vertices (never made by relief's loaders), left as it is.
+pub fn order_for_overdraw(
+    mesh: &mut Mesh,
+    range: Range<u32>,
+    keep_at_most: f32,
+) -> Option<Reordered> {
     let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.position).collect();
-    let Some(indices) = mesh
+    let indices = mesh
         .indices
-        .get_mut(range.start as usize..range.end as usize)
-    else {
-        return;
-    };
-    // meshoptimizer reads every index as a vertex: an out-of-range one (never made by
-    // relief's loaders) leaves the order as it is.
+        .get_mut(range.start as usize..range.end as usize)?;
+    // meshoptimizer reads every index as a vertex unchecked.
     if indices.len() % 3 != 0 || indices.iter().any(|&i| i as usize >= positions.len()) {
-        return;
+        return None;
     }
-    meshopt::optimize_vertex_cache_in_place(indices, positions.len());
-    meshopt::optimize_overdraw_in_place_decoder(indices, &positions, VERTEX_CACHE_SLACK);
+    let before = meshopt::analyze_overdraw_decoder(indices, &positions).overdraw;
+    let mut ordered = meshopt::optimize_vertex_cache(indices, positions.len());
+    meshopt::optimize_overdraw_in_place_decoder(&mut ordered, &positions, VERTEX_CACHE_SLACK);
+    let after = meshopt::analyze_overdraw_decoder(&ordered, &positions).overdraw;
+    let kept = after <= keep_at_most * before;
+    if kept {
+        indices.copy_from_slice(&ordered);
+    }
+    Some(Reordered {
+        overdraw_before: before,
+        overdraw_after: after,
+        kept,
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scene::Vertex;
+    use glam::Vec3;
 
     fn mesh(positions: &[[f32; 3]], indices: &[u32]) -> Mesh {
         Mesh {
@@ -107,27 +106,6 @@ mod tests {
     }
 
     #[test]
-    fn a_cube_crosses_twice_a_sheet_once_and_stacked_sheets_once_each() {
-        let cube = cube();
-        assert!((depth_complexity(&cube, 0..36) - 2.0).abs() < 1e-5);
-        // Five parallel unit squares, 0.25 apart: a 1 × 1 × 1 box.
-        let mut positions = Vec::new();
-        let mut indices = Vec::new();
-        for layer in 0..5 {
-            let z = layer as f32 * 0.25;
-            let base = positions.len() as u32;
-            positions.extend([[0.0, 0.0, z], [1.0, 0.0, z], [1.0, 1.0, z], [0.0, 1.0, z]]);
-            indices.extend([0, 1, 2, 0, 2, 3].map(|k| base + k));
-        }
-        let sheets = mesh(&positions, &indices);
-        assert!((depth_complexity(&sheets, 0..6) - 1.0).abs() < 1e-5);
-        // 5 unit squares in a box of surface 6: 10 / 6.
-        assert!((depth_complexity(&sheets, 0..30) - 10.0 / 6.0).abs() < 1e-5);
-        assert_eq!(depth_complexity(&sheets, 0..0), 0.0);
-        assert_eq!(depth_complexity(&sheets, 0..300), 0.0);
-    }
-
-    #[test]
     fn the_order_keeps_every_triangle_and_its_winding_and_stays_in_its_range() {
         let mut two = cube();
         let offset = two.vertices.len() as u32;
@@ -139,7 +117,8 @@ mod tests {
         two.indices
             .extend(second.indices.iter().map(|i| i + offset));
         let before = two.clone();
-        order_for_overdraw(&mut two, 36..72);
+        let done = order_for_overdraw(&mut two, 36..72, f32::INFINITY).expect("whole triangles");
+        assert!(done.kept);
         assert_eq!(two.indices[..36], before.indices[..36]);
         // Each triangle as its rotation starting at its smallest index: the winding kept.
         let canonical = |indices: &[u32]| {
@@ -161,7 +140,16 @@ mod tests {
         let mut broken = before.clone();
         broken.indices[40] = 1000;
         let kept = broken.clone();
-        order_for_overdraw(&mut broken, 36..72);
+        assert_eq!(order_for_overdraw(&mut broken, 36..72, f32::INFINITY), None);
         assert_eq!(broken, kept);
+        // A closed cube has no overdraw to cut: a ratio below 1 keeps the file's order.
+        let mut cube = cube();
+        let file = cube.clone();
+        let done = order_for_overdraw(&mut cube, 0..36, OVERDRAW_KEPT_AT_MOST).expect("whole");
+        assert!(
+            !done.kept && done.overdraw_after >= done.overdraw_before * 0.99,
+            "{done:?}"
+        );
+        assert_eq!(cube, file);
     }
 }

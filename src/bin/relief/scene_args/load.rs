@@ -65,7 +65,7 @@ pub(crate) fn load_scene(
     height: u32,
     desc: RendererDesc,
 ) -> anyhow::Result<Loaded> {
-    let (model, prepared, mut renderer) = read_beside_device(args, desc)?;
+    let (model, prepared, triangle_order, mut renderer) = read_beside_device(args, desc)?;
     let file_camera = file_camera(args, &model)?;
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
     let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
@@ -80,40 +80,32 @@ pub(crate) fn load_scene(
         renderer,
         frame,
         bounds: (min, max),
-        triangle_order: triangle_order(&model, args.triangle_order.into()),
+        triangle_order,
     })
 }
 
-/// What the loader did with each draw's triangle order, and the depth complexity that
-/// decided it, for `relief bench`: e.g. "1 draw in overdraw order (depth complexity 5.52)".
-fn triangle_order(model: &relief::scene::Model, order: relief::scene::TriangleOrder) -> String {
-    use relief::scene::TriangleOrder;
-    let complexities: Vec<f32> = model
-        .draws
+/// What ordering for overdraw did, for `relief bench`: e.g. "overdraw order for 1 of 1
+/// draws (meshoptimizer's overdraw 3.01 → 1.00)".
+fn triangle_order(
+    order: relief::scene::TriangleOrder,
+    done: &[relief::scene::Reordered],
+) -> String {
+    if order == relief::scene::TriangleOrder::File {
+        return "the file's order (--triangle-order file)".into();
+    }
+    let kept = done.iter().filter(|r| r.kept).count();
+    let figures: Vec<String> = done
         .iter()
-        .map(|draw| {
-            let mesh = &model.meshes[draw.mesh];
-            let range = draw.indices.clone().unwrap_or(0..mesh.indices.len() as u32);
-            relief::scene::depth_complexity(mesh, range)
-        })
+        .map(|r| format!("{:.2} → {:.2}", r.overdraw_before, r.overdraw_after))
         .collect();
-    let listed: Vec<String> = complexities.iter().map(|c| format!("{c:.2}")).collect();
-    let ordered = match order {
-        TriangleOrder::Auto => complexities
-            .iter()
-            .filter(|&&c| c >= relief::scene::OVERDRAW_ORDER_FROM)
-            .count(),
-        TriangleOrder::File => 0,
-        TriangleOrder::Overdraw => complexities.len(),
-    };
-    let what = match ordered {
+    let what = match kept {
         0 => "the file's order".to_owned(),
-        n => format!("overdraw order for {n} of {} draws", complexities.len()),
+        n => format!("overdraw order for {n} of {} draws", done.len()),
     };
     format!(
-        "{what}; depth complexity {} (overdraw order from {})",
-        listed.join(", "),
-        relief::scene::OVERDRAW_ORDER_FROM
+        "{what} (meshoptimizer's overdraw, file → overdraw order: {}; kept at or below {}×)",
+        figures.join(", "),
+        relief::scene::OVERDRAW_KEPT_AT_MOST
     )
 }
 
@@ -122,7 +114,12 @@ fn triangle_order(model: &relief::scene::Model, order: relief::scene::TriangleOr
 fn read_beside_device(
     args: &SceneArgs,
     desc: RendererDesc,
-) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>, Renderer)> {
+) -> anyhow::Result<(
+    relief::scene::Model,
+    Vec<PreparedMaterial>,
+    String,
+    Renderer,
+)> {
     let limits = relief::scene::InputLimits {
         obj_bytes: args.max_obj_mib.saturating_mul(1 << 20),
         mtl_bytes: args.max_mtl_mib.saturating_mul(1 << 20),
@@ -132,7 +129,8 @@ fn read_beside_device(
         limits,
         scene: args.scene,
         allow_outside: args.allow_outside,
-        triangle_order: args.triangle_order.into(),
+        // Ordered below, where what was measured can be reported.
+        triangle_order: relief::scene::TriangleOrder::File,
     };
     // The model is read and its textures decoded (with their mip chains) while the device is
     // made: both take a while (the device most, in the driver), and neither needs the other.
@@ -148,9 +146,9 @@ fn read_beside_device(
         "loader, instance, device, pipeline layouts, frame slots (model and textures beside them)",
     );
     // The file's error first, as when the two ran one after the other.
-    let (model, prepared) = read?;
+    let (model, prepared, order) = read?;
     let renderer = renderer?;
-    Ok((model, prepared, renderer))
+    Ok((model, prepared, order, renderer))
 }
 
 /// The file's camera `--camera` names, if any; an error if it names none usable.
@@ -228,11 +226,13 @@ fn read_model(
     args: &SceneArgs,
     options: &relief::scene::ModelOptions,
     limits: &relief::scene::InputLimits,
-) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>)> {
+) -> anyhow::Result<(relief::scene::Model, Vec<PreparedMaterial>, String)> {
     let mut model = match &args.model {
         Some(path) => relief::scene::load_model(path, options)?,
         None => relief::scene::Model::from(relief::default_scene()?),
     };
+    let order = args.triangle_order.into();
+    let order = triangle_order(order, &model.order_for_overdraw(order));
     for warning in &model.warnings {
         eprintln!("relief: warning: {warning}");
     }
@@ -265,7 +265,7 @@ fn read_model(
     for note in prepared.iter().flat_map(|p| &p.notes) {
         eprintln!("relief: warning: {note}");
     }
-    Ok((model, prepared))
+    Ok((model, prepared, order))
 }
 
 /// A renderer on the device the flags name, with validation if asked.

@@ -97,10 +97,10 @@ pub(crate) struct SceneArgs {
     #[arg(long)]
     pub(crate) allow_outside: bool,
     /// The order triangles are drawn in. auto: meshoptimizer's overdraw order for a draw
-    /// with many layers (a depth complexity of at least 2.5: 2 × its triangles' area over
-    /// its bounding box's), the file's order for the rest; file: the file's order;
-    /// overdraw: the overdraw order for every draw. The order decides only which of two
-    /// fragments at exactly the same depth wins.
+    /// where it cuts the overdraw (meshoptimizer's measure, at load) to 0.8 of the file
+    /// order's or less, the file's order for the rest; file: the file's order; overdraw:
+    /// the overdraw order for every draw. The order decides only which of two fragments at
+    /// exactly the same depth wins.
     #[arg(long, value_enum, value_name = "ORDER", default_value = "auto")]
     pub(crate) triangle_order: TriangleOrderArg,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.

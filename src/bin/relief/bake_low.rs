@@ -1,0 +1,166 @@
+//! `relief bake HIGH --low LOW`: the artist's own low mesh and UVs, baked from a high mesh
+//! that needs no UVs, and measured against it as the search's candidates are.
+
+use std::{path::Path, time::Instant};
+
+use anyhow::bail;
+use relief::{
+    bake::{self, onto, BakeFrame, BakeSettings, HighMesh},
+    scene::{load_model, InputLimits, ModelOptions},
+    Method, RendererDesc,
+};
+
+use crate::{
+    bake::{write_maps, BakeArgs, Staging},
+    scene_args::{check_validation, new_renderer},
+};
+
+/// A model file flattened into one world-space mesh (every draw, placed), with the loader's
+/// warnings printed.
+fn flattened(path: &Path, args: &BakeArgs) -> anyhow::Result<HighMesh> {
+    let limits = InputLimits::default();
+    let options = ModelOptions {
+        limits,
+        allow_outside: args.allow_outside,
+        ..ModelOptions::default()
+    };
+    let model = load_model(path, &options)?;
+    for warning in &model.warnings {
+        eprintln!("relief: warning: {warning}");
+    }
+    Ok(HighMesh::from_model(&model, &limits)?)
+}
+
+pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
+    if let Some(d) = args.ray_distance {
+        if !(d > 0.0 && d.is_finite()) {
+            bail!("--ray-distance {d}: it must be a positive distance in the meshes' units");
+        }
+    }
+    let started = Instant::now();
+    let high = flattened(&args.high, args)?;
+    if high.mesh.indices.len() < 3 {
+        bail!("{}: has no triangles to bake", args.high.display());
+    }
+    let low_model = flattened(low_path, args)?;
+    onto::check_low_uvs(&low_model.mesh, low_path)?;
+    let header = format!(
+        "relief bake of {} onto {}",
+        args.high.display(),
+        low_path.display()
+    );
+    // The low mesh as relief will read low.obj back: welded, with its MikkTSpace tangents.
+    let low_text = onto::mesh_obj_text(&low_model.mesh, &header, Some(("low.mtl", "baked")));
+    let low = relief::scene::load_obj_bytes(Path::new("low.obj"), low_text.as_bytes())
+        .map_err(|e| anyhow::anyhow!("reading back the low mesh (relief's own text): {e}"))?
+        .mesh;
+    let target = bake::rays::Target::new(&high.mesh);
+    let alignment = onto::alignment(&low, &high.mesh, &target)?;
+    let load_s = started.elapsed().as_secs_f64();
+    let settings = BakeSettings {
+        map_size: args
+            .map_size
+            .unwrap_or_else(|| onto::default_map_size(&low, &high.mesh)),
+        map_bits: args.map_bits,
+        padding: args.padding,
+        cage: args.ray_distance.unwrap_or(alignment.ray_distance),
+        frame: BakeFrame::MikkTSpace,
+    };
+    let mut staging = Staging::new(&args.out)?;
+    let baked = bake::bake(&high, &target, &low, &settings)?;
+    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
+    let log = renderer.validation_log();
+    let (view_size, timed) = if args.quick { (256, 3) } else { (512, 10) };
+    let views = bake::measure::views(high.mesh.bounds(), args.views as usize, view_size);
+    let high_frames =
+        bake::measure::render_views(&mut renderer, &high.mesh, None, Method::Geometry, &views)?;
+    let (errors, frame_ms) =
+        bake::measure_candidate(&mut renderer, &low, &baked, &views, &high_frames, timed)?;
+    drop(renderer);
+    check_validation(&log)?;
+    let row = onto::measured_row(&low, &baked, &errors, frame_ms, args.map_bits);
+    staging.text("low.obj", &low_text)?;
+    staging.text(
+        "low.mtl",
+        &bake::low_mtl(&header, &high, baked.albedo.is_some()),
+    )?;
+    write_maps(&mut staging, &baked)?;
+    staging.text("bake.csv", &bake::csv(std::slice::from_ref(&row), Some(0)))?;
+    let summary = summary(
+        args, low_path, &high, &row, &settings, &alignment, load_s, started,
+    );
+    staging.text("summary.txt", &summary)?;
+    staging.commit()?;
+    out!(
+        "{summary}wrote {}/low.obj, low.mtl, normal.png{}, bake.csv, summary.txt",
+        args.out.display(),
+        if baked.albedo.is_some() {
+            ", albedo.png"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}
+
+/// summary.txt of a bake onto a given low mesh.
+#[allow(clippy::too_many_arguments)]
+fn summary(
+    args: &BakeArgs,
+    low_path: &Path,
+    high: &HighMesh,
+    row: &bake::Row,
+    settings: &BakeSettings,
+    alignment: &onto::Alignment,
+    load_s: f64,
+    started: Instant,
+) -> String {
+    let share = |n: usize| 100.0 * n as f64 / row.texels.max(1) as f64;
+    // Texels that tried again within 8× the distance (one segment more each), less those
+    // that found nothing there either.
+    let beyond = row
+        .rays
+        .saturating_sub(row.texels)
+        .saturating_sub(row.misses);
+    let megatexels = (settings.map_size as f64).powi(2) / 1e6;
+    format!(
+        "high: {}, {} triangles\n\
+         low: {}, {} triangles ({} vertices), its own UVs\n\
+         map: {}² at {} bits; ray distance {:.5} each way{} (the low vertices lie up to {:.5} from the high surface)\n\
+         normal error from {} views: mean {:.3}°, p95 {:.3}°, max {:.2}°; {} silhouette px of {}\n\
+         texels baked: {}; missed (no high surface within 8× the ray distance): {} ({:.2} %); \
+         found only beyond the ray distance: {} ({:.2} %); overlapping UVs: {} ({:.2} %)\n\
+         bake: {:.2} s ({:.2} s casting), {:.2} s per million texels, {:.2} s per million high triangles; reading and checking: {load_s:.2} s\n\
+         frame at the views' size: {:.2} ms\n\
+         total time: {:.1} s\n",
+        args.high.display(),
+        high.mesh.indices.len() / 3,
+        low_path.display(),
+        row.triangles,
+        row.vertices,
+        settings.map_size,
+        settings.map_bits,
+        settings.cage,
+        if args.ray_distance.is_some() { " (--ray-distance)" } else { " (from the meshes' distance)" },
+        alignment.max_distance,
+        args.views,
+        row.mean_deg,
+        row.p95_deg,
+        row.max_deg,
+        row.silhouette_px,
+        row.high_px,
+        row.texels,
+        row.misses,
+        share(row.misses),
+        beyond,
+        share(beyond),
+        row.overlapping,
+        share(row.overlapping),
+        row.bake_s,
+        row.cast_s,
+        row.bake_s / megatexels.max(1e-9),
+        row.bake_s / (high.mesh.indices.len() as f64 / 3e6).max(1e-9),
+        row.frame_ms,
+        started.elapsed().as_secs_f64()
+    )
+}

@@ -1,0 +1,395 @@
+//! `relief bake HIGH --low LOW`: baking onto the artist's own low mesh and UVs from a high
+//! mesh without UVs, checked against pairs whose answer is known: hemispheres on a plane
+//! (the classic normal-map test platform) and a smooth surface displaced from a flat low
+//! mesh. The baked map is compared texel by texel with the analytic normals.
+
+mod common;
+
+use std::{fmt::Write as _, path::Path, process::Command};
+
+use relief::{glam::Vec3, scene::analytic::Surface};
+
+fn relief(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_relief"))
+        .args(args)
+        .output()
+        .expect("run relief")
+}
+
+/// A height field over [-1, 1]² at `cells`² cells, as OBJ without UVs (`f a//a`).
+fn high_without_uvs(cells: u32, height: impl Fn(f32, f32) -> (f32, Vec3), offset: Vec3) -> String {
+    let mut text = String::new();
+    for j in 0..=cells {
+        for i in 0..=cells {
+            let (x, y) = (
+                2.0 * i as f32 / cells as f32 - 1.0,
+                2.0 * j as f32 / cells as f32 - 1.0,
+            );
+            let (z, n) = height(x, y);
+            let p = Vec3::new(x, y, z) + offset;
+            let _ = writeln!(
+                text,
+                "v {} {} {}\nvn {} {} {}",
+                p.x, p.y, p.z, n.x, n.y, n.z
+            );
+        }
+    }
+    let index = |i: u32, j: u32| j * (cells + 1) + i + 1;
+    for j in 0..cells {
+        for i in 0..cells {
+            let (a, b, c, d) = (
+                index(i, j),
+                index(i + 1, j),
+                index(i + 1, j + 1),
+                index(i, j + 1),
+            );
+            let _ = writeln!(
+                text,
+                "f {a}//{a} {b}//{b} {c}//{c}\nf {a}//{a} {c}//{c} {d}//{d}"
+            );
+        }
+    }
+    text
+}
+
+/// The flat low mesh over [-1, 1]² at z = 0, `cells`² cells, UVs from `uv(x, y)`.
+fn flat_low(cells: u32, uv: impl Fn(f32, f32) -> [f32; 2]) -> String {
+    flat_low_parts(&[(-1.0, 1.0, cells)], uv)
+}
+
+/// Flat low mesh parts at z = 0, each over [x0, x1] × [-1, 1] with `cells` cells a side
+/// and its own vertices (a UV seam between parts), UVs from `uv(x, y)`.
+fn flat_low_parts(parts: &[(f32, f32, u32)], uv: impl Fn(f32, f32) -> [f32; 2]) -> String {
+    let mut text = String::new();
+    let mut base = 1;
+    for &(x0, x1, cells) in parts {
+        for j in 0..=cells {
+            for i in 0..=cells {
+                let x = x0 + (x1 - x0) * i as f32 / cells as f32;
+                let y = 2.0 * j as f32 / cells as f32 - 1.0;
+                // The UV of a seam vertex between parts is its part's: a point just inside.
+                let inside = if parts.len() > 1 {
+                    x.clamp(x0.min(x1) + 1e-6, x0.max(x1) - 1e-6)
+                } else {
+                    x
+                };
+                let [u, v] = uv(inside, y);
+                let _ = writeln!(text, "v {x} {y} 0\nvt {u} {v}\nvn 0 0 1");
+            }
+        }
+        let index = |i: u32, j: u32| base + j * (cells + 1) + i;
+        for j in 0..cells {
+            for i in 0..cells {
+                let (a, b, c, d) = (
+                    index(i, j),
+                    index(i + 1, j),
+                    index(i + 1, j + 1),
+                    index(i, j + 1),
+                );
+                let _ = writeln!(
+                    text,
+                    "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\nf {a}/{a}/{a} {c}/{c}/{c} {d}/{d}/{d}"
+                );
+            }
+        }
+        base += (cells + 1) * (cells + 1);
+    }
+    text
+}
+
+fn square_uv(x: f32, y: f32) -> [f32; 2] {
+    [(x + 1.0) * 0.5, (y + 1.0) * 0.5]
+}
+
+/// Nine hemispheres of radius 0.2 on the plane z = 0: height and normal.
+fn hemispheres(x: f32, y: f32) -> (f32, Vec3) {
+    for cy in [-0.55f32, 0.0, 0.55] {
+        for cx in [-0.55f32, 0.0, 0.55] {
+            let (dx, dy) = (x - cx, y - cy);
+            let r2 = 0.2f32 * 0.2 - dx * dx - dy * dy;
+            if r2 > 0.0 {
+                let z = r2.sqrt();
+                return (z, Vec3::new(dx, dy, z).normalize());
+            }
+        }
+    }
+    (0.0, Vec3::Z)
+}
+
+fn bumps(x: f32, y: f32) -> (f32, Vec3) {
+    (Surface::Bumps.point(x, y).z, Surface::Bumps.normal(x, y))
+}
+
+/// The bumps mirrored across x = 0 (smooth there: the sum of the surface and its mirror).
+fn mirrored_bumps(x: f32, y: f32) -> (f32, Vec3) {
+    let (h1, g1) = Surface::Bumps.height_and_gradient(x, y);
+    let (h2, g2) = Surface::Bumps.height_and_gradient(-x, y);
+    let gradient = (g1.x - g2.x, g1.y + g2.y);
+    (
+        h1 + h2,
+        Vec3::new(-gradient.0, -gradient.1, 1.0).normalize(),
+    )
+}
+
+/// Two islands side by side: the right half at u = x / 2 and the left half mirrored beside
+/// it, u = (1 − x) / 2 (u falls as x rises: MikkTSpace's handedness is −1 there).
+fn mirrored_uv(x: f32, y: f32) -> [f32; 2] {
+    let u = if x >= 0.0 { 0.5 * x } else { 0.5 * (1.0 - x) };
+    [u, (y + 1.0) * 0.5]
+}
+
+/// Writes the pair, bakes, and returns the baked map's angles to the analytic tangent-space
+/// normals texel by texel (the low mesh is flat with square UVs: its frame is x, y, z).
+fn bake_and_compare(
+    name: &str,
+    (high, low): (&str, &str),
+    expected: impl Fn(f32, f32) -> Vec3,
+    size: u32,
+) -> (Vec<f32>, std::path::PathBuf) {
+    let dir = common::scratch_dir("bake_low", name);
+    let (high_path, low_path, out) = (dir.join("high.obj"), dir.join("low.obj"), dir.join("out"));
+    std::fs::write(&high_path, high).expect("high.obj");
+    std::fs::write(&low_path, low).expect("low.obj");
+    let size_arg = size.to_string();
+    let output = relief(&[
+        "bake",
+        high_path.to_str().unwrap(),
+        "--low",
+        low_path.to_str().unwrap(),
+        "--map-size",
+        &size_arg,
+        "--views",
+        "3",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let map = image::open(out.join("normal.png"))
+        .expect("normal.png")
+        .to_rgb8();
+    assert_eq!(map.dimensions(), (size, size));
+    let angles = map
+        .enumerate_pixels()
+        .map(|(px, py, texel)| {
+            // Texel centres; the map's first row is v = 1 (OBJ's v points up).
+            let u = (px as f32 + 0.5) / size as f32;
+            let v = 1.0 - (py as f32 + 0.5) / size as f32;
+            let baked = Vec3::from(texel.0.map(|c| f32::from(c) / 255.0 * 2.0 - 1.0)).normalize();
+            let want = expected(2.0 * u - 1.0, 2.0 * v - 1.0);
+            baked.dot(want).clamp(-1.0, 1.0).acos().to_degrees()
+        })
+        .collect();
+    (angles, out)
+}
+
+fn mean_and_p90(mut angles: Vec<f32>) -> (f32, f32) {
+    angles.sort_by(f32::total_cmp);
+    let mean = angles.iter().sum::<f32>() / angles.len() as f32;
+    (mean, angles[(angles.len() - 1) * 9 / 10])
+}
+
+#[test]
+fn hemispheres_on_a_plane_bake_onto_the_artists_low_mesh_as_the_answer_says() {
+    let high = high_without_uvs(256, hemispheres, Vec3::ZERO);
+    let low = flat_low(4, square_uv);
+    let (angles, out) = bake_and_compare(
+        "hemispheres",
+        (&high, &low),
+        |x, y| hemispheres(x, y).1,
+        256,
+    );
+    let (mean, p90) = mean_and_p90(angles);
+    eprintln!("hemispheres on a plane, 256² map: mean {mean:.3}°, p90 {p90:.3}°");
+    assert!(mean <= 3.0 && p90 <= 6.0, "mean {mean}°, p90 {p90}°");
+    // The low mesh with its map renders with no flags, and the table has its one row.
+    let render = relief(&[
+        "render",
+        out.join("low.obj").to_str().unwrap(),
+        "--out",
+        out.join("low.png").to_str().unwrap(),
+    ]);
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("bake.csv")).expect("bake.csv");
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+    let summary = std::fs::read_to_string(out.join("summary.txt")).expect("summary.txt");
+    assert!(summary.contains("(from the meshes' distance)"), "{summary}");
+    assert!(summary.contains("normal error from 3 views"), "{summary}");
+}
+
+#[test]
+fn a_surface_displaced_from_a_flat_low_mesh_bakes_to_its_analytic_normals() {
+    let high = high_without_uvs(256, bumps, Vec3::ZERO);
+    let low = flat_low(4, square_uv);
+    let (angles, _) = bake_and_compare("bumps", (&high, &low), |x, y| bumps(x, y).1, 128);
+    let (mean, p90) = mean_and_p90(angles);
+    eprintln!("bumps displaced from a plane, 128² map: mean {mean:.3}°, p90 {p90:.3}°");
+    assert!(mean <= 1.0 && p90 <= 2.0, "mean {mean}°, p90 {p90}°");
+}
+
+#[test]
+fn a_mirrored_uv_island_is_baked_in_its_own_handedness() {
+    // The left half's island is mirrored (MikkTSpace handedness −1). The surface is
+    // mirror-symmetric, so a left texel's tangent-space answer is the right half's normal at
+    // the mirrored point: texel u < 1/2 holds x = 2u, texel u ≥ 1/2 holds x = 1 − 2u, whose
+    // mirror is 2u − 1.
+    let high = high_without_uvs(256, mirrored_bumps, Vec3::ZERO);
+    let low = flat_low_parts(&[(-1.0, 0.0, 4), (0.0, 1.0, 4)], mirrored_uv);
+    let (angles, out) = bake_and_compare(
+        "mirrored",
+        (&high, &low),
+        |a, y| {
+            let u = (a + 1.0) * 0.5;
+            mirrored_bumps(if u < 0.5 { 2.0 * u } else { 2.0 * u - 1.0 }, y).1
+        },
+        128,
+    );
+    let (mean, p90) = mean_and_p90(angles);
+    eprintln!("mirrored islands, 128² map: mean {mean:.3}°, p90 {p90:.3}°");
+    assert!(mean <= 1.0 && p90 <= 2.0, "mean {mean}°, p90 {p90}°");
+    // Rendered, the mirrored half shades as an unmirrored layout of the same parts does (the
+    // views' error is mostly parallax: the low mesh is flat, the high one is not).
+    let plain = flat_low_parts(&[(-1.0, 0.0, 4), (0.0, 1.0, 4)], square_uv);
+    let (_, plain_out) = bake_and_compare(
+        "unmirrored",
+        (&high, &plain),
+        |x, y| mirrored_bumps(x, y).1,
+        128,
+    );
+    let rendered_mean = |out: &Path| -> f32 {
+        let csv = std::fs::read_to_string(out.join("bake.csv")).expect("bake.csv");
+        let row = csv.lines().nth(1).expect("a row").split(',').nth(4);
+        row.and_then(|v| v.parse().ok())
+            .expect("normal_err_mean_deg")
+    };
+    let (mirrored, unmirrored) = (rendered_mean(&out), rendered_mean(&plain_out));
+    eprintln!("rendered from 3 views: mirrored {mirrored:.3}°, unmirrored {unmirrored:.3}°");
+    assert!(
+        mirrored <= unmirrored * 1.05 + 0.05,
+        "mirrored {mirrored}° against unmirrored {unmirrored}°"
+    );
+}
+
+/// Runs `relief bake ARGS`, expects a non-zero exit whose message holds every needle, and
+/// no file in `out`.
+fn fails_cleanly(out: &Path, args: &[&str], needles: &[&str]) {
+    let output = relief(args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{args:?} succeeded");
+    for needle in needles {
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+    let left: Vec<_> = std::fs::read_dir(out)
+        .map(|d| d.flatten().map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{args:?} left {left:?}");
+}
+
+#[test]
+fn misaligned_meshes_low_meshes_without_uvs_and_bad_flags_are_refused() {
+    let dir = common::scratch_dir("bake_low", "refused");
+    let out = dir.join("out");
+    let (high, far, low, no_uv) = (
+        dir.join("high.obj"),
+        dir.join("far.obj"),
+        dir.join("low.obj"),
+        dir.join("no-uv.obj"),
+    );
+    std::fs::write(&high, high_without_uvs(32, bumps, Vec3::ZERO)).expect("write");
+    std::fs::write(&far, high_without_uvs(32, bumps, Vec3::new(50.0, 0.0, 0.0))).expect("write");
+    std::fs::write(&low, flat_low(4, square_uv)).expect("write");
+    std::fs::write(
+        &no_uv,
+        high_without_uvs(4, |_, _| (0.0, Vec3::Z), Vec3::ZERO),
+    )
+    .expect("write");
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let (high, far, low, no_uv, o) = (s(&high), s(&far), s(&low), s(&no_uv), s(&out));
+    fails_cleanly(
+        &out,
+        &["bake", &far, "--low", &low, "--out", &o],
+        &["do not line up", "50.0000 apart"],
+    );
+    fails_cleanly(
+        &out,
+        &["bake", &high, "--low", &no_uv, "--out", &o],
+        &["no-uv.obj", "no texture coordinates"],
+    );
+    fails_cleanly(
+        &out,
+        &[
+            "bake",
+            &high,
+            "--low",
+            &low,
+            "--ray-distance",
+            "-1",
+            "--out",
+            &o,
+        ],
+        &["--ray-distance -1"],
+    );
+    fails_cleanly(
+        &out,
+        &["bake", &high, "--map-size", "64", "--out", &o],
+        &["--low"],
+    );
+    fails_cleanly(
+        &out,
+        &[
+            "bake",
+            &high,
+            "--low",
+            &low,
+            "--max-error",
+            "2",
+            "--out",
+            &o,
+        ],
+        &["--max-error"],
+    );
+}
+
+#[test]
+fn overlapping_uv_islands_are_reported_with_their_share() {
+    let dir = common::scratch_dir("bake_low", "overlap");
+    let (high, low, out) = (dir.join("high.obj"), dir.join("low.obj"), dir.join("out"));
+    std::fs::write(&high, high_without_uvs(64, bumps, Vec3::ZERO)).expect("write");
+    // The left half's UVs laid over the right half's: half the texels are claimed twice.
+    std::fs::write(&low, flat_low(4, |x, y| square_uv(x.abs() * 2.0 - 1.0, y))).expect("write");
+    let output = relief(&[
+        "bake",
+        high.to_str().unwrap(),
+        "--low",
+        low.to_str().unwrap(),
+        "--map-size",
+        "64",
+        "--views",
+        "1",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary = std::fs::read_to_string(out.join("summary.txt")).expect("summary.txt");
+    let share: f64 = summary
+        .split("overlapping UVs: ")
+        .nth(1)
+        .and_then(|rest| rest.split('(').nth(1))
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no overlap share in {summary}"));
+    assert!(share > 50.0, "{share} % overlapping: {summary}");
+}
