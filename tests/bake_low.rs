@@ -393,3 +393,98 @@ fn overlapping_uv_islands_are_reported_with_their_share() {
         .unwrap_or_else(|| panic!("no overlap share in {summary}"));
     assert!(share > 50.0, "{share} % overlapping: {summary}");
 }
+
+#[test]
+fn a_cage_casts_from_its_surface_and_one_of_another_topology_is_refused() {
+    let dir = common::scratch_dir("bake_low", "cage");
+    let high = dir.join("high.obj");
+    let (low, cage, other, rotated) = (
+        dir.join("low.obj"),
+        dir.join("cage.obj"),
+        dir.join("other.obj"),
+        dir.join("rotated.obj"),
+    );
+    std::fs::write(&high, high_without_uvs(64, hemispheres, Vec3::ZERO)).expect("write");
+    let low_text = flat_low(4, square_uv);
+    std::fs::write(&low, &low_text).expect("write");
+    // The flat low mesh inflated by 0.1 along its normal (+z): the same rays as a ray
+    // distance of 0.1, so the same map, byte for byte; the hemispheres' tops (0.2 high) lie
+    // beyond it, and are found by the second try.
+    std::fs::write(&cage, low_text.replace(" 0\nvt", " 0.1\nvt")).expect("write");
+    std::fs::write(&other, flat_low(3, square_uv)).expect("write");
+    // The same faces with each one's corners rotated: another pairing of corners.
+    let rotate = |line: &str| match line.strip_prefix("f ") {
+        Some(rest) => {
+            let c: Vec<&str> = rest.split(' ').collect();
+            format!("f {} {} {}", c[1], c[2], c[0])
+        }
+        None => line.to_owned(),
+    };
+    let rotated_text: Vec<String> = low_text.lines().map(rotate).collect();
+    std::fs::write(&rotated, rotated_text.join("\n")).expect("write");
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let bake = |extra: &[&str], out: &Path| {
+        let mut args = vec!["bake".to_owned(), s(&high), "--low".into(), s(&low)];
+        args.extend(extra.iter().map(|a| (*a).to_owned()));
+        args.extend(["--map-size", "64", "--views", "1", "--quick", "--out"].map(String::from));
+        args.push(s(out));
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        relief(&refs)
+    };
+    let (by_cage, by_distance) = (dir.join("by-cage"), dir.join("by-distance"));
+    for (extra, out) in [
+        (vec!["--cage", cage.to_str().unwrap()], &by_cage),
+        (vec!["--ray-distance", "0.1"], &by_distance),
+    ] {
+        let output = bake(&extra, out);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let map = |out: &Path| std::fs::read(out.join("normal.png")).expect("normal.png");
+    assert!(map(&by_cage) == map(&by_distance), "the cage's map differs");
+    let beyond = |out: &Path, limit: &str| -> usize {
+        let summary = std::fs::read_to_string(out.join("summary.txt")).expect("summary");
+        summary
+            .split(&format!("found only beyond {limit}: "))
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count beyond {limit} in {summary}"))
+    };
+    let through_cage = beyond(&by_cage, "the cage");
+    assert!(through_cage > 100, "{through_cage} texels beyond the cage");
+    assert_eq!(through_cage, beyond(&by_distance, "the ray distance"));
+    let refused = dir.join("refused");
+    let (other, rotated) = (s(&other), s(&rotated));
+    let o = s(&refused);
+    let (h, l) = (s(&high), s(&low));
+    fails_cleanly(
+        &refused,
+        &["bake", &h, "--low", &l, "--cage", &other, "--out", &o],
+        &["other.obj", "18 triangles against the low mesh's 32"],
+    );
+    fails_cleanly(
+        &refused,
+        &["bake", &h, "--low", &l, "--cage", &rotated, "--out", &o],
+        &["rotated.obj", "joins its neighbours differently"],
+    );
+    fails_cleanly(
+        &refused,
+        &[
+            "bake",
+            &h,
+            "--low",
+            &l,
+            "--cage",
+            &rotated,
+            "--ray-distance",
+            "1",
+            "--out",
+            &o,
+        ],
+        &["--ray-distance"],
+    );
+}

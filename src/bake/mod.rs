@@ -128,6 +128,32 @@ pub fn bake(
     low: &Mesh,
     settings: &BakeSettings,
 ) -> Result<Baked> {
+    bake_with(high, target, low, None, settings)
+}
+
+/// [`bake`] with the rays of each texel from the matching point of `cage` (an inflated copy
+/// of `low`, same topology) through the low surface, as far again inside, instead of along
+/// the normal within `settings.cage`.
+///
+/// # Errors
+/// As [`bake`].
+pub fn bake_in_cage(
+    high: &HighMesh,
+    target: &rays::Target,
+    low: &Mesh,
+    cage: &onto::Cage,
+    settings: &BakeSettings,
+) -> Result<Baked> {
+    bake_with(high, target, low, Some(cage), settings)
+}
+
+fn bake_with(
+    high: &HighMesh,
+    target: &rays::Target,
+    low: &Mesh,
+    cage: Option<&onto::Cage>,
+    settings: &BakeSettings,
+) -> Result<Baked> {
     check_settings(settings)?;
     let started = Instant::now();
     let uvs: Vec<[f32; 2]> = low
@@ -137,7 +163,6 @@ pub fn bake(
         .collect();
     let layout = texels::rasterise(&uvs, settings.map_size);
     let with_albedo = high.has_albedo();
-    let fallback = fallback_cage(settings.cage, high);
     let per_face: Vec<Mat3> = match settings.frame {
         BakeFrame::MikkTSpace => Vec::new(),
         BakeFrame::PerFace => (0..low.indices.len() as u32 / 3)
@@ -152,7 +177,7 @@ pub fn bake(
         settings,
         &layout,
         &per_face,
-        fallback,
+        cage,
         with_albedo,
     );
     let cast_seconds = casting.elapsed().as_secs_f64();
@@ -213,7 +238,7 @@ fn cast_texels(
     settings: &BakeSettings,
     layout: &texels::Layout,
     per_face: &[Mat3],
-    fallback: f32,
+    cage: Option<&onto::Cage>,
     with_albedo: bool,
 ) -> (Vec<Option<TexelResult>>, usize) {
     let second_tries = std::sync::atomic::AtomicUsize::new(0);
@@ -230,7 +255,13 @@ fn cast_texels(
             let point = (0..3).fold(Vec3::ZERO, |p, k| {
                 p + Vec3::from(corners[k].position) * sample.weights[k]
             });
-            let direction = frame.z_axis.normalize_or(Vec3::Z);
+            let normal = frame.z_axis.normalize_or(Vec3::Z);
+            // From the cage's point through the low surface (as far again inside), or along
+            // the normal within the ray distance.
+            let (direction, reach) = cage
+                .and_then(|c| c.ray(sample.triangle, sample.weights, point))
+                .unwrap_or((normal, settings.cage));
+            let fallback = fallback_cage(reach, high);
             let high_normal = |hit: &rays::Hit| {
                 (0..3).fold(Vec3::ZERO, |n, k| {
                     let corner = high.mesh.indices[3 * hit.triangle as usize + k];
@@ -239,7 +270,7 @@ fn cast_texels(
             };
             let facing = |hit: &rays::Hit| high_normal(hit).dot(direction) > 0.0;
             let hit = target
-                .nearest_on_segment(point, direction, settings.cage, facing)
+                .nearest_on_segment(point, direction, reach, facing)
                 .or_else(|| {
                     second_tries.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     target.nearest_on_segment(point, direction, fallback, facing)

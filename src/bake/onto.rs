@@ -4,7 +4,7 @@
 //! the checks that the two meshes belong together, and the defaults a user would otherwise
 //! have to guess (how far the rays look, how large the map is).
 
-use std::fmt::Write as _;
+use std::{collections::HashMap, fmt::Write as _, path::Path};
 
 use glam::{Vec2, Vec3};
 
@@ -137,6 +137,78 @@ pub fn mesh_obj_text(mesh: &Mesh, header: &str, mtl: Option<(&str, &str)>) -> St
         let _ = writeln!(text, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
     }
     text
+}
+
+/// A cage: an inflated copy of the low mesh, corner for corner, from whose surface the rays
+/// start (xNormal's and Marmoset's cage).
+pub struct Cage {
+    /// Each low triangle's corners on the cage.
+    corners: Vec<[Vec3; 3]>,
+}
+
+impl Cage {
+    /// Pairs `cage` with `low` triangle by triangle (both as relief's loader returns them,
+    /// faces in the file's order).
+    ///
+    /// # Errors
+    /// [`Error::Mesh`] naming the cage file when its topology is not the low mesh's: another
+    /// triangle count, or corners that share a position on one mesh and not on the other.
+    pub fn new(low: &Mesh, cage: &Mesh, name: &Path) -> Result<Cage> {
+        let fail = |message: String| Error::Mesh {
+            path: name.to_owned(),
+            message,
+        };
+        if cage.indices.len() != low.indices.len() {
+            return Err(fail(format!(
+                "is not the low mesh's cage: {} triangles against the low mesh's {} (a cage is \
+                 the low mesh inflated, with the same faces in the same order)",
+                cage.indices.len() / 3,
+                low.indices.len() / 3
+            )));
+        }
+        // Corners that are one point on the low mesh must be one point on the cage, and the
+        // other way round.
+        let ids = |mesh: &Mesh| -> Vec<usize> {
+            let mut seen: HashMap<[u32; 3], usize> = HashMap::new();
+            mesh.indices
+                .iter()
+                .map(|&i| {
+                    let key = mesh.vertices[i as usize]
+                        .position
+                        .map(|c| (c + 0.0).to_bits());
+                    let next = seen.len();
+                    *seen.entry(key).or_insert(next)
+                })
+                .collect()
+        };
+        let (low_ids, cage_ids) = (ids(low), ids(cage));
+        if let Some(corner) = (0..low_ids.len()).find(|&k| low_ids[k] != cage_ids[k]) {
+            return Err(fail(format!(
+                "is not the low mesh's cage: triangle {} (corner {}) joins its neighbours \
+                 differently (a cage is the low mesh inflated, with the same faces in the same \
+                 order)",
+                corner / 3 + 1,
+                corner % 3 + 1
+            )));
+        }
+        let corners = cage
+            .indices
+            .chunks_exact(3)
+            .map(|t| [0, 1, 2].map(|k| Vec3::from(cage.vertices[t[k] as usize].position)))
+            .collect();
+        Ok(Cage { corners })
+    }
+
+    /// The ray of a texel at `weights` in low triangle `triangle`, whose low point is
+    /// `point`: the unit direction from the low surface out to the cage, and the distance
+    /// to it. `None` where the cage touches the low surface.
+    pub fn ray(&self, triangle: u32, weights: Vec3, point: Vec3) -> Option<(Vec3, f32)> {
+        let c = self.corners.get(triangle as usize)?;
+        let on_cage = c[0] * weights.x + c[1] * weights.y + c[2] * weights.z;
+        let out = on_cage - point;
+        let reach = out.length();
+        (reach > 0.0 && reach.is_finite()).then(|| (out / reach, reach))
+    }
 }
 
 /// The table row of a bake onto a given low mesh (`bake.csv` has the search's columns; the

@@ -38,6 +38,16 @@ pub(crate) struct BakeArgs {
         allow_negative_numbers = true
     )]
     pub(crate) ray_distance: Option<f32>,
+    /// With --low: cast from this cage instead (an OBJ or glTF: the low mesh inflated, the
+    /// same faces in the same order), from each texel's point on it through the low surface
+    /// and as far again inside.
+    #[arg(
+        long,
+        value_name = "CAGE",
+        requires = "low",
+        conflicts_with = "ray_distance"
+    )]
+    pub(crate) cage: Option<PathBuf>,
     /// The mean normal error (degrees) the low mesh with its map may have against the high
     /// mesh, over every view.
     #[arg(

@@ -66,8 +66,15 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
         cage: args.ray_distance.unwrap_or(alignment.ray_distance),
         frame: BakeFrame::MikkTSpace,
     };
+    let cage = match &args.cage {
+        Some(path) => Some(onto::Cage::new(&low, &flattened(path, args)?.mesh, path)?),
+        None => None,
+    };
     let mut staging = Staging::new(&args.out)?;
-    let baked = bake::bake(&high, &target, &low, &settings)?;
+    let baked = match &cage {
+        Some(cage) => bake::bake_in_cage(&high, &target, &low, cage, &settings)?,
+        None => bake::bake(&high, &target, &low, &settings)?,
+    };
     let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
     let log = renderer.validation_log();
     let (view_size, timed) = if args.quick { (256, 3) } else { (512, 10) };
@@ -122,45 +129,56 @@ fn summary(
         .rays
         .saturating_sub(row.texels)
         .saturating_sub(row.misses);
-    let megatexels = (settings.map_size as f64).powi(2) / 1e6;
-    format!(
-        "high: {}, {} triangles\n\
-         low: {}, {} triangles ({} vertices), its own UVs\n\
-         map: {}² at {} bits; ray distance {:.5} each way{} (the low vertices lie up to {:.5} from the high surface)\n\
-         normal error from {} views: mean {:.3}°, p95 {:.3}°, max {:.2}°; {} silhouette px of {}\n\
-         texels baked: {}; missed (no high surface within 8× the ray distance): {} ({:.2} %); \
-         found only beyond the ray distance: {} ({:.2} %); overlapping UVs: {} ({:.2} %)\n\
-         bake: {:.2} s ({:.2} s casting), {:.2} s per million texels, {:.2} s per million high triangles; reading and checking: {load_s:.2} s\n\
-         frame at the views' size: {:.2} ms\n\
-         total time: {:.1} s\n",
+    let megatexels = f64::from(settings.map_size).powi(2) / 1e6;
+    let rays = match (&args.cage, args.ray_distance) {
+        (Some(cage), _) => format!("rays from the cage {}", cage.display()),
+        (None, Some(d)) => format!("ray distance {d:.5} each way (--ray-distance)"),
+        (None, None) => format!(
+            "ray distance {:.5} each way (from the meshes' distance)",
+            settings.cage
+        ),
+    };
+    let limit = if args.cage.is_some() {
+        "the cage"
+    } else {
+        "the ray distance"
+    };
+    let mut text = format!(
+        "high: {}, {} triangles\nlow: {}, {} triangles ({} vertices), its own UVs\n",
         args.high.display(),
         high.mesh.indices.len() / 3,
         low_path.display(),
         row.triangles,
         row.vertices,
-        settings.map_size,
-        settings.map_bits,
-        settings.cage,
-        if args.ray_distance.is_some() { " (--ray-distance)" } else { " (from the meshes' distance)" },
-        alignment.max_distance,
-        args.views,
-        row.mean_deg,
-        row.p95_deg,
-        row.max_deg,
-        row.silhouette_px,
-        row.high_px,
+    );
+    text += &format!(
+        "map: {}² at {} bits; {rays} (the low vertices lie up to {:.5} from the high surface)\n",
+        settings.map_size, settings.map_bits, alignment.max_distance,
+    );
+    text += &format!(
+        "normal error from {} views: mean {:.3}°, p95 {:.3}°, max {:.2}°; {} silhouette px of {}\n",
+        args.views, row.mean_deg, row.p95_deg, row.max_deg, row.silhouette_px, row.high_px,
+    );
+    text += &format!(
+        "texels baked: {}; missed (no high surface within 8× {limit}): {} ({:.2} %); found only \
+         beyond {limit}: {beyond} ({:.2} %); overlapping UVs: {} ({:.2} %)\n",
         row.texels,
         row.misses,
         share(row.misses),
-        beyond,
         share(beyond),
         row.overlapping,
         share(row.overlapping),
+    );
+    text += &format!(
+        "bake: {:.2} s ({:.2} s casting), {:.2} s per million texels, {:.2} s per million high \
+         triangles; reading and checking: {load_s:.2} s\nframe at the views' size: {:.2} ms\n\
+         total time: {:.1} s\n",
         row.bake_s,
         row.cast_s,
         row.bake_s / megatexels.max(1e-9),
         row.bake_s / (high.mesh.indices.len() as f64 / 3e6).max(1e-9),
         row.frame_ms,
         started.elapsed().as_secs_f64()
-    )
+    );
+    text
 }
