@@ -236,6 +236,7 @@ fn the_high_mesh_as_its_own_low_mesh_bakes_a_flat_map() {
         padding: None,
         cage: bake::cage(&rungs[0], &high),
         frame: BakeFrame::MikkTSpace,
+        ao: None,
     };
     let baked = bake::bake(&high, &target, &rungs[0].mesh, &settings).expect("bake");
     assert_eq!(baked.misses, 0);
@@ -304,6 +305,7 @@ fn a_mirrored_uv_island_bakes_without_a_seam_and_the_frame_must_be_the_renderers
         padding: None,
         cage: 0.05,
         frame,
+        ao: None,
     };
     let baked = bake::bake(&high, &target, &low, &settings(BakeFrame::MikkTSpace)).expect("bake");
     assert_eq!(baked.misses, 0);
@@ -505,6 +507,7 @@ fn padding_keeps_the_background_out_of_the_mips() {
             padding,
             cage: 0.05,
             frame: BakeFrame::MikkTSpace,
+            ao: None,
         };
         let baked = bake::bake(&high, &target, &low, &settings).expect("bake");
         let low_frame = bake::measure::render_views(

@@ -488,3 +488,68 @@ fn a_cage_casts_from_its_surface_and_one_of_another_topology_is_refused() {
         &["--ray-distance"],
     );
 }
+
+#[test]
+fn ambient_occlusion_is_open_on_tops_and_flats_and_closed_at_a_hemispheres_foot() {
+    let dir = common::scratch_dir("bake_low", "ao");
+    let (high, low, out) = (dir.join("high.obj"), dir.join("low.obj"), dir.join("out"));
+    std::fs::write(&high, high_without_uvs(128, hemispheres, Vec3::ZERO)).expect("write");
+    std::fs::write(&low, flat_low(4, square_uv)).expect("write");
+    let run = |out: &Path| {
+        relief(&[
+            "bake",
+            high.to_str().unwrap(),
+            "--low",
+            low.to_str().unwrap(),
+            "--ao",
+            "--map-size",
+            "64",
+            "--views",
+            "1",
+            "--quick",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let output = run(&out);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let ao = image::open(out.join("ao.png")).expect("ao.png").to_luma8();
+    // The value at (x, y) in [-1, 1]² (the map's first row is v = 1).
+    let at = |x: f32, y: f32| {
+        let px = ((x + 1.0) * 0.5 * 64.0) as u32;
+        let py = ((1.0 - (y + 1.0) * 0.5) * 64.0) as u32;
+        f32::from(ao.get_pixel(px.min(63), py.min(63)).0[0]) / 255.0
+    };
+    let (top, flat, foot) = (at(0.0, 0.0), at(-0.95, 0.95), at(0.24, 0.0));
+    eprintln!("ao: hemisphere top {top:.3}, open flat {flat:.3}, foot of a hemisphere {foot:.3}");
+    assert!(top >= 0.98, "top {top}");
+    assert!(flat >= 0.97, "flat {flat}");
+    assert!(
+        foot <= 0.85 && foot < flat - 0.1,
+        "foot {foot}, flat {flat}"
+    );
+    // The same inputs give the same map.
+    let again = dir.join("again");
+    assert!(run(&again).status.success());
+    assert!(std::fs::read(out.join("ao.png")).ok() == std::fs::read(again.join("ao.png")).ok());
+    // Without --ao no ao.png, and a rerun into the same folder removes the old one.
+    let output = relief(&[
+        "bake",
+        high.to_str().unwrap(),
+        "--low",
+        low.to_str().unwrap(),
+        "--map-size",
+        "64",
+        "--views",
+        "1",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success());
+    assert!(!out.join("ao.png").exists(), "a stale ao.png stayed");
+}

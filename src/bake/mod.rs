@@ -9,6 +9,7 @@
 //! mesh that loader returns, with the frame the shaders interpolate
 //! ([`crate::scene::analytic::interpolated_frame`]).
 
+pub mod ao;
 pub mod high;
 pub mod measure;
 pub mod onto;
@@ -70,6 +71,8 @@ pub struct BakeSettings {
     /// How far from the low surface a ray looks for the high one, each way.
     pub cage: f32,
     pub frame: BakeFrame,
+    /// Also an ambient-occlusion map, from each texel's point on the high mesh.
+    pub ao: Option<ao::AoSettings>,
 }
 
 /// A baked normal map, 8 or 16 bits a channel.
@@ -100,6 +103,8 @@ impl NormalMap {
 pub struct Baked {
     pub normal: NormalMap,
     pub albedo: Option<RgbaImage>,
+    /// The ambient-occlusion map (8-bit, linear), when the settings ask for one.
+    pub ao: Option<image::GrayImage>,
     /// Tangent-space normals per texel (padded), before quantisation.
     pub normals: Vec<Vec3>,
     /// Texels the layout covers (baked from the surface).
@@ -197,9 +202,13 @@ fn bake_with(
     );
     let normal = encode_normals(&normals, settings);
     let albedo = with_albedo.then(|| albedo_map(&results, settings));
+    let ao = settings
+        .ao
+        .map(|ao| occlusion_map(target, &results, &covered, settings, &ao));
     Ok(Baked {
         normal,
         albedo,
+        ao,
         normals,
         texels: texel_count,
         misses,
@@ -280,6 +289,7 @@ fn cast_texels(
                 return Some(TexelResult {
                     normal: Vec3::Z,
                     albedo: None,
+                    surface: None,
                     hit: false,
                 });
             };
@@ -288,6 +298,10 @@ fn cast_texels(
             Some(TexelResult {
                 normal: to_tangent_space(frame, high_normal.normalize_or(direction)),
                 albedo,
+                surface: Some((
+                    point + direction * hit.t,
+                    high_normal.normalize_or(direction),
+                )),
                 hit: true,
             })
         })
@@ -328,6 +342,33 @@ fn albedo_map(results: &[Option<TexelResult>], settings: &BakeSettings) -> RgbaI
     })
 }
 
+/// The AO map: each hit texel's unoccluded share (1 where nothing was hit), padded, in
+/// parallel over the texels.
+fn occlusion_map(
+    target: &rays::Target,
+    results: &[Option<TexelResult>],
+    covered: &[bool],
+    settings: &BakeSettings,
+    ao: &ao::AoSettings,
+) -> image::GrayImage {
+    let mut values: Vec<f32> = results
+        .par_iter()
+        .enumerate()
+        .map(|(texel, r)| match r.and_then(|r| r.surface) {
+            Some((point, normal)) => ao::occlusion_at(target, point, normal, texel, ao),
+            None => 1.0,
+        })
+        .collect();
+    texels::pad(
+        settings.map_size,
+        &mut values,
+        covered,
+        settings.padding,
+        1.0,
+    );
+    ao::encode(settings.map_size, &values)
+}
+
 /// What one texel's segment found.
 #[derive(Clone, Copy)]
 struct TexelResult {
@@ -335,6 +376,8 @@ struct TexelResult {
     normal: Vec3,
     /// The high mesh's albedo there, when the bake transfers one and the segment hit.
     albedo: Option<[f32; 4]>,
+    /// Where the segment met the high mesh, and the high normal there.
+    surface: Option<(Vec3, Vec3)>,
     hit: bool,
 }
 

@@ -326,6 +326,7 @@ fn bake_candidate(
         padding: options.padding,
         cage: cage(rung, high),
         frame: BakeFrame::MikkTSpace,
+        ao: None,
     };
     bake(high, target, &rung.mesh, &settings)
 }

@@ -48,6 +48,11 @@ pub(crate) struct BakeArgs {
         conflicts_with = "ray_distance"
     )]
     pub(crate) cage: Option<PathBuf>,
+    /// With --low: also ao.png, an ambient-occlusion map (linear, for glTF's
+    /// occlusionTexture): 64 cosine-weighted rays a texel from its point on HIGH, each up to
+    /// a tenth of HIGH's diagonal.
+    #[arg(long, requires = "low")]
+    pub(crate) ao: bool,
     /// The mean normal error (degrees) the low mesh with its map may have against the high
     /// mesh, over every view.
     #[arg(
@@ -90,11 +95,12 @@ pub(crate) struct BakeArgs {
 
 /// What a run of `relief bake` may leave in its output directory; a run replaces them all, so
 /// that no file of an earlier run stays beside this run's table.
-const OUTPUTS: [&str; 10] = [
+const OUTPUTS: [&str; 11] = [
     "low.obj",
     "low.mtl",
     "normal.png",
     "albedo.png",
+    "ao.png",
     "bake.csv",
     "summary.txt",
     "bake-triangles.svg",

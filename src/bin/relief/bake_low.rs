@@ -65,6 +65,14 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
         padding: args.padding,
         cage: args.ray_distance.unwrap_or(alignment.ray_distance),
         frame: BakeFrame::MikkTSpace,
+        // 64 rays a texel, up to a tenth of the high mesh's diagonal.
+        ao: args.ao.then(|| bake::ao::AoSettings {
+            samples: 64,
+            distance: 0.1 * {
+                let (min, max) = high.mesh.bounds();
+                (max - min).length()
+            },
+        }),
     };
     let cage = match &args.cage {
         Some(path) => Some(onto::Cage::new(&low, &flattened(path, args)?.mesh, path)?),
@@ -92,6 +100,9 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
         &bake::low_mtl(&header, &high, baked.albedo.is_some()),
     )?;
     write_maps(&mut staging, &baked)?;
+    if let Some(ao) = &baked.ao {
+        staging.png("ao.png", ao)?;
+    }
     staging.text("bake.csv", &bake::csv(std::slice::from_ref(&row), Some(0)))?;
     let summary = summary(
         args, low_path, &high, &row, &settings, &alignment, load_s, started,
@@ -99,13 +110,14 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
     staging.text("summary.txt", &summary)?;
     staging.commit()?;
     out!(
-        "{summary}wrote {}/low.obj, low.mtl, normal.png{}, bake.csv, summary.txt",
+        "{summary}wrote {}/low.obj, low.mtl, normal.png{}{}, bake.csv, summary.txt",
         args.out.display(),
         if baked.albedo.is_some() {
             ", albedo.png"
         } else {
             ""
-        }
+        },
+        if baked.ao.is_some() { ", ao.png" } else { "" }
     );
     Ok(())
 }
