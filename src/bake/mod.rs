@@ -43,9 +43,8 @@ pub use simplify::LowMesh;
 
 /// The second try of a texel whose segment found nothing within the cage: eight times the
 /// cage, and at least 5 % of the high mesh's diagonal.
-fn fallback_cage(cage: f32, high: &HighMesh) -> f32 {
-    let (min, max) = high.mesh.bounds();
-    (8.0 * cage).max(0.05 * (max - min).length())
+fn fallback_cage(cage: f32, high_diagonal: f32) -> f32 {
+    (8.0 * cage).max(0.05 * high_diagonal)
 }
 
 /// How the baker expresses normals. `MikkTSpace` is the renderer's frame; the other is a
@@ -251,6 +250,11 @@ fn cast_texels(
     with_albedo: bool,
 ) -> (Vec<Option<TexelResult>>, usize) {
     let second_tries = std::sync::atomic::AtomicUsize::new(0);
+    // Once, not per texel: the bounds walk every high vertex.
+    let high_diagonal = {
+        let (min, max) = high.mesh.bounds();
+        (max - min).length()
+    };
     let results: Vec<Option<TexelResult>> = layout
         .samples
         .par_iter()
@@ -270,7 +274,7 @@ fn cast_texels(
             let (direction, reach) = cage
                 .and_then(|c| c.ray(sample.triangle, sample.weights, point))
                 .unwrap_or((normal, settings.cage));
-            let fallback = fallback_cage(reach, high);
+            let fallback = fallback_cage(reach, high_diagonal);
             let high_normal = |hit: &rays::Hit| {
                 (0..3).fold(Vec3::ZERO, |n, k| {
                     let corner = high.mesh.indices[3 * hit.triangle as usize + k];

@@ -295,6 +295,8 @@ fn load_high(args: &BakeArgs) -> anyhow::Result<HighMesh> {
         &relief::scene::ModelOptions {
             limits,
             allow_outside: args.allow_outside,
+            // The bake reads triangles, not draws them: no time on ordering them.
+            triangle_order: relief::scene::TriangleOrder::File,
             ..Default::default()
         },
     )?;

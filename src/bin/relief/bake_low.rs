@@ -22,6 +22,8 @@ fn flattened(path: &Path, args: &BakeArgs) -> anyhow::Result<HighMesh> {
     let options = ModelOptions {
         limits,
         allow_outside: args.allow_outside,
+        // The bake reads triangles, not draws them: no time on ordering them.
+        triangle_order: relief::scene::TriangleOrder::File,
         ..ModelOptions::default()
     };
     let model = load_model(path, &options)?;
@@ -57,23 +59,7 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
     let target = bake::rays::Target::new(&high.mesh);
     let alignment = onto::alignment(&low, &high.mesh, &target)?;
     let load_s = started.elapsed().as_secs_f64();
-    let settings = BakeSettings {
-        map_size: args
-            .map_size
-            .unwrap_or_else(|| onto::default_map_size(&low, &high.mesh)),
-        map_bits: args.map_bits,
-        padding: args.padding,
-        cage: args.ray_distance.unwrap_or(alignment.ray_distance),
-        frame: BakeFrame::MikkTSpace,
-        // 64 rays a texel, up to a tenth of the high mesh's diagonal.
-        ao: args.ao.then(|| bake::ao::AoSettings {
-            samples: 64,
-            distance: 0.1 * {
-                let (min, max) = high.mesh.bounds();
-                (max - min).length()
-            },
-        }),
-    };
+    let settings = settings(args, &high, &low, &alignment);
     let cage = match &args.cage {
         Some(path) => Some(onto::Cage::new(&low, &flattened(path, args)?.mesh, path)?),
         None => None,
@@ -83,17 +69,7 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
         Some(cage) => bake::bake_in_cage(&high, &target, &low, cage, &settings)?,
         None => bake::bake(&high, &target, &low, &settings)?,
     };
-    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
-    let log = renderer.validation_log();
-    let (view_size, timed) = if args.quick { (256, 3) } else { (512, 10) };
-    let views = bake::measure::views(high.mesh.bounds(), args.views as usize, view_size);
-    let high_frames =
-        bake::measure::render_views(&mut renderer, &high.mesh, None, Method::Geometry, &views)?;
-    let (errors, frame_ms) =
-        bake::measure_candidate(&mut renderer, &low, &baked, &views, &high_frames, timed)?;
-    drop(renderer);
-    check_validation(&log)?;
-    let row = onto::measured_row(&low, &baked, &errors, frame_ms, args.map_bits);
+    let row = measure(args, &high, &low, &baked)?;
     staging.text("low.obj", &low_text)?;
     staging.text(
         "low.mtl",
@@ -120,6 +96,57 @@ pub(crate) fn run(args: &BakeArgs, low_path: &Path) -> anyhow::Result<()> {
         if baked.ao.is_some() { ", ao.png" } else { "" }
     );
     Ok(())
+}
+
+/// The bake's settings: the flags, or the defaults the two meshes give.
+fn settings(
+    args: &BakeArgs,
+    high: &HighMesh,
+    low: &relief::Mesh,
+    alignment: &onto::Alignment,
+) -> BakeSettings {
+    let (min, max) = high.mesh.bounds();
+    BakeSettings {
+        map_size: args
+            .map_size
+            .unwrap_or_else(|| onto::default_map_size(low, &high.mesh)),
+        map_bits: args.map_bits,
+        padding: args.padding,
+        cage: args.ray_distance.unwrap_or(alignment.ray_distance),
+        frame: BakeFrame::MikkTSpace,
+        // 64 rays a texel, up to a tenth of the high mesh's diagonal.
+        ao: args.ao.then(|| bake::ao::AoSettings {
+            samples: 64,
+            distance: 0.1 * (max - min).length(),
+        }),
+    }
+}
+
+/// The low mesh with its map against the high mesh from `--views` views, and its frame
+/// time: the table's row.
+fn measure(
+    args: &BakeArgs,
+    high: &HighMesh,
+    low: &relief::Mesh,
+    baked: &bake::Baked,
+) -> anyhow::Result<bake::Row> {
+    let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
+    let log = renderer.validation_log();
+    let (view_size, timed) = if args.quick { (256, 3) } else { (512, 10) };
+    let views = bake::measure::views(high.mesh.bounds(), args.views as usize, view_size);
+    let high_frames =
+        bake::measure::render_views(&mut renderer, &high.mesh, None, Method::Geometry, &views)?;
+    let (errors, frame_ms) =
+        bake::measure_candidate(&mut renderer, low, baked, &views, &high_frames, timed)?;
+    drop(renderer);
+    check_validation(&log)?;
+    Ok(onto::measured_row(
+        low,
+        baked,
+        &errors,
+        frame_ms,
+        args.map_bits,
+    ))
 }
 
 /// summary.txt of a bake onto a given low mesh.
