@@ -220,33 +220,15 @@ pub fn measured_row(
     frame_ms: f64,
     map_bits: u8,
 ) -> super::Row {
-    let (mean, p95, max) = crate::compare::angle_statistics(errors.angles.clone());
     let size = match &baked.normal {
         super::NormalMap::Bits8(image) => image.width(),
         super::NormalMap::Bits16(image) => image.width(),
     };
     let albedo_bits = if baked.albedo.is_some() { 8 } else { 0 };
-    super::Row {
-        triangles: low.indices.len() / 3,
-        vertices: low.vertices.len(),
-        map_size: size,
-        bytes: super::mesh_bytes(low)
-            + super::map_bytes(size, map_bits)
-            + super::map_bytes(size, albedo_bits),
-        mean_deg: mean,
-        p95_deg: p95,
-        max_deg: max,
-        silhouette_px: errors.silhouette_px,
-        high_px: errors.high_px,
-        frame_ms,
-        bake_s: baked.seconds,
-        cast_s: baked.cast_seconds,
-        misses: baked.misses,
-        texels: baked.texels,
-        rays: baked.rays,
-        overlapping: baked.overlapping,
-        qualifies: !errors.angles.is_empty() && errors.high_px > 0,
-    }
+    let bytes = super::mesh_bytes(low)
+        + super::map_bytes(size, map_bits)
+        + super::map_bytes(size, albedo_bits);
+    super::Row::measured(low, size, bytes, baked, errors, frame_ms)
 }
 
 /// The low mesh's UVs cover some area: the map is baked into its layout.

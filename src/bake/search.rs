@@ -341,30 +341,45 @@ fn candidate_row(
     frame_ms: f64,
     options: &Options,
 ) -> Row {
-    let (mean, p95, max) = crate::compare::angle_statistics(errors.angles.clone());
+    let row = Row::measured(&rung.mesh, size, bytes, baked, errors, frame_ms);
     // A candidate no pixel of which could be compared proves nothing.
-    let qualifies = !errors.angles.is_empty()
-        && errors.high_px > 0
-        && mean <= options.max_error_deg
+    let qualifies = row.qualifies
+        && row.mean_deg <= options.max_error_deg
         && (errors.silhouette_px as f32) <= options.max_silhouette * errors.high_px as f32;
-    Row {
-        triangles: rung.mesh.indices.len() / 3,
-        vertices: rung.mesh.vertices.len(),
-        map_size: size,
-        bytes,
-        mean_deg: mean,
-        p95_deg: p95,
-        max_deg: max,
-        silhouette_px: errors.silhouette_px,
-        high_px: errors.high_px,
-        frame_ms,
-        bake_s: baked.seconds,
-        cast_s: baked.cast_seconds,
-        misses: baked.misses,
-        texels: baked.texels,
-        rays: baked.rays,
-        overlapping: baked.overlapping,
-        qualifies,
+    Row { qualifies, ..row }
+}
+
+impl Row {
+    /// The row of a bake of `low` with a `size`² map (`bytes` in all) measured as `errors`;
+    /// it `qualifies` when any pixel could be compared (the search adds its bounds).
+    pub fn measured(
+        low: &Mesh,
+        size: u32,
+        bytes: u64,
+        baked: &Baked,
+        errors: &ViewErrors,
+        frame_ms: f64,
+    ) -> Row {
+        let (mean, p95, max) = crate::compare::angle_statistics(errors.angles.clone());
+        Row {
+            triangles: low.indices.len() / 3,
+            vertices: low.vertices.len(),
+            map_size: size,
+            bytes,
+            mean_deg: mean,
+            p95_deg: p95,
+            max_deg: max,
+            silhouette_px: errors.silhouette_px,
+            high_px: errors.high_px,
+            frame_ms,
+            bake_s: baked.seconds,
+            cast_s: baked.cast_seconds,
+            misses: baked.misses,
+            texels: baked.texels,
+            rays: baked.rays,
+            overlapping: baked.overlapping,
+            qualifies: !errors.angles.is_empty() && errors.high_px > 0,
+        }
     }
 }
 
