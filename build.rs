@@ -32,10 +32,16 @@ use method_table::METHOD_TABLE;
 /// `src/gpu/shader.rs`), name for debug labels, extra definitions.
 struct Variant {
     suffix: String,
+    /// The suffix of the vertex shader it uses: its own, or that of the variant it differs
+    /// from only in the fragment stage (a tone curve), whose module it shares.
+    vertex_suffix: String,
     key: String,
     label: String,
     defines: Vec<(String, String)>,
 }
+
+/// The tone curves (`ToneCurve::shader_code`, the `TONE_CURVE` definition) and their names.
+const TONE_CURVES: [(u32, &str); 3] = [(0, ""), (1, "Khronos PBR Neutral"), (2, "ACES Hill")];
 
 /// The (one light, directional lights, PBR) combinations compiled for a method code: all,
 /// except PBR for the vertex method (code 0), whose Gouraud sums are Blinn-Phong's.
@@ -83,22 +89,34 @@ fn variants() -> Vec<Variant> {
                     suffix.push_str(".directional");
                     label.push_str(", directional lights");
                 }
-                let key = format!(
-                    "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr} }}",
-                    row.code
-                );
-                variants.push(Variant {
-                    suffix,
-                    key,
-                    label,
-                    defines,
-                });
+                // And with each tone curve, which only the fragment stage applies.
+                for (tone, tone_name) in TONE_CURVES {
+                    let mut defines = defines.clone();
+                    defines.push(("TONE_CURVE".into(), tone.to_string()));
+                    let (mut suffix, mut label) = (suffix.clone(), label.clone());
+                    if tone != 0 {
+                        suffix.push_str(&format!(".tone{tone}"));
+                        label.push_str(&format!(", {tone_name}"));
+                    }
+                    let key = format!(
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, tone: {tone} }}",
+                        row.code
+                    );
+                    variants.push(Variant {
+                        vertex_suffix: variants_base(&suffix, tone),
+                        suffix,
+                        key,
+                        label,
+                        defines,
+                    });
+                }
             }
         }
     }
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
     variants.push(Variant {
         suffix: "uniform".into(),
+        vertex_suffix: "uniform".into(),
         key: "VariantKey::UniformMethod".into(),
         label: "mesh, method from a uniform".into(),
         defines: vec![],
@@ -106,6 +124,7 @@ fn variants() -> Vec<Variant> {
     // The same, also writing the float normal and position targets the study reads.
     variants.push(Variant {
         suffix: "aux".into(),
+        vertex_suffix: "aux".into(),
         key: "VariantKey::Aux".into(),
         label: "mesh with normal targets".into(),
         defines: vec![("AUX_TARGETS".into(), "1".into())],
@@ -118,7 +137,22 @@ fn variants() -> Vec<Variant> {
     for variant in &mut variants {
         variant.defines.extend(constants.iter().cloned());
     }
+    // The variants without TONE_CURVE see it as 0 (no curve).
+    for variant in &mut variants {
+        if !variant.defines.iter().any(|(name, _)| name == "TONE_CURVE") {
+            variant.defines.push(("TONE_CURVE".into(), "0".into()));
+        }
+    }
     variants
+}
+
+/// The suffix of the tone-curve-less variant a variant's vertex stage is the same as.
+fn variants_base(suffix: &str, tone: u32) -> String {
+    if tone == 0 {
+        suffix.to_owned()
+    } else {
+        suffix.replace(&format!(".tone{tone}"), "")
+    }
 }
 
 fn main() {
@@ -141,6 +175,9 @@ fn main() {
         };
         println!("cargo:rerun-if-changed={}", path.display());
         for variant in &variants {
+            if stage == ShaderStage::Vertex && variant.vertex_suffix != variant.suffix {
+                continue;
+            }
             match compile(&path, stage, &variant.defines) {
                 Ok((module, words)) => {
                     let name = path.file_name().expect("a file name").to_string_lossy();
@@ -175,7 +212,7 @@ fn main() {
         writeln!(
             table,
             "    Variant {{ key: {}, name: {:?}, vertex: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.vert.{}.spv\")), fragment: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.frag.{}.spv\")) }},",
-            variant.key, variant.label, variant.suffix, variant.suffix
+            variant.key, variant.label, variant.vertex_suffix, variant.suffix
         )
         .expect("writing to a String");
     }

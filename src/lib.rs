@@ -64,7 +64,8 @@ pub use method::Method;
 pub use renderer::measure::{Measure, MeasuredFrame};
 pub use renderer::{
     DeviceSelector, Draw, DrawOrder, DrawPath, ExternalDepth, ExternalTarget, Faces, FrameDesc,
-    FramePath, MaterialHandle, MeshHandle, Pending, Renderer, RendererDesc, TargetLoad,
+    FramePath, MaterialHandle, MeshHandle, Pending, Renderer, RendererDesc, TargetLoad, Tone,
+    ToneCurve,
 };
 pub use scene::{
     default_scene, load_model, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh,

@@ -203,6 +203,7 @@ impl Plan {
 /// The study's fixed view: the square seen from the front and above, lit from the upper left.
 pub fn frame(width: u32, height: u32) -> FrameDesc {
     FrameDesc {
+        tone: Default::default(),
         width,
         height,
         background: [0, 0, 0, 255],

@@ -451,6 +451,39 @@ fn fails_before_any_frame_with(dir: &Path, env: &[(&str, &str)], args: &[&str], 
 }
 
 #[test]
+fn pbr_pngs_are_tone_mapped_and_exrs_stay_linear() {
+    let dir = temp_dir("tone");
+    let pbr = ["--orbit", "1", "--shading", "pbr"];
+    capture(&dir, &[&pbr[..], &["--out", "png/%d.png"]].concat());
+    capture(&dir, &[&pbr[..], &["--out", "exr/%d.exr"]].concat());
+    let png = pixels(&std::fs::read(dir.join("png/0.png")).unwrap());
+    let linear = image::open(dir.join("exr/0.exr")).unwrap().to_rgba32f();
+    // The EXR holds the colour as shaded; Khronos PBR Neutral (PBR's default curve) over it
+    // gives the PNG's bytes. The curve takes at least 0.04 off every lit colour, so a PNG
+    // encoded without it would differ by several levels wherever the model is.
+    let tone = relief::Tone {
+        curve: relief::ToneCurve::KhrPbrNeutral,
+        exposure: 0.0,
+    };
+    let (mut worst, mut untoned_worst) = (0i32, 0i32);
+    for (p8, lin) in png.pixels().zip(linear.pixels()) {
+        if lin[3] == 0.0 || p8.0 == [24, 26, 31, 255] {
+            continue; // the background is the flag's sRGB bytes, never toned
+        }
+        let c = relief::glam::Vec3::new(lin[0], lin[1], lin[2]);
+        let toned = tone.apply(c);
+        for k in 0..3 {
+            let byte =
+                |v: f32| (relief::scene::srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as i32;
+            worst = worst.max((byte(toned[k]) - i32::from(p8[k])).abs());
+            untoned_worst = untoned_worst.max((byte(c[k]) - i32::from(p8[k])).abs());
+        }
+    }
+    assert!(worst <= 1, "the PNG differs from the toned EXR by {worst}");
+    assert!(untoned_worst > 5, "the PNG looks untoned ({untoned_worst})");
+}
+
+#[test]
 fn bad_capture_flags_are_refused_before_any_frame() {
     let dir = temp_dir("flags");
     for (args, needle) in [
@@ -475,6 +508,14 @@ fn bad_capture_flags_are_refused_before_any_frame() {
             "stdout cannot be resumed",
         ),
         (&["--out", "bad/%d.png"], "give a camera path"),
+        (
+            &["--orbit", "3", "--out", "bad/%d.exr", "--tonemap", "aces"],
+            "EXR frames are written linear",
+        ),
+        (
+            &["--orbit", "3", "--out", "bad/%d.exr", "--exposure", "1"],
+            "EXR frames are written linear",
+        ),
         (&["--orbit", "0", "--out", "bad/%d.png"], "at least 1 frame"),
         (
             &["--orbit", "3", "--out", "bad/%d.png", "--jobs", "65"],

@@ -32,6 +32,11 @@ fn quad() -> relief::Mesh {
 /// A quad facing the camera with `material`, lit head on by a light of `intensity`, no
 /// ambient: the centre pixel's red byte.
 fn centre(material: &MaterialDesc, intensity: f32) -> u8 {
+    centre_toned(material, intensity, relief::Tone::default())
+}
+
+/// As [`centre`], through an exposure and a tone curve.
+fn centre_toned(material: &MaterialDesc, intensity: f32, tone: relief::Tone) -> u8 {
     let mut renderer = common::renderer();
     let mesh = quad();
     let mut frame = common::front_view(32, 32, Vec3::Z);
@@ -40,6 +45,7 @@ fn centre(material: &MaterialDesc, intensity: f32) -> u8 {
         ..Light::directional(Vec3::Z, Vec3::ONE)
     }];
     frame.ambient = Vec3::ZERO;
+    frame.tone = tone;
     let image = common::render(&mut renderer, &mesh, material, frame);
     common::finish(renderer);
     image.get_pixel(16, 16).0[0]
@@ -61,6 +67,31 @@ fn a_rough_dielectric_is_lambert_and_a_smooth_metal_holds_its_highlight() {
         smooth_metal > rough_metal + 100,
         "{smooth_metal} vs {rough_metal}"
     );
+}
+
+#[test]
+fn exposure_and_tone_curves_shape_the_linear_colour() {
+    use relief::{Tone, ToneCurve};
+    let rough = material(0.0, 1.0);
+    let pi = std::f32::consts::PI;
+    let toned = |curve, exposure| centre_toned(&rough, pi, Tone { curve, exposure });
+    // The rough dielectric above shows 0.778. Khronos PBR Neutral takes 0.04 off a grey in
+    // [0.08, 0.76): 0.738, byte 223.
+    let neutral = toned(ToneCurve::KhrPbrNeutral, 0.0);
+    // A stop brighter, 1.556 is clipped without a curve; the curve rolls it off to
+    // 1 - 0.24² / (1.516 + 0.24 - 0.76) = 0.942, byte 248.
+    let bright_clipped = toned(ToneCurve::None, 1.0);
+    let bright_neutral = toned(ToneCurve::KhrPbrNeutral, 1.0);
+    // A stop darker and no curve: 0.389, byte 167.
+    let dark = toned(ToneCurve::None, -1.0);
+    // ACES Hill, boosted: a mid-range grey comes out darker than 1 and brighter than black.
+    let aces = toned(ToneCurve::AcesHill, 0.0);
+    eprintln!("neutral {neutral}, a stop up {bright_clipped} / {bright_neutral}, a stop down {dark}, aces {aces}");
+    assert!((221..=225).contains(&neutral), "{neutral}");
+    assert_eq!(bright_clipped, 255);
+    assert!((246..=250).contains(&bright_neutral), "{bright_neutral}");
+    assert!((165..=170).contains(&dark), "{dark}");
+    assert!((150..=250).contains(&aces), "{aces}");
 }
 
 #[test]

@@ -55,6 +55,7 @@ pub fn views(bounds: (Vec3, Vec3), count: usize, size: u32) -> Vec<FrameDesc> {
             // From straight above, "up" on screen is one of the across directions.
             let screen_up = if direction == up { across } else { up };
             FrameDesc {
+                tone: Default::default(),
                 width: size,
                 height: size,
                 background: [0, 0, 0, 255],

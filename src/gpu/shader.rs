@@ -25,6 +25,8 @@ pub enum VariantKey {
         directional: bool,
         /// glTF's metallic-roughness BRDF in place of Blinn-Phong (not for the vertex method).
         pbr: bool,
+        /// The tone curve (`ToneCurve::shader_code`), 0 for none.
+        tone: u32,
     },
     /// Every method in one pipeline, chosen by the `shadingMethod` uniform: kept to measure
     /// against (`relief bench --compare-variants`).

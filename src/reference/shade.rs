@@ -31,6 +31,7 @@ pub(crate) struct FrameConstants {
     pub lights: Vec<ShaderLight>,
     pub ambient: Vec3,
     pub method: u32,
+    pub tone: crate::renderer::Tone,
 }
 
 impl FrameConstants {
@@ -41,6 +42,7 @@ impl FrameConstants {
             lights,
             ambient: frame.ambient,
             method: frame.method.shader_code(),
+            tone: frame.tone,
         }
     }
 }
@@ -272,6 +274,19 @@ pub(crate) fn fragment(
 /// mesh.frag's main, given what its two texture reads returned: the normal map's raw
 /// [0, 1] texel and the albedo's linear colour.
 fn fragment_color(
+    frame: &FrameConstants,
+    draw: &DrawConstants,
+    f: &Fragment,
+    normal_texel: Vec3,
+    albedo_texel: Vec3,
+    faults: &Faults,
+) -> Vec3 {
+    let linear = linear_color(frame, draw, f, normal_texel, albedo_texel, faults);
+    frame.tone.apply(linear)
+}
+
+/// The colour as shaded, before exposure and tone curve.
+fn linear_color(
     frame: &FrameConstants,
     draw: &DrawConstants,
     f: &Fragment,

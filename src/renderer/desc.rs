@@ -10,6 +10,8 @@ use crate::{
     scene::{Camera, Light, LoadedObj, Mesh, Model, DEFAULT_AMBIENT},
 };
 
+use super::Tone;
+
 /// Creation parameters for a [`crate::Renderer`].
 #[derive(Clone, Debug)]
 pub struct RendererDesc {
@@ -160,6 +162,9 @@ pub struct FrameDesc {
     pub samples: u32,
     /// Drawn in order; empty renders only the background.
     pub draws: Vec<Draw>,
+    /// Exposure and tone curve, applied to each fragment's linear colour before it is
+    /// written. Default: neither (the colour as shaded).
+    pub tone: Tone,
 }
 
 impl FrameDesc {
@@ -182,6 +187,7 @@ impl FrameDesc {
             method: Method::default(),
             samples: 1,
             draws: Vec::new(),
+            tone: Tone::default(),
         }
     }
 }

@@ -59,6 +59,13 @@ impl Renderer {
                 frame.ambient
             )));
         }
+        let most = super::Tone::MAX_EXPOSURE;
+        if frame.tone.exposure.is_nan() || frame.tone.exposure.abs() > most {
+            return Err(Error::InvalidInput(format!(
+                "exposure {} stops: give -{most} to {most}",
+                frame.tone.exposure
+            )));
+        }
         let record = size_of::<DrawUniforms>() as u64;
         let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
         if frame.draws.len() as u64 > most_draws {
@@ -117,6 +124,12 @@ impl Renderer {
                 frame.draws.len() - pbr_draws
             )));
         }
+        if frame.tone.curve != super::ToneCurve::None && (with_aux || self.uniform_method) {
+            return Err(Error::InvalidInput(format!(
+                "tone curve {:?}: the measured and uniform-method frames are drawn without one",
+                frame.tone.curve
+            )));
+        }
         if pbr && (with_aux || self.uniform_method || frame.method == crate::Method::Vertex) {
             return Err(Error::InvalidInput(format!(
                 "PBR materials are shaded per fragment by the fixed-method pipelines: not with \
@@ -142,6 +155,7 @@ impl Renderer {
                     .iter()
                     .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
                 pbr,
+                tone: frame.tone.curve.shader_code(),
             }
         })
     }

@@ -48,6 +48,7 @@ mod path;
 mod record;
 mod resources;
 mod slot;
+mod tone;
 pub(crate) mod uniforms;
 
 pub use crate::gpu::context::DeviceSelector;
@@ -59,6 +60,7 @@ use record::Ring;
 pub use record::{ExternalDepth, ExternalTarget, TargetLoad};
 use resources::{GpuMaterial, GpuMesh};
 use slot::{IdleSlot, Slot};
+pub use tone::{Tone, ToneCurve};
 
 /// Why the renderer refuses further work.
 #[derive(Clone, Debug)]

@@ -141,7 +141,8 @@ impl FrameUniforms {
         }
         FrameUniforms {
             lights,
-            ambient_color: rgb(frame.ambient, 0.0),
+            // w: the exposure's factor, which every variant multiplies the colour by.
+            ambient_color: rgb(frame.ambient, frame.tone.scale()),
             light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
             padding: [0; 2],

@@ -21,6 +21,7 @@ pub(super) const SUPERSAMPLE: u32 = 4;
 pub(crate) fn receding_frame(t: usize, size: u32) -> FrameDesc {
     let drift = t as f32 * 0.004;
     FrameDesc {
+        tone: Default::default(),
         width: size,
         height: size,
         background: [0, 0, 0, 255],

@@ -101,6 +101,7 @@ pub fn grey_material(normal_map: Option<RgbaImage>) -> MaterialDesc {
 /// A frame looking straight at the XY plane from +Z, lit from `light`.
 pub fn front_view(width: u32, height: u32, light: Vec3) -> FrameDesc {
     FrameDesc {
+        tone: Default::default(),
         width,
         height,
         background: [0, 0, 0, 255],

@@ -373,6 +373,16 @@ fn synthetic_cases() -> Vec<Case> {
             pbr_spheres
         ),
         case!(
+            "tone-neutral",
+            "the PBR spheres brightened a stop and a half, through Khronos PBR Neutral",
+            || toned_spheres(crate::ToneCurve::KhrPbrNeutral, 1.5)
+        ),
+        case!(
+            "tone-aces",
+            "the PBR spheres through ACES Hill with the sample viewer's boost, a stop darker",
+            || toned_spheres(crate::ToneCurve::AcesHill, -1.0)
+        ),
+        case!(
             "surface-tangent",
             "the study's bumps surface, 24x24 cells with its baked map",
             || surface_scene(Method::Tangent, 24)
@@ -430,6 +440,14 @@ fn pbr_spheres() -> Result<CaseScene> {
         draws,
         frame,
     })
+}
+
+/// The PBR spheres with an exposure and a tone curve: their highlights reach past 1, where
+/// the curves roll off.
+fn toned_spheres(curve: crate::ToneCurve, exposure: f32) -> Result<CaseScene> {
+    let mut scene = pbr_spheres()?;
+    scene.frame.tone = crate::Tone { curve, exposure };
+    Ok(scene)
 }
 
 /// A spot light (KHR_lights_punctual's cone) on the bump quad, its cone's edge across it.

@@ -169,7 +169,7 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     let stop = signals::Stop::catch()?;
     let Loaded {
         mut renderer,
-        frame: base,
+        frame: mut base,
         bounds,
         ..
     } = load_scene(
@@ -181,6 +181,11 @@ pub(crate) fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             ..RendererDesc::default()
         },
     )?;
+    if format == Format::Exr {
+        // EXR frames hold the linear colour as shaded (check_args refused a flag asking
+        // otherwise).
+        base.tone = relief::Tone::default();
+    }
     let shots = camera_path.shots(args, &base);
     let (planned, skipped) = plan_frames(args, shard, &shots, &output, format);
     // Every frame's camera and light are checked before the first frame is rendered; the
@@ -296,6 +301,17 @@ fn check_args(args: &CaptureArgs) -> anyhow::Result<Checked> {
     };
     let output = Output::parse(out)?;
     let format = choose_format(args.format, &output, out)?;
+    let asked_tone = args.scene.exposure != 0.0
+        || args
+            .scene
+            .tonemap
+            .is_some_and(|curve| curve != crate::scene_args::ToneArg::None);
+    if format == Format::Exr && asked_tone {
+        bail!(
+            "--tonemap and --exposure shape 8- and 16-bit PNG frames; EXR frames are written \
+             linear, as shaded: drop them, or write PNG"
+        );
+    }
     if !(1..=8).contains(&args.in_flight) {
         bail!("--in-flight {}: 1 to 8 frames", args.in_flight);
     }

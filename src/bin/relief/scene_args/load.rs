@@ -184,6 +184,7 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
     };
     frame.samples = args.samples;
     frame.background = args.background;
+    frame.tone = args.tone();
     let explicit = args.light_dir.is_some() || args.light_color.is_some() || !args.light.is_empty();
     frame.lights = if !explicit && !file_lights.is_empty() {
         if file_lights.len() > relief::scene::MAX_LIGHTS {

@@ -111,6 +111,21 @@ pub(crate) struct SceneArgs {
     /// shows white as under Blinn-Phong.
     #[arg(long, value_enum, value_name = "MODEL", default_value = "blinn-phong")]
     pub(crate) shading: ShadingArg,
+    /// Tone curve taking the linear colour into [0, 1] before the sRGB encoding:
+    /// khr-pbr-neutral (Khronos PBR Neutral), aces (ACES Hill with the Khronos sample
+    /// viewer's exposure boost, as glTF's Render Fidelity scenarios use) or none. Default:
+    /// khr-pbr-neutral with --shading pbr, none with blinn-phong. EXR frames are linear:
+    /// written with neither a curve nor an exposure.
+    #[arg(long, value_enum, value_name = "CURVE")]
+    pub(crate) tonemap: Option<ToneArg>,
+    /// Exposure in stops: the linear colour times 2^EV before the tone curve, -16 to 16.
+    #[arg(
+        long,
+        value_name = "EV",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    pub(crate) exposure: f32,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
     #[arg(long, value_name = "PATH")]
     pub(crate) normal_map: Option<PathBuf>,
@@ -206,6 +221,31 @@ impl From<ShadingArg> for relief::scene::Shading {
         match shading {
             ShadingArg::BlinnPhong => relief::scene::Shading::BlinnPhong,
             ShadingArg::Pbr => relief::scene::Shading::Pbr,
+        }
+    }
+}
+
+/// `--tonemap`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum ToneArg {
+    KhrPbrNeutral,
+    Aces,
+    None,
+}
+
+impl SceneArgs {
+    /// The exposure and tone curve the flags ask for, with the shading's default curve.
+    pub(crate) fn tone(&self) -> relief::Tone {
+        let curve = match self.tonemap {
+            Some(ToneArg::KhrPbrNeutral) => relief::ToneCurve::KhrPbrNeutral,
+            Some(ToneArg::Aces) => relief::ToneCurve::AcesHill,
+            Some(ToneArg::None) => relief::ToneCurve::None,
+            None if self.shading == ShadingArg::Pbr => relief::ToneCurve::KhrPbrNeutral,
+            None => relief::ToneCurve::None,
+        };
+        relief::Tone {
+            curve,
+            exposure: self.exposure,
         }
     }
 }
