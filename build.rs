@@ -89,21 +89,35 @@ fn variants() -> Vec<Variant> {
                     suffix.push_str(".directional");
                     label.push_str(", directional lights");
                 }
-                // And with each tone curve, which only the fragment stage applies.
-                for (tone, tone_name) in TONE_CURVES {
+                // And for PBR with the metallic-roughness, occlusion and emissive maps or
+                // without, and with each tone curve (only in the fragment stage: variants
+                // that differ only in it share one vertex module).
+                let map_choices: &[bool] = if pbr { &[false, true] } else { &[false] };
+                for (&maps, (tone, tone_name)) in map_choices
+                    .iter()
+                    .flat_map(|m| TONE_CURVES.iter().map(move |t| (m, *t)))
+                {
                     let mut defines = defines.clone();
                     defines.push(("TONE_CURVE".into(), tone.to_string()));
                     let (mut suffix, mut label) = (suffix.clone(), label.clone());
+                    if maps {
+                        defines.push(("PBR_TEXTURES".into(), "1".into()));
+                        suffix.push_str(".maps");
+                        label.push_str(", PBR maps");
+                    }
+                    // The vertex stage passes the maps' coordinates only to a fragment stage
+                    // that reads them (the validation layer warns of an unread output).
+                    let vertex_suffix = suffix.clone();
                     if tone != 0 {
                         suffix.push_str(&format!(".tone{tone}"));
                         label.push_str(&format!(", {tone_name}"));
                     }
                     let key = format!(
-                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, tone: {tone} }}",
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, tone: {tone} }}",
                         row.code
                     );
                     variants.push(Variant {
-                        vertex_suffix: variants_base(&suffix, tone),
+                        vertex_suffix,
                         suffix,
                         key,
                         label,
@@ -144,15 +158,6 @@ fn variants() -> Vec<Variant> {
         }
     }
     variants
-}
-
-/// The suffix of the tone-curve-less variant a variant's vertex stage is the same as.
-fn variants_base(suffix: &str, tone: u32) -> String {
-    if tone == 0 {
-        suffix.to_owned()
-    } else {
-        suffix.replace(&format!(".tone{tone}"), "")
-    }
 }
 
 fn main() {

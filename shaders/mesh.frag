@@ -42,7 +42,7 @@ struct DrawUniforms {
     uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
     float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
     uint padding4;
-    vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), zw unused
+    vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
 };
 
@@ -61,6 +61,15 @@ layout(set = 1, binding = 0) uniform sampler albedoSampler;
 layout(set = 1, binding = 1) uniform texture2D albedoTexture;   // sRGB view: decoded to linear
 layout(set = 1, binding = 2) uniform texture2D normalTexture;   // UNORM view: raw [0,1]
 layout(set = 1, binding = 3) uniform sampler normalSampler;
+#ifdef PBR_TEXTURES
+// glTF's other maps, in frames that have any (white stands in for a missing one).
+layout(set = 1, binding = 4) uniform sampler metallicRoughnessSampler;
+layout(set = 1, binding = 5) uniform texture2D metallicRoughnessTexture;  // UNORM: G rough, B metal
+layout(set = 1, binding = 6) uniform sampler occlusionSampler;
+layout(set = 1, binding = 7) uniform texture2D occlusionTexture;          // UNORM: R
+layout(set = 1, binding = 8) uniform sampler emissiveSampler;
+layout(set = 1, binding = 9) uniform texture2D emissiveTexture;           // sRGB view
+#endif
 
 layout(location = 0) in vec3 viewPosition;
 layout(location = 1) in vec4 texcoords;  // xy: the albedo's, zw: the normal map's
@@ -83,8 +92,12 @@ layout(location = 13) flat in vec4 oneLightRadiance;
 layout(location = 16) flat in vec4 oneLightCone;
 #endif
 #ifdef PBR
-layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual roughness
+layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual roughness,
+                                                  // z the maps' UV sets, w occlusion strength
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
+#endif
+#ifdef PBR_TEXTURES
+layout(location = 17) in vec4 pbrTexcoords;       // xy: the first UV set, zw: the second
 #endif
 
 layout(location = 0) out vec4 outColor;
@@ -244,8 +257,26 @@ void main() {
 #ifdef PBR
     // glTF's metallic-roughness (Appendix B). baseColor is the albedo; alpha = roughness²,
     // widened by the normal map's spread below it (Toksvig: alpha² + 2 (1 - |n|) / |n|).
-    float metallic = clamp(drawPbr.x, 0.0, 1.0);
-    float roughness = clamp(drawPbr.y, MIN_ROUGHNESS, 1.0);
+    float metallic = drawPbr.x;
+    float roughness = drawPbr.y;
+    vec3 emissive = drawEmissive.rgb;
+    // How much of the ambient (indirect) light reaches the surface: 1 + strength (R - 1).
+    float occlusion = 1.0;
+#ifdef PBR_TEXTURES
+    // Bit k of z: map k (metallic-roughness, occlusion, emissive) reads the second UV set.
+    uint mapUvSets = uint(drawPbr.z);
+    vec2 mrUv = (mapUvSets & 1u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
+    vec2 occlusionUv = (mapUvSets & 2u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
+    vec2 emissiveUv = (mapUvSets & 4u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
+    vec4 mr = texture(sampler2D(metallicRoughnessTexture, metallicRoughnessSampler), mrUv);
+    metallic *= mr.b;
+    roughness *= mr.g;
+    occlusion = 1.0 + drawPbr.w
+        * (texture(sampler2D(occlusionTexture, occlusionSampler), occlusionUv).r - 1.0);
+    emissive *= texture(sampler2D(emissiveTexture, emissiveSampler), emissiveUv).rgb;
+#endif
+    metallic = clamp(metallic, 0.0, 1.0);
+    roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
     float alpha2 = min(roughness * roughness * roughness * roughness
         + 2.0 * (1.0 - mapLength) / mapLength, 1.0);
     vec3 f0 = mix(vec3(0.04), albedo, metallic);
@@ -254,9 +285,10 @@ void main() {
     // The ambient light as a uniform environment (until the image-based light lands): diffuse
     // Lambert, specular through the analytic split-sum fit; diffuse only where the specular
     // layer does not reflect.
+    // The occlusion map darkens this indirect light only (glTF), never a light's.
     vec2 ab = environmentBrdf(roughness, NdotV);
-    vec3 color = frameAmbient.rgb * (albedo * (1.0 - metallic) * (1.0 - (0.04 * ab.x + ab.y))
-        + f0 * ab.x + ab.y) + drawEmissive.rgb;
+    vec3 color = occlusion * frameAmbient.rgb * (albedo * (1.0 - metallic)
+        * (1.0 - (0.04 * ab.x + ab.y)) + f0 * ab.x + ab.y) + emissive;
 #else
     vec3 color = frameAmbient.rgb * albedo;
 #endif

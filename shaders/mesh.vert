@@ -46,7 +46,7 @@ struct DrawUniforms {
     uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
     float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
     uint padding4;
-    vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), zw unused
+    vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
 };
 
@@ -103,6 +103,11 @@ layout(location = 16) flat out vec4 oneLightCone;
 // The metallic-roughness factors and the emissive colour, flat like the other constants.
 layout(location = 14) flat out vec4 drawPbr;
 layout(location = 15) flat out vec4 drawEmissive;
+#endif
+#ifdef PBR_TEXTURES
+// Both UV sets, flipped for sampling, for the metallic-roughness, occlusion and emissive
+// maps, each of which reads the set its material names (the fragment stage picks).
+layout(location = 17) out vec4 pbrTexcoords;
 #endif
 
 void main() {
@@ -183,6 +188,9 @@ void main() {
 #ifdef PBR
     drawPbr = DRAW.pbrFactors;
     drawEmissive = DRAW.emissive;
+#endif
+#ifdef PBR_TEXTURES
+    pbrTexcoords = vec4(vtexcoord.x, 1.0 - vtexcoord.y, vtexcoord1.x, 1.0 - vtexcoord1.y);
 #endif
     gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }

@@ -106,6 +106,24 @@ fn a_roughness_not_squared_fails() {
 }
 
 #[test]
+fn occlusion_on_the_lights_fails() {
+    let faults = Faults {
+        occlusion_on_direct_light: true,
+        ..Faults::default()
+    };
+    fails("pbr-maps", faults);
+}
+
+#[test]
+fn an_emissive_map_read_as_linear_fails() {
+    let faults = Faults {
+        emissive_as_linear: true,
+        ..Faults::default()
+    };
+    fails("pbr-maps", faults);
+}
+
+#[test]
 fn a_flipped_green_channel_fails() {
     let faults = Faults {
         flip_green: true,

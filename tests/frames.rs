@@ -442,6 +442,7 @@ fn uploads_align_16_bit_maps_and_refuse_broken_mip_chains() {
         desc: MaterialDesc::default(),
         albedo: Some(albedo.mip_chain(true)),
         normal_map: Some(normal.mip_chain(false)),
+        pbr_maps: [None, None, None],
         notes: Vec::new(),
     };
     // A 16-bit albedo too: there is no 16-bit sRGB format, it is narrowed to 8 bits.

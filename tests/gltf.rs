@@ -886,8 +886,7 @@ fn a_zero_scale_node_is_skipped_with_a_warning() {
 }
 
 /// `Shading::Pbr` keeps a material's metallic, roughness and emissive factors (the emissive
-/// times KHR_materials_emissive_strength) and says only that the textures are not read yet;
-/// Blinn-Phong drops them and says what it ignores.
+/// times KHR_materials_emissive_strength); Blinn-Phong drops them and says what it ignores.
 #[test]
 fn pbr_shading_keeps_the_factors_and_blinn_phong_drops_them() {
     let dir = scratch("pbr-factors");
@@ -943,6 +942,91 @@ fn pbr_shading_keeps_the_factors_and_blinn_phong_drops_them() {
     let shininess = model.materials[0].shininess;
     let expected = (2.0 / (shininess + 2.0)).sqrt().sqrt();
     assert!((factors.roughness - expected).abs() < 1e-6, "{factors:?}");
+}
+
+/// The metallic-roughness, occlusion and emissive textures arrive with their UV sets,
+/// samplers and strength, and shade: the occlusion darkens the ambient light, the emissive
+/// map (sRGB) adds its colour. A strength outside [0, 1] is refused.
+#[test]
+fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
+    let dir = scratch("pbr-maps");
+    let mut w = Writer::default();
+    let primitive = json!({
+        "attributes": {
+            "POSITION": w.floats(&QUAD_POSITIONS),
+            "NORMAL": w.floats(&QUAD_NORMALS),
+            "TEXCOORD_0": w.floats(&QUAD_UVS),
+            "TEXCOORD_1": w.floats(&QUAD_UVS),
+        },
+        "material": 0,
+    });
+    let solid = |rgb: [u8; 3]| {
+        data_uri_png(&RgbaImage::from_pixel(
+            4,
+            4,
+            image::Rgba([rgb[0], rgb[1], rgb[2], 255]),
+        ))
+    };
+    let material = |strength: f32| {
+        json!([{
+            "pbrMetallicRoughness": {
+                "metallicFactor": 1.0,
+                "metallicRoughnessTexture": { "index": 0, "texCoord": 1 },
+            },
+            "occlusionTexture": { "index": 1, "strength": strength },
+            "emissiveTexture": { "index": 2 },
+            "emissiveFactor": [1.0, 1.0, 1.0],
+        }])
+    };
+    let textures = json!([{ "source": 0, "sampler": 0 }, { "source": 1 }, { "source": 2 }]);
+    let images = json!([
+        { "uri": solid([0, 255, 0]) },
+        { "uri": solid([0, 0, 0]) },
+        { "uri": solid([64, 0, 0]) },
+    ]);
+    let mut root = one_primitive(primitive, material(0.5), textures.clone(), images.clone());
+    root["asset"] = json!({ "version": "2.0" });
+    root["samplers"] = json!([{ "magFilter": 9728, "minFilter": 9728 }]);
+    let path = save(&dir, "maps.gltf", w.gltf(root.clone()));
+    let pbr = ModelOptions {
+        shading: relief::scene::Shading::Pbr,
+        ..ModelOptions::default()
+    };
+    let model = load_model(&path, &pbr).expect("loads");
+    let maps = &model.materials[0].pbr_maps;
+    let mr = maps
+        .metallic_roughness
+        .as_ref()
+        .expect("metallic-roughness");
+    assert_eq!(mr.uv, relief::scene::UvSet::Second);
+    assert_eq!(mr.sampler.mag, relief::scene::Filter::Nearest);
+    assert_eq!(maps.occlusion_strength, 0.5);
+    assert!(maps.occlusion.is_some() && maps.emissive.is_some());
+    assert!(model.warnings.is_empty(), "{:?}", model.warnings);
+    // No light, an ambient of 1: a white rough dielectric (blue 0: not metal, green 255:
+    // roughness 1) reflects all of it, halved by occlusion 1 + 0.5 (0 - 1); the emissive
+    // map adds sRGB 64 (linear 0.051) to red. 0.5 is byte 188, 0.551 byte 196.
+    let mut frame = front(Vec3::Z);
+    frame.lights.clear();
+    frame.ambient = Vec3::ONE;
+    let image = render(&model, frame);
+    let [r, g, b, _] = image.get_pixel(32, 32).0;
+    eprintln!("centre {r} {g} {b}");
+    assert!(
+        (186..=190).contains(&g) && (186..=190).contains(&b),
+        "{r} {g} {b}"
+    );
+    assert!((194..=198).contains(&r), "{r} {g} {b}");
+    // Blinn-Phong ignores the maps, and says so.
+    let phong = load(&path);
+    assert!(phong.warnings.iter().any(|w| w.contains("--shading pbr")));
+    root["materials"] = material(1.5);
+    let bad = save(&dir, "strength.gltf", w.gltf(root));
+    let error = load_model(&bad, &pbr)
+        .expect_err("a strength of 1.5")
+        .to_string();
+    assert!(error.contains("strength 1.5 is outside 0 to 1"), "{error}");
+    assert!(error.contains("strength.gltf"), "{error}");
 }
 
 /// KHR_lights_punctual: each light placed by its node (a position at the node's origin, a

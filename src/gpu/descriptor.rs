@@ -1,5 +1,5 @@
 //! Descriptor sets: allocated from the mesh pipeline's pool, written, and freed. A frame set
-//! points at one frame's uniforms and draw records; a material set at its two textures and
+//! points at one frame's uniforms and draw records; a material set at its five textures and
 //! samplers. The pool and the set layouts are the pipeline's (`pipeline.rs`).
 
 use ash::vk;
@@ -9,6 +9,7 @@ use super::{
     pipeline::{
         MeshPipeline, ALBEDO_BINDING, ALBEDO_SAMPLER_BINDING, DRAW_BUFFER_BINDING,
         FRAME_UNIFORM_BINDING, MAX_MATERIALS, NORMAL_BINDING, NORMAL_SAMPLER_BINDING,
+        PBR_MAP_BINDING,
     },
 };
 use crate::error::{Error, Result};
@@ -86,13 +87,15 @@ pub unsafe fn write_frame_set(
     unsafe { context.device.update_descriptor_sets(&writes, &[]) };
 }
 
-/// What a material set points at: the two image views (in `SHADER_READ_ONLY_OPTIMAL`) and
+/// What a material set points at: the image views (in `SHADER_READ_ONLY_OPTIMAL`) and
 /// their samplers.
 pub struct MaterialBindings {
     pub albedo: vk::ImageView,
     pub normal_map: vk::ImageView,
     pub albedo_sampler: vk::Sampler,
     pub normal_sampler: vk::Sampler,
+    /// The metallic-roughness, occlusion and emissive maps, each with its sampler.
+    pub pbr_maps: [(vk::ImageView, vk::Sampler); 3],
 }
 
 /// Writes a material set.
@@ -114,18 +117,25 @@ pub unsafe fn write_material_set(
     let normal_sampler = sampler(bindings.normal_sampler);
     let albedo = image(bindings.albedo);
     let normal = image(bindings.normal_map);
+    let pbr_samplers = bindings.pbr_maps.map(|(_, s)| sampler(s));
+    let pbr_images = bindings.pbr_maps.map(|(view, _)| image(view));
     let write = |binding, kind| {
         vk::WriteDescriptorSet::default()
             .dst_set(set)
             .dst_binding(binding)
             .descriptor_type(kind)
     };
-    let writes = [
+    let mut writes = vec![
         write(ALBEDO_SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&albedo_sampler),
         write(NORMAL_SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&normal_sampler),
         write(ALBEDO_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&albedo),
         write(NORMAL_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&normal),
     ];
+    for (k, (sampler, image)) in pbr_samplers.iter().zip(&pbr_images).enumerate() {
+        let binding = PBR_MAP_BINDING + 2 * k as u32;
+        writes.push(write(binding, vk::DescriptorType::SAMPLER).image_info(sampler));
+        writes.push(write(binding + 1, vk::DescriptorType::SAMPLED_IMAGE).image_info(image));
+    }
     // SAFETY: the caller's promise.
     unsafe { context.device.update_descriptor_sets(&writes, &[]) };
 }

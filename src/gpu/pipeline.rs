@@ -27,6 +27,11 @@ pub const ALBEDO_SAMPLER_BINDING: u32 = 0;
 pub const ALBEDO_BINDING: u32 = 1;
 pub const NORMAL_BINDING: u32 = 2;
 pub const NORMAL_SAMPLER_BINDING: u32 = 3;
+/// The PBR maps (metallic-roughness, occlusion, emissive): map `k`'s sampler at
+/// `PBR_MAP_BINDING + 2k`, its image after it (mesh.frag).
+pub const PBR_MAP_BINDING: u32 = 4;
+/// Textures (and samplers) in a material set: albedo, normal map and the three PBR maps.
+pub const MATERIAL_TEXTURES: u32 = 5;
 
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
@@ -204,6 +209,24 @@ impl MeshPipeline {
                 vk::DescriptorType::SAMPLER,
                 fragment,
             ),
+            (PBR_MAP_BINDING, vk::DescriptorType::SAMPLER, fragment),
+            (
+                PBR_MAP_BINDING + 1,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
+            (PBR_MAP_BINDING + 2, vk::DescriptorType::SAMPLER, fragment),
+            (
+                PBR_MAP_BINDING + 3,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
+            (PBR_MAP_BINDING + 4, vk::DescriptorType::SAMPLER, fragment),
+            (
+                PBR_MAP_BINDING + 5,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
         ])?;
         let set_layouts = [self.frame_set_layout, self.material_set_layout];
         // No push constants: the draw's index travels as its instance index (mesh.vert).
@@ -213,8 +236,14 @@ impl MeshPipeline {
             .during("vkCreatePipelineLayout")?;
         let pool_sizes = [
             (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
-            (vk::DescriptorType::SAMPLER, 2 * MAX_MATERIALS),
-            (vk::DescriptorType::SAMPLED_IMAGE, 2 * MAX_MATERIALS),
+            (
+                vk::DescriptorType::SAMPLER,
+                MATERIAL_TEXTURES * MAX_MATERIALS,
+            ),
+            (
+                vk::DescriptorType::SAMPLED_IMAGE,
+                MATERIAL_TEXTURES * MAX_MATERIALS,
+            ),
         ]
         .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
             ty,

@@ -25,6 +25,8 @@ pub enum VariantKey {
         directional: bool,
         /// glTF's metallic-roughness BRDF in place of Blinn-Phong (not for the vertex method).
         pbr: bool,
+        /// With PBR: the metallic-roughness, occlusion and emissive maps are sampled.
+        pbr_maps: bool,
         /// The tone curve (`ToneCurve::shader_code`), 0 for none.
         tone: u32,
     },

@@ -79,6 +79,10 @@ pub struct Faults {
     pub fresnel_without_schlick: bool,
     /// PBR: GGX's alpha taken as the perceptual roughness itself, not its square.
     pub roughness_not_squared: bool,
+    /// PBR: the occlusion map darkening the lights too, not only the indirect light.
+    pub occlusion_on_direct_light: bool,
+    /// PBR: the emissive map read as linear, not decoded from sRGB.
+    pub emissive_as_linear: bool,
 }
 
 /// What the reference needs to know of the device, and the faults to inject.
@@ -147,6 +151,7 @@ struct DrawState<'a> {
     constants: DrawConstants,
     albedo: Texture<'a>,
     normal: Texture<'a>,
+    pbr_maps: [Texture<'a>; 3],
 }
 
 /// Renders `draws` into a frame of `frame`'s size, camera, lights, method and sample count
@@ -214,7 +219,7 @@ fn set_up_draws<'d>(
     let mut states = Vec::new();
     let mut triangles = Vec::new();
     for (d, draw) in draws.iter().enumerate() {
-        let (albedo, normal) = draw_textures(draw);
+        let (albedo, normal, pbr_maps) = draw_textures(draw, faults);
         let constants = DrawConstants::new(frame, draw.model, &draw.material.desc, faults);
         let first = triangles.len();
         push_triangles(
@@ -230,13 +235,18 @@ fn set_up_draws<'d>(
             constants,
             albedo,
             normal,
+            pbr_maps,
         });
     }
     (states, triangles)
 }
 
-/// A draw's albedo and normal map as the sampler reads them (white and flat when absent).
-fn draw_textures<'d>(draw: &ReferenceDraw<'d>) -> (Texture<'d>, Texture<'d>) {
+/// A draw's albedo, normal map and PBR maps as the sampler reads them (white, flat and white
+/// when absent).
+fn draw_textures<'d>(
+    draw: &ReferenceDraw<'d>,
+    faults: &Faults,
+) -> (Texture<'d>, Texture<'d>, [Texture<'d>; 3]) {
     let material: &'d PreparedMaterial = draw.material;
     let desc = &material.desc;
     fn levels(
@@ -262,7 +272,21 @@ fn draw_textures<'d>(draw: &ReferenceDraw<'d>) -> (Texture<'d>, Texture<'d>) {
         },
         None => Texture::solid([128, 128, 255, 255], false),
     };
-    (albedo, normal)
+    let slots = desc.pbr_maps.slots();
+    let pbr_maps = std::array::from_fn(|k| {
+        let (map, srgb) = slots[k];
+        // A mutant reads the emissive map (slot 2) without its sRGB decode.
+        let srgb = srgb && !(k == 2 && faults.emissive_as_linear);
+        match (levels(&material.pbr_maps[k]), map) {
+            (Some(levels), Some(map)) => Texture {
+                levels,
+                srgb,
+                sampler: map.sampler,
+            },
+            _ => Texture::solid([255; 4], srgb),
+        }
+    });
+    (albedo, normal, pbr_maps)
 }
 
 /// Draw `d`'s triangles through the vertex stage, clipped, fanned, snapped to the screen and

@@ -223,6 +223,7 @@ fn shade_pixel(
     let textures = Textures {
         albedo: &state.albedo,
         normal: &state.normal,
+        pbr_maps: &state.pbr_maps,
     };
     shade::fragment(
         frame,

@@ -22,8 +22,9 @@ const HORIZON_BAND: f32 = 0.052;
 
 /// The interpolated outputs of the vertex stage, in one array: view position (0..3), the
 /// two texture coordinates (3..7: albedo xy, normal map zw), tangent, bitangent and normal
-/// (7..16), Gouraud diffuse and specular (16..22).
-pub(crate) const ATTRIBUTES: usize = 22;
+/// (7..16), Gouraud diffuse and specular (16..22), and both UV sets flipped for the PBR
+/// maps (22..26).
+pub(crate) const ATTRIBUTES: usize = 26;
 pub(crate) type Attributes = [f32; ATTRIBUTES];
 
 /// The frame's constants: lights in view space, ambient, method.
@@ -63,6 +64,9 @@ pub(crate) struct DrawConstants {
     pub uv_sets: u32,
     /// glTF's factors when the draw is shaded with PBR (`mesh.frag` with PBR defined).
     pub pbr: Option<PbrFactors>,
+    /// Bit k: PBR map k reads the second UV set.
+    pub map_uv_sets: u32,
+    pub occlusion_strength: f32,
 }
 
 impl DrawConstants {
@@ -90,6 +94,8 @@ impl DrawConstants {
             uv_sets: u32::from(material.albedo_uv == UvSet::Second)
                 | u32::from(material.normal_uv == UvSet::Second) << 1,
             pbr: material.pbr,
+            map_uv_sets: crate::renderer::uniforms::map_uv_sets(&material.pbr_maps),
+            occlusion_strength: material.pbr_maps.occlusion_strength,
         }
     }
 }
@@ -191,6 +197,7 @@ pub(crate) fn vertex(
     out[13..16].copy_from_slice(&normal.to_array());
     out[16..19].copy_from_slice(&diffuse_sum.to_array());
     out[19..22].copy_from_slice(&specular_sum.to_array());
+    out[22..26].copy_from_slice(&[v.uv[0], 1.0 - v.uv[1], v.uv1[0], 1.0 - v.uv1[1]]);
     let clip = draw.model_view_projection * position.extend(1.0);
     (clip, out)
 }
@@ -211,6 +218,27 @@ pub(crate) struct Fragment {
 pub(crate) struct Textures<'a> {
     pub albedo: &'a Texture<'a>,
     pub normal: &'a Texture<'a>,
+    /// The metallic-roughness, occlusion and emissive maps (white where absent).
+    pub pbr_maps: &'a [Texture<'a>; 3],
+}
+
+/// What the PBR maps' reads returned: the metallic-roughness texel, the occlusion map's red
+/// and the emissive map's linear colour.
+#[derive(Clone, Copy)]
+struct MapTexels {
+    metallic_roughness: Vec4,
+    occlusion: f32,
+    emissive: Vec3,
+}
+
+impl MapTexels {
+    fn from_samples([mr, occlusion, emissive]: [Vec4; 3]) -> MapTexels {
+        MapTexels {
+            metallic_roughness: mr,
+            occlusion: occlusion.x,
+            emissive: emissive.truncate(),
+        }
+    }
 }
 
 /// mesh.frag: the linear colour of a fragment, and the lowest and highest colour (per
@@ -238,7 +266,31 @@ pub(crate) fn fragment(
         .albedo
         .sample(albedo_uv, albedo_d.0, albedo_d.1, bias)
         .truncate();
-    let nominal = fragment_color(frame, draw, f, normal, albedo, faults);
+    // The PBR maps, each at the UV set it reads (mesh.frag's pbrTexcoords).
+    let map_uv = |k: u32| {
+        let at = if draw.map_uv_sets & (1 << k) != 0 {
+            24
+        } else {
+            22
+        };
+        (
+            Vec2::new(f.at[at], f.at[at + 1]),
+            Vec2::new(f.dx[at], f.dx[at + 1]),
+            Vec2::new(f.dy[at], f.dy[at + 1]),
+        )
+    };
+    let mut map_nominal = [Vec4::ONE; 3];
+    let mut map_low = [Vec4::ONE; 3];
+    let mut map_high = [Vec4::ONE; 3];
+    if draw.pbr.is_some() {
+        for (k, map) in textures.pbr_maps.iter().enumerate() {
+            let (uv, dx, dy) = map_uv(k as u32);
+            map_nominal[k] = map.sample(uv, dx, dy, bias);
+            (map_low[k], map_high[k]) = map.sample_range(uv, dx, dy, bias, precision);
+        }
+    }
+    let maps = MapTexels::from_samples(map_nominal);
+    let nominal = fragment_color(frame, draw, f, normal, albedo, maps, faults);
     let (albedo_low, albedo_high) = textures
         .albedo
         .sample_range(albedo_uv, albedo_d.0, albedo_d.1, bias, precision);
@@ -260,12 +312,30 @@ pub(crate) fn fragment(
     } else {
         vec![normal]
     };
+    // The maps' ends: roughness and metallic each at either end (the shading is monotonic in
+    // neither jointly), the occlusion and emission at either end together.
+    let map_ends: Vec<MapTexels> = if map_low == map_high {
+        vec![maps]
+    } else {
+        let ends = [map_low, map_high];
+        let mut corners = Vec::with_capacity(8);
+        for k in 0..8 {
+            let [mr, occlusion, emissive] = ends[k >> 2];
+            let mut texels = MapTexels::from_samples([mr, occlusion, emissive]);
+            texels.metallic_roughness.y = ends[k & 1][0].y;
+            texels.metallic_roughness.z = ends[(k >> 1) & 1][0].z;
+            corners.push(texels);
+        }
+        corners
+    };
     let (mut low, mut high) = (nominal, nominal);
     for n in &normal_corners {
         for a in [albedo_low.truncate(), albedo_high.truncate()] {
-            let c = fragment_color(frame, draw, f, *n, a, faults);
-            low = low.min(c);
-            high = high.max(c);
+            for m in &map_ends {
+                let c = fragment_color(frame, draw, f, *n, a, *m, faults);
+                low = low.min(c);
+                high = high.max(c);
+            }
         }
     }
     (nominal, low, high)
@@ -279,9 +349,10 @@ fn fragment_color(
     f: &Fragment,
     normal_texel: Vec3,
     albedo_texel: Vec3,
+    maps: MapTexels,
     faults: &Faults,
 ) -> Vec3 {
-    let linear = linear_color(frame, draw, f, normal_texel, albedo_texel, faults);
+    let linear = linear_color(frame, draw, f, normal_texel, albedo_texel, maps, faults);
     frame.tone.apply(linear)
 }
 
@@ -292,6 +363,7 @@ fn linear_color(
     f: &Fragment,
     normal_texel: Vec3,
     albedo_texel: Vec3,
+    maps: MapTexels,
     faults: &Faults,
 ) -> Vec3 {
     let method = frame.method;
@@ -362,7 +434,13 @@ fn linear_color(
             map_length,
             lesson,
         };
-        return pbr_color(frame, pbr, albedo, &shading, faults);
+        return pbr_color(
+            frame,
+            (pbr, draw.occlusion_strength, maps),
+            albedo,
+            &shading,
+            faults,
+        );
     }
     let mut color = frame.ambient * albedo;
     if method == METHOD_VERTEX {
@@ -410,14 +488,22 @@ const MIN_ROUGHNESS: f32 = 0.045;
 /// the ambient light through Karis' analytic split-sum fit, and the emissive colour.
 fn pbr_color(
     frame: &FrameConstants,
-    pbr: PbrFactors,
+    (pbr, occlusion_strength, maps): (PbrFactors, f32, MapTexels),
     albedo: Vec3,
     s: &Shading,
     faults: &Faults,
 ) -> Vec3 {
     use std::f32::consts::PI;
-    let metallic = pbr.metallic.clamp(0.0, 1.0);
-    let roughness = pbr.roughness.clamp(MIN_ROUGHNESS, 1.0);
+    // glTF: blue scales metallic, green roughness; occlusion = 1 + strength (red - 1).
+    let metallic = (pbr.metallic * maps.metallic_roughness.z).clamp(0.0, 1.0);
+    let roughness = (pbr.roughness * maps.metallic_roughness.y).clamp(MIN_ROUGHNESS, 1.0);
+    let occlusion = 1.0 + occlusion_strength * (maps.occlusion - 1.0);
+    // A mutant darkens the lights by the occlusion too (glTF: indirect light only).
+    let direct = if faults.occlusion_on_direct_light {
+        occlusion
+    } else {
+        1.0
+    };
     // alpha = roughness² (a mutant leaves it unsquared), widened by the map's spread.
     let alpha_squared = if faults.roughness_not_squared {
         roughness * roughness
@@ -429,9 +515,10 @@ fn pbr_color(
     let v = (-s.view_position).normalize();
     let n_dot_v = s.n.dot(v).abs().max(1e-4);
     let (a, b) = environment_brdf(roughness, n_dot_v);
-    let mut color = frame.ambient
+    let mut color = occlusion
+        * frame.ambient
         * (albedo * (1.0 - metallic) * (1.0 - (0.04 * a + b)) + f0 * a + Vec3::splat(b))
-        + Vec3::from(pbr.emissive);
+        + Vec3::from(pbr.emissive) * maps.emissive;
     for light in &frame.lights {
         let (l, attenuation) = light_term(light, s.view_position, true);
         let radiance = light.radiance;
@@ -452,7 +539,7 @@ fn pbr_color(
         let specular =
             visibility_smith(n_dot_l, n_dot_v, alpha2) * distribution_ggx(s.n.dot(h), alpha2);
         let brdf = (1.0 - metallic) * (1.0 - dielectric_fresnel) * albedo / PI + fresnel * specular;
-        color += above * (radiance.truncate() * attenuation) * n_dot_l * brdf;
+        color += direct * above * (radiance.truncate() * attenuation) * n_dot_l * brdf;
     }
     color
 }

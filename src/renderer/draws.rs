@@ -112,9 +112,11 @@ impl Renderer {
     /// A frame that mixes PBR and Blinn-Phong materials, or PBR materials with the vertex
     /// method or a measuring variant (their shaders are Blinn-Phong).
     pub(super) fn variant_key(&self, frame: &FrameDesc, with_aux: bool) -> Result<VariantKey> {
-        let mut pbr_draws = 0;
+        let (mut pbr_draws, mut pbr_maps) = (0, false);
         for draw in &frame.draws {
-            pbr_draws += usize::from(self.material(draw.material)?.desc.pbr.is_some());
+            let desc = &self.material(draw.material)?.desc;
+            pbr_draws += usize::from(desc.pbr.is_some());
+            pbr_maps |= desc.pbr.is_some() && desc.pbr_maps.any();
         }
         let pbr = pbr_draws > 0;
         if pbr && pbr_draws < frame.draws.len() {
@@ -122,6 +124,16 @@ impl Renderer {
                 "the frame mixes {pbr_draws} draw(s) of PBR materials with {} of Blinn-Phong \
                  ones: every draw of a frame is shaded one way",
                 frame.draws.len() - pbr_draws
+            )));
+        }
+        // The maps' variant interpolates 17 vec4s with one light (mesh.vert), more than
+        // Vulkan's least maxVertexOutputComponents (64).
+        let components = self.context.limits.max_vertex_output_components;
+        if pbr_maps && components < 68 {
+            return Err(Error::Unsupported(format!(
+                "metallic-roughness, occlusion and emissive maps: {} passes {components} \
+                 vertex output components; the maps need 68",
+                self.context.info.name
             )));
         }
         if frame.tone.curve != super::ToneCurve::None && (with_aux || self.uniform_method) {
@@ -155,6 +167,7 @@ impl Renderer {
                     .iter()
                     .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
                 pbr,
+                pbr_maps,
                 tone: frame.tone.curve.shader_code(),
             }
         })

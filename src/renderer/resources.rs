@@ -11,7 +11,7 @@ use crate::{
         context::Context,
         descriptor::{self, MaterialBindings, SetKind},
         image::Image,
-        pipeline::{self, MeshPipeline},
+        pipeline::{self, MeshPipeline, MATERIAL_TEXTURES},
         texture::TextureDesc,
         upload::{upload, BufferContents, Uploaded},
     },
@@ -72,10 +72,23 @@ impl GpuMaterial {
     }
 }
 
-/// A material's textures as the upload takes them: which slot (albedo, normal map) each fills.
+/// A material's textures in the set's order: albedo, normal map, then the PBR maps
+/// (`PbrMaps::slots`).
+type MaterialChains<'a> = [Option<&'a Vec<Texels>>; MATERIAL_TEXTURES as usize];
+
+/// Each texture slot's name and whether it is sampled through an sRGB view.
+const TEXTURE_SLOTS: [(&str, bool); MATERIAL_TEXTURES as usize] = [
+    ("albedo texture", true),
+    ("normal map", false),
+    ("metallic-roughness map", false),
+    ("occlusion map", false),
+    ("emissive map", true),
+];
+
+/// A material's textures as the upload takes them: which of the upload's textures fills
+/// each slot (`TEXTURE_SLOTS`' order), if any.
 struct MaterialTextures {
-    albedo: Option<usize>,
-    normal_map: Option<usize>,
+    slots: [Option<usize>; MATERIAL_TEXTURES as usize],
 }
 
 /// A mip chain as the upload reads it: at least one level, each half the one above (at least
@@ -142,10 +155,7 @@ fn mesh_shape(mesh: &Mesh) -> Result<MeshShape> {
 /// A PreparedMaterial's fields are public: its chains are checked, not trusted.
 fn check_material_chains(materials: &[&PreparedMaterial]) -> Result<()> {
     for (i, material) in materials.iter().enumerate() {
-        for (chain, what) in [
-            (&material.albedo, "albedo"),
-            (&material.normal_map, "normal map"),
-        ] {
+        for (chain, (what, _)) in material_chains(material).into_iter().zip(TEXTURE_SLOTS) {
             if let Some(chain) = chain {
                 check_chain(chain).map_err(|e| {
                     Error::InvalidInput(format!("material {i}: {what} mip chain: {e}"))
@@ -185,46 +195,53 @@ fn mesh_buffers(mesh_bytes: &[(Vec<u8>, Vec<u8>)]) -> Vec<BufferContents<'_>> {
     buffers
 }
 
-/// The chains to upload in place of a material's, where the device needs other texels:
-/// 16-bit albedo (no sRGB format at 16 bits) and, where the device cannot filter them,
-/// 16-bit normal maps become 8-bit (docs/command.md).
+/// The chains to upload in place of a material's (`TEXTURE_SLOTS`' order), where the device
+/// needs other texels: 16-bit sRGB textures (albedo, emissive: there is no sRGB format at 16
+/// bits) and, where the device cannot filter them, 16-bit linear ones become 8-bit
+/// (docs/command.md).
 fn narrowed_chains(
     materials: &[&PreparedMaterial],
     filter_16_bit: bool,
-) -> Vec<[Option<Vec<Texels>>; 2]> {
-    let narrow = |chain: &Option<Vec<Texels>>, keep_16: bool| -> Option<Vec<Texels>> {
-        let chain = chain.as_ref()?;
+) -> Vec<[Option<Vec<Texels>>; MATERIAL_TEXTURES as usize]> {
+    let narrow = |chain: Option<&Vec<Texels>>, srgb: bool| -> Option<Vec<Texels>> {
+        let chain = chain?;
         let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
-        (sixteen && !keep_16).then(|| chain.iter().map(Texels::to_rgba8).collect())
+        (sixteen && (srgb || !filter_16_bit)).then(|| chain.iter().map(Texels::to_rgba8).collect())
     };
     materials
         .iter()
         .map(|m| {
-            [
-                narrow(&m.albedo, false),
-                narrow(&m.normal_map, filter_16_bit),
-            ]
+            let chains = material_chains(m);
+            std::array::from_fn(|k| narrow(chains[k], TEXTURE_SLOTS[k].1))
         })
         .collect()
 }
 
+/// A prepared material's chains in `TEXTURE_SLOTS`' order.
+fn material_chains(m: &PreparedMaterial) -> MaterialChains<'_> {
+    let [mr, occlusion, emissive] = &m.pbr_maps;
+    [
+        m.albedo.as_ref(),
+        m.normal_map.as_ref(),
+        mr.as_ref(),
+        occlusion.as_ref(),
+        emissive.as_ref(),
+    ]
+}
+
 /// One texture per chain that a material has, and where each material's textures are.
 fn texture_descs<'a>(
-    chains: &[[Option<&Vec<Texels>>; 2]],
+    chains: &[MaterialChains<'_>],
     level_bytes: &'a [Vec<std::borrow::Cow<'_, [u8]>>],
 ) -> Result<(Vec<TextureDesc<'a>>, Vec<MaterialTextures>)> {
     let mut textures = Vec::new();
     let mut slots = Vec::with_capacity(chains.len());
     let mut next = level_bytes.iter();
-    for [albedo, normal] in chains {
+    for material in chains {
         let mut slot = MaterialTextures {
-            albedo: None,
-            normal_map: None,
+            slots: [None; MATERIAL_TEXTURES as usize],
         };
-        for (chain, srgb, name) in [
-            (*albedo, true, "albedo texture"),
-            (*normal, false, "normal map"),
-        ] {
+        for (k, (chain, (name, srgb))) in material.iter().zip(TEXTURE_SLOTS).enumerate() {
             let Some(chain) = chain else { continue };
             let levels = next
                 .next()
@@ -235,12 +252,7 @@ fn texture_descs<'a>(
                 (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
                 (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
             };
-            let index = Some(textures.len());
-            if srgb {
-                slot.albedo = index;
-            } else {
-                slot.normal_map = index;
-            }
+            slot.slots[k] = Some(textures.len());
             textures.push(TextureDesc {
                 name,
                 width,
@@ -282,14 +294,12 @@ impl Renderer {
         let buffers = mesh_buffers(&mesh_bytes);
         check_material_chains(materials)?;
         let narrowed = narrowed_chains(materials, self.filter_16_bit);
-        let chains: Vec<[Option<&Vec<Texels>>; 2]> = materials
+        let chains: Vec<MaterialChains<'_>> = materials
             .iter()
             .zip(&narrowed)
-            .map(|(m, [albedo, normal])| {
-                [
-                    albedo.as_ref().or(m.albedo.as_ref()),
-                    normal.as_ref().or(m.normal_map.as_ref()),
-                ]
+            .map(|(m, narrowed)| {
+                let own = material_chains(m);
+                std::array::from_fn(|k| narrowed[k].as_ref().or(own[k]))
             })
             .collect();
         // Borrowed where the texels are already the bytes the GPU reads (8 bits a channel).
@@ -381,19 +391,27 @@ impl Renderer {
         }
         let mut material_handles = Vec::with_capacity(materials.len());
         for (material, slot) in materials.iter().zip(slots) {
-            let mut take = |i: Option<usize>| i.and_then(|i| made_textures[i].take());
-            let albedo = take(slot.albedo);
-            let normal_map = take(slot.normal_map);
-            let samplers = (
-                self.samplers
-                    .get(&self.context, &material.desc.albedo_sampler)?,
-                self.samplers
-                    .get(&self.context, &material.desc.normal_sampler)?,
-            );
-            let set = self.material_set(albedo.as_ref(), normal_map.as_ref(), samplers);
+            let images = slot.slots.map(|i| i.and_then(|i| made_textures[i].take()));
+            let desc = &material.desc;
+            let default = crate::scene::SamplerDesc::default();
+            let [mr, occlusion, emissive] = desc
+                .pbr_maps
+                .slots()
+                .map(|(map, _)| map.map_or(default, |m| m.sampler));
+            let mut samplers = [vk::Sampler::null(); MATERIAL_TEXTURES as usize];
+            for (sampler, want) in samplers.iter_mut().zip([
+                desc.albedo_sampler,
+                desc.normal_sampler,
+                mr,
+                occlusion,
+                emissive,
+            ]) {
+                *sampler = self.samplers.get(&self.context, &want)?;
+            }
+            let set = self.material_set(&images, samplers);
             let gpu = GpuMaterial {
                 desc: material.desc.clone(),
-                textures: albedo.into_iter().chain(normal_map).collect(),
+                textures: images.into_iter().flatten().collect(),
                 descriptor_set: vk::DescriptorSet::null(),
             };
             match set {
@@ -442,7 +460,8 @@ impl Renderer {
             .ok_or_else(|| Error::Internal("upload_scene returned no material".into()))
     }
 
-    /// The white albedo and flat normal map that stand in for a material's missing textures.
+    /// The white albedo, flat normal map and white linear map that stand in for a
+    /// material's missing textures.
     pub(super) fn upload_default_textures(&mut self) -> Result<Vec<Image>> {
         let white = [255u8; 4];
         let flat = [128u8, 128, 255, 255];
@@ -456,6 +475,7 @@ impl Renderer {
         let textures = [
             texture("white albedo", vk::Format::R8G8B8A8_SRGB, &white[..]),
             texture("flat normal map", vk::Format::R8G8B8A8_UNORM, &flat[..]),
+            texture("white linear map", vk::Format::R8G8B8A8_UNORM, &white[..]),
         ];
         let uploaded = upload(
             &mut self.context,
@@ -471,21 +491,29 @@ impl Renderer {
     /// A new material set pointing at the textures (the defaults where a material has none).
     fn material_set(
         &self,
-        albedo: Option<&Image>,
-        normal_map: Option<&Image>,
-        (albedo_sampler, normal_sampler): (vk::Sampler, vk::Sampler),
+        images: &[Option<Image>; MATERIAL_TEXTURES as usize],
+        samplers: [vk::Sampler; MATERIAL_TEXTURES as usize],
     ) -> Result<vk::DescriptorSet> {
-        let [white, flat] = &self.defaults[..] else {
+        let [white, flat, white_linear] = &self.defaults[..] else {
             return Err(Error::Internal(
                 "the default textures are made before any material".into(),
             ));
         };
+        // A missing emissive map is white (sRGB), a missing metallic-roughness or occlusion
+        // map white (linear): either leaves its factors as they are.
+        let stand_ins = [white, flat, white_linear, white_linear, white];
+        let view = |k: usize| images[k].as_ref().unwrap_or(stand_ins[k]).view;
         let set = descriptor::allocate(&self.context, &self.pipeline, SetKind::Material)?;
         let bindings = MaterialBindings {
-            albedo: albedo.unwrap_or(white).view,
-            normal_map: normal_map.unwrap_or(flat).view,
-            albedo_sampler,
-            normal_sampler,
+            albedo: view(0),
+            normal_map: view(1),
+            albedo_sampler: samplers[0],
+            normal_sampler: samplers[1],
+            pbr_maps: [
+                (view(2), samplers[2]),
+                (view(3), samplers[3]),
+                (view(4), samplers[4]),
+            ],
         };
         // SAFETY: the set is freshly allocated and not in use by any command buffer.
         unsafe { descriptor::write_material_set(&self.context, set, &bindings) };

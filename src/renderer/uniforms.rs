@@ -188,14 +188,29 @@ impl DrawUniforms {
                 | u32::from(material.normal_uv == UvSet::Second) << 1,
             normal_scale: material.normal_scale,
             padding: [0; 1],
-            pbr_factors: material
-                .pbr
-                .map_or([0.0; 4], |p| [p.metallic, p.roughness, 0.0, 0.0]),
+            pbr_factors: material.pbr.map_or([0.0; 4], |p| {
+                let maps = &material.pbr_maps;
+                [
+                    p.metallic,
+                    p.roughness,
+                    map_uv_sets(maps) as f32,
+                    maps.occlusion_strength,
+                ]
+            }),
             emissive: material
                 .pbr
                 .map_or([0.0; 4], |p| rgb(Vec3::from(p.emissive), 0.0)),
         }
     }
+}
+
+/// Bit k set: PBR map k (`PbrMaps::slots`) reads the second UV set (mesh.frag).
+pub(crate) fn map_uv_sets(maps: &crate::scene::PbrMaps) -> u32 {
+    maps.slots()
+        .iter()
+        .enumerate()
+        .map(|(k, (map, _))| u32::from(map.is_some_and(|m| m.uv == UvSet::Second)) << k)
+        .sum()
 }
 
 /// The bytes of a run of draw records, as the storage buffer holds them.

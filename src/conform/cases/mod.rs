@@ -373,6 +373,11 @@ fn synthetic_cases() -> Vec<Case> {
             pbr_spheres
         ),
         case!(
+            "pbr-maps",
+            "glTF's metallic-roughness, occlusion (second UV set) and emissive maps on spheres",
+            pbr_maps
+        ),
+        case!(
             "tone-neutral",
             "the PBR spheres brightened a stop and a half, through Khronos PBR Neutral",
             || toned_spheres(crate::ToneCurve::KhrPbrNeutral, 1.5)
@@ -437,6 +442,76 @@ fn pbr_spheres() -> Result<CaseScene> {
     Ok(CaseScene {
         meshes: vec![scenes::sphere()],
         materials,
+        draws,
+        frame,
+    })
+}
+
+/// Spheres with glTF's three other maps: metallic-roughness (metal in the upper half of v,
+/// roughness rising along u), an occlusion map of stripes read through the second UV set
+/// (u and v swapped, so its stripes run the other way) at strength 0.8, and an emissive
+/// band (sRGB), under a strong ambient light so that the occlusion shows.
+fn pbr_maps() -> Result<CaseScene> {
+    use crate::scene::{MapRef, PbrMaps, UvSet};
+    let size = 64;
+    let unit = |c: u32| c as f32 / (size - 1) as f32;
+    let mr = RgbaImage::from_fn(size, size, |x, y| {
+        let roughness = (40.0 + 200.0 * unit(x)) as u8;
+        Rgba([0, roughness, if unit(y) < 0.5 { 255 } else { 0 }, 255])
+    });
+    let occlusion = RgbaImage::from_fn(size, size, |x, _| {
+        let r = if (x / 8) % 2 == 0 { 255 } else { 60 };
+        Rgba([r, r, r, 255])
+    });
+    let emissive = RgbaImage::from_fn(size, size, |x, _| {
+        let band = (0.4..0.6).contains(&unit(x));
+        Rgba(if band {
+            [200, 80, 20, 255]
+        } else {
+            [0, 0, 0, 255]
+        })
+    });
+    let map = |name: &str, image: RgbaImage, uv| MapRef {
+        uv,
+        ..MapRef::new(pixels(name, image))
+    };
+    let mut sphere = scenes::sphere();
+    for v in &mut sphere.vertices {
+        v.uv1 = [v.uv[1], v.uv[0]];
+    }
+    let material = MaterialDesc {
+        base_color: [0.9, 0.6, 0.35],
+        pbr: Some(crate::scene::PbrFactors {
+            metallic: 1.0,
+            roughness: 1.0,
+            emissive: [0.6, 0.6, 0.6],
+        }),
+        pbr_maps: PbrMaps {
+            metallic_roughness: Some(map("metallic-roughness", mr, UvSet::First)),
+            occlusion: Some(map("occlusion", occlusion, UvSet::Second)),
+            occlusion_strength: 0.8,
+            emissive: Some(map("emissive", emissive, UvSet::First)),
+        },
+        ..MaterialDesc::default()
+    };
+    let draws = (0..3)
+        .map(|k| {
+            let at = glam::DVec3::new(-1.0 + k as f64, 0.0, 0.0);
+            let turn = DMat4::from_rotation_y(0.9 * k as f64);
+            let model =
+                DMat4::from_translation(at) * turn * DMat4::from_scale(glam::DVec3::splat(0.45));
+            (0, 0, model, None)
+        })
+        .collect();
+    let mut frame = front_frame(192, 96, Vec3::Z);
+    frame.lights = vec![Light {
+        intensity: std::f32::consts::PI,
+        ..Light::directional(Vec3::new(0.4, 0.5, 0.8), Vec3::ONE)
+    }];
+    frame.ambient = Vec3::splat(0.6);
+    Ok(CaseScene {
+        meshes: vec![sphere],
+        materials: vec![material],
         draws,
         frame,
     })

@@ -6,7 +6,7 @@ use ::gltf::texture::{MagFilter, MinFilter, WrappingMode};
 use super::{Failure, Loader};
 use crate::scene::{
     files::shown,
-    material::{Filter, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet, Wrap},
+    material::{Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet, Wrap},
     model::Shading,
 };
 
@@ -114,25 +114,51 @@ impl Loader<'_> {
                 ::gltf::material::AlphaMode::Opaque => {}
                 mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
             }
-            let textures = pbr.metallic_roughness_texture().is_some()
-                || material.occlusion_texture().is_some()
-                || material.emissive_texture().is_some();
-            unshaded |= match self.options.shading {
-                Shading::BlinnPhong => {
-                    textures
-                        || pbr.metallic_factor() != 1.0
-                        || pbr.roughness_factor() != 1.0
-                        || material.emissive_factor() != [0.0; 3]
-                }
-                Shading::Pbr => textures,
-            };
+            self.pbr_maps(&material, &mut desc, &what)?;
+            unshaded |= self.options.shading == Shading::BlinnPhong
+                && (desc.pbr_maps.any()
+                    || pbr.metallic_factor() != 1.0
+                    || pbr.roughness_factor() != 1.0
+                    || material.emissive_factor() != [0.0; 3]);
             self.model.materials.push(desc);
         }
         if unshaded {
-            self.warn(match self.options.shading {
-                Shading::BlinnPhong => "metallic-roughness, occlusion and emissive are not shaded by relief's Blinn-Phong; they are ignored (--shading pbr shades the factors)".into(),
-                Shading::Pbr => "the metallic-roughness, occlusion and emissive textures are not shaded yet (their factors are); they are ignored".into(),
-            });
+            self.warn("metallic-roughness, occlusion and emissive are not shaded by relief's Blinn-Phong; they are ignored (--shading pbr shades them)".into());
+        }
+        Ok(())
+    }
+
+    /// The metallic-roughness, occlusion and emissive textures, with their UV sets and
+    /// samplers, and the occlusion's strength (refused outside [0, 1]).
+    fn pbr_maps(
+        &mut self,
+        material: &::gltf::Material<'_>,
+        desc: &mut MaterialDesc,
+        what: &str,
+    ) -> std::result::Result<(), Failure> {
+        let pbr = material.pbr_metallic_roughness();
+        let mut map = |texture: ::gltf::Texture<'_>, tex_coord: u32| {
+            Ok::<_, Failure>(MapRef {
+                source: self.texture(&texture)?,
+                uv: uv_set(tex_coord, what)?,
+                sampler: sampler(&texture.sampler()),
+            })
+        };
+        if let Some(info) = pbr.metallic_roughness_texture() {
+            desc.pbr_maps.metallic_roughness = Some(map(info.texture(), info.tex_coord())?);
+        }
+        if let Some(info) = material.emissive_texture() {
+            desc.pbr_maps.emissive = Some(map(info.texture(), info.tex_coord())?);
+        }
+        if let Some(info) = material.occlusion_texture() {
+            let strength = info.strength();
+            if !(0.0..=1.0).contains(&strength) {
+                return Err(format!(
+                    "{what}: occlusionTexture.strength {strength} is outside 0 to 1"
+                ));
+            }
+            desc.pbr_maps.occlusion = Some(map(info.texture(), info.tex_coord())?);
+            desc.pbr_maps.occlusion_strength = strength;
         }
         Ok(())
     }

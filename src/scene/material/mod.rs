@@ -137,6 +137,71 @@ pub struct MaterialDesc {
     /// (Appendix B) instead of Blinn-Phong (`specular` and `shininess` are then unused), with
     /// `base_color` as baseColorFactor. Every draw of a frame shades one way.
     pub pbr: Option<PbrFactors>,
+    /// glTF's metallic-roughness, occlusion and emissive textures, read when `pbr` is set.
+    pub pbr_maps: PbrMaps,
+}
+
+/// A texture, the UV set it reads and how it is sampled.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapRef {
+    pub source: TextureSource,
+    pub uv: UvSet,
+    pub sampler: SamplerDesc,
+}
+
+impl MapRef {
+    /// `source` read through the first UV set with relief's default sampler.
+    pub fn new(source: TextureSource) -> MapRef {
+        MapRef {
+            source,
+            uv: UvSet::First,
+            sampler: SamplerDesc::default(),
+        }
+    }
+}
+
+/// glTF's textures beside the base colour and the normal map ([`MaterialDesc::pbr_maps`]),
+/// each optional. Each multiplies its factors as glTF says.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PbrMaps {
+    /// metallicRoughnessTexture, linear: blue times metallicFactor, green times
+    /// roughnessFactor.
+    pub metallic_roughness: Option<MapRef>,
+    /// occlusionTexture, linear: red, as 1 + strength · (red − 1), scales the ambient
+    /// (indirect) light only, never a light's.
+    pub occlusion: Option<MapRef>,
+    /// occlusionTexture.strength, 0 to 1 (default 1).
+    pub occlusion_strength: f32,
+    /// emissiveTexture, sRGB: its colour times the emissive factor.
+    pub emissive: Option<MapRef>,
+}
+
+impl Default for PbrMaps {
+    fn default() -> Self {
+        PbrMaps {
+            metallic_roughness: None,
+            occlusion: None,
+            occlusion_strength: 1.0,
+            emissive: None,
+        }
+    }
+}
+
+impl PbrMaps {
+    /// The three maps in the order [`PreparedMaterial::pbr_maps`] holds them, each with
+    /// whether it is sampled through an sRGB view.
+    pub fn slots(&self) -> [(Option<&MapRef>, bool); 3] {
+        [
+            (self.metallic_roughness.as_ref(), false),
+            (self.occlusion.as_ref(), false),
+            (self.emissive.as_ref(), true),
+        ]
+    }
+
+    /// Whether any map is given.
+    pub fn any(&self) -> bool {
+        self.slots().iter().any(|(map, _)| map.is_some())
+    }
 }
 
 /// glTF's metallic-roughness material constants ([`MaterialDesc::pbr`]).
@@ -196,6 +261,7 @@ impl Default for MaterialDesc {
             normal_scale: 1.0,
             double_sided: true,
             pbr: None,
+            pbr_maps: PbrMaps::default(),
         }
     }
 }
@@ -214,6 +280,9 @@ pub struct PreparedMaterial {
     pub albedo: Option<Vec<Texels>>,
     /// The normal map's levels (one when `normal_mips` is `Off`); `None`: flat.
     pub normal_map: Option<Vec<Texels>>,
+    /// The metallic-roughness, occlusion and emissive maps' levels ([`PbrMaps::slots`]'
+    /// order); `None`: white, which leaves the factors as they are.
+    pub pbr_maps: [Option<Vec<Texels>>; 3],
     /// What preparing noticed, one line each (a height map converted, a map that does not
     /// look like a normal map), for the caller to show as warnings.
     pub notes: Vec<String>,
@@ -271,10 +340,20 @@ impl MaterialDesc {
             }
             None => None,
         };
+        let mut pbr_maps = [None, None, None];
+        if self.pbr.is_some() {
+            for (slot, (map, srgb)) in pbr_maps.iter_mut().zip(self.pbr_maps.slots()) {
+                if let Some(map) = map {
+                    let pixels = map.source.decode(MAX_TEXTURE_SIDE, limits)?;
+                    *slot = Some(Texels::Rgba8(pixels).mip_chain(srgb));
+                }
+            }
+        }
         Ok(PreparedMaterial {
             desc: self.clone(),
             albedo,
             normal_map,
+            pbr_maps,
             notes,
         })
     }

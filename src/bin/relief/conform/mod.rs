@@ -60,6 +60,10 @@ pub(crate) enum FaultArg {
     FresnelWithoutSchlick,
     /// PBR: GGX's alpha the perceptual roughness, not its square.
     RoughnessNotSquared,
+    /// PBR: the occlusion map applied to the lights too, not only the indirect light.
+    OcclusionOnDirectLight,
+    /// PBR: the emissive map read as linear, not sRGB.
+    EmissiveAsLinear,
 }
 
 impl FaultArg {
@@ -104,6 +108,14 @@ impl FaultArg {
             },
             FaultArg::RoughnessNotSquared => Faults {
                 roughness_not_squared: true,
+                ..none
+            },
+            FaultArg::OcclusionOnDirectLight => Faults {
+                occlusion_on_direct_light: true,
+                ..none
+            },
+            FaultArg::EmissiveAsLinear => Faults {
+                emissive_as_linear: true,
                 ..none
             },
         }

@@ -105,8 +105,8 @@ pub(crate) struct SceneArgs {
     pub(crate) triangle_order: TriangleOrderArg,
     /// How materials are shaded: blinn-phong (the lesson's model, the default), or pbr:
     /// glTF's metallic-roughness BRDF (Appendix B) with a glTF file's metallic, roughness
-    /// and emissive factors (its metallic-roughness, occlusion and emissive textures are not
-    /// read yet), an OBJ read as the dielectric of its Ns. Light intensities are glTF's (lux,
+    /// and emissive factors and its metallic-roughness, occlusion and emissive textures, an
+    /// OBJ read as the dielectric of its Ns. Light intensities are glTF's (lux,
     /// candela): the default light then has intensity π, so that a white surface facing it
     /// shows white as under Blinn-Phong.
     #[arg(long, value_enum, value_name = "MODEL", default_value = "blinn-phong")]
