@@ -41,7 +41,7 @@ struct DrawUniforms {
     uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
     uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
     float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
-    uint padding4;
+    uint unlit;             // KHR_materials_unlit: the albedo is the colour
     vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
 };
@@ -363,6 +363,10 @@ void main() {
             color += aboveHorizon * (radiance.rgb * attenuation) * (albedo * diffuse + specularColor.rgb * specular);
 #endif
         }
+    }
+    // KHR_materials_unlit: the base colour alone.
+    if ((uint(drawFlags.w) & 4u) != 0u) {
+        color = albedo;
     }
     // Exposure (a factor of 1 when none is set), then the frame's tone curve, if any.
     color *= frameAmbient.w;

@@ -45,7 +45,7 @@ struct DrawUniforms {
     uint toksvig;           // 1: shorten the specular lobe by the mip-averaged normal's length
     uint uvSets;            // bit 0: the albedo reads the second UV set; bit 1: the normal map does
     float normalScale;      // glTF's normalTexture.scale: multiplies the map's x and y
-    uint padding4;
+    uint unlit;             // KHR_materials_unlit: the albedo is the colour
     vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
 };
@@ -83,7 +83,7 @@ layout(location = 6) out vec3 vertexSpecular;   // Gouraud: their specular sum
 // storage-buffer loads are per fragment, flat inputs per triangle).
 layout(location = 7) flat out vec4 drawMaterialColor;
 layout(location = 8) flat out vec4 drawSpecularColor;
-// x tangentSign, y normalYSign, z useNormalTexture, w twoChannelNormals + 2 * toksvig
+// x tangentSign, y normalYSign, z useNormalTexture, w twoChannelNormals + 2 toksvig + 4 unlit
 layout(location = 9) flat out vec4 drawFlags;
 #ifdef AUX_TARGETS
 layout(location = 10) out vec3 objectPosition;
@@ -175,7 +175,7 @@ void main() {
     drawMaterialColor = vec4(DRAW.materialColor.rgb, DRAW.normalScale);
     drawSpecularColor = DRAW.specularColor;
     drawFlags = vec4(DRAW.tangentSign, DRAW.normalYSign, float(DRAW.useNormalTexture),
-        float(DRAW.twoChannelNormals + 2u * DRAW.toksvig));
+        float(DRAW.twoChannelNormals + 2u * DRAW.toksvig + 4u * DRAW.unlit));
 #ifdef AUX_TARGETS
     objectPosition = vposition;
 #endif

@@ -1029,6 +1029,54 @@ fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
     assert!(error.contains("strength.gltf"), "{error}");
 }
 
+/// KHR_materials_unlit: the base colour is what shows, under a light that would shade it,
+/// in either shading; the extension may be required.
+#[test]
+fn unlit_materials_show_their_base_colour() {
+    let dir = scratch("unlit");
+    let mut w = Writer::default();
+    let primitive = json!({
+        "attributes": {
+            "POSITION": w.floats(&QUAD_POSITIONS),
+            "NORMAL": w.floats(&QUAD_NORMALS),
+        },
+        "material": 0,
+    });
+    let mut root = one_primitive(
+        primitive,
+        json!([{
+            "pbrMetallicRoughness": { "baseColorFactor": [0.5, 0.2, 0.05, 1.0] },
+            "extensions": { "KHR_materials_unlit": {} },
+        }]),
+        json!([]),
+        json!([]),
+    );
+    root["asset"] = json!({ "version": "2.0" });
+    root["extensionsUsed"] = json!(["KHR_materials_unlit"]);
+    root["extensionsRequired"] = json!(["KHR_materials_unlit"]);
+    let path = save(&dir, "unlit.gltf", w.gltf(root));
+    for shading in [
+        relief::scene::Shading::BlinnPhong,
+        relief::scene::Shading::Pbr,
+    ] {
+        let options = ModelOptions {
+            shading,
+            ..ModelOptions::default()
+        };
+        let model = load_model(&path, &options).expect("loads");
+        assert!(model.materials[0].unlit);
+        assert!(model.warnings.is_empty(), "{:?}", model.warnings);
+        let image = render(&model, front(Vec3::new(0.3, 0.4, 0.8)));
+        // sRGB of 0.5, 0.2, 0.05: 187.5, 124.0, 63.3 (the target rounds within one).
+        let [r, g, b, _] = image.get_pixel(32, 32).0;
+        let near = |got: u8, want: i32| (i32::from(got) - want).abs() <= 1;
+        assert!(
+            near(r, 188) && near(g, 124) && near(b, 63),
+            "{shading:?}: {r} {g} {b}"
+        );
+    }
+}
+
 /// KHR_lights_punctual: each light placed by its node (a position at the node's origin, a
 /// direction along its -Z), with glTF's defaults, and its bad values refused naming the light.
 #[test]

@@ -67,6 +67,7 @@ pub(crate) struct DrawConstants {
     /// Bit k: PBR map k reads the second UV set.
     pub map_uv_sets: u32,
     pub occlusion_strength: f32,
+    pub unlit: bool,
 }
 
 impl DrawConstants {
@@ -96,6 +97,7 @@ impl DrawConstants {
             pbr: material.pbr,
             map_uv_sets: crate::renderer::uniforms::map_uv_sets(&material.pbr_maps),
             occlusion_strength: material.pbr_maps.occlusion_strength,
+            unlit: material.unlit,
         }
     }
 }
@@ -426,6 +428,9 @@ fn linear_color(
         n_shading = (m_tbn * n).normalize();
     }
     let albedo = albedo_texel * draw.material_color.truncate();
+    if draw.unlit {
+        return albedo;
+    }
     if let Some(pbr) = draw.pbr {
         let shading = Shading {
             n: n_shading,

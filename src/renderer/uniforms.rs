@@ -48,7 +48,7 @@ pub(super) struct DrawUniforms {
     toksvig: u32,
     uv_sets: u32,
     normal_scale: f32,
-    padding: [u32; 1],
+    unlit: u32,
     pbr_factors: [f32; 4],
     emissive: [f32; 4],
 }
@@ -187,7 +187,7 @@ impl DrawUniforms {
             uv_sets: u32::from(material.albedo_uv == UvSet::Second)
                 | u32::from(material.normal_uv == UvSet::Second) << 1,
             normal_scale: material.normal_scale,
-            padding: [0; 1],
+            unlit: u32::from(material.unlit),
             pbr_factors: material.pbr.map_or([0.0; 4], |p| {
                 let maps = &material.pbr_maps;
                 [

@@ -378,6 +378,11 @@ fn synthetic_cases() -> Vec<Case> {
             pbr_maps
         ),
         case!(
+            "unlit",
+            "KHR_materials_unlit: the textured, normal-mapped quad under a light shows its albedo",
+            unlit
+        ),
+        case!(
             "tone-neutral",
             "the PBR spheres brightened a stop and a half, through Khronos PBR Neutral",
             || toned_spheres(crate::ToneCurve::KhrPbrNeutral, 1.5)
@@ -515,6 +520,21 @@ fn pbr_maps() -> Result<CaseScene> {
         draws,
         frame,
     })
+}
+
+/// An unlit material (KHR_materials_unlit) on the bump quad, under a light and an ambient
+/// that would otherwise shade it: the albedo texture times the base colour, nothing else.
+fn unlit() -> Result<CaseScene> {
+    let mut scene = quad_scene(Vec3::new(0.5, 0.3, 0.8), Some(bump(64)));
+    let albedo = RgbaImage::from_fn(32, 32, |x, y| {
+        Rgba([(x * 8) as u8, (y * 8) as u8, 160, 255])
+    });
+    for material in &mut scene.materials {
+        material.albedo = Some(pixels("albedo", albedo.clone()));
+        material.base_color = [0.9, 0.8, 1.0];
+        material.unlit = true;
+    }
+    Ok(scene)
 }
 
 /// The PBR spheres with an exposure and a tone curve: their highlights reach past 1, where

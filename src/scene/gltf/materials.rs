@@ -91,6 +91,7 @@ impl Loader<'_> {
                     [r, g, b]
                 },
                 double_sided: material.double_sided(),
+                unlit: material.unlit(),
                 // Kept for `Shading::Pbr` (`Model::apply_shading` drops it for Blinn-Phong).
                 pbr: Some(PbrFactors {
                     metallic: pbr.metallic_factor(),

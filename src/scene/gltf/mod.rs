@@ -28,9 +28,13 @@ mod primitives;
 
 use container::{check_attribute_indices, split_glb, validate};
 
-/// Extensions relief can be required to understand: it shades no emissive light at all, so
-/// a strength for it changes nothing.
-const REQUIRED_OK: [&str; 1] = ["KHR_materials_emissive_strength"];
+/// Extensions relief can be required to understand: it reads them all (the emissive strength
+/// only for PBR frames; Blinn-Phong shades no emission, so a strength changes nothing).
+const REQUIRED_OK: [&str; 3] = [
+    "KHR_materials_emissive_strength",
+    "KHR_lights_punctual",
+    "KHR_materials_unlit",
+];
 
 /// Loads a glTF file already read into `bytes`; `path` names it in messages and anchors its
 /// relative URIs.
@@ -137,6 +141,7 @@ impl Loader<'_> {
         for name in used {
             // Read for PBR frames (its strength multiplies the emissive factor).
             let read = name == "KHR_lights_punctual"
+                || name == "KHR_materials_unlit"
                 || (name == "KHR_materials_emissive_strength"
                     && self.options.shading == crate::scene::Shading::Pbr);
             if !read {

@@ -139,6 +139,10 @@ pub struct MaterialDesc {
     pub pbr: Option<PbrFactors>,
     /// glTF's metallic-roughness, occlusion and emissive textures, read when `pbr` is set.
     pub pbr_maps: PbrMaps,
+    /// KHR_materials_unlit: the base colour (factor times texture) is the colour shown, no
+    /// light, ambient or emission added; exposure and the tone curve still apply. In either
+    /// shading.
+    pub unlit: bool,
 }
 
 /// A texture, the UV set it reads and how it is sampled.
@@ -262,6 +266,7 @@ impl Default for MaterialDesc {
             double_sided: true,
             pbr: None,
             pbr_maps: PbrMaps::default(),
+            unlit: false,
         }
     }
 }
