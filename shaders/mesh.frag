@@ -44,6 +44,10 @@ struct DrawUniforms {
     uint unlit;             // KHR_materials_unlit: the albedo is the colour
     vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
+    // KHR_texture_transform: texture k (albedo, normal map, metallic-roughness, occlusion,
+    // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
+    // UV space (v down).
+    vec4 uvTransforms[10];
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -97,7 +101,8 @@ layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual ro
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
 #endif
 #ifdef PBR_TEXTURES
-layout(location = 17) in vec4 pbrTexcoords;       // xy: the first UV set, zw: the second
+layout(location = 17) in vec4 pbrTexcoords;       // xy: metallic-roughness, zw: occlusion
+layout(location = 18) in vec2 emissiveTexcoord;
 #endif
 
 layout(location = 0) out vec4 outColor;
@@ -263,17 +268,13 @@ void main() {
     // How much of the ambient (indirect) light reaches the surface: 1 + strength (R - 1).
     float occlusion = 1.0;
 #ifdef PBR_TEXTURES
-    // Bit k of z: map k (metallic-roughness, occlusion, emissive) reads the second UV set.
-    uint mapUvSets = uint(drawPbr.z);
-    vec2 mrUv = (mapUvSets & 1u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
-    vec2 occlusionUv = (mapUvSets & 2u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
-    vec2 emissiveUv = (mapUvSets & 4u) != 0u ? pbrTexcoords.zw : pbrTexcoords.xy;
-    vec4 mr = texture(sampler2D(metallicRoughnessTexture, metallicRoughnessSampler), mrUv);
+    vec4 mr = texture(sampler2D(metallicRoughnessTexture, metallicRoughnessSampler),
+        pbrTexcoords.xy);
     metallic *= mr.b;
     roughness *= mr.g;
     occlusion = 1.0 + drawPbr.w
-        * (texture(sampler2D(occlusionTexture, occlusionSampler), occlusionUv).r - 1.0);
-    emissive *= texture(sampler2D(emissiveTexture, emissiveSampler), emissiveUv).rgb;
+        * (texture(sampler2D(occlusionTexture, occlusionSampler), pbrTexcoords.zw).r - 1.0);
+    emissive *= texture(sampler2D(emissiveTexture, emissiveSampler), emissiveTexcoord).rgb;
 #endif
     metallic = clamp(metallic, 0.0, 1.0);
     roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);

@@ -48,6 +48,10 @@ struct DrawUniforms {
     uint unlit;             // KHR_materials_unlit: the albedo is the colour
     vec4 pbrFactors;        // PBR: x metallic, y perceptual roughness (glTF's factors), z the maps' UV sets, w occlusion strength
     vec4 emissive;          // PBR: rgb emissiveFactor times KHR_materials_emissive_strength
+    // KHR_texture_transform: texture k (albedo, normal map, metallic-roughness, occlusion,
+    // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
+    // UV space (v down).
+    vec4 uvTransforms[10];
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -105,10 +109,20 @@ layout(location = 14) flat out vec4 drawPbr;
 layout(location = 15) flat out vec4 drawEmissive;
 #endif
 #ifdef PBR_TEXTURES
-// Both UV sets, flipped for sampling, for the metallic-roughness, occlusion and emissive
-// maps, each of which reads the set its material names (the fragment stage picks).
-layout(location = 17) out vec4 pbrTexcoords;
+// The metallic-roughness, occlusion and emissive maps' coordinates, each from the set its
+// material names, flipped and transformed as the others are.
+layout(location = 17) out vec4 pbrTexcoords;     // xy: metallic-roughness, zw: occlusion
+layout(location = 18) out vec2 emissiveTexcoord;
 #endif
+
+// Texture k's coordinates: UV set `second` or the first, flipped into glTF's (and Vulkan's)
+// v-down space, through KHR_texture_transform (the identity unless a file gives one).
+vec2 textureUv(uint k, bool second) {
+    vec2 uv = second ? vtexcoord1 : vtexcoord;
+    vec3 flipped = vec3(uv.x, 1.0 - uv.y, 1.0);
+    return vec2(dot(DRAW.uvTransforms[2u * k].xyz, flipped),
+        dot(DRAW.uvTransforms[2u * k + 1u].xyz, flipped));
+}
 
 void main() {
     mat4 modelView = DRAW.modelView;
@@ -134,9 +148,8 @@ void main() {
     // (the top of the file) at v = 0. Flip for sampling only: the tangent frame was generated
     // from the unflipped coordinates, so +V stays "up in the image", as the map was baked.
     // Each texture reads the set its material names.
-    vec2 albedoUv = (DRAW.uvSets & 1u) != 0u ? vtexcoord1 : vtexcoord;
-    vec2 normalUv = (DRAW.uvSets & 2u) != 0u ? vtexcoord1 : vtexcoord;
-    texcoords = vec4(albedoUv.x, 1.0 - albedoUv.y, normalUv.x, 1.0 - normalUv.y);
+    texcoords = vec4(textureUv(0u, (DRAW.uvSets & 1u) != 0u),
+        textureUv(1u, (DRAW.uvSets & 2u) != 0u));
 
     vertexDiffuse = vec3(0.0);
     vertexSpecular = vec3(0.0);
@@ -190,7 +203,10 @@ void main() {
     drawEmissive = DRAW.emissive;
 #endif
 #ifdef PBR_TEXTURES
-    pbrTexcoords = vec4(vtexcoord.x, 1.0 - vtexcoord.y, vtexcoord1.x, 1.0 - vtexcoord1.y);
+    // Bit k of pbrFactors.z: map k (metallic-roughness, occlusion, emissive) reads the second set.
+    uint mapUvSets = uint(DRAW.pbrFactors.z);
+    pbrTexcoords = vec4(textureUv(2u, (mapUvSets & 1u) != 0u), textureUv(3u, (mapUvSets & 2u) != 0u));
+    emissiveTexcoord = textureUv(4u, (mapUvSets & 4u) != 0u);
 #endif
     gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }

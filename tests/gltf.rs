@@ -616,7 +616,7 @@ fn materials_bring_their_factor_scale_samplers_and_sides() {
     );
     root["samplers"] =
         json!([{ "magFilter": 9728, "minFilter": 9729, "wrapS": 33071, "wrapT": 33648 }]);
-    root["extensionsUsed"] = json!(["KHR_texture_transform"]);
+    root["extensionsUsed"] = json!(["KHR_materials_clearcoat"]);
     let model = load(&save(&dir, "material.gltf", w.gltf(root)));
     let material = &model.materials[0];
     assert_eq!(material.base_color, [0.2, 0.8, 0.1]);
@@ -644,7 +644,7 @@ fn materials_bring_their_factor_scale_samplers_and_sides() {
         model
             .warnings
             .iter()
-            .any(|w| w.contains("KHR_texture_transform")),
+            .any(|w| w.contains("KHR_materials_clearcoat") && w.contains("ignores")),
         "{:?}",
         model.warnings
     );
@@ -1027,6 +1027,95 @@ fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
         .to_string();
     assert!(error.contains("strength 1.5 is outside 0 to 1"), "{error}");
     assert!(error.contains("strength.gltf"), "{error}");
+}
+
+/// KHR_texture_transform on every kind of textureInfo: offset, rotation, scale and its
+/// texCoord (which overrides the textureInfo's) read; a malformed one refused naming the
+/// material, the texture and the field.
+#[test]
+fn texture_transforms_are_read_and_bad_ones_refused() {
+    let dir = scratch("texture-transform");
+    let mut w = Writer::default();
+    let primitive = json!({
+        "attributes": {
+            "POSITION": w.floats(&QUAD_POSITIONS),
+            "NORMAL": w.floats(&QUAD_NORMALS),
+            "TEXCOORD_0": w.floats(&QUAD_UVS),
+            "TEXCOORD_1": w.floats(&QUAD_UVS),
+        },
+        "material": 0,
+    });
+    let transform = json!({ "KHR_texture_transform": {
+        "offset": [0.5, 0.25], "rotation": 0.3, "scale": [2.0, 4.0], "texCoord": 1
+    } });
+    let material = |transform: &Value| {
+        json!([{
+            "pbrMetallicRoughness": {
+                "baseColorTexture": { "index": 0, "extensions": transform },
+                "metallicRoughnessTexture": { "index": 0, "extensions": transform },
+            },
+            "normalTexture": { "index": 0, "extensions": transform },
+            "occlusionTexture": { "index": 0, "extensions": transform },
+            "emissiveTexture": { "index": 0, "extensions": transform },
+        }])
+    };
+    let image = json!([{ "uri": data_uri_png(&flat_map(Vec3::Z)) }]);
+    let mut root = one_primitive(
+        primitive,
+        material(&transform),
+        json!([{ "source": 0 }]),
+        image,
+    );
+    root["asset"] = json!({ "version": "2.0" });
+    root["extensionsUsed"] = json!(["KHR_texture_transform"]);
+    root["extensionsRequired"] = json!(["KHR_texture_transform"]);
+    let path = save(&dir, "transform.gltf", w.gltf(root.clone()));
+    let pbr = ModelOptions {
+        shading: relief::scene::Shading::Pbr,
+        ..ModelOptions::default()
+    };
+    let model = load_model(&path, &pbr).expect("loads");
+    assert!(model.warnings.is_empty(), "{:?}", model.warnings);
+    let m = &model.materials[0];
+    let want = relief::scene::UvTransform {
+        offset: [0.5, 0.25],
+        rotation: 0.3,
+        scale: [2.0, 4.0],
+    };
+    let second = relief::scene::UvSet::Second;
+    assert_eq!((m.albedo_uv, m.albedo_transform), (second, want));
+    assert_eq!((m.normal_uv, m.normal_transform), (second, want));
+    for map in [
+        &m.pbr_maps.metallic_roughness,
+        &m.pbr_maps.occlusion,
+        &m.pbr_maps.emissive,
+    ] {
+        let map = map.as_ref().expect("a map");
+        assert_eq!((map.uv, map.transform), (second, want));
+    }
+    for (bad, needle) in [
+        (
+            json!({ "KHR_texture_transform": { "scale": [1.0] } }),
+            "KHR_texture_transform.scale must be an array of two numbers",
+        ),
+        (
+            json!({ "KHR_texture_transform": { "rotation": "a lot" } }),
+            "KHR_texture_transform.rotation must be a finite number",
+        ),
+        (
+            json!({ "KHR_texture_transform": { "texCoord": 2 } }),
+            "TEXCOORD_2",
+        ),
+    ] {
+        let mut root = root.clone();
+        root["materials"] = material(&bad);
+        let path = save(&dir, "bad.gltf", w.gltf(root));
+        let error = load_model(&path, &pbr).expect_err("refused").to_string();
+        assert!(
+            error.contains(needle) && error.contains("bad.gltf") && error.contains("materials[0]"),
+            "{error}"
+        );
+    }
 }
 
 /// KHR_materials_unlit: the base colour is what shows, under a light that would shade it,

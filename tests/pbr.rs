@@ -125,3 +125,47 @@ fn a_frame_shades_one_way_and_pbr_needs_a_per_fragment_method() {
     assert!(path.contains("PBR"), "{path}");
     common::finish(renderer);
 }
+
+/// An OBJ whose MTL uses the PBR extension is shaded with PBR by default (`Shading::Auto`),
+/// its grey roughness and metallic maps packed into one metallic-roughness map; a plain OBJ
+/// stays Blinn-Phong, and `Shading::BlinnPhong` drops the extension.
+#[test]
+fn an_mtl_pbr_extension_selects_pbr_and_packs_its_maps() {
+    use relief::scene::{load_model, ModelOptions, Shading, Texels};
+    let dir = common::scratch_dir("pbr", "mtl-extension");
+    let obj = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl a\nf 1/1 2/2 3/3\n";
+    std::fs::write(dir.join("m.obj"), obj).unwrap();
+    std::fs::write(dir.join("plain.obj"), obj.replace("mtllib m.mtl\n", "")).unwrap();
+    std::fs::write(
+        dir.join("m.mtl"),
+        "newmtl a\nKd 0.8 0.8 0.8\nPm 0.5\nmap_Pr rough.png\nmap_Pm metal.png\nKe 0.2 0.1 0\n",
+    )
+    .unwrap();
+    let grey = |size, value| image::GrayImage::from_pixel(size, size, image::Luma([value]));
+    grey(8, 200).save(dir.join("rough.png")).unwrap();
+    grey(4, 100).save(dir.join("metal.png")).unwrap();
+    let auto = load_model(&dir.join("m.obj"), &ModelOptions::default()).expect("loads");
+    assert!(auto.pbr_authored);
+    let factors = auto.materials[0].pbr.expect("PBR");
+    // Pm given: 0.5 (times the map); Pr absent with a map: 1; Ke read.
+    assert_eq!((factors.metallic, factors.roughness), (0.5, 1.0));
+    assert_eq!(factors.emissive, [0.2, 0.1, 0.0]);
+    let prepared = auto.materials[0].prepare().expect("textures");
+    let Some(Texels::Rgba8(packed)) = prepared.pbr_maps[0].as_ref().map(|c| c[0].clone()) else {
+        panic!("a packed 8-bit metallic-roughness map");
+    };
+    // At the larger map's size; green the roughness map, blue the metallic one.
+    assert_eq!(packed.dimensions(), (8, 8));
+    assert_eq!(packed.get_pixel(3, 3).0[1..3], [200, 100]);
+    let phong = load_model(
+        &dir.join("m.obj"),
+        &ModelOptions {
+            shading: Shading::BlinnPhong,
+            ..ModelOptions::default()
+        },
+    )
+    .expect("loads");
+    assert_eq!(phong.materials[0].pbr, None);
+    let plain = load_model(&dir.join("plain.obj"), &ModelOptions::default()).expect("loads");
+    assert!(!plain.pbr_authored && plain.materials[0].pbr.is_none());
+}

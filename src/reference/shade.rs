@@ -22,9 +22,9 @@ const HORIZON_BAND: f32 = 0.052;
 
 /// The interpolated outputs of the vertex stage, in one array: view position (0..3), the
 /// two texture coordinates (3..7: albedo xy, normal map zw), tangent, bitangent and normal
-/// (7..16), Gouraud diffuse and specular (16..22), and both UV sets flipped for the PBR
-/// maps (22..26).
-pub(crate) const ATTRIBUTES: usize = 26;
+/// (7..16), Gouraud diffuse and specular (16..22), and the metallic-roughness, occlusion and
+/// emissive maps' coordinates (22..28).
+pub(crate) const ATTRIBUTES: usize = 28;
 pub(crate) type Attributes = [f32; ATTRIBUTES];
 
 /// The frame's constants: lights in view space, ambient, method.
@@ -66,6 +66,8 @@ pub(crate) struct DrawConstants {
     pub pbr: Option<PbrFactors>,
     /// Bit k: PBR map k reads the second UV set.
     pub map_uv_sets: u32,
+    /// Each texture's KHR_texture_transform rows (albedo, normal map, the PBR maps).
+    pub uv_transforms: [[[f32; 3]; 2]; 5],
     pub occlusion_strength: f32,
     pub unlit: bool,
 }
@@ -96,6 +98,8 @@ impl DrawConstants {
                 | u32::from(material.normal_uv == UvSet::Second) << 1,
             pbr: material.pbr,
             map_uv_sets: crate::renderer::uniforms::map_uv_sets(&material.pbr_maps),
+            uv_transforms: crate::renderer::uniforms::texture_transforms(material)
+                .map(|t| t.rows()),
             occlusion_strength: material.pbr_maps.occlusion_strength,
             unlit: material.unlit,
         }
@@ -158,14 +162,16 @@ pub(crate) fn vertex(
         bitangent = normal.cross(tangent);
     }
     let view_position = (model_view * position.extend(1.0)).truncate();
-    let pick = |bit: u32| {
-        if draw.uv_sets & bit != 0 {
-            Vec2::from(v.uv1)
-        } else {
-            Vec2::from(v.uv)
-        }
+    // mesh.vert's textureUv: the set, flipped to v down, through the texture's transform.
+    let texture_uv = |k: usize, second: bool| {
+        let uv = if second { v.uv1 } else { v.uv };
+        let flipped = Vec3::new(uv[0], 1.0 - uv[1], 1.0);
+        let [r0, r1] = draw.uv_transforms[k];
+        Vec2::new(Vec3::from(r0).dot(flipped), Vec3::from(r1).dot(flipped))
     };
-    let (albedo_uv, normal_uv) = (pick(1), pick(2));
+    let albedo_uv = texture_uv(0, draw.uv_sets & 1 != 0);
+    let normal_uv = texture_uv(1, draw.uv_sets & 2 != 0);
+    let map_uvs = [0, 1, 2].map(|k| texture_uv(2 + k, draw.map_uv_sets & (1 << k) != 0));
     let mut diffuse_sum = Vec3::ZERO;
     let mut specular_sum = Vec3::ZERO;
     if frame.method == METHOD_VERTEX {
@@ -188,18 +194,15 @@ pub(crate) fn vertex(
     }
     let mut out = [0.0; ATTRIBUTES];
     out[0..3].copy_from_slice(&view_position.to_array());
-    out[3..7].copy_from_slice(&[
-        albedo_uv.x,
-        1.0 - albedo_uv.y,
-        normal_uv.x,
-        1.0 - normal_uv.y,
-    ]);
+    out[3..7].copy_from_slice(&[albedo_uv.x, albedo_uv.y, normal_uv.x, normal_uv.y]);
     out[7..10].copy_from_slice(&tangent.to_array());
     out[10..13].copy_from_slice(&bitangent.to_array());
     out[13..16].copy_from_slice(&normal.to_array());
     out[16..19].copy_from_slice(&diffuse_sum.to_array());
     out[19..22].copy_from_slice(&specular_sum.to_array());
-    out[22..26].copy_from_slice(&[v.uv[0], 1.0 - v.uv[1], v.uv1[0], 1.0 - v.uv1[1]]);
+    for (k, uv) in map_uvs.iter().enumerate() {
+        out[22 + 2 * k..24 + 2 * k].copy_from_slice(&uv.to_array());
+    }
     let clip = draw.model_view_projection * position.extend(1.0);
     (clip, out)
 }
@@ -268,13 +271,10 @@ pub(crate) fn fragment(
         .albedo
         .sample(albedo_uv, albedo_d.0, albedo_d.1, bias)
         .truncate();
-    // The PBR maps, each at the UV set it reads (mesh.frag's pbrTexcoords).
+    // The PBR maps, each at the coordinates the vertex stage made for it (mesh.frag's
+    // pbrTexcoords and emissiveTexcoord).
     let map_uv = |k: u32| {
-        let at = if draw.map_uv_sets & (1 << k) != 0 {
-            24
-        } else {
-            22
-        };
+        let at = 22 + 2 * k as usize;
         (
             Vec2::new(f.at[at], f.at[at + 1]),
             Vec2::new(f.dx[at], f.dx[at + 1]),

@@ -126,13 +126,13 @@ impl Renderer {
                 frame.draws.len() - pbr_draws
             )));
         }
-        // The maps' variant interpolates 17 vec4s with one light (mesh.vert), more than
+        // The maps' variant interpolates 18 vec4s with one light (mesh.vert), more than
         // Vulkan's least maxVertexOutputComponents (64).
         let components = self.context.limits.max_vertex_output_components;
-        if pbr_maps && components < 68 {
+        if pbr_maps && components < 72 {
             return Err(Error::Unsupported(format!(
                 "metallic-roughness, occlusion and emissive maps: {} passes {components} \
-                 vertex output components; the maps need 68",
+                 vertex output components; the maps need 72",
                 self.context.info.name
             )));
         }

@@ -51,6 +51,8 @@ pub(super) struct DrawUniforms {
     unlit: u32,
     pbr_factors: [f32; 4],
     emissive: [f32; 4],
+    /// Each texture's KHR_texture_transform rows (mesh.vert's `uvTransforms`).
+    uv_transforms: [[f32; 4]; 10],
 }
 
 const _: () = assert!(size_of::<FrameUniforms>() == FRAME_UNIFORMS_SIZE as usize);
@@ -200,8 +202,36 @@ impl DrawUniforms {
             emissive: material
                 .pbr
                 .map_or([0.0; 4], |p| rgb(Vec3::from(p.emissive), 0.0)),
+            uv_transforms: uv_transform_rows(material),
         }
     }
+}
+
+/// The rows of each texture's transform, in the set's order (albedo, normal map, the PBR
+/// maps), as mesh.vert reads them.
+fn uv_transform_rows(material: &MaterialDesc) -> [[f32; 4]; 10] {
+    let mut rows = [[0.0; 4]; 10];
+    for (k, transform) in texture_transforms(material).iter().enumerate() {
+        let [r0, r1] = transform.rows();
+        rows[2 * k] = [r0[0], r0[1], r0[2], 0.0];
+        rows[2 * k + 1] = [r1[0], r1[1], r1[2], 0.0];
+    }
+    rows
+}
+
+/// Each texture's transform in the set's order (the identity for a missing PBR map).
+pub(crate) fn texture_transforms(material: &MaterialDesc) -> [crate::scene::UvTransform; 5] {
+    let [mr, occlusion, emissive] = material
+        .pbr_maps
+        .slots()
+        .map(|(map, _)| map.map_or_else(Default::default, |m| m.transform));
+    [
+        material.albedo_transform,
+        material.normal_transform,
+        mr,
+        occlusion,
+        emissive,
+    ]
 }
 
 /// Bit k set: PBR map k (`PbrMaps::slots`) reads the second UV set (mesh.frag).

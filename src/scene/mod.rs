@@ -30,7 +30,7 @@ pub(crate) use material::srgb_decode;
 pub use material::srgb_encode;
 pub use material::{
     Filter, MapRef, MaterialDesc, NormalChannels, NormalMips, NormalY, PbrFactors, PbrMaps,
-    PreparedMaterial, Rgba16Image, SamplerDesc, Texels, TextureSource, UvSet, Wrap,
+    PreparedMaterial, Rgba16Image, SamplerDesc, Texels, TextureSource, UvSet, UvTransform, Wrap,
     MAX_TEXTURE_SIDE,
 };
 pub use mesh::{

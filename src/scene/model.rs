@@ -28,6 +28,9 @@ pub struct Model {
     pub lights: Vec<crate::scene::Light>,
     /// Things that did not stop loading, one per line.
     pub warnings: Vec<String>,
+    /// The file asks for PBR: an MTL using the PBR extension (`Pr`, `Pm`, `map_Pr`,
+    /// `map_Pm`). [`Shading::Auto`] shades the model with PBR then.
+    pub pbr_authored: bool,
 }
 
 /// One draw of a [`Model`]: a mesh (or a range of its indices) with a material, placed.
@@ -71,16 +74,20 @@ pub struct ModelOptions {
     /// The order the triangles are drawn in: by default a mesh whose overdraw the order cuts
     /// is put in it ([`Model::order_for_overdraw`]).
     pub triangle_order: TriangleOrder,
-    /// How the materials are shaded: Blinn-Phong (the default, for now also for glTF), or
-    /// glTF's metallic-roughness BRDF ([`MaterialDesc::pbr`]): glTF's factors, and for an
-    /// OBJ its MTL's Kd as the base colour, metallic 0 and the roughness of its Ns.
+    /// How the materials are shaded: as the file asks (the default), Blinn-Phong, or glTF's
+    /// metallic-roughness BRDF ([`MaterialDesc::pbr`]): glTF's factors and maps, an MTL's PBR
+    /// extension, and for other OBJ materials Kd as the base colour, metallic 0 and the
+    /// roughness of Ns.
     pub shading: Shading,
 }
 
 /// How a model's materials are shaded ([`ModelOptions::shading`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Shading {
+    /// PBR for an OBJ whose MTL uses the PBR extension ([`Model::pbr_authored`]),
+    /// Blinn-Phong for the rest (glTF too, until relief lights PBR with an environment).
     #[default]
+    Auto,
     BlinnPhong,
     Pbr,
 }
@@ -100,6 +107,8 @@ pub enum TriangleOrder {
 
 impl From<LoadedObj> for Model {
     fn from(obj: LoadedObj) -> Model {
+        // An OBJ material has PBR factors only where its MTL uses the PBR extension.
+        let pbr_authored = obj.materials.iter().any(|m| m.pbr.is_some());
         let draws = obj
             .parts
             .iter()
@@ -117,6 +126,7 @@ impl From<LoadedObj> for Model {
             cameras: Vec::new(),
             lights: Vec::new(),
             warnings: obj.warnings,
+            pbr_authored,
         }
     }
 }
@@ -124,11 +134,17 @@ impl From<LoadedObj> for Model {
 impl Model {
     /// Shades every material one way: PBR keeps glTF's factors and reads a Blinn-Phong
     /// material (an OBJ's) as the dielectric of its exponent ([`PbrFactors::from_blinn_phong`]);
-    /// Blinn-Phong drops the factors.
-    pub fn apply_shading(&mut self, shading: Shading) {
+    /// Blinn-Phong drops the factors; `Auto` is PBR where the file asked for it. Returns
+    /// the shading chosen (`BlinnPhong` or `Pbr`).
+    pub fn apply_shading(&mut self, shading: Shading) -> Shading {
+        let shading = match shading {
+            Shading::Auto if self.pbr_authored => Shading::Pbr,
+            Shading::Auto => Shading::BlinnPhong,
+            chosen => chosen,
+        };
         for material in &mut self.materials {
             material.pbr = match shading {
-                Shading::BlinnPhong => None,
+                Shading::BlinnPhong | Shading::Auto => None,
                 Shading::Pbr => Some(
                     material
                         .pbr
@@ -136,6 +152,7 @@ impl Model {
                 ),
             };
         }
+        shading
     }
 
     /// Puts each draw's triangles in meshoptimizer's overdraw order where that cuts their

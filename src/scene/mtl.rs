@@ -28,6 +28,25 @@ pub(crate) struct MtlMaterial {
     pub bump_texture: Option<TextureRef>,
     /// `norm`: a tangent-space normal map.
     pub normal_texture: Option<TextureRef>,
+    /// The PBR extension (Exocortex's, as Blender and tinyobjloader read it): `Pr`
+    /// roughness, `Pm` metallic, `Ke` emission, and their maps.
+    pub roughness: Option<f32>,
+    pub metallic: Option<f32>,
+    pub emissive: Option<[f32; 3]>,
+    pub roughness_texture: Option<TextureRef>,
+    pub metallic_texture: Option<TextureRef>,
+    pub emissive_texture: Option<TextureRef>,
+}
+
+impl MtlMaterial {
+    /// Whether the material uses the PBR extension (`Ke` alone does not count: exporters
+    /// write `Ke 0 0 0` into every material).
+    pub fn uses_pbr(&self) -> bool {
+        self.roughness.is_some()
+            || self.metallic.is_some()
+            || self.roughness_texture.is_some()
+            || self.metallic_texture.is_some()
+    }
 }
 
 /// Parses an MTL file's bytes. A byte-order mark is skipped; bytes that are not UTF-8 are
@@ -44,6 +63,8 @@ pub(crate) fn parse_mtl(path: &Path, bytes: &[u8]) -> Result<(Vec<MtlMaterial>, 
     };
     let mut materials: Vec<MtlMaterial> = Vec::new();
     let mut warnings = Vec::new();
+    // The PBR extension's sheen, clearcoat and anisotropy, which relief does not shade.
+    let mut unshaded: Vec<String> = Vec::new();
     for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let number = index + 1;
         let text = String::from_utf8_lossy(raw);
@@ -68,12 +89,32 @@ pub(crate) fn parse_mtl(path: &Path, bytes: &[u8]) -> Result<(Vec<MtlMaterial>, 
         match keyword {
             "Kd" => material.diffuse = colour(rest).map_err(|m| fail(number, m))?,
             "Ks" => material.specular = colour(rest).map_err(|m| fail(number, m))?,
-            "Ka" | "Ke" | "Tf" => {
+            "Ka" | "Tf" => {
                 colour(rest).map_err(|m| fail(number, m))?;
             }
+            "Ke" => material.emissive = colour(rest).map_err(|m| fail(number, m))?,
             "Ns" => material.shininess = Some(scalar("Ns", rest).map_err(|m| fail(number, m))?),
-            "d" | "Tr" | "Ni" | "Pr" | "Pm" => {
+            "Pr" => material.roughness = Some(fraction("Pr", rest).map_err(|m| fail(number, m))?),
+            "Pm" => material.metallic = Some(fraction("Pm", rest).map_err(|m| fail(number, m))?),
+            "d" | "Tr" | "Ni" => {
                 scalar(keyword, rest).map_err(|m| fail(number, m))?;
+            }
+            "map_Pr" => {
+                material.roughness_texture =
+                    Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            "map_Pm" => {
+                material.metallic_texture =
+                    Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            "map_Ke" => {
+                material.emissive_texture =
+                    Some(texture(rest, number).map_err(|m| fail(number, m))?)
+            }
+            "Ps" | "Pc" | "Pcr" | "aniso" | "anisor" | "map_Ps"
+                if !unshaded.iter().any(|k| k == keyword) =>
+            {
+                unshaded.push(keyword.to_owned());
             }
             "map_Kd" => {
                 material.diffuse_texture = Some(texture(rest, number).map_err(|m| fail(number, m))?)
@@ -86,6 +127,13 @@ pub(crate) fn parse_mtl(path: &Path, bytes: &[u8]) -> Result<(Vec<MtlMaterial>, 
             }
             _ => {}
         }
+    }
+    if !unshaded.is_empty() {
+        warnings.push(format!(
+            "{}: {} (the PBR extension's sheen, clearcoat and anisotropy) are not shaded; ignored",
+            shown(path).display(),
+            unshaded.join(", ")
+        ));
     }
     let mut seen = std::collections::HashSet::new();
     for material in &materials {
@@ -125,6 +173,16 @@ fn scalar(keyword: &str, rest: &str) -> std::result::Result<f32, String> {
     match words[..] {
         [word] => parse_number(keyword, word),
         _ => Err(format!("{keyword} needs one number, has {}", words.len())),
+    }
+}
+
+/// One number from 0 to 1.
+fn fraction(keyword: &str, rest: &str) -> std::result::Result<f32, String> {
+    let value = scalar(keyword, rest)?;
+    if (0.0..=1.0).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("{keyword} {value} is outside 0 to 1"))
     }
 }
 
@@ -229,6 +287,36 @@ mod tests {
         );
         assert_eq!(materials[1].name, "b c");
         assert_eq!(materials[1].normal_texture.as_ref().unwrap().file, "n.png");
+    }
+
+    #[test]
+    fn the_pbr_extension_is_read_and_checked() {
+        let m = &parse(
+            "newmtl a\nPr 0.25\nPm 1\nKe 0.5 0.25 0\nmap_Pr r.png\nmap_Pm -bm 1 m.png\nmap_Ke e.png\n",
+        )
+        .expect("parses")[0];
+        assert_eq!((m.roughness, m.metallic), (Some(0.25), Some(1.0)));
+        assert_eq!(m.emissive, Some([0.5, 0.25, 0.0]));
+        let file = |t: &Option<TextureRef>| t.as_ref().map(|t| t.file.clone());
+        assert_eq!(file(&m.roughness_texture).as_deref(), Some("r.png"));
+        assert_eq!(file(&m.metallic_texture).as_deref(), Some("m.png"));
+        assert_eq!(file(&m.emissive_texture).as_deref(), Some("e.png"));
+        assert!(m.uses_pbr());
+        let (_, warnings) =
+            parse_mtl(Path::new("s.mtl"), b"newmtl s\nPs 0.4\nPc 1\nPs 2\n").expect("parses");
+        assert_eq!(
+            warnings,
+            ["s.mtl: Ps, Pc (the PBR extension's sheen, clearcoat and anisotropy) are not shaded; ignored"]
+        );
+        // Ke alone (every Blender export has it) does not make a material PBR.
+        assert!(!parse("newmtl b\nKe 0 0 0\n").expect("parses")[0].uses_pbr());
+        let error = parse("newmtl c\nKd 1 1 1\nPr 1.5\n").expect_err("out of range");
+        assert!(
+            error
+                .to_string()
+                .contains("line 3: Pr 1.5 is outside 0 to 1"),
+            "{error}"
+        );
     }
 
     #[test]

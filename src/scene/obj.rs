@@ -13,7 +13,7 @@ use std::{
 
 use super::{
     files::{looks_like, read_capped, shown, InputKind, InputLimits},
-    material::{MaterialDesc, TextureSource},
+    material::{MaterialDesc, PbrFactors, TextureSource},
     mesh::{Mesh, Triangles},
     mtl::{parse_mtl, MtlMaterial, TextureRef},
     obj_text::{normalize, MATERIALS_LIBRARY},
@@ -489,6 +489,11 @@ fn material_from_mtl(
             Ok(Some(files.texture(path)))
         };
     let defaults = MaterialDesc::default();
+    let (pbr, pbr_maps) = if mtl.uses_pbr() {
+        pbr_from_mtl(mtl, &texture)?
+    } else {
+        (None, crate::scene::PbrMaps::default())
+    };
     // `norm` is a normal map; `bump`/`map_Bump` may be one or a height map (decided by the
     // image when it is decoded).
     let (normal_map, bump_multiplier) = match (&mtl.normal_texture, &mtl.bump_texture) {
@@ -506,6 +511,49 @@ fn material_from_mtl(
             .shininess
             .filter(|s| *s > 0.0)
             .unwrap_or(defaults.shininess),
+        pbr,
+        pbr_maps,
         ..defaults
     })
+}
+
+/// Finds an MTL texture statement's file: `None` for no statement.
+type TextureLookup<'a> = dyn Fn(Option<&TextureRef>, &str) -> Result<Option<TextureSource>> + 'a;
+
+/// The MTL PBR extension's factors and maps: `Pr` and `Pm` (1 where only a map is given;
+/// else roughness from `Ns`, metallic 0), `map_Pr` and `map_Pm` packed into one map, `Ke`
+/// times `map_Ke` (white where only the map is given).
+fn pbr_from_mtl(
+    mtl: &MtlMaterial,
+    texture: &TextureLookup<'_>,
+) -> Result<(Option<PbrFactors>, crate::scene::PbrMaps)> {
+    let map = |reference: Option<&TextureRef>, keyword: &str| {
+        Ok::<_, Error>(texture(reference, keyword)?.map(crate::scene::MapRef::new))
+    };
+    let maps = crate::scene::PbrMaps {
+        roughness: map(mtl.roughness_texture.as_ref(), "map_Pr")?,
+        metallic: map(mtl.metallic_texture.as_ref(), "map_Pm")?,
+        emissive: map(mtl.emissive_texture.as_ref(), "map_Ke")?,
+        ..crate::scene::PbrMaps::default()
+    };
+    let shininess = mtl
+        .shininess
+        .filter(|s| *s > 0.0)
+        .unwrap_or(MaterialDesc::default().shininess);
+    let factors = PbrFactors {
+        metallic: mtl
+            .metallic
+            .unwrap_or(if maps.metallic.is_some() { 1.0 } else { 0.0 }),
+        roughness: mtl.roughness.unwrap_or(if maps.roughness.is_some() {
+            1.0
+        } else {
+            PbrFactors::from_blinn_phong(shininess).roughness
+        }),
+        emissive: mtl.emissive.unwrap_or(if maps.emissive.is_some() {
+            [1.0; 3]
+        } else {
+            [0.0; 3]
+        }),
+    };
+    Ok((Some(factors), maps))
 }

@@ -378,6 +378,11 @@ fn synthetic_cases() -> Vec<Case> {
             pbr_maps
         ),
         case!(
+            "texture-transform",
+            "KHR_texture_transform: albedo, normal map and PBR maps each scaled, turned and moved",
+            texture_transform
+        ),
+        case!(
             "unlit",
             "KHR_materials_unlit: the textured, normal-mapped quad under a light shows its albedo",
             unlit
@@ -496,6 +501,7 @@ fn pbr_maps() -> Result<CaseScene> {
             occlusion: Some(map("occlusion", occlusion, UvSet::Second)),
             occlusion_strength: 0.8,
             emissive: Some(map("emissive", emissive, UvSet::First)),
+            ..PbrMaps::default()
         },
         ..MaterialDesc::default()
     };
@@ -520,6 +526,63 @@ fn pbr_maps() -> Result<CaseScene> {
         draws,
         frame,
     })
+}
+
+/// Every texture of a PBR quad through its own KHR_texture_transform: the albedo tiled
+/// and turned, the bump map moved and stretched, the metallic-roughness, occlusion and
+/// emissive stripes turned the other way.
+fn texture_transform() -> Result<CaseScene> {
+    use crate::scene::{MapRef, PbrMaps, UvTransform};
+    let mut scene = quad_scene(Vec3::new(0.3, 0.4, 0.8), Some(bump(64)));
+    let stripes = |a: [u8; 4], b: [u8; 4]| {
+        RgbaImage::from_fn(32, 32, move |x, _| {
+            Rgba(if (x / 4) % 2 == 0 { a } else { b })
+        })
+    };
+    let turned = |rotation: f32, scale: [f32; 2], offset: [f32; 2]| UvTransform {
+        offset,
+        rotation,
+        scale,
+    };
+    let map = |name: &str, image: RgbaImage, transform| MapRef {
+        transform,
+        ..MapRef::new(pixels(name, image))
+    };
+    for material in &mut scene.materials {
+        material.albedo = Some(pixels(
+            "albedo",
+            stripes([230, 180, 90, 255], [90, 140, 220, 255]),
+        ));
+        material.albedo_transform = turned(0.5, [2.0, 1.5], [0.1, 0.25]);
+        material.normal_transform = turned(-0.3, [1.5, 0.75], [0.3, -0.2]);
+        material.pbr = Some(crate::scene::PbrFactors {
+            metallic: 1.0,
+            roughness: 1.0,
+            emissive: [0.3, 0.3, 0.3],
+        });
+        material.pbr_maps = PbrMaps {
+            metallic_roughness: Some(map(
+                "metallic-roughness",
+                stripes([0, 90, 255, 255], [0, 230, 0, 255]),
+                turned(1.2, [1.0, 1.0], [0.0, 0.0]),
+            )),
+            occlusion: Some(map(
+                "occlusion",
+                stripes([255; 4], [70, 70, 70, 255]),
+                turned(-0.8, [3.0, 3.0], [0.5, 0.0]),
+            )),
+            occlusion_strength: 1.0,
+            emissive: Some(map(
+                "emissive",
+                stripes([0, 0, 0, 255], [160, 60, 30, 255]),
+                turned(0.0, [0.5, 2.0], [0.0, 0.4]),
+            )),
+            ..PbrMaps::default()
+        };
+    }
+    scene.frame.lights[0].intensity = std::f32::consts::PI;
+    scene.frame.ambient = Vec3::splat(0.4);
+    Ok(scene)
 }
 
 /// An unlit material (KHR_materials_unlit) on the bump quad, under a light and an ambient

@@ -1,12 +1,18 @@
 //! Materials: base colour, normal map and their samplers and UV sets, images read as
 //! texture sources, and glTF's default material.
 
-use ::gltf::texture::{MagFilter, MinFilter, WrappingMode};
+use ::gltf::{
+    json::Value,
+    texture::{MagFilter, MinFilter, WrappingMode},
+};
 
 use super::{Failure, Loader};
 use crate::scene::{
     files::shown,
-    material::{Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet, Wrap},
+    material::{
+        Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet, UvTransform,
+        Wrap,
+    },
     model::Shading,
 };
 
@@ -102,12 +108,20 @@ impl Loader<'_> {
             };
             if let Some(info) = pbr.base_color_texture() {
                 desc.albedo = Some(self.texture(&info.texture())?);
-                desc.albedo_uv = uv_set(info.tex_coord(), &what)?;
+                (desc.albedo_uv, desc.albedo_transform) = texture_transform(
+                    info.extension_value(TRANSFORM),
+                    info.tex_coord(),
+                    &format!("{what} baseColorTexture"),
+                )?;
                 desc.albedo_sampler = sampler(&info.texture().sampler());
             }
             if let Some(normal) = material.normal_texture() {
                 desc.normal_map = Some(self.texture(&normal.texture())?);
-                desc.normal_uv = uv_set(normal.tex_coord(), &what)?;
+                (desc.normal_uv, desc.normal_transform) = texture_transform(
+                    normal.extension_value(TRANSFORM),
+                    normal.tex_coord(),
+                    &format!("{what} normalTexture"),
+                )?;
                 desc.normal_sampler = sampler(&normal.texture().sampler());
                 desc.normal_scale = normal.scale();
             }
@@ -116,7 +130,7 @@ impl Loader<'_> {
                 mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
             }
             self.pbr_maps(&material, &mut desc, &what)?;
-            unshaded |= self.options.shading == Shading::BlinnPhong
+            unshaded |= self.options.shading != Shading::Pbr
                 && (desc.pbr_maps.any()
                     || pbr.metallic_factor() != 1.0
                     || pbr.roughness_factor() != 1.0
@@ -138,18 +152,29 @@ impl Loader<'_> {
         what: &str,
     ) -> std::result::Result<(), Failure> {
         let pbr = material.pbr_metallic_roughness();
-        let mut map = |texture: ::gltf::Texture<'_>, tex_coord: u32| {
+        let mut map = |texture: ::gltf::Texture<'_>, tex_coord: u32, ext: Option<&Value>, which| {
+            let (uv, transform) = texture_transform(ext, tex_coord, &format!("{what} {which}"))?;
             Ok::<_, Failure>(MapRef {
                 source: self.texture(&texture)?,
-                uv: uv_set(tex_coord, what)?,
+                uv,
                 sampler: sampler(&texture.sampler()),
+                transform,
             })
         };
         if let Some(info) = pbr.metallic_roughness_texture() {
-            desc.pbr_maps.metallic_roughness = Some(map(info.texture(), info.tex_coord())?);
+            let ext = info.extension_value(TRANSFORM);
+            let texture = map(
+                info.texture(),
+                info.tex_coord(),
+                ext,
+                "metallicRoughnessTexture",
+            )?;
+            desc.pbr_maps.metallic_roughness = Some(texture);
         }
         if let Some(info) = material.emissive_texture() {
-            desc.pbr_maps.emissive = Some(map(info.texture(), info.tex_coord())?);
+            let ext = info.extension_value(TRANSFORM);
+            let texture = map(info.texture(), info.tex_coord(), ext, "emissiveTexture")?;
+            desc.pbr_maps.emissive = Some(texture);
         }
         if let Some(info) = material.occlusion_texture() {
             let strength = info.strength();
@@ -158,7 +183,9 @@ impl Loader<'_> {
                     "{what}: occlusionTexture.strength {strength} is outside 0 to 1"
                 ));
             }
-            desc.pbr_maps.occlusion = Some(map(info.texture(), info.tex_coord())?);
+            let ext = info.extension_value(TRANSFORM);
+            let texture = map(info.texture(), info.tex_coord(), ext, "occlusionTexture")?;
+            desc.pbr_maps.occlusion = Some(texture);
             desc.pbr_maps.occlusion_strength = strength;
         }
         Ok(())
@@ -174,6 +201,51 @@ impl Loader<'_> {
             self.model.materials.len() - 1
         })
     }
+}
+
+/// The name of KHR_texture_transform in a textureInfo's extensions.
+const TRANSFORM: &str = "KHR_texture_transform";
+
+/// A textureInfo's UV set and KHR_texture_transform (its `texCoord` overrides the
+/// textureInfo's), each value checked: `offset` and `scale` two finite numbers, `rotation`
+/// one.
+fn texture_transform(
+    ext: Option<&Value>,
+    tex_coord: u32,
+    what: &str,
+) -> std::result::Result<(UvSet, UvTransform), Failure> {
+    let Some(ext) = ext else {
+        return Ok((uv_set(tex_coord, what)?, UvTransform::default()));
+    };
+    let bad = |field: &str, want: &str| format!("{what}: {TRANSFORM}.{field} must be {want}");
+    let number = |v: &Value, field: &str| {
+        v.as_f64()
+            .map(|x| x as f32)
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| bad(field, "a finite number"))
+    };
+    let pair = |field: &str, default: [f32; 2]| match ext.get(field) {
+        None => Ok(default),
+        Some(Value::Array(items)) if items.len() == 2 => {
+            Ok([number(&items[0], field)?, number(&items[1], field)?])
+        }
+        Some(_) => Err(bad(field, "an array of two numbers")),
+    };
+    let transform = UvTransform {
+        offset: pair("offset", [0.0; 2])?,
+        rotation: ext
+            .get("rotation")
+            .map_or(Ok(0.0), |v| number(v, "rotation"))?,
+        scale: pair("scale", [1.0; 2])?,
+    };
+    let tex_coord = match ext.get("texCoord") {
+        None => tex_coord,
+        Some(v) => v
+            .as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .ok_or_else(|| bad("texCoord", "a non-negative integer"))?,
+    };
+    Ok((uv_set(tex_coord, what)?, transform))
 }
 
 pub(super) fn uv_set(tex_coord: u32, what: &str) -> std::result::Result<UvSet, Failure> {

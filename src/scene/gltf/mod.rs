@@ -30,10 +30,11 @@ use container::{check_attribute_indices, split_glb, validate};
 
 /// Extensions relief can be required to understand: it reads them all (the emissive strength
 /// only for PBR frames; Blinn-Phong shades no emission, so a strength changes nothing).
-const REQUIRED_OK: [&str; 3] = [
+const REQUIRED_OK: [&str; 4] = [
     "KHR_materials_emissive_strength",
     "KHR_lights_punctual",
     "KHR_materials_unlit",
+    "KHR_texture_transform",
 ];
 
 /// Loads a glTF file already read into `bytes`; `path` names it in messages and anchors its
@@ -142,6 +143,7 @@ impl Loader<'_> {
             // Read for PBR frames (its strength multiplies the emissive factor).
             let read = name == "KHR_lights_punctual"
                 || name == "KHR_materials_unlit"
+                || name == "KHR_texture_transform"
                 || (name == "KHR_materials_emissive_strength"
                     && self.options.shading == crate::scene::Shading::Pbr);
             if !read {

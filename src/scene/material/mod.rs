@@ -127,6 +127,9 @@ pub struct MaterialDesc {
     /// How each texture is sampled.
     pub albedo_sampler: SamplerDesc,
     pub normal_sampler: SamplerDesc,
+    /// KHR_texture_transform of each texture (the identity by default).
+    pub albedo_transform: UvTransform,
+    pub normal_transform: UvTransform,
     /// Multiplies the map's x and y before the normal is renormalised (glTF's
     /// `normalTexture.scale`); 1 leaves the map as it is.
     pub normal_scale: f32,
@@ -145,12 +148,53 @@ pub struct MaterialDesc {
     pub unlit: bool,
 }
 
+/// KHR_texture_transform: a texture's coordinates scaled, then rotated, then offset, in
+/// glTF's UV space (v down, (0, 0) the image's upper-left corner). The default is the
+/// identity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UvTransform {
+    pub offset: [f32; 2],
+    /// Radians; as the Khronos sample viewer, Babylon and Blender turn it (glTF#1563).
+    pub rotation: f32,
+    pub scale: [f32; 2],
+}
+
+impl Default for UvTransform {
+    fn default() -> Self {
+        UvTransform {
+            offset: [0.0; 2],
+            rotation: 0.0,
+            scale: [1.0; 2],
+        }
+    }
+}
+
+impl UvTransform {
+    /// The rows of the 2×3 matrix: u′ = row 0 · (u, v, 1), v′ = row 1 · (u, v, 1), that is
+    /// u′ = sx cos θ u + sy sin θ v + ox, v′ = −sx sin θ u + sy cos θ v + oy.
+    pub fn rows(&self) -> [[f32; 3]; 2] {
+        let (sin, cos) = self.rotation.sin_cos();
+        let ([sx, sy], [ox, oy]) = (self.scale, self.offset);
+        if self.rotation == 0.0 {
+            // Exactly the identity's rows when nothing is set (no cos 0 rounding).
+            return [[sx, 0.0, ox], [0.0, sy, oy]];
+        }
+        [[sx * cos, sy * sin, ox], [-sx * sin, sy * cos, oy]]
+    }
+
+    /// Every component finite.
+    pub fn is_finite(&self) -> bool {
+        self.rotation.is_finite() && self.offset.iter().chain(&self.scale).all(|c| c.is_finite())
+    }
+}
+
 /// A texture, the UV set it reads and how it is sampled.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapRef {
     pub source: TextureSource,
     pub uv: UvSet,
     pub sampler: SamplerDesc,
+    pub transform: UvTransform,
 }
 
 impl MapRef {
@@ -160,6 +204,7 @@ impl MapRef {
             source,
             uv: UvSet::First,
             sampler: SamplerDesc::default(),
+            transform: UvTransform::default(),
         }
     }
 }
@@ -178,6 +223,12 @@ pub struct PbrMaps {
     pub occlusion_strength: f32,
     /// emissiveTexture, sRGB: its colour times the emissive factor.
     pub emissive: Option<MapRef>,
+    /// Grey roughness and metallic maps (an MTL's `map_Pr` and `map_Pm`), read where
+    /// `metallic_roughness` is `None`: their red channels are packed into its green and
+    /// blue when the material is prepared (the smaller resized to the larger's size; a
+    /// missing one white).
+    pub roughness: Option<MapRef>,
+    pub metallic: Option<MapRef>,
 }
 
 impl Default for PbrMaps {
@@ -187,6 +238,8 @@ impl Default for PbrMaps {
             occlusion: None,
             occlusion_strength: 1.0,
             emissive: None,
+            roughness: None,
+            metallic: None,
         }
     }
 }
@@ -194,9 +247,16 @@ impl Default for PbrMaps {
 impl PbrMaps {
     /// The three maps in the order [`PreparedMaterial::pbr_maps`] holds them, each with
     /// whether it is sampled through an sRGB view.
+    /// The metallic-roughness slot is the packed map, or the grey map it is packed from
+    /// (whose UV set, sampler and transform it takes).
     pub fn slots(&self) -> [(Option<&MapRef>, bool); 3] {
+        let packed = self
+            .metallic_roughness
+            .as_ref()
+            .or(self.roughness.as_ref())
+            .or(self.metallic.as_ref());
         [
-            (self.metallic_roughness.as_ref(), false),
+            (packed, false),
             (self.occlusion.as_ref(), false),
             (self.emissive.as_ref(), true),
         ]
@@ -262,6 +322,8 @@ impl Default for MaterialDesc {
             normal_uv: UvSet::First,
             albedo_sampler: SamplerDesc::default(),
             normal_sampler: SamplerDesc::default(),
+            albedo_transform: UvTransform::default(),
+            normal_transform: UvTransform::default(),
             normal_scale: 1.0,
             double_sided: true,
             pbr: None,
@@ -291,6 +353,37 @@ pub struct PreparedMaterial {
     /// What preparing noticed, one line each (a height map converted, a map that does not
     /// look like a normal map), for the caller to show as warnings.
     pub notes: Vec<String>,
+}
+
+/// A metallic-roughness map (green roughness, blue metallic) from grey maps' red channels,
+/// at the larger one's size (the other resized, bilinear); a missing one is white.
+fn pack_metallic_roughness(
+    roughness: Option<image::RgbaImage>,
+    metallic: Option<image::RgbaImage>,
+) -> image::RgbaImage {
+    let size = |m: &Option<image::RgbaImage>| m.as_ref().map_or((1, 1), |i| i.dimensions());
+    let ((rw, rh), (mw, mh)) = (size(&roughness), size(&metallic));
+    let (width, height) = (rw.max(mw), rh.max(mh));
+    let fit = |m: Option<image::RgbaImage>| {
+        m.map(|image| {
+            if image.dimensions() == (width, height) {
+                image
+            } else {
+                image::imageops::resize(
+                    &image,
+                    width,
+                    height,
+                    image::imageops::FilterType::Triangle,
+                )
+            }
+        })
+    };
+    let (roughness, metallic) = (fit(roughness), fit(metallic));
+    let red =
+        |m: &Option<image::RgbaImage>, x, y| m.as_ref().map_or(255, |i| i.get_pixel(x, y).0[0]);
+    image::RgbaImage::from_fn(width, height, |x, y| {
+        image::Rgba([0, red(&roughness, x, y), red(&metallic, x, y), 255])
+    })
 }
 
 impl MaterialDesc {
@@ -347,11 +440,24 @@ impl MaterialDesc {
         };
         let mut pbr_maps = [None, None, None];
         if self.pbr.is_some() {
-            for (slot, (map, srgb)) in pbr_maps.iter_mut().zip(self.pbr_maps.slots()) {
+            let maps = &self.pbr_maps;
+            for (slot, (map, srgb)) in pbr_maps.iter_mut().zip(maps.slots()) {
                 if let Some(map) = map {
                     let pixels = map.source.decode(MAX_TEXTURE_SIDE, limits)?;
                     *slot = Some(Texels::Rgba8(pixels).mip_chain(srgb));
                 }
+            }
+            if maps.metallic_roughness.is_none()
+                && (maps.roughness.is_some() || maps.metallic.is_some())
+            {
+                let decode = |map: &Option<MapRef>| {
+                    map.as_ref()
+                        .map(|m| m.source.decode(MAX_TEXTURE_SIDE, limits))
+                        .transpose()
+                };
+                let packed =
+                    pack_metallic_roughness(decode(&maps.roughness)?, decode(&maps.metallic)?);
+                pbr_maps[0] = Some(Texels::Rgba8(packed).mip_chain(false));
             }
         }
         Ok(PreparedMaterial {
@@ -405,6 +511,27 @@ mod tests {
             checker.mip_chain(false)[1].bytes()[..4],
             [128, 128, 128, 255]
         );
+    }
+
+    #[test]
+    fn texture_transforms_scale_then_turn_then_move() {
+        // The identity's rows are exact; a quarter turn takes u = (1, 0) to (0, -1), the
+        // sample viewer's sign (u' = cos u + sin v, v' = -sin u + cos v).
+        assert_eq!(
+            UvTransform::default().rows(),
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        );
+        let turn = UvTransform {
+            rotation: std::f32::consts::FRAC_PI_2,
+            scale: [2.0, 3.0],
+            offset: [0.5, 0.25],
+        };
+        let [r0, r1] = turn.rows();
+        let at = |u: f32, v: f32| (r0[0] * u + r0[1] * v + r0[2], r1[0] * u + r1[1] * v + r1[2]);
+        let (u, v) = at(1.0, 0.0);
+        assert!((u - 0.5).abs() < 1e-6 && (v + 1.75).abs() < 1e-6, "{u} {v}");
+        let (u, v) = at(0.0, 1.0);
+        assert!((u - 3.5).abs() < 1e-6 && (v - 0.25).abs() < 1e-6, "{u} {v}");
     }
 
     #[test]

@@ -74,7 +74,9 @@ pub(crate) fn load_scene(
     let (min, max) = model.bounds();
     let mut frame = FrameDesc::framing_bounds((min, max), width, height);
     frame.draws = relief::Draw::for_model(&model, &meshes, &materials);
-    apply_shading_flags(args, &mut frame, &model.lights);
+    // The shading the model took (`--shading auto`: as its file asks).
+    let pbr = model.materials.iter().any(|m| m.pbr.is_some());
+    apply_shading_flags(args, &mut frame, &model.lights, pbr);
     place_camera(args, &mut frame.camera, (min, max), file_camera);
     Ok(Loaded {
         renderer,
@@ -176,7 +178,7 @@ fn file_camera(
 /// The flags' shading method, samples, background, lights and ambient. The lights are the
 /// `--light` flags, else the file's own (glTF's KHR_lights_punctual, the first 8), else the
 /// one `--light-dir` light.
-fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[Light]) {
+fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[Light], pbr: bool) {
     frame.method = if args.no_normal_map {
         relief::Method::Fragment
     } else {
@@ -184,7 +186,7 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
     };
     frame.samples = args.samples;
     frame.background = args.background;
-    frame.tone = args.tone();
+    frame.tone = args.tone(pbr);
     let explicit = args.light_dir.is_some() || args.light_color.is_some() || !args.light.is_empty();
     frame.lights = if !explicit && !file_lights.is_empty() {
         if file_lights.len() > relief::scene::MAX_LIGHTS {
@@ -205,7 +207,7 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
                 .unwrap_or(relief::scene::DEFAULT_LIGHT_DIRECTION),
             args.light_color.unwrap_or(Vec3::ONE),
         );
-        if args.shading == super::ShadingArg::Pbr {
+        if pbr {
             // glTF's units: a white Lambert surface facing a light of 1 lux shows 1/π.
             light.intensity = std::f32::consts::PI;
         }

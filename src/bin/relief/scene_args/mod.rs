@@ -103,13 +103,15 @@ pub(crate) struct SceneArgs {
     /// exactly the same depth wins.
     #[arg(long, value_enum, value_name = "ORDER", default_value = "auto")]
     pub(crate) triangle_order: TriangleOrderArg,
-    /// How materials are shaded: blinn-phong (the lesson's model, the default), or pbr:
-    /// glTF's metallic-roughness BRDF (Appendix B) with a glTF file's metallic, roughness
-    /// and emissive factors and its metallic-roughness, occlusion and emissive textures, an
-    /// OBJ read as the dielectric of its Ns. Light intensities are glTF's (lux,
+    /// How materials are shaded: auto (the default: pbr for an OBJ whose MTL uses the PBR
+    /// extension, Pr, Pm, map_Pr or map_Pm; blinn-phong for the rest, glTF included for
+    /// now), blinn-phong (the lesson's model), or pbr: glTF's metallic-roughness BRDF
+    /// (Appendix B) with a glTF file's metallic, roughness and emissive factors and its
+    /// metallic-roughness, occlusion and emissive textures, an MTL's PBR extension, and
+    /// other OBJ materials read as the dielectric of their Ns. Light intensities are glTF's (lux,
     /// candela): the default light then has intensity π, so that a white surface facing it
     /// shows white as under Blinn-Phong.
-    #[arg(long, value_enum, value_name = "MODEL", default_value = "blinn-phong")]
+    #[arg(long, value_enum, value_name = "MODEL", default_value = "auto")]
     pub(crate) shading: ShadingArg,
     /// Tone curve taking the linear colour into [0, 1] before the sRGB encoding:
     /// khr-pbr-neutral (Khronos PBR Neutral), aces (ACES Hill with the Khronos sample
@@ -212,6 +214,7 @@ pub(crate) struct SceneArgs {
 /// `--shading`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum ShadingArg {
+    Auto,
     BlinnPhong,
     Pbr,
 }
@@ -219,6 +222,7 @@ pub(crate) enum ShadingArg {
 impl From<ShadingArg> for relief::scene::Shading {
     fn from(shading: ShadingArg) -> Self {
         match shading {
+            ShadingArg::Auto => relief::scene::Shading::Auto,
             ShadingArg::BlinnPhong => relief::scene::Shading::BlinnPhong,
             ShadingArg::Pbr => relief::scene::Shading::Pbr,
         }
@@ -234,13 +238,14 @@ pub(crate) enum ToneArg {
 }
 
 impl SceneArgs {
-    /// The exposure and tone curve the flags ask for, with the shading's default curve.
-    pub(crate) fn tone(&self) -> relief::Tone {
+    /// The exposure and tone curve the flags ask for, with the default curve of the
+    /// shading the model took (`pbr`).
+    pub(crate) fn tone(&self, pbr: bool) -> relief::Tone {
         let curve = match self.tonemap {
             Some(ToneArg::KhrPbrNeutral) => relief::ToneCurve::KhrPbrNeutral,
             Some(ToneArg::Aces) => relief::ToneCurve::AcesHill,
             Some(ToneArg::None) => relief::ToneCurve::None,
-            None if self.shading == ShadingArg::Pbr => relief::ToneCurve::KhrPbrNeutral,
+            None if pbr => relief::ToneCurve::KhrPbrNeutral,
             None => relief::ToneCurve::None,
         };
         relief::Tone {
