@@ -102,7 +102,7 @@ layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
 #endif
 #ifdef PBR_TEXTURES
 layout(location = 17) in vec4 pbrTexcoords;       // xy: metallic-roughness, zw: occlusion
-layout(location = 18) in vec2 emissiveTexcoord;
+layout(location = 10) in vec2 emissiveTexcoord;  // (AUX_TARGETS' location: never with PBR)
 #endif
 
 layout(location = 0) out vec4 outColor;

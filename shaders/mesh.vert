@@ -112,7 +112,8 @@ layout(location = 15) flat out vec4 drawEmissive;
 // The metallic-roughness, occlusion and emissive maps' coordinates, each from the set its
 // material names, flipped and transformed as the others are.
 layout(location = 17) out vec4 pbrTexcoords;     // xy: metallic-roughness, zw: occlusion
-layout(location = 18) out vec2 emissiveTexcoord;
+// Location 10 is AUX_TARGETS' objectPosition, which no PBR variant has.
+layout(location = 10) out vec2 emissiveTexcoord;
 #endif
 
 // Texture k's coordinates: UV set `second` or the first, flipped into glTF's (and Vulkan's)

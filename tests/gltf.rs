@@ -1017,9 +1017,20 @@ fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
         "{r} {g} {b}"
     );
     assert!((194..=198).contains(&r), "{r} {g} {b}");
-    // Blinn-Phong ignores the maps, and says so.
+    // Blinn-Phong ignores the maps, and says so; it does not even look for their files.
     let phong = load(&path);
     assert!(phong.warnings.iter().any(|w| w.contains("--shading pbr")));
+    let mut missing = root.clone();
+    missing["images"][0] = json!({ "uri": "missing.png" });
+    let missing = save(&dir, "missing.gltf", w.gltf(missing));
+    assert!(load(&missing).materials[0]
+        .pbr_maps
+        .metallic_roughness
+        .is_none());
+    let error = load_model(&missing, &pbr)
+        .expect_err("a missing map")
+        .to_string();
+    assert!(error.contains("missing.png is not there"), "{error}");
     root["materials"] = material(1.5);
     let bad = save(&dir, "strength.gltf", w.gltf(root));
     let error = load_model(&bad, &pbr)

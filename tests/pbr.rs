@@ -169,3 +169,40 @@ fn an_mtl_pbr_extension_selects_pbr_and_packs_its_maps() {
     let plain = load_model(&dir.join("plain.obj"), &ModelOptions::default()).expect("loads");
     assert!(!plain.pbr_authored && plain.materials[0].pbr.is_none());
 }
+
+/// Grey maps of other shapes are packed at the larger size of each side: a wide roughness
+/// map and a tall metallic map make a square, which must fit the texture cap too.
+#[test]
+fn packed_grey_maps_stay_under_the_texture_cap() {
+    use relief::scene::{InputLimits, MapRef, PbrMaps, TextureSource};
+    let grey = |name: &str, w, h| {
+        MapRef::new(TextureSource::Pixels {
+            name: name.into(),
+            image: image::RgbaImage::from_pixel(w, h, image::Rgba([90, 90, 90, 255])),
+        })
+    };
+    let material = MaterialDesc {
+        pbr_maps: PbrMaps {
+            roughness: Some(grey("wide.png", 64, 1)),
+            metallic: Some(grey("tall.png", 1, 64)),
+            ..PbrMaps::default()
+        },
+        ..material(0.0, 1.0)
+    };
+    // 64 x 64 x 4 bytes and a third for the mips: 21,845 bytes.
+    let limits = |texture_bytes| InputLimits {
+        texture_bytes,
+        ..InputLimits::default()
+    };
+    let prepared = material.prepare_with(&limits(21_845)).expect("fits");
+    let chain = prepared.pbr_maps[0].as_ref().expect("packed");
+    assert_eq!(chain[0].dimensions(), (64, 64));
+    let error = material
+        .prepare_with(&limits(21_844))
+        .expect_err("over the cap")
+        .to_string();
+    assert!(
+        error.contains("wide.png and tall.png") && error.contains("64x64"),
+        "{error}"
+    );
+}

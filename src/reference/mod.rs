@@ -277,13 +277,15 @@ fn draw_textures<'d>(
         let (map, srgb) = slots[k];
         // A mutant reads the emissive map (slot 2) without its sRGB decode.
         let srgb = srgb && !(k == 2 && faults.emissive_as_linear);
-        match (levels(&material.pbr_maps[k]), map) {
-            (Some(levels), Some(map)) => Texture {
+        // As the renderer: a prepared chain is bound whether or not the description names
+        // its map (the default sampler then).
+        match levels(&material.pbr_maps[k]) {
+            Some(levels) => Texture {
                 levels,
                 srgb,
-                sampler: map.sampler,
+                sampler: map.map_or_else(Default::default, |m| m.sampler),
             },
-            _ => Texture::solid([255; 4], srgb),
+            None => Texture::solid([255; 4], srgb),
         }
     });
     (albedo, normal, pbr_maps)

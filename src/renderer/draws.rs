@@ -126,13 +126,16 @@ impl Renderer {
                 frame.draws.len() - pbr_draws
             )));
         }
-        // The maps' variant interpolates 18 vec4s with one light (mesh.vert), more than
-        // Vulkan's least maxVertexOutputComponents (64).
-        let components = self.context.limits.max_vertex_output_components;
+        // The maps' variant uses interface locations 0 to 17 with one light (mesh.vert):
+        // 72 components, more than Vulkan's least (64) for either stage.
+        let limits = &self.context.limits;
+        let components = limits
+            .max_vertex_output_components
+            .min(limits.max_fragment_input_components);
         if pbr_maps && components < 72 {
             return Err(Error::Unsupported(format!(
                 "metallic-roughness, occlusion and emissive maps: {} passes {components} \
-                 vertex output components; the maps need 72",
+                 components between the stages; the maps need 72",
                 self.context.info.name
             )));
         }
@@ -145,7 +148,7 @@ impl Renderer {
         if pbr && (with_aux || self.uniform_method || frame.method == crate::Method::Vertex) {
             return Err(Error::InvalidInput(format!(
                 "PBR materials are shaded per fragment by the fixed-method pipelines: not with \
-                 the {} method{}",
+                 the {} method{} (shade them with Blinn-Phong: --shading blinn-phong)",
                 frame.method.name(),
                 if with_aux || self.uniform_method {
                     " in a measured or uniform-method frame"

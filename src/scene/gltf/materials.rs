@@ -129,9 +129,16 @@ impl Loader<'_> {
                 ::gltf::material::AlphaMode::Opaque => {}
                 mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
             }
-            self.pbr_maps(&material, &mut desc, &what)?;
+            // The maps' files are resolved only for PBR, which shades them; Blinn-Phong
+            // ignores them (with the warning below), present or not.
+            let has_maps = pbr.metallic_roughness_texture().is_some()
+                || material.occlusion_texture().is_some()
+                || material.emissive_texture().is_some();
+            if self.options.shading == Shading::Pbr {
+                self.pbr_maps(&material, &mut desc, &what)?;
+            }
             unshaded |= self.options.shading != Shading::Pbr
-                && (desc.pbr_maps.any()
+                && (has_maps
                     || pbr.metallic_factor() != 1.0
                     || pbr.roughness_factor() != 1.0
                     || material.emissive_factor() != [0.0; 3]);

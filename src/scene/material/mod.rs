@@ -357,13 +357,28 @@ pub struct PreparedMaterial {
 
 /// A metallic-roughness map (green roughness, blue metallic) from grey maps' red channels,
 /// at the larger one's size (the other resized, bilinear); a missing one is white.
+///
+/// # Errors
+/// Why, when the packed map and its mips would exceed the texture cap (each map fits, but
+/// a wide one and a tall one make a large square).
 fn pack_metallic_roughness(
     roughness: Option<image::RgbaImage>,
     metallic: Option<image::RgbaImage>,
-) -> image::RgbaImage {
+    limits: &InputLimits,
+) -> std::result::Result<image::RgbaImage, String> {
     let size = |m: &Option<image::RgbaImage>| m.as_ref().map_or((1, 1), |i| i.dimensions());
     let ((rw, rh), (mw, mh)) = (size(&roughness), size(&metallic));
     let (width, height) = (rw.max(mw), rh.max(mh));
+    // Four bytes a texel, a third more for the mips.
+    let bytes = u64::from(width) * u64::from(height) * 4 * 4 / 3;
+    if bytes > limits.texture_bytes {
+        return Err(format!(
+            "packed into one {width}x{height} metallic-roughness map, {} MiB with its mips: \
+             over the {} MiB texture cap (give the two maps one size)",
+            bytes >> 20,
+            limits.texture_bytes >> 20
+        ));
+    }
     let fit = |m: Option<image::RgbaImage>| {
         m.map(|image| {
             if image.dimensions() == (width, height) {
@@ -381,9 +396,9 @@ fn pack_metallic_roughness(
     let (roughness, metallic) = (fit(roughness), fit(metallic));
     let red =
         |m: &Option<image::RgbaImage>, x, y| m.as_ref().map_or(255, |i| i.get_pixel(x, y).0[0]);
-    image::RgbaImage::from_fn(width, height, |x, y| {
+    Ok(image::RgbaImage::from_fn(width, height, |x, y| {
         image::Rgba([0, red(&roughness, x, y), red(&metallic, x, y), 255])
-    })
+    }))
 }
 
 impl MaterialDesc {
@@ -441,22 +456,40 @@ impl MaterialDesc {
         let mut pbr_maps = [None, None, None];
         if self.pbr.is_some() {
             let maps = &self.pbr_maps;
-            for (slot, (map, srgb)) in pbr_maps.iter_mut().zip(maps.slots()) {
+            // Slot 0 is the packed map: decoded below when it is packed from grey maps.
+            let packing = maps.metallic_roughness.is_none()
+                && (maps.roughness.is_some() || maps.metallic.is_some());
+            for (k, (slot, (map, srgb))) in pbr_maps.iter_mut().zip(maps.slots()).enumerate() {
+                if k == 0 && packing {
+                    continue;
+                }
                 if let Some(map) = map {
                     let pixels = map.source.decode(MAX_TEXTURE_SIDE, limits)?;
                     *slot = Some(Texels::Rgba8(pixels).mip_chain(srgb));
                 }
             }
-            if maps.metallic_roughness.is_none()
-                && (maps.roughness.is_some() || maps.metallic.is_some())
-            {
+            if packing {
                 let decode = |map: &Option<MapRef>| {
                     map.as_ref()
                         .map(|m| m.source.decode(MAX_TEXTURE_SIDE, limits))
                         .transpose()
                 };
-                let packed =
-                    pack_metallic_roughness(decode(&maps.roughness)?, decode(&maps.metallic)?);
+                let packed = pack_metallic_roughness(
+                    decode(&maps.roughness)?,
+                    decode(&maps.metallic)?,
+                    limits,
+                )
+                .map_err(|message| crate::error::Error::Texture {
+                    path: maps
+                        .roughness
+                        .iter()
+                        .chain(&maps.metallic)
+                        .map(|m| shown(&m.source.name()).display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(" and ")
+                        .into(),
+                    message,
+                })?;
                 pbr_maps[0] = Some(Texels::Rgba8(packed).mip_chain(false));
             }
         }

@@ -133,7 +133,7 @@ fn read_beside_device(
         allow_outside: args.allow_outside,
         // Ordered below, where what was measured can be reported.
         triangle_order: relief::scene::TriangleOrder::File,
-        shading: args.shading.into(),
+        shading: shading(args),
     };
     // The model is read and its textures decoded (with their mip chains) while the device is
     // made: both take a while (the device most, in the driver), and neither needs the other.
@@ -249,6 +249,17 @@ fn place_camera(
     }
 }
 
+/// The shading the flags ask for: `auto` is Blinn-Phong for the vertex method, whose
+/// Gouraud sums only Blinn-Phong has.
+fn shading(args: &SceneArgs) -> relief::scene::Shading {
+    match args.shading {
+        super::ShadingArg::Auto if args.method == relief::Method::Vertex => {
+            relief::scene::Shading::BlinnPhong
+        }
+        chosen => chosen.into(),
+    }
+}
+
 /// The model the flags name (or the default scene), with the flags' texture and normal-map
 /// choices applied and every material's textures decoded: its warnings go to stderr.
 fn read_model(
@@ -261,7 +272,7 @@ fn read_model(
         None => relief::scene::Model::from(relief::default_scene()?),
     };
     // The built-in scene is not read through the loader: shade it as asked here.
-    model.apply_shading(args.shading.into());
+    model.apply_shading(shading(args));
     let order = args.triangle_order.into();
     let order = triangle_order(order, &model.order_for_overdraw(order));
     for warning in &model.warnings {

@@ -116,7 +116,7 @@ pub(crate) struct SceneArgs {
     /// Tone curve taking the linear colour into [0, 1] before the sRGB encoding:
     /// khr-pbr-neutral (Khronos PBR Neutral), aces (ACES Hill with the Khronos sample
     /// viewer's exposure boost, as glTF's Render Fidelity scenarios use) or none. Default:
-    /// khr-pbr-neutral with --shading pbr, none with blinn-phong. EXR frames are linear:
+    /// khr-pbr-neutral for a frame shaded with PBR, none for Blinn-Phong. EXR frames are linear:
     /// written with neither a curve nor an exposure.
     #[arg(long, value_enum, value_name = "CURVE")]
     pub(crate) tonemap: Option<ToneArg>,
