@@ -156,14 +156,12 @@ vec3 toneCurve(vec3 color) {
     float offset = x < 0.08 ? x - 6.25 * x * x : 0.04;
     color -= offset;
     float peak = max(color.r, max(color.g, color.b));
-    if (peak < startCompression) {
-        return color;
-    }
+    // Both sides computed and one chosen: lavapipe runs a branch's sides masked anyway.
     const float d = 1.0 - startCompression;
     float newPeak = 1.0 - d * d / (peak + d - startCompression);
-    color *= newPeak / peak;
     float g = 1.0 - 1.0 / (desaturation * (peak - newPeak) + 1.0);
-    return mix(color, vec3(newPeak), g);
+    vec3 compressed = mix(color * (newPeak / peak), vec3(newPeak), g);
+    return peak < startCompression ? color : compressed;
 }
 #elif TONE_CURVE == 2
 // ACES, Stephen Hill's fit (BakingLab ACES.hlsl) as the Khronos sample viewer runs it, with

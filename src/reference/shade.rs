@@ -330,9 +330,26 @@ pub(crate) fn fragment(
         }
         corners
     };
+    // The albedo's ends together; under a tone curve each channel's end on its own too,
+    // for the curves mix channels (PBR Neutral by the least and greatest, ACES by matrices),
+    // so a channel's output is not monotonic in the others' inputs.
+    let (a_low, a_high) = (albedo_low.truncate(), albedo_high.truncate());
+    let albedo_ends: Vec<Vec3> = if frame.tone.curve == crate::renderer::ToneCurve::None {
+        vec![a_low, a_high]
+    } else {
+        (0..8)
+            .map(|k: u32| {
+                Vec3::select(
+                    glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                    a_high,
+                    a_low,
+                )
+            })
+            .collect()
+    };
     let (mut low, mut high) = (nominal, nominal);
     for n in &normal_corners {
-        for a in [albedo_low.truncate(), albedo_high.truncate()] {
+        for &a in &albedo_ends {
             for m in &map_ends {
                 let c = fragment_color(frame, draw, f, *n, a, *m, faults);
                 low = low.min(c);
