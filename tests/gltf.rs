@@ -1129,6 +1129,30 @@ fn texture_transforms_are_read_and_bad_ones_refused() {
     }
 }
 
+/// An alphaCutoff below 0 is refused naming the material (glTF: it must be at least 0).
+#[test]
+fn an_alpha_cutoff_below_zero_is_refused() {
+    let dir = scratch("alpha-cutoff");
+    let mut w = Writer::default();
+    let primitive = json!({
+        "attributes": { "POSITION": w.floats(&QUAD_POSITIONS) },
+        "material": 0,
+    });
+    let material = |cutoff: f32| json!([{ "alphaMode": "MASK", "alphaCutoff": cutoff }]);
+    let mut root = one_primitive(primitive, material(-0.25), json!([]), json!([]));
+    root["asset"] = json!({ "version": "2.0" });
+    let path = save(&dir, "cutoff.gltf", w.gltf(root.clone()));
+    let error = load_model(&path, &ModelOptions::default())
+        .expect_err("a negative cutoff")
+        .to_string();
+    assert!(
+        error.contains("cutoff.gltf") && error.contains("materials[0]: alphaCutoff -0.25 is below 0"),
+        "{error}"
+    );
+    root["materials"] = material(0.0);
+    load(&save(&dir, "zero.gltf", w.gltf(root)));
+}
+
 /// KHR_materials_unlit: the base colour is what shows, under a light that would shade it,
 /// in either shading; the extension may be required.
 #[test]

@@ -125,6 +125,9 @@ impl Loader<'_> {
                 desc.normal_sampler = sampler(&normal.texture().sampler());
                 desc.normal_scale = normal.scale();
             }
+            if let Some(cutoff) = material.alpha_cutoff().filter(|c| *c < 0.0) {
+                return Err(format!("{what}: alphaCutoff {cutoff} is below 0"));
+            }
             match material.alpha_mode() {
                 ::gltf::material::AlphaMode::Opaque => {}
                 mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
