@@ -944,14 +944,9 @@ fn pbr_shading_keeps_the_factors_and_blinn_phong_drops_them() {
     assert!((factors.roughness - expected).abs() < 1e-6, "{factors:?}");
 }
 
-/// The metallic-roughness, occlusion and emissive textures arrive with their UV sets,
-/// samplers and strength, and shade: the occlusion darkens the ambient light, the emissive
-/// map (sRGB) adds its colour. A strength outside [0, 1] is refused.
-#[test]
-fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
-    let dir = scratch("pbr-maps");
-    let mut w = Writer::default();
-    let primitive = json!({
+/// The quad with normals and both UV sets (the same coordinates), drawn with material 0.
+fn quad_with_two_uv_sets(w: &mut Writer) -> Value {
+    json!({
         "attributes": {
             "POSITION": w.floats(&QUAD_POSITIONS),
             "NORMAL": w.floats(&QUAD_NORMALS),
@@ -959,7 +954,17 @@ fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
             "TEXCOORD_1": w.floats(&QUAD_UVS),
         },
         "material": 0,
-    });
+    })
+}
+
+/// The metallic-roughness, occlusion and emissive textures arrive with their UV sets,
+/// samplers and strength, and shade: the occlusion darkens the ambient light, the emissive
+/// map (sRGB) adds its colour. A strength outside [0, 1] is refused.
+#[test]
+fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
+    let dir = scratch("pbr-maps");
+    let mut w = Writer::default();
+    let primitive = quad_with_two_uv_sets(&mut w);
     let solid = |rgb: [u8; 3]| {
         data_uri_png(&RgbaImage::from_pixel(
             4,
@@ -1047,15 +1052,7 @@ fn pbr_maps_are_read_with_their_uv_sets_samplers_and_strength() {
 fn texture_transforms_are_read_and_bad_ones_refused() {
     let dir = scratch("texture-transform");
     let mut w = Writer::default();
-    let primitive = json!({
-        "attributes": {
-            "POSITION": w.floats(&QUAD_POSITIONS),
-            "NORMAL": w.floats(&QUAD_NORMALS),
-            "TEXCOORD_0": w.floats(&QUAD_UVS),
-            "TEXCOORD_1": w.floats(&QUAD_UVS),
-        },
-        "material": 0,
-    });
+    let primitive = quad_with_two_uv_sets(&mut w);
     let transform = json!({ "KHR_texture_transform": {
         "offset": [0.5, 0.25], "rotation": 0.3, "scale": [2.0, 4.0], "texCoord": 1
     } });
@@ -1146,7 +1143,8 @@ fn an_alpha_cutoff_below_zero_is_refused() {
         .expect_err("a negative cutoff")
         .to_string();
     assert!(
-        error.contains("cutoff.gltf") && error.contains("materials[0]: alphaCutoff -0.25 is below 0"),
+        error.contains("cutoff.gltf")
+            && error.contains("materials[0]: alphaCutoff -0.25 is below 0"),
         "{error}"
     );
     root["materials"] = material(0.0);
