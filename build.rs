@@ -93,13 +93,20 @@ fn variants() -> Vec<Variant> {
                 // without, and with each tone curve (only in the fragment stage: variants
                 // that differ only in it share one vertex module).
                 let map_choices: &[bool] = if pbr { &[false, true] } else { &[false] };
-                for (&maps, (tone, tone_name)) in map_choices
-                    .iter()
-                    .flat_map(|m| TONE_CURVES.iter().map(move |t| (m, *t)))
-                {
+                let choices = map_choices.iter().flat_map(|&m| {
+                    [false, true]
+                        .into_iter()
+                        .flat_map(move |a| TONE_CURVES.iter().map(move |&t| (m, a, t)))
+                });
+                for (maps, masked, (tone, tone_name)) in choices {
                     let mut defines = defines.clone();
                     defines.push(("TONE_CURVE".into(), tone.to_string()));
                     let (mut suffix, mut label) = (suffix.clone(), label.clone());
+                    if masked {
+                        defines.push(("ALPHA_MASK".into(), "1".into()));
+                        suffix.push_str(".mask");
+                        label.push_str(", alpha mask");
+                    }
                     if maps {
                         defines.push(("PBR_TEXTURES".into(), "1".into()));
                         suffix.push_str(".maps");
@@ -113,7 +120,7 @@ fn variants() -> Vec<Variant> {
                         label.push_str(&format!(", {tone_name}"));
                     }
                     let key = format!(
-                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, tone: {tone} }}",
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, alpha_mask: {masked}, tone: {tone} }}",
                         row.code
                     );
                     variants.push(Variant {

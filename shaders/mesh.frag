@@ -48,6 +48,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
+    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 when masked
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -99,6 +100,9 @@ layout(location = 16) flat in vec4 oneLightCone;
 layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual roughness,
                                                   // z the maps' UV sets, w occlusion strength
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
+#endif
+#ifdef ALPHA_MASK
+layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z masked
 #endif
 #ifdef PBR_TEXTURES
 layout(location = 17) in vec4 pbrTexcoords;       // xy: metallic-roughness, zw: occlusion
@@ -256,7 +260,8 @@ void main() {
         N = normalize(mTbn * n);
     }
 
-    vec3 albedo = texture(sampler2D(albedoTexture, albedoSampler), texcoords.xy).rgb * drawMaterialColor.rgb;
+    vec4 albedoTexel = texture(sampler2D(albedoTexture, albedoSampler), texcoords.xy);
+    vec3 albedo = albedoTexel.rgb * drawMaterialColor.rgb;
 #ifdef PBR
     // glTF's metallic-roughness (Appendix B). baseColor is the albedo; alpha = roughness²,
     // widened by the normal map's spread below it (Toksvig: alpha² + 2 (1 - |n|) / |n|).
@@ -371,6 +376,13 @@ void main() {
     color *= frameAmbient.w;
 #if TONE_CURVE != 0
     color = toneCurve(color);
+#endif
+#ifdef ALPHA_MASK
+    // glTF's MASK: below the cutoff the fragment is not drawn (late, as the sample viewer,
+    // so that every derivative above was taken with the whole quad).
+    if (drawAlpha.z != 0.0 && albedoTexel.a * drawAlpha.x < drawAlpha.y) {
+        discard;
+    }
 #endif
     outColor = vec4(color, 1.0);
 #ifdef AUX_TARGETS

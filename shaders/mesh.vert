@@ -52,6 +52,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
+    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 when masked
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -107,6 +108,10 @@ layout(location = 16) flat out vec4 oneLightCone;
 // The metallic-roughness factors and the emissive colour, flat like the other constants.
 layout(location = 14) flat out vec4 drawPbr;
 layout(location = 15) flat out vec4 drawEmissive;
+#endif
+#ifdef ALPHA_MASK
+// The alpha factor and cutoff of a masked material (glTF's MASK), flat.
+layout(location = 18) flat out vec4 drawAlpha;
 #endif
 #ifdef PBR_TEXTURES
 // The metallic-roughness, occlusion and emissive maps' coordinates, each from the set its
@@ -208,6 +213,9 @@ void main() {
     uint mapUvSets = uint(DRAW.pbrFactors.z);
     pbrTexcoords = vec4(textureUv(2u, (mapUvSets & 1u) != 0u), textureUv(3u, (mapUvSets & 2u) != 0u));
     emissiveTexcoord = textureUv(4u, (mapUvSets & 4u) != 0u);
+#endif
+#ifdef ALPHA_MASK
+    drawAlpha = DRAW.alphaMask;
 #endif
     gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }

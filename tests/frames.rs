@@ -788,6 +788,7 @@ fn the_path_a_frame_took_is_reported_with_its_reasons() {
     let culled = DrawPath {
         faces: Faces::InwardCulled,
         depth_test: false,
+        masked: false,
     };
     let path = path_of(&mut renderer, &base);
     assert_eq!(path.draws, [culled]);
@@ -841,7 +842,8 @@ fn the_path_a_frame_took_is_reported_with_its_reasons() {
         path.draws,
         [DrawPath {
             faces: Faces::InwardCulled,
-            depth_test: true
+            depth_test: true,
+            masked: false,
         }; 2]
     );
     assert!(

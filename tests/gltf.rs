@@ -632,11 +632,14 @@ fn materials_bring_their_factor_scale_samplers_and_sides() {
         (sampler.mag, sampler.min, sampler.mipmap),
         (Filter::Nearest, Filter::Linear, None)
     );
+    // MASK is read, with glTF's default cutoff and the factor's alpha.
+    assert_eq!(
+        material.alpha,
+        relief::scene::AlphaMode::Mask { cutoff: 0.5 }
+    );
+    assert_eq!(material.base_alpha, 1.0);
     assert!(
-        model
-            .warnings
-            .iter()
-            .any(|w| w.contains("alphaMode") && w.contains("opaque")),
+        !model.warnings.iter().any(|w| w.contains("alphaMode")),
         "{:?}",
         model.warnings
     );
@@ -1148,7 +1151,19 @@ fn an_alpha_cutoff_below_zero_is_refused() {
         "{error}"
     );
     root["materials"] = material(0.0);
-    load(&save(&dir, "zero.gltf", w.gltf(root)));
+    load(&save(&dir, "zero.gltf", w.gltf(root.clone())));
+    // BLEND is not drawn blended yet: opaque, and said so.
+    root["materials"] = json!([{ "alphaMode": "BLEND" }]);
+    let blend = load(&save(&dir, "blend.gltf", w.gltf(root)));
+    assert_eq!(blend.materials[0].alpha, relief::scene::AlphaMode::Opaque);
+    assert!(
+        blend
+            .warnings
+            .iter()
+            .any(|w| w.contains("alphaMode Blend is drawn opaque")),
+        "{:?}",
+        blend.warnings
+    );
 }
 
 /// KHR_materials_unlit: the base colour is what shows, under a light that would shade it,

@@ -26,6 +26,9 @@ pub struct DrawCall {
     pub cull: vk::CullModeFlags,
     /// Whether the draw tests depth (not for a lone convex mesh, whose fragments never meet).
     pub depth_test: bool,
+    /// Drawn with `DrawState::mask_pipeline` (glTF's MASK): after every unmasked draw, and
+    /// not in the depth pre-pass (whose vertex-only pipeline would write the holes' depth).
+    pub masked: bool,
 }
 
 /// What the draws of a frame bind.
@@ -35,6 +38,9 @@ pub struct DrawState<'a> {
     pub depth_pipeline: Option<vk::Pipeline>,
     /// A pipeline of `MeshPipeline` matching the attachments' formats and samples.
     pub pipeline: vk::Pipeline,
+    /// The alpha-mask variant's pipeline (depth LESS and written, with or without the
+    /// pre-pass), when the frame has masked draws.
+    pub mask_pipeline: Option<vk::Pipeline>,
     pub layout: vk::PipelineLayout,
     /// The frame set: frame uniforms and draw buffer.
     pub frame_set: vk::DescriptorSet,
@@ -357,7 +363,18 @@ fn record_draws(
     for (pipeline, shading) in passes.chain([(frame.pipeline, true)]) {
         // SAFETY: as above; both pipelines match the rendering scope's attachments.
         unsafe { device.cmd_bind_pipeline(cmd, graphics, pipeline) };
+        let mut masking = false;
         for draw in frame.draws {
+            if draw.masked && !shading {
+                continue;
+            }
+            if draw.masked && !masking {
+                masking = true;
+                if let Some(mask) = frame.mask_pipeline {
+                    // SAFETY: as above; the mask pipeline shares the layout.
+                    unsafe { device.cmd_bind_pipeline(cmd, graphics, mask) };
+                }
+            }
             // SAFETY: as above; the material set and the buffers are live until the frame's
             // fence signals (the renderer does not destroy them while a frame is in flight).
             unsafe {

@@ -27,6 +27,8 @@ pub enum VariantKey {
         pbr: bool,
         /// With PBR: the metallic-roughness, occlusion and emissive maps are sampled.
         pbr_maps: bool,
+        /// The masked draws' variant: glTF's MASK discards below the cutoff.
+        alpha_mask: bool,
         /// The tone curve (`ToneCurve::shader_code`), 0 for none.
         tone: u32,
     },

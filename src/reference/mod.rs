@@ -218,7 +218,10 @@ fn set_up_draws<'d>(
 ) -> (Vec<DrawState<'d>>, Vec<Triangle>) {
     let mut states = Vec::new();
     let mut triangles = Vec::new();
-    for (d, draw) in draws.iter().enumerate() {
+    // As the renderer submits them: alpha-masked draws after the rest, each in its order.
+    let mut ordered: Vec<&ReferenceDraw<'d>> = draws.iter().collect();
+    ordered.sort_by_key(|draw| draw.material.desc.alpha != crate::scene::AlphaMode::Opaque);
+    for (d, draw) in ordered.into_iter().enumerate() {
         let (albedo, normal, pbr_maps) = draw_textures(draw, faults);
         let constants = DrawConstants::new(frame, draw.model, &draw.material.desc, faults);
         let first = triangles.len();

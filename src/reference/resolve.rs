@@ -9,7 +9,7 @@ use image::{Rgba, RgbaImage};
 
 use super::{
     raster::{attributes_at, sealed, Hit, Role, Triangle},
-    shade::{self, Fragment, FrameConstants, Textures},
+    shade::{self, Fragment, FrameConstants, Shaded, Textures},
     DrawState, PixelClass, Reference, Settings,
 };
 use crate::scene::srgb_encode;
@@ -29,7 +29,7 @@ pub(super) struct Resolver<'r, 'd> {
     /// The clear colour, linear.
     pub(super) background: Vec3,
     pub(super) samples: usize,
-    pub(super) shaded: HashMap<(u32, u32), (Vec3, Vec3, Vec3)>,
+    pub(super) shaded: HashMap<(u32, u32), Shaded>,
 }
 
 /// One sample's outcomes.
@@ -116,8 +116,8 @@ impl Resolver<'_, '_> {
 
     /// A triangle's shading at a pixel (its colour, and the lowest and highest the allowed
     /// filtering precision gives), made once.
-    fn shade_of(&mut self, triangle: u32, pixel: u32, (x, y): (u32, u32)) -> (Vec3, Vec3, Vec3) {
-        *self.shaded.entry((triangle, pixel)).or_insert_with(|| {
+    fn shade_of(&mut self, triangle: u32, pixel: u32, (x, y): (u32, u32)) -> &Shaded {
+        self.shaded.entry((triangle, pixel)).or_insert_with(|| {
             shade_pixel(
                 &self.triangles[triangle as usize],
                 self.states,
@@ -129,8 +129,35 @@ impl Resolver<'_, '_> {
         })
     }
 
+    /// A hit as ALPHA_MASK leaves it: a masked draw's fragment whose alpha is surely below
+    /// the cutoff is not drawn (excluded), one that may fall either side may or may not be
+    /// (a maybe), and the reference's own rule keeps it when its own alpha is not below.
+    /// The second value: whether the alpha may fall either side (then what is behind the
+    /// fragment may show whatever its edges do).
+    fn masked(&mut self, hit: &Hit, pixel: u32, (x, y): (u32, u32)) -> (Hit, bool) {
+        let Some((_, cutoff)) = self.states[self.triangles[hit.triangle as usize].draw]
+            .constants
+            .mask
+        else {
+            return (*hit, false);
+        };
+        let (own, low, high) = self.shade_of(hit.triangle, pixel, (x, y)).alpha;
+        let mut hit = *hit;
+        hit.covered &= own >= cutoff;
+        let either = low < cutoff && high >= cutoff;
+        if high < cutoff {
+            hit.role = Role::Excluded;
+        } else if either && hit.role == Role::Certain {
+            hit.role = Role::Maybe;
+        }
+        (hit, either)
+    }
+
     /// One sample of a pixel from its hits (in draw order).
     fn sample(&mut self, list: &[Hit], pixel: u32, (x, y): (u32, u32)) -> SampleOutcome {
+        let (list, alpha_maybe): (Vec<Hit>, Vec<bool>) =
+            list.iter().map(|h| self.masked(h, pixel, (x, y))).unzip();
+        let list = &list[..];
         let triangles = self.triangles;
         let background = self.background;
         // The reference's own outcome: draw order, depth test LESS against the clear (1).
@@ -142,7 +169,7 @@ impl Resolver<'_, '_> {
                 winner = Some(hit.triangle);
             }
         }
-        let own = winner.map_or(background, |t| self.shade_of(t, pixel, (x, y)).0);
+        let own = winner.map_or(background, |t| self.shade_of(t, pixel, (x, y)).color.0);
         // What any allowed outcome could show. The certain front hit, as LESS picks it
         // (hits are in draw order: a later one must be strictly nearer to replace it).
         let mut front: Option<Hit> = None;
@@ -177,12 +204,13 @@ impl Resolver<'_, '_> {
         let background_possible = front_certain.is_infinite()
             && list
                 .iter()
-                .filter(|h| h.role == Role::Maybe)
-                .all(|h| !sealed(h, list, triangles));
+                .zip(&alpha_maybe)
+                .filter(|(h, _)| h.role == Role::Maybe)
+                .all(|(h, &either)| either || !sealed(h, list, triangles));
         let mut ranges: Vec<(Vec3, Vec3)> = possible
             .iter()
             .map(|&t| {
-                let (_, low, high) = self.shade_of(t, pixel, (x, y));
+                let (_, low, high) = self.shade_of(t, pixel, (x, y)).color;
                 (low, high)
             })
             .collect();
@@ -205,7 +233,7 @@ fn shade_pixel(
     (x, y): (u32, u32),
     scale: i64,
     settings: &Settings,
-) -> (Vec3, Vec3, Vec3) {
+) -> Shaded {
     let faults = &settings.faults;
     let (x, y) = (i64::from(x), i64::from(y));
     let (qx, qy) = (x & !1, y & !1);

@@ -20,6 +20,13 @@ use crate::gpu::shader::method_codes::{
 };
 const HORIZON_BAND: f32 = 0.052;
 
+/// A fragment's colour (nominal, lowest, highest a conforming device may give) and its
+/// base colour's alpha (the same three: what ALPHA_MASK compares with the cutoff).
+pub(crate) struct Shaded {
+    pub color: (Vec3, Vec3, Vec3),
+    pub alpha: (f32, f32, f32),
+}
+
 /// The interpolated outputs of the vertex stage, in one array: view position (0..3), the
 /// two texture coordinates (3..7: albedo xy, normal map zw), tangent, bitangent and normal
 /// (7..16), Gouraud diffuse and specular (16..22), and the metallic-roughness, occlusion and
@@ -70,6 +77,8 @@ pub(crate) struct DrawConstants {
     pub uv_transforms: [[[f32; 3]; 2]; 5],
     pub occlusion_strength: f32,
     pub unlit: bool,
+    /// glTF's MASK: the alpha factor and the cutoff (`None` for an opaque material).
+    pub mask: Option<(f32, f32)>,
 }
 
 impl DrawConstants {
@@ -102,6 +111,10 @@ impl DrawConstants {
                 .map(|t| t.rows()),
             occlusion_strength: material.pbr_maps.occlusion_strength,
             unlit: material.unlit,
+            mask: match material.alpha {
+                crate::scene::AlphaMode::Opaque => None,
+                crate::scene::AlphaMode::Mask { cutoff } => Some((material.base_alpha, cutoff)),
+            },
         }
     }
 }
@@ -257,7 +270,7 @@ pub(crate) fn fragment(
     f: &Fragment,
     faults: &Faults,
     precision: Precision,
-) -> (Vec3, Vec3, Vec3) {
+) -> Shaded {
     let normal_uv = Vec2::new(f.at[5], f.at[6]);
     let normal_d = (Vec2::new(f.dx[5], f.dx[6]), Vec2::new(f.dy[5], f.dy[6]));
     let albedo_uv = Vec2::new(f.at[3], f.at[4]);
@@ -267,10 +280,12 @@ pub(crate) fn fragment(
         .normal
         .sample(normal_uv, normal_d.0, normal_d.1, bias)
         .truncate();
-    let albedo = textures
+    let albedo_sample = textures
         .albedo
-        .sample(albedo_uv, albedo_d.0, albedo_d.1, bias)
-        .truncate();
+        .sample(albedo_uv, albedo_d.0, albedo_d.1, bias);
+    let albedo = albedo_sample.truncate();
+    // The base colour's alpha, as ALPHA_MASK compares it with the cutoff.
+    let albedo_texel_alpha = (albedo_sample.w * draw.mask.map_or(1.0, |m| m.0),);
     // The PBR maps, each at the coordinates the vertex stage made for it (mesh.frag's
     // pbrTexcoords and emissiveTexcoord).
     let map_uv = |k: u32| {
@@ -357,7 +372,14 @@ pub(crate) fn fragment(
             }
         }
     }
-    (nominal, low, high)
+    Shaded {
+        color: (nominal, low, high),
+        alpha: (
+            albedo_texel_alpha.0,
+            albedo_low.w * draw.mask.map_or(1.0, |m| m.0),
+            albedo_high.w * draw.mask.map_or(1.0, |m| m.0),
+        ),
+    }
 }
 
 /// mesh.frag's main, given what its two texture reads returned: the normal map's raw

@@ -112,11 +112,19 @@ impl Renderer {
     /// A frame that mixes PBR and Blinn-Phong materials, or PBR materials with the vertex
     /// method or a measuring variant (their shaders are Blinn-Phong).
     pub(super) fn variant_key(&self, frame: &FrameDesc, with_aux: bool) -> Result<VariantKey> {
-        let (mut pbr_draws, mut pbr_maps) = (0, false);
+        let (mut pbr_draws, mut pbr_maps, mut masked) = (0, false, false);
         for draw in &frame.draws {
             let desc = &self.material(draw.material)?.desc;
             pbr_draws += usize::from(desc.pbr.is_some());
             pbr_maps |= desc.pbr.is_some() && desc.pbr_maps.any();
+            masked |= desc.alpha != crate::scene::AlphaMode::Opaque;
+        }
+        if masked && (with_aux || self.uniform_method) {
+            return Err(Error::InvalidInput(
+                "alpha-masked materials are drawn by the fixed-method pipelines: not in a \
+                 measured or uniform-method frame"
+                    .into(),
+            ));
         }
         let pbr = pbr_draws > 0;
         if pbr && pbr_draws < frame.draws.len() {
@@ -171,20 +179,21 @@ impl Renderer {
                     .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
                 pbr,
                 pbr_maps,
+                alpha_mask: false,
                 tone: frame.tone.curve.shader_code(),
             }
         })
     }
 
-    /// The pipelines a frame draws with (depth pre-pass, shading) in variant `kind`, into
-    /// attachments of these formats.
+    /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask) in variant
+    /// `kind`, into attachments of these formats; the mask's when the frame has masked draws.
     pub(super) fn pipeline_for(
         &mut self,
-        kind: VariantKey,
+        (kind, masked): (VariantKey, bool),
         samples: vk::SampleCountFlags,
         color_format: vk::Format,
         depth_format: vk::Format,
-    ) -> Result<(Option<vk::Pipeline>, vk::Pipeline)> {
+    ) -> Result<FramePipelines> {
         let key = |pass| PipelineKey {
             kind,
             samples,
@@ -205,7 +214,50 @@ impl Renderer {
             let shade = self.pipeline.get(&self.context, key(DepthPass::Single));
             shade.map(|shade| (None, shade))
         };
-        built.map_err(|e| self.note_fatal(e))
+        let (depth, shade) = built.map_err(|e| self.note_fatal(e))?;
+        let mask = match kind {
+            VariantKey::Method {
+                code,
+                one_light,
+                directional,
+                pbr,
+                pbr_maps,
+                tone,
+                ..
+            } if masked => {
+                let masking = VariantKey::Method {
+                    code,
+                    one_light,
+                    directional,
+                    pbr,
+                    pbr_maps,
+                    alpha_mask: true,
+                    tone,
+                };
+                // Depth LESS and written, with or without the pre-pass (whose depth holds
+                // only the unmasked draws).
+                let built = self.pipeline.get(
+                    &self.context,
+                    PipelineKey {
+                        kind: masking,
+                        ..key(DepthPass::Single)
+                    },
+                );
+                Some(built.map_err(|e| self.note_fatal(e))?)
+            }
+            _ => None,
+        };
+        Ok(FramePipelines { depth, shade, mask })
+    }
+
+    /// Whether any of the frame's draws is alpha-masked (a validated frame's).
+    pub(super) fn has_masked_draws(&self, frame: &FrameDesc) -> Result<bool> {
+        for draw in &frame.draws {
+            if self.material(draw.material)?.desc.alpha != crate::scene::AlphaMode::Opaque {
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
 
     /// Each draw's record for the draw buffer and its call (of a validated frame).
@@ -251,9 +303,11 @@ impl Renderer {
             };
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
+            let masked = material.desc.alpha != crate::scene::AlphaMode::Opaque;
             let depth_test = !(self.convex_without_depth
                 && own_depth
                 && !self.depth_prepass
+                && !masked
                 && frame.draws.len() == 1
                 && mesh.convex
                 && material.desc.double_sided
@@ -273,8 +327,13 @@ impl Renderer {
                 draw_index: i as u32,
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
+                masked,
             });
-            paths.push(DrawPath { faces, depth_test });
+            paths.push(DrawPath {
+                faces,
+                depth_test,
+                masked,
+            });
             if sorting {
                 depth_ranges.push(super::draw_order::depth_range(
                     view_projection.1 * view_projection.0 * draw.model,
@@ -283,6 +342,9 @@ impl Renderer {
             }
         }
         let order = self.submission_order(&mut calls, &depth_ranges);
+        // Masked draws after the unmasked ones (in their order), as the mask pipeline is
+        // bound once for them.
+        calls.sort_by_key(|call| call.masked);
         Ok((records, calls, paths, order))
     }
 
@@ -333,6 +395,13 @@ impl Renderer {
             draw_order,
         });
     }
+}
+
+/// A frame's pipelines ([`Renderer::pipeline_for`]).
+pub(super) struct FramePipelines {
+    pub depth: Option<vk::Pipeline>,
+    pub shade: vk::Pipeline,
+    pub mask: Option<vk::Pipeline>,
 }
 
 /// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the

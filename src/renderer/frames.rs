@@ -89,8 +89,9 @@ impl Renderer {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
-        let (depth_pipeline, pipeline) =
-            self.pipeline_for(kind, samples, color_format, self.depth_format)?;
+        let masked = self.has_masked_draws(frame)?;
+        let pipelines =
+            self.pipeline_for((kind, masked), samples, color_format, self.depth_format)?;
         let (records, calls, paths, order) = self.draw_calls(frame, true)?;
         self.note_path(kind, paths, order);
         let key = TargetKey {
@@ -133,8 +134,9 @@ impl Renderer {
                     target: slot.target,
                     clear,
                     draw: DrawState {
-                        depth_pipeline,
-                        pipeline,
+                        depth_pipeline: pipelines.depth,
+                        pipeline: pipelines.shade,
+                        mask_pipeline: pipelines.mask,
                         layout,
                         frame_set: slot.frame_set,
                         draws: &calls,

@@ -438,7 +438,13 @@ impl Renderer {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
         let kind = self.variant_key(frame, false)?;
-        self.pipeline_for(kind, samples, frame::COLOR_FORMAT, self.depth_format)?;
+        let masked = self.has_masked_draws(frame)?;
+        self.pipeline_for(
+            (kind, masked),
+            samples,
+            frame::COLOR_FORMAT,
+            self.depth_format,
+        )?;
         Ok(())
     }
 

@@ -42,6 +42,8 @@ pub struct DrawPath {
     /// False for a lone convex mesh drawn culled into relief's own depth: no two of its
     /// fragments meet in a pixel.
     pub depth_test: bool,
+    /// Drawn by the alpha-mask pipeline (glTF's MASK), after the opaque draws.
+    pub masked: bool,
 }
 
 /// The order a frame's draws were submitted in.
@@ -87,7 +89,8 @@ impl fmt::Display for FramePath {
                     "no depth test (one convex mesh)"
                 };
                 let noun = if *count == 1 { "draw" } else { "draws" };
-                format!("{count} {noun}: {}, {depth}", path.faces.describe())
+                let masked = if path.masked { ", alpha-masked" } else { "" };
+                format!("{count} {noun}: {}, {depth}{masked}", path.faces.describe())
             })
             .collect();
         write!(f, "{}; {}", parts.join("; "), self.variant)?;

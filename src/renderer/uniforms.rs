@@ -8,7 +8,9 @@ use glam::{DMat4, Vec3, Vec4};
 use super::FrameDesc;
 use crate::{
     gpu::shader::layout::{DRAW_UNIFORMS_SIZE, FRAME_UNIFORMS_SIZE},
-    scene::{LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, MAX_LIGHTS},
+    scene::{
+        AlphaMode, LightKind, MaterialDesc, NormalChannels, NormalMips, NormalY, UvSet, MAX_LIGHTS,
+    },
 };
 
 #[repr(C)]
@@ -53,6 +55,8 @@ pub(super) struct DrawUniforms {
     emissive: [f32; 4],
     /// Each texture's KHR_texture_transform rows (mesh.vert's `uvTransforms`).
     uv_transforms: [[f32; 4]; 10],
+    /// x the alpha factor, y the cutoff, z 1 when masked (mesh.vert's `alphaMask`).
+    alpha_mask: [f32; 4],
 }
 
 const _: () = assert!(size_of::<FrameUniforms>() == FRAME_UNIFORMS_SIZE as usize);
@@ -203,6 +207,10 @@ impl DrawUniforms {
                 .pbr
                 .map_or([0.0; 4], |p| rgb(Vec3::from(p.emissive), 0.0)),
             uv_transforms: uv_transform_rows(material),
+            alpha_mask: match material.alpha {
+                AlphaMode::Opaque => [material.base_alpha, 0.0, 0.0, 0.0],
+                AlphaMode::Mask { cutoff } => [material.base_alpha, cutoff, 1.0, 0.0],
+            },
         }
     }
 }

@@ -29,9 +29,9 @@ pub use load::{load_model, load_model_bytes};
 pub(crate) use material::srgb_decode;
 pub use material::srgb_encode;
 pub use material::{
-    Filter, MapRef, MaterialDesc, NormalChannels, NormalMips, NormalY, PbrFactors, PbrMaps,
-    PreparedMaterial, Rgba16Image, SamplerDesc, Texels, TextureSource, UvSet, UvTransform, Wrap,
-    MAX_TEXTURE_SIDE,
+    AlphaMode, Filter, MapRef, MaterialDesc, NormalChannels, NormalMips, NormalY, PbrFactors,
+    PbrMaps, PreparedMaterial, Rgba16Image, SamplerDesc, Texels, TextureSource, UvSet, UvTransform,
+    Wrap, MAX_TEXTURE_SIDE,
 };
 pub use mesh::{
     order_for_overdraw, Mesh, Reordered, Triangles, Vertex, Winding, OVERDRAW_KEPT_AT_MOST,

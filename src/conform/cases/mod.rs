@@ -383,6 +383,11 @@ fn synthetic_cases() -> Vec<Case> {
             texture_transform
         ),
         case!(
+            "alpha-mask",
+            "glTF's MASK: a quad of holes (sharp discs, a soft ramp) over a bump-mapped one",
+            alpha_mask
+        ),
+        case!(
             "unlit",
             "KHR_materials_unlit: the textured, normal-mapped quad under a light shows its albedo",
             unlit
@@ -583,6 +588,41 @@ fn texture_transform() -> Result<CaseScene> {
     scene.frame.lights[0].intensity = std::f32::consts::PI;
     scene.frame.ambient = Vec3::splat(0.4);
     Ok(scene)
+}
+
+/// glTF's MASK: a quad whose albedo's alpha holds sharp discs in its upper half and a ramp
+/// across its lower half, at an alpha factor of 0.8 and a cutoff of 0.4 (so texel alpha 0.5
+/// is the edge), drawn first but in front of a bump-mapped quad that shows through its
+/// holes. The masked draw is submitted after the other, as the renderer does.
+fn alpha_mask() -> Result<CaseScene> {
+    let size = 64;
+    let albedo = RgbaImage::from_fn(size, size, |x, y| {
+        let alpha = if y < size / 2 {
+            let (cx, cy) = ((x % 16) as f32 - 7.5, (y % 16) as f32 - 7.5);
+            if cx * cx + cy * cy < 36.0 {
+                255
+            } else {
+                0
+            }
+        } else {
+            (x * 4).min(255) as u8
+        };
+        Rgba([220, 150, 60, alpha])
+    });
+    let masked = MaterialDesc {
+        albedo: Some(pixels("albedo with alpha", albedo)),
+        base_alpha: 0.8,
+        alpha: crate::scene::AlphaMode::Mask { cutoff: 0.4 },
+        ..grey(None)
+    };
+    let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
+    let behind = DMat4::from_translation(glam::DVec3::new(0.0, 0.0, -0.4));
+    Ok(CaseScene {
+        meshes: vec![quad],
+        materials: vec![masked, grey(Some(bump(64)))],
+        draws: vec![(0, 0, DMat4::IDENTITY, None), (0, 1, behind, None)],
+        frame: front_frame(96, 96, Vec3::new(0.3, 0.4, 0.8)),
+    })
 }
 
 /// An unlit material (KHR_materials_unlit) on the bump quad, under a light and an ambient

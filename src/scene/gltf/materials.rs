@@ -10,8 +10,8 @@ use super::{Failure, Loader};
 use crate::scene::{
     files::shown,
     material::{
-        Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet, UvTransform,
-        Wrap,
+        AlphaMode, Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet,
+        UvTransform, Wrap,
     },
     model::Shading,
 };
@@ -128,10 +128,17 @@ impl Loader<'_> {
             if let Some(cutoff) = material.alpha_cutoff().filter(|c| *c < 0.0) {
                 return Err(format!("{what}: alphaCutoff {cutoff} is below 0"));
             }
-            match material.alpha_mode() {
-                ::gltf::material::AlphaMode::Opaque => {}
-                mode => self.warn(format!("{what}: alphaMode {mode:?} is drawn opaque")),
-            }
+            desc.base_alpha = pbr.base_color_factor()[3];
+            desc.alpha = match material.alpha_mode() {
+                ::gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+                ::gltf::material::AlphaMode::Mask => AlphaMode::Mask {
+                    cutoff: material.alpha_cutoff().unwrap_or(0.5),
+                },
+                ::gltf::material::AlphaMode::Blend => {
+                    self.warn(format!("{what}: alphaMode Blend is drawn opaque"));
+                    AlphaMode::Opaque
+                }
+            };
             // The maps' files are resolved only for PBR, which shades them; Blinn-Phong
             // ignores them (with the warning below), present or not.
             let has_maps = pbr.metallic_roughness_texture().is_some()

@@ -146,6 +146,22 @@ pub struct MaterialDesc {
     /// light, ambient or emission added; exposure and the tone curve still apply. In either
     /// shading.
     pub unlit: bool,
+    /// How the base colour's alpha (the albedo texture's alpha times `base_alpha`) is
+    /// used: ignored (the default), or a cutoff below which fragments are discarded.
+    pub alpha: AlphaMode,
+    /// glTF's baseColorFactor alpha (1 by default).
+    pub base_alpha: f32,
+}
+
+/// glTF's alphaMode, as far as relief draws it ([`MaterialDesc::alpha`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum AlphaMode {
+    /// The alpha is ignored.
+    #[default]
+    Opaque,
+    /// MASK: a fragment whose alpha is below `cutoff` is discarded, the rest are opaque.
+    /// Masked draws are drawn after the opaque ones, outside the depth pre-pass.
+    Mask { cutoff: f32 },
 }
 
 /// KHR_texture_transform: a texture's coordinates scaled, then rotated, then offset, in
@@ -329,6 +345,8 @@ impl Default for MaterialDesc {
             pbr: None,
             pbr_maps: PbrMaps::default(),
             unlit: false,
+            alpha: AlphaMode::Opaque,
+            base_alpha: 1.0,
         }
     }
 }
