@@ -48,7 +48,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
-    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 when masked
+    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -102,7 +102,7 @@ layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual ro
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
 #endif
 #ifdef ALPHA_MASK
-layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z masked
+layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z 1 MASK, 2 BLEND
 #endif
 #ifdef PBR_TEXTURES
 layout(location = 17) in vec4 pbrTexcoords;       // xy: metallic-roughness, zw: occlusion
@@ -378,13 +378,18 @@ void main() {
     color = toneCurve(color);
 #endif
 #ifdef ALPHA_MASK
-    // glTF's MASK: below the cutoff the fragment is not drawn (late, as the sample viewer,
-    // so that every derivative above was taken with the whole quad).
-    if (drawAlpha.z != 0.0 && albedoTexel.a * drawAlpha.x < drawAlpha.y) {
+    // The variant of masked and blended draws. glTF's MASK: below the cutoff the fragment
+    // is not drawn (late, as the sample viewer, so that every derivative above was taken
+    // with the whole quad). BLEND: premultiplied, for the pipeline's ONE, ONE_MINUS_SRC_ALPHA.
+    float alpha = albedoTexel.a * drawAlpha.x;
+    if (drawAlpha.z == 1.0 && alpha < drawAlpha.y) {
         discard;
     }
-#endif
+    float coverage = drawAlpha.z == 2.0 ? clamp(alpha, 0.0, 1.0) : 1.0;
+    outColor = vec4(color * coverage, coverage);
+#else
     outColor = vec4(color, 1.0);
+#endif
 #ifdef AUX_TARGETS
     outNormal = vec4(N, 1.0);
     outPosition = vec4(objectPosition, 1.0);

@@ -52,7 +52,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
-    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 when masked
+    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -110,7 +110,7 @@ layout(location = 14) flat out vec4 drawPbr;
 layout(location = 15) flat out vec4 drawEmissive;
 #endif
 #ifdef ALPHA_MASK
-// The alpha factor and cutoff of a masked material (glTF's MASK), flat.
+// The alpha factor, cutoff and mode of a masked or blended material (glTF's MASK, BLEND).
 layout(location = 18) flat out vec4 drawAlpha;
 #endif
 #ifdef PBR_TEXTURES

@@ -49,25 +49,29 @@ fn every_case_passes_on_this_device() {
     assert!(failed.is_empty(), "cases not passing: {failed:#?}");
 }
 
-/// glTF's MASK with the depth pre-pass: the masked draw stays out of the pre-pass (its
-/// holes would write depth there) and is drawn after it with depth LESS.
+/// glTF's MASK and BLEND with the depth pre-pass: their draws stay out of the pre-pass
+/// (holes and glass would write depth there) and are drawn after it with depth LESS.
 #[test]
-fn the_alpha_mask_case_passes_with_the_depth_prepass() {
+fn the_alpha_cases_pass_with_the_depth_prepass() {
     use relief::Measure;
     let mut renderer = common::renderer();
     renderer.use_depth_prepass(true);
-    let result =
-        conform::run_case(&mut renderer, &case("alpha-mask"), Faults::default()).expect("runs");
+    let mut failed = Vec::new();
+    for name in ["alpha-mask", "alpha-blend"] {
+        let result =
+            conform::run_case(&mut renderer, &case(name), Faults::default()).expect("runs");
+        let c = &result.comparison;
+        if result.verdict != Verdict::Pass {
+            failed.push(format!(
+                "{name}: {} ({} interior, {} edge pixels failed)",
+                c.caught_by(),
+                c.interior_failed,
+                c.edge_failed
+            ));
+        }
+    }
     common::finish(renderer);
-    let c = &result.comparison;
-    assert_eq!(
-        result.verdict,
-        Verdict::Pass,
-        "{} ({} interior, {} edge pixels failed)",
-        c.caught_by(),
-        c.interior_failed,
-        c.edge_failed
-    );
+    assert!(failed.is_empty(), "{failed:#?}");
 }
 
 /// Runs `name` with `faults` on the reference side; it must fail, and says what caught it.

@@ -1152,18 +1152,15 @@ fn an_alpha_cutoff_below_zero_is_refused() {
     );
     root["materials"] = material(0.0);
     load(&save(&dir, "zero.gltf", w.gltf(root.clone())));
-    // BLEND is not drawn blended yet: opaque, and said so.
-    root["materials"] = json!([{ "alphaMode": "BLEND" }]);
+    // BLEND is read, with the factor's alpha, and nothing said.
+    root["materials"] = json!([{
+        "alphaMode": "BLEND",
+        "pbrMetallicRoughness": { "baseColorFactor": [1.0, 1.0, 1.0, 0.25] },
+    }]);
     let blend = load(&save(&dir, "blend.gltf", w.gltf(root)));
-    assert_eq!(blend.materials[0].alpha, relief::scene::AlphaMode::Opaque);
-    assert!(
-        blend
-            .warnings
-            .iter()
-            .any(|w| w.contains("alphaMode Blend is drawn opaque")),
-        "{:?}",
-        blend.warnings
-    );
+    assert_eq!(blend.materials[0].alpha, relief::scene::AlphaMode::Blend);
+    assert_eq!(blend.materials[0].base_alpha, 0.25);
+    assert!(blend.warnings.is_empty(), "{:?}", blend.warnings);
 }
 
 /// KHR_materials_unlit: the base colour is what shows, under a light that would shade it,

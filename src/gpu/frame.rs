@@ -26,9 +26,29 @@ pub struct DrawCall {
     pub cull: vk::CullModeFlags,
     /// Whether the draw tests depth (not for a lone convex mesh, whose fragments never meet).
     pub depth_test: bool,
-    /// Drawn with `DrawState::mask_pipeline` (glTF's MASK): after every unmasked draw, and
-    /// not in the depth pre-pass (whose vertex-only pipeline would write the holes' depth).
-    pub masked: bool,
+    /// Opaque, or drawn with `DrawState::mask_pipeline` (glTF's MASK) or
+    /// `DrawState::blend_pipeline` (BLEND): after every opaque draw, in that order, and not in
+    /// the depth pre-pass (whose vertex-only pipeline would write holes' and glass's depth).
+    pub alpha: AlphaPass,
+}
+
+/// Which pipeline of a frame a draw is drawn with; draws come in this order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum AlphaPass {
+    Opaque,
+    Masked,
+    Blended,
+}
+
+impl AlphaPass {
+    /// The pass of a material's alpha mode.
+    pub fn of(mode: crate::scene::AlphaMode) -> AlphaPass {
+        match mode {
+            crate::scene::AlphaMode::Opaque => AlphaPass::Opaque,
+            crate::scene::AlphaMode::Mask { .. } => AlphaPass::Masked,
+            crate::scene::AlphaMode::Blend => AlphaPass::Blended,
+        }
+    }
 }
 
 /// What the draws of a frame bind.
@@ -41,6 +61,8 @@ pub struct DrawState<'a> {
     /// The alpha-mask variant's pipeline (depth LESS and written, with or without the
     /// pre-pass), when the frame has masked draws.
     pub mask_pipeline: Option<vk::Pipeline>,
+    /// The same variant blending (depth LESS, not written), when it has blended draws.
+    pub blend_pipeline: Option<vk::Pipeline>,
     pub layout: vk::PipelineLayout,
     /// The frame set: frame uniforms and draw buffer.
     pub frame_set: vk::DescriptorSet,
@@ -363,16 +385,21 @@ fn record_draws(
     for (pipeline, shading) in passes.chain([(frame.pipeline, true)]) {
         // SAFETY: as above; both pipelines match the rendering scope's attachments.
         unsafe { device.cmd_bind_pipeline(cmd, graphics, pipeline) };
-        let mut masking = false;
+        let mut bound_pass = AlphaPass::Opaque;
         for draw in frame.draws {
-            if draw.masked && !shading {
+            if draw.alpha != AlphaPass::Opaque && !shading {
                 continue;
             }
-            if draw.masked && !masking {
-                masking = true;
-                if let Some(mask) = frame.mask_pipeline {
-                    // SAFETY: as above; the mask pipeline shares the layout.
-                    unsafe { device.cmd_bind_pipeline(cmd, graphics, mask) };
+            if draw.alpha != bound_pass {
+                bound_pass = draw.alpha;
+                let pipeline = match draw.alpha {
+                    AlphaPass::Opaque => Some(frame.pipeline),
+                    AlphaPass::Masked => frame.mask_pipeline,
+                    AlphaPass::Blended => frame.blend_pipeline,
+                };
+                if let Some(pipeline) = pipeline {
+                    // SAFETY: as above; the alpha pipelines share the layout.
+                    unsafe { device.cmd_bind_pipeline(cmd, graphics, pipeline) };
                 }
             }
             // SAFETY: as above; the material set and the buffers are live until the frame's

@@ -104,6 +104,9 @@ pub enum DepthPass {
     /// Shading with no pre-pass: depth LESS and written (every fragment that passes at the
     /// time it is drawn is shaded). Kept to measure the pre-pass against.
     Single,
+    /// Blended draws (glTF's BLEND): depth LESS, not written, the colour blended over the
+    /// target premultiplied (ONE, ONE_MINUS_SRC_ALPHA).
+    Blended,
 }
 
 /// The graphics pipelines that draw meshes and the layouts and descriptor pool they share.
@@ -343,7 +346,7 @@ fn build_variant(
     let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
     let fragment_module = match pass {
         DepthPass::Prepass => None,
-        DepthPass::AfterPrepass | DepthPass::Single => {
+        DepthPass::AfterPrepass | DepthPass::Single | DepthPass::Blended => {
             match shader::create_shader_module(context, variant.name, variant.fragment) {
                 Ok(module) => Some(module),
                 Err(e) => {
@@ -428,19 +431,35 @@ fn build_pipeline(
     // hidden surface, a back face behind the front most of all, is never shaded.
     let depth = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(true)
-        .depth_write_enable(pass != DepthPass::AfterPrepass)
+        .depth_write_enable(!matches!(
+            pass,
+            DepthPass::AfterPrepass | DepthPass::Blended
+        ))
         .depth_compare_op(match pass {
-            DepthPass::Prepass | DepthPass::Single => vk::CompareOp::LESS,
+            DepthPass::Prepass | DepthPass::Single | DepthPass::Blended => vk::CompareOp::LESS,
             DepthPass::AfterPrepass => vk::CompareOp::EQUAL,
         });
     let blend_attachments: Vec<_> = targets
         .color_formats
         .iter()
         .map(|_| {
-            vk::PipelineColorBlendAttachmentState::default().color_write_mask(match depth_only {
-                true => vk::ColorComponentFlags::empty(),
-                false => vk::ColorComponentFlags::RGBA,
-            })
+            let attachment = vk::PipelineColorBlendAttachmentState::default().color_write_mask(
+                match depth_only {
+                    true => vk::ColorComponentFlags::empty(),
+                    false => vk::ColorComponentFlags::RGBA,
+                },
+            );
+            match pass {
+                DepthPass::Blended => attachment
+                    .blend_enable(true)
+                    .src_color_blend_factor(vk::BlendFactor::ONE)
+                    .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
+                    .color_blend_op(vk::BlendOp::ADD)
+                    .src_alpha_blend_factor(vk::BlendFactor::ONE)
+                    .dst_alpha_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
+                    .alpha_blend_op(vk::BlendOp::ADD),
+                _ => attachment,
+            }
         })
         .collect();
     let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);

@@ -218,10 +218,7 @@ fn set_up_draws<'d>(
 ) -> (Vec<DrawState<'d>>, Vec<Triangle>) {
     let mut states = Vec::new();
     let mut triangles = Vec::new();
-    // As the renderer submits them: alpha-masked draws after the rest, each in its order.
-    let mut ordered: Vec<&ReferenceDraw<'d>> = draws.iter().collect();
-    ordered.sort_by_key(|draw| draw.material.desc.alpha != crate::scene::AlphaMode::Opaque);
-    for (d, draw) in ordered.into_iter().enumerate() {
+    for (d, draw) in submission_order(frame, draws).into_iter().enumerate() {
         let (albedo, normal, pbr_maps) = draw_textures(draw, faults);
         let constants = DrawConstants::new(frame, draw.model, &draw.material.desc, faults);
         let first = triangles.len();
@@ -242,6 +239,39 @@ fn set_up_draws<'d>(
         });
     }
     (states, triangles)
+}
+
+/// The draws as the renderer submits them: the opaque ones, then the alpha-masked ones, each
+/// in the frame's order, then the blended ones farthest first (the renderer's own
+/// `back_to_front` over the same depth ranges).
+fn submission_order<'r, 'd>(
+    frame: &FrameDesc,
+    draws: &'r [ReferenceDraw<'d>],
+) -> Vec<&'r ReferenceDraw<'d>> {
+    use crate::{gpu::frame::AlphaPass, renderer::draw_order};
+    let pass = |draw: &ReferenceDraw<'_>| AlphaPass::of(draw.material.desc.alpha);
+    let mut ordered: Vec<&ReferenceDraw<'d>> = draws
+        .iter()
+        .filter(|d| pass(d) != AlphaPass::Blended)
+        .collect();
+    ordered.sort_by_key(|d| pass(d));
+    let aspect = frame.width as f32 / frame.height as f32;
+    let view_projection = frame.camera.projection(aspect).as_dmat4() * frame.camera.view_f64();
+    let blended: Vec<(u32, (f64, f64))> = draws
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| pass(d) == AlphaPass::Blended)
+        .map(|(i, d)| {
+            let range = draw_order::depth_range(view_projection * d.model, d.mesh.bounds());
+            (i as u32, range)
+        })
+        .collect();
+    ordered.extend(
+        draw_order::back_to_front(&blended)
+            .into_iter()
+            .map(|i| &draws[i as usize]),
+    );
+    ordered
 }
 
 /// A draw's albedo, normal map and PBR maps as the sampler reads them (white, flat and white

@@ -153,8 +153,16 @@ impl Resolver<'_, '_> {
         (hit, either)
     }
 
+    /// Whether the hit's draw is blended (glTF's BLEND).
+    fn is_blended(&self, hit: &Hit) -> bool {
+        let draw = self.triangles[hit.triangle as usize].draw;
+        self.states[draw].constants.blend.is_some()
+    }
+
     /// One sample of a pixel from its hits (in draw order).
     fn sample(&mut self, list: &[Hit], pixel: u32, (x, y): (u32, u32)) -> SampleOutcome {
+        // Blended draws write no depth: the rest decide what is behind them.
+        let (blended, list): (Vec<Hit>, Vec<Hit>) = list.iter().partition(|h| self.is_blended(h));
         let (list, alpha_maybe): (Vec<Hit>, Vec<bool>) =
             list.iter().map(|h| self.masked(h, pixel, (x, y))).unzip();
         let list = &list[..];
@@ -169,7 +177,15 @@ impl Resolver<'_, '_> {
                 winner = Some(hit.triangle);
             }
         }
-        let own = winner.map_or(background, |t| self.shade_of(t, pixel, (x, y)).color.0);
+        let mut own = winner.map_or(background, |t| self.shade_of(t, pixel, (x, y)).color.0);
+        for hit in blended
+            .iter()
+            .filter(|h| h.covered && (0.0..depth).contains(&h.depth))
+        {
+            let shaded = self.shade_of(hit.triangle, pixel, (x, y));
+            let alpha = shaded.alpha.0.clamp(0.0, 1.0);
+            own = alpha * shaded.color.0 + (1.0 - alpha) * own;
+        }
         // What any allowed outcome could show. The certain front hit, as LESS picks it
         // (hits are in draw order: a later one must be strictly nearer to replace it).
         let mut front: Option<Hit> = None;
@@ -217,11 +233,58 @@ impl Resolver<'_, '_> {
         if background_possible {
             ranges.push((background, background));
         }
+        // The depths the blended fragments are tested against: each candidate's.
+        let candidate_depths: Vec<f32> = list
+            .iter()
+            .filter(|h| possible.contains(&h.triangle))
+            .map(|h| h.depth)
+            .chain(background_possible.then_some(1.0))
+            .collect();
+        let nearest = candidate_depths.iter().copied().fold(1.0f32, f32::min);
+        let farthest = candidate_depths.iter().copied().fold(0.0f32, f32::max);
+        let mut blend_sure = true;
+        let mut first_blended = None;
+        for hit in &blended {
+            if hit.role == Role::Excluded || !(0.0..1.0).contains(&hit.depth) {
+                continue;
+            }
+            if hit.depth > farthest + DEPTH_EPSILON {
+                continue;
+            }
+            let certain = hit.role == Role::Certain && hit.depth + DEPTH_EPSILON < nearest;
+            blend_sure &= certain;
+            first_blended = first_blended.or(Some(hit.triangle));
+            let shaded = self.shade_of(hit.triangle, pixel, (x, y));
+            let (_, color_low, color_high) = shaded.color;
+            let (_, alpha_low, alpha_high) = shaded.alpha;
+            let ends = [alpha_low.clamp(0.0, 1.0), alpha_high.clamp(0.0, 1.0)];
+            for (low, high) in &mut ranges {
+                // "Over" is linear in the alpha: its extremes are at the alpha's ends.
+                let over_low = ends
+                    .map(|a| a * color_low + (1.0 - a) * *low)
+                    .into_iter()
+                    .fold(Vec3::splat(f32::INFINITY), Vec3::min);
+                let over_high = ends
+                    .map(|a| a * color_high + (1.0 - a) * *high)
+                    .into_iter()
+                    .fold(Vec3::splat(f32::NEG_INFINITY), Vec3::max);
+                if certain {
+                    (*low, *high) = (over_low, over_high);
+                } else {
+                    (*low, *high) = (low.min(over_low), high.max(over_high));
+                }
+            }
+        }
         SampleOutcome {
             own,
             ranges,
-            first_possible: possible.first().copied(),
-            sure: !background_possible && possible.len() == 1,
+            // Over the background alone, the blended draw is what covers the pixel.
+            first_possible: possible.first().copied().or(first_blended),
+            sure: blend_sure
+                && match possible.len() {
+                    0 => first_blended.is_some(),
+                    n => !background_possible && n == 1,
+                },
         }
     }
 }

@@ -20,6 +20,11 @@ use crate::gpu::shader::method_codes::{
 };
 const HORIZON_BAND: f32 = 0.052;
 
+/// The factor the albedo texture's alpha is multiplied by (1 for an opaque material).
+fn alpha_factor(draw: &DrawConstants) -> f32 {
+    draw.mask.map(|m| m.0).or(draw.blend).unwrap_or(1.0)
+}
+
 /// A fragment's colour (nominal, lowest, highest a conforming device may give) and its
 /// base colour's alpha (the same three: what ALPHA_MASK compares with the cutoff).
 pub(crate) struct Shaded {
@@ -79,6 +84,8 @@ pub(crate) struct DrawConstants {
     pub unlit: bool,
     /// glTF's MASK: the alpha factor and the cutoff (`None` for an opaque material).
     pub mask: Option<(f32, f32)>,
+    /// glTF's BLEND: the alpha factor.
+    pub blend: Option<f32>,
 }
 
 impl DrawConstants {
@@ -112,9 +119,11 @@ impl DrawConstants {
             occlusion_strength: material.pbr_maps.occlusion_strength,
             unlit: material.unlit,
             mask: match material.alpha {
-                crate::scene::AlphaMode::Opaque => None,
                 crate::scene::AlphaMode::Mask { cutoff } => Some((material.base_alpha, cutoff)),
+                _ => None,
             },
+            blend: (material.alpha == crate::scene::AlphaMode::Blend)
+                .then_some(material.base_alpha),
         }
     }
 }
@@ -285,7 +294,7 @@ pub(crate) fn fragment(
         .sample(albedo_uv, albedo_d.0, albedo_d.1, bias);
     let albedo = albedo_sample.truncate();
     // The base colour's alpha, as ALPHA_MASK compares it with the cutoff.
-    let albedo_texel_alpha = (albedo_sample.w * draw.mask.map_or(1.0, |m| m.0),);
+    let albedo_texel_alpha = (albedo_sample.w * alpha_factor(draw),);
     // The PBR maps, each at the coordinates the vertex stage made for it (mesh.frag's
     // pbrTexcoords and emissiveTexcoord).
     let map_uv = |k: u32| {
@@ -376,8 +385,8 @@ pub(crate) fn fragment(
         color: (nominal, low, high),
         alpha: (
             albedo_texel_alpha.0,
-            albedo_low.w * draw.mask.map_or(1.0, |m| m.0),
-            albedo_high.w * draw.mask.map_or(1.0, |m| m.0),
+            albedo_low.w * alpha_factor(draw),
+            albedo_high.w * alpha_factor(draw),
         ),
     }
 }

@@ -19,7 +19,7 @@ const DEPTH_MARGIN: f64 = 1e-6;
 /// A draw's depth range: the least and greatest depth-buffer value of its bounds' corners
 /// under `model_view_projection`. A corner at or behind the eye gives the whole line: such a
 /// draw is kept where the file put it relative to every other.
-pub(super) fn depth_range(model_view_projection: DMat4, (min, max): (Vec3, Vec3)) -> (f64, f64) {
+pub(crate) fn depth_range(model_view_projection: DMat4, (min, max): (Vec3, Vec3)) -> (f64, f64) {
     let mut range = (f64::INFINITY, f64::NEG_INFINITY);
     for k in 0..8u32 {
         let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
@@ -70,6 +70,18 @@ pub(super) fn front_to_back(ranges: &[(f64, f64)]) -> Option<Vec<usize>> {
     Some(order)
 }
 
+/// Blended draws farthest first (glTF's BLEND, the sample viewer's order): by the middle of
+/// each draw's depth range, ties in the frame's order. Takes (draw index, depth range) and
+/// returns the draw indices in drawing order.
+pub(crate) fn back_to_front(draws: &[(u32, (f64, f64))]) -> Vec<u32> {
+    let mut order: Vec<(u32, f64)> = draws
+        .iter()
+        .map(|&(index, (near, far))| (index, 0.5 * (near + far)))
+        .collect();
+    order.sort_by(|a, b| b.1.total_cmp(&a.1));
+    order.into_iter().map(|(index, _)| index).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,5 +119,17 @@ mod tests {
         // Now 2 reaches into the ranges of the two it would move before.
         let ranges = [(0.6, 0.9), (0.7, 0.8), (0.1, 0.75)];
         assert_eq!(front_to_back(&ranges), None);
+    }
+
+    #[test]
+    fn blended_draws_go_farthest_first_ties_in_order() {
+        let draws = [
+            (0, (0.2, 0.4)),
+            (1, (0.5, 0.9)),
+            (2, (0.1, 0.5)),
+            (3, (0.6, 0.8)),
+        ];
+        // Middles 0.3, 0.7, 0.3, 0.7: the far pair first, each pair in the frame's order.
+        assert_eq!(super::back_to_front(&draws), [1, 3, 0, 2]);
     }
 }

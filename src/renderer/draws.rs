@@ -5,6 +5,8 @@
 
 use ash::vk;
 
+use crate::gpu::frame::AlphaPass;
+
 use super::{
     path::{DrawOrder, DrawPath, Faces, FramePath},
     uniforms::DrawUniforms,
@@ -121,8 +123,8 @@ impl Renderer {
         }
         if masked && (with_aux || self.uniform_method) {
             return Err(Error::InvalidInput(
-                "alpha-masked materials are drawn by the fixed-method pipelines: not in a \
-                 measured or uniform-method frame"
+                "alpha-masked and blended materials are drawn by the fixed-method pipelines: \
+                 not in a measured or uniform-method frame"
                     .into(),
             ));
         }
@@ -185,11 +187,12 @@ impl Renderer {
         })
     }
 
-    /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask) in variant
-    /// `kind`, into attachments of these formats; the mask's when the frame has masked draws.
+    /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask, blending) in
+    /// variant `kind`, into attachments of these formats; the mask's and the blending's when
+    /// the frame has such draws ([`Renderer::alpha_draws`]).
     pub(super) fn pipeline_for(
         &mut self,
-        (kind, masked): (VariantKey, bool),
+        (kind, (masked, blended)): (VariantKey, (bool, bool)),
         samples: vk::SampleCountFlags,
         color_format: vk::Format,
         depth_format: vk::Format,
@@ -215,7 +218,7 @@ impl Renderer {
             shade.map(|shade| (None, shade))
         };
         let (depth, shade) = built.map_err(|e| self.note_fatal(e))?;
-        let mask = match kind {
+        let alpha_pipeline = |renderer: &mut Renderer, pass| match kind {
             VariantKey::Method {
                 code,
                 one_light,
@@ -224,7 +227,7 @@ impl Renderer {
                 pbr_maps,
                 tone,
                 ..
-            } if masked => {
+            } => {
                 let masking = VariantKey::Method {
                     code,
                     one_light,
@@ -234,30 +237,49 @@ impl Renderer {
                     alpha_mask: true,
                     tone,
                 };
-                // Depth LESS and written, with or without the pre-pass (whose depth holds
-                // only the unmasked draws).
-                let built = self.pipeline.get(
-                    &self.context,
+                let built = renderer.pipeline.get(
+                    &renderer.context,
                     PipelineKey {
                         kind: masking,
-                        ..key(DepthPass::Single)
+                        ..key(pass)
                     },
                 );
-                Some(built.map_err(|e| self.note_fatal(e))?)
+                built.map(Some).map_err(|e| renderer.note_fatal(e))
             }
-            _ => None,
+            _ => Ok(None),
         };
-        Ok(FramePipelines { depth, shade, mask })
+        // Masked draws: depth LESS and written, with or without the pre-pass (whose depth
+        // holds only the opaque draws). Blended ones: LESS, not written, blended.
+        let mask = if masked {
+            alpha_pipeline(self, DepthPass::Single)?
+        } else {
+            None
+        };
+        let blend = if blended {
+            alpha_pipeline(self, DepthPass::Blended)?
+        } else {
+            None
+        };
+        Ok(FramePipelines {
+            depth,
+            shade,
+            mask,
+            blend,
+        })
     }
 
-    /// Whether any of the frame's draws is alpha-masked (a validated frame's).
-    pub(super) fn has_masked_draws(&self, frame: &FrameDesc) -> Result<bool> {
+    /// Whether any of the frame's draws is alpha-masked, and whether any is blended (a
+    /// validated frame's).
+    pub(super) fn alpha_draws(&self, frame: &FrameDesc) -> Result<(bool, bool)> {
+        let (mut masked, mut blended) = (false, false);
         for draw in &frame.draws {
-            if self.material(draw.material)?.desc.alpha != crate::scene::AlphaMode::Opaque {
-                return Ok(true);
+            match self.material(draw.material)?.desc.alpha {
+                crate::scene::AlphaMode::Opaque => {}
+                crate::scene::AlphaMode::Mask { .. } => masked = true,
+                crate::scene::AlphaMode::Blend => blended = true,
             }
         }
-        Ok(false)
+        Ok((masked, blended))
     }
 
     /// Each draw's record for the draw buffer and its call (of a validated frame).
@@ -275,6 +297,7 @@ impl Renderer {
         // Only a frame whose draws may be reordered needs their depth ranges.
         let sorting = self.front_to_back && frame.draws.len() > 1;
         let mut depth_ranges = Vec::with_capacity(if sorting { frame.draws.len() } else { 0 });
+        let mut blend_depths = Vec::new();
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;
@@ -303,7 +326,8 @@ impl Renderer {
             };
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
-            let masked = material.desc.alpha != crate::scene::AlphaMode::Opaque;
+            let alpha = AlphaPass::of(material.desc.alpha);
+            let masked = alpha != AlphaPass::Opaque;
             let depth_test = !(self.convex_without_depth
                 && own_depth
                 && !self.depth_prepass
@@ -327,24 +351,40 @@ impl Renderer {
                 draw_index: i as u32,
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
-                masked,
+                alpha,
             });
             paths.push(DrawPath {
                 faces,
                 depth_test,
                 masked,
             });
-            if sorting {
-                depth_ranges.push(super::draw_order::depth_range(
+            let range = || {
+                super::draw_order::depth_range(
                     view_projection.1 * view_projection.0 * draw.model,
                     mesh.bounds,
-                ));
+                )
+            };
+            if sorting {
+                depth_ranges.push(range());
+            }
+            if alpha == AlphaPass::Blended {
+                blend_depths.push((i as u32, range()));
             }
         }
         let order = self.submission_order(&mut calls, &depth_ranges);
-        // Masked draws after the unmasked ones (in their order), as the mask pipeline is
-        // bound once for them.
-        calls.sort_by_key(|call| call.masked);
+        // Masked draws after the opaque ones, blended ones last, farthest first: each kind's
+        // pipeline is bound once for its draws.
+        calls.sort_by_key(|call| call.alpha);
+        let back_to_front = super::draw_order::back_to_front(&blend_depths);
+        let first_blended = calls.len() - back_to_front.len();
+        let mut blended: Vec<Option<DrawCall>> = calls.drain(first_blended..).map(Some).collect();
+        for draw_index in back_to_front {
+            let at = blended
+                .iter()
+                .position(|c| c.as_ref().is_some_and(|c| c.draw_index == draw_index))
+                .ok_or_else(|| Error::Internal("a blended draw went missing".into()))?;
+            calls.extend(blended[at].take());
+        }
         Ok((records, calls, paths, order))
     }
 
@@ -402,6 +442,7 @@ pub(super) struct FramePipelines {
     pub depth: Option<vk::Pipeline>,
     pub shade: vk::Pipeline,
     pub mask: Option<vk::Pipeline>,
+    pub blend: Option<vk::Pipeline>,
 }
 
 /// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the

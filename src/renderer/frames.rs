@@ -89,9 +89,9 @@ impl Renderer {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
-        let masked = self.has_masked_draws(frame)?;
+        let alpha = self.alpha_draws(frame)?;
         let pipelines =
-            self.pipeline_for((kind, masked), samples, color_format, self.depth_format)?;
+            self.pipeline_for((kind, alpha), samples, color_format, self.depth_format)?;
         let (records, calls, paths, order) = self.draw_calls(frame, true)?;
         self.note_path(kind, paths, order);
         let key = TargetKey {
@@ -137,6 +137,7 @@ impl Renderer {
                         depth_pipeline: pipelines.depth,
                         pipeline: pipelines.shade,
                         mask_pipeline: pipelines.mask,
+                        blend_pipeline: pipelines.blend,
                         layout,
                         frame_set: slot.frame_set,
                         draws: &calls,

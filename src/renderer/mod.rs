@@ -39,7 +39,7 @@ use crate::{
 };
 
 mod desc;
-mod draw_order;
+pub(crate) mod draw_order;
 mod draws;
 mod frames;
 #[cfg(feature = "measure")]
@@ -438,9 +438,9 @@ impl Renderer {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
         let kind = self.variant_key(frame, false)?;
-        let masked = self.has_masked_draws(frame)?;
+        let alpha = self.alpha_draws(frame)?;
         self.pipeline_for(
-            (kind, masked),
+            (kind, alpha),
             samples,
             frame::COLOR_FORMAT,
             self.depth_format,

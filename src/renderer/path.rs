@@ -42,7 +42,7 @@ pub struct DrawPath {
     /// False for a lone convex mesh drawn culled into relief's own depth: no two of its
     /// fragments meet in a pixel.
     pub depth_test: bool,
-    /// Drawn by the alpha-mask pipeline (glTF's MASK), after the opaque draws.
+    /// Drawn by an alpha pipeline (glTF's MASK or BLEND), after the opaque draws.
     pub masked: bool,
 }
 
@@ -89,7 +89,11 @@ impl fmt::Display for FramePath {
                     "no depth test (one convex mesh)"
                 };
                 let noun = if *count == 1 { "draw" } else { "draws" };
-                let masked = if path.masked { ", alpha-masked" } else { "" };
+                let masked = if path.masked {
+                    ", alpha-masked or blended"
+                } else {
+                    ""
+                };
                 format!("{count} {noun}: {}, {depth}{masked}", path.faces.describe())
             })
             .collect();

@@ -228,9 +228,9 @@ impl Renderer {
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
         let kind = self.variant_key(frame, false)?;
-        let masked = self.has_masked_draws(frame)?;
+        let alpha = self.alpha_draws(frame)?;
         let pipelines =
-            self.pipeline_for((kind, masked), samples, target.color_format, depth_format)?;
+            self.pipeline_for((kind, alpha), samples, target.color_format, depth_format)?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.
         let own_depth_image = target.depth.is_none();
         let (records, calls, paths, order) = self.draw_calls(frame, own_depth_image)?;
@@ -298,6 +298,7 @@ impl Renderer {
             depth_pipeline: pipelines.depth,
             pipeline: pipelines.shade,
             mask_pipeline: pipelines.mask,
+            blend_pipeline: pipelines.blend,
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,
             draws: &calls,

@@ -55,7 +55,8 @@ pub(super) struct DrawUniforms {
     emissive: [f32; 4],
     /// Each texture's KHR_texture_transform rows (mesh.vert's `uvTransforms`).
     uv_transforms: [[f32; 4]; 10],
-    /// x the alpha factor, y the cutoff, z 1 when masked (mesh.vert's `alphaMask`).
+    /// x the alpha factor, y the cutoff, z 1 when masked, 2 when blended (mesh.vert's
+    /// `alphaMask`).
     alpha_mask: [f32; 4],
 }
 
@@ -210,6 +211,7 @@ impl DrawUniforms {
             alpha_mask: match material.alpha {
                 AlphaMode::Opaque => [material.base_alpha, 0.0, 0.0, 0.0],
                 AlphaMode::Mask { cutoff } => [material.base_alpha, cutoff, 1.0, 0.0],
+                AlphaMode::Blend => [material.base_alpha, 0.0, 2.0, 0.0],
             },
         }
     }

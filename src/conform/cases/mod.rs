@@ -388,6 +388,11 @@ fn synthetic_cases() -> Vec<Case> {
             alpha_mask
         ),
         case!(
+            "alpha-blend",
+            "glTF's BLEND: two glass quads given nearest first, over a bump quad and the clear",
+            alpha_blend
+        ),
+        case!(
             "unlit",
             "KHR_materials_unlit: the textured, normal-mapped quad under a light shows its albedo",
             unlit
@@ -621,6 +626,36 @@ fn alpha_mask() -> Result<CaseScene> {
         meshes: vec![quad],
         materials: vec![masked, grey(Some(bump(64)))],
         draws: vec![(0, 0, DMat4::IDENTITY, None), (0, 1, behind, None)],
+        frame: front_frame(96, 96, Vec3::new(0.3, 0.4, 0.8)),
+    })
+}
+
+/// glTF's BLEND: two overlapping glass quads, the nearer given first (the renderer draws
+/// blended draws farthest first), one with an alpha ramp in its texture, over a bump-mapped
+/// opaque quad and, past its edge, over the clear colour.
+fn alpha_blend() -> Result<CaseScene> {
+    let ramp = RgbaImage::from_fn(32, 32, |x, _| Rgba([255, 255, 255, (40 + x * 6) as u8]));
+    let glass = |color: [f32; 3], alpha: f32, ramp: Option<RgbaImage>| MaterialDesc {
+        albedo: ramp.map(|r| pixels("alpha ramp", r)),
+        base_color: color,
+        base_alpha: alpha,
+        alpha: crate::scene::AlphaMode::Blend,
+        ..grey(None)
+    };
+    let quad = Mesh::from_triangles(&Triangles::quad(-0.6, 0.6, -0.6, 0.6, UNIT_UV));
+    let at = |x: f64, y: f64, z: f64| DMat4::from_translation(glam::DVec3::new(x, y, z));
+    Ok(CaseScene {
+        meshes: vec![quad],
+        materials: vec![
+            glass([0.2, 0.4, 0.9], 0.6, None),
+            glass([0.9, 0.3, 0.2], 0.7, Some(ramp)),
+            grey(Some(bump(64))),
+        ],
+        draws: vec![
+            (0, 0, at(0.25, 0.2, 0.3), None),
+            (0, 1, at(-0.2, -0.15, 0.1), None),
+            (0, 2, at(0.3, 0.0, -0.3), None),
+        ],
         frame: front_frame(96, 96, Vec3::new(0.3, 0.4, 0.8)),
     })
 }

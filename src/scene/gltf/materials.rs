@@ -134,10 +134,7 @@ impl Loader<'_> {
                 ::gltf::material::AlphaMode::Mask => AlphaMode::Mask {
                     cutoff: material.alpha_cutoff().unwrap_or(0.5),
                 },
-                ::gltf::material::AlphaMode::Blend => {
-                    self.warn(format!("{what}: alphaMode Blend is drawn opaque"));
-                    AlphaMode::Opaque
-                }
+                ::gltf::material::AlphaMode::Blend => AlphaMode::Blend,
             };
             // The maps' files are resolved only for PBR, which shades them; Blinn-Phong
             // ignores them (with the warning below), present or not.

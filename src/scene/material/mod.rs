@@ -147,7 +147,8 @@ pub struct MaterialDesc {
     /// shading.
     pub unlit: bool,
     /// How the base colour's alpha (the albedo texture's alpha times `base_alpha`) is
-    /// used: ignored (the default), or a cutoff below which fragments are discarded.
+    /// used: ignored (the default), a cutoff below which fragments are discarded, or the
+    /// coverage the colour is blended with.
     pub alpha: AlphaMode,
     /// glTF's baseColorFactor alpha (1 by default).
     pub base_alpha: f32,
@@ -162,6 +163,9 @@ pub enum AlphaMode {
     /// MASK: a fragment whose alpha is below `cutoff` is discarded, the rest are opaque.
     /// Masked draws are drawn after the opaque ones, outside the depth pre-pass.
     Mask { cutoff: f32 },
+    /// BLEND: "over" what is behind, premultiplied, depth tested but not written; blended
+    /// draws come last, farthest first (by the middle of each draw's depth range).
+    Blend,
 }
 
 /// KHR_texture_transform: a texture's coordinates scaled, then rotated, then offset, in
