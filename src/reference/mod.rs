@@ -14,6 +14,7 @@
 //! either way within the allowed precision: the reference gives the range of colours the
 //! candidates can make) or *background*.
 
+mod pbr;
 mod raster;
 mod resolve;
 mod sample;

@@ -18,7 +18,7 @@ use crate::{
 use crate::gpu::shader::method_codes::{
     METHOD_DERIVATIVE, METHOD_LESSON, METHOD_LESSON_MODEL_VIEW, METHOD_VERTEX,
 };
-const HORIZON_BAND: f32 = 0.052;
+pub(super) const HORIZON_BAND: f32 = 0.052;
 
 /// The factor the albedo texture's alpha is multiplied by (1 for an opaque material).
 fn alpha_factor(draw: &DrawConstants) -> f32 {
@@ -130,7 +130,7 @@ impl DrawConstants {
 
 /// The direction towards a light and its attenuation at `view_position`. A point light's
 /// range window is squared under Blinn-Phong, and not under PBR (KHR_lights_punctual).
-fn light_term(light: &ShaderLight, view_position: Vec3, pbr: bool) -> (Vec3, f32) {
+pub(super) fn light_term(light: &ShaderLight, view_position: Vec3, pbr: bool) -> (Vec3, f32) {
     let (position, radiance, cone) = (light.position, light.radiance, light.cone);
     let mut l = position.truncate().normalize();
     let mut attenuation = 1.0;
@@ -252,10 +252,10 @@ pub(crate) struct Textures<'a> {
 /// What the PBR maps' reads returned: the metallic-roughness texel, the occlusion map's red
 /// and the emissive map's linear colour.
 #[derive(Clone, Copy)]
-struct MapTexels {
-    metallic_roughness: Vec4,
-    occlusion: f32,
-    emissive: Vec3,
+pub(super) struct MapTexels {
+    pub metallic_roughness: Vec4,
+    pub occlusion: f32,
+    pub emissive: Vec3,
 }
 
 impl MapTexels {
@@ -480,14 +480,14 @@ fn linear_color(
         return albedo;
     }
     if let Some(pbr) = draw.pbr {
-        let shading = Shading {
+        let shading = super::pbr::Shading {
             n: n_shading,
             face_normal,
             view_position,
             map_length,
             lesson,
         };
-        return pbr_color(
+        return super::pbr::pbr_color(
             frame,
             (pbr, draw.occlusion_strength, maps),
             albedo,
@@ -523,110 +523,7 @@ fn linear_color(
     color
 }
 
-/// What the PBR path reads of a fragment, in view space.
-struct Shading {
-    /// The shading normal (the map's, where it is sampled).
-    n: Vec3,
-    face_normal: Vec3,
-    view_position: Vec3,
-    /// The mip-averaged normal's length (1 without Toksvig).
-    map_length: f32,
-    lesson: bool,
-}
-
-/// mesh.frag's least perceptual roughness.
-const MIN_ROUGHNESS: f32 = 0.045;
-
-/// mesh.frag with PBR defined: glTF's metallic-roughness BRDF (Appendix B) over the lights,
-/// the ambient light through Karis' analytic split-sum fit, and the emissive colour.
-fn pbr_color(
-    frame: &FrameConstants,
-    (pbr, occlusion_strength, maps): (PbrFactors, f32, MapTexels),
-    albedo: Vec3,
-    s: &Shading,
-    faults: &Faults,
-) -> Vec3 {
-    use std::f32::consts::PI;
-    // glTF: blue scales metallic, green roughness; occlusion = 1 + strength (red - 1).
-    let metallic = (pbr.metallic * maps.metallic_roughness.z).clamp(0.0, 1.0);
-    let roughness = (pbr.roughness * maps.metallic_roughness.y).clamp(MIN_ROUGHNESS, 1.0);
-    let occlusion = 1.0 + occlusion_strength * (maps.occlusion - 1.0);
-    // A mutant darkens the lights by the occlusion too (glTF: indirect light only).
-    let direct = if faults.occlusion_on_direct_light {
-        occlusion
-    } else {
-        1.0
-    };
-    // alpha = roughness² (a mutant leaves it unsquared), widened by the map's spread.
-    let alpha_squared = if faults.roughness_not_squared {
-        roughness * roughness
-    } else {
-        roughness * roughness * roughness * roughness
-    };
-    let alpha2 = (alpha_squared + 2.0 * (1.0 - s.map_length) / s.map_length).min(1.0);
-    let f0 = Vec3::splat(0.04).lerp(albedo, metallic);
-    let v = (-s.view_position).normalize();
-    let n_dot_v = s.n.dot(v).abs().max(1e-4);
-    let (a, b) = environment_brdf(roughness, n_dot_v);
-    let mut color = occlusion
-        * frame.ambient
-        * (albedo * (1.0 - metallic) * (1.0 - (0.04 * a + b)) + f0 * a + Vec3::splat(b))
-        + Vec3::from(pbr.emissive) * maps.emissive;
-    for light in &frame.lights {
-        let (l, attenuation) = light_term(light, s.view_position, true);
-        let radiance = light.radiance;
-        let h = (l + v).normalize();
-        let above = if s.lesson {
-            1.0
-        } else {
-            smoothstep(0.0, HORIZON_BAND, s.face_normal.dot(l))
-        };
-        let n_dot_l = s.n.dot(l).max(0.0);
-        let schlick = if faults.fresnel_without_schlick {
-            0.0
-        } else {
-            (1.0 - v.dot(h).abs()).powf(5.0)
-        };
-        let fresnel = f0 + (Vec3::ONE - f0) * schlick;
-        let dielectric_fresnel = 0.04 + 0.96 * schlick;
-        let specular =
-            visibility_smith(n_dot_l, n_dot_v, alpha2) * distribution_ggx(s.n.dot(h), alpha2);
-        let brdf = (1.0 - metallic) * (1.0 - dielectric_fresnel) * albedo / PI + fresnel * specular;
-        color += direct * above * (radiance.truncate() * attenuation) * n_dot_l * brdf;
-    }
-    color
-}
-
-fn distribution_ggx(n_dot_h: f32, alpha2: f32) -> f32 {
-    let d = n_dot_h * n_dot_h * (alpha2 - 1.0) + 1.0;
-    if n_dot_h > 0.0 {
-        alpha2 / (std::f32::consts::PI * d * d)
-    } else {
-        0.0
-    }
-}
-
-fn visibility_smith(n_dot_l: f32, n_dot_v: f32, alpha2: f32) -> f32 {
-    let v = n_dot_l * (n_dot_v * n_dot_v * (1.0 - alpha2) + alpha2).sqrt();
-    let l = n_dot_v * (n_dot_l * n_dot_l * (1.0 - alpha2) + alpha2).sqrt();
-    let sum = v + l;
-    if sum > 0.0 {
-        0.5 / sum
-    } else {
-        0.0
-    }
-}
-
-/// mesh.frag's environmentBrdf: Karis' fit of the split-sum table, (scale, bias) of f0.
-fn environment_brdf(roughness: f32, n_dot_v: f32) -> (f32, f32) {
-    let c0 = Vec4::new(-1.0, -0.0275, -0.572, 0.022);
-    let c1 = Vec4::new(1.0, 0.0425, 1.04, -0.04);
-    let r = roughness * c0 + c1;
-    let a004 = (r.x * r.x).min((-9.28 * n_dot_v).exp2()) * r.x + r.y;
-    (-1.04 * a004 + r.z, 1.04 * a004 + r.w)
-}
-
-fn smoothstep(edge0: f32, edge1: f32, x: f32) -> f32 {
+pub(super) fn smoothstep(edge0: f32, edge1: f32, x: f32) -> f32 {
     let t = ((x - edge0) / (edge1 - edge0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
