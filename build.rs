@@ -7,12 +7,19 @@
 //! with every validation flag, so a shader that naga would translate into invalid SPIR-V fails
 //! the build here, with naga's message, file name, line and column, instead of failing in the
 //! driver at run time. Outputs in `OUT_DIR`:
-//! - `<name>.<variant>.spv`: the words, little-endian;
-//! - `variants.rs`: the table of variants `src/gpu/shader.rs` embeds;
+//! - `module<N>.spv`: each distinct module's words, little-endian (variants whose defines
+//!   the stage does not read share one);
+//! - `modules.rs`: a constant per module, and `variants.rs`: the table of variants naming
+//!   them, which `src/gpu/shader.rs` embeds;
 //! - `layout.rs`: the sizes naga gives the shaders' blocks and vertex inputs, which the Rust
 //!   structs that fill them assert at compile time.
 
-use std::{collections::BTreeSet, fmt::Write as _, fs, path::Path};
+use std::{
+    collections::{BTreeSet, HashMap},
+    fmt::Write as _,
+    fs,
+    path::Path,
+};
 
 use naga::{
     back::spv,
@@ -98,14 +105,14 @@ fn variants() -> Vec<Variant> {
                         .into_iter()
                         .flat_map(move |a| TONE_CURVES.iter().map(move |&t| (m, a, t)))
                 });
-                for (maps, masked, (tone, tone_name)) in choices {
+                for (maps, alpha, (tone, tone_name)) in choices {
                     let mut defines = defines.clone();
                     defines.push(("TONE_CURVE".into(), tone.to_string()));
                     let (mut suffix, mut label) = (suffix.clone(), label.clone());
-                    if masked {
-                        defines.push(("ALPHA_MASK".into(), "1".into()));
-                        suffix.push_str(".mask");
-                        label.push_str(", alpha mask");
+                    if alpha {
+                        defines.push(("ALPHA_MODES".into(), "1".into()));
+                        suffix.push_str(".alpha");
+                        label.push_str(", alpha mask and blend");
                     }
                     if maps {
                         defines.push(("PBR_TEXTURES".into(), "1".into()));
@@ -120,7 +127,7 @@ fn variants() -> Vec<Variant> {
                         label.push_str(&format!(", {tone_name}"));
                     }
                     let key = format!(
-                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, alpha_mask: {masked}, tone: {tone} }}",
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, alpha_modes: {alpha}, tone: {tone} }}",
                         row.code
                     );
                     variants.push(Variant {
@@ -179,6 +186,10 @@ fn main() {
     let variants = variants();
     let mut failures = Vec::new();
     let mut layout = String::new();
+    // Many variants compile to the same words (a define the stage does not read): each
+    // distinct module is written and embedded once, and every variant names its module.
+    let mut modules: Vec<Vec<u8>> = Vec::new();
+    let mut module_of: HashMap<String, usize> = HashMap::new();
     for path in entries {
         let stage = match path.extension().and_then(|e| e.to_str()) {
             Some("vert") => ShaderStage::Vertex,
@@ -194,9 +205,18 @@ fn main() {
                 Ok((module, words)) => {
                     let name = path.file_name().expect("a file name").to_string_lossy();
                     let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-                    let out = Path::new(&out_dir).join(format!("{name}.{}.spv", variant.suffix));
-                    fs::write(&out, bytes)
-                        .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                    let index = match modules.iter().position(|m| *m == bytes) {
+                        Some(index) => index,
+                        None => {
+                            let out =
+                                Path::new(&out_dir).join(format!("module{}.spv", modules.len()));
+                            fs::write(&out, &bytes)
+                                .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                            modules.push(bytes);
+                            modules.len() - 1
+                        }
+                    };
+                    module_of.insert(format!("{name}.{}", variant.suffix), index);
                     if stage == ShaderStage::Vertex && variant.suffix == "uniform" {
                         layout = layout_constants(&module);
                     }
@@ -219,12 +239,25 @@ fn main() {
             failures.len()
         );
     }
+    let mut embedded = String::new();
+    for index in 0..modules.len() {
+        writeln!(
+            embedded,
+            "const MODULE{index}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/module{index}.spv\"));"
+        )
+        .expect("writing to a String");
+    }
+    write_out(&out_dir, "modules.rs", &embedded);
+    let module = |name: &str| module_of[name];
     let mut table = String::from("&[\n");
     for variant in &variants {
         writeln!(
             table,
-            "    Variant {{ key: {}, name: {:?}, vertex: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.vert.{}.spv\")), fragment: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/mesh.frag.{}.spv\")) }},",
-            variant.key, variant.label, variant.vertex_suffix, variant.suffix
+            "    Variant {{ key: {}, name: {:?}, vertex: MODULE{}, fragment: MODULE{} }},",
+            variant.key,
+            variant.label,
+            module(&format!("mesh.vert.{}", variant.vertex_suffix)),
+            module(&format!("mesh.frag.{}", variant.suffix)),
         )
         .expect("writing to a String");
     }

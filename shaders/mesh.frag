@@ -48,7 +48,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
-    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
+    vec4 alphaMode;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -101,7 +101,7 @@ layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual ro
                                                   // z the maps' UV sets, w occlusion strength
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
 #endif
-#ifdef ALPHA_MASK
+#ifdef ALPHA_MODES
 layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z 1 MASK, 2 BLEND
 #endif
 #ifdef PBR_TEXTURES
@@ -377,7 +377,7 @@ void main() {
 #if TONE_CURVE != 0
     color = toneCurve(color);
 #endif
-#ifdef ALPHA_MASK
+#ifdef ALPHA_MODES
     // The variant of masked and blended draws. glTF's MASK: below the cutoff the fragment
     // is not drawn (late, as the sample viewer, so that every derivative above was taken
     // with the whole quad). BLEND: premultiplied, for the pipeline's ONE, ONE_MINUS_SRC_ALPHA.

@@ -52,7 +52,7 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
-    vec4 alphaMask;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
+    vec4 alphaMode;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
@@ -109,7 +109,7 @@ layout(location = 16) flat out vec4 oneLightCone;
 layout(location = 14) flat out vec4 drawPbr;
 layout(location = 15) flat out vec4 drawEmissive;
 #endif
-#ifdef ALPHA_MASK
+#ifdef ALPHA_MODES
 // The alpha factor, cutoff and mode of a masked or blended material (glTF's MASK, BLEND).
 layout(location = 18) flat out vec4 drawAlpha;
 #endif
@@ -214,8 +214,8 @@ void main() {
     pbrTexcoords = vec4(textureUv(2u, (mapUvSets & 1u) != 0u), textureUv(3u, (mapUvSets & 2u) != 0u));
     emissiveTexcoord = textureUv(4u, (mapUvSets & 4u) != 0u);
 #endif
-#ifdef ALPHA_MASK
-    drawAlpha = DRAW.alphaMask;
+#ifdef ALPHA_MODES
+    drawAlpha = DRAW.alphaMode;
 #endif
     gl_Position = DRAW.modelViewProjection * vec4(vposition, 1.0);
 }

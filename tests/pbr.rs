@@ -84,14 +84,15 @@ fn exposure_and_tone_curves_shape_the_linear_colour() {
     let bright_neutral = toned(ToneCurve::KhrPbrNeutral, 1.0);
     // A stop darker and no curve: 0.389, byte 167.
     let dark = toned(ToneCurve::None, -1.0);
-    // ACES Hill, boosted: a mid-range grey comes out darker than 1 and brighter than black.
+    // ACES Hill, boosted: 0.778 / 0.6 = 1.297 through the RRT and ODT fit (a grey stays grey
+    // through both matrices, whose rows sum to 1) is 0.698, sRGB byte 218.
     let aces = toned(ToneCurve::AcesHill, 0.0);
     eprintln!("neutral {neutral}, a stop up {bright_clipped} / {bright_neutral}, a stop down {dark}, aces {aces}");
     assert!((221..=225).contains(&neutral), "{neutral}");
     assert_eq!(bright_clipped, 255);
     assert!((246..=250).contains(&bright_neutral), "{bright_neutral}");
     assert!((165..=170).contains(&dark), "{dark}");
-    assert!((150..=250).contains(&aces), "{aces}");
+    assert!((216..=220).contains(&aces), "{aces}");
 }
 
 #[test]

@@ -27,8 +27,9 @@ pub enum VariantKey {
         pbr: bool,
         /// With PBR: the metallic-roughness, occlusion and emissive maps are sampled.
         pbr_maps: bool,
-        /// The masked draws' variant: glTF's MASK discards below the cutoff.
-        alpha_mask: bool,
+        /// The variant of the masked and blended draws: glTF's MASK discards below the
+        /// cutoff, BLEND writes the base colour's alpha.
+        alpha_modes: bool,
         /// The tone curve (`ToneCurve::shader_code`), 0 for none.
         tone: u32,
     },
@@ -37,6 +38,18 @@ pub enum VariantKey {
     UniformMethod,
     /// The uniform-method variant that also writes the float normal and position targets.
     Aux,
+}
+
+impl VariantKey {
+    /// This variant for the masked and blended draws (the same for the other kinds, which
+    /// draw no such materials).
+    #[must_use]
+    pub fn with_alpha_modes(mut self) -> Self {
+        if let Self::Method { alpha_modes, .. } = &mut self {
+            *alpha_modes = true;
+        }
+        self
+    }
 }
 
 /// A vertex and fragment shader pair.
@@ -52,6 +65,7 @@ pub struct Variant {
 /// measured 12-23% faster on lavapipe than reading it from a uniform, README), then the
 /// uniform-method one and the one with the float normal and position targets.
 const VARIANTS: &[Variant] = include!(concat!(env!("OUT_DIR"), "/variants.rs"));
+include!(concat!(env!("OUT_DIR"), "/modules.rs"));
 
 /// The shaders' `METHOD_*` codes, generated from `src/method_table.rs` by build.rs. Every
 /// row's code is here; Rust reads only those it branches on (the CPU reference).

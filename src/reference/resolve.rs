@@ -129,7 +129,7 @@ impl Resolver<'_, '_> {
         })
     }
 
-    /// A hit as ALPHA_MASK leaves it: a masked draw's fragment whose alpha is surely below
+    /// A hit as ALPHA_MODES leaves it: a masked draw's fragment whose alpha is surely below
     /// the cutoff is not drawn (excluded), one that may fall either side may or may not be
     /// (a maybe), and the reference's own rule keeps it when its own alpha is not below.
     /// The second value: whether the alpha may fall either side (then what is behind the

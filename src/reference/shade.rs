@@ -26,7 +26,7 @@ fn alpha_factor(draw: &DrawConstants) -> f32 {
 }
 
 /// A fragment's colour (nominal, lowest, highest a conforming device may give) and its
-/// base colour's alpha (the same three: what ALPHA_MASK compares with the cutoff).
+/// base colour's alpha (the same three: what ALPHA_MODES compares with the cutoff).
 pub(crate) struct Shaded {
     pub color: (Vec3, Vec3, Vec3),
     pub alpha: (f32, f32, f32),
@@ -293,7 +293,7 @@ pub(crate) fn fragment(
         .albedo
         .sample(albedo_uv, albedo_d.0, albedo_d.1, bias);
     let albedo = albedo_sample.truncate();
-    // The base colour's alpha, as ALPHA_MASK compares it with the cutoff.
+    // The base colour's alpha, as ALPHA_MODES compares it with the cutoff.
     let albedo_texel_alpha = (albedo_sample.w * alpha_factor(draw),);
     // The PBR maps, each at the coordinates the vertex stage made for it (mesh.frag's
     // pbrTexcoords and emissiveTexcoord).

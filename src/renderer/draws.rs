@@ -26,6 +26,14 @@ use crate::{
 /// draw's path and the submission order taken.
 pub(super) type FrameDraws = (Vec<DrawUniforms>, Vec<DrawCall>, Vec<DrawPath>, DrawOrder);
 
+/// Whether any of a frame's draws is alpha-masked, and whether any is blended: which of the
+/// alpha pipelines it needs.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct AlphaDraws {
+    pub masked: bool,
+    pub blended: bool,
+}
+
 impl Renderer {
     /// Checks a frame against the device and the renderer's handles; nothing is touched.
     pub(super) fn validate_frame(&self, frame: &FrameDesc) -> Result<vk::SampleCountFlags> {
@@ -108,20 +116,30 @@ impl Renderer {
     }
 
     /// The shader variant a frame draws with: its method, and whether it has exactly one
-    /// light and only directional ones (or the measuring variants).
+    /// light and only directional ones (or the measuring variants); and whether any of its
+    /// draws is alpha-masked or blended.
     ///
     /// # Errors
     /// A frame that mixes PBR and Blinn-Phong materials, or PBR materials with the vertex
     /// method or a measuring variant (their shaders are Blinn-Phong).
-    pub(super) fn variant_key(&self, frame: &FrameDesc, with_aux: bool) -> Result<VariantKey> {
-        let (mut pbr_draws, mut pbr_maps, mut masked) = (0, false, false);
+    pub(super) fn variant_key(
+        &self,
+        frame: &FrameDesc,
+        with_aux: bool,
+    ) -> Result<(VariantKey, AlphaDraws)> {
+        let (mut pbr_draws, mut pbr_maps) = (0, false);
+        let mut alpha = AlphaDraws::default();
         for draw in &frame.draws {
             let desc = &self.material(draw.material)?.desc;
             pbr_draws += usize::from(desc.pbr.is_some());
             pbr_maps |= desc.pbr.is_some() && desc.pbr_maps.any();
-            masked |= desc.alpha != crate::scene::AlphaMode::Opaque;
+            match desc.alpha {
+                crate::scene::AlphaMode::Opaque => {}
+                crate::scene::AlphaMode::Mask { .. } => alpha.masked = true,
+                crate::scene::AlphaMode::Blend => alpha.blended = true,
+            }
         }
-        if masked && (with_aux || self.uniform_method) {
+        if (alpha.masked || alpha.blended) && (with_aux || self.uniform_method) {
             return Err(Error::InvalidInput(
                 "alpha-masked and blended materials are drawn by the fixed-method pipelines: \
                  not in a measured or uniform-method frame"
@@ -167,7 +185,7 @@ impl Renderer {
                 }
             )));
         }
-        Ok(if with_aux {
+        let key = if with_aux {
             VariantKey::Aux
         } else if self.uniform_method {
             VariantKey::UniformMethod
@@ -181,18 +199,19 @@ impl Renderer {
                     .all(|light| matches!(light.kind, crate::scene::LightKind::Directional { .. })),
                 pbr,
                 pbr_maps,
-                alpha_mask: false,
+                alpha_modes: false,
                 tone: frame.tone.curve.shader_code(),
             }
-        })
+        };
+        Ok((key, alpha))
     }
 
     /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask, blending) in
     /// variant `kind`, into attachments of these formats; the mask's and the blending's when
-    /// the frame has such draws ([`Renderer::alpha_draws`]).
+    /// the frame has such draws.
     pub(super) fn pipeline_for(
         &mut self,
-        (kind, (masked, blended)): (VariantKey, (bool, bool)),
+        (kind, alpha): (VariantKey, AlphaDraws),
         samples: vk::SampleCountFlags,
         color_format: vk::Format,
         depth_format: vk::Format,
@@ -218,45 +237,25 @@ impl Renderer {
             shade.map(|shade| (None, shade))
         };
         let (depth, shade) = built.map_err(|e| self.note_fatal(e))?;
-        let alpha_pipeline = |renderer: &mut Renderer, pass| match kind {
-            VariantKey::Method {
-                code,
-                one_light,
-                directional,
-                pbr,
-                pbr_maps,
-                tone,
-                ..
-            } => {
-                let masking = VariantKey::Method {
-                    code,
-                    one_light,
-                    directional,
-                    pbr,
-                    pbr_maps,
-                    alpha_mask: true,
-                    tone,
-                };
-                let built = renderer.pipeline.get(
-                    &renderer.context,
-                    PipelineKey {
-                        kind: masking,
-                        ..key(pass)
-                    },
-                );
-                built.map(Some).map_err(|e| renderer.note_fatal(e))
-            }
-            _ => Ok(None),
+        let alpha_pipeline = |renderer: &mut Renderer, pass| {
+            let built = renderer.pipeline.get(
+                &renderer.context,
+                PipelineKey {
+                    kind: kind.with_alpha_modes(),
+                    ..key(pass)
+                },
+            );
+            built.map_err(|e| renderer.note_fatal(e))
         };
         // Masked draws: depth LESS and written, with or without the pre-pass (whose depth
         // holds only the opaque draws). Blended ones: LESS, not written, blended.
-        let mask = if masked {
-            alpha_pipeline(self, DepthPass::Single)?
+        let mask = if alpha.masked {
+            Some(alpha_pipeline(self, DepthPass::Single)?)
         } else {
             None
         };
-        let blend = if blended {
-            alpha_pipeline(self, DepthPass::Blended)?
+        let blend = if alpha.blended {
+            Some(alpha_pipeline(self, DepthPass::Blended)?)
         } else {
             None
         };
@@ -266,20 +265,6 @@ impl Renderer {
             mask,
             blend,
         })
-    }
-
-    /// Whether any of the frame's draws is alpha-masked, and whether any is blended (a
-    /// validated frame's).
-    pub(super) fn alpha_draws(&self, frame: &FrameDesc) -> Result<(bool, bool)> {
-        let (mut masked, mut blended) = (false, false);
-        for draw in &frame.draws {
-            match self.material(draw.material)?.desc.alpha {
-                crate::scene::AlphaMode::Opaque => {}
-                crate::scene::AlphaMode::Mask { .. } => masked = true,
-                crate::scene::AlphaMode::Blend => blended = true,
-            }
-        }
-        Ok((masked, blended))
     }
 
     /// Each draw's record for the draw buffer and its call (of a validated frame).

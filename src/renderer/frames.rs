@@ -84,12 +84,11 @@ impl Renderer {
             )));
         }
         let with_aux = output == Output::Measured;
-        let kind = self.variant_key(frame, with_aux)?;
+        let (kind, alpha) = self.variant_key(frame, with_aux)?;
         let color_format = match output {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
-        let alpha = self.alpha_draws(frame)?;
         let pipelines =
             self.pipeline_for((kind, alpha), samples, color_format, self.depth_format)?;
         let (records, calls, paths, order) = self.draw_calls(frame, true)?;

@@ -437,8 +437,7 @@ impl Renderer {
     pub fn prepare(&mut self, frame: &FrameDesc) -> Result<()> {
         self.check_usable()?;
         let samples = self.validate_frame(frame)?;
-        let kind = self.variant_key(frame, false)?;
-        let alpha = self.alpha_draws(frame)?;
+        let (kind, alpha) = self.variant_key(frame, false)?;
         self.pipeline_for(
             (kind, alpha),
             samples,

@@ -227,8 +227,7 @@ impl Renderer {
         let index = self.begun_ring_slot()?;
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
-        let kind = self.variant_key(frame, false)?;
-        let alpha = self.alpha_draws(frame)?;
+        let (kind, alpha) = self.variant_key(frame, false)?;
         let pipelines =
             self.pipeline_for((kind, alpha), samples, target.color_format, depth_format)?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.

@@ -56,8 +56,8 @@ pub(super) struct DrawUniforms {
     /// Each texture's KHR_texture_transform rows (mesh.vert's `uvTransforms`).
     uv_transforms: [[f32; 4]; 10],
     /// x the alpha factor, y the cutoff, z 1 when masked, 2 when blended (mesh.vert's
-    /// `alphaMask`).
-    alpha_mask: [f32; 4],
+    /// `alphaMode`).
+    alpha_modes: [f32; 4],
 }
 
 const _: () = assert!(size_of::<FrameUniforms>() == FRAME_UNIFORMS_SIZE as usize);
@@ -208,7 +208,7 @@ impl DrawUniforms {
                 .pbr
                 .map_or([0.0; 4], |p| rgb(Vec3::from(p.emissive), 0.0)),
             uv_transforms: uv_transform_rows(material),
-            alpha_mask: match material.alpha {
+            alpha_modes: match material.alpha {
                 AlphaMode::Opaque => [material.base_alpha, 0.0, 0.0, 0.0],
                 AlphaMode::Mask { cutoff } => [material.base_alpha, cutoff, 1.0, 0.0],
                 AlphaMode::Blend => [material.base_alpha, 0.0, 2.0, 0.0],
