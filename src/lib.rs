@@ -68,8 +68,8 @@ pub use renderer::{
     ToneCurve,
 };
 pub use scene::{
-    default_scene, load_model, load_obj, Camera, Light, LightKind, LoadedObj, MaterialDesc, Mesh,
-    Model, ModelOptions, NormalY, PreparedMaterial,
+    default_scene, load_model, load_obj, Camera, Environment, Light, LightKind, LoadedObj,
+    MaterialDesc, Mesh, Model, ModelOptions, NormalY, PrefilteredEnvironment, PreparedMaterial,
 };
 /// The versions of `glam`, `image` and `ash` in relief's API (`Mat4`, `Vec3`, `RgbaImage`,
 /// and the Vulkan handles of [`Renderer::from_raw`] and [`Renderer::record`]).

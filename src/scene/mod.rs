@@ -6,6 +6,7 @@
 #[cfg(feature = "measure")]
 pub mod analytic;
 mod camera;
+mod environment;
 mod files;
 mod gltf;
 mod load;
@@ -23,6 +24,10 @@ use std::path::{Path, PathBuf};
 pub use camera::{
     Camera, Light, LightKind, DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_VIEW_DIRECTION,
     MAX_LIGHTS,
+};
+pub use environment::{
+    brdf_table, Environment, PrefilteredEnvironment, BRDF_TABLE_SIZE, SPECULAR_FACE_SIZE,
+    SPECULAR_LEVELS,
 };
 pub use files::InputLimits;
 pub use load::{load_model, load_model_bytes};
