@@ -99,13 +99,20 @@ fn variants() -> Vec<Variant> {
                 // And for PBR with the metallic-roughness, occlusion and emissive maps or
                 // without, and with each tone curve (only in the fragment stage: variants
                 // that differ only in it share one vertex module).
-                let map_choices: &[bool] = if pbr { &[false, true] } else { &[false] };
-                let choices = map_choices.iter().flat_map(|&m| {
-                    [false, true]
-                        .into_iter()
-                        .flat_map(move |a| TONE_CURVES.iter().map(move |&t| (m, a, t)))
-                });
-                for (maps, alpha, (tone, tone_name)) in choices {
+                // And for PBR lit by an environment or by the ambient colour (fragment stage
+                // only too).
+                let pbr_choices: &[bool] = if pbr { &[false, true] } else { &[false] };
+                let mut choices = Vec::new();
+                for &maps in pbr_choices {
+                    for alpha in [false, true] {
+                        for &environment in pbr_choices {
+                            for &tone in &TONE_CURVES {
+                                choices.push((maps, alpha, environment, tone));
+                            }
+                        }
+                    }
+                }
+                for (maps, alpha, environment, (tone, tone_name)) in choices {
                     let mut defines = defines.clone();
                     defines.push(("TONE_CURVE".into(), tone.to_string()));
                     let (mut suffix, mut label) = (suffix.clone(), label.clone());
@@ -122,12 +129,17 @@ fn variants() -> Vec<Variant> {
                     // The vertex stage passes the maps' coordinates only to a fragment stage
                     // that reads them (the validation layer warns of an unread output).
                     let vertex_suffix = suffix.clone();
+                    if environment {
+                        defines.push(("ENVIRONMENT".into(), "1".into()));
+                        suffix.push_str(".environment");
+                        label.push_str(", environment");
+                    }
                     if tone != 0 {
                         suffix.push_str(&format!(".tone{tone}"));
                         label.push_str(&format!(", {tone_name}"));
                     }
                     let key = format!(
-                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, alpha_modes: {alpha}, tone: {tone} }}",
+                        "VariantKey::Method {{ code: {}, one_light: {one_light}, directional: {directional}, pbr: {pbr}, pbr_maps: {maps}, alpha_modes: {alpha}, environment: {environment}, tone: {tone} }}",
                         row.code
                     );
                     variants.push(Variant {

@@ -25,6 +25,10 @@ layout(set = 0, binding = 0, std430) readonly buffer FrameUniforms {
     uint shadingMethod;     // read only by the variant without FIXED_METHOD
     uint padding0;
     uint padding1;
+    // The environment (PBR frames lit by one): the rows of the rotation from view space to
+    // the panorama's axes, row 0's w its intensity; the irradiance's nine coefficients.
+    vec4 environmentAxes[3];
+    vec4 environmentIrradiance[9];
 } frame;
 
 // Per draw: transforms and material constants, indexed by the instance index (mesh.vert).
@@ -74,6 +78,15 @@ layout(set = 1, binding = 6) uniform sampler occlusionSampler;
 layout(set = 1, binding = 7) uniform texture2D occlusionTexture;          // UNORM: R
 layout(set = 1, binding = 8) uniform sampler emissiveSampler;
 layout(set = 1, binding = 9) uniform texture2D emissiveTexture;           // sRGB view
+#endif
+
+#ifdef ENVIRONMENT
+// The environment's prefiltered specular cube (one perceptual roughness per mip, lod =
+// roughness * (levels - 1)) and the split-sum BRDF table (x n.v, y roughness: A, B).
+layout(set = 2, binding = 0) uniform sampler environmentSampler;
+layout(set = 2, binding = 1) uniform textureCube environmentSpecular;
+layout(set = 2, binding = 2) uniform texture2D environmentBrdfTable;
+const float ENVIRONMENT_TOP_LEVEL = 4.0;
 #endif
 
 layout(location = 0) in vec3 viewPosition;
@@ -147,6 +160,38 @@ vec2 environmentBrdf(float roughness, float NdotV) {
     vec4 r = roughness * c0 + c1;
     float a004 = min(r.x * r.x, exp2(-9.28 * NdotV)) * r.x + r.y;
     return vec2(-1.04, 1.04) * a004 + r.zw;
+}
+#endif
+
+#ifdef ENVIRONMENT
+// A view-space direction in the panorama's axes.
+vec3 environmentDirection(vec3 d) {
+    return vec3(dot(frame.environmentAxes[0].xyz, d), dot(frame.environmentAxes[1].xyz, d),
+        dot(frame.environmentAxes[2].xyz, d));
+}
+
+// The Lambertian radiance of a white surface facing n (panorama axes), from the irradiance's
+// spherical harmonics (PrefilteredEnvironment::irradiance).
+vec3 environmentIrradianceAt(vec3 n) {
+    return frame.environmentIrradiance[0].rgb + frame.environmentIrradiance[1].rgb * n.y
+        + frame.environmentIrradiance[2].rgb * n.z + frame.environmentIrradiance[3].rgb * n.x
+        + frame.environmentIrradiance[4].rgb * (n.x * n.y)
+        + frame.environmentIrradiance[5].rgb * (n.y * n.z)
+        + frame.environmentIrradiance[6].rgb * (3.0 * n.z * n.z - 1.0)
+        + frame.environmentIrradiance[7].rgb * (n.x * n.z)
+        + frame.environmentIrradiance[8].rgb * (n.x * n.x - n.y * n.y);
+}
+
+// The split sum's Fresnel with Fdez-Aguera's (2019) multiple scattering, as the Khronos
+// sample viewer's getIBLGGXFresnel: a rough metal keeps the energy single scattering loses.
+vec3 environmentFresnel(vec3 f0, vec2 ab, float roughness, float NdotV) {
+    vec3 fr = max(vec3(1.0 - roughness), f0) - f0;
+    vec3 kS = f0 + fr * pow(1.0 - NdotV, 5.0);
+    vec3 fssEss = kS * ab.x + ab.y;
+    float ems = 1.0 - (ab.x + ab.y);
+    vec3 fAvg = f0 + (1.0 - f0) / 21.0;
+    vec3 fmsEms = ems * fssEss * fAvg / (1.0 - fAvg * ems);
+    return fssEss + fmsEms;
 }
 #endif
 
@@ -286,13 +331,36 @@ void main() {
     vec3 f0 = mix(vec3(0.04), albedo, metallic);
     vec3 V = normalize(-viewPosition);
     float NdotV = max(abs(dot(N, V)), 1e-4);
-    // The ambient light as a uniform environment (until the image-based light lands): diffuse
+#ifdef ENVIRONMENT
+    // Image-based light, the sample viewer's way: the metal reflects F(baseColor) of the
+    // prefiltered radiance; the dielectric mixes Lambert and the reflection by F(0.04). The
+    // roughness is the one the lobe has after Toksvig's widening.
+    float lobeRoughness = sqrt(sqrt(alpha2));
+    vec3 R = reflect(-V, N);
+    vec3 reflected = textureLod(samplerCube(environmentSpecular, environmentSampler),
+        environmentDirection(R), lobeRoughness * ENVIRONMENT_TOP_LEVEL).rgb;
+    // Horizon specular occlusion (Filament): a reflection the map tilts below the surface's
+    // own plane would see the inside of the mesh.
+    float horizon = min(1.0 + dot(R, faceNormal), 1.0);
+    reflected *= horizon * horizon;
+    vec3 lambert = environmentIrradianceAt(environmentDirection(N)) * albedo;
+    vec2 ab = texture(sampler2D(environmentBrdfTable, environmentSampler),
+        vec2(NdotV, lobeRoughness)).rg;
+    vec3 metal = environmentFresnel(albedo, ab, lobeRoughness, NdotV) * reflected;
+    vec3 dielectricF = environmentFresnel(vec3(0.04), ab, lobeRoughness, NdotV);
+    vec3 dielectric = mix(lambert, reflected, dielectricF);
+    // The occlusion map darkens this indirect light only (glTF), never a light's.
+    vec3 color = occlusion * frame.environmentAxes[0].w * mix(dielectric, metal, metallic)
+        + emissive;
+#else
+    // The ambient light as a uniform environment (a frame without an environment): diffuse
     // Lambert, specular through the analytic split-sum fit; diffuse only where the specular
     // layer does not reflect.
     // The occlusion map darkens this indirect light only (glTF), never a light's.
     vec2 ab = environmentBrdf(roughness, NdotV);
     vec3 color = occlusion * frameAmbient.rgb * (albedo * (1.0 - metallic)
         * (1.0 - (0.04 * ab.x + ab.y)) + f0 * ab.x + ab.y) + emissive;
+#endif
 #else
     vec3 color = frameAmbient.rgb * albedo;
 #endif

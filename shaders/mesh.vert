@@ -29,6 +29,10 @@ layout(set = 0, binding = 0, std430) readonly buffer FrameUniforms {
     uint shadingMethod;     // read only by the variant without FIXED_METHOD
     uint padding0;
     uint padding1;
+    // The environment (PBR frames lit by one): the rows of the rotation from view space to
+    // the panorama's axes, row 0's w its intensity; the irradiance's nine coefficients.
+    vec4 environmentAxes[3];
+    vec4 environmentIrradiance[9];
 } frame;
 
 // Per draw: transforms and material constants, indexed by the instance index (mesh.vert).

@@ -63,9 +63,9 @@ pub use method::Method;
 #[cfg(feature = "measure")]
 pub use renderer::measure::{Measure, MeasuredFrame};
 pub use renderer::{
-    DeviceSelector, Draw, DrawOrder, DrawPath, ExternalDepth, ExternalTarget, Faces, FrameDesc,
-    FramePath, MaterialHandle, MeshHandle, Pending, Renderer, RendererDesc, TargetLoad, Tone,
-    ToneCurve,
+    DeviceSelector, Draw, DrawOrder, DrawPath, EnvironmentHandle, EnvironmentLight, ExternalDepth,
+    ExternalTarget, Faces, FrameDesc, FramePath, MaterialHandle, MeshHandle, Pending, Renderer,
+    RendererDesc, TargetLoad, Tone, ToneCurve,
 };
 pub use scene::{
     default_scene, load_model, load_obj, Camera, Environment, Light, LightKind, LoadedObj,

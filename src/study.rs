@@ -204,6 +204,7 @@ impl Plan {
 pub fn frame(width: u32, height: u32) -> FrameDesc {
     FrameDesc {
         tone: Default::default(),
+        environment: None,
         width,
         height,
         background: [0, 0, 0, 255],

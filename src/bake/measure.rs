@@ -56,6 +56,7 @@ pub fn views(bounds: (Vec3, Vec3), count: usize, size: u32) -> Vec<FrameDesc> {
             let screen_up = if direction == up { across } else { up };
             FrameDesc {
                 tone: Default::default(),
+                environment: None,
                 width: size,
                 height: size,
                 background: [0, 0, 0, 255],

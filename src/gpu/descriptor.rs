@@ -8,8 +8,9 @@ use super::{
     context::Context,
     pipeline::{
         MeshPipeline, ALBEDO_BINDING, ALBEDO_SAMPLER_BINDING, DRAW_BUFFER_BINDING,
-        FRAME_UNIFORM_BINDING, MAX_MATERIALS, NORMAL_BINDING, NORMAL_SAMPLER_BINDING,
-        PBR_MAP_BINDING,
+        ENVIRONMENT_BRDF_BINDING, ENVIRONMENT_SAMPLER_BINDING, ENVIRONMENT_SPECULAR_BINDING,
+        FRAME_UNIFORM_BINDING, MAX_ENVIRONMENTS, MAX_MATERIALS, NORMAL_BINDING,
+        NORMAL_SAMPLER_BINDING, PBR_MAP_BINDING,
     },
 };
 use crate::error::{Error, Result};
@@ -19,6 +20,7 @@ use crate::error::{Error, Result};
 pub enum SetKind {
     Frame,
     Material,
+    Environment,
 }
 
 /// Allocates one set of `kind` from the pipeline's pool.
@@ -34,6 +36,7 @@ pub fn allocate(
     let layouts = [match kind {
         SetKind::Frame => pipeline.frame_set_layout,
         SetKind::Material => pipeline.material_set_layout,
+        SetKind::Environment => pipeline.environment_set_layout,
     }];
     let info = vk::DescriptorSetAllocateInfo::default()
         .descriptor_pool(pipeline.descriptor_pool)
@@ -42,9 +45,12 @@ pub fn allocate(
     let sets = unsafe { context.device.allocate_descriptor_sets(&info) };
     let sets = sets.map_err(|result| match result {
         vk::Result::ERROR_OUT_OF_POOL_MEMORY | vk::Result::ERROR_FRAGMENTED_POOL => {
-            Error::Unsupported(format!(
-                "a renderer holds at most {MAX_MATERIALS} materials"
-            ))
+            Error::Unsupported(match kind {
+                SetKind::Environment => {
+                    format!("a renderer holds at most {MAX_ENVIRONMENTS} environments")
+                }
+                _ => format!("a renderer holds at most {MAX_MATERIALS} materials"),
+            })
         }
         result => Error::vulkan("vkAllocateDescriptorSets", result),
     })?;
@@ -136,6 +142,44 @@ pub unsafe fn write_material_set(
         writes.push(write(binding, vk::DescriptorType::SAMPLER).image_info(sampler));
         writes.push(write(binding + 1, vk::DescriptorType::SAMPLED_IMAGE).image_info(image));
     }
+    // SAFETY: the caller's promise.
+    unsafe { context.device.update_descriptor_sets(&writes, &[]) };
+}
+
+/// Writes an environment set: its sampler, its specular cube and its BRDF table (both in
+/// `SHADER_READ_ONLY_OPTIMAL`).
+///
+/// # Safety
+/// No pending submission uses the set (it is new).
+pub unsafe fn write_environment_set(
+    context: &Context,
+    set: vk::DescriptorSet,
+    sampler: vk::Sampler,
+    specular: vk::ImageView,
+    brdf: vk::ImageView,
+) {
+    let sampler = [vk::DescriptorImageInfo::default().sampler(sampler)];
+    let image = |view| {
+        [vk::DescriptorImageInfo::default()
+            .image_view(view)
+            .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)]
+    };
+    let (specular, brdf) = (image(specular), image(brdf));
+    let write = |binding, kind| {
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(binding)
+            .descriptor_type(kind)
+    };
+    let writes = [
+        write(ENVIRONMENT_SAMPLER_BINDING, vk::DescriptorType::SAMPLER).image_info(&sampler),
+        write(
+            ENVIRONMENT_SPECULAR_BINDING,
+            vk::DescriptorType::SAMPLED_IMAGE,
+        )
+        .image_info(&specular),
+        write(ENVIRONMENT_BRDF_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&brdf),
+    ];
     // SAFETY: the caller's promise.
     unsafe { context.device.update_descriptor_sets(&writes, &[]) };
 }

@@ -66,6 +66,8 @@ pub struct DrawState<'a> {
     pub layout: vk::PipelineLayout,
     /// The frame set: frame uniforms and draw buffer.
     pub frame_set: vk::DescriptorSet,
+    /// The environment set, for a variant that samples one.
+    pub environment_set: Option<vk::DescriptorSet>,
     pub draws: &'a [DrawCall],
 }
 
@@ -372,6 +374,16 @@ fn record_draws(
             &[frame.frame_set],
             &[],
         );
+        if let Some(set) = frame.environment_set {
+            device.cmd_bind_descriptor_sets(
+                cmd,
+                graphics,
+                frame.layout,
+                crate::gpu::pipeline::ENVIRONMENT_SET,
+                &[set],
+                &[],
+            );
+        }
     }
     let mut bound_material = vk::DescriptorSet::null();
     let mut bound_vertices = vk::Buffer::null();

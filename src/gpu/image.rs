@@ -19,6 +19,8 @@ pub struct ImageDesc<'a> {
     pub usage: vk::ImageUsageFlags,
     pub aspect: vk::ImageAspectFlags,
     pub mip_levels: u32,
+    /// 1, or 6 for a cube (`CUBE_COMPATIBLE`, viewed as a cube: the environment).
+    pub layers: u32,
     /// Samples per pixel: 1 for textures and resolve targets, more for multisampled targets.
     pub samples: vk::SampleCountFlags,
     /// Linear tiling in host-visible memory, mapped, for the host to read in place
@@ -27,7 +29,7 @@ pub struct ImageDesc<'a> {
     pub host_readable: bool,
 }
 
-/// A 2D image in device memory with a view over all its mip levels.
+/// A 2D image (or cube) in device memory with a view over all its mip levels and layers.
 pub struct Image {
     pub raw: vk::Image,
     pub view: vk::ImageView,
@@ -35,6 +37,7 @@ pub struct Image {
     pub height: u32,
     pub aspect: vk::ImageAspectFlags,
     pub mip_levels: u32,
+    pub layers: u32,
     allocation: Option<Allocation>,
     /// Where level 0 lies in the mapped memory of a host-readable image.
     host_layout: Option<vk::SubresourceLayout>,
@@ -51,7 +54,12 @@ impl Image {
     /// # Errors
     /// A failed image creation, allocation, bind or view creation.
     pub fn create(context: &mut Context, desc: &ImageDesc<'_>) -> Result<Self> {
+        let cube = desc.layers == 6;
         let info = vk::ImageCreateInfo::default()
+            .flags(match cube {
+                true => vk::ImageCreateFlags::CUBE_COMPATIBLE,
+                false => vk::ImageCreateFlags::empty(),
+            })
             .image_type(vk::ImageType::TYPE_2D)
             .format(desc.format)
             .extent(vk::Extent3D {
@@ -60,7 +68,7 @@ impl Image {
                 depth: 1,
             })
             .mip_levels(desc.mip_levels)
-            .array_layers(1)
+            .array_layers(desc.layers)
             .samples(desc.samples)
             .tiling(match desc.host_readable {
                 true => vk::ImageTiling::LINEAR,
@@ -78,6 +86,7 @@ impl Image {
             height: desc.height,
             aspect: desc.aspect,
             mip_levels: desc.mip_levels,
+            layers: desc.layers,
             allocation: None,
             host_layout: None,
         };
@@ -129,7 +138,10 @@ impl Image {
         }
         let view_info = vk::ImageViewCreateInfo::default()
             .image(self.raw)
-            .view_type(vk::ImageViewType::TYPE_2D)
+            .view_type(match desc.layers {
+                6 => vk::ImageViewType::CUBE,
+                _ => vk::ImageViewType::TYPE_2D,
+            })
             .format(desc.format)
             .subresource_range(self.all_levels());
         // SAFETY: the image is live and bound to memory.
@@ -147,7 +159,7 @@ impl Image {
             base_mip_level: 0,
             level_count: self.mip_levels,
             base_array_layer: 0,
-            layer_count: 1,
+            layer_count: self.layers,
         }
     }
 

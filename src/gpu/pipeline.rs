@@ -33,6 +33,15 @@ pub const PBR_MAP_BINDING: u32 = 4;
 /// Textures (and samplers) in a material set: albedo, normal map and the three PBR maps.
 pub const MATERIAL_TEXTURES: u32 = 5;
 
+/// Set 2, bound in frames lit by an environment: its sampler, its prefiltered specular cube
+/// and the split-sum BRDF table (mesh.frag).
+pub const ENVIRONMENT_SET: u32 = 2;
+pub const ENVIRONMENT_SAMPLER_BINDING: u32 = 0;
+pub const ENVIRONMENT_SPECULAR_BINDING: u32 = 1;
+pub const ENVIRONMENT_BRDF_BINDING: u32 = 2;
+/// How many environments one renderer can hold at once; each takes one descriptor set.
+pub const MAX_ENVIRONMENTS: u32 = 16;
+
 /// How many materials one renderer can hold at once; each takes one descriptor set.
 pub const MAX_MATERIALS: u32 = 256;
 /// The most frame slots (frames in flight) a renderer can have; each takes one frame set.
@@ -122,6 +131,7 @@ pub struct MeshPipeline {
     pub layout: vk::PipelineLayout,
     pub frame_set_layout: vk::DescriptorSetLayout,
     pub material_set_layout: vk::DescriptorSetLayout,
+    pub environment_set_layout: vk::DescriptorSetLayout,
     pub descriptor_pool: vk::DescriptorPool,
 }
 
@@ -140,6 +150,7 @@ impl MeshPipeline {
             layout: vk::PipelineLayout::null(),
             frame_set_layout: vk::DescriptorSetLayout::null(),
             material_set_layout: vk::DescriptorSetLayout::null(),
+            environment_set_layout: vk::DescriptorSetLayout::null(),
             descriptor_pool: vk::DescriptorPool::null(),
         };
         match pipeline.build(context, cache_data) {
@@ -231,7 +242,28 @@ impl MeshPipeline {
                 fragment,
             ),
         ])?;
-        let set_layouts = [self.frame_set_layout, self.material_set_layout];
+        self.environment_set_layout = set_layout(&[
+            (
+                ENVIRONMENT_SAMPLER_BINDING,
+                vk::DescriptorType::SAMPLER,
+                fragment,
+            ),
+            (
+                ENVIRONMENT_SPECULAR_BINDING,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
+            (
+                ENVIRONMENT_BRDF_BINDING,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
+        ])?;
+        let set_layouts = [
+            self.frame_set_layout,
+            self.material_set_layout,
+            self.environment_set_layout,
+        ];
         // No push constants: the draw's index travels as its instance index (mesh.vert).
         let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         // SAFETY: the set layouts are live.
@@ -241,11 +273,11 @@ impl MeshPipeline {
             (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
             (
                 vk::DescriptorType::SAMPLER,
-                MATERIAL_TEXTURES * MAX_MATERIALS,
+                MATERIAL_TEXTURES * MAX_MATERIALS + MAX_ENVIRONMENTS,
             ),
             (
                 vk::DescriptorType::SAMPLED_IMAGE,
-                MATERIAL_TEXTURES * MAX_MATERIALS,
+                MATERIAL_TEXTURES * MAX_MATERIALS + 2 * MAX_ENVIRONMENTS,
             ),
         ]
         .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
@@ -254,7 +286,7 @@ impl MeshPipeline {
         });
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
-            .max_sets(MAX_MATERIALS + FRAME_SETS)
+            .max_sets(MAX_MATERIALS + FRAME_SETS + MAX_ENVIRONMENTS)
             .pool_sizes(&pool_sizes);
         // SAFETY: the device is live.
         self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
@@ -323,6 +355,7 @@ impl MeshPipeline {
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_set_layout(self.frame_set_layout, None);
             device.destroy_descriptor_set_layout(self.material_set_layout, None);
+            device.destroy_descriptor_set_layout(self.environment_set_layout, None);
         }
     }
 }

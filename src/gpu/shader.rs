@@ -30,6 +30,8 @@ pub enum VariantKey {
         /// The variant of the masked and blended draws: glTF's MASK discards below the
         /// cutoff, BLEND writes the base colour's alpha.
         alpha_modes: bool,
+        /// With PBR: the ambient light comes from an environment (set 2).
+        environment: bool,
         /// The tone curve (`ToneCurve::shader_code`), 0 for none.
         tone: u32,
     },

@@ -69,6 +69,7 @@ fn attachment(
             format,
             usage,
             aspect,
+            layers: 1,
             mip_levels: 1,
             samples,
             host_readable,

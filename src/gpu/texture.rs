@@ -19,6 +19,8 @@ pub struct TextureDesc<'a> {
     pub width: u32,
     pub height: u32,
     pub format: vk::Format,
+    /// 1, or 6 for a cube (each level then holds the six faces in layer order).
+    pub layers: u32,
     /// Tightly packed levels, level 0 first.
     pub levels: Vec<&'a [u8]>,
 }
@@ -46,6 +48,7 @@ pub fn create_texture(context: &mut Context, desc: &TextureDesc<'_>) -> Result<I
             usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
             aspect: vk::ImageAspectFlags::COLOR,
             mip_levels: levels as u32,
+            layers: desc.layers,
             samples: vk::SampleCountFlags::TYPE_1,
             host_readable: false,
         },
@@ -64,7 +67,7 @@ pub fn level_regions(desc: &TextureDesc<'_>, offsets: &[usize]) -> Vec<vk::Buffe
                 aspect_mask: vk::ImageAspectFlags::COLOR,
                 mip_level: level as u32,
                 base_array_layer: 0,
-                layer_count: 1,
+                layer_count: desc.layers,
             },
             image_offset: vk::Offset3D::default(),
             image_extent: vk::Extent3D {

@@ -159,12 +159,18 @@ struct DrawState<'a> {
 /// (its own draw list is ignored: it holds GPU handles).
 ///
 /// # Errors
-/// [`Error::Unsupported`] for a sample count other than 1 or 4.
+/// [`Error::Unsupported`] for a sample count other than 1 or 4, or a frame lit by an
+/// environment (the reference samples no cube yet).
 pub fn render(
     frame: &FrameDesc,
     draws: &[ReferenceDraw<'_>],
     settings: &Settings,
 ) -> Result<Reference> {
+    if frame.environment.is_some() {
+        return Err(Error::Unsupported(
+            "the CPU reference does not light with an environment yet".into(),
+        ));
+    }
     let (width, height) = (frame.width, frame.height);
     let scale = 1i64 << settings.sub_pixel_bits;
     let offsets = sample_offsets(frame.samples, scale)?;

@@ -165,6 +165,9 @@ pub struct FrameDesc {
     /// Exposure and tone curve, applied to each fragment's linear colour before it is
     /// written. Default: neither (the colour as shaded).
     pub tone: Tone,
+    /// Image-based light for PBR materials (their ambient light then comes from it, not
+    /// from `ambient`). Default none.
+    pub environment: Option<super::EnvironmentLight>,
 }
 
 impl FrameDesc {
@@ -188,6 +191,7 @@ impl FrameDesc {
             samples: 1,
             draws: Vec::new(),
             tone: Tone::default(),
+            environment: None,
         }
     }
 }

@@ -173,6 +173,24 @@ impl Renderer {
                 frame.tone.curve
             )));
         }
+        if let Some(light) = &frame.environment {
+            self.environment(light.environment)?;
+            let intensity_ok = light.intensity.is_finite() && light.intensity >= 0.0;
+            if !intensity_ok || !light.rotation.is_finite() {
+                return Err(Error::InvalidInput(format!(
+                    "the environment's intensity ({}) must be finite and not negative, its \
+                     rotation ({}) finite",
+                    light.intensity, light.rotation
+                )));
+            }
+            if !pbr && !frame.draws.is_empty() {
+                return Err(Error::InvalidInput(
+                    "an environment lights PBR materials only; this frame's are Blinn-Phong \
+                     (shade them with PBR: --shading pbr)"
+                        .into(),
+                ));
+            }
+        }
         if pbr && (with_aux || self.uniform_method || frame.method == crate::Method::Vertex) {
             return Err(Error::InvalidInput(format!(
                 "PBR materials are shaded per fragment by the fixed-method pipelines: not with \
@@ -200,6 +218,7 @@ impl Renderer {
                 pbr,
                 pbr_maps,
                 alpha_modes: false,
+                environment: pbr && frame.environment.is_some(),
                 tone: frame.tone.curve.shader_code(),
             }
         };

@@ -85,6 +85,7 @@ impl Renderer {
         }
         let with_aux = output == Output::Measured;
         let (kind, alpha) = self.variant_key(frame, with_aux)?;
+        let environment = self.frame_environment(frame, kind)?;
         let color_format = match output {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
@@ -106,7 +107,7 @@ impl Renderer {
         let prepared = idle.prepare(
             &mut self.context,
             (key, self.depth_format),
-            &FrameUniforms::new(frame),
+            &FrameUniforms::new(frame, environment.as_ref().map(|(_, sh)| sh)),
             &records,
         );
         let target = match prepared {
@@ -139,6 +140,7 @@ impl Renderer {
                         blend_pipeline: pipelines.blend,
                         layout,
                         frame_set: slot.frame_set,
+                        environment_set: environment.map(|(set, _)| set),
                         draws: &calls,
                     },
                     timestamps: slot.timestamps,

@@ -41,6 +41,7 @@ use crate::{
 mod desc;
 pub(crate) mod draw_order;
 mod draws;
+mod environment;
 mod frames;
 #[cfg(feature = "measure")]
 pub(crate) mod measure;
@@ -53,6 +54,8 @@ pub(crate) mod uniforms;
 
 pub use crate::gpu::context::DeviceSelector;
 pub use desc::{Draw, FrameDesc, MaterialHandle, MeshHandle, RendererDesc};
+use environment::GpuEnvironment;
+pub use environment::{EnvironmentHandle, EnvironmentLight};
 pub use frames::Pending;
 use frames::{Finished, FrameColor, Output};
 pub use path::{DrawOrder, DrawPath, Faces, FramePath};
@@ -103,6 +106,7 @@ pub struct Renderer {
     ring: Ring,
     meshes: Vec<Option<GpuMesh>>,
     materials: Vec<Option<GpuMaterial>>,
+    environments: Vec<Option<GpuEnvironment>>,
     deferred: Deferred,
     lost: Option<LostState>,
     last_gpu_ms: Option<f64>,
@@ -264,6 +268,7 @@ impl Renderer {
             ring: Ring::new(slot_count),
             meshes: Vec::new(),
             materials: Vec::new(),
+            environments: Vec::new(),
             deferred: Deferred::default(),
             lost: None,
             last_gpu_ms: None,
@@ -568,6 +573,9 @@ impl Drop for Renderer {
             }
             for material in std::mem::take(&mut self.materials).into_iter().flatten() {
                 material.destroy(&mut self.context, &self.pipeline);
+            }
+            for environment in std::mem::take(&mut self.environments).into_iter().flatten() {
+                environment.destroy(&mut self.context, &self.pipeline);
             }
             for image in std::mem::take(&mut self.defaults) {
                 image.destroy(&mut self.context);

@@ -228,6 +228,7 @@ impl Renderer {
         let samples = self.validate_frame(frame)?;
         let depth_format = self.check_target(frame, target)?;
         let (kind, alpha) = self.variant_key(frame, false)?;
+        let environment = self.frame_environment(frame, kind)?;
         let pipelines =
             self.pipeline_for((kind, alpha), samples, target.color_format, depth_format)?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.
@@ -251,7 +252,9 @@ impl Renderer {
         unsafe {
             slot.buffers
                 .reserve_draws(&mut self.context, records.len())?;
-            slot.buffers.write(&FrameUniforms::new(frame), &records)?;
+            let irradiance = environment.as_ref().map(|(_, sh)| sh);
+            slot.buffers
+                .write(&FrameUniforms::new(frame, irradiance), &records)?;
         }
         let clearing = target.load == TargetLoad::Clear;
         // Everything is decided before the first command goes into the engine's buffer, so
@@ -300,6 +303,7 @@ impl Renderer {
             blend_pipeline: pipelines.blend,
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,
+            environment_set: environment.map(|(set, _)| set),
             draws: &calls,
         };
         let device = &self.context.device;

@@ -258,6 +258,7 @@ fn texture_descs<'a>(
                 width,
                 height,
                 format,
+                layers: 1,
                 levels: levels.iter().map(|l| l.as_ref()).collect(),
             });
         }
@@ -470,6 +471,7 @@ impl Renderer {
             width: 1,
             height: 1,
             format,
+            layers: 1,
             levels: vec![bytes],
         };
         let textures = [

@@ -3,7 +3,7 @@
 //! asserted against what naga measured in the GLSL (build.rs), so a field added on one side
 //! only fails the build.
 
-use glam::{DMat4, Vec3, Vec4};
+use glam::{DMat4, Mat3, Vec3, Vec4};
 
 use super::FrameDesc;
 use crate::{
@@ -33,6 +33,11 @@ pub(super) struct FrameUniforms {
     light_count: u32,
     shading_method: u32,
     padding: [u32; 2],
+    /// The rows of the rotation from view space to the environment's panorama axes; row
+    /// 0's w the environment's intensity (mesh.frag's `environmentAxes`).
+    environment_axes: [[f32; 4]; 3],
+    /// The irradiance's nine coefficients (`PrefilteredEnvironment::irradiance`), w unused.
+    environment_irradiance: [[f32; 4]; 9],
 }
 
 #[repr(C)]
@@ -135,9 +140,23 @@ pub(crate) fn view_space_lights(frame: &FrameDesc) -> Vec<ShaderLight> {
         .collect()
 }
 
+/// The rows of the rotation from view space to the environment's panorama axes: back to
+/// world space (the view's rotation is orthonormal), then the environment's own turn about
+/// +Y; row 0's w is the environment's intensity (0 without an environment).
+pub(crate) fn environment_axes(frame: &FrameDesc) -> [[f32; 4]; 3] {
+    let (rotation, intensity) = frame
+        .environment
+        .map_or((0.0, 0.0), |e| (e.rotation, e.intensity));
+    let to_world = Mat3::from_mat4(frame.camera.view()).transpose();
+    let axes = Mat3::from_rotation_y(rotation) * to_world;
+    let row = |i: usize, w: f32| Vec4::from((axes.row(i), w)).to_array();
+    [row(0, intensity), row(1, 0.0), row(2, 0.0)]
+}
+
 impl FrameUniforms {
-    /// The frame's lights in view space. The caller has checked there are at most MAX_LIGHTS.
-    pub(super) fn new(frame: &FrameDesc) -> FrameUniforms {
+    /// The frame's lights in view space, and its environment's irradiance when it has one.
+    /// The caller has checked there are at most MAX_LIGHTS.
+    pub(super) fn new(frame: &FrameDesc, irradiance: Option<&[[f32; 3]; 9]>) -> FrameUniforms {
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         for (slot, light) in lights.iter_mut().zip(view_space_lights(frame)) {
             *slot = LightUniform {
@@ -153,6 +172,9 @@ impl FrameUniforms {
             light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
             padding: [0; 2],
+            environment_axes: environment_axes(frame),
+            environment_irradiance: irradiance
+                .map_or([[0.0; 4]; 9], |sh| sh.map(|[r, g, b]| [r, g, b, 0.0])),
         }
     }
 

@@ -22,6 +22,7 @@ pub(crate) fn receding_frame(t: usize, size: u32) -> FrameDesc {
     let drift = t as f32 * 0.004;
     FrameDesc {
         tone: Default::default(),
+        environment: None,
         width: size,
         height: size,
         background: [0, 0, 0, 255],

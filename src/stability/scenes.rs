@@ -14,6 +14,7 @@ use crate::{
 pub(crate) fn frame(camera_eye: Vec3, light: Vec3) -> FrameDesc {
     FrameDesc {
         tone: Default::default(),
+        environment: None,
         width: SIZE,
         height: SIZE,
         background: [0, 0, 0, 255],

@@ -102,6 +102,7 @@ pub fn grey_material(normal_map: Option<RgbaImage>) -> MaterialDesc {
 pub fn front_view(width: u32, height: u32, light: Vec3) -> FrameDesc {
     FrameDesc {
         tone: Default::default(),
+        environment: None,
         width,
         height,
         background: [0, 0, 0, 255],

@@ -272,9 +272,15 @@ fn irradiance_sh(environment: &Environment) -> [[f32; 3]; 9] {
     std::array::from_fn(|i| (projected[i] * constants[i] * band[i]).as_vec3().to_array())
 }
 
-/// The Lambertian radiance of a white surface facing `n` (panorama axes), from the nine
-/// coefficients: what the shader computes.
-pub(crate) fn irradiance_at(sh: &[[f32; 3]; 9], n: Vec3) -> Vec3 {
+impl PrefilteredEnvironment {
+    /// The Lambertian radiance of a white surface facing the unit normal `n` (panorama
+    /// axes), from the nine coefficients: what the shader computes.
+    pub fn irradiance_at(&self, n: Vec3) -> Vec3 {
+        irradiance_at(&self.irradiance, n)
+    }
+}
+
+fn irradiance_at(sh: &[[f32; 3]; 9], n: Vec3) -> Vec3 {
     let terms = [
         1.0,
         n.y,

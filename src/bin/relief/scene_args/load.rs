@@ -65,7 +65,13 @@ pub(crate) fn load_scene(
     height: u32,
     desc: RendererDesc,
 ) -> anyhow::Result<Loaded> {
-    let (model, prepared, triangle_order, mut renderer) = read_beside_device(args, desc)?;
+    let (read, mut renderer) = read_beside_device(args, desc)?;
+    let ReadScene {
+        model,
+        prepared,
+        triangle_order,
+        environment,
+    } = read;
     let file_camera = file_camera(args, &model)?;
     let prepared: Vec<&PreparedMaterial> = prepared.iter().collect();
     let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
@@ -77,6 +83,21 @@ pub(crate) fn load_scene(
     // The shading the model took (`--shading auto`: as its file asks).
     let pbr = model.materials.iter().any(|m| m.pbr.is_some());
     apply_shading_flags(args, &mut frame, &model.lights, pbr);
+    if let Some(environment) = environment {
+        if !pbr {
+            bail!(
+                "--environment lights PBR materials; this model is shaded with Blinn-Phong \
+                 (--shading pbr shades it with PBR)"
+            );
+        }
+        let handle = renderer.upload_environment(&environment)?;
+        frame.environment = Some(relief::EnvironmentLight {
+            environment: handle,
+            intensity: args.environment_intensity,
+            rotation: args.environment_rotation.to_radians(),
+        });
+        crate::timings::mark("environment uploaded");
+    }
     place_camera(args, &mut frame.camera, (min, max), file_camera);
     Ok(Loaded {
         renderer,
@@ -111,17 +132,21 @@ fn triangle_order(
     )
 }
 
-/// The model read and its materials prepared on a thread while the renderer starts; the
-/// file's error first.
+/// What is read from files while the device starts.
+struct ReadScene {
+    model: relief::scene::Model,
+    prepared: Vec<PreparedMaterial>,
+    /// `triangle_order`'s report.
+    triangle_order: String,
+    environment: Option<relief::PrefilteredEnvironment>,
+}
+
+/// The model read and its materials prepared, and the environment read and prefiltered, on
+/// threads while the renderer starts; the model's error first.
 fn read_beside_device(
     args: &SceneArgs,
     desc: RendererDesc,
-) -> anyhow::Result<(
-    relief::scene::Model,
-    Vec<PreparedMaterial>,
-    String,
-    Renderer,
-)> {
+) -> anyhow::Result<(ReadScene, Renderer)> {
     let limits = relief::scene::InputLimits {
         obj_bytes: args.max_obj_mib.saturating_mul(1 << 20),
         mtl_bytes: args.max_mtl_mib.saturating_mul(1 << 20),
@@ -137,21 +162,48 @@ fn read_beside_device(
     };
     // The model is read and its textures decoded (with their mip chains) while the device is
     // made: both take a while (the device most, in the driver), and neither needs the other.
-    let (read, renderer) = std::thread::scope(|scope| {
+    let (read, environment, renderer) = std::thread::scope(|scope| {
         let reader = scope.spawn(|| read_model(args, &options, &limits));
+        let environment = scope.spawn(|| read_environment(args, &limits));
         let renderer = new_renderer(&args.gpu, desc);
         let read = reader
             .join()
             .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        (read, renderer)
+        let environment = environment
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (read, environment, renderer)
     });
     crate::timings::mark(
         "loader, instance, device, pipeline layouts, frame slots (model and textures beside them)",
     );
     // The file's error first, as when the two ran one after the other.
     let (model, prepared, order) = read?;
+    let environment = environment?;
     let renderer = renderer?;
-    Ok((model, prepared, order, renderer))
+    let read = ReadScene {
+        model,
+        prepared,
+        triangle_order: order,
+        environment,
+    };
+    Ok((read, renderer))
+}
+
+/// The environment `--environment` names (a file, or `studio`), read and prefiltered.
+fn read_environment(
+    args: &SceneArgs,
+    limits: &relief::scene::InputLimits,
+) -> anyhow::Result<Option<relief::PrefilteredEnvironment>> {
+    let Some(path) = &args.environment else {
+        return Ok(None);
+    };
+    let environment = if path.as_os_str() == "studio" {
+        relief::Environment::studio()
+    } else {
+        relief::Environment::load(path, limits)?
+    };
+    Ok(Some(environment.prefilter()))
 }
 
 /// The file's camera `--camera` names, if any; an error if it names none usable.

@@ -16,7 +16,8 @@ pub(crate) use load::{
     check_validation, fit_depth_range, load_scene, new_renderer, save_pipeline_cache, Loaded,
 };
 pub(crate) use parse::{
-    parse_fraction, parse_light, parse_map_bits, parse_rgb8, parse_size, parse_vec3, Size,
+    parse_degrees, parse_fraction, parse_light, parse_map_bits, parse_rgb8, parse_size, parse_vec3,
+    Size,
 };
 pub(crate) use write::{
     create_dir, png_output, progress_bar, render_and_write, temporary_beside, write_atomically,
@@ -128,6 +129,20 @@ pub(crate) struct SceneArgs {
         allow_hyphen_values = true
     )]
     pub(crate) exposure: f32,
+    /// Image-based light for PBR materials, in place of --ambient: an equirectangular
+    /// Radiance .hdr or OpenEXR .exr file (2:1 of linear radiance, +Y up, its centre column
+    /// looking along +X, as the Khronos sample viewer reads it), or `studio`, a studio made
+    /// in code. Prefiltered at load: a GGX cube of five roughness levels, the irradiance and
+    /// the split-sum table. Bounded as textures are (--max-texture-mib). Default: none.
+    #[arg(long, value_name = "FILE|studio")]
+    pub(crate) environment: Option<PathBuf>,
+    /// Multiplies the environment's radiance.
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0, value_parser = parse_fraction, requires = "environment")]
+    pub(crate) environment_intensity: f32,
+    /// Turns the environment about +Y by DEG degrees (the sample viewer's environment
+    /// rotation: at 90 the file's centre column looks along -Z).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, value_parser = parse_degrees, allow_hyphen_values = true, requires = "environment")]
+    pub(crate) environment_rotation: f32,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
     #[arg(long, value_name = "PATH")]
     pub(crate) normal_map: Option<PathBuf>,

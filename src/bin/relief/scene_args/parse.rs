@@ -66,6 +66,14 @@ pub(crate) fn parse_fraction(text: &str) -> Result<f32, String> {
     }
 }
 
+pub(crate) fn parse_degrees(text: &str) -> Result<f32, String> {
+    match text.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} must be a finite angle in degrees")),
+        Err(e) => Err(format!("{text:?}: {e}")),
+    }
+}
+
 /// `dir:X,Y,Z:R,G,B[:INTENSITY]` or `point:X,Y,Z:R,G,B:RANGE[:INTENSITY]`.
 pub(crate) fn parse_light(text: &str) -> Result<Light, String> {
     let parts: Vec<&str> = text.split(':').collect();
