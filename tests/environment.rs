@@ -283,3 +283,120 @@ fn bad_environments_are_refused_by_name() {
         assert!(error.to_string().contains("row 3, column 5"), "{error}");
     }
 }
+
+/// `relief render ARGS --out DIR/out.png`: it must fail with one error line holding every
+/// needle, exit non-zero without a panic, and leave no output behind.
+fn render_fails(dir: &std::path::Path, args: &[&str], needles: &[&str]) {
+    let out = dir.join("out.png");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+        .arg("render")
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run relief");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{args:?} succeeded: {stderr}");
+    assert_ne!(
+        output.status.code(),
+        Some(101),
+        "{args:?} panicked: {stderr}"
+    );
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("relief: error"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{args:?}: {stderr}");
+    for needle in needles {
+        assert!(
+            errors[0].contains(needle),
+            "{needle:?} not in {:?}",
+            errors[0]
+        );
+    }
+    assert!(!out.exists(), "{args:?} wrote {}", out.display());
+}
+
+#[test]
+fn the_cli_refuses_bad_environments_before_any_frame() {
+    let dir = common::scratch_dir("environment", "cli");
+    let square = hdr_file("cli-square", 32, 32, 0.5);
+    let square = square.to_str().expect("utf-8");
+    render_fails(
+        &dir,
+        &["--shading", "pbr", "--environment", square],
+        &["cli-square.hdr", "twice as wide"],
+    );
+    let missing = dir.join("none.hdr");
+    let missing = missing.to_str().expect("utf-8");
+    render_fails(
+        &dir,
+        &["--shading", "pbr", "--environment", missing],
+        &["none.hdr"],
+    );
+    // The default scene shaded with Blinn-Phong has nothing for an environment to light.
+    render_fails(
+        &dir,
+        &["--shading", "blinn-phong", "--environment", "studio"],
+        &["--environment lights PBR materials"],
+    );
+    // A flag of the environment without one.
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+        .args(["render", "--environment-intensity", "2", "--out"])
+        .arg(dir.join("out.png"))
+        .output()
+        .expect("run relief");
+    assert_eq!(output.status.code(), Some(2), "{output:?}");
+}
+
+#[test]
+fn the_cli_caches_a_prefiltered_environment_by_content() {
+    let dir = common::scratch_dir("environment", "cache");
+    let cache = dir.join("cache");
+    let panorama = hdr_file("cached", 64, 32, 0.7);
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+            .args([
+                "render",
+                "--shading",
+                "pbr",
+                "--size",
+                "64x64",
+                "--environment",
+            ])
+            .arg(&panorama)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("run relief");
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::fs::read(out).expect("frame")
+    };
+    let cache_arg = cache.to_str().expect("utf-8");
+    let fresh = render("fresh.png", &["--pipeline-cache", cache_arg]);
+    let files: Vec<_> = std::fs::read_dir(cache.join("environments"))
+        .expect("the cache's environments")
+        .filter_map(Result::ok)
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let cached = render("cached.png", &["--pipeline-cache", cache_arg]);
+    let uncached = render("uncached.png", &["--no-pipeline-cache"]);
+    assert_eq!(fresh, cached, "the cached environment draws another frame");
+    assert_eq!(
+        fresh, uncached,
+        "the uncached environment draws another frame"
+    );
+    // A damaged cache file is made anew.
+    std::fs::write(files[0].path(), b"relief-env1\nshort").expect("damage");
+    assert_eq!(
+        fresh,
+        render("remade.png", &["--pipeline-cache", cache_arg])
+    );
+    assert!(std::fs::metadata(files[0].path()).expect("remade").len() > 1 << 20);
+}

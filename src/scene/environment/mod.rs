@@ -14,7 +14,9 @@ use std::path::Path;
 use glam::Vec3;
 
 pub use brdf_table::{brdf_table, BRDF_TABLE_SIZE};
-pub use prefilter::{PrefilteredEnvironment, SPECULAR_FACE_SIZE, SPECULAR_LEVELS};
+pub use prefilter::{
+    PrefilteredEnvironment, PREFILTER_REVISION, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
+};
 
 use super::files::{read_capped, shown, InputKind};
 use super::InputLimits;
@@ -117,6 +119,15 @@ impl Environment {
     /// holding NaN, infinite or negative radiance.
     pub fn load(path: &Path, limits: &InputLimits) -> Result<Environment> {
         let bytes = read_capped(path, InputKind::Texture, limits)?;
+        Environment::load_bytes(&bytes, path, limits)
+    }
+
+    /// As [`Environment::load`], for a file's bytes already read (`path` names it in
+    /// messages and gives its format by extension).
+    ///
+    /// # Errors
+    /// As [`Environment::load`].
+    pub fn load_bytes(bytes: &[u8], path: &Path, limits: &InputLimits) -> Result<Environment> {
         let fail = |message: String| Error::Texture {
             path: shown(path),
             message: format!("environment: {message}"),
@@ -130,7 +141,7 @@ impl Environment {
                 ))
             }
         };
-        let (width, height, texels) = decode(&bytes, format, limits).map_err(fail)?;
+        let (width, height, texels) = decode(bytes, format, limits).map_err(fail)?;
         check_texels(width, &texels).map_err(fail)?;
         Ok(Environment {
             width,

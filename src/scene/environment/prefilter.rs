@@ -16,6 +16,9 @@ use super::{panorama_direction, Environment};
 pub const SPECULAR_FACE_SIZE: u32 = 256;
 /// Mip levels filtered, 256² to 16² (the sample viewer's five): roughness 0, ¼, ½, ¾, 1.
 pub const SPECULAR_LEVELS: u32 = 5;
+/// Bumped whenever the prefilter's output changes, so that caches of it (the CLI's, keyed by
+/// the panorama's content) are made anew.
+pub const PREFILTER_REVISION: u32 = 1;
 /// GGX samples per texel of levels 1 and up (level 0 is a mirror: one filtered read).
 const SAMPLES: u32 = 128;
 

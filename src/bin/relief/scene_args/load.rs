@@ -164,7 +164,7 @@ fn read_beside_device(
     // made: both take a while (the device most, in the driver), and neither needs the other.
     let (read, environment, renderer) = std::thread::scope(|scope| {
         let reader = scope.spawn(|| read_model(args, &options, &limits));
-        let environment = scope.spawn(|| read_environment(args, &limits));
+        let environment = scope.spawn(|| super::environment::read_environment(args, &limits));
         let renderer = new_renderer(&args.gpu, desc);
         let read = reader
             .join()
@@ -188,22 +188,6 @@ fn read_beside_device(
         environment,
     };
     Ok((read, renderer))
-}
-
-/// The environment `--environment` names (a file, or `studio`), read and prefiltered.
-fn read_environment(
-    args: &SceneArgs,
-    limits: &relief::scene::InputLimits,
-) -> anyhow::Result<Option<relief::PrefilteredEnvironment>> {
-    let Some(path) = &args.environment else {
-        return Ok(None);
-    };
-    let environment = if path.as_os_str() == "studio" {
-        relief::Environment::studio()
-    } else {
-        relief::Environment::load(path, limits)?
-    };
-    Ok(Some(environment.prefilter()))
 }
 
 /// The file's camera `--camera` names, if any; an error if it names none usable.

@@ -8,6 +8,7 @@ use glam::Vec3;
 use relief::{DeviceSelector, Light};
 
 pub(crate) mod cpu_caps;
+mod environment;
 mod load;
 mod parse;
 mod write;
@@ -55,11 +56,13 @@ pub(crate) struct DeviceArgs {
     /// error it reports is printed and makes the exit status non-zero.
     #[arg(long)]
     pub(crate) validate: bool,
-    /// Directory of the Vulkan pipeline cache, one file per device and driver version.
+    /// Directory of the Vulkan pipeline cache, one file per device and driver version, and
+    /// of prefiltered environments (environments/, by the file's content).
     /// Default: $XDG_CACHE_HOME/relief, else ~/.cache/relief.
     #[arg(long, value_name = "DIR", conflicts_with = "no_pipeline_cache")]
     pub(crate) pipeline_cache: Option<PathBuf>,
-    /// Compile every pipeline anew: neither read nor write the pipeline cache.
+    /// Compile every pipeline and prefilter every environment anew: neither read nor write
+    /// the cache.
     #[arg(long)]
     pub(crate) no_pipeline_cache: bool,
 }
