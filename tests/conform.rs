@@ -149,6 +149,15 @@ fn an_emissive_map_read_as_linear_fails() {
 }
 
 #[test]
+fn an_environment_sampled_without_lod_fails() {
+    let faults = Faults {
+        environment_without_lod: true,
+        ..Faults::default()
+    };
+    fails("environment-spheres", faults);
+}
+
+#[test]
 fn a_flipped_green_channel_fails() {
     let faults = Faults {
         flip_green: true,

@@ -24,8 +24,14 @@ fn save(dir: &Path, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
     path
 }
 
+/// The file read for Blinn-Phong, as the lesson shades: most tests here are of what the
+/// loader reads, seen under the lesson's model (`Shading::Auto`, the default, is PBR for glTF).
 fn load(path: &Path) -> Model {
-    match load_model(path, &ModelOptions::default()) {
+    let options = ModelOptions {
+        shading: relief::scene::Shading::BlinnPhong,
+        ..ModelOptions::default()
+    };
+    match load_model(path, &options) {
         Ok(model) => model,
         Err(e) => panic!("loading {}: {e}", path.display()),
     }
@@ -923,6 +929,9 @@ fn pbr_shading_keeps_the_factors_and_blinn_phong_drops_them() {
     assert_eq!((factors.metallic, factors.roughness), (0.25, 0.5));
     assert_eq!(factors.emissive, [2.0, 1.0, 0.0]);
     assert!(pbr.warnings.is_empty(), "{:?}", pbr.warnings);
+    // glTF is authored for PBR: the default (auto) shades it so.
+    let auto = load_model(&path, &ModelOptions::default()).expect("loads");
+    assert_eq!(auto.materials[0].pbr, pbr.materials[0].pbr);
     let phong = load(&path);
     assert_eq!(phong.materials[0].pbr, None);
     assert!(

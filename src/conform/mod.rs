@@ -147,8 +147,11 @@ pub struct CaseScene {
     pub materials: Vec<MaterialDesc>,
     /// (mesh, material, model matrix, index range)
     pub draws: Vec<(usize, usize, DMat4, Option<std::ops::Range<u32>>)>,
-    /// Size, camera, lights, method, samples (its own draws are ignored).
+    /// Size, camera, lights, method, samples (its own draws are ignored; its environment's
+    /// handle is a placeholder for `environment`'s, with the intensity and rotation to use).
     pub frame: FrameDesc,
+    /// The panorama lighting the frame when it has an environment.
+    pub environment: Option<crate::Environment>,
 }
 
 /// A named case.

@@ -43,12 +43,16 @@ pub fn run_case(
         return Ok(not_supported(why));
     }
     let settings = device_settings(renderer, faults);
-    let reference = match render_reference(&scene, &prepared, &settings) {
+    let environment = scene
+        .environment
+        .as_ref()
+        .map(crate::Environment::prefilter);
+    let reference = match render_reference(&scene, &prepared, environment.as_ref(), &settings) {
         Ok(reference) => reference,
         Err(crate::Error::Unsupported(why)) => return Ok(not_supported(why)),
         Err(e) => return Err(e),
     };
-    let result = render_on_device(renderer, &scene, &prepared)?;
+    let result = render_on_device(renderer, &scene, &prepared, environment.as_ref())?;
     let (comparison, mask) = compare(&reference, &result)?;
     Ok(CaseResult {
         name: case.name,
@@ -99,6 +103,7 @@ fn device_settings(renderer: &Renderer, faults: reference::Faults) -> Settings {
 fn render_reference(
     scene: &CaseScene,
     prepared: &[PreparedMaterial],
+    environment: Option<&crate::PrefilteredEnvironment>,
     settings: &Settings,
 ) -> Result<Reference> {
     let draws: Vec<ReferenceDraw<'_>> = scene
@@ -111,7 +116,7 @@ fn render_reference(
             indices: indices.clone(),
         })
         .collect();
-    reference::render(&scene.frame, &draws, settings)
+    reference::render(&scene.frame, &draws, environment, settings)
 }
 
 /// The scene uploaded, drawn on the device and destroyed again.
@@ -119,28 +124,43 @@ fn render_on_device(
     renderer: &mut Renderer,
     scene: &CaseScene,
     prepared: &[PreparedMaterial],
+    environment: Option<&crate::PrefilteredEnvironment>,
 ) -> Result<RgbaImage> {
     let meshes: Vec<&Mesh> = scene.meshes.iter().collect();
     let (mesh_handles, material_handles) =
         renderer.upload_scene(&meshes, &prepared.iter().collect::<Vec<_>>())?;
-    let frame = FrameDesc {
-        draws: scene
-            .draws
-            .iter()
-            .map(|(mesh, material, model, indices)| Draw {
-                model: *model,
-                indices: indices.clone(),
-                ..Draw::new(mesh_handles[*mesh], material_handles[*material])
-            })
-            .collect(),
-        ..scene.frame.clone()
+    let environment_handle = match environment {
+        Some(environment) => Some(renderer.upload_environment(environment)?),
+        None => None,
     };
+    let frame =
+        FrameDesc {
+            environment: scene.frame.environment.zip(environment_handle).map(
+                |(light, environment)| crate::EnvironmentLight {
+                    environment,
+                    ..light
+                },
+            ),
+            draws: scene
+                .draws
+                .iter()
+                .map(|(mesh, material, model, indices)| Draw {
+                    model: *model,
+                    indices: indices.clone(),
+                    ..Draw::new(mesh_handles[*mesh], material_handles[*material])
+                })
+                .collect(),
+            ..scene.frame.clone()
+        };
     let rendered = renderer.render(&frame);
     for handle in mesh_handles {
         renderer.destroy_mesh(handle)?;
     }
     for handle in material_handles {
         renderer.destroy_material(handle)?;
+    }
+    if let Some(handle) = environment_handle {
+        renderer.destroy_environment(handle)?;
     }
     rendered
 }
@@ -170,7 +190,11 @@ mod tests {
             },
             ..Settings::default()
         };
-        render_reference(&scene, &prepared, &settings).expect("reference")
+        let environment = scene
+            .environment
+            .as_ref()
+            .map(crate::Environment::prefilter);
+        render_reference(&scene, &prepared, environment.as_ref(), &settings).expect("reference")
     }
 
     /// Measured on SwiftShader (4 sub-pixel bits): at (4, 50) of surface-tangent the sample is

@@ -14,6 +14,7 @@
 //! either way within the allowed precision: the reference gives the range of colours the
 //! candidates can make) or *background*.
 
+mod environment;
 mod pbr;
 mod raster;
 mod resolve;
@@ -84,6 +85,8 @@ pub struct Faults {
     pub occlusion_on_direct_light: bool,
     /// PBR: the emissive map read as linear, not decoded from sRGB.
     pub emissive_as_linear: bool,
+    /// PBR: the environment's specular cube read at level 0 whatever the roughness.
+    pub environment_without_lod: bool,
 }
 
 /// What the reference needs to know of the device, and the faults to inject.
@@ -159,23 +162,26 @@ struct DrawState<'a> {
 /// (its own draw list is ignored: it holds GPU handles).
 ///
 /// # Errors
-/// [`Error::Unsupported`] for a sample count other than 1 or 4, or a frame lit by an
-/// environment (the reference samples no cube yet).
+/// [`Error::Unsupported`] for a sample count other than 1 or 4; [`Error::InvalidInput`]
+/// for a frame lit by an environment without its prefiltered levels (or the reverse).
 pub fn render(
     frame: &FrameDesc,
     draws: &[ReferenceDraw<'_>],
+    environment: Option<&crate::scene::PrefilteredEnvironment>,
     settings: &Settings,
 ) -> Result<Reference> {
-    if frame.environment.is_some() {
-        return Err(Error::Unsupported(
-            "the CPU reference does not light with an environment yet".into(),
+    if frame.environment.is_some() != environment.is_some() {
+        return Err(Error::InvalidInput(
+            "the reference takes an environment's prefiltered levels exactly when the frame \
+             is lit by one"
+                .into(),
         ));
     }
     let (width, height) = (frame.width, frame.height);
     let scale = 1i64 << settings.sub_pixel_bits;
     let offsets = sample_offsets(frame.samples, scale)?;
     let faults = &settings.faults;
-    let frame_constants = FrameConstants::new(frame);
+    let frame_constants = FrameConstants::new(frame, environment);
     let (states, triangles) = set_up_draws(frame, draws, &frame_constants, scale, faults);
     let hits = cover_all(
         &triangles,
@@ -454,7 +460,7 @@ mod tests {
             indices: None,
         };
         let frame = quad_frame(32, 32);
-        let reference = render(&frame, &[draw], &Settings::default()).expect("render");
+        let reference = render(&frame, &[draw], None, &Settings::default()).expect("render");
         let at = |x: u32, y: u32| reference.class[(y * 32 + x) as usize];
         assert_eq!(at(16, 16), PixelClass::Interior);
         assert_eq!(at(0, 0), PixelClass::Background);

@@ -4,6 +4,7 @@
 use glam::{Vec3, Vec4};
 
 use super::{
+    environment::ReferenceEnvironment,
     shade::{light_term, smoothstep, FrameConstants, MapTexels, HORIZON_BAND},
     Faults,
 };
@@ -53,11 +54,20 @@ pub(super) fn pbr_color(
     let f0 = Vec3::splat(0.04).lerp(albedo, metallic);
     let v = (-s.view_position).normalize();
     let n_dot_v = s.n.dot(v).abs().max(1e-4);
-    let (a, b) = environment_brdf(roughness, n_dot_v);
-    let mut color = occlusion
-        * frame.ambient
-        * (albedo * (1.0 - metallic) * (1.0 - (0.04 * a + b)) + f0 * a + Vec3::splat(b))
-        + Vec3::from(pbr.emissive) * maps.emissive;
+    let emissive = Vec3::from(pbr.emissive) * maps.emissive;
+    let mut color = match &frame.environment {
+        Some(environment) => {
+            let lit = (metallic, alpha2, n_dot_v);
+            occlusion * image_based_light(environment, lit, albedo, s, faults) + emissive
+        }
+        None => {
+            let (a, b) = environment_brdf(roughness, n_dot_v);
+            occlusion
+                * frame.ambient
+                * (albedo * (1.0 - metallic) * (1.0 - (0.04 * a + b)) + f0 * a + Vec3::splat(b))
+                + emissive
+        }
+    };
     for light in &frame.lights {
         let (l, attenuation) = light_term(light, s.view_position, true);
         let radiance = light.radiance;
@@ -81,6 +91,44 @@ pub(super) fn pbr_color(
         color += direct * above * (radiance.truncate() * attenuation) * n_dot_l * brdf;
     }
     color
+}
+
+/// mesh.frag's ENVIRONMENT term: the metal's F(baseColor) reflection and the dielectric's
+/// mix of Lambert and reflection by F(0.04), at the roughness Toksvig left the lobe.
+fn image_based_light(
+    environment: &ReferenceEnvironment,
+    (metallic, alpha2, n_dot_v): (f32, f32, f32),
+    albedo: Vec3,
+    s: &Shading,
+    faults: &Faults,
+) -> Vec3 {
+    let lobe_roughness = alpha2.sqrt().sqrt();
+    let v = (-s.view_position).normalize();
+    let r = 2.0 * s.n.dot(v) * s.n - v;
+    let lod = if faults.environment_without_lod {
+        0.0
+    } else {
+        lobe_roughness * 4.0
+    };
+    let horizon = (1.0 + r.dot(s.face_normal)).min(1.0);
+    let reflected = environment.reflected(r, lod) * (horizon * horizon);
+    let lambert = environment.irradiance(s.n) * albedo;
+    let ab = environment.brdf(n_dot_v, lobe_roughness);
+    let metal = environment_fresnel(albedo, ab, lobe_roughness, n_dot_v) * reflected;
+    let dielectric_f = environment_fresnel(Vec3::splat(0.04), ab, lobe_roughness, n_dot_v);
+    let dielectric = lambert + (reflected - lambert) * dielectric_f;
+    environment.intensity * dielectric.lerp(metal, metallic)
+}
+
+/// mesh.frag's environmentFresnel: the split sum with Fdez-Agüera's multiple scattering.
+fn environment_fresnel(f0: Vec3, ab: glam::Vec2, roughness: f32, n_dot_v: f32) -> Vec3 {
+    let fr = Vec3::splat(1.0 - roughness).max(f0) - f0;
+    let k_s = f0 + fr * (1.0 - n_dot_v).powf(5.0);
+    let fss_ess = k_s * ab.x + Vec3::splat(ab.y);
+    let ems = 1.0 - (ab.x + ab.y);
+    let f_avg = f0 + (Vec3::ONE - f0) / 21.0;
+    let fms_ems = ems * fss_ess * f_avg / (Vec3::ONE - f_avg * ems);
+    fss_ess + fms_ems
 }
 
 fn distribution_ggx(n_dot_h: f32, alpha2: f32) -> f32 {

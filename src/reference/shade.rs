@@ -45,17 +45,24 @@ pub(crate) struct FrameConstants {
     pub ambient: Vec3,
     pub method: u32,
     pub tone: crate::renderer::Tone,
+    /// The environment lighting the frame's PBR materials, if any.
+    pub environment: Option<super::environment::ReferenceEnvironment>,
 }
 
 impl FrameConstants {
     /// What `FrameUniforms::new` writes, from the same function.
-    pub fn new(frame: &FrameDesc) -> FrameConstants {
+    pub fn new(
+        frame: &FrameDesc,
+        environment: Option<&crate::scene::PrefilteredEnvironment>,
+    ) -> FrameConstants {
         let lights = crate::renderer::uniforms::view_space_lights(frame);
         FrameConstants {
             lights,
             ambient: frame.ambient,
             method: frame.method.shader_code(),
             tone: frame.tone,
+            environment: environment
+                .map(|e| super::environment::ReferenceEnvironment::new(frame, e)),
         }
     }
 }

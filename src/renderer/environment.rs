@@ -30,6 +30,16 @@ pub struct EnvironmentHandle {
     pub(crate) index: usize,
 }
 
+impl EnvironmentHandle {
+    /// A handle of no renderer, for frames described before their environment is uploaded
+    /// (conformance cases).
+    #[cfg(feature = "measure")]
+    pub(crate) const PLACEHOLDER: EnvironmentHandle = EnvironmentHandle {
+        renderer: 0,
+        index: usize::MAX,
+    };
+}
+
 /// Image-based light for a frame's PBR materials, in place of [`super::FrameDesc::ambient`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnvironmentLight {

@@ -28,8 +28,8 @@ pub struct Model {
     pub lights: Vec<crate::scene::Light>,
     /// Things that did not stop loading, one per line.
     pub warnings: Vec<String>,
-    /// The file asks for PBR: an MTL using the PBR extension (`Pr`, `Pm`, `map_Pr`,
-    /// `map_Pm`). [`Shading::Auto`] shades the model with PBR then.
+    /// The file asks for PBR: a glTF file, or an MTL using the PBR extension (`Pr`, `Pm`,
+    /// `map_Pr`, `map_Pm`). [`Shading::Auto`] shades the model with PBR then.
     pub pbr_authored: bool,
 }
 
@@ -84,8 +84,8 @@ pub struct ModelOptions {
 /// How a model's materials are shaded ([`ModelOptions::shading`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Shading {
-    /// PBR for an OBJ whose MTL uses the PBR extension ([`Model::pbr_authored`]),
-    /// Blinn-Phong for the rest (glTF too, until relief lights PBR with an environment).
+    /// PBR for glTF files and for an OBJ whose MTL uses the PBR extension
+    /// ([`Model::pbr_authored`]), Blinn-Phong for the other OBJ files.
     #[default]
     Auto,
     BlinnPhong,

@@ -60,7 +60,7 @@ pub(super) fn material_cases() -> Vec<Case> {
 /// glTF's metallic-roughness BRDF: spheres, dielectric above and metal below, rough to the
 /// right (perceptual roughness 0.15, 0.5, 1), the last also emissive, lit from the front and
 /// from behind (rims at grazing angles, where Schlick's Fresnel rises), and ambient light.
-fn pbr_spheres() -> Result<CaseScene> {
+pub(super) fn pbr_spheres() -> Result<CaseScene> {
     let mut materials = Vec::new();
     let mut draws = Vec::new();
     for (row, metallic) in [0.0f32, 1.0].into_iter().enumerate() {
@@ -97,6 +97,7 @@ fn pbr_spheres() -> Result<CaseScene> {
     ];
     frame.ambient = Vec3::splat(0.1);
     Ok(CaseScene {
+        environment: None,
         meshes: vec![scenes::sphere()],
         materials,
         draws,
@@ -168,6 +169,7 @@ fn pbr_maps() -> Result<CaseScene> {
     }];
     frame.ambient = Vec3::splat(0.6);
     Ok(CaseScene {
+        environment: None,
         meshes: vec![sphere],
         materials: vec![material],
         draws,
@@ -260,6 +262,7 @@ fn alpha_mask() -> Result<CaseScene> {
     let quad = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let behind = DMat4::from_translation(glam::DVec3::new(0.0, 0.0, -0.4));
     Ok(CaseScene {
+        environment: None,
         meshes: vec![quad],
         materials: vec![masked, grey(Some(bump(64)))],
         draws: vec![(0, 0, DMat4::IDENTITY, None), (0, 1, behind, None)],
@@ -282,6 +285,7 @@ fn alpha_blend() -> Result<CaseScene> {
     let quad = Mesh::from_triangles(&Triangles::quad(-0.6, 0.6, -0.6, 0.6, UNIT_UV));
     let at = |x: f64, y: f64, z: f64| DMat4::from_translation(glam::DVec3::new(x, y, z));
     Ok(CaseScene {
+        environment: None,
         meshes: vec![quad],
         materials: vec![
             glass([0.2, 0.4, 0.9], 0.6, None),

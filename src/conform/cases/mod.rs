@@ -22,9 +22,11 @@ macro_rules! case {
     };
 }
 
+mod environment;
 mod materials;
 mod stability_suite;
 
+use environment::environment_cases;
 use materials::material_cases;
 use stability_suite::stability_scenes;
 
@@ -56,6 +58,7 @@ fn default_cube(width: u32, height: u32, method: Method, samples: u32) -> Result
         })
         .collect();
     Ok(CaseScene {
+        environment: None,
         meshes: vec![scene.mesh],
         materials: scene.materials,
         draws,
@@ -92,6 +95,7 @@ const UNIT_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
 
 fn one(mesh: Mesh, material: MaterialDesc, frame: FrameDesc) -> CaseScene {
     CaseScene {
+        environment: None,
         meshes: vec![mesh],
         materials: vec![material],
         draws: vec![(0, 0, DMat4::IDENTITY, None)],
@@ -162,6 +166,7 @@ fn orientation_card(samples: u32) -> Result<CaseScene> {
     let mut frame = front_frame(128, 72, Vec3::new(0.4, 0.5, 0.75));
     frame.samples = samples;
     Ok(CaseScene {
+        environment: None,
         meshes,
         materials: vec![grey(Some(map))],
         draws,
@@ -199,6 +204,7 @@ fn depth_fight() -> Result<CaseScene> {
         ..grey(None)
     };
     Ok(CaseScene {
+        environment: None,
         meshes: vec![plane(0.0), plane(1e-5)],
         materials: vec![coloured([0.8, 0.1, 0.1]), coloured([0.1, 0.8, 0.1])],
         draws: vec![(0, 0, DMat4::IDENTITY, None), (1, 1, DMat4::IDENTITY, None)],
@@ -232,6 +238,7 @@ pub fn shared_diagonal(second_first: bool) -> Result<CaseScene> {
         draws.reverse();
     }
     Ok(CaseScene {
+        environment: None,
         meshes: vec![Mesh::from_triangles(&lower), Mesh::from_triangles(&upper)],
         materials: vec![coloured([0.8, 0.2, 0.1]), coloured([0.1, 0.3, 0.8])],
         draws,
@@ -255,6 +262,7 @@ pub fn cases() -> Vec<Case> {
         .into_iter()
         .chain(synthetic_cases())
         .chain(material_cases())
+        .chain(environment_cases())
         .chain(stability_scenes())
         .collect()
 }

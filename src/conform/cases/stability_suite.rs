@@ -19,6 +19,7 @@ use crate::{
 fn stability_scene(mesh: Mesh, material: MaterialDesc, view: FrameDesc) -> CaseScene {
     let model = scenes::model_of(&view);
     CaseScene {
+        environment: None,
         meshes: vec![mesh],
         materials: vec![material],
         draws: vec![(0, 0, model, None)],

@@ -13,7 +13,6 @@ use crate::scene::{
         AlphaMode, Filter, MapRef, MaterialDesc, PbrFactors, SamplerDesc, TextureSource, UvSet,
         UvTransform, Wrap,
     },
-    model::Shading,
 };
 
 impl Loader<'_> {
@@ -141,10 +140,10 @@ impl Loader<'_> {
             let has_maps = pbr.metallic_roughness_texture().is_some()
                 || material.occlusion_texture().is_some()
                 || material.emissive_texture().is_some();
-            if self.options.shading == Shading::Pbr {
+            if self.pbr() {
                 self.pbr_maps(&material, &mut desc, &what)?;
             }
-            unshaded |= self.options.shading != Shading::Pbr
+            unshaded |= !self.pbr()
                 && (has_maps
                     || pbr.metallic_factor() != 1.0
                     || pbr.roughness_factor() != 1.0

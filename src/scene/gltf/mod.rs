@@ -83,7 +83,11 @@ pub(crate) fn load_gltf_bytes(path: &Path, bytes: &[u8], options: &ModelOptions)
         buffers: Vec::new(),
         textures: HashMap::new(),
         meshes: HashMap::new(),
-        model: Model::default(),
+        // glTF's materials are metallic-roughness: `Shading::Auto` shades them with PBR.
+        model: Model {
+            pbr_authored: true,
+            ..Model::default()
+        },
         default_material: None,
         corners: std::cell::Cell::new(0),
     }
@@ -137,6 +141,12 @@ impl Loader<'_> {
         }
     }
 
+    /// Whether the materials are shaded with PBR: asked for, or `Auto` (a glTF file's
+    /// materials are authored for it).
+    fn pbr(&self) -> bool {
+        self.options.shading != crate::scene::Shading::BlinnPhong
+    }
+
     fn warn_extensions(&mut self) {
         let used: Vec<String> = self.document.extensions_used().map(str::to_owned).collect();
         for name in used {
@@ -144,8 +154,7 @@ impl Loader<'_> {
             let read = name == "KHR_lights_punctual"
                 || name == "KHR_materials_unlit"
                 || name == "KHR_texture_transform"
-                || (name == "KHR_materials_emissive_strength"
-                    && self.options.shading == crate::scene::Shading::Pbr);
+                || (name == "KHR_materials_emissive_strength" && self.pbr());
             if !read {
                 self.warn(format!("uses {name}, which relief ignores"));
             }

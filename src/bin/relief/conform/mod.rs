@@ -64,6 +64,8 @@ pub(crate) enum FaultArg {
     OcclusionOnDirectLight,
     /// PBR: the emissive map read as linear, not sRGB.
     EmissiveAsLinear,
+    /// PBR: the environment's specular cube read at level 0 whatever the roughness.
+    EnvironmentWithoutLod,
 }
 
 impl FaultArg {
@@ -116,6 +118,10 @@ impl FaultArg {
             },
             FaultArg::EmissiveAsLinear => Faults {
                 emissive_as_linear: true,
+                ..none
+            },
+            FaultArg::EnvironmentWithoutLod => Faults {
+                environment_without_lod: true,
                 ..none
             },
         }

@@ -23,11 +23,13 @@ pub(super) fn read_environment(
     let Some(path) = &args.environment else {
         return Ok(None);
     };
-    let cache_dir = args.gpu.pipeline_cache_dir();
-    if path.as_os_str() == "studio" {
-        let cached = cache_dir.map(|dir| cache_file(&dir, Source::Studio));
-        return Ok(Some(cached_or_made(cached, || Ok(Environment::studio()))?));
+    if path.as_os_str() == "none" {
+        return Ok(None);
     }
+    if path.as_os_str() == "studio" {
+        return studio(&args.gpu).map(Some);
+    }
+    let cache_dir = args.gpu.pipeline_cache_dir();
     // Bounded before it is read: the file's own limit is the texture limit.
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     if size > limits.texture_bytes {
@@ -42,6 +44,14 @@ pub(super) fn read_environment(
     let cached = cache_dir.map(|dir| cache_file(&dir, Source::File(&bytes)));
     let made = || Ok(Environment::load_bytes(&bytes, path, limits)?);
     Ok(Some(cached_or_made(cached, made)?))
+}
+
+/// The built-in studio, prefiltered (or from the cache).
+pub(super) fn studio(gpu: &super::DeviceArgs) -> anyhow::Result<PrefilteredEnvironment> {
+    let cached = gpu
+        .pipeline_cache_dir()
+        .map(|dir| cache_file(&dir, Source::Studio));
+    cached_or_made(cached, || Ok(Environment::studio()))
 }
 
 /// What a cached environment was made from.

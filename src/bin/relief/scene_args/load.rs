@@ -83,12 +83,24 @@ pub(crate) fn load_scene(
     // The shading the model took (`--shading auto`: as its file asks).
     let pbr = model.materials.iter().any(|m| m.pbr.is_some());
     apply_shading_flags(args, &mut frame, &model.lights, pbr);
+    // A PBR frame is lit by the built-in studio unless --environment names another (or none).
+    let environment = match environment {
+        None if pbr && args.environment.is_none() => {
+            super::environment::studio(&args.gpu).map(Some)?
+        }
+        chosen => chosen,
+    };
     if let Some(environment) = environment {
         if !pbr {
             bail!(
                 "--environment lights PBR materials; this model is shaded with Blinn-Phong \
                  (--shading pbr shades it with PBR)"
             );
+        }
+        // As the Khronos sample viewer: image-based light and the file's own lights, no
+        // default light.
+        if !explicit_lights(args) && model.lights.is_empty() {
+            frame.lights.clear();
         }
         let handle = renderer.upload_environment(&environment)?;
         frame.environment = Some(relief::EnvironmentLight {
@@ -223,7 +235,7 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
     frame.samples = args.samples;
     frame.background = args.background;
     frame.tone = args.tone(pbr);
-    let explicit = args.light_dir.is_some() || args.light_color.is_some() || !args.light.is_empty();
+    let explicit = explicit_lights(args);
     frame.lights = if !explicit && !file_lights.is_empty() {
         if file_lights.len() > relief::scene::MAX_LIGHTS {
             eprintln!(
@@ -252,6 +264,11 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
         args.light.clone()
     };
     frame.ambient = Vec3::splat(args.ambient);
+}
+
+/// Whether the flags name lights (--light, --light-dir, --light-color).
+fn explicit_lights(args: &SceneArgs) -> bool {
+    args.light_dir.is_some() || args.light_color.is_some() || !args.light.is_empty()
 }
 
 /// The flags' field of view, eye, target and up over the framing camera, or the file's

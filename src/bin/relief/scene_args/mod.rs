@@ -107,9 +107,9 @@ pub(crate) struct SceneArgs {
     /// exactly the same depth wins.
     #[arg(long, value_enum, value_name = "ORDER", default_value = "auto")]
     pub(crate) triangle_order: TriangleOrderArg,
-    /// How materials are shaded: auto (the default: pbr for an OBJ whose MTL uses the PBR
-    /// extension, Pr, Pm, map_Pr or map_Pm; blinn-phong for the rest, glTF included for
-    /// now), blinn-phong (the lesson's model), or pbr: glTF's metallic-roughness BRDF
+    /// How materials are shaded: auto (the default: pbr for glTF files and for an OBJ whose
+    /// MTL uses the PBR extension, Pr, Pm, map_Pr or map_Pm; blinn-phong for the other OBJ
+    /// files), blinn-phong (the lesson's model), or pbr: glTF's metallic-roughness BRDF
     /// (Appendix B) with a glTF file's metallic, roughness and emissive factors and its
     /// metallic-roughness, occlusion and emissive textures, an MTL's PBR extension, and
     /// other OBJ materials read as the dielectric of their Ns. Light intensities are glTF's (lux,
@@ -134,10 +134,13 @@ pub(crate) struct SceneArgs {
     pub(crate) exposure: f32,
     /// Image-based light for PBR materials, in place of --ambient: an equirectangular
     /// Radiance .hdr or OpenEXR .exr file (2:1 of linear radiance, +Y up, its centre column
-    /// looking along +X, as the Khronos sample viewer reads it), or `studio`, a studio made
-    /// in code. Prefiltered at load: a GGX cube of five roughness levels, the irradiance and
-    /// the split-sum table. Bounded as textures are (--max-texture-mib). Default: none.
-    #[arg(long, value_name = "FILE|studio")]
+    /// looking along +X, as the Khronos sample viewer reads it), `studio` (a studio made in
+    /// code), or `none` (the ambient colour and the default light). Prefiltered at load (a
+    /// GGX cube of five roughness levels, the irradiance, the split-sum table) and cached
+    /// with the pipeline cache; bounded as textures are (--max-texture-mib). Default: studio
+    /// for a frame shaded with PBR. A frame lit by an environment has no default light: only
+    /// the file's lights and --light, --light-dir.
+    #[arg(long, value_name = "FILE|studio|none")]
     pub(crate) environment: Option<PathBuf>,
     /// Multiplies the environment's radiance.
     #[arg(long, value_name = "FACTOR", default_value_t = 1.0, value_parser = parse_fraction, requires = "environment")]

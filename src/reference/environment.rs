@@ -1,0 +1,187 @@
+//! mesh.frag's ENVIRONMENT reads on the CPU: the prefiltered cube sampled as the Vulkan spec
+//! defines cube sampling ("Cube Map Face Selection and Transformations", "Cube Map Edge
+//! Handling", "Texel Filtering"), the BRDF table bilinear and clamped, the irradiance's
+//! harmonics; over the texels as the device holds them (RGBA16F).
+
+use glam::{Mat3, Vec2, Vec3};
+
+use crate::{
+    renderer::uniforms::environment_axes,
+    scene::{brdf_table, PrefilteredEnvironment, BRDF_TABLE_SIZE, SPECULAR_FACE_SIZE},
+    FrameDesc,
+};
+
+/// The environment as the frame's shaders see it.
+pub(crate) struct ReferenceEnvironment {
+    /// View space to the panorama's axes (the uniforms' rows).
+    axes: Mat3,
+    pub intensity: f32,
+    irradiance: [[f32; 3]; 9],
+    /// Each level's six faces, rounded to half as uploaded.
+    specular: Vec<Vec<Vec3>>,
+    brdf: Vec<Vec2>,
+}
+
+fn half(c: f32) -> f32 {
+    half::f16::from_f32(c.min(65504.0)).to_f32()
+}
+
+impl ReferenceEnvironment {
+    pub fn new(frame: &FrameDesc, prefiltered: &PrefilteredEnvironment) -> ReferenceEnvironment {
+        let rows = environment_axes(frame);
+        let row = |i: usize| Vec3::new(rows[i][0], rows[i][1], rows[i][2]);
+        ReferenceEnvironment {
+            axes: Mat3::from_cols(row(0), row(1), row(2)).transpose(),
+            intensity: rows[0][3],
+            irradiance: prefiltered.irradiance,
+            specular: prefiltered
+                .specular
+                .iter()
+                .map(|level| {
+                    level
+                        .iter()
+                        .map(|t| Vec3::new(half(t[0]), half(t[1]), half(t[2])))
+                        .collect()
+                })
+                .collect(),
+            brdf: brdf_table()
+                .into_iter()
+                .map(|[a, b]| Vec2::new(half(a), half(b)))
+                .collect(),
+        }
+    }
+
+    /// A view-space direction in the panorama's axes (mesh.frag's environmentDirection).
+    pub fn direction(&self, d: Vec3) -> Vec3 {
+        self.axes * d
+    }
+
+    /// mesh.frag's environmentIrradianceAt, at a view-space normal.
+    pub fn irradiance(&self, n_view: Vec3) -> Vec3 {
+        let n = self.direction(n_view);
+        let c = |i: usize| Vec3::from(self.irradiance[i]);
+        c(0) + c(1) * n.y
+            + c(2) * n.z
+            + c(3) * n.x
+            + c(4) * (n.x * n.y)
+            + c(5) * (n.y * n.z)
+            + c(6) * (3.0 * n.z * n.z - 1.0)
+            + c(7) * (n.x * n.z)
+            + c(8) * (n.x * n.x - n.y * n.y)
+    }
+
+    /// textureLod of the specular cube at a view-space direction: the level's clamped, linear
+    /// between levels (the sampler's LINEAR mipmap mode).
+    pub fn reflected(&self, d_view: Vec3, lod: f32) -> Vec3 {
+        let d = self.direction(d_view);
+        let top = (self.specular.len() - 1) as f32;
+        let lod = lod.clamp(0.0, top);
+        let high = lod.floor() as usize;
+        let low = (high + 1).min(self.specular.len() - 1);
+        let t = lod - high as f32;
+        let a = self.bilinear(high, d);
+        if t == 0.0 {
+            return a;
+        }
+        a.lerp(self.bilinear(low, d), t)
+    }
+
+    /// The BRDF table's (A, B) at (n·v, roughness): bilinear, clamped to the edge.
+    pub fn brdf(&self, n_dot_v: f32, roughness: f32) -> Vec2 {
+        let size = BRDF_TABLE_SIZE as i64;
+        let (u, v) = (n_dot_v * size as f32 - 0.5, roughness * size as f32 - 0.5);
+        let (i, j) = (u.floor(), v.floor());
+        let (a, b) = (u - i, v - j);
+        let at = |x: i64, y: i64| {
+            let (x, y) = (x.clamp(0, size - 1), y.clamp(0, size - 1));
+            self.brdf[(y * size + x) as usize]
+        };
+        let (i, j) = (i as i64, j as i64);
+        let top = at(i, j).lerp(at(i + 1, j), a);
+        let bottom = at(i, j + 1).lerp(at(i + 1, j + 1), a);
+        top.lerp(bottom, b)
+    }
+
+    /// Bilinear in one level, across faces where the footprint leaves one (cube map edge
+    /// handling: the texel beyond an edge is the adjacent face's; at a corner, where the
+    /// spec leaves the texel to the implementation, the one the direction lands on).
+    fn bilinear(&self, level: usize, d: Vec3) -> Vec3 {
+        let size = (SPECULAR_FACE_SIZE >> level).max(1);
+        let (face, s, t) = face_coordinates(d);
+        let (u, v) = (s * size as f32 - 0.5, t * size as f32 - 0.5);
+        let (i, j) = (u.floor(), v.floor());
+        let (a, b) = (u - i, v - j);
+        let (i, j) = (i as i64, j as i64);
+        let at = |x: i64, y: i64| self.texel(level, size, face, x, y);
+        let top = at(i, j).lerp(at(i + 1, j), a);
+        let bottom = at(i, j + 1).lerp(at(i + 1, j + 1), a);
+        top.lerp(bottom, b)
+    }
+
+    /// Texel (x, y) of a face, or, beyond its edge, the texel of the face the extended
+    /// face plane's point lies on.
+    fn texel(&self, level: usize, size: u32, face: u32, x: i64, y: i64) -> Vec3 {
+        let n = i64::from(size);
+        let (face, x, y) = if (0..n).contains(&x) && (0..n).contains(&y) {
+            (face, x, y)
+        } else {
+            let sc = 2.0 * (x as f32 + 0.5) / size as f32 - 1.0;
+            let tc = 2.0 * (y as f32 + 0.5) / size as f32 - 1.0;
+            let (face, s, t) = face_coordinates(face_point(face, sc, tc));
+            let clamp = |c: f32| ((c * size as f32).floor() as i64).clamp(0, n - 1);
+            (face, clamp(s), clamp(t))
+        };
+        self.specular[level][(i64::from(face) * n * n + y * n + x) as usize]
+    }
+}
+
+/// The Vulkan cube face a direction selects (ties: z over y over x) and its (s, t) in [0, 1].
+fn face_coordinates(d: Vec3) -> (u32, f32, f32) {
+    let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
+    let (face, sc, tc, ma) = if az >= ax && az >= ay {
+        if d.z >= 0.0 {
+            (4, d.x, -d.y, az)
+        } else {
+            (5, -d.x, -d.y, az)
+        }
+    } else if ay >= ax {
+        if d.y >= 0.0 {
+            (2, d.x, d.z, ay)
+        } else {
+            (3, d.x, -d.z, ay)
+        }
+    } else if d.x >= 0.0 {
+        (0, -d.z, -d.y, ax)
+    } else {
+        (1, d.z, -d.y, ax)
+    };
+    (face, 0.5 * (sc / ma + 1.0), 0.5 * (tc / ma + 1.0))
+}
+
+/// The point (s_c, t_c) of a face's plane (the inverse of `face_coordinates`).
+fn face_point(face: u32, sc: f32, tc: f32) -> Vec3 {
+    match face {
+        0 => Vec3::new(1.0, -tc, -sc),
+        1 => Vec3::new(-1.0, -tc, sc),
+        2 => Vec3::new(sc, 1.0, tc),
+        3 => Vec3::new(sc, -1.0, -tc),
+        4 => Vec3::new(sc, -tc, 1.0),
+        _ => Vec3::new(-sc, -tc, -1.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn face_selection_inverts_the_face_points() {
+        for face in 0..6 {
+            for (sc, tc) in [(0.0, 0.0), (0.5, -0.25), (-0.9, 0.7)] {
+                let (f, s, t) = face_coordinates(face_point(face, sc, tc));
+                assert_eq!(f, face);
+                assert!((2.0 * s - 1.0 - sc).abs() < 1e-6 && (2.0 * t - 1.0 - tc).abs() < 1e-6);
+            }
+        }
+    }
+}
