@@ -38,6 +38,8 @@ use method_table::METHOD_TABLE;
 /// One compiled variant: file suffix, its key (a `VariantKey` expression for
 /// `src/gpu/shader.rs`), name for debug labels, extra definitions.
 struct Variant {
+    /// The shader pair's file stem: `mesh` (mesh.vert, mesh.frag) or `sky`.
+    shader: &'static str,
     suffix: String,
     /// The suffix of the vertex shader it uses: its own, or that of the variant it differs
     /// from only in the fragment stage (a tone curve), whose module it shares.
@@ -143,6 +145,7 @@ fn variants() -> Vec<Variant> {
                         row.code
                     );
                     variants.push(Variant {
+                        shader: "mesh",
                         vertex_suffix,
                         suffix,
                         key,
@@ -155,6 +158,7 @@ fn variants() -> Vec<Variant> {
     }
     // The method from the uniform, kept to measure against (`relief bench --compare-variants`).
     variants.push(Variant {
+        shader: "mesh",
         suffix: "uniform".into(),
         vertex_suffix: "uniform".into(),
         key: "VariantKey::UniformMethod".into(),
@@ -163,12 +167,31 @@ fn variants() -> Vec<Variant> {
     });
     // The same, also writing the float normal and position targets the study reads.
     variants.push(Variant {
+        shader: "mesh",
         suffix: "aux".into(),
         vertex_suffix: "aux".into(),
         key: "VariantKey::Aux".into(),
         label: "mesh with normal targets".into(),
         defines: vec![("AUX_TARGETS".into(), "1".into())],
     });
+    // The environment behind the model, with each tone curve (one vertex module).
+    for (tone, tone_name) in TONE_CURVES {
+        variants.push(Variant {
+            shader: "sky",
+            suffix: format!("tone{tone}"),
+            vertex_suffix: "tone0".into(),
+            key: format!("VariantKey::Sky {{ tone: {tone} }}"),
+            label: format!(
+                "environment background{}",
+                if tone == 0 {
+                    String::new()
+                } else {
+                    format!(", {tone_name}")
+                }
+            ),
+            defines: vec![("TONE_CURVE".into(), tone.to_string())],
+        });
+    }
     let constants: Vec<(String, String)> = METHOD_TABLE
         .iter()
         .filter(|row| !row.define.is_empty())
@@ -209,7 +232,11 @@ fn main() {
             _ => continue,
         };
         println!("cargo:rerun-if-changed={}", path.display());
-        for variant in &variants {
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
+        for variant in variants.iter().filter(|v| v.shader == stem) {
             if stage == ShaderStage::Vertex && variant.vertex_suffix != variant.suffix {
                 continue;
             }
@@ -268,8 +295,11 @@ fn main() {
             "    Variant {{ key: {}, name: {:?}, vertex: MODULE{}, fragment: MODULE{} }},",
             variant.key,
             variant.label,
-            module(&format!("mesh.vert.{}", variant.vertex_suffix)),
-            module(&format!("mesh.frag.{}", variant.suffix)),
+            module(&format!(
+                "{}.vert.{}",
+                variant.shader, variant.vertex_suffix
+            )),
+            module(&format!("{}.frag.{}", variant.shader, variant.suffix)),
         )
         .expect("writing to a String");
     }
@@ -335,6 +365,29 @@ fn layout_constants(module: &naga::Module) -> String {
 }
 
 /// Parses, validates and translates one shader; the error is naga's report with the file's path.
+/// The source with each `#include "NAME"` line replaced by shaders/NAME (one level: naga's
+/// preprocessor has no #include). Messages' line numbers are the expanded source's.
+fn expand_includes(path: &Path, source: &str) -> Result<String, String> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut out = String::with_capacity(source.len());
+    for line in source.lines() {
+        let included = line
+            .trim()
+            .strip_prefix("#include \"")
+            .and_then(|rest| rest.strip_suffix('"'));
+        match included {
+            Some(name) => {
+                let text = fs::read_to_string(dir.join(name))
+                    .map_err(|e| format!("#include \"{name}\": {e}"))?;
+                out.push_str(&text);
+            }
+            None => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
+
 fn compile(
     path: &Path,
     stage: ShaderStage,
@@ -351,6 +404,7 @@ fn compile(
         format!("{} (with {})", path.display(), fixed.join(", "))
     };
     let source = fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
+    let source = expand_includes(path, &source).map_err(|e| format!("{shown}: {e}"))?;
     let mut options = glsl::Options::from(stage);
     for (name, value) in defines {
         options.defines.insert(name.clone(), value.clone());

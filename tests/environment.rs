@@ -400,3 +400,53 @@ fn the_cli_caches_a_prefiltered_environment_by_content() {
     );
     assert!(std::fs::metadata(files[0].path()).expect("remade").len() > 1 << 20);
 }
+
+#[test]
+fn the_environment_behind_the_model_looks_the_right_way() {
+    // Bright above the horizon, dark below, and a bright stripe down the column that looks
+    // along -Z (u = 1/4), where the front view looks: the frame's top half is bright, its
+    // bottom dark, its centre column brighter than its sides.
+    let (width, height) = (64u32, 32u32);
+    let mut texels = Vec::with_capacity((width * height) as usize);
+    for row in 0..height {
+        for column in 0..width {
+            let sky = if row < height / 2 { 1.0 } else { 0.1 };
+            let stripe = if column == width / 4 || column + 1 == width / 4 {
+                2.0
+            } else {
+                0.0
+            };
+            texels.push([sky + stripe, sky, sky]);
+        }
+    }
+    let panorama = Environment::from_texels(width, height, texels).expect("panorama");
+    let mut renderer = common::renderer();
+    let environment = renderer
+        .upload_environment(&panorama.prefilter())
+        .expect("environment");
+    let frame = FrameDesc {
+        environment: Some(EnvironmentLight {
+            background: true,
+            ..EnvironmentLight::new(environment)
+        }),
+        ..sphere_frame()
+    };
+    let pending = renderer.submit_linear(&frame).expect("submit");
+    let image = renderer.wait_linear(pending).expect("frame");
+    common::finish(renderer);
+    let at = |x: u32, y: u32| image.get_pixel(x, y).0;
+    eprintln!(
+        "top {:?}, bottom {:?}, centre {:?}",
+        at(5, 5),
+        at(5, 42),
+        at(24, 8)
+    );
+    assert!((at(5, 5)[1] - 1.0).abs() < 0.05, "{:?}", at(5, 5));
+    assert!((at(5, 42)[1] - 0.1).abs() < 0.05, "{:?}", at(5, 42));
+    assert!(
+        at(24, 8)[0] > at(5, 8)[0] + 0.5,
+        "{:?} {:?}",
+        at(24, 8),
+        at(5, 8)
+    );
+}

@@ -66,8 +66,10 @@ pub struct DrawState<'a> {
     pub layout: vk::PipelineLayout,
     /// The frame set: frame uniforms and draw buffer.
     pub frame_set: vk::DescriptorSet,
-    /// The environment set, for a variant that samples one.
+    /// The environment set, for a variant that samples one or a frame that shows it.
     pub environment_set: Option<vk::DescriptorSet>,
+    /// The environment drawn behind the model (`DepthPass::Sky`), before the draws.
+    pub sky_pipeline: Option<vk::Pipeline>,
     pub draws: &'a [DrawCall],
 }
 
@@ -337,7 +339,7 @@ pub unsafe fn record_rendering(
         .depth_attachment(&depth_attachment);
     // SAFETY: the caller's promise: recording, outside a rendering scope, layouts as named.
     unsafe { device.cmd_begin_rendering(cmd, &rendering) };
-    if !draw.draws.is_empty() {
+    if !draw.draws.is_empty() || draw.sky_pipeline.is_some() {
         record_draws(device, cmd, attachments.extent, draw);
     }
     // SAFETY: rendering was begun above in this command buffer.
@@ -383,6 +385,16 @@ fn record_draws(
                 &[set],
                 &[],
             );
+        }
+    }
+    if let Some(sky) = frame.sky_pipeline {
+        // SAFETY: as above; the sky pipeline shares the layout and reads sets 0 and 2,
+        // bound above. The draws below set their own cull mode and depth test.
+        unsafe {
+            device.cmd_bind_pipeline(cmd, graphics, sky);
+            device.cmd_set_cull_mode(cmd, vk::CullModeFlags::NONE);
+            device.cmd_set_depth_test_enable(cmd, false);
+            device.cmd_draw(cmd, 3, 1, 0, 0);
         }
     }
     let mut bound_material = vk::DescriptorSet::null();

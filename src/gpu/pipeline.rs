@@ -116,6 +116,9 @@ pub enum DepthPass {
     /// Blended draws (glTF's BLEND): depth LESS, not written, the colour blended over the
     /// target premultiplied (ONE, ONE_MINUS_SRC_ALPHA).
     Blended,
+    /// The environment behind the model: one triangle with no vertex input, before the
+    /// meshes, depth neither tested nor written.
+    Sky,
 }
 
 /// The graphics pipelines that draw meshes and the layouts and descriptor pool they share.
@@ -305,7 +308,9 @@ impl MeshPipeline {
         let color = key.color_format;
         let formats = match key.kind {
             VariantKey::Aux => vec![color, self.aux_format, self.aux_format],
-            VariantKey::Method { .. } | VariantKey::UniformMethod => vec![color],
+            VariantKey::Method { .. } | VariantKey::UniformMethod | VariantKey::Sky { .. } => {
+                vec![color]
+            }
         };
         let variant = shader::find(key.kind)?;
         let targets = Targets {
@@ -379,7 +384,7 @@ fn build_variant(
     let vertex_module = shader::create_shader_module(context, variant.name, variant.vertex)?;
     let fragment_module = match pass {
         DepthPass::Prepass => None,
-        DepthPass::AfterPrepass | DepthPass::Single | DepthPass::Blended => {
+        DepthPass::AfterPrepass | DepthPass::Single | DepthPass::Blended | DepthPass::Sky => {
             match shader::create_shader_module(context, variant.name, variant.fragment) {
                 Ok(module) => Some(module),
                 Err(e) => {
@@ -442,9 +447,13 @@ fn build_pipeline(
             offset: offset as u32,
         }
     });
-    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-        .vertex_binding_descriptions(&vertex_bindings)
-        .vertex_attribute_descriptions(&vertex_attributes);
+    let vertex_input = match pass {
+        // The sky's triangle comes from gl_VertexIndex alone.
+        DepthPass::Sky => vk::PipelineVertexInputStateCreateInfo::default(),
+        _ => vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&vertex_bindings)
+            .vertex_attribute_descriptions(&vertex_attributes),
+    };
     let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
         .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
     let viewport = vk::PipelineViewportStateCreateInfo::default()
@@ -466,11 +475,13 @@ fn build_pipeline(
         .depth_test_enable(true)
         .depth_write_enable(!matches!(
             pass,
-            DepthPass::AfterPrepass | DepthPass::Blended
+            DepthPass::AfterPrepass | DepthPass::Blended | DepthPass::Sky
         ))
         .depth_compare_op(match pass {
             DepthPass::Prepass | DepthPass::Single | DepthPass::Blended => vk::CompareOp::LESS,
             DepthPass::AfterPrepass => vk::CompareOp::EQUAL,
+            // Its depth test is also switched off when it is drawn (dynamic state).
+            DepthPass::Sky => vk::CompareOp::ALWAYS,
         });
     let blend_attachments: Vec<_> = targets
         .color_formats

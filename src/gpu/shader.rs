@@ -40,6 +40,9 @@ pub enum VariantKey {
     UniformMethod,
     /// The uniform-method variant that also writes the float normal and position targets.
     Aux,
+    /// The environment drawn behind the model (sky.vert, sky.frag) with a tone curve
+    /// (`ToneCurve::shader_code`).
+    Sky { tone: u32 },
 }
 
 impl VariantKey {

@@ -170,6 +170,11 @@ pub fn render(
     environment: Option<&crate::scene::PrefilteredEnvironment>,
     settings: &Settings,
 ) -> Result<Reference> {
+    if frame.environment.is_some_and(|light| light.background) {
+        return Err(Error::Unsupported(
+            "the reference draws no environment behind the model yet".into(),
+        ));
+    }
     if frame.environment.is_some() != environment.is_some() {
         return Err(Error::InvalidInput(
             "the reference takes an environment's prefiltered levels exactly when the frame \

@@ -175,6 +175,13 @@ impl Renderer {
         }
         if let Some(light) = &frame.environment {
             self.environment(light.environment)?;
+            if light.background && (with_aux || self.uniform_method) {
+                return Err(Error::InvalidInput(
+                    "the environment is drawn behind the model by the fixed-method pipelines: \
+                     not in a measured or uniform-method frame"
+                        .into(),
+                ));
+            }
             let intensity_ok = light.intensity.is_finite() && light.intensity >= 0.0;
             if !intensity_ok || !light.rotation.is_finite() {
                 return Err(Error::InvalidInput(format!(
@@ -227,10 +234,11 @@ impl Renderer {
 
     /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask, blending) in
     /// variant `kind`, into attachments of these formats; the mask's and the blending's when
-    /// the frame has such draws.
+    /// the frame has such draws; the environment's behind them with tone curve `sky` when
+    /// it shows one ([`Renderer::sky_tone`]).
     pub(super) fn pipeline_for(
         &mut self,
-        (kind, alpha): (VariantKey, AlphaDraws),
+        (kind, alpha, sky): (VariantKey, AlphaDraws, Option<u32>),
         samples: vk::SampleCountFlags,
         color_format: vk::Format,
         depth_format: vk::Format,
@@ -278,12 +286,32 @@ impl Renderer {
         } else {
             None
         };
+        let sky = match sky {
+            Some(tone) => {
+                let key = PipelineKey {
+                    kind: VariantKey::Sky { tone },
+                    ..key(DepthPass::Sky)
+                };
+                let built = self.pipeline.get(&self.context, key);
+                Some(built.map_err(|e| self.note_fatal(e))?)
+            }
+            None => None,
+        };
         Ok(FramePipelines {
             depth,
             shade,
             mask,
             blend,
+            sky,
         })
+    }
+
+    /// The tone curve of the environment drawn behind the model, when the frame shows it.
+    pub(super) fn sky_tone(frame: &FrameDesc) -> Option<u32> {
+        frame
+            .environment
+            .filter(|light| light.background)
+            .map(|_| frame.tone.curve.shader_code())
     }
 
     /// Each draw's record for the draw buffer and its call (of a validated frame).
@@ -447,6 +475,8 @@ pub(super) struct FramePipelines {
     pub shade: vk::Pipeline,
     pub mask: Option<vk::Pipeline>,
     pub blend: Option<vk::Pipeline>,
+    /// The environment behind the model, when the frame shows it.
+    pub sky: Option<vk::Pipeline>,
 }
 
 /// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the

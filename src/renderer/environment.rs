@@ -49,6 +49,10 @@ pub struct EnvironmentLight {
     /// Turns the environment about world +Y, in radians: the Khronos sample viewer's
     /// environment rotation (x' = x cos θ + z sin θ, z' = −x sin θ + z cos θ).
     pub rotation: f32,
+    /// Draw the environment behind the model (its sharpest prefiltered level, as the sample
+    /// viewer's skybox, times the intensity, exposed and toned as the model) in place of
+    /// `FrameDesc::background`.
+    pub background: bool,
 }
 
 impl EnvironmentLight {
@@ -58,6 +62,7 @@ impl EnvironmentLight {
             environment,
             intensity: 1.0,
             rotation: 0.0,
+            background: false,
         }
     }
 }
@@ -220,7 +225,8 @@ impl Renderer {
     }
 
     /// The environment set and irradiance a frame drawn with variant `kind` reads, if its
-    /// variant samples one (a frame of PBR draws with an environment).
+    /// variant samples one (a frame of PBR draws with an environment) or it shows the
+    /// environment behind the model.
     pub(super) fn frame_environment(
         &self,
         frame: &super::FrameDesc,
@@ -234,7 +240,7 @@ impl Renderer {
             }
         );
         match frame.environment {
-            Some(light) if sampled => {
+            Some(light) if sampled || light.background => {
                 let environment = self.environment(light.environment)?;
                 Ok(Some((environment.descriptor_set, environment.irradiance)))
             }

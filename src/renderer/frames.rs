@@ -90,8 +90,12 @@ impl Renderer {
             Output::Linear => frame::LINEAR_FORMAT,
             Output::Srgb8 | Output::Measured => frame::COLOR_FORMAT,
         };
-        let pipelines =
-            self.pipeline_for((kind, alpha), samples, color_format, self.depth_format)?;
+        let pipelines = self.pipeline_for(
+            (kind, alpha, Self::sky_tone(frame)),
+            samples,
+            color_format,
+            self.depth_format,
+        )?;
         let (records, calls, paths, order) = self.draw_calls(frame, true)?;
         self.note_path(kind, paths, order);
         let key = TargetKey {
@@ -141,6 +145,7 @@ impl Renderer {
                         layout,
                         frame_set: slot.frame_set,
                         environment_set: environment.map(|(set, _)| set),
+                        sky_pipeline: pipelines.sky,
                         draws: &calls,
                     },
                     timestamps: slot.timestamps,

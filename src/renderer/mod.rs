@@ -444,7 +444,7 @@ impl Renderer {
         let samples = self.validate_frame(frame)?;
         let (kind, alpha) = self.variant_key(frame, false)?;
         self.pipeline_for(
-            (kind, alpha),
+            (kind, alpha, Self::sky_tone(frame)),
             samples,
             frame::COLOR_FORMAT,
             self.depth_format,

@@ -229,8 +229,12 @@ impl Renderer {
         let depth_format = self.check_target(frame, target)?;
         let (kind, alpha) = self.variant_key(frame, false)?;
         let environment = self.frame_environment(frame, kind)?;
-        let pipelines =
-            self.pipeline_for((kind, alpha), samples, target.color_format, depth_format)?;
+        let pipelines = self.pipeline_for(
+            (kind, alpha, Self::sky_tone(frame)),
+            samples,
+            target.color_format,
+            depth_format,
+        )?;
         // The engine's depth holds the engine's geometry: every draw is tested against it.
         let own_depth_image = target.depth.is_none();
         let (records, calls, paths, order) = self.draw_calls(frame, own_depth_image)?;
@@ -304,6 +308,7 @@ impl Renderer {
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,
             environment_set: environment.map(|(set, _)| set),
+            sky_pipeline: pipelines.sky,
             draws: &calls,
         };
         let device = &self.context.device;

@@ -32,7 +32,8 @@ pub(super) struct FrameUniforms {
     ambient_color: [f32; 4],
     light_count: u32,
     shading_method: u32,
-    padding: [u32; 2],
+    /// tan(fov_y / 2) times the aspect ratio, and tan(fov_y / 2) (sky.frag's view rays).
+    view_tangents: [f32; 2],
     /// The rows of the rotation from view space to the environment's panorama axes; row
     /// 0's w the environment's intensity (mesh.frag's `environmentAxes`).
     environment_axes: [[f32; 4]; 3],
@@ -171,7 +172,11 @@ impl FrameUniforms {
             ambient_color: rgb(frame.ambient, frame.tone.scale()),
             light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
-            padding: [0; 2],
+            view_tangents: {
+                let tangent = (frame.camera.fov_y_degrees.to_radians() / 2.0).tan();
+                let aspect = frame.width as f32 / frame.height.max(1) as f32;
+                [tangent * aspect, tangent]
+            },
             environment_axes: environment_axes(frame),
             environment_irradiance: irradiance
                 .map_or([[0.0; 4]; 9], |sh| sh.map(|[r, g, b]| [r, g, b, 0.0])),

@@ -32,6 +32,7 @@ fn light(intensity: f32, rotation_degrees: f32) -> Option<EnvironmentLight> {
         environment: EnvironmentHandle::PLACEHOLDER,
         intensity,
         rotation: rotation_degrees.to_radians(),
+        background: false,
     })
 }
 

@@ -90,6 +90,12 @@ pub(crate) fn load_scene(
         }
         chosen => chosen,
     };
+    if args.background == super::Background::Environment && environment.is_none() {
+        bail!(
+            "--background environment shows the frame's environment: this frame has none \
+             (it is shaded with Blinn-Phong, or --environment none)"
+        );
+    }
     if let Some(environment) = environment {
         if !pbr {
             bail!(
@@ -107,6 +113,7 @@ pub(crate) fn load_scene(
             environment: handle,
             intensity: args.environment_intensity,
             rotation: args.environment_rotation.to_radians(),
+            background: args.background == super::Background::Environment,
         });
         crate::timings::mark("environment uploaded");
     }
@@ -233,7 +240,9 @@ fn apply_shading_flags(args: &SceneArgs, frame: &mut FrameDesc, file_lights: &[L
         args.method
     };
     frame.samples = args.samples;
-    frame.background = args.background;
+    if let super::Background::Color(color) = args.background {
+        frame.background = color;
+    }
     frame.tone = args.tone(pbr);
     let explicit = explicit_lights(args);
     frame.lights = if !explicit && !file_lights.is_empty() {

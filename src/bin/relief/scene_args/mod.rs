@@ -225,9 +225,11 @@ pub(crate) struct SceneArgs {
     /// Ambient light, linear, as a fraction of the albedo.
     #[arg(long, value_name = "FRACTION", default_value_t = 0.08, value_parser = parse_fraction)]
     pub(crate) ambient: f32,
-    /// Background colour as sRGB bytes.
-    #[arg(long, value_parser = parse_rgb8, value_name = "R,G,B", default_value = "24,26,31")]
-    pub(crate) background: [u8; 4],
+    /// Background: a colour as sRGB bytes, or `environment`, the frame's environment drawn
+    /// behind the model (its sharpest prefiltered level, 256² a face, as the Khronos sample
+    /// viewer's skybox), exposed and toned as the model; for PBR frames.
+    #[arg(long, value_parser = parse_background, value_name = "R,G,B|environment", default_value = "24,26,31")]
+    pub(crate) background: Background,
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
 }
@@ -248,6 +250,20 @@ impl From<ShadingArg> for relief::scene::Shading {
             ShadingArg::Pbr => relief::scene::Shading::Pbr,
         }
     }
+}
+
+/// `--background`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Background {
+    Color([u8; 4]),
+    Environment,
+}
+
+fn parse_background(text: &str) -> Result<Background, String> {
+    if text.trim() == "environment" {
+        return Ok(Background::Environment);
+    }
+    parse_rgb8(text).map(Background::Color)
 }
 
 /// `--tonemap`.
