@@ -68,6 +68,25 @@ fn variant_flags(code: u32) -> Vec<(bool, bool, bool)> {
     flags
 }
 
+/// The environment behind the model (sky.vert, sky.frag), with each tone curve; one vertex
+/// module.
+fn sky_variants() -> Vec<Variant> {
+    TONE_CURVES
+        .iter()
+        .map(|&(tone, tone_name)| Variant {
+            shader: "sky",
+            suffix: format!("tone{tone}"),
+            vertex_suffix: "tone0".into(),
+            key: format!("VariantKey::Sky {{ tone: {tone} }}"),
+            label: match tone {
+                0 => "environment background".into(),
+                _ => format!("environment background, {tone_name}"),
+            },
+            defines: vec![("TONE_CURVE".into(), tone.to_string())],
+        })
+        .collect()
+}
+
 fn variants() -> Vec<Variant> {
     let mut variants = Vec::new();
     let mut codes = BTreeSet::new();
@@ -174,24 +193,7 @@ fn variants() -> Vec<Variant> {
         label: "mesh with normal targets".into(),
         defines: vec![("AUX_TARGETS".into(), "1".into())],
     });
-    // The environment behind the model, with each tone curve (one vertex module).
-    for (tone, tone_name) in TONE_CURVES {
-        variants.push(Variant {
-            shader: "sky",
-            suffix: format!("tone{tone}"),
-            vertex_suffix: "tone0".into(),
-            key: format!("VariantKey::Sky {{ tone: {tone} }}"),
-            label: format!(
-                "environment background{}",
-                if tone == 0 {
-                    String::new()
-                } else {
-                    format!(", {tone_name}")
-                }
-            ),
-            defines: vec![("TONE_CURVE".into(), tone.to_string())],
-        });
-    }
+    variants.extend(sky_variants());
     let constants: Vec<(String, String)> = METHOD_TABLE
         .iter()
         .filter(|row| !row.define.is_empty())
@@ -364,7 +366,6 @@ fn layout_constants(module: &naga::Module) -> String {
     )
 }
 
-/// Parses, validates and translates one shader; the error is naga's report with the file's path.
 /// The source with each `#include "NAME"` line replaced by shaders/NAME (one level: naga's
 /// preprocessor has no #include). Messages' line numbers are the expanded source's.
 fn expand_includes(path: &Path, source: &str) -> Result<String, String> {
@@ -388,6 +389,7 @@ fn expand_includes(path: &Path, source: &str) -> Result<String, String> {
     Ok(out)
 }
 
+/// Parses, validates and translates one shader; the error is naga's report with the file's path.
 fn compile(
     path: &Path,
     stage: ShaderStage,

@@ -171,6 +171,11 @@ fn the_environment_turns_with_its_rotation() {
     // The sphere's centre faces the camera and mirrors +Z, dark in the panorama. A fully
     // rough metal there reads the cube's blurriest level, which the bright quarter reaches.
     let (_, rough_centre, _) = halves(&mut renderer, rough, 0.0);
+    // Turned +90°, the panorama's centre column (+X) is seen looking along +Z, which the
+    // mirror's centre reflects; turned -90°, along -Z.
+    let quarter = std::f32::consts::FRAC_PI_2;
+    let (_, plus_quarter, _) = halves(&mut renderer, mirror, quarter);
+    let (_, minus_quarter, _) = halves(&mut renderer, mirror, -quarter);
     common::finish(renderer);
     eprintln!(
         "mirror: unrotated {left} | {right}, turned {turned_left} | {turned_right}; \
@@ -182,6 +187,11 @@ fn the_environment_turns_with_its_rotation() {
         "{turned_left} {turned_right}"
     );
     assert!(rough_centre > 5.0 * centre, "{centre} {rough_centre}");
+    eprintln!("centre turned +90°: {plus_quarter}, -90°: {minus_quarter}");
+    assert!(
+        plus_quarter > 2.0 && minus_quarter < 0.2,
+        "{plus_quarter} {minus_quarter}"
+    );
 }
 
 #[test]
@@ -449,4 +459,30 @@ fn the_environment_behind_the_model_looks_the_right_way() {
         at(24, 8),
         at(5, 8)
     );
+}
+
+#[test]
+fn a_renderer_holds_at_most_sixteen_environments() {
+    let mut renderer = common::renderer();
+    let prefiltered = Environment::uniform(Vec3::ONE).prefilter();
+    let handles: Vec<_> = (0..16)
+        .map(|_| {
+            renderer
+                .upload_environment(&prefiltered)
+                .expect("environment")
+        })
+        .collect();
+    let error = renderer
+        .upload_environment(&prefiltered)
+        .expect_err("a seventeenth");
+    assert!(
+        error.to_string().contains("at most 16 environments"),
+        "{error}"
+    );
+    // Freeing one makes room again.
+    renderer.destroy_environment(handles[3]).expect("destroy");
+    renderer
+        .upload_environment(&prefiltered)
+        .expect("room again");
+    common::finish(renderer);
 }

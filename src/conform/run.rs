@@ -129,8 +129,17 @@ fn render_on_device(
     let meshes: Vec<&Mesh> = scene.meshes.iter().collect();
     let (mesh_handles, material_handles) =
         renderer.upload_scene(&meshes, &prepared.iter().collect::<Vec<_>>())?;
-    let environment_handle = match environment {
-        Some(environment) => Some(renderer.upload_environment(environment)?),
+    let environment_handle = match environment.map(|e| renderer.upload_environment(e)) {
+        Some(Ok(handle)) => Some(handle),
+        Some(Err(e)) => {
+            for handle in mesh_handles {
+                renderer.destroy_mesh(handle)?;
+            }
+            for handle in material_handles {
+                renderer.destroy_material(handle)?;
+            }
+            return Err(e);
+        }
         None => None,
     };
     let frame =

@@ -346,6 +346,21 @@ pub unsafe fn record_rendering(
     unsafe { device.cmd_end_rendering(cmd) };
 }
 
+/// The environment behind the model: one triangle over the frame, before the draws (which
+/// set their own cull mode and depth test after it).
+fn record_sky(device: &ash::Device, cmd: vk::CommandBuffer, sky: vk::Pipeline) {
+    let graphics = vk::PipelineBindPoint::GRAPHICS;
+    // SAFETY: inside the frame's rendering scope; the sky pipeline matches its attachments
+    // and shares the layout, whose sets 0 and 2 (all it reads) are bound.
+    unsafe { device.cmd_bind_pipeline(cmd, graphics, sky) };
+    // SAFETY: both are dynamic states of the pipeline bound above.
+    unsafe { device.cmd_set_cull_mode(cmd, vk::CullModeFlags::NONE) };
+    // SAFETY: as above.
+    unsafe { device.cmd_set_depth_test_enable(cmd, false) };
+    // SAFETY: the pipeline takes no vertex input: three vertices from gl_VertexIndex.
+    unsafe { device.cmd_draw(cmd, 3, 1, 0, 0) };
+}
+
 /// Binds the pipeline and the frame set once, then per draw only what changes: the material
 /// set and the buffers when they differ from the previous draw's, and the draw index.
 fn record_draws(
@@ -388,14 +403,7 @@ fn record_draws(
         }
     }
     if let Some(sky) = frame.sky_pipeline {
-        // SAFETY: as above; the sky pipeline shares the layout and reads sets 0 and 2,
-        // bound above. The draws below set their own cull mode and depth test.
-        unsafe {
-            device.cmd_bind_pipeline(cmd, graphics, sky);
-            device.cmd_set_cull_mode(cmd, vk::CullModeFlags::NONE);
-            device.cmd_set_depth_test_enable(cmd, false);
-            device.cmd_draw(cmd, 3, 1, 0, 0);
-        }
+        record_sky(device, cmd, sky);
     }
     let mut bound_material = vk::DescriptorSet::null();
     let mut bound_vertices = vk::Buffer::null();

@@ -183,6 +183,44 @@ impl MeshPipeline {
             }
             Err(e) => return Err(e).during("vkCreatePipelineCache"),
         };
+        self.create_set_layouts(device)?;
+        let set_layouts = [
+            self.frame_set_layout,
+            self.material_set_layout,
+            self.environment_set_layout,
+        ];
+        // No push constants: the draw's index travels as its instance index (mesh.vert).
+        let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+        // SAFETY: the set layouts are live.
+        self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
+            .during("vkCreatePipelineLayout")?;
+        let pool_sizes = [
+            (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
+            (
+                vk::DescriptorType::SAMPLER,
+                MATERIAL_TEXTURES * MAX_MATERIALS + MAX_ENVIRONMENTS,
+            ),
+            (
+                vk::DescriptorType::SAMPLED_IMAGE,
+                MATERIAL_TEXTURES * MAX_MATERIALS + 2 * MAX_ENVIRONMENTS,
+            ),
+        ]
+        .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
+            ty,
+            descriptor_count,
+        });
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
+            .max_sets(MAX_MATERIALS + FRAME_SETS + MAX_ENVIRONMENTS)
+            .pool_sizes(&pool_sizes);
+        // SAFETY: the device is live.
+        self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
+            .during("vkCreateDescriptorPool")?;
+        Ok(())
+    }
+
+    /// The frame, material and environment set layouts (the bindings mesh.frag declares).
+    fn create_set_layouts(&mut self, device: &ash::Device) -> Result<()> {
         let fragment = vk::ShaderStageFlags::FRAGMENT;
         let both = vk::ShaderStageFlags::VERTEX | fragment;
         let set_layout = |bindings: &[(u32, vk::DescriptorType, vk::ShaderStageFlags)]| {
@@ -262,38 +300,6 @@ impl MeshPipeline {
                 fragment,
             ),
         ])?;
-        let set_layouts = [
-            self.frame_set_layout,
-            self.material_set_layout,
-            self.environment_set_layout,
-        ];
-        // No push constants: the draw's index travels as its instance index (mesh.vert).
-        let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
-        // SAFETY: the set layouts are live.
-        self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
-            .during("vkCreatePipelineLayout")?;
-        let pool_sizes = [
-            (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
-            (
-                vk::DescriptorType::SAMPLER,
-                MATERIAL_TEXTURES * MAX_MATERIALS + MAX_ENVIRONMENTS,
-            ),
-            (
-                vk::DescriptorType::SAMPLED_IMAGE,
-                MATERIAL_TEXTURES * MAX_MATERIALS + 2 * MAX_ENVIRONMENTS,
-            ),
-        ]
-        .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
-            ty,
-            descriptor_count,
-        });
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .flags(vk::DescriptorPoolCreateFlags::FREE_DESCRIPTOR_SET)
-            .max_sets(MAX_MATERIALS + FRAME_SETS + MAX_ENVIRONMENTS)
-            .pool_sizes(&pool_sizes);
-        // SAFETY: the device is live.
-        self.descriptor_pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
-            .during("vkCreateDescriptorPool")?;
         Ok(())
     }
 

@@ -76,14 +76,15 @@ impl ReferenceEnvironment {
         let d = self.direction(d_view);
         let top = (self.specular.len() - 1) as f32;
         let lod = lod.clamp(0.0, top);
-        let high = lod.floor() as usize;
-        let low = (high + 1).min(self.specular.len() - 1);
-        let t = lod - high as f32;
-        let a = self.bilinear(high, d);
+        // The finer level (the floor) and the coarser one after it.
+        let finer = lod.floor() as usize;
+        let coarser = (finer + 1).min(self.specular.len() - 1);
+        let t = lod - finer as f32;
+        let a = self.bilinear(finer, d);
         if t == 0.0 {
             return a;
         }
-        a.lerp(self.bilinear(low, d), t)
+        a.lerp(self.bilinear(coarser, d), t)
     }
 
     /// The BRDF table's (A, B) at (n·v, roughness): bilinear, clamped to the edge.

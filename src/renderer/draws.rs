@@ -173,31 +173,7 @@ impl Renderer {
                 frame.tone.curve
             )));
         }
-        if let Some(light) = &frame.environment {
-            self.environment(light.environment)?;
-            if light.background && (with_aux || self.uniform_method) {
-                return Err(Error::InvalidInput(
-                    "the environment is drawn behind the model by the fixed-method pipelines: \
-                     not in a measured or uniform-method frame"
-                        .into(),
-                ));
-            }
-            let intensity_ok = light.intensity.is_finite() && light.intensity >= 0.0;
-            if !intensity_ok || !light.rotation.is_finite() {
-                return Err(Error::InvalidInput(format!(
-                    "the environment's intensity ({}) must be finite and not negative, its \
-                     rotation ({}) finite",
-                    light.intensity, light.rotation
-                )));
-            }
-            if !pbr && !frame.draws.is_empty() {
-                return Err(Error::InvalidInput(
-                    "an environment lights PBR materials only; this frame's are Blinn-Phong \
-                     (shade them with PBR: --shading pbr)"
-                        .into(),
-                ));
-            }
-        }
+        self.check_environment(frame, with_aux, pbr)?;
         if pbr && (with_aux || self.uniform_method || frame.method == crate::Method::Vertex) {
             return Err(Error::InvalidInput(format!(
                 "PBR materials are shaded per fragment by the fixed-method pipelines: not with \
@@ -230,6 +206,38 @@ impl Renderer {
             }
         };
         Ok((key, alpha))
+    }
+
+    /// A frame's environment: a live handle, a finite intensity and rotation, PBR draws to
+    /// light, and a fixed-method frame if it is drawn behind the model.
+    fn check_environment(&self, frame: &FrameDesc, with_aux: bool, pbr: bool) -> Result<()> {
+        let Some(light) = &frame.environment else {
+            return Ok(());
+        };
+        self.environment(light.environment)?;
+        if light.background && (with_aux || self.uniform_method) {
+            return Err(Error::InvalidInput(
+                "the environment is drawn behind the model by the fixed-method pipelines: \
+                 not in a measured or uniform-method frame"
+                    .into(),
+            ));
+        }
+        let intensity_ok = light.intensity.is_finite() && light.intensity >= 0.0;
+        if !intensity_ok || !light.rotation.is_finite() {
+            return Err(Error::InvalidInput(format!(
+                "the environment's intensity ({}) must be finite and not negative, its \
+                 rotation ({}) finite",
+                light.intensity, light.rotation
+            )));
+        }
+        if !pbr && !frame.draws.is_empty() {
+            return Err(Error::InvalidInput(
+                "an environment lights PBR materials only; this frame's are Blinn-Phong \
+                 (shade them with PBR: --shading pbr)"
+                    .into(),
+            ));
+        }
+        Ok(())
     }
 
     /// The pipelines a frame draws with (depth pre-pass, shading, alpha mask, blending) in

@@ -13,7 +13,7 @@ use crate::{
         context::Context,
         descriptor::{self, SetKind},
         image::Image,
-        pipeline::MeshPipeline,
+        pipeline::{MeshPipeline, MAX_ENVIRONMENTS},
         texture::TextureDesc,
         upload::upload,
     },
@@ -47,7 +47,9 @@ pub struct EnvironmentLight {
     /// Multiplies the environment's radiance (1: as the file holds it).
     pub intensity: f32,
     /// Turns the environment about world +Y, in radians: the Khronos sample viewer's
-    /// environment rotation (x' = x cos θ + z sin θ, z' = −x sin θ + z cos θ).
+    /// environment rotation. A world direction d is looked up in the panorama at R_y(θ)·d
+    /// (x' = x cos θ + z sin θ, z' = −x sin θ + z cos θ): at 90° the panorama's centre
+    /// column (+X) is seen looking along world +Z.
     pub rotation: f32,
     /// Draw the environment behind the model (its sharpest prefiltered level, as the sample
     /// viewer's skybox, times the intensity, exposed and toned as the model) in place of
@@ -142,14 +144,21 @@ impl Renderer {
     /// light their PBR materials with ([`super::FrameDesc::environment`]).
     ///
     /// # Errors
-    /// Levels of the wrong size or holding NaN, more than
-    /// [`crate::gpu::pipeline::MAX_ENVIRONMENTS`] environments at once, or a failed upload.
+    /// Levels of the wrong size or holding NaN, more than 16 environments at once, or a
+    /// failed upload.
     pub fn upload_environment(
         &mut self,
         environment: &PrefilteredEnvironment,
     ) -> Result<EnvironmentHandle> {
         self.check_usable()?;
         check(environment)?;
+        // Counted here: a pool that has room left for materials may still give a set.
+        let live = self.environments.iter().flatten().count();
+        if live >= MAX_ENVIRONMENTS as usize {
+            return Err(Error::Unsupported(format!(
+                "a renderer holds at most {MAX_ENVIRONMENTS} environments"
+            )));
+        }
         let levels: Vec<Vec<u8>> = environment
             .specular
             .iter()

@@ -581,7 +581,7 @@ impl Drop for Renderer {
                 image.destroy(&mut self.context);
             }
             self.deferred.destroy(&mut self.context);
-            // No material's descriptor set refers to a sampler any more.
+            // No material's or environment's descriptor set refers to a sampler any more.
             std::mem::take(&mut self.samplers).destroy(&self.context);
             ManuallyDrop::take(&mut self.pipeline).destroy(&self.context);
             ManuallyDrop::take(&mut self.upload_commands).destroy(&self.context);

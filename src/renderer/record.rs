@@ -198,7 +198,7 @@ impl Renderer {
     /// engine's `vkQueueSubmit` makes them visible to the device.
     ///
     /// `record` leaves the command buffer's bound state changed: the graphics pipeline,
-    /// descriptor sets 0 and 1, vertex buffer 0, the index buffer, the cull mode, the depth
+    /// descriptor sets 0, 1 and (with an environment) 2, vertex buffer 0, the index buffer, the cull mode, the depth
     /// test enable, the viewport and the scissor are relief's afterwards. The engine binds its
     /// own again.
     ///
@@ -206,7 +206,8 @@ impl Renderer {
     /// - `cmd` is a primary command buffer of the renderer's device in the recording state,
     ///   outside any render pass or rendering scope; it is submitted, if at all, to a queue
     ///   of the renderer's queue family, and finished before the ring slot is begun again,
-    ///   before a mesh or material it draws is destroyed and before the renderer drops;
+    ///   before a mesh, material or environment it draws with is destroyed and before the
+    ///   renderer drops;
     /// - the target's views belong to the device, are of 2D images at least
     ///   `frame.width` × `frame.height` with the usages, format and samples
     ///   [`ExternalTarget`] names, owned by the renderer's queue family (exclusive sharing
@@ -350,6 +351,15 @@ impl Renderer {
         {
             return Err(Error::InvalidInput(
                 "the external target has a null image view".into(),
+            ));
+        }
+        // The sky is drawn over the whole frame before the draws, with no depth test: it
+        // would wipe out what a loaded target holds.
+        if Self::sky_tone(frame).is_some() && target.load != TargetLoad::Clear {
+            return Err(Error::InvalidInput(
+                "an environment drawn behind the model replaces what the target holds: record \
+                 it into a cleared target (TargetLoad::Clear)"
+                    .into(),
             ));
         }
         let attachable = |format: vk::Format, feature: F| {

@@ -111,6 +111,15 @@ impl Environment {
         }
     }
 
+    /// A panorama file's bytes, read as [`Environment::load`] reads them: a regular file of
+    /// at most `limits.texture_bytes` (for callers that key a cache by its content).
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::InvalidInput`] naming the file.
+    pub fn read_file(path: &Path, limits: &InputLimits) -> Result<Vec<u8>> {
+        read_capped(path, InputKind::Texture, limits)
+    }
+
     /// Reads a Radiance `.hdr` or OpenEXR `.exr` panorama (by its extension), bounded like
     /// textures: the file and its decoded texels by `limits.texture_bytes`.
     ///
@@ -205,17 +214,19 @@ fn decode(
     let mut decoder = reader.into_decoder().map_err(|e| e.to_string())?;
     let (width, height) = decoder.dimensions();
     check_size(width, height)?;
-    // The f32 texels, and the prefilter's half-size copies (a third more).
-    let needed = (u64::from(width) * u64::from(height) * 12).saturating_mul(4) / 3;
+    // At the peak: the decoded f32 image, its texels, the prefilter's copy of them and its
+    // half-size levels: 40 bytes a texel.
+    let texels = u64::from(width).saturating_mul(u64::from(height));
+    let needed = texels.saturating_mul(40);
     if needed > limits.texture_bytes {
         return Err(format!(
-            "{width}x{height} needs {} MiB decoded, over the limit of {} MiB (--max-texture-mib raises it)",
+            "{width}x{height} needs {} MiB to decode and prefilter, over the limit of {} MiB (--max-texture-mib raises it)",
             needed.div_ceil(1 << 20),
             limits.texture_bytes >> 20
         ));
     }
     let mut image_limits = image::Limits::default();
-    image_limits.max_alloc = Some(u64::from(width) * u64::from(height) * 16 + (64 << 20));
+    image_limits.max_alloc = Some(texels.saturating_mul(16).saturating_add(64 << 20));
     decoder
         .set_limits(image_limits)
         .map_err(|e| e.to_string())?;

@@ -185,7 +185,10 @@ fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
             .collect();
         workers
             .into_iter()
-            .map(|w| w.join().unwrap_or_default())
+            .map(|w| {
+                w.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
             .collect()
     });
     faces.concat()

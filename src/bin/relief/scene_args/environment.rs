@@ -30,17 +30,8 @@ pub(super) fn read_environment(
         return studio(&args.gpu).map(Some);
     }
     let cache_dir = args.gpu.pipeline_cache_dir();
-    // Bounded before it is read: the file's own limit is the texture limit.
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    if size > limits.texture_bytes {
-        // The library's message names the file and the flag that raises the limit.
-        Environment::load(path, limits)?;
-    }
-    let bytes = match std::fs::read(path) {
-        Ok(bytes) => bytes,
-        // Again through the library, for its message.
-        Err(_) => return Ok(Some(Environment::load(path, limits)?.prefilter())),
-    };
+    // Bounded as the library bounds it (a regular file, the texture limit).
+    let bytes = Environment::read_file(path, limits)?;
     let cached = cache_dir.map(|dir| cache_file(&dir, Source::File(&bytes)));
     let made = || Ok(Environment::load_bytes(&bytes, path, limits)?);
     Ok(Some(cached_or_made(cached, made)?))
@@ -146,10 +137,19 @@ fn read_cache(file: &Path) -> Option<PrefilteredEnvironment> {
                 .collect()
         })
         .collect();
-    Some(PrefilteredEnvironment {
+    let prefiltered = PrefilteredEnvironment {
         specular,
         irradiance,
-    })
+    };
+    // A damaged file is a miss, made anew, never an upload the renderer refuses.
+    let finite = |c: &f32| c.is_finite() && *c >= 0.0;
+    let sound = prefiltered.specular.iter().flatten().flatten().all(finite)
+        && prefiltered
+            .irradiance
+            .iter()
+            .flatten()
+            .all(|c| c.is_finite());
+    sound.then_some(prefiltered)
 }
 
 fn write_cache(file: &Path, prefiltered: &PrefilteredEnvironment) -> anyhow::Result<()> {

@@ -146,7 +146,7 @@ pub(crate) struct SceneArgs {
     #[arg(long, value_name = "FACTOR", default_value_t = 1.0, value_parser = parse_fraction, requires = "environment")]
     pub(crate) environment_intensity: f32,
     /// Turns the environment about +Y by DEG degrees (the sample viewer's environment
-    /// rotation: at 90 the file's centre column looks along -Z).
+    /// rotation: at 90 the file's centre column is seen looking along +Z).
     #[arg(long, value_name = "DEG", default_value_t = 0.0, value_parser = parse_degrees, allow_hyphen_values = true, requires = "environment")]
     pub(crate) environment_rotation: f32,
     /// Normal map (tangent space, UNORM) to use instead of the MTL's map_Bump/bump/norm.
