@@ -25,7 +25,6 @@ layout(set = 0, binding = 0, std430) readonly buffer FrameUniforms {
     // tan(fov_y / 2) times the aspect ratio, and tan(fov_y / 2): a pixel's view ray (sky.frag).
     vec2 viewTangents;
     // The environment (PBR frames lit by one): the rows of the rotation from view space to
-    // the panorama's axes, row 0's w its intensity; the irradiance's nine coefficients.
+    // the panorama's axes, row 0's w its intensity.
     vec4 environmentAxes[3];
-    vec4 environmentIrradiance[9];
 } frame;

@@ -66,6 +66,8 @@ layout(set = 1, binding = 9) uniform texture2D emissiveTexture;           // sRG
 layout(set = 2, binding = 0) uniform sampler environmentSampler;
 layout(set = 2, binding = 1) uniform textureCube environmentSpecular;
 layout(set = 2, binding = 2) uniform texture2D environmentBrdfTable;
+// The irradiance's harmonics at each texel: the Lambertian radiance of a white surface.
+layout(set = 2, binding = 3) uniform textureCube environmentIrradiance;
 const float ENVIRONMENT_TOP_LEVEL = 4.0;
 #endif
 
@@ -148,18 +150,6 @@ vec2 environmentBrdf(float roughness, float NdotV) {
 vec3 environmentDirection(vec3 d) {
     return vec3(dot(frame.environmentAxes[0].xyz, d), dot(frame.environmentAxes[1].xyz, d),
         dot(frame.environmentAxes[2].xyz, d));
-}
-
-// The Lambertian radiance of a white surface facing n (panorama axes), from the irradiance's
-// spherical harmonics (PrefilteredEnvironment::irradiance).
-vec3 environmentIrradianceAt(vec3 n) {
-    return frame.environmentIrradiance[0].rgb + frame.environmentIrradiance[1].rgb * n.y
-        + frame.environmentIrradiance[2].rgb * n.z + frame.environmentIrradiance[3].rgb * n.x
-        + frame.environmentIrradiance[4].rgb * (n.x * n.y)
-        + frame.environmentIrradiance[5].rgb * (n.y * n.z)
-        + frame.environmentIrradiance[6].rgb * (3.0 * n.z * n.z - 1.0)
-        + frame.environmentIrradiance[7].rgb * (n.x * n.z)
-        + frame.environmentIrradiance[8].rgb * (n.x * n.x - n.y * n.y);
 }
 
 // The split sum's Fresnel with Fdez-Aguera's (2019) multiple scattering, as the Khronos
@@ -291,7 +281,8 @@ void main() {
     // own plane would see the inside of the mesh.
     float horizon = min(1.0 + dot(R, faceNormal), 1.0);
     reflected *= horizon * horizon;
-    vec3 lambert = environmentIrradianceAt(environmentDirection(N)) * albedo;
+    vec3 lambert = textureLod(samplerCube(environmentIrradiance, environmentSampler),
+        environmentDirection(N), 0.0).rgb * albedo;
     vec2 ab = texture(sampler2D(environmentBrdfTable, environmentSampler),
         vec2(NdotV, lobeRoughness)).rg;
     vec3 metal = environmentFresnel(albedo, ab, lobeRoughness, NdotV) * reflected;

@@ -8,9 +8,9 @@ use super::{
     context::Context,
     pipeline::{
         MeshPipeline, ALBEDO_BINDING, ALBEDO_SAMPLER_BINDING, DRAW_BUFFER_BINDING,
-        ENVIRONMENT_BRDF_BINDING, ENVIRONMENT_SAMPLER_BINDING, ENVIRONMENT_SPECULAR_BINDING,
-        FRAME_UNIFORM_BINDING, MAX_ENVIRONMENTS, MAX_MATERIALS, NORMAL_BINDING,
-        NORMAL_SAMPLER_BINDING, PBR_MAP_BINDING,
+        ENVIRONMENT_BRDF_BINDING, ENVIRONMENT_IRRADIANCE_BINDING, ENVIRONMENT_SAMPLER_BINDING,
+        ENVIRONMENT_SPECULAR_BINDING, FRAME_UNIFORM_BINDING, MAX_ENVIRONMENTS, MAX_MATERIALS,
+        NORMAL_BINDING, NORMAL_SAMPLER_BINDING, PBR_MAP_BINDING,
     },
 };
 use crate::error::{Error, Result};
@@ -146,8 +146,8 @@ pub unsafe fn write_material_set(
     unsafe { context.device.update_descriptor_sets(&writes, &[]) };
 }
 
-/// Writes an environment set: its sampler, its specular cube and its BRDF table (both in
-/// `SHADER_READ_ONLY_OPTIMAL`).
+/// Writes an environment set: its sampler, its specular cube, its BRDF table and its
+/// irradiance cube (all in `SHADER_READ_ONLY_OPTIMAL`).
 ///
 /// # Safety
 /// No pending submission uses the set (it is new).
@@ -155,8 +155,7 @@ pub unsafe fn write_environment_set(
     context: &Context,
     set: vk::DescriptorSet,
     sampler: vk::Sampler,
-    specular: vk::ImageView,
-    brdf: vk::ImageView,
+    [specular, brdf, irradiance]: [vk::ImageView; 3],
 ) {
     let sampler = [vk::DescriptorImageInfo::default().sampler(sampler)];
     let image = |view| {
@@ -164,7 +163,7 @@ pub unsafe fn write_environment_set(
             .image_view(view)
             .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)]
     };
-    let (specular, brdf) = (image(specular), image(brdf));
+    let (specular, brdf, irradiance) = (image(specular), image(brdf), image(irradiance));
     let write = |binding, kind| {
         vk::WriteDescriptorSet::default()
             .dst_set(set)
@@ -179,6 +178,11 @@ pub unsafe fn write_environment_set(
         )
         .image_info(&specular),
         write(ENVIRONMENT_BRDF_BINDING, vk::DescriptorType::SAMPLED_IMAGE).image_info(&brdf),
+        write(
+            ENVIRONMENT_IRRADIANCE_BINDING,
+            vk::DescriptorType::SAMPLED_IMAGE,
+        )
+        .image_info(&irradiance),
     ];
     // SAFETY: the caller's promise.
     unsafe { context.device.update_descriptor_sets(&writes, &[]) };

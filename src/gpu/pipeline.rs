@@ -33,12 +33,13 @@ pub const PBR_MAP_BINDING: u32 = 4;
 /// Textures (and samplers) in a material set: albedo, normal map and the three PBR maps.
 pub const MATERIAL_TEXTURES: u32 = 5;
 
-/// Set 2, bound in frames lit by an environment: its sampler, its prefiltered specular cube
-/// and the split-sum BRDF table (mesh.frag).
+/// Set 2, bound in frames lit by an environment: its sampler, its prefiltered specular cube,
+/// the split-sum BRDF table and its irradiance cube (mesh.frag).
 pub const ENVIRONMENT_SET: u32 = 2;
 pub const ENVIRONMENT_SAMPLER_BINDING: u32 = 0;
 pub const ENVIRONMENT_SPECULAR_BINDING: u32 = 1;
 pub const ENVIRONMENT_BRDF_BINDING: u32 = 2;
+pub const ENVIRONMENT_IRRADIANCE_BINDING: u32 = 3;
 /// How many environments one renderer can hold at once; each takes one descriptor set.
 pub const MAX_ENVIRONMENTS: u32 = 16;
 
@@ -202,7 +203,7 @@ impl MeshPipeline {
             ),
             (
                 vk::DescriptorType::SAMPLED_IMAGE,
-                MATERIAL_TEXTURES * MAX_MATERIALS + 2 * MAX_ENVIRONMENTS,
+                MATERIAL_TEXTURES * MAX_MATERIALS + 3 * MAX_ENVIRONMENTS,
             ),
         ]
         .map(|(ty, descriptor_count)| vk::DescriptorPoolSize {
@@ -296,6 +297,11 @@ impl MeshPipeline {
             ),
             (
                 ENVIRONMENT_BRDF_BINDING,
+                vk::DescriptorType::SAMPLED_IMAGE,
+                fragment,
+            ),
+            (
+                ENVIRONMENT_IRRADIANCE_BINDING,
                 vk::DescriptorType::SAMPLED_IMAGE,
                 fragment,
             ),

@@ -1,13 +1,16 @@
 //! mesh.frag's ENVIRONMENT reads on the CPU: the prefiltered cube sampled as the Vulkan spec
 //! defines cube sampling ("Cube Map Face Selection and Transformations", "Cube Map Edge
-//! Handling", "Texel Filtering"), the BRDF table bilinear and clamped, the irradiance's
-//! harmonics; over the texels as the device holds them (RGBA16F).
+//! Handling", "Texel Filtering"), the BRDF table bilinear and clamped, the irradiance cube;
+//! over the texels as the device holds them (RGBA16F).
 
 use glam::{Mat3, Vec2, Vec3};
 
 use crate::{
     renderer::uniforms::environment_axes,
-    scene::{brdf_table, PrefilteredEnvironment, BRDF_TABLE_SIZE, SPECULAR_FACE_SIZE},
+    scene::{
+        brdf_table, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
+        SPECULAR_FACE_SIZE,
+    },
     FrameDesc,
 };
 
@@ -16,7 +19,8 @@ pub(crate) struct ReferenceEnvironment {
     /// View space to the panorama's axes (the uniforms' rows).
     axes: Mat3,
     pub intensity: f32,
-    irradiance: [[f32; 3]; 9],
+    /// The irradiance cube's six faces, rounded to half as uploaded.
+    irradiance: Vec<Vec3>,
     /// Each level's six faces, rounded to half as uploaded.
     specular: Vec<Vec<Vec3>>,
     brdf: Vec<Vec2>,
@@ -33,7 +37,11 @@ impl ReferenceEnvironment {
         ReferenceEnvironment {
             axes: Mat3::from_cols(row(0), row(1), row(2)).transpose(),
             intensity: rows[0][3],
-            irradiance: prefiltered.irradiance,
+            irradiance: prefiltered
+                .irradiance_cube()
+                .iter()
+                .map(|t| Vec3::new(half(t[0]), half(t[1]), half(t[2])))
+                .collect(),
             specular: prefiltered
                 .specular
                 .iter()
@@ -56,18 +64,13 @@ impl ReferenceEnvironment {
         self.axes * d
     }
 
-    /// mesh.frag's environmentIrradianceAt, at a view-space normal.
+    /// mesh.frag's irradiance read: the irradiance cube, bilinear, at a view-space normal.
     pub fn irradiance(&self, n_view: Vec3) -> Vec3 {
-        let n = self.direction(n_view);
-        let c = |i: usize| Vec3::from(self.irradiance[i]);
-        c(0) + c(1) * n.y
-            + c(2) * n.z
-            + c(3) * n.x
-            + c(4) * (n.x * n.y)
-            + c(5) * (n.y * n.z)
-            + c(6) * (3.0 * n.z * n.z - 1.0)
-            + c(7) * (n.x * n.z)
-            + c(8) * (n.x * n.x - n.y * n.y)
+        bilinear(
+            &self.irradiance,
+            IRRADIANCE_FACE_SIZE,
+            self.direction(n_view),
+        )
     }
 
     /// textureLod of the specular cube at a view-space direction: the level's clamped, linear
@@ -80,11 +83,12 @@ impl ReferenceEnvironment {
         let finer = lod.floor() as usize;
         let coarser = (finer + 1).min(self.specular.len() - 1);
         let t = lod - finer as f32;
-        let a = self.bilinear(finer, d);
+        let level = |k: usize| bilinear(&self.specular[k], (SPECULAR_FACE_SIZE >> k).max(1), d);
+        let a = level(finer);
         if t == 0.0 {
             return a;
         }
-        a.lerp(self.bilinear(coarser, d), t)
+        a.lerp(level(coarser), t)
     }
 
     /// The BRDF table's (A, B) at (n·v, roughness): bilinear, clamped to the edge.
@@ -102,38 +106,38 @@ impl ReferenceEnvironment {
         let bottom = at(i, j + 1).lerp(at(i + 1, j + 1), a);
         top.lerp(bottom, b)
     }
+}
 
-    /// Bilinear in one level, across faces where the footprint leaves one (cube map edge
-    /// handling: the texel beyond an edge is the adjacent face's; at a corner, where the
-    /// spec leaves the texel to the implementation, the one the direction lands on).
-    fn bilinear(&self, level: usize, d: Vec3) -> Vec3 {
-        let size = (SPECULAR_FACE_SIZE >> level).max(1);
-        let (face, s, t) = face_coordinates(d);
-        let (u, v) = (s * size as f32 - 0.5, t * size as f32 - 0.5);
-        let (i, j) = (u.floor(), v.floor());
-        let (a, b) = (u - i, v - j);
-        let (i, j) = (i as i64, j as i64);
-        let at = |x: i64, y: i64| self.texel(level, size, face, x, y);
-        let top = at(i, j).lerp(at(i + 1, j), a);
-        let bottom = at(i, j + 1).lerp(at(i + 1, j + 1), a);
-        top.lerp(bottom, b)
-    }
+/// Bilinear in one level of a cube (six `size`² faces), across faces where the footprint
+/// leaves one (cube map edge handling: the texel beyond an edge is the adjacent face's; at a
+/// corner, where the spec leaves the texel to the implementation, the one the direction
+/// lands on).
+fn bilinear(faces: &[Vec3], size: u32, d: Vec3) -> Vec3 {
+    let (face, s, t) = face_coordinates(d);
+    let (u, v) = (s * size as f32 - 0.5, t * size as f32 - 0.5);
+    let (i, j) = (u.floor(), v.floor());
+    let (a, b) = (u - i, v - j);
+    let (i, j) = (i as i64, j as i64);
+    let at = |x: i64, y: i64| texel(faces, size, face, x, y);
+    let top = at(i, j).lerp(at(i + 1, j), a);
+    let bottom = at(i, j + 1).lerp(at(i + 1, j + 1), a);
+    top.lerp(bottom, b)
+}
 
-    /// Texel (x, y) of a face, or, beyond its edge, the texel of the face the extended
-    /// face plane's point lies on.
-    fn texel(&self, level: usize, size: u32, face: u32, x: i64, y: i64) -> Vec3 {
-        let n = i64::from(size);
-        let (face, x, y) = if (0..n).contains(&x) && (0..n).contains(&y) {
-            (face, x, y)
-        } else {
-            let sc = 2.0 * (x as f32 + 0.5) / size as f32 - 1.0;
-            let tc = 2.0 * (y as f32 + 0.5) / size as f32 - 1.0;
-            let (face, s, t) = face_coordinates(face_point(face, sc, tc));
-            let clamp = |c: f32| ((c * size as f32).floor() as i64).clamp(0, n - 1);
-            (face, clamp(s), clamp(t))
-        };
-        self.specular[level][(i64::from(face) * n * n + y * n + x) as usize]
-    }
+/// Texel (x, y) of a face, or, beyond its edge, the texel of the face the extended face
+/// plane's point lies on.
+fn texel(faces: &[Vec3], size: u32, face: u32, x: i64, y: i64) -> Vec3 {
+    let n = i64::from(size);
+    let (face, x, y) = if (0..n).contains(&x) && (0..n).contains(&y) {
+        (face, x, y)
+    } else {
+        let sc = 2.0 * (x as f32 + 0.5) / size as f32 - 1.0;
+        let tc = 2.0 * (y as f32 + 0.5) / size as f32 - 1.0;
+        let (face, s, t) = face_coordinates(face_point(face, sc, tc));
+        let clamp = |c: f32| ((c * size as f32).floor() as i64).clamp(0, n - 1);
+        (face, clamp(s), clamp(t))
+    };
+    faces[(i64::from(face) * n * n + y * n + x) as usize]
 }
 
 /// The Vulkan cube face a direction selects (ties: z over y over x) and its (s, t) in [0, 1].

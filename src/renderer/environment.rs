@@ -1,6 +1,6 @@
 //! Environments on the device: a prefiltered specular cube (RGBA16F, one roughness per mip),
-//! the split-sum BRDF table and a descriptor set pointing at both; the irradiance's nine
-//! coefficients stay on the host and travel in each frame's uniforms.
+//! the split-sum BRDF table, the irradiance's harmonics as a small cube, and a descriptor
+//! set pointing at the three.
 
 use std::sync::OnceLock;
 
@@ -19,7 +19,7 @@ use crate::{
     },
     scene::{
         brdf_table, Filter, PrefilteredEnvironment, SamplerDesc, Wrap, BRDF_TABLE_SIZE,
-        SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
+        IRRADIANCE_FACE_SIZE, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
     },
 };
 
@@ -73,7 +73,6 @@ impl EnvironmentLight {
 pub(super) struct GpuEnvironment {
     images: Vec<Image>,
     pub(super) descriptor_set: vk::DescriptorSet,
-    pub(super) irradiance: [[f32; 3]; 9],
 }
 
 impl GpuEnvironment {
@@ -164,6 +163,7 @@ impl Renderer {
             .iter()
             .map(|level| half_bytes(level.iter().copied()))
             .collect();
+        let irradiance = half_bytes(environment.irradiance_cube().into_iter());
         let textures = [
             TextureDesc {
                 name: "environment specular cube",
@@ -181,6 +181,14 @@ impl Renderer {
                 layers: 1,
                 levels: vec![brdf_table_bytes()],
             },
+            TextureDesc {
+                name: "environment irradiance cube",
+                width: IRRADIANCE_FACE_SIZE,
+                height: IRRADIANCE_FACE_SIZE,
+                format: vk::Format::R16G16B16A16_SFLOAT,
+                layers: 6,
+                levels: vec![&irradiance],
+            },
         ];
         let uploaded = upload(
             &mut self.context,
@@ -193,7 +201,6 @@ impl Renderer {
         let mut gpu = GpuEnvironment {
             images: uploaded.textures,
             descriptor_set: vk::DescriptorSet::null(),
-            irradiance: environment.irradiance,
         };
         match self.environment_set(&gpu.images) {
             Ok(set) => gpu.descriptor_set = set,
@@ -211,8 +218,10 @@ impl Renderer {
     }
 
     fn environment_set(&mut self, images: &[Image]) -> Result<vk::DescriptorSet> {
-        let [specular, brdf] = images else {
-            return Err(Error::Internal("an environment uploads two images".into()));
+        let [specular, brdf, irradiance] = images else {
+            return Err(Error::Internal(
+                "an environment uploads three images".into(),
+            ));
         };
         // Trilinear, clamped: the BRDF table's edges are n·v and roughness 0 and 1.
         let sampler = self.samplers.get(
@@ -228,19 +237,24 @@ impl Renderer {
         let set = descriptor::allocate(&self.context, &self.pipeline, SetKind::Environment)?;
         // SAFETY: the set is freshly allocated and not in use by any command buffer.
         unsafe {
-            descriptor::write_environment_set(&self.context, set, sampler, specular.view, brdf.view)
+            descriptor::write_environment_set(
+                &self.context,
+                set,
+                sampler,
+                [specular.view, brdf.view, irradiance.view],
+            )
         };
         Ok(set)
     }
 
-    /// The environment set and irradiance a frame drawn with variant `kind` reads, if its
+    /// The environment set a frame drawn with variant `kind` reads, if its
     /// variant samples one (a frame of PBR draws with an environment) or it shows the
     /// environment behind the model.
     pub(super) fn frame_environment(
         &self,
         frame: &super::FrameDesc,
         kind: crate::gpu::shader::VariantKey,
-    ) -> Result<Option<(vk::DescriptorSet, [[f32; 3]; 9])>> {
+    ) -> Result<Option<vk::DescriptorSet>> {
         let sampled = matches!(
             kind,
             crate::gpu::shader::VariantKey::Method {
@@ -251,7 +265,7 @@ impl Renderer {
         match frame.environment {
             Some(light) if sampled || light.background => {
                 let environment = self.environment(light.environment)?;
-                Ok(Some((environment.descriptor_set, environment.irradiance)))
+                Ok(Some(environment.descriptor_set))
             }
             _ => Ok(None),
         }

@@ -111,7 +111,7 @@ impl Renderer {
         let prepared = idle.prepare(
             &mut self.context,
             (key, self.depth_format),
-            &FrameUniforms::new(frame, environment.as_ref().map(|(_, sh)| sh)),
+            &FrameUniforms::new(frame),
             &records,
         );
         let target = match prepared {
@@ -144,7 +144,7 @@ impl Renderer {
                         blend_pipeline: pipelines.blend,
                         layout,
                         frame_set: slot.frame_set,
-                        environment_set: environment.map(|(set, _)| set),
+                        environment_set: environment,
                         sky_pipeline: pipelines.sky,
                         draws: &calls,
                     },

@@ -257,9 +257,7 @@ impl Renderer {
         unsafe {
             slot.buffers
                 .reserve_draws(&mut self.context, records.len())?;
-            let irradiance = environment.as_ref().map(|(_, sh)| sh);
-            slot.buffers
-                .write(&FrameUniforms::new(frame, irradiance), &records)?;
+            slot.buffers.write(&FrameUniforms::new(frame), &records)?;
         }
         let clearing = target.load == TargetLoad::Clear;
         // Everything is decided before the first command goes into the engine's buffer, so
@@ -308,7 +306,7 @@ impl Renderer {
             blend_pipeline: pipelines.blend,
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,
-            environment_set: environment.map(|(set, _)| set),
+            environment_set: environment,
             sky_pipeline: pipelines.sky,
             draws: &calls,
         };

@@ -37,8 +37,6 @@ pub(super) struct FrameUniforms {
     /// The rows of the rotation from view space to the environment's panorama axes; row
     /// 0's w the environment's intensity (mesh.frag's `environmentAxes`).
     environment_axes: [[f32; 4]; 3],
-    /// The irradiance's nine coefficients (`PrefilteredEnvironment::irradiance`), w unused.
-    environment_irradiance: [[f32; 4]; 9],
 }
 
 #[repr(C)]
@@ -155,9 +153,9 @@ pub(crate) fn environment_axes(frame: &FrameDesc) -> [[f32; 4]; 3] {
 }
 
 impl FrameUniforms {
-    /// The frame's lights in view space, and its environment's irradiance when it has one.
-    /// The caller has checked there are at most MAX_LIGHTS.
-    pub(super) fn new(frame: &FrameDesc, irradiance: Option<&[[f32; 3]; 9]>) -> FrameUniforms {
+    /// The frame's lights in view space and its environment's axes. The caller has checked
+    /// there are at most MAX_LIGHTS.
+    pub(super) fn new(frame: &FrameDesc) -> FrameUniforms {
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         for (slot, light) in lights.iter_mut().zip(view_space_lights(frame)) {
             *slot = LightUniform {
@@ -178,8 +176,6 @@ impl FrameUniforms {
                 [tangent * aspect, tangent]
             },
             environment_axes: environment_axes(frame),
-            environment_irradiance: irradiance
-                .map_or([[0.0; 4]; 9], |sh| sh.map(|[r, g, b]| [r, g, b, 0.0])),
         }
     }
 

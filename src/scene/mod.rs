@@ -26,8 +26,8 @@ pub use camera::{
     MAX_LIGHTS,
 };
 pub use environment::{
-    brdf_table, Environment, PrefilteredEnvironment, BRDF_TABLE_SIZE, PREFILTER_REVISION,
-    SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
+    brdf_table, Environment, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
+    PREFILTER_REVISION, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
 };
 pub use files::InputLimits;
 pub use load::{load_model, load_model_bytes};

@@ -15,7 +15,8 @@ use glam::Vec3;
 
 pub use brdf_table::{brdf_table, BRDF_TABLE_SIZE};
 pub use prefilter::{
-    PrefilteredEnvironment, PREFILTER_REVISION, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
+    PrefilteredEnvironment, IRRADIANCE_FACE_SIZE, PREFILTER_REVISION, SPECULAR_FACE_SIZE,
+    SPECULAR_LEVELS,
 };
 
 use super::files::{read_capped, shown, InputKind};

@@ -278,11 +278,32 @@ fn irradiance_sh(environment: &Environment) -> [[f32; 3]; 9] {
     std::array::from_fn(|i| (projected[i] * constants[i] * band[i]).as_vec3().to_array())
 }
 
+/// The irradiance cube's side: the harmonics are smooth, so 32² a face filtered bilinearly
+/// holds them to within half precision's step.
+pub const IRRADIANCE_FACE_SIZE: u32 = 32;
+
 impl PrefilteredEnvironment {
     /// The Lambertian radiance of a white surface facing the unit normal `n` (panorama
-    /// axes), from the nine coefficients: what the shader computes.
+    /// axes), from the nine coefficients.
     pub fn irradiance_at(&self, n: Vec3) -> Vec3 {
         irradiance_at(&self.irradiance, n)
+    }
+
+    /// The harmonics at every texel centre of an `IRRADIANCE_FACE_SIZE` cube (Vulkan's
+    /// layer order, RGBA, A = 1): what the shader samples, one bilinear read in place of
+    /// nine coefficients (measured 13 % of a PBR frame on lavapipe, docs/speed.md).
+    pub fn irradiance_cube(&self) -> Vec<[f32; 4]> {
+        let size = IRRADIANCE_FACE_SIZE;
+        let mut texels = Vec::with_capacity((6 * size * size) as usize);
+        for face in 0..6 {
+            for row in 0..size {
+                for column in 0..size {
+                    let e = self.irradiance_at(cube_direction(face, size, column, row));
+                    texels.push([e.x.max(0.0), e.y.max(0.0), e.z.max(0.0), 1.0]);
+                }
+            }
+        }
+        texels
     }
 }
 
