@@ -146,12 +146,6 @@ vec2 environmentBrdf(float roughness, float NdotV) {
 #endif
 
 #ifdef ENVIRONMENT
-// A view-space direction in the panorama's axes.
-vec3 environmentDirection(vec3 d) {
-    return vec3(dot(frame.environmentAxes[0].xyz, d), dot(frame.environmentAxes[1].xyz, d),
-        dot(frame.environmentAxes[2].xyz, d));
-}
-
 // The split sum's Fresnel with Fdez-Aguera's (2019) multiple scattering, as the Khronos
 // sample viewer's getIBLGGXFresnel: a rough metal keeps the energy single scattering loses.
 vec3 environmentFresnel(vec3 f0, vec2 ab, float roughness, float NdotV) {
@@ -272,24 +266,27 @@ void main() {
 #ifdef ENVIRONMENT
     // Image-based light, the sample viewer's way: the metal reflects F(baseColor) of the
     // prefiltered radiance; the dielectric mixes Lambert and the reflection by F(0.04). The
-    // roughness is the one the lobe has after Toksvig's widening.
+    // roughness is the one the lobe has after Toksvig's widening. A frame lit by an
+    // environment is shaded in its axes (uniforms.rs, shading_view): N and R look up the
+    // cubes as they are.
     float lobeRoughness = sqrt(sqrt(alpha2));
     vec3 R = reflect(-V, N);
     vec3 reflected = textureLod(samplerCube(environmentSpecular, environmentSampler),
-        environmentDirection(R), lobeRoughness * ENVIRONMENT_TOP_LEVEL).rgb;
+        R, lobeRoughness * ENVIRONMENT_TOP_LEVEL).rgb;
     // Horizon specular occlusion (Filament): a reflection the map tilts below the surface's
     // own plane would see the inside of the mesh.
     float horizon = min(1.0 + dot(R, faceNormal), 1.0);
     reflected *= horizon * horizon;
-    vec3 lambert = textureLod(samplerCube(environmentIrradiance, environmentSampler),
-        environmentDirection(N), 0.0).rgb * albedo;
+    vec3 lambert = textureLod(samplerCube(environmentIrradiance, environmentSampler), N, 0.0).rgb
+        * albedo;
     vec2 ab = texture(sampler2D(environmentBrdfTable, environmentSampler),
         vec2(NdotV, lobeRoughness)).rg;
     vec3 metal = environmentFresnel(albedo, ab, lobeRoughness, NdotV) * reflected;
     vec3 dielectricF = environmentFresnel(vec3(0.04), ab, lobeRoughness, NdotV);
     vec3 dielectric = mix(lambert, reflected, dielectricF);
     // The occlusion map darkens this indirect light only (glTF), never a light's.
-    vec3 color = occlusion * frame.environmentAxes[0].w * mix(dielectric, metal, metallic)
+    // frameAmbient's rgb holds the environment's intensity in a frame lit by one.
+    vec3 color = occlusion * frameAmbient.rgb * mix(dielectric, metal, metallic)
         + emissive;
 #else
     // The ambient light as a uniform environment (a frame without an environment): diffuse

@@ -486,3 +486,55 @@ fn a_renderer_holds_at_most_sixteen_environments() {
         .expect("room again");
     common::finish(renderer);
 }
+
+#[test]
+fn lights_shade_the_same_in_a_frame_turned_into_the_environments_axes() {
+    // A frame lit by an environment is shaded in the environment's axes: with the
+    // environment at intensity 0 and turned, a spot and a directional light must light the
+    // spheres as they do in a frame with no environment and no ambient light.
+    let mut renderer = common::renderer();
+    let environment = renderer
+        .upload_environment(&Environment::studio().prefilter())
+        .expect("environment");
+    let mesh = renderer.upload_mesh(&sphere()).expect("mesh");
+    let material = renderer
+        .upload_material(&white(0.3, 0.4))
+        .expect("material");
+    let mut frame = FrameDesc {
+        draws: vec![Draw::new(mesh, material)],
+        ..sphere_frame()
+    };
+    frame.lights = vec![
+        relief::Light::directional(Vec3::new(0.4, 0.5, 0.8), Vec3::new(1.0, 0.9, 0.8)),
+        relief::Light {
+            kind: relief::LightKind::Spot {
+                position: Vec3::new(-1.5, 1.0, 2.0),
+                direction: Vec3::new(0.6, -0.4, -0.8),
+                range: f32::INFINITY,
+                inner_cone: 0.2,
+                outer_cone: 0.5,
+            },
+            intensity: 8.0,
+            ..relief::Light::directional(Vec3::Z, Vec3::ONE)
+        },
+    ];
+    let plain = renderer.render(&frame).expect("no environment");
+    frame.environment = Some(EnvironmentLight {
+        intensity: 0.0,
+        rotation: 0.65,
+        ..EnvironmentLight::new(environment)
+    });
+    let turned = renderer.render(&frame).expect("turned");
+    common::finish(renderer);
+    let worst = plain
+        .pixels()
+        .zip(turned.pixels())
+        .flat_map(|(a, b)| (0..3).map(move |c| a[c].abs_diff(b[c])))
+        .max()
+        .unwrap_or(0);
+    assert!(worst <= 1, "the turned frame differs by {worst}");
+    assert!(
+        plain.pixels().any(|p| p[0] > 100),
+        "the lights light the sphere"
+    );
+}

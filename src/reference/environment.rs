@@ -3,10 +3,9 @@
 //! Handling", "Texel Filtering"), the BRDF table bilinear and clamped, the irradiance cube;
 //! over the texels as the device holds them (RGBA16F).
 
-use glam::{Mat3, Vec2, Vec3};
+use glam::{Vec2, Vec3};
 
 use crate::{
-    renderer::uniforms::environment_axes,
     scene::{
         brdf_table, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
         SPECULAR_FACE_SIZE,
@@ -16,8 +15,6 @@ use crate::{
 
 /// The environment as the frame's shaders see it.
 pub(crate) struct ReferenceEnvironment {
-    /// View space to the panorama's axes (the uniforms' rows).
-    axes: Mat3,
     pub intensity: f32,
     /// The irradiance cube's six faces, rounded to half as uploaded.
     irradiance: Vec<Vec3>,
@@ -32,11 +29,8 @@ fn half(c: f32) -> f32 {
 
 impl ReferenceEnvironment {
     pub fn new(frame: &FrameDesc, prefiltered: &PrefilteredEnvironment) -> ReferenceEnvironment {
-        let rows = environment_axes(frame);
-        let row = |i: usize| Vec3::new(rows[i][0], rows[i][1], rows[i][2]);
         ReferenceEnvironment {
-            axes: Mat3::from_cols(row(0), row(1), row(2)).transpose(),
-            intensity: rows[0][3],
+            intensity: frame.environment.map_or(0.0, |e| e.intensity),
             irradiance: prefiltered
                 .irradiance_cube()
                 .iter()
@@ -59,24 +53,15 @@ impl ReferenceEnvironment {
         }
     }
 
-    /// A view-space direction in the panorama's axes (mesh.frag's environmentDirection).
-    pub fn direction(&self, d: Vec3) -> Vec3 {
-        self.axes * d
+    /// mesh.frag's irradiance read: the irradiance cube, bilinear, at a normal in shading
+    /// space, which for a frame lit by an environment is its axes (`uniforms::shading_view`).
+    pub fn irradiance(&self, n: Vec3) -> Vec3 {
+        bilinear(&self.irradiance, IRRADIANCE_FACE_SIZE, n)
     }
 
-    /// mesh.frag's irradiance read: the irradiance cube, bilinear, at a view-space normal.
-    pub fn irradiance(&self, n_view: Vec3) -> Vec3 {
-        bilinear(
-            &self.irradiance,
-            IRRADIANCE_FACE_SIZE,
-            self.direction(n_view),
-        )
-    }
-
-    /// textureLod of the specular cube at a view-space direction: the level's clamped, linear
-    /// between levels (the sampler's LINEAR mipmap mode).
-    pub fn reflected(&self, d_view: Vec3, lod: f32) -> Vec3 {
-        let d = self.direction(d_view);
+    /// textureLod of the specular cube at a shading-space direction: the level's clamped,
+    /// linear between levels (the sampler's LINEAR mipmap mode).
+    pub fn reflected(&self, d: Vec3, lod: f32) -> Vec3 {
         let top = (self.specular.len() - 1) as f32;
         let lod = lod.clamp(0.0, top);
         // The finer level (the floor) and the coarser one after it.

@@ -100,14 +100,14 @@ impl DrawConstants {
         let aspect = frame.width as f32 / frame.height as f32;
         let view = frame.camera.view_f64();
         let projection = frame.camera.projection(aspect).as_dmat4();
-        let model_view = view * model;
+        let model_view = crate::renderer::uniforms::shading_view(frame) * model;
         let tangent_sign = if model.determinant() < 0.0 { -1.0 } else { 1.0 };
         let normal_y_sign = match material.normal_y {
             NormalY::Up => 1.0,
             NormalY::Down => -1.0,
         } * if faults.flip_green { -1.0 } else { 1.0 };
         DrawConstants {
-            model_view_projection: (projection * model_view).as_mat4(),
+            model_view_projection: (projection * view * model).as_mat4(),
             model_view: model_view.as_mat4(),
             normal_matrix: model_view.inverse().transpose().as_mat4(),
             material_color: Vec4::from((Vec3::from(material.base_color), material.normal_scale)),

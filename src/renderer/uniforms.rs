@@ -3,7 +3,7 @@
 //! asserted against what naga measured in the GLSL (build.rs), so a field added on one side
 //! only fails the build.
 
-use glam::{DMat4, Mat3, Vec3, Vec4};
+use glam::{DMat3, DMat4, Mat3, Vec3, Vec4};
 
 use super::FrameDesc;
 use crate::{
@@ -87,8 +87,8 @@ pub(crate) struct ShaderLight {
 /// Each light of the frame as the shaders read it. Shared with the CPU reference, which must
 /// light exactly as the shaders are fed.
 pub(crate) fn view_space_lights(frame: &FrameDesc) -> Vec<ShaderLight> {
-    let view = frame.camera.view();
-    let view_f64 = frame.camera.view_f64();
+    let view_f64 = shading_view(frame);
+    let view = view_f64.as_mat4();
     let no_cone = Vec4::new(0.0, 0.0, 0.0, 1.0);
     let range_of = |range: f32| if range.is_finite() { range } else { 0.0 };
     frame
@@ -139,6 +139,23 @@ pub(crate) fn view_space_lights(frame: &FrameDesc) -> Vec<ShaderLight> {
         .collect()
 }
 
+/// The view the shaders light in ("view space" in mesh.vert and mesh.frag): the camera's,
+/// turned about the eye into the environment's panorama axes when the frame has one. Then
+/// the directions the fragment stage looks up in the environment's cubes need no turning
+/// per fragment (measured 8 % of a frame on lavapipe, three storage-buffer reads each);
+/// lights and normals turn with it, and lighting is the same in any such frame.
+pub(crate) fn shading_view(frame: &FrameDesc) -> DMat4 {
+    let view = frame.camera.view_f64();
+    match frame.environment {
+        None => view,
+        Some(light) => {
+            let to_world = DMat3::from_mat4(view).transpose();
+            let axes = DMat3::from_rotation_y(f64::from(light.rotation)) * to_world;
+            DMat4::from_mat3(axes) * view
+        }
+    }
+}
+
 /// The rows of the rotation from view space to the environment's panorama axes: back to
 /// world space (the view's rotation is orthonormal), then the environment's own turn about
 /// +Y; row 0's w is the environment's intensity (0 without an environment).
@@ -166,8 +183,14 @@ impl FrameUniforms {
         }
         FrameUniforms {
             lights,
-            // w: the exposure's factor, which every variant multiplies the colour by.
-            ambient_color: rgb(frame.ambient, frame.tone.scale()),
+            // w: the exposure's factor, which every variant multiplies the colour by. With an
+            // environment the indirect light is its own: rgb carries its intensity.
+            ambient_color: rgb(
+                frame
+                    .environment
+                    .map_or(frame.ambient, |e| Vec3::splat(e.intensity)),
+                frame.tone.scale(),
+            ),
             light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
             view_tangents: {
@@ -198,9 +221,9 @@ impl DrawUniforms {
         // Composed in f64: far from the origin, view and model translations are large and
         // cancel; in f32 the rounding of each (6e-8 relative: 0.006 at 10^5) would shake the
         // picture. The product, camera-relative, is small and exact enough in f32.
-        let model_view = view * model;
+        let model_view = shading_view(frame) * model;
         DrawUniforms {
-            model_view_projection: (projection * model_view).as_mat4().to_cols_array(),
+            model_view_projection: (projection * view * model).as_mat4().to_cols_array(),
             model_view: model_view.as_mat4().to_cols_array(),
             normal_matrix: model_view.inverse().transpose().as_mat4().to_cols_array(),
             material_color: rgb(Vec3::from(material.base_color), 1.0),
