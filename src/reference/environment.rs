@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3};
 
 use crate::{
     scene::{
-        brdf_table, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
+        brdf_table, face_point, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
         SPECULAR_FACE_SIZE,
     },
     FrameDesc,
@@ -146,18 +146,6 @@ fn face_coordinates(d: Vec3) -> (u32, f32, f32) {
         (1, d.z, -d.y, ax)
     };
     (face, 0.5 * (sc / ma + 1.0), 0.5 * (tc / ma + 1.0))
-}
-
-/// The point (s_c, t_c) of a face's plane (the inverse of `face_coordinates`).
-fn face_point(face: u32, sc: f32, tc: f32) -> Vec3 {
-    match face {
-        0 => Vec3::new(1.0, -tc, -sc),
-        1 => Vec3::new(-1.0, -tc, sc),
-        2 => Vec3::new(sc, 1.0, tc),
-        3 => Vec3::new(sc, -1.0, -tc),
-        4 => Vec3::new(sc, -tc, 1.0),
-        _ => Vec3::new(-sc, -tc, -1.0),
-    }
 }
 
 #[cfg(test)]

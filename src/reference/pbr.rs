@@ -8,7 +8,7 @@ use super::{
     shade::{light_term, smoothstep, FrameConstants, MapTexels, HORIZON_BAND},
     Faults,
 };
-use crate::scene::PbrFactors;
+use crate::scene::{visibility_smith, PbrFactors};
 
 /// What the PBR path reads of a fragment, in view space.
 pub(super) struct Shading {
@@ -135,17 +135,6 @@ fn distribution_ggx(n_dot_h: f32, alpha2: f32) -> f32 {
     let d = n_dot_h * n_dot_h * (alpha2 - 1.0) + 1.0;
     if n_dot_h > 0.0 {
         alpha2 / (std::f32::consts::PI * d * d)
-    } else {
-        0.0
-    }
-}
-
-fn visibility_smith(n_dot_l: f32, n_dot_v: f32, alpha2: f32) -> f32 {
-    let v = n_dot_l * (n_dot_v * n_dot_v * (1.0 - alpha2) + alpha2).sqrt();
-    let l = n_dot_v * (n_dot_l * n_dot_l * (1.0 - alpha2) + alpha2).sqrt();
-    let sum = v + l;
-    if sum > 0.0 {
-        0.5 / sum
     } else {
         0.0
     }

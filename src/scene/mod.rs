@@ -29,6 +29,9 @@ pub use environment::{
     brdf_table, Environment, PrefilteredEnvironment, BRDF_TABLE_SIZE, IRRADIANCE_FACE_SIZE,
     PREFILTER_REVISION, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
 };
+// For the CPU reference, which samples the cube and shades as the prefilter integrates.
+#[cfg(feature = "measure")]
+pub(crate) use environment::{face_point, visibility_smith};
 pub use files::InputLimits;
 pub use load::{load_model, load_model_bytes};
 pub(crate) use material::srgb_decode;

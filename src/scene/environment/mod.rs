@@ -13,7 +13,11 @@ use std::path::Path;
 
 use glam::Vec3;
 
+#[cfg(feature = "measure")]
+pub(crate) use brdf_table::visibility_smith;
 pub use brdf_table::{brdf_table, BRDF_TABLE_SIZE};
+#[cfg(feature = "measure")]
+pub(crate) use prefilter::face_point;
 pub use prefilter::{
     PrefilteredEnvironment, IRRADIANCE_FACE_SIZE, PREFILTER_REVISION, SPECULAR_FACE_SIZE,
     SPECULAR_LEVELS,

@@ -119,20 +119,25 @@ fn sample(chain: &[Panorama], d: Vec3, lod: f32) -> Vec3 {
     a.lerp(chain[high].bilinear(d), t)
 }
 
-/// The direction through the centre of texel (column, row) of cube face `face` (Vulkan's
-/// face table, t = 0 at row 0).
-pub(crate) fn cube_direction(face: u32, size: u32, column: u32, row: u32) -> Vec3 {
-    let sc = 2.0 * (column as f32 + 0.5) / size as f32 - 1.0;
-    let tc = 2.0 * (row as f32 + 0.5) / size as f32 - 1.0;
-    let d = match face {
+/// The point (s_c, t_c) of cube face `face`'s plane, |major axis| = 1 (Vulkan's face table:
+/// +X (−z, −y), −X (+z, −y), +Y (+x, +z), −Y (+x, −z), +Z (+x, −y), −Z (−x, −y)).
+pub(crate) fn face_point(face: u32, sc: f32, tc: f32) -> Vec3 {
+    match face {
         0 => Vec3::new(1.0, -tc, -sc),
         1 => Vec3::new(-1.0, -tc, sc),
         2 => Vec3::new(sc, 1.0, tc),
         3 => Vec3::new(sc, -1.0, -tc),
         4 => Vec3::new(sc, -tc, 1.0),
         _ => Vec3::new(-sc, -tc, -1.0),
-    };
-    d.normalize()
+    }
+}
+
+/// The direction through the centre of texel (column, row) of cube face `face` (t = 0 at
+/// row 0).
+pub(crate) fn cube_direction(face: u32, size: u32, column: u32, row: u32) -> Vec3 {
+    let sc = 2.0 * (column as f32 + 0.5) / size as f32 - 1.0;
+    let tc = 2.0 * (row as f32 + 0.5) / size as f32 - 1.0;
+    face_point(face, sc, tc).normalize()
 }
 
 /// Point i of n of the Hammersley set.
