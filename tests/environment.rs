@@ -278,13 +278,23 @@ fn bad_environments_are_refused_by_name() {
     let png = good.with_file_name("panorama.png");
     std::fs::write(&png, &bytes).expect("write");
     refused(&png, &limits, "not a .hdr");
-    // An OpenEXR file holding a NaN.
-    let mut exr = relief::image::Rgb32FImage::from_pixel(64, 32, relief::image::Rgb([1.0; 3]));
-    exr.put_pixel(7, 2, relief::image::Rgb([1.0, f32::NAN, 1.0]));
+    // An OpenEXR file holding a NaN. The library reads EXR with the `cli` feature (image's
+    // exr); built without it, an .exr is refused by name as a format it lacks.
     let exr_path = good.with_file_name("nan.exr");
-    exr.save_with_format(&exr_path, relief::image::ImageFormat::OpenExr)
-        .expect("write exr");
-    refused(&exr_path, &limits, "row 2, column 7");
+    #[cfg(feature = "cli")]
+    {
+        let white = relief::image::Rgb([1.0; 3]);
+        let mut exr = relief::image::Rgb32FImage::from_pixel(64, 32, white);
+        exr.put_pixel(7, 2, relief::image::Rgb([1.0, f32::NAN, 1.0]));
+        exr.save_with_format(&exr_path, relief::image::ImageFormat::OpenExr)
+            .expect("write exr");
+        refused(&exr_path, &limits, "row 2, column 7");
+    }
+    #[cfg(not(feature = "cli"))]
+    {
+        std::fs::write(&exr_path, &bytes).expect("write");
+        refused(&exr_path, &limits, "nan.exr");
+    }
     // NaN, infinite and negative radiance, from memory.
     for bad in [f32::NAN, f32::INFINITY, -1.0] {
         let mut texels = vec![[1.0f32; 3]; 64 * 32];
