@@ -225,7 +225,7 @@ fn main() {
     let mut layout = String::new();
     // Many variants compile to the same words (a define the stage does not read): each
     // distinct module is written and embedded once, and every variant names its module.
-    let mut modules: Vec<Vec<u8>> = Vec::new();
+    let mut modules: HashMap<Vec<u8>, usize> = HashMap::new();
     let mut module_of: HashMap<String, usize> = HashMap::new();
     for path in entries {
         let stage = match path.extension().and_then(|e| e.to_str()) {
@@ -246,17 +246,13 @@ fn main() {
                 Ok((module, words)) => {
                     let name = path.file_name().expect("a file name").to_string_lossy();
                     let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-                    let index = match modules.iter().position(|m| *m == bytes) {
-                        Some(index) => index,
-                        None => {
-                            let out =
-                                Path::new(&out_dir).join(format!("module{}.spv", modules.len()));
-                            fs::write(&out, &bytes)
-                                .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
-                            modules.push(bytes);
-                            modules.len() - 1
-                        }
-                    };
+                    let count = modules.len();
+                    let index = *modules.entry(bytes).or_insert_with_key(|bytes| {
+                        let out = Path::new(&out_dir).join(format!("module{count}.spv"));
+                        fs::write(&out, bytes)
+                            .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                        count
+                    });
                     module_of.insert(format!("{name}.{}", variant.suffix), index);
                     if stage == ShaderStage::Vertex && variant.suffix == "uniform" {
                         layout = layout_constants(&module);

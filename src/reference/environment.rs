@@ -47,8 +47,8 @@ impl ReferenceEnvironment {
                 })
                 .collect(),
             brdf: brdf_table()
-                .into_iter()
-                .map(|[a, b]| Vec2::new(half(a), half(b)))
+                .iter()
+                .map(|&[a, b]| Vec2::new(half(a), half(b)))
                 .collect(),
         }
     }

@@ -61,6 +61,26 @@ impl MeshHandle {
     };
 }
 
+/// The live item a handle (its renderer's id, its index) names in `items`, of the renderer
+/// whose id is `own`; `what` is its article and noun, for the messages.
+pub(super) fn live<'a, T>(
+    items: &'a [Option<T>],
+    own: u32,
+    (renderer, index): (u32, usize),
+    (article, noun): (&str, &str),
+) -> crate::error::Result<&'a T> {
+    use crate::error::Error;
+    if renderer != own {
+        return Err(Error::InvalidHandle(format!(
+            "{article} {noun} handle of another renderer"
+        )));
+    }
+    items
+        .get(index)
+        .and_then(Option::as_ref)
+        .ok_or_else(|| Error::InvalidHandle(format!("a destroyed {noun} handle")))
+}
+
 /// A material uploaded to a renderer. Valid until that renderer destroys it or drops.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct MaterialHandle {

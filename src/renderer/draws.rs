@@ -327,9 +327,10 @@ impl Renderer {
     /// holds other geometry, so no draw may leave the depth test out.
     pub(super) fn draw_calls(&self, frame: &FrameDesc, own_depth: bool) -> Result<FrameDraws> {
         let aspect = frame.width as f32 / frame.height as f32;
-        let view_projection = (
-            frame.camera.view_f64(),
-            frame.camera.projection(aspect).as_dmat4(),
+        // Once per frame: every draw's record is made from these.
+        let views = (
+            frame.camera.projection(aspect).as_dmat4() * frame.camera.view_f64(),
+            super::uniforms::shading_view(frame),
         );
         let mut records = Vec::with_capacity(frame.draws.len());
         let mut calls = Vec::with_capacity(frame.draws.len());
@@ -376,12 +377,7 @@ impl Renderer {
                 && mesh.convex
                 && material.desc.double_sided
                 && cull.is_some());
-            records.push(DrawUniforms::new(
-                frame,
-                view_projection,
-                draw.model,
-                &material.desc,
-            ));
+            records.push(DrawUniforms::new(frame, views, draw.model, &material.desc));
             calls.push(DrawCall {
                 material_set: material.descriptor_set,
                 vertex_buffer: mesh.vertices.raw,
@@ -398,12 +394,7 @@ impl Renderer {
                 depth_test,
                 masked,
             });
-            let range = || {
-                super::draw_order::depth_range(
-                    view_projection.1 * view_projection.0 * draw.model,
-                    mesh.bounds,
-                )
-            };
+            let range = || super::draw_order::depth_range(views.0 * draw.model, mesh.bounds);
             if sorting {
                 depth_ranges.push(range());
             }

@@ -100,7 +100,7 @@ fn half_bytes(texels: impl Iterator<Item = [f32; 4]>) -> Vec<u8> {
 /// The BRDF table's RGBA16F bytes, made once per process (it depends on nothing).
 fn brdf_table_bytes() -> &'static [u8] {
     static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
-    BYTES.get_or_init(|| half_bytes(brdf_table().into_iter().map(|[a, b]| [a, b, 0.0, 1.0])))
+    BYTES.get_or_init(|| half_bytes(brdf_table().iter().map(|&[a, b]| [a, b, 0.0, 1.0])))
 }
 
 /// A `PrefilteredEnvironment`'s fields are public: its levels are checked, not trusted.
@@ -272,15 +272,12 @@ impl Renderer {
     }
 
     pub(super) fn environment(&self, handle: EnvironmentHandle) -> Result<&GpuEnvironment> {
-        if handle.renderer != self.id {
-            return Err(Error::InvalidHandle(
-                "an environment handle of another renderer".into(),
-            ));
-        }
-        self.environments
-            .get(handle.index)
-            .and_then(Option::as_ref)
-            .ok_or_else(|| Error::InvalidHandle("a destroyed environment handle".into()))
+        super::desc::live(
+            &self.environments,
+            self.id,
+            (handle.renderer, handle.index),
+            ("an", "environment"),
+        )
     }
 
     /// Frees an environment's images and set now rather than at drop, after the frames in

@@ -3,7 +3,7 @@
 use ash::vk;
 use glam::Vec3;
 
-use super::{MaterialHandle, MeshHandle, Renderer};
+use super::{desc::live, MaterialHandle, MeshHandle, Renderer};
 use crate::{
     error::{Error, Result},
     gpu::{
@@ -523,27 +523,21 @@ impl Renderer {
     }
 
     pub(super) fn mesh(&self, handle: MeshHandle) -> Result<&GpuMesh> {
-        if handle.renderer != self.id {
-            return Err(Error::InvalidHandle(
-                "a mesh handle of another renderer".into(),
-            ));
-        }
-        self.meshes
-            .get(handle.index)
-            .and_then(Option::as_ref)
-            .ok_or_else(|| Error::InvalidHandle("a destroyed mesh handle".into()))
+        live(
+            &self.meshes,
+            self.id,
+            (handle.renderer, handle.index),
+            ("a", "mesh"),
+        )
     }
 
     pub(super) fn material(&self, handle: MaterialHandle) -> Result<&GpuMaterial> {
-        if handle.renderer != self.id {
-            return Err(Error::InvalidHandle(
-                "a material handle of another renderer".into(),
-            ));
-        }
-        self.materials
-            .get(handle.index)
-            .and_then(Option::as_ref)
-            .ok_or_else(|| Error::InvalidHandle("a destroyed material handle".into()))
+        live(
+            &self.materials,
+            self.id,
+            (handle.renderer, handle.index),
+            ("a", "material"),
+        )
     }
 
     /// Frees a mesh's buffers now rather than at drop. Waits for the frames in flight first

@@ -3,7 +3,7 @@
 //! asserted against what naga measured in the GLSL (build.rs), so a field added on one side
 //! only fails the build.
 
-use glam::{DMat3, DMat4, Mat3, Vec3, Vec4};
+use glam::{DMat3, DMat4, Vec3, Vec4};
 
 use super::FrameDesc;
 use crate::{
@@ -146,25 +146,29 @@ pub(crate) fn view_space_lights(frame: &FrameDesc) -> Vec<ShaderLight> {
 /// lights and normals turn with it, and lighting is the same in any such frame.
 pub(crate) fn shading_view(frame: &FrameDesc) -> DMat4 {
     let view = frame.camera.view_f64();
-    match frame.environment {
+    match view_to_environment(frame) {
         None => view,
-        Some(light) => {
-            let to_world = DMat3::from_mat4(view).transpose();
-            let axes = DMat3::from_rotation_y(f64::from(light.rotation)) * to_world;
-            DMat4::from_mat3(axes) * view
-        }
+        Some(axes) => DMat4::from_mat3(axes) * view,
     }
 }
 
-/// The rows of the rotation from view space to the environment's panorama axes: back to
-/// world space (the view's rotation is orthonormal), then the environment's own turn about
-/// +Y; row 0's w is the environment's intensity (0 without an environment).
-pub(crate) fn environment_axes(frame: &FrameDesc) -> [[f32; 4]; 3] {
-    let (rotation, intensity) = frame
-        .environment
-        .map_or((0.0, 0.0), |e| (e.rotation, e.intensity));
-    let to_world = Mat3::from_mat4(frame.camera.view()).transpose();
-    let axes = Mat3::from_rotation_y(rotation) * to_world;
+/// The rotation from view space to the environment's panorama axes, if the frame has an
+/// environment: back to world space (the view's rotation is orthonormal), then the
+/// environment's own turn about +Y.
+fn view_to_environment(frame: &FrameDesc) -> Option<DMat3> {
+    frame.environment.map(|light| {
+        let to_world = DMat3::from_mat4(frame.camera.view_f64()).transpose();
+        DMat3::from_rotation_y(f64::from(light.rotation)) * to_world
+    })
+}
+
+/// The rows of `view_to_environment` (the identity without an environment, whose rows no
+/// shader reads), for sky.frag's view rays; row 0's w is the environment's intensity.
+fn environment_axes(frame: &FrameDesc) -> [[f32; 4]; 3] {
+    let axes = view_to_environment(frame)
+        .unwrap_or(DMat3::IDENTITY)
+        .as_mat3();
+    let intensity = frame.environment.map_or(0.0, |e| e.intensity);
     let row = |i: usize, w: f32| Vec4::from((axes.row(i), w)).to_array();
     [row(0, intensity), row(1, 0.0), row(2, 0.0)]
 }
@@ -210,20 +214,20 @@ impl FrameUniforms {
 }
 
 impl DrawUniforms {
-    /// `view` and `projection` are the frame's, in f64; `model` the draw's.
+    /// `clip_from_world` (projection times view) and `shading_view` are the frame's, made
+    /// once for all its draws, in f64; `model` the draw's.
     pub(super) fn new(
         frame: &FrameDesc,
-        view_projection: (DMat4, DMat4),
+        (clip_from_world, shading_view): (DMat4, DMat4),
         model: DMat4,
         material: &MaterialDesc,
     ) -> DrawUniforms {
-        let (view, projection) = view_projection;
         // Composed in f64: far from the origin, view and model translations are large and
         // cancel; in f32 the rounding of each (6e-8 relative: 0.006 at 10^5) would shake the
         // picture. The product, camera-relative, is small and exact enough in f32.
-        let model_view = shading_view(frame) * model;
+        let model_view = shading_view * model;
         DrawUniforms {
-            model_view_projection: (projection * view * model).as_mat4().to_cols_array(),
+            model_view_projection: (clip_from_world * model).as_mat4().to_cols_array(),
             model_view: model_view.as_mat4().to_cols_array(),
             normal_matrix: model_view.inverse().transpose().as_mat4().to_cols_array(),
             material_color: rgb(Vec3::from(material.base_color), 1.0),

@@ -24,8 +24,14 @@ pub(crate) fn visibility_smith(n_dot_l: f32, n_dot_v: f32, alpha2: f32) -> f32 {
     }
 }
 
-/// (A, B) for every texel, rows by roughness (row 0 the smoothest), each row by n·v.
-pub fn brdf_table() -> Vec<[f32; 2]> {
+/// (A, B) for every texel, rows by roughness (row 0 the smoothest), each row by n·v. Made
+/// once per process (it depends on nothing): the renderer uploads it, the reference reads it.
+pub fn brdf_table() -> &'static [[f32; 2]] {
+    static TABLE: std::sync::OnceLock<Vec<[f32; 2]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(integrate_table)
+}
+
+fn integrate_table() -> Vec<[f32; 2]> {
     let size = BRDF_TABLE_SIZE;
     let mut table = Vec::with_capacity((size * size) as usize);
     for row in 0..size {

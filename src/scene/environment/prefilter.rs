@@ -165,6 +165,9 @@ fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
     let size = (SPECULAR_FACE_SIZE >> level).max(1);
     let roughness = level as f32 / (SPECULAR_LEVELS - 1) as f32;
     let texel_angle = panorama_texel_solid_angle(chain);
+    // A mirror level reads the panorama averaged over one cube texel.
+    let cube_texel = 4.0 * std::f32::consts::PI / (6.0 * (size * size) as f32);
+    let mirror_lod = 0.5 * (cube_texel / texel_angle).log2();
     let faces: Vec<Vec<[f32; 4]>> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..6)
             .map(|face| {
@@ -174,10 +177,7 @@ fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
                         for column in 0..size {
                             let n = cube_direction(face, size, column, row);
                             let c = if level == 0 {
-                                // A mirror: the panorama averaged over the cube texel.
-                                let cube_texel =
-                                    4.0 * std::f32::consts::PI / (6.0 * (size * size) as f32);
-                                sample(chain, n, 0.5 * (cube_texel / texel_angle).log2())
+                                sample(chain, n, mirror_lod)
                             } else {
                                 prefiltered(chain, n, roughness * roughness, texel_angle)
                             };
