@@ -97,7 +97,7 @@ layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual ro
 layout(location = 15) flat in vec4 drawEmissive;  // rgb emissive colour
 #endif
 #ifdef ALPHA_MODES
-layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z 1 MASK, 2 BLEND
+layout(location = 18) flat in vec4 drawAlpha;     // x alpha factor, y cutoff, z 1 MASK, 2 BLEND, w 1 to coverage
 #endif
 #ifdef PBR_TEXTURES
 layout(location = 17) in vec4 pbrTexcoords;       // xy: metallic-roughness, zw: occlusion
@@ -386,11 +386,25 @@ void main() {
     // is not drawn (late, as the sample viewer, so that every derivative above was taken
     // with the whole quad). BLEND: premultiplied, for the pipeline's ONE, ONE_MINUS_SRC_ALPHA.
     float alpha = albedoTexel.a * drawAlpha.x;
-    if (drawAlpha.z == 1.0 && alpha < drawAlpha.y) {
-        discard;
+    // MASK in a multisampled frame: alpha to coverage (the glTF spec's suggestion; the
+    // pipeline turns the output alpha into the samples covered). The alpha is sharpened to
+    // go from 0 to 1 over one pixel about the cutoff, so the edge is as sharp as discard's
+    // and smooth across the pixel; the colour is not premultiplied (and the pipeline writes
+    // no alpha: the samples covered keep the target's).
+    float alphaWidth = max(fwidth(alpha), 1e-4);
+    if (drawAlpha.w == 1.0) {
+        float sharpened = clamp((alpha - drawAlpha.y) / alphaWidth + 0.5, 0.0, 1.0);
+        if (sharpened <= 0.0) {
+            discard;
+        }
+        outColor = vec4(color, sharpened);
+    } else {
+        if (drawAlpha.z == 1.0 && alpha < drawAlpha.y) {
+            discard;
+        }
+        float coverage = drawAlpha.z == 2.0 ? clamp(alpha, 0.0, 1.0) : 1.0;
+        outColor = vec4(color * coverage, coverage);
     }
-    float coverage = drawAlpha.z == 2.0 ? clamp(alpha, 0.0, 1.0) : 1.0;
-    outColor = vec4(color * coverage, coverage);
 #else
     outColor = vec4(color, 1.0);
 #endif

@@ -32,7 +32,8 @@ struct DrawUniforms {
     // emissive) samples at (dot(row 2k, uv1), dot(row 2k+1, uv1)), uv1 = (u, v, 1) in glTF's
     // UV space (v down).
     vec4 uvTransforms[10];
-    vec4 alphaMode;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND
+    vec4 alphaMode;         // x the base colour's alpha factor, y the cutoff, z 1 MASK, 2 BLEND,
+                            // w 1: MASK by alpha to coverage (a multisampled frame)
 };
 
 layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {

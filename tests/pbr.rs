@@ -207,3 +207,60 @@ fn packed_grey_maps_stay_under_the_texture_cap() {
         "{error}"
     );
 }
+
+/// glTF's MASK in a multisampled frame is alpha to coverage: where the texture's alpha
+/// crosses the cutoff, the edge is smoothed across the pixel's samples as a geometric edge
+/// is, in the same place as discard's hard edge in a single-sample frame. The masked draw
+/// writes no alpha: the frame stays opaque.
+#[test]
+fn a_masked_edge_is_smoothed_by_alpha_to_coverage_when_multisampled() {
+    use relief::image::{Rgba, RgbaImage};
+    // Alpha ramps across u, crossing the 0.5 cutoff at the quad's middle.
+    let ramp = RgbaImage::from_fn(64, 4, |x, _| Rgba([255, 255, 255, (x * 4 + 2) as u8]));
+    let material = MaterialDesc {
+        albedo: Some(common::pixels("alpha ramp", ramp)),
+        alpha: relief::scene::AlphaMode::Mask { cutoff: 0.5 },
+        unlit: true,
+        base_color: [1.0; 3],
+        ..material(0.0, 0.5)
+    };
+    // A quad wider than the view: the only edge is the mask's.
+    let mesh = relief::Mesh::from_triangles(&relief::scene::Triangles::quad(
+        -2.0,
+        2.0,
+        -2.0,
+        2.0,
+        [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+    ));
+    let mut renderer = common::renderer();
+    let mut frame_at = |samples: u32| {
+        let mut frame = common::front_view(64, 64, Vec3::Z);
+        frame.samples = samples;
+        common::render(&mut renderer, &mesh, &material, frame)
+    };
+    let (single, multi) = (frame_at(1), frame_at(4));
+    common::finish(renderer);
+    let partial = |image: &RgbaImage| image.pixels().filter(|p| p[0] > 0 && p[0] < 255).count();
+    assert_eq!(partial(&single), 0, "one sample: discard's hard edge");
+    assert!(
+        partial(&multi) >= 64,
+        "four samples: every row has a smoothed edge pixel ({} partial pixels)",
+        partial(&multi)
+    );
+    assert!(
+        multi.pixels().chain(single.pixels()).all(|p| p[3] == 255),
+        "the frame stays opaque"
+    );
+    for y in 0..64 {
+        let covered = |image: &RgbaImage| -> f32 {
+            (0..64)
+                .map(|x| f32::from(image.get_pixel(x, y)[0]) / 255.0)
+                .sum()
+        };
+        let (hard, smooth) = (covered(&single), covered(&multi));
+        assert!(
+            (hard - smooth).abs() <= 1.0,
+            "row {y}: {hard} pixels covered, {smooth} with coverage"
+        );
+    }
+}

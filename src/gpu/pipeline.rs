@@ -325,10 +325,21 @@ impl MeshPipeline {
             }
         };
         let variant = shader::find(key.kind)?;
+        // Masked draws (the alpha variant without blending) in a multisampled frame.
+        let masked = matches!(
+            key.kind,
+            VariantKey::Method {
+                alpha_modes: true,
+                ..
+            }
+        );
         let targets = Targets {
             color_formats: &formats,
             depth_format: key.depth_format,
             samples: key.samples,
+            alpha_to_coverage: masked
+                && key.pass == DepthPass::Single
+                && key.samples != vk::SampleCountFlags::TYPE_1,
         };
         let built = build_variant(
             context,
@@ -382,6 +393,9 @@ struct Targets<'a> {
     color_formats: &'a [vk::Format],
     depth_format: vk::Format,
     samples: vk::SampleCountFlags,
+    /// glTF's MASK by alpha to coverage: the shader's alpha picks the samples covered, and
+    /// no alpha is written (mesh.frag).
+    alpha_to_coverage: bool,
 }
 
 fn build_variant(
@@ -478,8 +492,9 @@ fn build_pipeline(
         .cull_mode(vk::CullModeFlags::NONE)
         .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
         .line_width(1.0);
-    let multisample =
-        vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(targets.samples);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(targets.samples)
+        .alpha_to_coverage_enable(targets.alpha_to_coverage);
     // The pre-pass finds the nearest surface; the shading pass then shades only fragments
     // at exactly that depth (the same vertex shader computes the same positions), so a
     // hidden surface, a back face behind the front most of all, is never shaded.
@@ -500,9 +515,15 @@ fn build_pipeline(
         .iter()
         .map(|_| {
             let attachment = vk::PipelineColorBlendAttachmentState::default().color_write_mask(
-                match depth_only {
-                    true => vk::ColorComponentFlags::empty(),
-                    false => vk::ColorComponentFlags::RGBA,
+                match (depth_only, targets.alpha_to_coverage) {
+                    (true, _) => vk::ColorComponentFlags::empty(),
+                    // The alpha is the coverage; the target's own is kept.
+                    (false, true) => {
+                        vk::ColorComponentFlags::R
+                            | vk::ColorComponentFlags::G
+                            | vk::ColorComponentFlags::B
+                    }
+                    (false, false) => vk::ColorComponentFlags::RGBA,
                 },
             );
             match pass {

@@ -59,8 +59,8 @@ pub(super) struct DrawUniforms {
     emissive: [f32; 4],
     /// Each texture's KHR_texture_transform rows (mesh.vert's `uvTransforms`).
     uv_transforms: [[f32; 4]; 10],
-    /// x the alpha factor, y the cutoff, z 1 when masked, 2 when blended (mesh.vert's
-    /// `alphaMode`).
+    /// x the alpha factor, y the cutoff, z 1 when masked, 2 when blended, w 1 when masked
+    /// in a multisampled frame: alpha to coverage (mesh.vert's `alphaMode`).
     alpha_modes: [f32; 4],
 }
 
@@ -260,7 +260,10 @@ impl DrawUniforms {
             uv_transforms: uv_transform_rows(material),
             alpha_modes: match material.alpha {
                 AlphaMode::Opaque => [material.base_alpha, 0.0, 0.0, 0.0],
-                AlphaMode::Mask { cutoff } => [material.base_alpha, cutoff, 1.0, 0.0],
+                AlphaMode::Mask { cutoff } => {
+                    let to_coverage = f32::from(u8::from(frame.samples > 1));
+                    [material.base_alpha, cutoff, 1.0, to_coverage]
+                }
                 AlphaMode::Blend => [material.base_alpha, 0.0, 2.0, 0.0],
             },
         }
