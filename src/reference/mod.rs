@@ -170,11 +170,6 @@ pub fn render(
     environment: Option<&crate::scene::PrefilteredEnvironment>,
     settings: &Settings,
 ) -> Result<Reference> {
-    if frame.environment.is_some_and(|light| light.background) {
-        return Err(Error::Unsupported(
-            "the reference draws no environment behind the model yet".into(),
-        ));
-    }
     if frame.environment.is_some() != environment.is_some() {
         return Err(Error::InvalidInput(
             "the reference takes an environment's prefiltered levels exactly when the frame \
@@ -195,18 +190,39 @@ pub fn render(
         &offsets,
         faults.fill_rule,
     );
-    let [r, g, b, _] = frame.background.map(|c| srgb_decode(f32::from(c) / 255.0));
+    let background = background(frame, &frame_constants);
     let mut resolver = Resolver {
         triangles: &triangles,
         states: &states,
         frame_constants: &frame_constants,
         scale,
         settings,
-        background: Vec3::new(r, g, b),
+        background: &background,
         samples: offsets.len(),
         shaded: HashMap::new(),
     };
     Ok(resolver.resolve(&hits, (width, height)))
+}
+
+/// Each pixel's background, linear as the target holds it: the clear colour, or the
+/// environment drawn behind the model (`EnvironmentLight::background`), one colour a pixel
+/// whatever its samples (sky.frag runs once a pixel, at its centre).
+fn background(frame: &FrameDesc, constants: &FrameConstants) -> Vec<Vec3> {
+    let (width, height) = (frame.width, frame.height);
+    let sky = constants
+        .environment
+        .as_ref()
+        .filter(|_| frame.environment.is_some_and(|light| light.background));
+    match sky {
+        Some(environment) => (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .map(|pixel| environment.sky(frame, pixel))
+            .collect(),
+        None => {
+            let [r, g, b, _] = frame.background.map(|c| srgb_decode(f32::from(c) / 255.0));
+            vec![Vec3::new(r, g, b); (width * height) as usize]
+        }
+    }
 }
 
 /// The sample positions within a pixel, in fixed units: its centre, or the standard 4.

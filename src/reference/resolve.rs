@@ -26,8 +26,8 @@ pub(super) struct Resolver<'r, 'd> {
     pub(super) frame_constants: &'r FrameConstants,
     pub(super) scale: i64,
     pub(super) settings: &'r Settings,
-    /// The clear colour, linear.
-    pub(super) background: Vec3,
+    /// Each pixel's background (the clear colour or the environment), linear.
+    pub(super) background: &'r [Vec3],
     pub(super) samples: usize,
     pub(super) shaded: HashMap<(u32, u32), Shaded>,
 }
@@ -167,7 +167,7 @@ impl Resolver<'_, '_> {
             list.iter().map(|h| self.masked(h, pixel, (x, y))).unzip();
         let list = &list[..];
         let triangles = self.triangles;
-        let background = self.background;
+        let background = self.background[pixel as usize];
         // The reference's own outcome: draw order, depth test LESS against the clear (1).
         let mut depth = 1.0f32;
         let mut winner = None;

@@ -155,7 +155,7 @@ pub(crate) fn shading_view(frame: &FrameDesc) -> DMat4 {
 /// The rotation from view space to the environment's panorama axes, if the frame has an
 /// environment: back to world space (the view's rotation is orthonormal), then the
 /// environment's own turn about +Y.
-fn view_to_environment(frame: &FrameDesc) -> Option<DMat3> {
+pub(crate) fn view_to_environment(frame: &FrameDesc) -> Option<DMat3> {
     frame.environment.map(|light| {
         let to_world = DMat3::from_mat4(frame.camera.view_f64()).transpose();
         DMat3::from_rotation_y(f64::from(light.rotation)) * to_world

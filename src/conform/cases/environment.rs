@@ -19,6 +19,11 @@ pub(super) fn environment_cases() -> Vec<Case> {
             environment_spheres
         ),
         case!(
+            "environment-sky",
+            "the PBR spheres in the studio turned 30°, the studio drawn behind them",
+            environment_sky
+        ),
+        case!(
             "environment-furnace",
             "white spheres, metal and dielectric, rough to smooth, in a uniform white environment",
             furnace
@@ -42,6 +47,19 @@ fn environment_spheres() -> Result<CaseScene> {
     let mut scene = pbr_spheres()?;
     scene.frame.lights.clear();
     scene.frame.environment = light(0.5, 90.0);
+    scene.environment = Some(Environment::studio());
+    Ok(scene)
+}
+
+/// The spheres before the environment itself (sky.frag): the reference's view ray per
+/// pixel, the turn into the panorama's axes and the cube's sharpest level.
+fn environment_sky() -> Result<CaseScene> {
+    let mut scene = pbr_spheres()?;
+    scene.frame.lights.clear();
+    scene.frame.environment = light(0.8, 30.0).map(|light| EnvironmentLight {
+        background: true,
+        ..light
+    });
     scene.environment = Some(Environment::studio());
     Ok(scene)
 }
