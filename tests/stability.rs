@@ -1,14 +1,15 @@
 //! Where normal mapping breaks (docs/stability.md): for each case, the default method passes
-//! its bound, and the method (or variant) known to break there fails it. NaN and Inf checks
-//! read the float normal target, not 8-bit output.
+//! its bound, and the method (or variant) known to break there fails it, under Blinn-Phong
+//! and under GGX (glTF's BRDF; rows `METHOD+ggx`, no vertex method). NaN and Inf checks read
+//! the float normal target, not 8-bit output.
 
 mod common;
 
-use relief::stability::{self, CaseReport};
+use relief::stability::{self, CaseReport, Shading};
 
-fn run(case: &str) -> CaseReport {
+fn run(case: &str, shading: Shading) -> CaseReport {
     let mut renderer = common::renderer();
-    let report = stability::run_case(&mut renderer, case).expect("run the case");
+    let report = stability::run_case(&mut renderer, case, shading).expect("run the case");
     common::finish(renderer);
     report
 }
@@ -19,9 +20,24 @@ fn passes(report: &CaseReport, method: &str) -> bool {
     rows.iter().all(|r| r.pass())
 }
 
-/// The default passes; each of `breaking` fails; every other method listed in `passing` passes.
+/// Under each shading: the default passes; each of `breaking` fails; every other method
+/// listed in `passing` passes (under GGX with `+ggx` after each name, the vertex method,
+/// which PBR refuses, left out).
 fn check(case: &str, breaking: &[&str], passing: &[&str]) {
-    let report = run(case);
+    for shading in Shading::ALL {
+        let named = |names: &[&str]| -> Vec<String> {
+            names
+                .iter()
+                .filter(|&&name| shading == Shading::BlinnPhong || name != "vertex")
+                .map(|name| format!("{name}{}", shading.suffix()))
+                .collect()
+        };
+        check_shaded(case, shading, &named(breaking), &named(passing));
+    }
+}
+
+fn check_shaded(case: &str, shading: Shading, breaking: &[String], passing: &[String]) {
+    let report = run(case, shading);
     let table: Vec<String> = report
         .rows
         .iter()
@@ -36,8 +52,9 @@ fn check(case: &str, breaking: &[&str], passing: &[&str]) {
         })
         .collect();
     let table = table.join("\n");
+    let default = format!("{}{}", stability::DEFAULT_METHOD.name(), shading.suffix());
     assert!(
-        passes(&report, stability::DEFAULT_METHOD.name()),
+        passes(&report, &default),
         "{case}: the default fails\n{table}"
     );
     for method in breaking {
@@ -157,7 +174,7 @@ fn two_channel_maps_never_give_nan() {
 
 #[test]
 fn minification_default_is_the_stablest() {
-    let report = run("minification");
+    let report = run("minification", Shading::BlinnPhong);
     let value = |method: &str, metric: &str| {
         report
             .rows
@@ -179,4 +196,54 @@ fn minification_default_is_the_stablest() {
     }
     assert!(passes(&report, default));
     assert!(!passes(&report, "tangent+mips-off"));
+}
+
+/// Under GGX the default (Toksvig's mips) stays the stablest in motion: it flickers less than
+/// the supersampled reference, and no mips flickers more than the bound. (Its mean error
+/// against the reference fails the bound under GGX: docs/stability.md, "Under GGX".)
+#[test]
+fn minification_under_ggx_the_default_does_not_flicker() {
+    let report = run("minification", Shading::Ggx);
+    let row = |method: &str| {
+        report
+            .rows
+            .iter()
+            .find(|r| r.method == method && r.metric == "flicker_excess")
+            .unwrap_or_else(|| panic!("no flicker_excess for {method}"))
+    };
+    let (default, no_mips) = (row("tangent+ggx"), row("tangent+mips-off+ggx"));
+    assert!(default.pass(), "tangent+ggx flickers: {}", default.value);
+    assert!(!no_mips.pass(), "mips off passes: {}", no_mips.value);
+    assert!(default.value < no_mips.value);
+}
+
+/// The GGX rows are shaded with GGX: the same case draws another picture than under
+/// Blinn-Phong (GGX's normalised highlight, its Lambert over π with the light × π), every
+/// row carries `+ggx`, and the vertex method, which PBR refuses, has none.
+#[test]
+fn the_ggx_rows_are_shaded_with_ggx() {
+    let (phong, ggx) = (
+        run("leaning-normals", Shading::BlinnPhong),
+        run("leaning-normals", Shading::Ggx),
+    );
+    assert!(ggx.rows.iter().all(|r| r.method.ends_with("+ggx")));
+    assert!(!ggx.rows.iter().any(|r| r.method.starts_with("vertex")));
+    let image = |report: &CaseReport| {
+        let (_, image) = report
+            .images
+            .iter()
+            .find(|(name, _)| name == "tangent")
+            .expect("tangent's image");
+        image.clone()
+    };
+    let (a, b) = (image(&phong), image(&ggx));
+    let differing = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| (0..3).any(|c| p[c].abs_diff(q[c]) > 8))
+        .count();
+    assert!(
+        differing > 1000,
+        "only {differing} pixels differ by more than 8 levels"
+    );
 }

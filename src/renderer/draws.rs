@@ -167,20 +167,26 @@ impl Renderer {
                 self.context.info.name
             )));
         }
-        if frame.tone.curve != super::ToneCurve::None && (with_aux || self.uniform_method) {
+        // (A measured PBR frame's colour comes from its own pipeline, which has the curve.)
+        let pbr_frame = pbr_draws > 0;
+        if frame.tone.curve != super::ToneCurve::None
+            && ((with_aux && !pbr_frame) || self.uniform_method)
+        {
             return Err(Error::InvalidInput(format!(
                 "tone curve {:?}: the measured and uniform-method frames are drawn without one",
                 frame.tone.curve
             )));
         }
         self.check_environment(frame, with_aux, pbr)?;
-        if pbr && (with_aux || self.uniform_method || frame.method == crate::Method::Vertex) {
+        // A measured frame of PBR draws takes only its float targets from the measuring
+        // variant (`Measure::render_measured` shades its colour with the frame's own).
+        if pbr && (self.uniform_method || frame.method == crate::Method::Vertex) {
             return Err(Error::InvalidInput(format!(
                 "PBR materials are shaded per fragment by the fixed-method pipelines: not with \
                  the {} method{} (shade them with Blinn-Phong: --shading blinn-phong)",
                 frame.method.name(),
-                if with_aux || self.uniform_method {
-                    " in a measured or uniform-method frame"
+                if self.uniform_method {
+                    " in a uniform-method frame"
                 } else {
                     ""
                 }

@@ -30,6 +30,9 @@ pub struct MeasuredFrame {
 /// changes how the frame is drawn or read, so that `relief bench` can time both ways.
 pub trait Measure {
     /// Renders one frame with the float normal and position targets and reads all back.
+    /// A frame of PBR materials is drawn twice: the targets by the measuring variant (whose
+    /// shading normal is mesh.frag's same N), the colour and the GPU time by the frame's own
+    /// PBR pipeline, as [`Renderer::render`] draws it.
     ///
     /// # Errors
     /// As [`Renderer::render`], and a device that cannot render to RGBA32F.
@@ -93,15 +96,24 @@ impl Measure for Renderer {
     fn render_measured(&mut self, frame: &FrameDesc) -> Result<MeasuredFrame> {
         let pending = self.submit_frame(frame, Output::Measured)?;
         let read = self.wait_frame(pending)?;
-        match read.color {
-            FrameColor::Srgb8(color) => Ok(MeasuredFrame {
-                color,
-                normals: read.normals,
-                positions: read.positions,
-                gpu_ms: read.gpu_ms,
-            }),
-            FrameColor::Linear(_) => Err(Error::Internal("a measured frame in linear".into())),
+        let FrameColor::Srgb8(color) = read.color else {
+            return Err(Error::Internal("a measured frame in linear".into()));
+        };
+        let mut measured = MeasuredFrame {
+            color,
+            normals: read.normals,
+            positions: read.positions,
+            gpu_ms: read.gpu_ms,
+        };
+        let mut pbr = false;
+        for draw in &frame.draws {
+            pbr |= self.material(draw.material)?.desc.pbr.is_some();
         }
+        if pbr {
+            measured.color = self.render(frame)?;
+            measured.gpu_ms = self.last_gpu_ms();
+        }
+        Ok(measured)
     }
 
     fn sub_pixel_precision_bits(&self) -> u32 {

@@ -6,7 +6,9 @@ use glam::Vec3;
 use image::{Rgba, RgbaImage};
 
 use super::{
-    metrics::mean_abs_difference, scenes::material, Bound, CaseReport, DEFAULT_METHOD, SIZE,
+    metrics::mean_abs_difference,
+    scenes::{in_units_of, material},
+    Bound, CaseReport, DEFAULT_METHOD, SIZE,
 };
 use crate::{
     error::Result,
@@ -98,15 +100,17 @@ pub(super) fn motion(
     method: Method,
     size: u32,
 ) -> Result<Vec<RgbaImage>> {
+    let pbr = material.pbr.is_some();
     let mesh = renderer.upload_mesh(&receding_plane())?;
     let material = renderer.upload_material(material)?;
     let frames = (0..MOTION_FRAMES)
         .map(|t| {
-            renderer.render(&FrameDesc {
+            let frame = FrameDesc {
                 method,
                 draws: vec![Draw::new(mesh, material)],
                 ..receding_frame(t, size)
-            })
+            };
+            renderer.render(&in_units_of(&frame, pbr))
         })
         .collect::<Result<Vec<_>>>();
     renderer.destroy_mesh(mesh)?;
@@ -125,11 +129,14 @@ pub(super) fn flicker(frames: &[RgbaImage]) -> f64 {
 
 pub(super) fn minification(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
     let map = fine_bumps();
-    let with_mips = |normal_mips| MaterialDesc {
-        normal_mips,
-        specular: [0.6; 3],
-        shininess: 64.0,
-        ..material(Some(map.clone()))
+    let shading = report.shading;
+    let with_mips = |normal_mips| {
+        shading.shade(MaterialDesc {
+            normal_mips,
+            specular: [0.6; 3],
+            shininess: 64.0,
+            ..material(Some(map.clone()))
+        })
     };
     // The reference: 4×4 supersampled, full-resolution texels, then box-filtered.
     let reference: Vec<RgbaImage> = motion(
@@ -155,9 +162,10 @@ pub(super) fn minification(renderer: &mut Renderer, report: &mut CaseReport) -> 
         ),
     ];
     variants.extend(
-        Method::ALL
-            .iter()
-            .map(|&m| (m.name().to_owned(), m, NormalMips::default())),
+        report
+            .methods()
+            .into_iter()
+            .map(|m| (m.name().to_owned(), m, NormalMips::default())),
     );
     for (name, method, mips) in variants {
         let frames = motion(renderer, &with_mips(mips), method, SIZE)?;

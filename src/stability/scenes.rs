@@ -185,6 +185,33 @@ pub(crate) fn material(normal_map: Option<RgbaImage>) -> MaterialDesc {
     }
 }
 
+/// `frame` as a frame of its materials' shading is drawn: for PBR its lights in glTF's units
+/// (lux, candela: π times the Blinn-Phong light, so that a white surface facing one shows
+/// white under either, as the CLI's default light does) and Khronos PBR Neutral, PBR
+/// frames' default tone curve (without one, GGX's narrow highlights clip at 1).
+pub(crate) fn in_units_of(frame: &FrameDesc, pbr: bool) -> FrameDesc {
+    let scale = if pbr { std::f32::consts::PI } else { 1.0 };
+    FrameDesc {
+        tone: if pbr {
+            crate::Tone {
+                curve: crate::ToneCurve::KhrPbrNeutral,
+                ..frame.tone
+            }
+        } else {
+            frame.tone
+        },
+        lights: frame
+            .lights
+            .iter()
+            .map(|light| Light {
+                intensity: light.intensity * scale,
+                ..*light
+            })
+            .collect(),
+        ..frame.clone()
+    }
+}
+
 pub(super) fn draw(
     renderer: &mut Renderer,
     mesh: &Mesh,
@@ -199,13 +226,14 @@ pub(super) fn draw(
             return Err(e);
         }
     };
-    let measured = renderer.render_measured(&FrameDesc {
+    let frame = FrameDesc {
         draws: vec![Draw {
             model: model_of(frame),
             ..Draw::new(mesh_handle, material_handle)
         }],
         ..frame.clone()
-    });
+    };
+    let measured = renderer.render_measured(&in_units_of(&frame, material.pbr.is_some()));
     renderer.destroy_mesh(mesh_handle)?;
     renderer.destroy_material(material_handle)?;
     measured
@@ -221,7 +249,7 @@ pub(super) fn each_method(
     measure: impl Fn(&MeasuredFrame) -> f64,
 ) -> Result<()> {
     let (mesh, material, view) = scene;
-    for method in Method::ALL {
+    for method in report.methods() {
         let measured = draw(renderer, mesh, material, &with_method(view, method))?;
         report.push(method.name(), metric, measure(&measured), bound);
         report.images.push((method.name().into(), measured.color));

@@ -15,8 +15,31 @@ pub(crate) struct StabilityArgs {
     /// Run only these cases (comma-separated); default: all.
     #[arg(long, value_delimiter = ',', value_name = "CASE,...")]
     pub(crate) case: Vec<String>,
+    /// The BRDF: blinn-phong (the lesson's), ggx (glTF's metallic-roughness: the cases'
+    /// grey as a dielectric of the matching roughness, rows named METHOD+ggx, no vertex
+    /// method), or both (the default).
+    #[arg(long, value_enum, default_value = "both")]
+    pub(crate) shading: SuiteShadingArg,
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum SuiteShadingArg {
+    BlinnPhong,
+    Ggx,
+    Both,
+}
+
+impl SuiteShadingArg {
+    fn shadings(self) -> Vec<relief::stability::Shading> {
+        use relief::stability::Shading;
+        match self {
+            SuiteShadingArg::BlinnPhong => vec![Shading::BlinnPhong],
+            SuiteShadingArg::Ggx => vec![Shading::Ggx],
+            SuiteShadingArg::Both => Shading::ALL.to_vec(),
+        }
+    }
 }
 
 pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
@@ -32,14 +55,21 @@ pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
     create_dir(&args.out)?;
     let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
     let log = renderer.validation_log();
-    let bar = progress_bar(names.len());
+    let shadings = args.shading.shadings();
+    let bar = progress_bar(names.len() * shadings.len());
     let mut reports = Vec::new();
-    for name in &names {
-        bar.set_message(name.clone());
-        let report = stability::run_case(&mut renderer, name)?;
-        report.write_contact_sheet(&args.out.join(format!("{name}.png")))?;
-        reports.push(report);
-        bar.inc(1);
+    for &shading in &shadings {
+        for name in &names {
+            bar.set_message(format!("{name} ({})", shading.name()));
+            let report = stability::run_case(&mut renderer, name, shading)?;
+            let sheet = match shading {
+                stability::Shading::BlinnPhong => format!("{name}.png"),
+                stability::Shading::Ggx => format!("{name}-ggx.png"),
+            };
+            report.write_contact_sheet(&args.out.join(sheet))?;
+            reports.push(report);
+            bar.inc(1);
+        }
     }
     bar.finish_and_clear();
     drop(renderer);
@@ -53,14 +83,20 @@ pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
             .map(|r| r.method.clone())
             .collect();
         failing.dedup();
+        let default = format!(
+            "{}{}",
+            stability::DEFAULT_METHOD.name(),
+            report.shading.suffix()
+        );
         let default_ok = report
             .rows
             .iter()
-            .filter(|r| r.method == stability::DEFAULT_METHOD.name())
+            .filter(|r| r.method == default)
             .all(|r| r.pass());
         out!(
-            "{:<20} default {}; failing: {}",
+            "{:<20} {:<11} default {}; failing: {}",
             report.case,
+            report.shading.name(),
             if default_ok { "passes" } else { "FAILS" },
             if failing.is_empty() {
                 "none".to_owned()

@@ -70,8 +70,8 @@ pub(in crate::stability) fn leaning_normals(
     let light = Vec3::new(angle.sin(), 0.0, angle.cos());
     let view = front(light);
     let light_view = view.camera.view().transform_vector3(light).normalize();
-    let bricks = material(Some(procedural::brick_normal_map(128)));
-    for method in Method::ALL {
+    let bricks = report.material(Some(procedural::brick_normal_map(128)));
+    for method in report.methods() {
         let (lit, ambient) = lit_and_ambient(renderer, &mesh, &bricks, &view, method)?;
         let (mut facing, mut unlit) = (0usize, 0usize);
         for (i, (n, p)) in lit.normals.iter().zip(&lit.positions).enumerate() {
@@ -107,8 +107,8 @@ pub(in crate::stability) fn below_horizon(
     let steep = RgbaImage::from_pixel(16, 16, procedural::encode_normal(Vec3::new(0.8, 0.0, 0.6)));
     let light = Vec3::new(1.0, 0.0, -0.15);
     let view = front(light);
-    let steep = material(Some(steep));
-    for method in Method::ALL {
+    let steep = report.material(Some(steep));
+    for method in report.methods() {
         let (lit, ambient) = lit_and_ambient(renderer, &mesh, &steep, &view, method)?;
         report.push(
             method.name(),
@@ -126,12 +126,12 @@ pub(in crate::stability) fn silhouette(
     report: &mut CaseReport,
 ) -> Result<()> {
     let mesh = sphere();
-    let bricks = material(Some(procedural::brick_normal_map(128)));
+    let bricks = report.material(Some(procedural::brick_normal_map(128)));
     let view = frame(Vec3::new(0.5, 0.4, 2.8), Vec3::new(-0.5, 0.6, 0.7));
     let plain = draw(
         renderer,
         &mesh,
-        &material(None),
+        &report.material(None),
         &FrameDesc {
             method: Method::Fragment,
             ..view.clone()
@@ -139,7 +139,7 @@ pub(in crate::stability) fn silhouette(
     )?;
     let covered = |m: &MeasuredFrame| m.positions.iter().map(|p| p[3] > 0.5).collect::<Vec<_>>();
     let reference = covered(&plain);
-    for method in Method::ALL {
+    for method in report.methods() {
         let measured = draw(renderer, &mesh, &bricks, &with_method(&view, method))?;
         let differing = covered(&measured)
             .iter()
@@ -162,7 +162,7 @@ pub(in crate::stability) fn back_faces(
     report: &mut CaseReport,
 ) -> Result<()> {
     let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
-    let material = material(Some(bump(64, 0.5, 0.5, 0.15, 0.1)));
+    let material = report.material(Some(bump(64, 0.5, 0.5, 0.15, 0.1)));
     let light = Vec3::new(0.3, 0.4, 0.85);
     let front_view = front(light);
     // The mirror image of the front view: camera and light behind the quad.
@@ -170,7 +170,7 @@ pub(in crate::stability) fn back_faces(
         Vec3::new(0.0, 0.0, -3.0),
         Vec3::new(-light.x, light.y, -light.z),
     );
-    for method in Method::ALL {
+    for method in report.methods() {
         let lit_front = draw(
             renderer,
             &mesh,

@@ -30,9 +30,10 @@ pub(in crate::stability) fn colour_space(
     let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
     let flat = RgbaImage::from_pixel(16, 16, Rgba([128, 128, 255, 255]));
     let view = front(Vec3::new(-0.4, 0.5, 0.8));
-    let mut variants: Vec<(String, Method, RgbaImage)> = Method::ALL
-        .iter()
-        .map(|&m| (m.name().to_owned(), m, flat.clone()))
+    let mut variants: Vec<(String, Method, RgbaImage)> = report
+        .methods()
+        .into_iter()
+        .map(|m| (m.name().to_owned(), m, flat.clone()))
         .collect();
     variants.push((
         format!("{DEFAULT_METHOD}+srgb-decode"),
@@ -49,7 +50,7 @@ pub(in crate::stability) fn colour_space(
         let off = draw(
             renderer,
             &mesh,
-            &material(None),
+            &report.material(None),
             &FrameDesc {
                 method: off_method,
                 ..view.clone()
@@ -58,7 +59,7 @@ pub(in crate::stability) fn colour_space(
         let measured = draw(
             renderer,
             &mesh,
-            &material(Some(map)),
+            &report.material(Some(map)),
             &with_method(&view, method),
         )?;
         report.push(
@@ -83,9 +84,10 @@ pub(in crate::stability) fn green_channel(
         p[1] = 255 - p[1];
     }
     let view = front(Vec3::new(0.0, 1.0, 0.35));
-    let mut variants: Vec<(String, Method, RgbaImage, NormalY)> = Method::ALL
-        .iter()
-        .map(|&m| (m.name().to_owned(), m, gl_map.clone(), NormalY::Up))
+    let mut variants: Vec<(String, Method, RgbaImage, NormalY)> = report
+        .methods()
+        .into_iter()
+        .map(|m| (m.name().to_owned(), m, gl_map.clone(), NormalY::Up))
         .collect();
     variants.push((
         format!("{DEFAULT_METHOD}+directx-map-read-as-opengl"),
@@ -102,7 +104,7 @@ pub(in crate::stability) fn green_channel(
     for (name, method, map, normal_y) in variants {
         let material = MaterialDesc {
             normal_y,
-            ..material(Some(map))
+            ..report.material(Some(map))
         };
         let measured = draw(renderer, &mesh, &material, &with_method(&view, method))?;
         // Lit from +V (up in the image): the -V side of the bump must not be the bright one.
@@ -139,7 +141,7 @@ pub(in crate::stability) fn two_channel(
     let map = two_channel_map();
     let material = MaterialDesc {
         normal_channels: NormalChannels::Rg,
-        ..material(Some(map))
+        ..report.material(Some(map))
     };
     let view = front(Vec3::new(-0.3, 0.4, 0.9));
     each_method(

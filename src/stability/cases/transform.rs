@@ -7,7 +7,7 @@ use crate::{
     error::Result,
     scene::{procedural, Mesh, Triangles},
     stability::{metrics::*, scenes::*, Bound, CaseReport, DEFAULT_METHOD, SIZE},
-    FrameDesc, Method, Renderer,
+    FrameDesc, Renderer,
 };
 
 /// The mesh transformed as an exporter would write it: positions by `m`, normals by its
@@ -55,13 +55,13 @@ pub(in crate::stability) fn scaled_against_pre_scaled(
     );
     let model = Mat4::from_scale(scale);
     let pre = pre_transformed(&mesh, model);
-    let material = material(Some(procedural::brick_normal_map(128)));
+    let material = report.material(Some(procedural::brick_normal_map(128)));
     let extent = scale.abs().max_element();
     let view = frame(
         Vec3::new(1.2, 0.8, 2.6) * extent.max(1.0) * 1.1,
         Vec3::new(-0.5, 0.6, 0.7),
     );
-    for method in Method::ALL {
+    for method in report.methods() {
         let transformed = draw(
             renderer,
             &mesh,
@@ -125,7 +125,7 @@ pub(in crate::stability) fn moved_with_camera(
     against_default: bool,
 ) -> Result<()> {
     let mesh = Mesh::from_triangles(&Triangles::quad(-1.0, 1.0, -1.0, 1.0, UNIT_UV));
-    let material = material(Some(procedural::brick_normal_map(128)));
+    let material = report.material(Some(procedural::brick_normal_map(128)));
     let reference = draw(
         renderer,
         &mesh,
@@ -135,7 +135,7 @@ pub(in crate::stability) fn moved_with_camera(
             ..view.clone()
         },
     )?;
-    for method in Method::ALL {
+    for method in report.methods() {
         let at_origin = draw(renderer, &mesh, &material, &with_method(view, method))?;
         let far = draw(
             renderer,

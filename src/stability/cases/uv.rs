@@ -18,7 +18,7 @@ pub(in crate::stability) fn mirrored_quad(
 ) -> Result<()> {
     let left = Triangles::quad(-1.0, 0.0, -0.5, 0.5, UNIT_UV);
     let mesh = Mesh::from_triangles(&join(&left, &mirror_x(&left)));
-    let material = material(Some(bump(64, 0.3, 0.6, 0.1, 0.1)));
+    let material = report.material(Some(bump(64, 0.3, 0.6, 0.1, 0.1)));
     let view = FrameDesc {
         height: SIZE / 2,
         ..front(Vec3::new(0.0, 0.8, 0.6))
@@ -38,7 +38,7 @@ pub(in crate::stability) fn mirrored_sphere(
     report: &mut CaseReport,
 ) -> Result<()> {
     let mesh = mirrored_uv_sphere();
-    let material = material(Some(procedural::brick_normal_map(128)));
+    let material = report.material(Some(procedural::brick_normal_map(128)));
     let view = frame(Vec3::new(0.0, 0.6, 3.2), Vec3::new(0.0, 0.9, 0.5));
     each_method(
         renderer,
@@ -82,7 +82,7 @@ pub(in crate::stability) fn degenerate_uv(
         bad_tangents as f64,
         Bound::AtMost(0.0),
     );
-    let material = material(Some(bump(64, 0.5, 0.5, 0.2, 0.1)));
+    let material = report.material(Some(bump(64, 0.5, 0.5, 0.2, 0.1)));
     let view = FrameDesc {
         height: SIZE / 2,
         ..front(Vec3::new(-0.3, 0.4, 0.9))
@@ -127,7 +127,7 @@ pub(in crate::stability) fn obj_repair(
         f64::from(u8::from(nan.is_err())),
         Bound::AtLeast(1.0),
     );
-    let material = material(Some(bump(64, 0.5, 0.5, 0.2, 0.1)));
+    let material = report.material(Some(bump(64, 0.5, 0.5, 0.2, 0.1)));
     let view = front(Vec3::new(-0.3, 0.4, 0.9));
     each_method(
         renderer,
