@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use crate::{
     error::{Error, Result},
-    study::Row,
+    study::{Brdf, Row},
     Method,
 };
 
@@ -95,59 +95,95 @@ fn log_log_svg(
 type LogLogChart<'a, 'b> =
     ChartContext<'a, SVGBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
 
-/// One chart: for each method, its points and the line through its own Pareto front; the
-/// overall front drawn over them in black.
+/// A series' points that a log-log chart can place.
+fn positive(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .copied()
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .collect()
+}
+
+/// One chart: for each method and BRDF, its points and the line through its own Pareto
+/// front (Blinn-Phong: filled points, a thick line; GGX: hollow points, a thin line); each
+/// BRDF's front over all methods drawn over them in black.
 fn draw(
     title: &str,
     x_label: &str,
-    series: &BTreeMap<Method, Vec<(f64, f64)>>,
+    series: &BTreeMap<(Method, Brdf), Vec<(f64, f64)>>,
     mark_front: bool,
 ) -> Result<String> {
     let all = series.values().flatten().copied();
+    let several = series.keys().any(|&(_, b)| b == Brdf::Ggx);
     log_log_svg(title, x_label, false, all, |chart| {
-        for (&method, points) in series {
+        for (&(method, brdf), points) in series {
             let style = color(method);
-            let points: Vec<_> = points
-                .iter()
-                .copied()
-                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
-                .collect();
+            let points = positive(points);
+            let (width, label) = match (brdf, several) {
+                (Brdf::BlinnPhong, false) => (2, method.name().to_owned()),
+                (Brdf::BlinnPhong, true) => (2, format!("{} (Blinn-Phong)", method.name())),
+                (Brdf::Ggx, _) => (1, format!("{} (GGX)", method.name())),
+            };
             chart
                 .draw_series(LineSeries::new(
                     pareto_front(&points),
-                    style.stroke_width(2),
+                    style.stroke_width(width),
                 ))
                 .map_err(chart_error)?
-                .label(method.name())
+                .label(label)
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
+                    PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(width))
                 });
+            let filled = brdf == Brdf::BlinnPhong;
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, style.filled())))
+                .draw_series(points.iter().map(|&p| {
+                    Circle::new(
+                        p,
+                        3,
+                        if filled {
+                            style.filled()
+                        } else {
+                            style.stroke_width(1)
+                        },
+                    )
+                }))
                 .map_err(chart_error)?;
         }
         if mark_front {
-            let all: Vec<_> = series
-                .values()
-                .flatten()
-                .copied()
-                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
-                .collect();
-            let front = pareto_front(&all);
-            chart
-                .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(1)))
-                .map_err(chart_error)?
-                .label("Pareto front (all methods)")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
-                });
-            chart
-                .draw_series(
-                    front
-                        .iter()
-                        .map(|&p| Circle::new(p, 6, BLACK.stroke_width(1))),
-                )
-                .map_err(chart_error)?;
+            for brdf in Brdf::ALL {
+                let all: Vec<_> = series
+                    .iter()
+                    .filter(|((_, b), _)| *b == brdf)
+                    .flat_map(|(_, points)| positive(points))
+                    .collect();
+                if all.is_empty() {
+                    continue;
+                }
+                let front = pareto_front(&all);
+                let label = if several {
+                    let name = match brdf {
+                        Brdf::BlinnPhong => "Blinn-Phong",
+                        Brdf::Ggx => "GGX",
+                    };
+                    format!("Pareto front ({name})")
+                } else {
+                    "Pareto front (all methods)".to_owned()
+                };
+                chart
+                    .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(1)))
+                    .map_err(chart_error)?
+                    .label(label)
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
+                    });
+                chart
+                    .draw_series(
+                        front
+                            .iter()
+                            .map(|&p| Circle::new(p, 6, BLACK.stroke_width(1))),
+                    )
+                    .map_err(chart_error)?;
+            }
         }
         Ok(())
     })
@@ -196,17 +232,19 @@ fn write_both(dir: &Path, stem: &str, svg: &str) -> Result<()> {
 /// # Errors
 /// A chart that cannot be drawn or written.
 pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Result<()> {
-    let mut by_time: BTreeMap<Method, Vec<(f64, f64)>> = BTreeMap::new();
-    let mut by_triangles: BTreeMap<Method, BTreeMap<u64, f64>> = BTreeMap::new();
+    let mut by_time: BTreeMap<(Method, Brdf), Vec<(f64, f64)>> = BTreeMap::new();
+    let mut by_triangles: BTreeMap<(Method, Brdf), BTreeMap<u64, f64>> = BTreeMap::new();
     // The MSAA rows measure silhouettes, not shading: the charts compare methods at 1 sample.
     for row in rows.iter().filter(|r| r.config.samples == 1) {
         let error = f64::from(row.normal_err_mean_deg);
-        by_time
-            .entry(row.config.method)
-            .or_default()
-            .push((row.wall_ms, error));
+        let key = (row.config.method, row.config.brdf);
+        by_time.entry(key).or_default().push((row.wall_ms, error));
+        // The normal error is the BRDF's to neither: triangles are charted under Blinn-Phong.
+        if row.config.brdf != Brdf::BlinnPhong {
+            continue;
+        }
         let best = by_triangles
-            .entry(row.config.method)
+            .entry(key)
             .or_default()
             .entry(row.config.triangles())
             .or_insert(f64::MAX);
@@ -219,7 +257,7 @@ pub fn write_charts(dir: &Path, prefix: &str, scene: &str, rows: &[Row]) -> Resu
         true,
     )?;
     write_both(dir, &format!("{prefix}speed-accuracy"), &speed)?;
-    let by_triangles: BTreeMap<Method, Vec<(f64, f64)>> = by_triangles
+    let by_triangles: BTreeMap<(Method, Brdf), Vec<(f64, f64)>> = by_triangles
         .into_iter()
         .map(|(m, points)| (m, points.into_iter().map(|(t, e)| (t as f64, e)).collect()))
         .collect();

@@ -15,6 +15,7 @@ use std::{fmt::Write as _, path::Path, time::Instant};
 use glam::Vec3;
 use image::RgbaImage;
 
+pub use crate::method::Brdf;
 use crate::{
     compare,
     error::{Error, Result},
@@ -23,7 +24,7 @@ use crate::{
 };
 
 /// The CSV header, exactly.
-pub const CSV_HEADER: &str = "scene,method,triangles,map_size,gpu_ms,wall_ms,bytes,normal_err_mean_deg,normal_err_p95_deg,normal_err_max_deg,psnr_db,flip_mean,silhouette_px,samples,edge_coverage_err_px";
+pub const CSV_HEADER: &str = "scene,method,triangles,map_size,gpu_ms,wall_ms,bytes,normal_err_mean_deg,normal_err_p95_deg,normal_err_max_deg,psnr_db,flip_mean,silhouette_px,samples,edge_coverage_err_px,brdf";
 
 /// One configuration: a method on a surface at a tessellation (cells per side; 2·cells²
 /// triangles) and, for the normal-mapped methods, a map size.
@@ -36,6 +37,10 @@ pub struct Config {
     pub map_size: u32,
     /// Samples per pixel (multisampling); 1 everywhere but the study's MSAA rows.
     pub samples: u32,
+    /// The BRDF it shades with (the material and lights as [`Brdf::shade`] and
+    /// [`Brdf::frame`] make them); the normal error does not depend on it, the time and
+    /// the image comparisons do.
+    pub brdf: Brdf,
 }
 
 impl Config {
@@ -70,6 +75,7 @@ pub struct Row {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Convergence {
     pub scene: Surface,
+    pub brdf: Brdf,
     pub cells_low: u32,
     pub cells_high: u32,
     pub flip_mean: f32,
@@ -96,8 +102,10 @@ pub struct Plan {
     /// Bits per channel of the baked normal maps: 8 (the default) or 16.
     pub map_bits: u8,
     /// Sample counts above 1 at which the first scene's geometry configurations are
-    /// measured again (the MSAA rows).
+    /// measured again (the MSAA rows, under Blinn-Phong).
     pub msaa_samples: Vec<u32>,
+    /// The BRDFs every configuration is measured under (GGX without the vertex method).
+    pub brdfs: Vec<Brdf>,
 }
 
 impl Plan {
@@ -115,6 +123,7 @@ impl Plan {
             scenes: Surface::STUDIED.to_vec(),
             map_bits: 8,
             msaa_samples: vec![4],
+            brdfs: Brdf::ALL.to_vec(),
         }
     }
 
@@ -123,6 +132,7 @@ impl Plan {
     pub fn least_model(scene: Surface) -> Plan {
         Plan {
             scenes: vec![scene],
+            brdfs: vec![Brdf::BlinnPhong],
             geometry_cells: Plan::full().geometry_cells,
             ..Plan::quick()
         }
@@ -142,13 +152,25 @@ impl Plan {
             scenes: Surface::STUDIED.to_vec(),
             map_bits: 8,
             msaa_samples: vec![4],
+            brdfs: Brdf::ALL.to_vec(),
         }
     }
 
-    /// Every configuration, in the order the study runs them.
+    /// Every configuration, in the order the study runs them: each scene under each BRDF.
     pub fn configs(&self) -> Vec<Config> {
         let mut configs = Vec::new();
         for &scene in &self.scenes {
+            for &brdf in &self.brdfs {
+                configs.extend(self.scene_configs(scene, brdf));
+            }
+        }
+        configs
+    }
+
+    /// One scene's configurations under one BRDF.
+    fn scene_configs(&self, scene: Surface, brdf: Brdf) -> Vec<Config> {
+        let mut configs = Vec::new();
+        {
             for &cells in &self.geometry_cells {
                 configs.push(Config {
                     scene,
@@ -156,9 +178,10 @@ impl Plan {
                     cells,
                     map_size: 0,
                     samples: 1,
+                    brdf,
                 });
             }
-            if Some(&scene) == self.scenes.first() {
+            if Some(&scene) == self.scenes.first() && brdf == Brdf::BlinnPhong {
                 for &samples in &self.msaa_samples {
                     for &cells in &self.geometry_cells {
                         configs.push(Config {
@@ -167,11 +190,16 @@ impl Plan {
                             cells,
                             map_size: 0,
                             samples,
+                            brdf,
                         });
                     }
                 }
             }
-            for method in [Method::Vertex, Method::Fragment] {
+            let unmapped: &[Method] = match brdf {
+                Brdf::BlinnPhong => &[Method::Vertex, Method::Fragment],
+                Brdf::Ggx => &[Method::Fragment],
+            };
+            for &method in unmapped {
                 for &cells in &self.base_cells {
                     configs.push(Config {
                         scene,
@@ -179,6 +207,7 @@ impl Plan {
                         cells,
                         map_size: 0,
                         samples: 1,
+                        brdf,
                     });
                 }
             }
@@ -191,6 +220,7 @@ impl Plan {
                             cells,
                             map_size,
                             samples: 1,
+                            brdf,
                         });
                     }
                 }
@@ -309,19 +339,19 @@ fn draw_and_time(
     let (mesh, map) = build(config, plan.map_bits);
     let bytes = gpu_bytes(&mesh, config, plan.map_bits);
     let mesh_handle = renderer.upload_mesh(&mesh)?;
-    let material_handle = match renderer.upload_material(&material(map)) {
+    let material_handle = match renderer.upload_material(&config.brdf.shade(material(map))) {
         Ok(handle) => handle,
         Err(e) => {
             renderer.destroy_mesh(mesh_handle)?;
             return Err(e);
         }
     };
-    let frame = FrameDesc {
+    let frame = config.brdf.frame(&FrameDesc {
         method: config.method,
         samples: config.samples,
         draws: vec![Draw::new(mesh_handle, material_handle)],
         ..frame(plan.width, plan.height)
-    };
+    });
     let result = (|| {
         let measured = renderer.render_measured(&frame)?;
         for _ in 0..plan.warmup {
@@ -349,14 +379,14 @@ pub fn median(values: &mut [f64]) -> f64 {
     values.get(values.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// Renders the reference for a scene and checks its convergence.
+/// Renders the reference for a scene under a BRDF and checks its convergence.
 ///
 /// # Errors
 /// A failed render.
 pub fn reference(
     renderer: &mut Renderer,
     plan: &Plan,
-    scene: Surface,
+    (scene, brdf): (Surface, Brdf),
 ) -> Result<(Reference, Convergence)> {
     let config = |cells| Config {
         scene,
@@ -364,6 +394,7 @@ pub fn reference(
         cells,
         map_size: 0,
         samples: 1,
+        brdf,
     };
     let high = config(plan.reference_cells);
     let low = config(plan.reference_cells / 2);
@@ -389,6 +420,7 @@ pub fn reference(
     let (mean, ..) = compare::angle_statistics(normal_errors(scene, &study_frame, &low_frame));
     let convergence = Convergence {
         scene,
+        brdf,
         cells_low: low.cells,
         cells_high: high.cells,
         flip_mean: compare::flip_mean(&high_frame.color, &low_frame.color)?,
@@ -476,13 +508,18 @@ pub fn run(
     let mut rows = Vec::new();
     let mut convergences = Vec::new();
     let configs = plan.configs();
-    for &scene in &plan.scenes {
+    for (scene, brdf) in plan
+        .scenes
+        .iter()
+        .flat_map(|&scene| plan.brdfs.iter().map(move |&brdf| (scene, brdf)))
+    {
         progress(&format!(
-            "{}: reference at {}² cells",
+            "{} ({}): reference at {}² cells",
             scene.name(),
+            brdf.name(),
             plan.reference_cells
         ));
-        let (reference, convergence) = reference(renderer, plan, scene)?;
+        let (reference, convergence) = reference(renderer, plan, (scene, brdf))?;
         if convergence.flip_mean > CONVERGENCE_FLIP_BOUND {
             return Err(Error::InvalidInput(format!(
                 "{} reference has not converged: {}→{} cells changes FLIP by {:.4} (bound {CONVERGENCE_FLIP_BOUND})",
@@ -493,7 +530,10 @@ pub fn run(
             )));
         }
         convergences.push(convergence);
-        for config in configs.iter().filter(|c| c.scene == scene) {
+        for config in configs
+            .iter()
+            .filter(|c| c.scene == scene && c.brdf == brdf)
+        {
             rows.push(measure(renderer, plan, config, &reference)?);
             progress(&format!(
                 "{} {} {} tris map {}",
@@ -514,7 +554,7 @@ pub fn csv(rows: &[Row]) -> String {
     for r in rows {
         let _ = writeln!(
             text,
-            "{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
+            "{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.3},{:.5},{},{},{:.2},{}",
             r.config.scene.name(),
             r.config.method,
             r.config.triangles(),
@@ -529,7 +569,8 @@ pub fn csv(rows: &[Row]) -> String {
             r.flip_mean,
             r.silhouette_px,
             r.config.samples,
-            r.edge_coverage_err_px
+            r.edge_coverage_err_px,
+            r.config.brdf.name()
         );
     }
     text
@@ -545,6 +586,7 @@ pub fn least_model(
     let meeting = || {
         rows.iter().filter(move |r| {
             r.config.scene == scene
+                && r.config.brdf == Brdf::BlinnPhong
                 && r.config.samples == 1
                 && r.normal_err_mean_deg <= max_error_deg
         })

@@ -5,9 +5,9 @@
 
 mod common;
 
-use relief::stability::{self, CaseReport, Shading};
+use relief::stability::{self, Brdf, CaseReport};
 
-fn run(case: &str, shading: Shading) -> CaseReport {
+fn run(case: &str, shading: Brdf) -> CaseReport {
     let mut renderer = common::renderer();
     let report = stability::run_case(&mut renderer, case, shading).expect("run the case");
     common::finish(renderer);
@@ -24,11 +24,11 @@ fn passes(report: &CaseReport, method: &str) -> bool {
 /// listed in `passing` passes (under GGX with `+ggx` after each name, the vertex method,
 /// which PBR refuses, left out).
 fn check(case: &str, breaking: &[&str], passing: &[&str]) {
-    for shading in Shading::ALL {
+    for shading in Brdf::ALL {
         let named = |names: &[&str]| -> Vec<String> {
             names
                 .iter()
-                .filter(|&&name| shading == Shading::BlinnPhong || name != "vertex")
+                .filter(|&&name| shading == Brdf::BlinnPhong || name != "vertex")
                 .map(|name| format!("{name}{}", shading.suffix()))
                 .collect()
         };
@@ -36,7 +36,7 @@ fn check(case: &str, breaking: &[&str], passing: &[&str]) {
     }
 }
 
-fn check_shaded(case: &str, shading: Shading, breaking: &[String], passing: &[String]) {
+fn check_shaded(case: &str, shading: Brdf, breaking: &[String], passing: &[String]) {
     let report = run(case, shading);
     let table: Vec<String> = report
         .rows
@@ -174,7 +174,7 @@ fn two_channel_maps_never_give_nan() {
 
 #[test]
 fn minification_default_is_the_stablest() {
-    let report = run("minification", Shading::BlinnPhong);
+    let report = run("minification", Brdf::BlinnPhong);
     let value = |method: &str, metric: &str| {
         report
             .rows
@@ -203,7 +203,7 @@ fn minification_default_is_the_stablest() {
 /// against the reference fails the bound under GGX: docs/stability.md, "Under GGX".)
 #[test]
 fn minification_under_ggx_the_default_does_not_flicker() {
-    let report = run("minification", Shading::Ggx);
+    let report = run("minification", Brdf::Ggx);
     let row = |method: &str| {
         report
             .rows
@@ -223,8 +223,8 @@ fn minification_under_ggx_the_default_does_not_flicker() {
 #[test]
 fn the_ggx_rows_are_shaded_with_ggx() {
     let (phong, ggx) = (
-        run("leaning-normals", Shading::BlinnPhong),
-        run("leaning-normals", Shading::Ggx),
+        run("leaning-normals", Brdf::BlinnPhong),
+        run("leaning-normals", Brdf::Ggx),
     );
     assert!(ggx.rows.iter().all(|r| r.method.ends_with("+ggx")));
     assert!(!ggx.rows.iter().any(|r| r.method.starts_with("vertex")));

@@ -24,11 +24,13 @@ fn plan(width: u32) -> Plan {
         scenes: vec![Surface::Bumps],
         map_bits: 8,
         msaa_samples: vec![],
+        brdfs: vec![study::Brdf::BlinnPhong],
     }
 }
 
 fn measure_all(renderer: &mut Renderer, plan: &Plan, configs: &[Config]) -> Vec<Row> {
-    let (reference, _) = study::reference(renderer, plan, configs[0].scene).expect("reference");
+    let (reference, _) =
+        study::reference(renderer, plan, (configs[0].scene, configs[0].brdf)).expect("reference");
     configs
         .iter()
         .map(|c| study::measure(renderer, plan, c, &reference).expect("measure"))
@@ -42,6 +44,7 @@ fn config(scene: Surface, method: Method, cells: u32, map_size: u32) -> Config {
         cells,
         map_size,
         samples: 1,
+        brdf: study::Brdf::BlinnPhong,
     }
 }
 
@@ -168,7 +171,12 @@ fn tangent_and_derivative_agree_on_a_plane() {
 fn baked_map_round_trips() {
     let mut renderer = common::renderer();
     let plan = plan(256);
-    let (reference, _) = study::reference(&mut renderer, &plan, Surface::Bumps).expect("reference");
+    let (reference, _) = study::reference(
+        &mut renderer,
+        &plan,
+        (Surface::Bumps, study::Brdf::BlinnPhong),
+    )
+    .expect("reference");
     let row = study::measure(
         &mut renderer,
         &plan,
@@ -214,8 +222,9 @@ fn quick_study_writes_the_csv_and_charts() {
         "one row per configuration"
     );
     for row in &rows {
-        assert_eq!(row.len(), 15, "{row:?}");
-        for value in &row[2..] {
+        assert_eq!(row.len(), 16, "{row:?}");
+        assert!(["blinn-phong", "ggx"].contains(&row[15]), "{row:?}");
+        for value in &row[2..15] {
             assert!(
                 value.parse::<f64>().is_ok_and(f64::is_finite),
                 "not a finite number: {value} in {row:?}"
@@ -228,7 +237,11 @@ fn quick_study_writes_the_csv_and_charts() {
         let row = rows
             .iter()
             .find(|r| {
-                r[0] == "bumps" && r[1] == "geometry" && r[2] == triangles && r[13] == samples
+                r[0] == "bumps"
+                    && r[1] == "geometry"
+                    && r[2] == triangles
+                    && r[13] == samples
+                    && r[15] == "blinn-phong"
             })
             .unwrap_or_else(|| {
                 panic!("no bumps geometry row, {triangles} triangles, {samples} samples")
@@ -252,7 +265,24 @@ fn quick_study_writes_the_csv_and_charts() {
     }
     let convergence =
         std::fs::read_to_string(dir.join("convergence.txt")).expect("convergence.txt");
-    assert_eq!(convergence.lines().count(), 2, "{convergence}");
+    // Two scenes, each under both BRDFs.
+    assert_eq!(convergence.lines().count(), 4, "{convergence}");
+    // Each single-sample Blinn-Phong row but the vertex method's has its GGX twin, with the
+    // same shading normals (the BRDF changes the colour, not N) and another picture.
+    let mut twins = 0;
+    for phong in rows
+        .iter()
+        .filter(|r| r[15] == "blinn-phong" && r[13] == "1" && r[1] != "vertex")
+    {
+        let ggx = rows
+            .iter()
+            .find(|r| r[15] == "ggx" && r[..4] == phong[..4])
+            .unwrap_or_else(|| panic!("no GGX row for {phong:?}"));
+        assert_eq!(ggx[7], phong[7], "normal error differs: {phong:?} {ggx:?}");
+        twins += usize::from(ggx[10] != phong[10]);
+    }
+    assert!(twins > 0, "every GGX row has its Blinn-Phong twin's PSNR");
+    assert!(!rows.iter().any(|r| r[15] == "ggx" && r[1] == "vertex"));
 }
 
 #[test]

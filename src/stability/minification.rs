@@ -129,9 +129,9 @@ pub(super) fn flicker(frames: &[RgbaImage]) -> f64 {
 
 pub(super) fn minification(renderer: &mut Renderer, report: &mut CaseReport) -> Result<()> {
     let map = fine_bumps();
-    let shading = report.shading;
+    let brdf = report.brdf;
     let with_mips = |normal_mips| {
-        shading.shade(MaterialDesc {
+        brdf.shade(MaterialDesc {
             normal_mips,
             specular: [0.6; 3],
             shininess: 64.0,

@@ -15,6 +15,7 @@ use std::path::Path;
 
 use image::{Rgba, RgbaImage};
 
+pub use crate::method::Brdf;
 use crate::{error::Result, Method, Renderer};
 use cases::*;
 
@@ -59,67 +60,12 @@ impl Row {
     }
 }
 
-/// The BRDF a run of the suite shades with.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Shading {
-    /// The lesson's Blinn-Phong.
-    #[default]
-    BlinnPhong,
-    /// glTF's metallic-roughness BRDF (GGX): each case's grey turned dielectric, its
-    /// roughness Blinn-Phong's exponent's equivalent, its lights in glTF's units (× π, so
-    /// that a white surface facing one shows white as under Blinn-Phong) and Khronos PBR
-    /// Neutral, PBR frames' default tone curve. Rows carry `+ggx` after the method; the
-    /// vertex method, which PBR refuses, has none.
-    Ggx,
-}
-
-impl Shading {
-    pub const ALL: [Shading; 2] = [Shading::BlinnPhong, Shading::Ggx];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Shading::BlinnPhong => "blinn-phong",
-            Shading::Ggx => "ggx",
-        }
-    }
-
-    /// `material` as this shading draws it: under GGX a dielectric of its base colour, with
-    /// the roughness of its Blinn-Phong exponent.
-    pub(crate) fn shade(self, material: crate::scene::MaterialDesc) -> crate::scene::MaterialDesc {
-        match self {
-            Shading::BlinnPhong => material,
-            Shading::Ggx => crate::scene::MaterialDesc {
-                pbr: Some(crate::scene::PbrFactors {
-                    metallic: 0.0,
-                    roughness: roughness_for_exponent(material.shininess),
-                    emissive: [0.0; 3],
-                }),
-                ..material
-            },
-        }
-    }
-
-    /// What a row's method name carries after it when shaded this way.
-    pub fn suffix(self) -> &'static str {
-        match self {
-            Shading::BlinnPhong => "",
-            Shading::Ggx => "+ggx",
-        }
-    }
-}
-
-/// The GGX roughness whose lobe matches Blinn-Phong's exponent `n`: the distribution's peak
-/// and width agree for α² = 2 / (n + 2) (Walter et al. 2007), and glTF's roughness is √α.
-pub(crate) fn roughness_for_exponent(n: f32) -> f32 {
-    (2.0 / (n + 2.0)).powf(0.25)
-}
-
 /// A case's rows and the images for its contact sheet.
 pub struct CaseReport {
     pub case: &'static str,
     pub title: &'static str,
     /// The BRDF the case was shaded with.
-    pub shading: Shading,
+    pub brdf: Brdf,
     pub rows: Vec<Row>,
     pub images: Vec<(String, RgbaImage)>,
 }
@@ -217,16 +163,16 @@ pub fn case_names() -> Vec<&'static str> {
         .collect()
 }
 
-/// Runs one case by name for every method, shaded with `shading`.
+/// Runs one case by name for every method, shaded with `brdf`.
 ///
 /// # Errors
 /// An unknown name or a failed render.
-pub fn run_case(renderer: &mut Renderer, name: &str, shading: Shading) -> Result<CaseReport> {
+pub fn run_case(renderer: &mut Renderer, name: &str, brdf: Brdf) -> Result<CaseReport> {
     if name == "minification" {
         let mut report = CaseReport {
             case: "minification",
             title: "10. Minification and motion",
-            shading,
+            brdf,
             rows: vec![],
             images: vec![],
         };
@@ -240,7 +186,7 @@ pub fn run_case(renderer: &mut Renderer, name: &str, shading: Shading) -> Result
     let mut report = CaseReport {
         case: case.name,
         title: case.title,
-        shading,
+        brdf,
         rows: vec![],
         images: vec![],
     };
@@ -265,24 +211,24 @@ impl CaseReport {
     fn push(&mut self, method: impl Into<String>, metric: &'static str, value: f64, bound: Bound) {
         self.rows.push(Row {
             case: self.case,
-            method: method.into() + self.shading.suffix(),
+            method: method.into() + self.brdf.suffix(),
             metric,
             value,
             bound,
         });
     }
 
-    /// The methods this shading runs: all, but the vertex method under GGX.
+    /// The methods this BRDF runs: all, but the vertex method under GGX.
     fn methods(&self) -> Vec<Method> {
         Method::ALL
             .into_iter()
-            .filter(|&m| self.shading == Shading::BlinnPhong || m != Method::Vertex)
+            .filter(|&m| self.brdf == Brdf::BlinnPhong || m != Method::Vertex)
             .collect()
     }
 
     /// The case's grey material ([`scenes::material`]) with `normal_map`, as this run shades.
     fn material(&self, normal_map: Option<RgbaImage>) -> crate::scene::MaterialDesc {
-        self.shading.shade(scenes::material(normal_map))
+        self.brdf.shade(scenes::material(normal_map))
     }
 
     /// The images side by side with their names above them, as one PNG.

@@ -185,31 +185,14 @@ pub(crate) fn material(normal_map: Option<RgbaImage>) -> MaterialDesc {
     }
 }
 
-/// `frame` as a frame of its materials' shading is drawn: for PBR its lights in glTF's units
-/// (lux, candela: π times the Blinn-Phong light, so that a white surface facing one shows
-/// white under either, as the CLI's default light does) and Khronos PBR Neutral, PBR
-/// frames' default tone curve (without one, GGX's narrow highlights clip at 1).
+/// `frame` as a frame of its material's BRDF is drawn ([`crate::method::Brdf::frame`]).
 pub(crate) fn in_units_of(frame: &FrameDesc, pbr: bool) -> FrameDesc {
-    let scale = if pbr { std::f32::consts::PI } else { 1.0 };
-    FrameDesc {
-        tone: if pbr {
-            crate::Tone {
-                curve: crate::ToneCurve::KhrPbrNeutral,
-                ..frame.tone
-            }
-        } else {
-            frame.tone
-        },
-        lights: frame
-            .lights
-            .iter()
-            .map(|light| Light {
-                intensity: light.intensity * scale,
-                ..*light
-            })
-            .collect(),
-        ..frame.clone()
-    }
+    let brdf = if pbr {
+        super::Brdf::Ggx
+    } else {
+        super::Brdf::BlinnPhong
+    };
+    brdf.frame(frame)
 }
 
 pub(super) fn draw(

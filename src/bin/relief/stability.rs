@@ -19,25 +19,25 @@ pub(crate) struct StabilityArgs {
     /// grey as a dielectric of the matching roughness, rows named METHOD+ggx, no vertex
     /// method), or both (the default).
     #[arg(long, value_enum, default_value = "both")]
-    pub(crate) shading: SuiteShadingArg,
+    pub(crate) brdf: SuiteBrdfArg,
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
-pub(crate) enum SuiteShadingArg {
+pub(crate) enum SuiteBrdfArg {
     BlinnPhong,
     Ggx,
     Both,
 }
 
-impl SuiteShadingArg {
-    fn shadings(self) -> Vec<relief::stability::Shading> {
-        use relief::stability::Shading;
+impl SuiteBrdfArg {
+    pub(crate) fn brdfs(self) -> Vec<relief::stability::Brdf> {
+        use relief::stability::Brdf;
         match self {
-            SuiteShadingArg::BlinnPhong => vec![Shading::BlinnPhong],
-            SuiteShadingArg::Ggx => vec![Shading::Ggx],
-            SuiteShadingArg::Both => Shading::ALL.to_vec(),
+            SuiteBrdfArg::BlinnPhong => vec![Brdf::BlinnPhong],
+            SuiteBrdfArg::Ggx => vec![Brdf::Ggx],
+            SuiteBrdfArg::Both => Brdf::ALL.to_vec(),
         }
     }
 }
@@ -55,16 +55,16 @@ pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
     create_dir(&args.out)?;
     let mut renderer = new_renderer(&args.gpu, RendererDesc::default())?;
     let log = renderer.validation_log();
-    let shadings = args.shading.shadings();
-    let bar = progress_bar(names.len() * shadings.len());
+    let brdfs = args.brdf.brdfs();
+    let bar = progress_bar(names.len() * brdfs.len());
     let mut reports = Vec::new();
-    for &shading in &shadings {
+    for &shading in &brdfs {
         for name in &names {
             bar.set_message(format!("{name} ({})", shading.name()));
             let report = stability::run_case(&mut renderer, name, shading)?;
             let sheet = match shading {
-                stability::Shading::BlinnPhong => format!("{name}.png"),
-                stability::Shading::Ggx => format!("{name}-ggx.png"),
+                stability::Brdf::BlinnPhong => format!("{name}.png"),
+                stability::Brdf::Ggx => format!("{name}-ggx.png"),
             };
             report.write_contact_sheet(&args.out.join(sheet))?;
             reports.push(report);
@@ -86,7 +86,7 @@ pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
         let default = format!(
             "{}{}",
             stability::DEFAULT_METHOD.name(),
-            report.shading.suffix()
+            report.brdf.suffix()
         );
         let default_ok = report
             .rows
@@ -96,7 +96,7 @@ pub(crate) fn run(args: &StabilityArgs) -> anyhow::Result<()> {
         out!(
             "{:<20} {:<11} default {}; failing: {}",
             report.case,
-            report.shading.name(),
+            report.brdf.name(),
             if default_ok { "passes" } else { "FAILS" },
             if failing.is_empty() {
                 "none".to_owned()

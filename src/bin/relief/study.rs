@@ -20,6 +20,11 @@ pub(crate) struct StudyArgs {
     /// Bits per channel of the baked normal maps (UNORM).
     #[arg(long, value_name = "8|16", default_value_t = 8, value_parser = parse_map_bits)]
     pub(crate) map_bits: u8,
+    /// The BRDF: blinn-phong (the lesson's), ggx (glTF's metallic-roughness: the study's
+    /// grey as a dielectric of the matching roughness, lights in glTF's units, PBR Neutral;
+    /// no vertex method), or both (the default; the speed chart shows both).
+    #[arg(long, value_enum, default_value = "both")]
+    pub(crate) brdf: crate::stability::SuiteBrdfArg,
     #[command(flatten)]
     pub(crate) gpu: DeviceArgs,
 }
@@ -28,6 +33,7 @@ pub(crate) fn run(args: &StudyArgs) -> anyhow::Result<()> {
     use relief::study;
     let plan = study::Plan {
         map_bits: args.map_bits,
+        brdfs: args.brdf.brdfs(),
         ..if args.quick {
             study::Plan::quick()
         } else {
@@ -51,8 +57,8 @@ pub(crate) fn run(args: &StudyArgs) -> anyhow::Result<()> {
     let mut convergence_text = String::new();
     for c in &convergences {
         let line = format!(
-            "{}: reference {}² cells vs {}² cells: FLIP mean {:.5} (bound {}), PSNR {:.2} dB, normal error of the coarser {:.4}°",
-            c.scene.name(), c.cells_high, c.cells_low, c.flip_mean, study::CONVERGENCE_FLIP_BOUND, c.psnr_db, c.normal_err_mean_deg
+            "{} ({}): reference {}² cells vs {}² cells: FLIP mean {:.5} (bound {}), PSNR {:.2} dB, normal error of the coarser {:.4}°",
+            c.scene.name(), c.brdf.name(), c.cells_high, c.cells_low, c.flip_mean, study::CONVERGENCE_FLIP_BOUND, c.psnr_db, c.normal_err_mean_deg
         );
         out!("convergence: {line}");
         convergence_text.push_str(&line);
