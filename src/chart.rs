@@ -150,43 +150,51 @@ fn draw(
                 .map_err(chart_error)?;
         }
         if mark_front {
-            for brdf in Brdf::ALL {
-                let all: Vec<_> = series
-                    .iter()
-                    .filter(|((_, b), _)| *b == brdf)
-                    .flat_map(|(_, points)| positive(points))
-                    .collect();
-                if all.is_empty() {
-                    continue;
-                }
-                let front = pareto_front(&all);
-                let label = if several {
-                    let name = match brdf {
-                        Brdf::BlinnPhong => "Blinn-Phong",
-                        Brdf::Ggx => "GGX",
-                    };
-                    format!("Pareto front ({name})")
-                } else {
-                    "Pareto front (all methods)".to_owned()
-                };
-                chart
-                    .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(1)))
-                    .map_err(chart_error)?
-                    .label(label)
-                    .legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
-                    });
-                chart
-                    .draw_series(
-                        front
-                            .iter()
-                            .map(|&p| Circle::new(p, 6, BLACK.stroke_width(1))),
-                    )
-                    .map_err(chart_error)?;
-            }
+            draw_fronts(chart, series, several)?;
         }
         Ok(())
     })
+}
+
+/// Each BRDF's Pareto front over all its methods, in black.
+fn draw_fronts(
+    chart: &mut LogLogChart<'_, '_>,
+    series: &BTreeMap<(Method, Brdf), Vec<(f64, f64)>>,
+    several: bool,
+) -> Result<()> {
+    for brdf in Brdf::ALL {
+        let all: Vec<_> = series
+            .iter()
+            .filter(|((_, b), _)| *b == brdf)
+            .flat_map(|(_, points)| positive(points))
+            .collect();
+        if all.is_empty() {
+            continue;
+        }
+        let front = pareto_front(&all);
+        let label = if several {
+            let name = match brdf {
+                Brdf::BlinnPhong => "Blinn-Phong",
+                Brdf::Ggx => "GGX",
+            };
+            format!("Pareto front ({name})")
+        } else {
+            "Pareto front (all methods)".to_owned()
+        };
+        chart
+            .draw_series(LineSeries::new(front.clone(), BLACK.stroke_width(1)))
+            .map_err(chart_error)?
+            .label(label)
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        chart
+            .draw_series(
+                front
+                    .iter()
+                    .map(|&p| Circle::new(p, 6, BLACK.stroke_width(1))),
+            )
+            .map_err(chart_error)?;
+    }
+    Ok(())
 }
 
 /// SVG options with the embedded DejaVu Sans as every family: no system fonts needed.

@@ -37,6 +37,8 @@
 #[cfg(feature = "bake")]
 pub mod bake;
 #[cfg(feature = "measure")]
+mod brdf;
+#[cfg(feature = "measure")]
 pub mod chart;
 #[cfg(feature = "measure")]
 pub mod compare;

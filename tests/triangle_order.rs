@@ -71,7 +71,15 @@ fn load(path: &Path, triangle_order: TriangleOrder) -> Model {
 }
 
 fn render(model: &Model) -> RgbaImage {
+    render_with(model, true)
+}
+
+/// As [`render`], with an open mesh's front faces drawn first (`Measure::use_fronts_first`)
+/// or not.
+fn render_with(model: &Model, fronts_first: bool) -> RgbaImage {
+    use relief::Measure as _;
     let mut renderer = common::renderer();
+    renderer.use_fronts_first(fronts_first);
     let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
     let materials: Vec<relief::PreparedMaterial> = model
         .materials
@@ -139,4 +147,29 @@ fn few_layers_keep_the_files_order() {
         load(&path, TriangleOrder::Overdraw).meshes[0].indices,
         "the forced order must differ, or this test shows nothing"
     );
+}
+
+/// An open mesh's opaque draw goes as two, the faces towards the camera first: the open
+/// boxes (whose insides show through their open tops) render the same pixels as in one
+/// draw culling nothing, and the frame's path says both sides were drawn.
+#[test]
+fn an_open_mesh_drawn_front_faces_first_renders_the_same_pixels() {
+    let dir = common::scratch_dir("triangle_order", "fronts-first");
+    let path = dir.join("boxes.obj");
+    std::fs::write(&path, boxes_obj(60)).expect("writing the OBJ");
+    let model = load(&path, TriangleOrder::File);
+    assert!(
+        model.meshes[0].closed_winding().is_none(),
+        "the boxes must be open"
+    );
+    let (split, one) = (render_with(&model, true), render_with(&model, false));
+    let background = one.get_pixel(0, 0);
+    let covered = one.pixels().filter(|&p| p != background).count();
+    assert!(covered > 2000, "{covered} px covered");
+    let differing = split
+        .pixels()
+        .zip(one.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(differing, 0, "{differing} px differ");
 }

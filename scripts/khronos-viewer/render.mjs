@@ -51,8 +51,9 @@ const server = createServer(async (request, response) => {
     response.end();
     return;
   }
-  const file = resolve(request.url);
   try {
+    // A malformed escape throws here: a 404, not a crash.
+    const file = resolve(request.url);
     if (file === null) throw new Error("outside");
     const body = await readFile(file);
     response.writeHead(200, { "content-type": TYPES[path.extname(file)] ?? "application/octet-stream" });
@@ -98,7 +99,9 @@ try {
     const request = { ...scene, model: `/files/${scene.model}`, environment: `/files/${scene.environment}` };
     const base64 = await page.evaluate((s) => window.renderScene(s), request);
     const data = new Uint8Array(Buffer.from(base64, "base64"));
-    await writeFile(path.join(root, scene.out), encode({ width: scene.width, height: scene.height, data, channels: 4 }));
+    const out = path.resolve(root, scene.out);
+    if (!out.startsWith(root + path.sep)) throw new Error(`${scene.out}: outside ${root}`);
+    await writeFile(out, encode({ width: scene.width, height: scene.height, data, channels: 4 }));
     console.log(`viewer: ${scene.out} (${((Date.now() - started) / 1000).toFixed(1)} s)`);
   }
 } catch (error) {

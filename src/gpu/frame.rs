@@ -26,6 +26,11 @@ pub struct DrawCall {
     pub cull: vk::CullModeFlags,
     /// Whether the draw tests depth (not for a lone convex mesh, whose fragments never meet).
     pub depth_test: bool,
+    /// An opaque double-sided draw of an open mesh, drawn as two: its faces turned towards
+    /// the camera first (back faces culled), then the others (front faces culled), so that
+    /// an inside hidden behind the outside fails the depth test before it is shaded. The same
+    /// fragments win but at exactly equal depths.
+    pub fronts_first: bool,
     /// Opaque, or drawn with `DrawState::mask_pipeline` (glTF's MASK) or
     /// `DrawState::blend_pipeline` (BLEND): after every opaque draw, in that order, and not in
     /// the depth pre-pass (whose vertex-only pipeline would write holes' and glass's depth).
@@ -449,10 +454,6 @@ fn record_draws(
                     );
                     bound_material = draw.material_set;
                 }
-                if bound_cull != Some(draw.cull) {
-                    device.cmd_set_cull_mode(cmd, draw.cull);
-                    bound_cull = Some(draw.cull);
-                }
                 if bound_depth_test != Some(draw.depth_test) {
                     device.cmd_set_depth_test_enable(cmd, draw.depth_test);
                     bound_depth_test = Some(draw.depth_test);
@@ -465,15 +466,25 @@ fn record_draws(
                     device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
                     bound_indices = draw.index_buffer;
                 }
-                // One instance, whose index is the draw's record (mesh.vert's DRAW).
-                device.cmd_draw_indexed(
-                    cmd,
-                    draw.index_count,
-                    1,
-                    draw.first_index,
-                    0,
-                    draw.draw_index,
-                );
+                let sides: &[vk::CullModeFlags] = match draw.fronts_first {
+                    true => &[vk::CullModeFlags::BACK, vk::CullModeFlags::FRONT],
+                    false => std::slice::from_ref(&draw.cull),
+                };
+                for &cull in sides {
+                    if bound_cull != Some(cull) {
+                        device.cmd_set_cull_mode(cmd, cull);
+                        bound_cull = Some(cull);
+                    }
+                    // One instance, whose index is the draw's record (mesh.vert's DRAW).
+                    device.cmd_draw_indexed(
+                        cmd,
+                        draw.index_count,
+                        1,
+                        draw.first_index,
+                        0,
+                        draw.draw_index,
+                    );
+                }
             }
         }
     }

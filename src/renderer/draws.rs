@@ -168,12 +168,10 @@ impl Renderer {
             )));
         }
         // (A measured PBR frame's colour comes from its own pipeline, which has the curve.)
-        let pbr_frame = pbr_draws > 0;
-        if frame.tone.curve != super::ToneCurve::None
-            && ((with_aux && !pbr_frame) || self.uniform_method)
+        if frame.tone.curve != super::ToneCurve::None && ((with_aux && !pbr) || self.uniform_method)
         {
             return Err(Error::InvalidInput(format!(
-                "tone curve {:?}: the measured and uniform-method frames are drawn without one",
+                "tone curve {:?}: the measured Blinn-Phong and uniform-method frames are drawn without one",
                 frame.tone.curve
             )));
         }
@@ -393,6 +391,7 @@ impl Renderer {
                 draw_index: i as u32,
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
+                fronts_first: self.fronts_first && faces == Faces::BothOpen && !masked,
                 alpha,
             });
             paths.push(DrawPath {

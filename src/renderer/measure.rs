@@ -76,6 +76,12 @@ pub trait Measure {
     /// go in the frame's order.
     fn use_front_to_back_draws(&mut self, on: bool);
 
+    /// Whether an opaque draw of an open mesh (double-sided, not closed) goes as two draws,
+    /// the faces turned towards the camera first, then the others (on by default; `relief
+    /// bench --compare-fronts-first`): an inside hidden behind the outside then fails the
+    /// depth test before it is shaded. Off, it is one draw culling nothing.
+    fn use_fronts_first(&mut self, on: bool);
+
     /// Whether the host reads frames straight from their colour targets where the device
     /// allows it (on by default): on a CPU device the targets are then linear images in host
     /// memory, and the copy into a readback buffer is left out. Off, or on a GPU, every frame
@@ -146,6 +152,10 @@ impl Measure for Renderer {
 
     fn use_convex_without_depth(&mut self, on: bool) {
         self.convex_without_depth = on;
+    }
+
+    fn use_fronts_first(&mut self, on: bool) {
+        self.fronts_first = on;
     }
 
     fn use_front_to_back_draws(&mut self, on: bool) {

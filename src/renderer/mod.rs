@@ -123,6 +123,9 @@ pub struct Renderer {
     /// Whether a frame's draws go nearest first where that cannot change the picture
     /// (`draw_order.rs`).
     front_to_back: bool,
+    /// Whether an open mesh's opaque draw goes as two, its faces towards the camera first
+    /// (`DrawCall::fronts_first`).
+    fronts_first: bool,
     /// See [`Renderer::read_targets_in_place`].
     read_in_place: bool,
     /// Where the pipeline cache is kept (`RendererDesc::pipeline_cache`).
@@ -277,6 +280,7 @@ impl Renderer {
             cull_closed: true,
             convex_without_depth: true,
             front_to_back: true,
+            fronts_first: true,
             read_in_place: true,
             cache_file,
             cache_loaded: cache_data,

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use image::{Rgba, RgbaImage};
 
-pub use crate::method::Brdf;
+pub use crate::brdf::Brdf;
 use crate::{error::Result, Method, Renderer};
 use cases::*;
 

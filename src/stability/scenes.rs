@@ -185,7 +185,7 @@ pub(crate) fn material(normal_map: Option<RgbaImage>) -> MaterialDesc {
     }
 }
 
-/// `frame` as a frame of its material's BRDF is drawn ([`crate::method::Brdf::frame`]).
+/// `frame` as a frame of its material's BRDF is drawn ([`crate::brdf::Brdf::frame`]).
 pub(crate) fn in_units_of(frame: &FrameDesc, pbr: bool) -> FrameDesc {
     let brdf = if pbr {
         super::Brdf::Ggx

@@ -40,6 +40,10 @@ pub(crate) struct BenchArgs {
     /// (the default) against the frame's order, interleaved in blocks of 10 frames.
     #[arg(long)]
     pub(crate) compare_draw_order: bool,
+    /// Also time frames whose open meshes draw their faces towards the camera first (the
+    /// default) against one draw culling nothing, interleaved in blocks of 10 frames.
+    #[arg(long)]
+    pub(crate) compare_fronts_first: bool,
     /// Also time frames of one convex mesh without the depth test (the default) against
     /// with it, interleaved in blocks of 10 frames.
     #[arg(long)]
@@ -252,14 +256,15 @@ fn bench_sizes(
 }
 
 /// Each renderer toggle asked for (`--compare-prepass`, `--compare-depth`,
-/// `--compare-readback`, `--compare-cull`, `--compare-draw-order`), on against off.
+/// `--compare-readback`, `--compare-cull`, `--compare-draw-order`,
+/// `--compare-fronts-first`), on against off.
 fn compare_toggles(
     renderer: &mut Renderer,
     frame: &mut FrameDesc,
     args: &BenchArgs,
 ) -> anyhow::Result<()> {
     // Each renderer toggle asked for, with what it is called and its default.
-    let toggles: [(bool, &str, Toggle); 5] = [
+    let toggles: [(bool, &str, Toggle); 6] = [
         (
             args.compare_prepass,
             "depth pre-pass",
@@ -284,6 +289,11 @@ fn compare_toggles(
             args.compare_draw_order,
             "draws nearest first",
             (Renderer::use_front_to_back_draws, true),
+        ),
+        (
+            args.compare_fronts_first,
+            "open meshes' front faces first",
+            (Renderer::use_fronts_first, true),
         ),
     ];
     for (asked, what, toggle) in toggles {
