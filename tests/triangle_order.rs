@@ -71,11 +71,11 @@ fn load(path: &Path, triangle_order: TriangleOrder) -> Model {
 }
 
 fn render(model: &Model) -> RgbaImage {
-    render_with(model, true)
+    render_with(model, false)
 }
 
-/// As [`render`], with an open mesh's front faces drawn first (`Measure::use_fronts_first`)
-/// or not.
+/// As [`render`] (which draws as the renderer does by default: an open mesh in one draw),
+/// with an open mesh's front faces drawn first (`Measure::use_fronts_first`) or not.
 fn render_with(model: &Model, fronts_first: bool) -> RgbaImage {
     use relief::Measure as _;
     let mut renderer = common::renderer();
@@ -149,9 +149,9 @@ fn few_layers_keep_the_files_order() {
     );
 }
 
-/// An open mesh's opaque draw goes as two, the faces towards the camera first: the open
-/// boxes (whose insides show through their open tops) render the same pixels as in one
-/// draw culling nothing, and the frame's path says both sides were drawn.
+/// With `use_fronts_first`, an open mesh's opaque draw goes as two, the faces towards the
+/// camera first: the open boxes (whose insides show through their open tops) render the
+/// same pixels as in one draw culling nothing.
 #[test]
 fn an_open_mesh_drawn_front_faces_first_renders_the_same_pixels() {
     let dir = common::scratch_dir("triangle_order", "fronts-first");

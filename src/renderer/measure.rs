@@ -77,9 +77,10 @@ pub trait Measure {
     fn use_front_to_back_draws(&mut self, on: bool);
 
     /// Whether an opaque draw of an open mesh (double-sided, not closed) goes as two draws,
-    /// the faces turned towards the camera first, then the others (on by default; `relief
-    /// bench --compare-fronts-first`): an inside hidden behind the outside then fails the
-    /// depth test before it is shaded. Off, it is one draw culling nothing.
+    /// the faces turned towards the camera first, then the others (`relief bench
+    /// --compare-fronts-first`): an inside hidden behind the outside then fails the depth
+    /// test before it is shaded. Off by default (one draw culling nothing): measured on
+    /// lavapipe, it saves 1-5 % at 1024² and costs up to 7 % at 512² with many small draws.
     fn use_fronts_first(&mut self, on: bool);
 
     /// Whether the host reads frames straight from their colour targets where the device

@@ -280,7 +280,9 @@ impl Renderer {
             cull_closed: true,
             convex_without_depth: true,
             front_to_back: true,
-            fronts_first: true,
+            // Measured, not adopted: 0.95-0.99 of the frame at 1024² on open meshes, 0.99-1.07
+            // at 512² (docs/speed.md, "Open meshes' front faces first").
+            fronts_first: false,
             read_in_place: true,
             cache_file,
             cache_loaded: cache_data,

@@ -40,8 +40,8 @@ pub(crate) struct BenchArgs {
     /// (the default) against the frame's order, interleaved in blocks of 10 frames.
     #[arg(long)]
     pub(crate) compare_draw_order: bool,
-    /// Also time frames whose open meshes draw their faces towards the camera first (the
-    /// default) against one draw culling nothing, interleaved in blocks of 10 frames.
+    /// Also time frames whose open meshes draw their faces towards the camera first against
+    /// one draw culling nothing (the default), interleaved in blocks of 10 frames.
     #[arg(long)]
     pub(crate) compare_fronts_first: bool,
     /// Also time frames of one convex mesh without the depth test (the default) against
@@ -293,7 +293,7 @@ fn compare_toggles(
         (
             args.compare_fronts_first,
             "open meshes' front faces first",
-            (Renderer::use_fronts_first, true),
+            (Renderer::use_fronts_first, false),
         ),
     ];
     for (asked, what, toggle) in toggles {
