@@ -196,8 +196,10 @@ void main() {
     vec3 N = vertexNormal;
     // Degenerate derivatives (a triangle seen edge-on) leave the vertex normal as the horizon.
     faceNormal = dot(faceNormal, faceNormal) > 1e-30 ? normalize(faceNormal) : vertexNormal;
-    // On the side the shading normal is on (double-sided surfaces, mirrored matrices).
-    faceNormal = dot(faceNormal, vertexNormal) < 0.0 ? -faceNormal : faceNormal;
+    // On the side that is seen: towards the eye (view space, or the environment's axes, both
+    // about the eye). Not the vertex normal's side: a messy file's may lie in the face's
+    // plane, where rounding picked either side row by row and striped lit faces black.
+    faceNormal = dot(faceNormal, viewPosition) > 0.0 ? -faceNormal : faceNormal;
     vec4 specularColor = drawSpecularColor;
     float shininess = specularColor.w;
     float specularScale = 1.0;

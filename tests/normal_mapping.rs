@@ -209,3 +209,40 @@ fn mixed_face_attributes_keep_each_triangles_normals() {
     );
     common::finish(renderer);
 }
+
+/// Messy files give vertex normals that lie in the face's own plane. The face's plane is then
+/// the horizon a light must be above, oriented towards the eye, whatever the vertex normal
+/// says: the quad is lit evenly, not in stripes where rounding tips the plane's sign (rows
+/// of a big quad came out black, lit from the front, before the horizon was turned towards
+/// the eye).
+#[test]
+fn normals_in_the_face_plane_light_evenly() {
+    let mut quad = Triangles::quad(
+        -2.0,
+        2.0,
+        -2.0,
+        2.0,
+        [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+    );
+    quad.normals = Some(vec![[1.0, 0.0, 0.0]; 6]);
+    let mesh = Mesh::from_triangles(&quad);
+    for method in [relief::Method::Fragment, relief::Method::Tangent] {
+        let mut renderer = common::renderer();
+        let mut frame = common::front_view(128, 128, Vec3::new(0.6, 0.0, 0.8));
+        frame.method = method;
+        frame.ambient = Vec3::ZERO;
+        let image = common::render(&mut renderer, &mesh, &common::grey_material(None), frame);
+        common::finish(renderer);
+        let values: Vec<u8> = image.pixels().map(|p| p[0]).collect();
+        let (low, high) = (values.iter().min().copied(), values.iter().max().copied());
+        let (low, high) = (low.unwrap_or(0), high.unwrap_or(0));
+        assert!(
+            low > 30,
+            "{method:?}: a pixel is dark ({low}): the light fell below a flipped horizon"
+        );
+        assert!(
+            high - low <= 2,
+            "{method:?}: the quad is uneven, {low} to {high}"
+        );
+    }
+}

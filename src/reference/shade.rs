@@ -437,7 +437,8 @@ fn linear_color(
     } else {
         vertex_normal
     };
-    if face_normal.dot(vertex_normal) < 0.0 {
+    // Towards the eye, as mesh.frag turns it (the side that is seen).
+    if face_normal.dot(view_position) > 0.0 {
         face_normal = -face_normal;
     }
     let specular_color = draw.specular_color;
