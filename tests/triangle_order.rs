@@ -71,15 +71,14 @@ fn load(path: &Path, triangle_order: TriangleOrder) -> Model {
 }
 
 fn render(model: &Model) -> RgbaImage {
-    render_with(model, false)
+    render_with(model, |_| {})
 }
 
-/// As [`render`] (which draws as the renderer does by default: an open mesh in one draw),
-/// with an open mesh's front faces drawn first (`Measure::use_fronts_first`) or not.
-fn render_with(model: &Model, fronts_first: bool) -> RgbaImage {
-    use relief::Measure as _;
+/// As [`render`] (which draws as the renderer does by default), with the renderer set up
+/// by `configure` first.
+fn render_with(model: &Model, configure: impl FnOnce(&mut relief::Renderer)) -> RgbaImage {
     let mut renderer = common::renderer();
-    renderer.use_fronts_first(fronts_first);
+    configure(&mut renderer);
     let meshes: Vec<&relief::Mesh> = model.meshes.iter().collect();
     let materials: Vec<relief::PreparedMaterial> = model
         .materials
@@ -152,8 +151,10 @@ fn few_layers_keep_the_files_order() {
 /// With `use_fronts_first`, an open mesh's opaque draw goes as two, the faces towards the
 /// camera first: the open boxes (whose insides show through their open tops) render the
 /// same pixels as in one draw culling nothing.
+#[cfg(feature = "measure")]
 #[test]
 fn an_open_mesh_drawn_front_faces_first_renders_the_same_pixels() {
+    use relief::Measure as _;
     let dir = common::scratch_dir("triangle_order", "fronts-first");
     let path = dir.join("boxes.obj");
     std::fs::write(&path, boxes_obj(60)).expect("writing the OBJ");
@@ -162,7 +163,8 @@ fn an_open_mesh_drawn_front_faces_first_renders_the_same_pixels() {
         model.meshes[0].closed_winding().is_none(),
         "the boxes must be open"
     );
-    let (split, one) = (render_with(&model, true), render_with(&model, false));
+    let split = render_with(&model, |renderer| renderer.use_fronts_first(true));
+    let one = render(&model);
     let background = one.get_pixel(0, 0);
     let covered = one.pixels().filter(|&p| p != background).count();
     assert!(covered > 2000, "{covered} px covered");
