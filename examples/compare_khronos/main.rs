@@ -39,7 +39,19 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
+/// `SAMPLES`: 1 (the default: neither side antialiases, so shading is compared, not edge
+/// filters) or 4 (the viewer's WebGL context antialiased, as glTF's Render Fidelity runs it,
+/// and relief's `--samples 4`).
+fn samples() -> anyhow::Result<u32> {
+    match std::env::var("SAMPLES").as_deref() {
+        Err(_) | Ok("1") => Ok(1),
+        Ok("4") => Ok(4),
+        Ok(other) => bail!("SAMPLES={other}: 1 or 4"),
+    }
+}
+
 fn prepare(dir: &Path, size: u32) -> anyhow::Result<()> {
+    let antialias = samples()? > 1;
     scenes::write_all(dir)?;
     let jobs: Vec<_> = scenes::scenes()
         .iter()
@@ -59,7 +71,7 @@ fn prepare(dir: &Path, size: u32) -> anyhow::Result<()> {
                 "environmentRotation": 0.0,
                 "environmentIntensity": scene.environment_intensity,
                 "background": if scene.background == "environment" { "environment" } else { "none" },
-                "antialias": false,
+                "antialias": antialias,
             })
         })
         .collect();
@@ -105,6 +117,7 @@ fn render(relief: &Path, dir: &Path, scene: &scenes::Scene, size: u32) -> anyhow
             &scene.environment_intensity.to_string(),
         ])
         .args(["--tonemap", scene.tonemap, "--background", scene.background])
+        .args(["--samples", &samples()?.to_string()])
         .arg("--out")
         .arg(&out)
         .args(
@@ -230,6 +243,9 @@ fn compare(dir: &Path, relief: &Path, size: u32) -> anyhow::Result<()> {
             scene.name, scene.about, row.pixels, row.rms, row.flip
         );
     }
-    println!("\nRMS and FLIP over the model's pixels at {size}², in the sRGB encoding; worst RMS {worst:.4}.");
+    println!(
+        "\nRMS and FLIP over the model's pixels at {size}², {} sample(s), in the sRGB encoding; worst RMS {worst:.4}.",
+        samples()?
+    );
     Ok(())
 }
