@@ -15,15 +15,6 @@ use serde_json::{json, Value};
 #[path = "../tests/common/gltf_writer.rs"]
 mod gltf_writer;
 
-fn png(image: &image::RgbaImage) -> anyhow::Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    image.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    Ok(bytes)
-}
-
 /// The surface grid as a primitive, with its baked map as image `image`.
 fn surface(
     writer: &mut gltf_writer::Writer,
@@ -34,7 +25,7 @@ fn surface(
     let mesh = Surface::Bumps.grid(cells, true);
     let map = Surface::Bumps.bake_normal_map(&mesh, cells, map_size);
     let primitive = gltf_writer::mesh_primitive(writer, &mesh, Some(material));
-    let view = writer.view(&png(&map)?);
+    let view = writer.view(&gltf_writer::png(&map));
     Ok((primitive, view))
 }
 

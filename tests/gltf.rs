@@ -59,22 +59,11 @@ fn render(model: &Model, frame: relief::FrameDesc) -> RgbaImage {
     image
 }
 
-fn png_bytes(image: &RgbaImage) -> Vec<u8> {
-    let mut bytes = Vec::new();
-    image::DynamicImage::ImageRgba8(image.clone())
-        .write_to(
-            &mut std::io::Cursor::new(&mut bytes),
-            image::ImageFormat::Png,
-        )
-        .expect("encode PNG");
-    bytes
-}
-
 fn data_uri_png(image: &RgbaImage) -> String {
     use base64::Engine as _;
     format!(
         "data:image/png;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(png_bytes(image))
+        base64::engine::general_purpose::STANDARD.encode(gltf_writer::png(image))
     )
 }
 

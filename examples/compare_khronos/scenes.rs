@@ -185,15 +185,6 @@ fn quad(half: f32, centre: Vec3) -> Mesh {
     Mesh::from_triangles(&triangles)
 }
 
-fn png(image: &image::RgbaImage) -> anyhow::Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    image.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    Ok(bytes)
-}
-
 /// A model of `meshes` (each with its material index), `materials` and the images given.
 fn model(
     meshes: &[(Mesh, usize)],
@@ -208,7 +199,7 @@ fn model(
         .collect();
     let mut image_values = Vec::new();
     for image in images {
-        let view = writer.view(&png(image)?);
+        let view = writer.view(&gltf_writer::png(image));
         image_values.push(json!({ "bufferView": view, "mimeType": "image/png" }));
     }
     let node_count = primitives.len();

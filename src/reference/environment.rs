@@ -76,22 +76,25 @@ impl ReferenceEnvironment {
         a.lerp(level(coarser), t)
     }
 
-    /// sky.frag's colour at pixel (x, y) of `frame`: the view ray through the pixel's centre
-    /// (where the one triangle's clip position is interpolated), turned into the panorama's
-    /// axes, the sharpest level read there, times the intensity, exposed and toned.
-    pub fn sky(&self, frame: &FrameDesc, (x, y): (u32, u32)) -> Vec3 {
-        let tangent = (frame.camera.fov_y_degrees.to_radians() / 2.0).tan();
-        let aspect = frame.width as f32 / frame.height.max(1) as f32;
-        let clip = |p: u32, size: u32| (p as f32 + 0.5) / size as f32 * 2.0 - 1.0;
-        let ray = Vec3::new(
-            clip(x, frame.width) * tangent * aspect,
-            -clip(y, frame.height) * tangent,
-            -1.0,
-        );
+    /// sky.frag's colour of every pixel of `frame`, top row first: the view ray through the
+    /// pixel's centre (where the one triangle's clip position is interpolated), turned into
+    /// the panorama's axes, the sharpest level read there, times the intensity, exposed and
+    /// toned. The ray's scale and turn are the frame uniforms' own, made once.
+    pub fn sky(&self, frame: &FrameDesc) -> Vec<Vec3> {
+        let [tx, ty] = crate::renderer::uniforms::view_tangents(frame);
         let axes = crate::renderer::uniforms::view_to_environment(frame)
             .map_or(glam::Mat3::IDENTITY, |m| m.as_mat3());
-        let d = axes * ray;
-        frame.tone.apply(self.reflected(d, 0.0) * self.intensity)
+        let (width, height) = (frame.width, frame.height);
+        let clip = |p: u32, size: u32| (p as f32 + 0.5) / size as f32 * 2.0 - 1.0;
+        (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let ray = Vec3::new(clip(x, width) * tx, -clip(y, height) * ty, -1.0);
+                frame
+                    .tone
+                    .apply(self.reflected(axes * ray, 0.0) * self.intensity)
+            })
+            .collect()
     }
 
     /// The BRDF table's (A, B) at (n·v, roughness): bilinear, clamped to the edge.

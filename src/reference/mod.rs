@@ -214,10 +214,7 @@ fn background(frame: &FrameDesc, constants: &FrameConstants) -> Vec<Vec3> {
         .as_ref()
         .filter(|_| frame.environment.is_some_and(|light| light.background));
     match sky {
-        Some(environment) => (0..height)
-            .flat_map(|y| (0..width).map(move |x| (x, y)))
-            .map(|pixel| environment.sky(frame, pixel))
-            .collect(),
+        Some(environment) => environment.sky(frame),
         None => {
             let [r, g, b, _] = frame.background.map(|c| srgb_decode(f32::from(c) / 255.0));
             vec![Vec3::new(r, g, b); (width * height) as usize]

@@ -155,6 +155,14 @@ pub(crate) fn shading_view(frame: &FrameDesc) -> DMat4 {
 /// The rotation from view space to the environment's panorama axes, if the frame has an
 /// environment: back to world space (the view's rotation is orthonormal), then the
 /// environment's own turn about +Y.
+/// tan(fov_y / 2) times the aspect ratio, and tan(fov_y / 2): what sky.frag scales a
+/// pixel's clip position by for its view ray.
+pub(crate) fn view_tangents(frame: &FrameDesc) -> [f32; 2] {
+    let tangent = (frame.camera.fov_y_degrees.to_radians() / 2.0).tan();
+    let aspect = frame.width as f32 / frame.height.max(1) as f32;
+    [tangent * aspect, tangent]
+}
+
 pub(crate) fn view_to_environment(frame: &FrameDesc) -> Option<DMat3> {
     frame.environment.map(|light| {
         let to_world = DMat3::from_mat4(frame.camera.view_f64()).transpose();
@@ -197,11 +205,7 @@ impl FrameUniforms {
             ),
             light_count: frame.lights.len().min(MAX_LIGHTS) as u32,
             shading_method: frame.method.shader_code(),
-            view_tangents: {
-                let tangent = (frame.camera.fov_y_degrees.to_radians() / 2.0).tan();
-                let aspect = frame.width as f32 / frame.height.max(1) as f32;
-                [tangent * aspect, tangent]
-            },
+            view_tangents: view_tangents(frame),
             environment_axes: environment_axes(frame),
         }
     }

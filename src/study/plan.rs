@@ -86,28 +86,22 @@ impl Plan {
 
     /// One scene's configurations under one BRDF.
     fn scene_configs(&self, scene: Surface, brdf: Brdf) -> Vec<Config> {
+        let config = |method, cells, map_size, samples| Config {
+            scene,
+            method,
+            cells,
+            map_size,
+            samples,
+            brdf,
+        };
         let mut configs = Vec::new();
         for &cells in &self.geometry_cells {
-            configs.push(Config {
-                scene,
-                method: Method::Geometry,
-                cells,
-                map_size: 0,
-                samples: 1,
-                brdf,
-            });
+            configs.push(config(Method::Geometry, cells, 0, 1));
         }
         if Some(&scene) == self.scenes.first() && brdf == Brdf::BlinnPhong {
             for &samples in &self.msaa_samples {
                 for &cells in &self.geometry_cells {
-                    configs.push(Config {
-                        scene,
-                        method: Method::Geometry,
-                        cells,
-                        map_size: 0,
-                        samples,
-                        brdf,
-                    });
+                    configs.push(config(Method::Geometry, cells, 0, samples));
                 }
             }
         }
@@ -117,27 +111,13 @@ impl Plan {
         };
         for &method in unmapped {
             for &cells in &self.base_cells {
-                configs.push(Config {
-                    scene,
-                    method,
-                    cells,
-                    map_size: 0,
-                    samples: 1,
-                    brdf,
-                });
+                configs.push(config(method, cells, 0, 1));
             }
         }
         for method in [Method::Tangent, Method::Derivative] {
             for &cells in &self.base_cells {
                 for &map_size in &self.map_sizes {
-                    configs.push(Config {
-                        scene,
-                        method,
-                        cells,
-                        map_size,
-                        samples: 1,
-                        brdf,
-                    });
+                    configs.push(config(method, cells, map_size, 1));
                 }
             }
         }

@@ -148,6 +148,18 @@ impl Writer {
     }
 }
 
+/// An image as the PNG bytes a glTF image's buffer view holds.
+pub fn png(image: &image::RgbaImage) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    image
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .expect("encode PNG");
+    bytes
+}
+
 /// A whole relief mesh as a glTF primitive's attributes (positions, normals, TEXCOORD_0 with
 /// glTF's v-down convention, and the tangents) and u32 indices.
 pub fn mesh_primitive(writer: &mut Writer, mesh: &relief::Mesh, material: Option<usize>) -> Value {
