@@ -1,6 +1,6 @@
 //! Compiles every GLSL shader in `shaders/` to SPIR-V with naga, at build time.
 //!
-//! The stage comes from the extension (`.vert`, `.frag`). The variants come from the method
+//! The stage comes from the extension (`.vert`, `.frag`, `.comp`). The variants come from the method
 //! table (`src/method_table.rs`, included below): one per distinct method code with
 //! `FIXED_METHOD` set, plus one reading the method from a uniform and one with `AUX_TARGETS`.
 //! Every variant gets the table's `METHOD_*` constants as definitions. Each module is validated
@@ -11,6 +11,8 @@
 //!   the stage does not read share one);
 //! - `modules.rs`: a constant per module, and `variants.rs`: the table of variants naming
 //!   them, which `src/gpu/shader.rs` embeds;
+//! - `compute_<stem>.spv` and `compute.rs`: each compute shader (no variants) and a
+//!   constant naming it (`PREFILTER` for prefilter.comp);
 //! - `layout.rs`: the sizes naga gives the shaders' blocks and vertex inputs, which the Rust
 //!   structs that fill them assert at compile time.
 
@@ -227,10 +229,12 @@ fn main() {
     // distinct module is written and embedded once, and every variant names its module.
     let mut modules: HashMap<Vec<u8>, usize> = HashMap::new();
     let mut module_of: HashMap<String, usize> = HashMap::new();
+    let mut compute = String::new();
     for path in entries {
         let stage = match path.extension().and_then(|e| e.to_str()) {
             Some("vert") => ShaderStage::Vertex,
             Some("frag") => ShaderStage::Fragment,
+            Some("comp") => ShaderStage::Compute,
             _ => continue,
         };
         println!("cargo:rerun-if-changed={}", path.display());
@@ -238,6 +242,26 @@ fn main() {
             .file_stem()
             .and_then(|s| s.to_str())
             .unwrap_or_default();
+        // A compute shader has no variants: one module, named after its file.
+        if stage == ShaderStage::Compute {
+            match compile(&path, stage, &[]) {
+                Ok((_, words)) => {
+                    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+                    let name = format!("compute_{stem}.spv");
+                    let out = Path::new(&out_dir).join(&name);
+                    fs::write(&out, bytes)
+                        .unwrap_or_else(|e| panic!("writing {}: {e}", out.display()));
+                    writeln!(
+                        compute,
+                        "/// shaders/{stem}.comp, compiled.\npub const {}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{name}\"));",
+                        stem.to_uppercase()
+                    )
+                    .expect("writing to a String");
+                }
+                Err(message) => failures.push(message),
+            }
+            continue;
+        }
         for variant in variants.iter().filter(|v| v.shader == stem) {
             if stage == ShaderStage::Vertex && variant.vertex_suffix != variant.suffix {
                 continue;
@@ -285,6 +309,7 @@ fn main() {
         .expect("writing to a String");
     }
     write_out(&out_dir, "modules.rs", &embedded);
+    write_out(&out_dir, "compute.rs", &compute);
     let module = |name: &str| module_of[name];
     let mut table = String::from("&[\n");
     for variant in &variants {

@@ -2,6 +2,7 @@
 
 pub mod buffer;
 pub mod command;
+pub mod compute;
 pub mod context;
 pub mod descriptor;
 pub mod device;

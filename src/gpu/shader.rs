@@ -72,6 +72,11 @@ pub struct Variant {
 const VARIANTS: &[Variant] = include!(concat!(env!("OUT_DIR"), "/variants.rs"));
 include!(concat!(env!("OUT_DIR"), "/modules.rs"));
 
+/// The compute shaders, one module each (`PREFILTER`: shaders/prefilter.comp).
+pub mod compute {
+    include!(concat!(env!("OUT_DIR"), "/compute.rs"));
+}
+
 /// The shaders' `METHOD_*` codes, generated from `src/method_table.rs` by build.rs. Every
 /// row's code is here; Rust reads only those it branches on (the CPU reference).
 #[allow(dead_code)]

@@ -7,6 +7,7 @@ use gpu_allocator::MemoryLocation;
 use super::{
     buffer::{Buffer, BufferDesc},
     command::{barrier, Commands, SubmitWaitError},
+    compute::ComputePipeline,
     context::Context,
     image::Image,
     texture::{create_texture, level_regions, record_texture_copy, TextureDesc},
@@ -33,6 +34,7 @@ pub struct Uploaded {
 pub struct Deferred {
     buffers: Vec<Buffer>,
     images: Vec<Image>,
+    compute: Vec<ComputePipeline>,
 }
 
 impl Deferred {
@@ -41,9 +43,17 @@ impl Deferred {
         self.images.extend(images);
     }
 
+    pub fn keep_compute(&mut self, pipeline: ComputePipeline) {
+        self.compute.push(pipeline);
+    }
+
     /// # Safety
     /// The device must be idle.
     pub unsafe fn destroy(&mut self, context: &mut Context) {
+        for pipeline in self.compute.drain(..) {
+            // SAFETY: the caller guarantees the device is idle.
+            unsafe { pipeline.destroy(context) };
+        }
         for buffer in self.buffers.drain(..) {
             // SAFETY: the caller guarantees the device is idle.
             unsafe { buffer.destroy(context) };

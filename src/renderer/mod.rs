@@ -46,6 +46,7 @@ mod frames;
 #[cfg(feature = "measure")]
 pub(crate) mod measure;
 mod path;
+mod prefilter;
 mod record;
 mod resources;
 mod slot;

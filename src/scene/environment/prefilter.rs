@@ -20,7 +20,7 @@ pub const SPECULAR_LEVELS: u32 = 5;
 /// the panorama's content) are made anew.
 pub const PREFILTER_REVISION: u32 = 1;
 /// GGX samples per texel of levels 1 and up (level 0 is a mirror: one filtered read).
-const SAMPLES: u32 = 128;
+pub(crate) const SAMPLES: u32 = 128;
 
 /// What the renderer uploads for an environment.
 #[derive(Clone, Debug)]
@@ -156,18 +156,77 @@ pub(crate) fn ggx_half_vector(xi: Vec2, alpha: f32) -> Vec3 {
     Vec3::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta)
 }
 
-/// The solid angle of one texel of the panorama's level 0, on average.
-fn panorama_texel_solid_angle(chain: &[Panorama]) -> f32 {
-    4.0 * std::f32::consts::PI / (chain[0].width as f32 * chain[0].height as f32)
+/// One specular level's parameters, the same for the CPU prefilter and the GPU's
+/// (`Renderer::prefilter_environment`).
+pub(crate) struct LevelParams {
+    /// The level's face side.
+    pub size: u32,
+    /// Level 0 is a mirror: one filtered read at `mirror_lod`, no GGX sum.
+    pub mirror: bool,
+    /// GGX's alpha, the perceptual roughness squared.
+    pub alpha: f32,
+    /// The solid angle of one texel of the panorama's level 0, on average.
+    pub texel_angle: f32,
+    /// The chain level a mirror level reads: the panorama averaged over one cube texel.
+    pub mirror_lod: f32,
+}
+
+impl LevelParams {
+    pub(crate) fn new(panorama_width: u32, panorama_height: u32, level: u32) -> LevelParams {
+        let size = (SPECULAR_FACE_SIZE >> level).max(1);
+        let roughness = level as f32 / (SPECULAR_LEVELS - 1) as f32;
+        let texel_angle =
+            4.0 * std::f32::consts::PI / (panorama_width as f32 * panorama_height as f32);
+        let cube_texel = 4.0 * std::f32::consts::PI / (6.0 * (size * size) as f32);
+        LevelParams {
+            size,
+            mirror: level == 0,
+            alpha: roughness * roughness,
+            texel_angle,
+            mirror_lod: 0.5 * (cube_texel / texel_angle).log2(),
+        }
+    }
+}
+
+/// The panorama's mip chain as the GPU prefilter reads it.
+pub(crate) struct FlatChain {
+    /// Every level's texels, level 0 first, rows top to bottom, RGB.
+    pub texels: Vec<f32>,
+    /// Per level: width, height, the index of its first texel, 0.
+    pub levels: Vec<[u32; 4]>,
+}
+
+impl Environment {
+    /// The mip chain the prefilter samples (box-filtered halves down to 8×4), flattened.
+    pub(crate) fn flat_chain(&self) -> FlatChain {
+        let chain = Panorama::chain(self);
+        let mut levels = Vec::with_capacity(chain.len());
+        let mut first = 0u32;
+        for level in &chain {
+            levels.push([level.width, level.height, first, 0]);
+            first += level.width * level.height;
+        }
+        let texels = chain
+            .iter()
+            .flat_map(|level| level.texels.iter().flat_map(|t| t.to_array()))
+            .collect();
+        FlatChain { texels, levels }
+    }
+
+    /// The diffuse irradiance's nine coefficients (`PrefilteredEnvironment::irradiance`).
+    pub(crate) fn irradiance_sh(&self) -> [[f32; 3]; 9] {
+        irradiance_sh(self)
+    }
 }
 
 fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
-    let size = (SPECULAR_FACE_SIZE >> level).max(1);
-    let roughness = level as f32 / (SPECULAR_LEVELS - 1) as f32;
-    let texel_angle = panorama_texel_solid_angle(chain);
-    // A mirror level reads the panorama averaged over one cube texel.
-    let cube_texel = 4.0 * std::f32::consts::PI / (6.0 * (size * size) as f32);
-    let mirror_lod = 0.5 * (cube_texel / texel_angle).log2();
+    let LevelParams {
+        size,
+        mirror,
+        alpha,
+        texel_angle,
+        mirror_lod,
+    } = LevelParams::new(chain[0].width, chain[0].height, level);
     let faces: Vec<Vec<[f32; 4]>> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..6)
             .map(|face| {
@@ -176,10 +235,10 @@ fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
                     for row in 0..size {
                         for column in 0..size {
                             let n = cube_direction(face, size, column, row);
-                            let c = if level == 0 {
+                            let c = if mirror {
                                 sample(chain, n, mirror_lod)
                             } else {
-                                prefiltered(chain, n, roughness * roughness, texel_angle)
+                                prefiltered(chain, n, alpha, texel_angle)
                             };
                             texels.push([c.x, c.y, c.z, 1.0]);
                         }
