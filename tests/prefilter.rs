@@ -121,3 +121,78 @@ fn the_gpu_prefilter_makes_the_cpus_cube() {
     }
     common::finish(renderer);
 }
+
+/// A UV sphere of a metal of roughness 0.35 (the MTL's PBR extension): it mirrors the
+/// environment through levels 1 and 2 of the cube.
+fn metal_sphere_obj(dir: &std::path::Path) -> std::path::PathBuf {
+    let (rings, segments) = (24, 48);
+    let mut obj = String::from("mtllib metal.mtl\nusemtl metal\n");
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+            let (x, y, z) = (
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            obj += &format!("v {x} {y} {z}\nvn {x} {y} {z}\n");
+        }
+    }
+    let row = segments + 1;
+    for r in 0..rings {
+        for s in 0..segments {
+            let (a, b) = (r * row + s + 1, (r + 1) * row + s + 1);
+            obj += &format!("f {a}//{a} {b}//{b} {c}//{c}\n", c = b + 1);
+            obj += &format!("f {a}//{a} {c}//{c} {d}//{d}\n", c = b + 1, d = a + 1);
+        }
+    }
+    std::fs::write(
+        dir.join("metal.mtl"),
+        "newmtl metal\nKd 0.9 0.8 0.6\nPr 0.35\nPm 1\n",
+    )
+    .expect("mtl");
+    let path = dir.join("sphere.obj");
+    std::fs::write(&path, obj).expect("obj");
+    path
+}
+
+#[test]
+fn the_cli_draws_the_same_frame_from_either_prefilter() {
+    let dir = common::scratch_dir("prefilter", "cli");
+    let sphere = metal_sphere_obj(&dir);
+    let render = |on: &str| {
+        let out = dir.join(format!("{on}.png"));
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_relief"))
+            .arg("render")
+            .arg(&sphere)
+            .args(["--size", "96x96", "--no-pipeline-cache"])
+            .args(["--environment", "studio", "--prefilter", on, "--out"])
+            .arg(&out)
+            .output()
+            .expect("run relief");
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        relief::image::open(&out).expect("frame").to_rgba8()
+    };
+    let (gpu, cpu) = (render("gpu"), render("cpu"));
+    let mut differing = 0;
+    for (a, b) in gpu.pixels().zip(cpu.pixels()) {
+        let step =
+            a.0.iter()
+                .zip(b.0)
+                .map(|(x, y)| x.abs_diff(y))
+                .max()
+                .unwrap_or(0);
+        assert!(step <= 1, "a pixel differs by {step} steps: {a:?} {b:?}");
+        differing += usize::from(step > 0);
+    }
+    // Measured: 31 of 262144 pixels at 512², by one step.
+    assert!(
+        differing * 100 <= gpu.pixels().len(),
+        "{differing} pixels differ"
+    );
+}

@@ -15,11 +15,22 @@ use super::SceneArgs;
 /// The first bytes of a cache file, with the layout's version.
 const MAGIC: &[u8; 12] = b"relief-env1\n";
 
-/// The environment `--environment` names (a file, or `studio`), prefiltered.
+/// An environment read: prefiltered already (from the cache, or on the CPU), or to be
+/// prefiltered on the device once there is one.
+pub(super) enum ReadEnvironment {
+    Ready(PrefilteredEnvironment),
+    ToPrefilter {
+        environment: Environment,
+        cache: Option<PathBuf>,
+    },
+}
+
+/// The environment `--environment` names (a file, or `studio`), read (on a loader thread,
+/// while the device starts).
 pub(super) fn read_environment(
     args: &SceneArgs,
     limits: &InputLimits,
-) -> anyhow::Result<Option<PrefilteredEnvironment>> {
+) -> anyhow::Result<Option<ReadEnvironment>> {
     let Some(path) = &args.environment else {
         return Ok(None);
     };
@@ -27,22 +38,23 @@ pub(super) fn read_environment(
         return Ok(None);
     }
     if path.as_os_str() == "studio" {
-        return studio(&args.gpu).map(Some);
+        return studio(args).map(Some);
     }
     let cache_dir = args.gpu.pipeline_cache_dir();
     // Bounded as the library bounds it (a regular file, the texture limit).
     let bytes = Environment::read_file(path, limits)?;
     let cached = cache_dir.map(|dir| cache_file(&dir, Source::File(&bytes)));
     let made = || Ok(Environment::load_bytes(&bytes, path, limits)?);
-    Ok(Some(cached_or_made(cached, made)?))
+    cached_or_read(args, cached, made).map(Some)
 }
 
-/// The built-in studio, prefiltered (or from the cache).
-pub(super) fn studio(gpu: &super::DeviceArgs) -> anyhow::Result<PrefilteredEnvironment> {
-    let cached = gpu
+/// The built-in studio, from the cache or made.
+pub(super) fn studio(args: &SceneArgs) -> anyhow::Result<ReadEnvironment> {
+    let cached = args
+        .gpu
         .pipeline_cache_dir()
         .map(|dir| cache_file(&dir, Source::Studio));
-    cached_or_made(cached, || Ok(Environment::studio()))
+    cached_or_read(args, cached, || Ok(Environment::studio()))
 }
 
 /// What a cached environment was made from.
@@ -53,24 +65,58 @@ enum Source<'a> {
     Studio,
 }
 
-/// The cache file's environment, else the one `make` makes, prefiltered and cached.
-fn cached_or_made(
-    cached: Option<PathBuf>,
+/// The cache file's environment, else the one `make` makes: prefiltered here and cached
+/// with `--prefilter cpu`, else left for the device.
+fn cached_or_read(
+    args: &SceneArgs,
+    cache: Option<PathBuf>,
     make: impl FnOnce() -> anyhow::Result<Environment>,
-) -> anyhow::Result<PrefilteredEnvironment> {
-    if let Some(prefiltered) = cached.as_deref().and_then(read_cache) {
-        return Ok(prefiltered);
+) -> anyhow::Result<ReadEnvironment> {
+    if let Some(prefiltered) = cache.as_deref().and_then(read_cache) {
+        return Ok(ReadEnvironment::Ready(prefiltered));
     }
-    let prefiltered = make()?.prefilter();
-    if let Some(file) = cached {
-        if let Err(e) = write_cache(&file, &prefiltered) {
+    let environment = make()?;
+    if args.prefilter == super::PrefilterOn::Gpu {
+        return Ok(ReadEnvironment::ToPrefilter { environment, cache });
+    }
+    let prefiltered = environment.prefilter();
+    store(cache.as_deref(), &prefiltered);
+    Ok(ReadEnvironment::Ready(prefiltered))
+}
+
+/// The environment prefiltered: on the device when it was left for it (on the CPU, with a
+/// note, when the device's storage buffers cannot hold the panorama), then cached.
+pub(super) fn prefiltered(
+    read: ReadEnvironment,
+    renderer: &mut relief::Renderer,
+) -> anyhow::Result<PrefilteredEnvironment> {
+    let (environment, cache) = match read {
+        ReadEnvironment::Ready(prefiltered) => return Ok(prefiltered),
+        ReadEnvironment::ToPrefilter { environment, cache } => (environment, cache),
+    };
+    let prefiltered = match renderer.prefilter_environment(&environment) {
+        Ok(prefiltered) => prefiltered,
+        Err(relief::Error::Unsupported(why)) => {
+            eprintln!("relief: note: the environment is prefiltered on the CPU: {why}");
+            environment.prefilter()
+        }
+        Err(e) => return Err(e.into()),
+    };
+    crate::timings::mark("environment prefiltered on the device");
+    store(cache.as_deref(), &prefiltered);
+    Ok(prefiltered)
+}
+
+/// Writes the cache file, if there is one; a failure is a warning (the frame goes on).
+fn store(cache: Option<&Path>, prefiltered: &PrefilteredEnvironment) {
+    if let Some(file) = cache {
+        if let Err(e) = write_cache(file, prefiltered) {
             eprintln!(
                 "relief: warning: prefiltered environment not cached in {}: {e}",
                 file.display()
             );
         }
     }
-    Ok(prefiltered)
 }
 
 /// `DIR/environments/<SHA-256 of the revision and the source>.bin`.

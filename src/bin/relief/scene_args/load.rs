@@ -85,11 +85,12 @@ pub(crate) fn load_scene(
     apply_shading_flags(args, &mut frame, &model.lights, pbr);
     // A PBR frame is lit by the built-in studio unless --environment names another (or none).
     let environment = match environment {
-        None if pbr && args.environment.is_none() => {
-            super::environment::studio(&args.gpu).map(Some)?
-        }
+        None if pbr && args.environment.is_none() => Some(super::environment::studio(args)?),
         chosen => chosen,
     };
+    let environment = environment
+        .map(|read| super::environment::prefiltered(read, &mut renderer))
+        .transpose()?;
     if args.background == super::Background::Environment && environment.is_none() {
         bail!(
             "--background environment shows the frame's environment: this frame has none \
@@ -157,7 +158,7 @@ struct ReadScene {
     prepared: Vec<PreparedMaterial>,
     /// `triangle_order`'s report.
     triangle_order: String,
-    environment: Option<relief::PrefilteredEnvironment>,
+    environment: Option<super::environment::ReadEnvironment>,
 }
 
 /// The model read and its materials prepared, and the environment read and prefiltered, on

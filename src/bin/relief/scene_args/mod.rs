@@ -38,6 +38,13 @@ pub(crate) enum NormalChannelsArg {
     Rg,
 }
 
+/// `--prefilter`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PrefilterOn {
+    Gpu,
+    Cpu,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub(crate) enum NormalMipsArg {
     Off,
@@ -142,6 +149,13 @@ pub(crate) struct SceneArgs {
     /// the file's lights and --light, --light-dir.
     #[arg(long, value_name = "FILE|studio|none")]
     pub(crate) environment: Option<PathBuf>,
+    /// Where an environment is prefiltered when the cache does not hold it: gpu (a compute
+    /// shader on the device that renders), or cpu (relief's threads, beside the device's
+    /// start). Both sum the same samples: their cubes agree to float rounding (the GPU's
+    /// atan2 and acos are approximate). A panorama larger than the device's storage buffers
+    /// is prefiltered on the CPU, with a note.
+    #[arg(long, value_enum, value_name = "WHERE", default_value = "gpu")]
+    pub(crate) prefilter: PrefilterOn,
     /// Multiplies the environment's radiance.
     #[arg(long, value_name = "FACTOR", default_value_t = 1.0, value_parser = parse_fraction, requires = "environment")]
     pub(crate) environment_intensity: f32,
