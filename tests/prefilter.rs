@@ -111,7 +111,7 @@ fn the_gpu_prefilter_makes_the_cpus_cube() {
         let mean = mean_difference(&gpu, &cpu);
         println!("{name}: mean relative difference {mean:e}; outside the CPU's neighbourhood by {difference:e} at worst ({at})");
         // Measured (lavapipe, SwiftShader): outside by 1.9e-3 at worst, a mean of 4e-6 to
-        // 7e-5. The mutants that were tried fail (docs/khronos.md, "GPU prefilter").
+        // 7e-5. The four mutants tried fail (docs/testing.md).
         assert!(difference < 5e-3, "{name}: {difference} at {at}");
         assert!(mean < 2e-4, "{name}: mean relative difference {mean}");
         // The GPU's cube draws as the CPU's does.
