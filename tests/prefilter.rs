@@ -1,6 +1,6 @@
 //! The environment prefiltered on the GPU (`Renderer::prefilter_environment`) against the
-//! CPU's prefilter (`Environment::prefilter`): the same sums, so the same cube to float
-//! rounding, on panoramas that stress it (a sun a thousand times its sky, a stripe one texel
+//! CPU's prefilter (`Environment::prefilter`): the same sums, so the same cube and
+//! irradiance to float rounding, on panoramas that stress it (a sun a thousand times its sky, a stripe one texel
 //! wide, the built-in studio, a panorama narrower than the cube).
 
 mod common;
@@ -91,6 +91,26 @@ fn mean_difference(gpu: &PrefilteredEnvironment, cpu: &PrefilteredEnvironment) -
     sum / count as f64
 }
 
+/// The largest difference of the irradiance at 26 normals (the cube's faces, edges and
+/// corners), relative to the CPU's there.
+fn irradiance_difference(gpu: &PrefilteredEnvironment, cpu: &PrefilteredEnvironment) -> f32 {
+    let mut worst = 0.0f32;
+    for x in -1..=1 {
+        for y in -1..=1 {
+            for z in -1..=1 {
+                if (x, y, z) == (0, 0, 0) {
+                    continue;
+                }
+                let n = Vec3::new(x as f32, y as f32, z as f32).normalize();
+                let (g, c) = (gpu.irradiance_at(n), cpu.irradiance_at(n));
+                let d = (g - c).abs().max_element() / c.abs().max_element().max(1e-3);
+                worst = worst.max(if d.is_nan() { f32::INFINITY } else { d });
+            }
+        }
+    }
+    worst
+}
+
 #[test]
 fn the_gpu_prefilter_makes_the_cpus_cube() {
     let mut renderer = common::renderer();
@@ -103,9 +123,13 @@ fn the_gpu_prefilter_makes_the_cpus_cube() {
             .prefilter_environment(&panorama)
             .expect("gpu prefilter");
         let cpu = panorama.prefilter();
-        assert_eq!(
-            gpu.irradiance, cpu.irradiance,
-            "{name}: the irradiance is the CPU's"
+        let irradiance = irradiance_difference(&gpu, &cpu);
+        println!("{name}: irradiance differs by {irradiance:e} at most");
+        // Measured 1e-6 to 2.3e-5 on lavapipe, 3.6e-4 on SwiftShader (its sin and cos,
+        // weighted by the sun): f32 sums along a row, where the CPU's are f64 throughout.
+        assert!(
+            irradiance < 1e-3,
+            "{name}: irradiance differs by {irradiance}"
         );
         let (difference, at) = largest_difference(&gpu, &cpu);
         let mean = mean_difference(&gpu, &cpu);

@@ -1,7 +1,8 @@
-//! The environment prefiltered on the GPU (shaders/prefilter.comp): the panorama's mip chain
-//! copied to a storage buffer, one dispatch per specular level, the levels read back. The
-//! same sums as the CPU prefilter ([`Environment::prefilter`]), texel for texel; the nine
-//! irradiance coefficients (one pass over the panorama) stay on the CPU.
+//! The environment prefiltered on the GPU: the panorama's mip chain copied to a storage
+//! buffer, one dispatch per specular level (shaders/prefilter.comp) and one projecting the
+//! panorama on the harmonics a row per invocation (shaders/irradiance.comp), read back. The
+//! same sums as the CPU prefilter ([`Environment::prefilter`]), texel for texel; the CPU
+//! adds the rows' projections in double precision.
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -14,31 +15,79 @@ use crate::{
         command::{barrier, SubmitWaitError},
         compute::{ComputeDesc, ComputePipeline},
         context::Context,
-        shader::compute::PREFILTER,
+        shader::compute::{IRRADIANCE, PREFILTER},
     },
     scene::{
-        Environment, FlatChain, LevelParams, PrefilteredEnvironment, PREFILTER_SAMPLES,
-        SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
+        irradiance_from_rows, Environment, FlatChain, LevelParams, PrefilteredEnvironment,
+        PREFILTER_SAMPLES, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
     },
 };
 
 /// The shader's work group (`local_size_x`).
 const GROUP_SIZE: u32 = 64;
-/// The shader's push-constant block: eight 4-byte members.
+/// prefilter.comp's push-constant block: eight 4-byte members.
 const PUSH_CONSTANT_SIZE: u32 = 32;
 
 /// The buffers one prefilter uses: the chain's staging and device copies, its level table,
-/// and the cube's texels, which the host reads.
+/// and the cube's texels and the rows' projections, which the host reads.
 struct PrefilterBuffers {
     staging: Buffer,
     chain: Buffer,
     levels: Buffer,
     cube: Buffer,
+    rows: Buffer,
 }
 
 impl PrefilterBuffers {
-    fn all(self) -> [Buffer; 4] {
-        [self.staging, self.chain, self.levels, self.cube]
+    fn all(self) -> [Buffer; 5] {
+        [self.staging, self.chain, self.levels, self.cube, self.rows]
+    }
+}
+
+/// The two compute pipelines: the cube's levels and the harmonics.
+struct PrefilterPipelines {
+    cube: ComputePipeline,
+    irradiance: ComputePipeline,
+}
+
+impl PrefilterPipelines {
+    fn create(context: &Context) -> Result<Self> {
+        let cube = ComputePipeline::create(
+            context,
+            &ComputeDesc {
+                name: "environment prefilter",
+                spirv: PREFILTER,
+                storage_buffers: 3,
+                push_constant_size: PUSH_CONSTANT_SIZE,
+            },
+        )?;
+        let irradiance = ComputePipeline::create(
+            context,
+            &ComputeDesc {
+                name: "environment irradiance",
+                spirv: IRRADIANCE,
+                storage_buffers: 2,
+                push_constant_size: 8,
+            },
+        );
+        match irradiance {
+            Ok(irradiance) => Ok(PrefilterPipelines { cube, irradiance }),
+            Err(e) => {
+                // SAFETY: nothing was dispatched with it.
+                unsafe { cube.destroy(context) };
+                Err(e)
+            }
+        }
+    }
+
+    /// # Safety
+    /// No submission that dispatched with them is pending.
+    unsafe fn destroy(self, context: &Context) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            self.cube.destroy(context);
+            self.irradiance.destroy(context);
+        }
     }
 }
 
@@ -83,42 +132,43 @@ impl Renderer {
             )));
         }
         let (offsets, total) = level_offsets();
-        let buffers = self.prefilter_buffers(&chain, total)?;
-        let pipeline = match ComputePipeline::create(
-            &self.context,
-            &ComputeDesc {
-                name: "environment prefilter",
-                spirv: PREFILTER,
-                storage_buffers: 3,
-                push_constant_size: PUSH_CONSTANT_SIZE,
-            },
-        ) {
-            Ok(pipeline) => pipeline,
+        let (width, height) = (environment.width(), environment.height());
+        let buffers = self.prefilter_buffers(&chain, total, height)?;
+        let pipelines = match PrefilterPipelines::create(&self.context) {
+            Ok(pipelines) => pipelines,
             Err(e) => {
                 destroy_buffers(&mut self.context, buffers);
                 return Err(e);
             }
         };
-        // SAFETY: the set is new and the buffers were made with STORAGE_BUFFER usage.
+        // SAFETY: the sets are new and the buffers were made with STORAGE_BUFFER usage.
         unsafe {
-            pipeline.write_buffers(
-                &self.context,
-                &[buffers.chain.raw, buffers.levels.raw, buffers.cube.raw],
-            )
-        };
-        let (width, height) = (environment.width(), environment.height());
+            let cube = [buffers.chain.raw, buffers.levels.raw, buffers.cube.raw];
+            pipelines.cube.write_buffers(&self.context, &cube);
+            let irradiance = [buffers.chain.raw, buffers.rows.raw];
+            pipelines
+                .irradiance
+                .write_buffers(&self.context, &irradiance);
+        }
         let chain_count = chain.levels.len() as u32;
         let record = |device: &ash::Device, cmd: vk::CommandBuffer| {
-            record_prefilter(device, cmd, &pipeline, &buffers, chain_bytes, |level| {
-                push_constants(
-                    &LevelParams::new(width, height, level),
-                    offsets[level as usize],
-                    chain_count,
-                )
-            });
+            let level_push = |level: u32| {
+                let params = LevelParams::new(width, height, level);
+                push_constants(&params, offsets[level as usize], chain_count)
+            };
+            let panorama_push = words_bytes([width, height]);
+            let pushes = (level_push, panorama_push);
+            record_prefilter(
+                device,
+                cmd,
+                &pipelines,
+                &buffers,
+                (chain_bytes, height),
+                pushes,
+            );
         };
         // SAFETY: every upload waits, so the upload command buffer is not pending; the
-        // buffers and pipeline live until the wait below, or go to `deferred`.
+        // buffers and pipelines live until the wait below, or go to `deferred`.
         let done = unsafe {
             self.upload_commands.submit_and_wait(
                 &self.context,
@@ -130,23 +180,25 @@ impl Renderer {
             Ok(()) => {}
             Err(SubmitWaitError::MayBePending(e)) => {
                 self.deferred.keep(buffers.all(), Vec::new());
-                self.deferred.keep_compute(pipeline);
+                self.deferred.keep_compute(pipelines.cube);
+                self.deferred.keep_compute(pipelines.irradiance);
                 return Err(self.note_fatal(e));
             }
             Err(SubmitWaitError::NotQueued(e)) => {
                 // SAFETY: nothing was queued.
-                unsafe { pipeline.destroy(&self.context) };
+                unsafe { pipelines.destroy(&self.context) };
                 destroy_buffers(&mut self.context, buffers);
                 return Err(e);
             }
         }
         let specular = read_levels(&buffers.cube, &offsets);
+        let rows = read_rows(&buffers.rows, height);
         // SAFETY: the fence signalled: the dispatches are done.
-        unsafe { pipeline.destroy(&self.context) };
+        unsafe { pipelines.destroy(&self.context) };
         destroy_buffers(&mut self.context, buffers);
         Ok(PrefilteredEnvironment {
             specular: specular?,
-            irradiance: environment.irradiance_sh(),
+            irradiance: irradiance_from_rows(width, height, &rows?),
         })
     }
 
@@ -156,6 +208,7 @@ impl Renderer {
         &mut self,
         chain: &FlatChain,
         cube_texels: u32,
+        rows: u32,
     ) -> Result<PrefilterBuffers> {
         let chain_words = chain.texels.iter().map(|t| t.to_bits());
         let level_words = chain.levels.iter().flatten().copied();
@@ -185,6 +238,12 @@ impl Renderer {
                 storage,
                 MemoryLocation::GpuToCpu,
             ),
+            (
+                "environment irradiance rows",
+                rows as usize * 27 * 4,
+                storage,
+                MemoryLocation::GpuToCpu,
+            ),
         ];
         let mut made = Vec::with_capacity(descs.len());
         for (name, size, usage, location) in descs {
@@ -205,14 +264,15 @@ impl Renderer {
                 }
             }
         }
-        let [staging, device_chain, levels, cube]: [Buffer; 4] = made
+        let [staging, device_chain, levels, cube, rows]: [Buffer; 5] = made
             .try_into()
-            .map_err(|_| Error::Internal("four prefilter buffers".into()))?;
+            .map_err(|_| Error::Internal("five prefilter buffers".into()))?;
         let mut buffers = PrefilterBuffers {
             staging,
             chain: device_chain,
             levels,
             cube,
+            rows,
         };
         let filled =
             fill(&mut buffers.staging, chain_words) && fill(&mut buffers.levels, level_words);
@@ -259,40 +319,56 @@ fn push_constants(params: &LevelParams, first_texel: u32, chain_count: u32) -> [
         params.mirror_lod.to_bits(),
         PREFILTER_SAMPLES,
     ];
-    let mut bytes = [0u8; 32];
+    words_bytes(words)
+}
+
+/// Words as a push-constant block's bytes.
+fn words_bytes<const N: usize, const B: usize>(words: [u32; N]) -> [u8; B] {
+    let mut bytes = [0u8; B];
     for (chunk, word) in bytes.chunks_exact_mut(4).zip(words) {
         chunk.copy_from_slice(&word.to_ne_bytes());
     }
     bytes
 }
 
-/// The copy of the chain, then one dispatch per level (each after the last: they write one
-/// buffer), then the cube made visible to the host.
+/// A buffer barrier over the whole buffer, from one (stage, access) scope to another.
+fn buffer_barrier(
+    buffer: vk::Buffer,
+    (src_stage, src_access): (vk::PipelineStageFlags2, vk::AccessFlags2),
+    (dst_stage, dst_access): (vk::PipelineStageFlags2, vk::AccessFlags2),
+) -> vk::BufferMemoryBarrier2<'static> {
+    vk::BufferMemoryBarrier2::default()
+        .buffer(buffer)
+        .size(vk::WHOLE_SIZE)
+        .src_stage_mask(src_stage)
+        .src_access_mask(src_access)
+        .dst_stage_mask(dst_stage)
+        .dst_access_mask(dst_access)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+}
+
+const COMPUTE_WRITE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
+    vk::PipelineStageFlags2::COMPUTE_SHADER,
+    vk::AccessFlags2::SHADER_STORAGE_WRITE,
+);
+const HOST_READ: (vk::PipelineStageFlags2, vk::AccessFlags2) =
+    (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ);
+
+/// The copy of the chain; one dispatch per cube level (each after the last: they write one
+/// buffer) and the harmonics' dispatch; then both outputs made visible to the host.
+/// `pushes`: the level's push constants, and the panorama's (width, height).
 fn record_prefilter(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
-    pipeline: &ComputePipeline,
+    pipelines: &PrefilterPipelines,
     buffers: &PrefilterBuffers,
-    chain_bytes: u64,
-    push: impl Fn(u32) -> [u8; 32],
+    (chain_bytes, rows): (u64, u32),
+    (level_push, panorama_push): (impl Fn(u32) -> [u8; 32], [u8; 8]),
 ) {
     let region = vk::BufferCopy::default().size(chain_bytes);
     // SAFETY: the command buffer is recording; both buffers are live and large enough.
     unsafe { device.cmd_copy_buffer(cmd, buffers.staging.raw, buffers.chain.raw, &[region]) };
-    let buffer_barrier =
-        |buffer: vk::Buffer,
-         (src_stage, src_access): (vk::PipelineStageFlags2, vk::AccessFlags2),
-         (dst_stage, dst_access): (vk::PipelineStageFlags2, vk::AccessFlags2)| {
-            vk::BufferMemoryBarrier2::default()
-                .buffer(buffer)
-                .size(vk::WHOLE_SIZE)
-                .src_stage_mask(src_stage)
-                .src_access_mask(src_access)
-                .dst_stage_mask(dst_stage)
-                .dst_access_mask(dst_access)
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        };
     let transfer = (
         vk::PipelineStageFlags2::COPY,
         vk::AccessFlags2::TRANSFER_WRITE,
@@ -301,41 +377,49 @@ fn record_prefilter(
         vk::PipelineStageFlags2::COMPUTE_SHADER,
         vk::AccessFlags2::SHADER_STORAGE_READ,
     );
-    let compute_write = (
-        vk::PipelineStageFlags2::COMPUTE_SHADER,
-        vk::AccessFlags2::SHADER_STORAGE_WRITE,
-    );
-    let host_read = (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ);
-    barrier(
-        device,
-        cmd,
-        &[],
-        &[buffer_barrier(buffers.chain.raw, transfer, compute_read)],
-    );
+    let chain_ready = buffer_barrier(buffers.chain.raw, transfer, compute_read);
+    barrier(device, cmd, &[], &[chain_ready]);
+    // SAFETY (both dispatches below): recording; the pipelines' sets point at live buffers.
+    unsafe {
+        pipelines
+            .irradiance
+            .record_dispatch(device, cmd, &panorama_push, rows.div_ceil(GROUP_SIZE))
+    };
     for level in 0..SPECULAR_LEVELS {
         if level > 0 {
-            barrier(
-                device,
-                cmd,
-                &[],
-                &[buffer_barrier(
-                    buffers.cube.raw,
-                    compute_write,
-                    compute_write,
-                )],
-            );
+            let previous = buffer_barrier(buffers.cube.raw, COMPUTE_WRITE, COMPUTE_WRITE);
+            barrier(device, cmd, &[], &[previous]);
         }
         let size = SPECULAR_FACE_SIZE >> level;
         let groups = (6 * size * size).div_ceil(GROUP_SIZE);
-        // SAFETY: recording; the pipeline's set points at the live buffers.
-        unsafe { pipeline.record_dispatch(device, cmd, &push(level), groups) };
+        // SAFETY: as above.
+        unsafe {
+            pipelines
+                .cube
+                .record_dispatch(device, cmd, &level_push(level), groups)
+        };
     }
-    barrier(
-        device,
-        cmd,
-        &[],
-        &[buffer_barrier(buffers.cube.raw, compute_write, host_read)],
-    );
+    let done = [
+        buffer_barrier(buffers.cube.raw, COMPUTE_WRITE, HOST_READ),
+        buffer_barrier(buffers.rows.raw, COMPUTE_WRITE, HOST_READ),
+    ];
+    barrier(device, cmd, &[], &done);
+}
+
+/// The rows buffer: per row, nine RGB sums.
+fn read_rows(rows: &Buffer, height: u32) -> Result<Vec<[[f32; 3]; 9]>> {
+    let bytes = rows
+        .mapped()
+        .ok_or_else(|| Error::Internal("the irradiance rows are not mapped".into()))?;
+    let float = |b: &[u8]| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
+    let rows: Vec<[[f32; 3]; 9]> = bytes
+        .chunks_exact(27 * 4)
+        .map(|row| std::array::from_fn(|i| std::array::from_fn(|c| float(&row[4 * (3 * i + c)..]))))
+        .collect();
+    if rows.len() != height as usize {
+        return Err(Error::Internal("the irradiance rows' count".into()));
+    }
+    Ok(rows)
 }
 
 /// The cube buffer's levels as `PrefilteredEnvironment::specular` holds them.

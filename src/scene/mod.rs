@@ -30,7 +30,7 @@ pub use environment::{
     PREFILTER_REVISION, SPECULAR_FACE_SIZE, SPECULAR_LEVELS,
 };
 // For the GPU prefilter (renderer/prefilter.rs), which sums as the CPU's does.
-pub(crate) use environment::{FlatChain, LevelParams, PREFILTER_SAMPLES};
+pub(crate) use environment::{irradiance_from_rows, FlatChain, LevelParams, PREFILTER_SAMPLES};
 // For the CPU reference, which samples the cube and shades as the prefilter integrates.
 #[cfg(feature = "measure")]
 pub(crate) use environment::{face_point, visibility_smith};

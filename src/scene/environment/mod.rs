@@ -18,7 +18,9 @@ pub(crate) use brdf_table::visibility_smith;
 pub use brdf_table::{brdf_table, BRDF_TABLE_SIZE};
 #[cfg(feature = "measure")]
 pub(crate) use prefilter::face_point;
-pub(crate) use prefilter::{FlatChain, LevelParams, SAMPLES as PREFILTER_SAMPLES};
+pub(crate) use prefilter::{
+    irradiance_from_rows, FlatChain, LevelParams, SAMPLES as PREFILTER_SAMPLES,
+};
 pub use prefilter::{
     PrefilteredEnvironment, IRRADIANCE_FACE_SIZE, PREFILTER_REVISION, SPECULAR_FACE_SIZE,
     SPECULAR_LEVELS,

@@ -212,11 +212,6 @@ impl Environment {
             .collect();
         FlatChain { texels, levels }
     }
-
-    /// The diffuse irradiance's nine coefficients (`PrefilteredEnvironment::irradiance`).
-    pub(crate) fn irradiance_sh(&self) -> [[f32; 3]; 9] {
-        irradiance_sh(self)
-    }
 }
 
 fn specular_level(chain: &[Panorama], level: u32) -> Vec<[f32; 4]> {
@@ -309,12 +304,8 @@ fn sh_basis(d: Vec3) -> [f32; 9] {
 fn irradiance_sh(environment: &Environment) -> [[f32; 3]; 9] {
     let (width, height) = (environment.width, environment.height);
     let mut projected = [glam::DVec3::ZERO; 9];
-    let row_angle = |row: u32| f64::from(row) / f64::from(height) * std::f64::consts::PI;
     for row in 0..height {
-        // The row's exact solid angle, shared by its texels: a uniform field integrates
-        // exactly however few rows the panorama has.
-        let solid_angle = std::f64::consts::TAU / f64::from(width)
-            * (row_angle(row).cos() - row_angle(row + 1).cos());
+        let solid_angle = row_solid_angle(width, height, row);
         for column in 0..width {
             let d = panorama_direction(width, height, column, row);
             let radiance = Vec3::from(environment.texels[(row * width + column) as usize]);
@@ -323,6 +314,37 @@ fn irradiance_sh(environment: &Environment) -> [[f32; 3]; 9] {
             }
         }
     }
+    finish_irradiance(&projected)
+}
+
+/// A row's exact solid angle, shared by its texels: a uniform field integrates exactly
+/// however few rows the panorama has.
+fn row_solid_angle(width: u32, height: u32, row: u32) -> f64 {
+    let row_angle = |row: u32| f64::from(row) / f64::from(height) * std::f64::consts::PI;
+    std::f64::consts::TAU / f64::from(width) * (row_angle(row).cos() - row_angle(row + 1).cos())
+}
+
+/// The coefficients from each row's sums of radiance × basis over its texels (`rows[r][i]`,
+/// what shaders/irradiance.comp writes), weighed by the rows' solid angles in double
+/// precision.
+pub(crate) fn irradiance_from_rows(
+    width: u32,
+    height: u32,
+    rows: &[[[f32; 3]; 9]],
+) -> [[f32; 3]; 9] {
+    let mut projected = [glam::DVec3::ZERO; 9];
+    for (row, sums) in (0..height).zip(rows) {
+        let solid_angle = row_solid_angle(width, height, row);
+        for (p, sum) in projected.iter_mut().zip(sums) {
+            *p += Vec3::from(*sum).as_dvec3() * solid_angle;
+        }
+    }
+    finish_irradiance(&projected)
+}
+
+/// The projections convolved with the clamped cosine and divided by π, with the basis'
+/// constants folded in.
+fn finish_irradiance(projected: &[glam::DVec3; 9]) -> [[f32; 3]; 9] {
     // The basis' constants at evaluation (sh_basis without the direction), times Â_l / π.
     let constants = [
         0.282_095, 0.488_603, 0.488_603, 0.488_603, 1.092_548, 1.092_548, 0.315_392, 1.092_548,
