@@ -379,7 +379,7 @@ fn record_prefilter(
     );
     let chain_ready = buffer_barrier(buffers.chain.raw, transfer, compute_read);
     barrier(device, cmd, &[], &[chain_ready]);
-    // SAFETY (both dispatches below): recording; the pipelines' sets point at live buffers.
+    // SAFETY: recording; the pipelines' sets point at live buffers (and below).
     unsafe {
         pipelines
             .irradiance
