@@ -348,6 +348,9 @@ impl Renderer {
             let material = self.material(draw.material)?;
             let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
             let whole = range.start == 0 && range.end == mesh.index_count;
+            // Whole closed pieces, all wound one way: the whole mesh or a part of it (an OBJ
+            // material's), whatever else the frame draws.
+            let closed = mesh.closed.closed(range.start / 3..range.end / 3);
             let (cull, faces) = if !material.desc.double_sided {
                 // glTF's doubleSided: false. The front face is counter-clockwise, and a
                 // mirroring model matrix reverses the winding (glTF's rule as well).
@@ -357,16 +360,16 @@ impl Renderer {
                 };
                 (Some(back), Faces::BackCulled)
             } else {
-                match mesh.closed {
-                    Some(winding) if whole && self.cull_closed => {
-                        match inward_faces(winding, draw.model, mesh.bounds, &frame.camera) {
+                match closed {
+                    Some((winding, bounds)) if self.cull_closed => {
+                        match inward_faces(winding, draw.model, bounds, &frame.camera) {
                             Some(inward) => (Some(inward), Faces::InwardCulled),
                             None => (None, Faces::BothNearPlane),
                         }
                     }
-                    Some(_) if !whole => (None, Faces::BothPartial),
                     Some(_) => (None, Faces::BothCullingOff),
-                    None => (None, Faces::BothOpen),
+                    None if whole => (None, Faces::BothOpen),
+                    None => (None, Faces::BothPartial),
                 }
             };
             // One convex mesh seen from outside, its inward faces culled: no two fragments

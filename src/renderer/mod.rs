@@ -50,6 +50,7 @@ mod prefilter;
 mod record;
 mod resources;
 mod slot;
+mod textures;
 mod tone;
 pub(crate) mod uniforms;
 

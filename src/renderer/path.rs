@@ -8,15 +8,18 @@ use std::fmt;
 /// Which faces a draw drew, and why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Faces {
-    /// A closed mesh wholly in front of the near plane: its inward faces are never seen.
+    /// A closed mesh, or a part of a mesh made of whole closed pieces wound one way, wholly in
+    /// front of the near plane: its inward faces are never seen.
     InwardCulled,
     /// A single-sided material (glTF's `doubleSided: false`): back faces culled.
     BackCulled,
-    /// Both sides drawn: an open (or non-manifold, or inconsistently wound) mesh.
+    /// Both sides drawn: an open (or non-manifold, or inconsistently wound) mesh, or one with
+    /// closed pieces wound opposite ways.
     BothOpen,
     /// Both sides drawn: a closed mesh the near plane may cut open.
     BothNearPlane,
-    /// Both sides drawn: part of a closed mesh (an index range), which may be open.
+    /// Both sides drawn: part of a mesh (an index range) that is not whole closed pieces
+    /// wound one way.
     BothPartial,
     /// Both sides drawn: culling of closed meshes switched off (`Measure`).
     BothCullingOff,
@@ -29,7 +32,7 @@ impl Faces {
             Faces::BackCulled => "back faces culled (single-sided material)",
             Faces::BothOpen => "both sides drawn (open mesh)",
             Faces::BothNearPlane => "both sides drawn (closed, but the near plane may cut it)",
-            Faces::BothPartial => "both sides drawn (part of a closed mesh)",
+            Faces::BothPartial => "both sides drawn (an open part of a mesh)",
             Faces::BothCullingOff => "both sides drawn (closed-mesh culling off)",
         }
     }

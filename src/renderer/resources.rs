@@ -1,8 +1,14 @@
 //! Uploading meshes and materials (all of a scene in one submission) and destroying them.
 
+use std::sync::Arc;
+
 use ash::vk;
 use glam::Vec3;
 
+use super::textures::{
+    check_material_chains, material_chains, narrowed_chains, texture_descs, MaterialChains,
+    MaterialTextures,
+};
 use super::{desc::live, MaterialHandle, MeshHandle, Renderer};
 use crate::{
     error::{Error, Result},
@@ -15,13 +21,13 @@ use crate::{
         texture::TextureDesc,
         upload::{upload, BufferContents, Uploaded},
     },
-    scene::{MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex, Winding},
+    scene::{ClosedPieces, MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex},
 };
 
 /// What the renderer keeps of a mesh besides its buffers.
 struct MeshShape {
     index_count: u32,
-    closed: Option<Winding>,
+    closed: ClosedPieces,
     convex: bool,
     bounds: (Vec3, Vec3),
 }
@@ -30,9 +36,10 @@ pub(super) struct GpuMesh {
     pub(super) vertices: Buffer,
     pub(super) indices: Buffer,
     pub(super) index_count: u32,
-    /// The outward winding of a closed mesh (`Mesh::closed_winding`): its back faces may be
-    /// culled when the camera is outside it.
-    pub(super) closed: Option<Winding>,
+    /// Which of its triangles make closed pieces, and their outward winding
+    /// (`Mesh::closed_winding` for the whole): the inward faces of a draw of whole closed
+    /// pieces may be culled when the camera is outside them.
+    pub(super) closed: ClosedPieces,
     /// Closed and convex (`Mesh::is_convex`): seen from outside with its inward faces culled,
     /// it needs no depth test on its own.
     pub(super) convex: bool,
@@ -55,7 +62,9 @@ impl GpuMesh {
 /// A material's textures and descriptor set on the device.
 pub(super) struct GpuMaterial {
     pub(super) desc: MaterialDesc,
-    pub(super) textures: Vec<Image>,
+    /// Shared with the materials of the same upload that have the same chain; the last
+    /// material destroyed destroys the image.
+    pub(super) textures: Vec<Arc<Image>>,
     pub(super) descriptor_set: vk::DescriptorSet,
 }
 
@@ -66,60 +75,12 @@ impl GpuMaterial {
         // SAFETY: the caller's promise: no command buffer uses the set.
         unsafe { descriptor::free(context, pipeline, self.descriptor_set) };
         for image in self.textures {
-            // SAFETY: as above.
-            unsafe { image.destroy(context) };
+            if let Ok(image) = Arc::try_unwrap(image) {
+                // SAFETY: as above; no other material holds the image.
+                unsafe { image.destroy(context) };
+            }
         }
     }
-}
-
-/// A material's textures in the set's order: albedo, normal map, then the PBR maps
-/// (`PbrMaps::slots`).
-type MaterialChains<'a> = [Option<&'a Vec<Texels>>; MATERIAL_TEXTURES as usize];
-
-/// Each texture slot's name and whether it is sampled through an sRGB view.
-const TEXTURE_SLOTS: [(&str, bool); MATERIAL_TEXTURES as usize] = [
-    ("albedo texture", true),
-    ("normal map", false),
-    ("metallic-roughness map", false),
-    ("occlusion map", false),
-    ("emissive map", true),
-];
-
-/// A material's textures as the upload takes them: which of the upload's textures fills
-/// each slot (`TEXTURE_SLOTS`' order), if any.
-struct MaterialTextures {
-    slots: [Option<usize>; MATERIAL_TEXTURES as usize],
-}
-
-/// A mip chain as the upload reads it: at least one level, each half the one above (at least
-/// 1), no more levels than the size has, all at one depth.
-fn check_chain(chain: &[Texels]) -> std::result::Result<(), String> {
-    let first = chain.first().ok_or("no levels")?;
-    let (width, height) = first.dimensions();
-    if width == 0 || height == 0 {
-        return Err(format!("level 0 is {width}x{height}"));
-    }
-    let most = (32 - width.max(height).leading_zeros()) as usize;
-    if chain.len() > most {
-        return Err(format!(
-            "{} levels; a {width}x{height} image has at most {most}",
-            chain.len()
-        ));
-    }
-    for (i, level) in chain.iter().enumerate() {
-        let expected = ((width >> i).max(1), (height >> i).max(1));
-        if level.dimensions() != expected {
-            let (w, h) = level.dimensions();
-            return Err(format!(
-                "level {i} is {w}x{h}, not {}x{}",
-                expected.0, expected.1
-            ));
-        }
-        if std::mem::discriminant(level) != std::mem::discriminant(first) {
-            return Err(format!("level {i} has another bit depth than level 0"));
-        }
-    }
-    Ok(())
 }
 
 fn check_mesh(mesh: &Mesh) -> Result<u32> {
@@ -152,20 +113,6 @@ fn mesh_shape(mesh: &Mesh) -> Result<MeshShape> {
     })
 }
 
-/// A PreparedMaterial's fields are public: its chains are checked, not trusted.
-fn check_material_chains(materials: &[&PreparedMaterial]) -> Result<()> {
-    for (i, material) in materials.iter().enumerate() {
-        for (chain, (what, _)) in material_chains(material).into_iter().zip(TEXTURE_SLOTS) {
-            if let Some(chain) = chain {
-                check_chain(chain).map_err(|e| {
-                    Error::InvalidInput(format!("material {i}: {what} mip chain: {e}"))
-                })?;
-            }
-        }
-    }
-    Ok(())
-}
-
 /// Each mesh's vertex and index bytes, in upload order.
 fn mesh_bytes(meshes: &[&Mesh]) -> Vec<(Vec<u8>, Vec<u8>)> {
     meshes
@@ -193,78 +140,6 @@ fn mesh_buffers(mesh_bytes: &[(Vec<u8>, Vec<u8>)]) -> Vec<BufferContents<'_>> {
         });
     }
     buffers
-}
-
-/// The chains to upload in place of a material's (`TEXTURE_SLOTS`' order), where the device
-/// needs other texels: 16-bit sRGB textures (albedo, emissive: there is no sRGB format at 16
-/// bits) and, where the device cannot filter them, 16-bit linear ones become 8-bit
-/// (docs/command.md).
-fn narrowed_chains(
-    materials: &[&PreparedMaterial],
-    filter_16_bit: bool,
-) -> Vec<[Option<Vec<Texels>>; MATERIAL_TEXTURES as usize]> {
-    let narrow = |chain: Option<&Vec<Texels>>, srgb: bool| -> Option<Vec<Texels>> {
-        let chain = chain?;
-        let sixteen = matches!(chain.first(), Some(Texels::Rgba16(_)));
-        (sixteen && (srgb || !filter_16_bit)).then(|| chain.iter().map(Texels::to_rgba8).collect())
-    };
-    materials
-        .iter()
-        .map(|m| {
-            let chains = material_chains(m);
-            std::array::from_fn(|k| narrow(chains[k], TEXTURE_SLOTS[k].1))
-        })
-        .collect()
-}
-
-/// A prepared material's chains in `TEXTURE_SLOTS`' order.
-fn material_chains(m: &PreparedMaterial) -> MaterialChains<'_> {
-    let [mr, occlusion, emissive] = &m.pbr_maps;
-    [
-        m.albedo.as_ref(),
-        m.normal_map.as_ref(),
-        mr.as_ref(),
-        occlusion.as_ref(),
-        emissive.as_ref(),
-    ]
-}
-
-/// One texture per chain that a material has, and where each material's textures are.
-fn texture_descs<'a>(
-    chains: &[MaterialChains<'_>],
-    level_bytes: &'a [Vec<std::borrow::Cow<'_, [u8]>>],
-) -> Result<(Vec<TextureDesc<'a>>, Vec<MaterialTextures>)> {
-    let mut textures = Vec::new();
-    let mut slots = Vec::with_capacity(chains.len());
-    let mut next = level_bytes.iter();
-    for material in chains {
-        let mut slot = MaterialTextures {
-            slots: [None; MATERIAL_TEXTURES as usize],
-        };
-        for (k, (chain, (name, srgb))) in material.iter().zip(TEXTURE_SLOTS).enumerate() {
-            let Some(chain) = chain else { continue };
-            let levels = next
-                .next()
-                .ok_or_else(|| Error::Internal("texture levels out of step".into()))?;
-            let (width, height) = chain[0].dimensions();
-            let format = match (&chain[0], srgb) {
-                (Texels::Rgba8(_), true) => vk::Format::R8G8B8A8_SRGB,
-                (Texels::Rgba8(_), false) => vk::Format::R8G8B8A8_UNORM,
-                (Texels::Rgba16(_), _) => vk::Format::R16G16B16A16_UNORM,
-            };
-            slot.slots[k] = Some(textures.len());
-            textures.push(TextureDesc {
-                name,
-                width,
-                height,
-                format,
-                layers: 1,
-                levels: levels.iter().map(|l| l.as_ref()).collect(),
-            });
-        }
-        slots.push(slot);
-    }
-    Ok((textures, slots))
 }
 
 impl Renderer {
@@ -319,7 +194,7 @@ impl Renderer {
             &textures,
         )
         .map_err(|e| self.note_fatal(e))?;
-        self.keep_or_destroy(uploaded, &shapes, materials, slots)
+        self.keep_or_destroy(uploaded, shapes, materials, slots)
     }
 
     /// Keeps what an upload made, or, when keeping fails, destroys all of it: its handles
@@ -327,20 +202,13 @@ impl Renderer {
     fn keep_or_destroy(
         &mut self,
         uploaded: Uploaded,
-        shapes: &[MeshShape],
+        shapes: Vec<MeshShape>,
         materials: &[&PreparedMaterial],
         slots: Vec<MaterialTextures>,
     ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
         let (meshes_before, materials_before) = (self.meshes.len(), self.materials.len());
-        let mut made_textures: Vec<Option<Image>> =
-            uploaded.textures.into_iter().map(Some).collect();
-        let made = self.keep_uploads(
-            uploaded.buffers,
-            &mut made_textures,
-            shapes,
-            materials,
-            slots,
-        );
+        let made_textures: Vec<Arc<Image>> = uploaded.textures.into_iter().map(Arc::new).collect();
+        let made = self.keep_uploads(uploaded.buffers, &made_textures, shapes, materials, slots);
         if made.is_err() {
             let meshes: Vec<GpuMesh> = self.meshes.drain(meshes_before..).flatten().collect();
             let gpu_materials: Vec<GpuMaterial> =
@@ -355,9 +223,11 @@ impl Renderer {
                 }
             }
         }
-        for image in made_textures.into_iter().flatten() {
-            // SAFETY: as above; a texture not taken by a material is not used by anything.
-            unsafe { image.destroy(&mut self.context) };
+        for image in made_textures {
+            if let Ok(image) = Arc::try_unwrap(image) {
+                // SAFETY: as above; a texture no material holds is not used by anything.
+                unsafe { image.destroy(&mut self.context) };
+            }
         }
         made
     }
@@ -366,14 +236,14 @@ impl Renderer {
     fn keep_uploads(
         &mut self,
         buffers: Vec<Buffer>,
-        made_textures: &mut [Option<Image>],
-        index_counts: &[MeshShape],
+        made_textures: &[Arc<Image>],
+        shapes: Vec<MeshShape>,
         materials: &[&PreparedMaterial],
         slots: Vec<MaterialTextures>,
     ) -> Result<(Vec<MeshHandle>, Vec<MaterialHandle>)> {
         let mut made_buffers = buffers.into_iter();
-        let mut mesh_handles = Vec::with_capacity(index_counts.len());
-        for shape in index_counts {
+        let mut mesh_handles = Vec::with_capacity(shapes.len());
+        for shape in shapes {
             let (Some(vertices), Some(indices)) = (made_buffers.next(), made_buffers.next()) else {
                 return Err(Error::Internal("upload made too few buffers".into()));
             };
@@ -392,7 +262,9 @@ impl Renderer {
         }
         let mut material_handles = Vec::with_capacity(materials.len());
         for (material, slot) in materials.iter().zip(slots) {
-            let images = slot.slots.map(|i| i.and_then(|i| made_textures[i].take()));
+            let images = slot
+                .slots
+                .map(|i| i.and_then(|i| made_textures.get(i).cloned()));
             let desc = &material.desc;
             let default = crate::scene::SamplerDesc::default();
             let [mr, occlusion, emissive] = desc
@@ -493,7 +365,7 @@ impl Renderer {
     /// A new material set pointing at the textures (the defaults where a material has none).
     fn material_set(
         &self,
-        images: &[Option<Image>; MATERIAL_TEXTURES as usize],
+        images: &[Option<Arc<Image>>; MATERIAL_TEXTURES as usize],
         samplers: [vk::Sampler; MATERIAL_TEXTURES as usize],
     ) -> Result<vk::DescriptorSet> {
         let [white, flat, white_linear] = &self.defaults[..] else {
@@ -504,7 +376,7 @@ impl Renderer {
         // A missing emissive map is white (sRGB), a missing metallic-roughness or occlusion
         // map white (linear): either leaves its factors as they are.
         let stand_ins = [white, flat, white_linear, white_linear, white];
-        let view = |k: usize| images[k].as_ref().unwrap_or(stand_ins[k]).view;
+        let view = |k: usize| images[k].as_deref().unwrap_or(stand_ins[k]).view;
         let set = descriptor::allocate(&self.context, &self.pipeline, SetKind::Material)?;
         let bindings = MaterialBindings {
             albedo: view(0),

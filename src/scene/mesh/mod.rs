@@ -10,10 +10,12 @@ use glam::Vec3;
 
 use super::material::UvSet;
 
+mod closed;
 mod order;
 mod shape;
 mod tangents;
 
+pub(crate) use closed::ClosedPieces;
 pub use order::{order_for_overdraw, Reordered, OVERDRAW_KEPT_AT_MOST};
 
 use shape::Welded;
@@ -139,11 +141,18 @@ impl Mesh {
     /// How the mesh faces outward, when it is closed and consistently wound: every edge
     /// (between positions, so that vertices split at seams count as one) is shared by
     /// exactly two triangles that run along it in opposite directions (triangles with two
-    /// corners at one position, which cover nothing, are left out). Then, seen from outside,
-    /// every back face is hidden behind a front face and need not be drawn. `None` for an open, non-manifold or inconsistently wound mesh (or
-    /// one of zero volume), which must be drawn double-sided.
+    /// corners at one position, which cover nothing, are left out), and every piece (its
+    /// triangles joined along edges) encloses a volume on the same side. Then, seen from
+    /// outside, every back face is hidden behind a front face and need not be drawn. `None`
+    /// for an open, non-manifold or inconsistently wound mesh, one of zero volume, or one
+    /// with pieces wound opposite ways (a part turned inside out), which must be drawn
+    /// double-sided.
     pub fn closed_winding(&self) -> Option<Winding> {
-        self.welded()?.closed_winding()
+        let count = (self.indices.len() / 3) as u32;
+        self.closed_shape()
+            .0
+            .closed(0..count)
+            .map(|(winding, _)| winding)
     }
 
     /// Whether the mesh is a closed convex surface: closed and consistently wound
@@ -160,16 +169,23 @@ impl Mesh {
         self.closed_shape().1
     }
 
-    /// [`Mesh::closed_winding`] and [`Mesh::is_convex`] from one welding of the positions.
-    pub(crate) fn closed_shape(&self) -> (Option<Winding>, bool) {
+    /// The mesh's closed pieces ([`ClosedPieces`], which give [`Mesh::closed_winding`] for
+    /// the whole mesh) and [`Mesh::is_convex`], from one welding of the positions.
+    pub(crate) fn closed_shape(&self) -> (ClosedPieces, bool) {
         let Some(welded) = self.welded() else {
-            return (None, false);
+            return (ClosedPieces::default(), false);
         };
-        let winding = welded.closed_winding();
+        let count = (self.indices.len() / 3) as u32;
+        let corners: Vec<Vec3> = (self.indices.iter())
+            .map(|&i| Vec3::from(self.vertices[i as usize].position))
+            .collect();
+        let pieces = ClosedPieces::new(&welded, count, &corners);
         let (low, high) = self.bounds();
         let tolerance = 1e-6 * f64::from((high - low).length());
-        let convex = winding.is_some_and(|winding| welded.is_convex(winding, tolerance));
-        (winding, convex)
+        let convex = pieces
+            .closed(0..count)
+            .is_some_and(|(winding, _)| welded.is_convex(winding, tolerance));
+        (pieces, convex)
     }
 
     /// The triangles as corners of welded positions; `None` if an index is out of range.
@@ -180,7 +196,8 @@ impl Mesh {
         let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
         let mut points = Vec::new();
         let mut corners = Vec::with_capacity(self.indices.len() / 3);
-        for triangle in self.indices.chunks_exact(3) {
+        let mut triangles = Vec::with_capacity(self.indices.len() / 3);
+        for (t, triangle) in self.indices.chunks_exact(3).enumerate() {
             let mut keys = [[0u32; 3]; 3];
             let mut positions = [[0f32; 3]; 3];
             for k in 0..3 {
@@ -197,8 +214,13 @@ impl Mesh {
                 })
             });
             corners.push(corner);
+            triangles.push(t as u32);
         }
-        Some(Welded { corners, points })
+        Some(Welded {
+            corners,
+            points,
+            triangles,
+        })
     }
 
     /// Axis-aligned bounds (min, max); both zero for an empty mesh.
@@ -271,6 +293,65 @@ mod tests {
             None,
             "one triangle wound the other way"
         );
+    }
+
+    /// The default cube and a half-size copy beside it, wound the same way or turned inside
+    /// out (its triangles reversed, as a mirrored part exported without flipping them).
+    fn two_cubes(second_inside_out: bool) -> Mesh {
+        let cube = crate::scene::default_scene().expect("default scene").mesh;
+        let mut two = cube.clone();
+        let offset = two.vertices.len() as u32;
+        two.vertices.extend(cube.vertices.iter().map(|v| Vertex {
+            position: [
+                v.position[0] * 0.5 + 2.0,
+                v.position[1] * 0.5,
+                v.position[2] * 0.5,
+            ],
+            ..*v
+        }));
+        for t in cube.indices.chunks_exact(3) {
+            let t = match second_inside_out {
+                false => [t[0], t[1], t[2]],
+                true => [t[0], t[2], t[1]],
+            };
+            two.indices.extend(t.map(|i| i + offset));
+        }
+        two
+    }
+
+    #[test]
+    fn closed_pieces_are_found_by_range_and_pieces_wound_both_ways_are_not_closed() {
+        let one = (crate::scene::default_scene()
+            .expect("default scene")
+            .mesh
+            .indices
+            .len()
+            / 3) as u32;
+        let same = two_cubes(false);
+        let (pieces, convex) = same.closed_shape();
+        assert!(!convex, "two pieces");
+        assert_eq!(same.closed_winding(), Some(Winding::CounterClockwise));
+        let winding =
+            |pieces: &ClosedPieces, r: std::ops::Range<u32>| pieces.closed(r).map(|c| c.0);
+        assert_eq!(winding(&pieces, 0..one), Some(Winding::CounterClockwise));
+        assert_eq!(
+            winding(&pieces, one..2 * one),
+            Some(Winding::CounterClockwise)
+        );
+        assert_eq!(winding(&pieces, 0..one / 2), None, "half a cube is open");
+        assert_eq!(winding(&pieces, 2..one + 2), None, "parts of two cubes");
+        let (_, bounds) = pieces.closed(one..2 * one).expect("the second cube");
+        assert!(
+            bounds.0.x >= 1.0,
+            "the second cube's own bounds: {bounds:?}"
+        );
+        // One piece inside out: its faces seen from outside are its back faces, so culling
+        // the whole mesh one way would cull the near side of one cube or the other.
+        let mixed = two_cubes(true);
+        let (pieces, _) = mixed.closed_shape();
+        assert_eq!(mixed.closed_winding(), None);
+        assert_eq!(winding(&pieces, 0..one), Some(Winding::CounterClockwise));
+        assert_eq!(winding(&pieces, one..2 * one), Some(Winding::Clockwise));
     }
 
     fn quad(mirror_u: bool) -> Triangles {

@@ -1,5 +1,5 @@
-//! A mesh's surface with its positions welded by value: whether it is closed and which way
-//! it is wound, and whether it is convex.
+//! A mesh's surface with its positions welded by value, and whether it is convex (whether it
+//! is closed, and which way it is wound: closed.rs).
 
 use std::collections::HashMap;
 
@@ -12,39 +12,11 @@ use super::Winding;
 pub(super) struct Welded {
     pub(super) corners: Vec<[u32; 3]>,
     pub(super) points: Vec<glam::DVec3>,
+    /// Each entry of `corners`' triangle in the mesh's order (the welding leaves some out).
+    pub(super) triangles: Vec<u32>,
 }
 
 impl Welded {
-    /// [`Mesh::closed_winding`].
-    pub(super) fn closed_winding(&self) -> Option<Winding> {
-        // Per undirected edge, how often it is run along low→high and high→low.
-        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
-        let mut volume = 0.0f64;
-        // Triangles with a repeated corner were left out when welding (`Mesh::welded`).
-        for corners in &self.corners {
-            for k in 0..3 {
-                let (a, b) = (corners[k], corners[(k + 1) % 3]);
-                let count = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
-                if a < b {
-                    count.0 += 1;
-                } else {
-                    count.1 += 1;
-                }
-            }
-            let [a, b, c] = corners.map(|i| self.points[i as usize]);
-            volume += a.dot(b.cross(c));
-        }
-        // Closed and consistent: every edge run along once each way.
-        if edges.is_empty() || edges.values().any(|&count| count != (1, 1)) {
-            return None;
-        }
-        match volume {
-            v if v > 0.0 => Some(Winding::CounterClockwise),
-            v if v < 0.0 => Some(Winding::Clockwise),
-            _ => None,
-        }
-    }
-
     /// [`Mesh::is_convex`] for a surface whose closed winding is `winding`; an edge may bend
     /// inward by `tolerance`.
     pub(super) fn is_convex(&self, winding: Winding, tolerance: f64) -> bool {
@@ -78,7 +50,7 @@ impl Welded {
 
     /// Every edge: the far corner of the triangle across it lies behind (or on) this
     /// triangle's plane, give or take `tolerance`. Each directed edge is run once
-    /// (closed_winding checked).
+    /// (closed_winding checked: closed.rs).
     fn bends_outward(&self, normals: &[glam::DVec3], tolerance: f64) -> bool {
         let (corners, points) = (&self.corners, &self.points);
         let mut across: HashMap<(u32, u32), u32> = HashMap::with_capacity(corners.len() * 3);

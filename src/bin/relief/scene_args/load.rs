@@ -137,10 +137,17 @@ fn triangle_order(
         return "the file's order (--triangle-order file)".into();
     }
     let kept = done.iter().filter(|r| r.kept).count();
-    let figures: Vec<String> = done
+    let mut figures: Vec<String> = done
         .iter()
         .map(|r| format!("{:.2} → {:.2}", r.overdraw_before, r.overdraw_after))
         .collect();
+    // A file of many materials: the first few, and how many more, on one line.
+    const SHOWN: usize = 8;
+    if figures.len() > SHOWN {
+        let more = figures.len() - SHOWN;
+        figures.truncate(SHOWN);
+        figures.push(format!("… and {more} more"));
+    }
     let what = match kept {
         0 => "the file's order".to_owned(),
         n => format!("overdraw order for {n} of {} draws", done.len()),

@@ -1,0 +1,185 @@
+//! Which of a mesh's triangles make closed surfaces, and which way each is wound: the
+//! renderer culls the inward faces of a draw (the whole mesh, or an index range of it such
+//! as an OBJ material's part) that is made of whole closed pieces all wound one way, seen
+//! from outside.
+
+use std::{collections::HashMap, ops::Range};
+
+use glam::Vec3;
+
+use super::{shape::Welded, Winding};
+
+/// A mesh's surface in pieces (triangles joined along edges; two meeting at a corner only
+/// are two pieces), its triangle order cut wherever no piece has triangles on both sides.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct ClosedPieces {
+    /// The triangle positions of the cuts, ascending, from 0 to the triangle count.
+    cuts: Vec<u32>,
+    /// The triangles between each cut and the next: whole pieces.
+    runs: Vec<Run>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Run {
+    winding: RunWinding,
+    /// The bounds (min, max) of the run's positions.
+    bounds: (Vec3, Vec3),
+}
+
+/// Whether a run's pieces are closed and wound one way.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RunWinding {
+    /// Only triangles with two corners at one position, which cover nothing.
+    Empty,
+    Closed(Winding),
+    /// A piece open, non-manifold, wound inconsistently or of zero volume, or two pieces
+    /// wound opposite ways.
+    Open,
+}
+
+impl RunWinding {
+    fn and(self, other: RunWinding) -> RunWinding {
+        match (self, other) {
+            (RunWinding::Empty, x) | (x, RunWinding::Empty) => x,
+            (RunWinding::Closed(a), RunWinding::Closed(b)) if a == b => self,
+            _ => RunWinding::Open,
+        }
+    }
+}
+
+impl ClosedPieces {
+    /// The pieces of `welded`, the surface of a mesh of `count` triangles whose corners are
+    /// at `corners` (three a triangle, in the mesh's order).
+    pub(super) fn new(welded: &Welded, count: u32, corners: &[Vec3]) -> Self {
+        let triangles = &welded.triangles;
+        let (piece_of, windings) = pieces(welded);
+        // A cut at p where no piece has triangles both before and at or after p.
+        let mut spans = vec![(u32::MAX, 0u32); windings.len()];
+        for (&piece, &t) in piece_of.iter().zip(triangles) {
+            let span = &mut spans[piece as usize];
+            *span = (span.0.min(t), span.1.max(t));
+        }
+        let mut open_at = vec![0i32; count as usize + 2];
+        for &(first, last) in &spans {
+            open_at[first as usize + 1] += 1;
+            open_at[last as usize + 1] -= 1;
+        }
+        let mut cuts = Vec::new();
+        let mut spanning = 0;
+        for p in 0..=count {
+            spanning += open_at[p as usize];
+            if spanning == 0 {
+                cuts.push(p);
+            }
+        }
+        let mut winding_of = vec![RunWinding::Empty; count as usize];
+        for (&piece, &t) in piece_of.iter().zip(triangles) {
+            winding_of[t as usize] = match windings[piece as usize] {
+                Some(winding) => RunWinding::Closed(winding),
+                None => RunWinding::Open,
+            };
+        }
+        let runs = cuts
+            .windows(2)
+            .map(|cut| {
+                let triangles = cut[0] as usize..cut[1] as usize;
+                let points = &corners[3 * triangles.start..3 * triangles.end];
+                let first = points.first().copied().unwrap_or(Vec3::ZERO);
+                Run {
+                    winding: winding_of[triangles]
+                        .iter()
+                        .fold(RunWinding::Empty, |all, &w| all.and(w)),
+                    bounds: points
+                        .iter()
+                        .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
+                }
+            })
+            .collect();
+        ClosedPieces { cuts, runs }
+    }
+
+    /// The winding and bounds of the triangles `triangles` (positions in the mesh's order)
+    /// when they are whole closed pieces, all wound one way: seen from outside, each
+    /// piece's inward faces are hidden behind its outward ones, whatever else is drawn.
+    pub(crate) fn closed(&self, triangles: Range<u32>) -> Option<(Winding, (Vec3, Vec3))> {
+        let first = self.cuts.binary_search(&triangles.start).ok()?;
+        let last = self.cuts.binary_search(&triangles.end).ok()?;
+        let runs = self.runs.get(first..last)?;
+        let winding = runs
+            .iter()
+            .fold(RunWinding::Empty, |all, r| all.and(r.winding));
+        let RunWinding::Closed(winding) = winding else {
+            return None;
+        };
+        let bounds = runs
+            .iter()
+            .filter(|r| r.winding != RunWinding::Empty)
+            .map(|r| r.bounds)
+            .reduce(|(lo, hi), (l, h)| (lo.min(l), hi.max(h)))?;
+        Some((winding, bounds))
+    }
+}
+
+/// Each corner's piece, and each piece's winding: `Some` when every edge of the piece is run
+/// along once each way and the piece encloses a volume, whose sign gives the winding.
+fn pieces(welded: &Welded) -> (Vec<u32>, Vec<Option<Winding>>) {
+    let corners = &welded.corners;
+    let mut parent: Vec<u32> = (0..corners.len() as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            parent[i as usize] = parent[parent[i as usize] as usize];
+            i = parent[i as usize];
+        }
+        i
+    }
+    // Per undirected edge: how often it is run along low→high and high→low, and the first
+    // triangle along it, with which every later one is joined.
+    let mut edges: HashMap<(u32, u32), (u32, u32, u32)> = HashMap::with_capacity(3 * corners.len());
+    for (t, c) in corners.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (c[k], c[(k + 1) % 3]);
+            let edge = edges
+                .entry((a.min(b), a.max(b)))
+                .or_insert((0, 0, t as u32));
+            if a < b {
+                edge.0 += 1;
+            } else {
+                edge.1 += 1;
+            }
+            let (x, y) = (root(&mut parent, edge.2), root(&mut parent, t as u32));
+            parent[x as usize] = y;
+        }
+    }
+    let mut ids = vec![u32::MAX; corners.len()];
+    let mut piece_of = Vec::with_capacity(corners.len());
+    let mut count = 0;
+    for t in 0..corners.len() as u32 {
+        let r = root(&mut parent, t) as usize;
+        if ids[r] == u32::MAX {
+            ids[r] = count;
+            count += 1;
+        }
+        piece_of.push(ids[r]);
+    }
+    let mut closed = vec![true; count as usize];
+    for &(forward, backward, t) in edges.values() {
+        if (forward, backward) != (1, 1) {
+            closed[piece_of[t as usize] as usize] = false;
+        }
+    }
+    let mut volume = vec![0.0f64; count as usize];
+    for (c, &piece) in corners.iter().zip(&piece_of) {
+        let [a, b, c] = c.map(|i| welded.points[i as usize]);
+        volume[piece as usize] += a.dot(b.cross(c));
+    }
+    let windings = closed
+        .iter()
+        .zip(&volume)
+        .map(|(&closed, &v)| match closed {
+            true if v > 0.0 => Some(Winding::CounterClockwise),
+            true if v < 0.0 => Some(Winding::Clockwise),
+            _ => None,
+        })
+        .collect();
+    (piece_of, windings)
+}
