@@ -18,8 +18,16 @@ class Obj:
 
     def __init__(self):
         self.lines = ["mtllib bricks.mtl", "usemtl bricks"]
+        self.materials = ["bricks"]
         self.count = 0
         self.triangles = 0
+
+    def use_material(self, name):
+        """The faces from here on in a material of their own (the same maps as the others):
+        relief draws each material as a draw of its own; the peer merges them into one."""
+        if name not in self.materials:
+            self.materials.append(name)
+        self.lines.append(f"usemtl {name}")
 
     def vertex(self, p, n, uv):
         self.lines.append(f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}")
@@ -52,8 +60,10 @@ class Obj:
     def write(self, directory, name):
         assets = os.path.join(ROOT, "assets")
         with open(os.path.join(directory, "bricks.mtl"), "w") as f:
-            f.write("newmtl bricks\nKd 1 1 1\n"
-                    f"map_Kd {assets}/bricks-albedo.png\nmap_Bump {assets}/bricks-normal.png\n")
+            for material in self.materials:
+                f.write(f"newmtl {material}\nKd 1 1 1\n"
+                        f"map_Kd {assets}/bricks-albedo.png\n"
+                        f"map_Bump {assets}/bricks-normal.png\n")
         path = os.path.join(directory, f"{name}.obj")
         with open(path, "w") as f:
             f.write("\n".join(self.lines) + "\n")
@@ -173,7 +183,37 @@ def small_parts(directory, count=400):
     return obj.write(directory, "small-parts")
 
 
-WRITERS = [open_chest, character, degenerate_sphere, small_parts]
+def many_draws(directory, count=100):
+    """A scene of many small draws (a set dressed with props): `count` closed boxes on a
+    grid, each in a material of its own, so relief records `count` draws of 12 triangles
+    where the peer, which merges every material, records one."""
+    obj = Obj()
+    side = math.ceil(math.sqrt(count))
+    for i in range(count):
+        obj.use_material(f"part{i}")
+        cx, cz = (i % side) / side * 2 - 1, (i // side) / side * 2 - 1
+        s = 0.6 / side
+        cy = 0.25 * math.sin(i * 1.7)
+        for axis in range(3):
+            for sign in (-1, 1):
+                def place(u, v, axis=axis, sign=sign):
+                    # Corners counter-clockwise seen from outside, so the box is closed and
+                    # consistently wound.
+                    a, b = [i for i in range(3) if i != axis]
+                    q = [(u - 0.5) * 2 * s, (v - 0.5) * 2 * s]
+                    if (axis == 1) == (sign > 0):
+                        q[0] = -q[0]
+                    p = [0.0, 0.0, 0.0]
+                    p[axis] = sign * s
+                    p[a], p[b] = q[0], q[1]
+                    n = [0, 0, 0]
+                    n[axis] = sign
+                    return (cx + p[0], cy + p[1], cz + p[2]), n
+                obj.grid(place, 1, 1)
+    return obj.write(directory, "many-draws")
+
+
+WRITERS = [open_chest, character, degenerate_sphere, small_parts, many_draws]
 
 
 if __name__ == "__main__":
