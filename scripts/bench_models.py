@@ -18,15 +18,15 @@ class Obj:
 
     def __init__(self):
         self.lines = ["mtllib bricks.mtl", "usemtl bricks"]
-        self.materials = ["bricks"]
+        self.materials = {"bricks": (1.0, 1.0, 1.0)}
         self.count = 0
         self.triangles = 0
 
-    def use_material(self, name):
-        """The faces from here on in a material of their own (the same maps as the others):
-        relief draws each material as a draw of its own; the peer merges them into one."""
-        if name not in self.materials:
-            self.materials.append(name)
+    def use_material(self, name, kd=(1.0, 1.0, 1.0)):
+        """The faces from here on in a material of their own, of colour `kd` and the same maps
+        as the others: relief draws each material as a draw of its own; the peer merges them
+        into one (and leaves out `kd`)."""
+        self.materials[name] = kd
         self.lines.append(f"usemtl {name}")
 
     def vertex(self, p, n, uv):
@@ -60,8 +60,8 @@ class Obj:
     def write(self, directory, name):
         assets = os.path.join(ROOT, "assets")
         with open(os.path.join(directory, "bricks.mtl"), "w") as f:
-            for material in self.materials:
-                f.write(f"newmtl {material}\nKd 1 1 1\n"
+            for material, kd in self.materials.items():
+                f.write(f"newmtl {material}\nKd {kd[0]:.3f} {kd[1]:.3f} {kd[2]:.3f}\n"
                         f"map_Kd {assets}/bricks-albedo.png\n"
                         f"map_Bump {assets}/bricks-normal.png\n")
         path = os.path.join(directory, f"{name}.obj")
@@ -185,12 +185,14 @@ def small_parts(directory, count=400):
 
 def many_draws(directory, count=100):
     """A scene of many small draws (a set dressed with props): `count` closed boxes on a
-    grid, each in a material of its own, so relief records `count` draws of 12 triangles
-    where the peer, which merges every material, records one."""
+    grid, each in a material of its own colour (one texture atlas, as props often share), so
+    relief records `count` draws of 12 triangles where the peer, which merges every material
+    and leaves out their colours, records one."""
     obj = Obj()
     side = math.ceil(math.sqrt(count))
     for i in range(count):
-        obj.use_material(f"part{i}")
+        tint = 0.75 + 0.25 * ((i * 37) % 11) / 10
+        obj.use_material(f"part{i}", (1.0, tint, 0.5 + tint / 2))
         cx, cz = (i % side) / side * 2 - 1, (i // side) / side * 2 - 1
         s = 0.6 / side
         cy = 0.25 * math.sin(i * 1.7)

@@ -5,30 +5,41 @@
 
 mod common;
 
-use relief::{scene::Vertex, Draw, Faces, FrameDesc, Measure, Mesh};
+use relief::{Draw, Faces, FrameDesc, Measure, Mesh};
 
-/// The default cube and a half-size copy beside it, wound the same way or turned inside out
-/// (its triangles reversed, its normals kept: a mirrored part exported without flipping).
+/// Two cubes as an OBJ: a unit one, and a half-size one beside it wound the same way or
+/// turned inside out (its faces' corners reversed, as a mirrored part exported without
+/// flipping them; the file has no normals).
 fn two_cubes(second_inside_out: bool) -> Mesh {
-    let cube = relief::default_scene().expect("default scene").mesh;
-    let mut two = cube.clone();
-    let offset = two.vertices.len() as u32;
-    two.vertices.extend(cube.vertices.iter().map(|v| Vertex {
-        position: [
-            v.position[0] * 0.5 + 1.6,
-            v.position[1] * 0.5,
-            v.position[2] * 0.5,
-        ],
-        ..*v
-    }));
-    for t in cube.indices.chunks_exact(3) {
-        let t = match second_inside_out {
-            false => [t[0], t[1], t[2]],
-            true => [t[0], t[2], t[1]],
-        };
-        two.indices.extend(t.map(|i| i + offset));
+    let mut text = String::new();
+    for (centre, half) in [(0.0f32, 0.5f32), (1.6, 0.25)] {
+        for corner in 0..8 {
+            let at = |bit: i32| if corner & bit == 0 { -half } else { half };
+            text += &format!("v {} {} {}\n", centre + at(1), at(2), at(4));
+        }
     }
-    two
+    // Each face's corners counter-clockwise seen from outside (bits: 1 x, 2 y, 4 z).
+    let faces = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    for (cube, first) in [(0, 1), (1, 9)] {
+        for face in faces {
+            let mut corners = face.map(|c| c + first);
+            if cube == 1 && second_inside_out {
+                corners.reverse();
+            }
+            let [a, b, c, d] = corners;
+            text += &format!("f {a} {b} {c} {d}\n");
+        }
+    }
+    relief::scene::load_obj_bytes(std::path::Path::new("two-cubes.obj"), text.as_bytes())
+        .expect("two cubes load")
+        .mesh
 }
 
 #[test]
@@ -80,28 +91,62 @@ fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
 }
 
 #[test]
-fn materials_sharing_a_texture_outlive_each_other() {
-    // Two materials with the same maps hold one image: destroying the first leaves the
-    // second drawing what it drew, and destroying both frees it (validation reports any
-    // image left at teardown, or one used after it was destroyed).
+fn materials_sharing_textures_draw_as_their_own_and_outlive_each_other() {
+    // Materials of one upload with the same maps share one image, and those that also bind
+    // the same samplers one descriptor set: each must still draw what it draws uploaded on
+    // its own (its own colour; its own sampler), and destroying one must leave the others
+    // drawing it (validation reports any image or set left at teardown, or one used after
+    // it was destroyed).
     let mut renderer = common::renderer();
     let scene = relief::default_scene().expect("default scene");
-    let prepared = scene.materials[0].prepare().expect("prepare");
-    let (meshes, materials) = renderer
-        .upload_scene(&[&scene.mesh], &[&prepared, &prepared])
+    let plain = scene.materials[0].clone();
+    let tinted = relief::MaterialDesc {
+        base_color: [1.0, 0.4, 0.2],
+        ..plain.clone()
+    };
+    let nearest = relief::MaterialDesc {
+        albedo_sampler: relief::scene::SamplerDesc {
+            mag: relief::scene::Filter::Nearest,
+            min: relief::scene::Filter::Nearest,
+            ..plain.albedo_sampler
+        },
+        ..plain.clone()
+    };
+    let prepared: Vec<_> = [&plain, &tinted, &nearest]
+        .map(|m| m.prepare().expect("prepare"))
+        .into_iter()
+        .collect();
+    let (meshes, shared) = renderer
+        .upload_scene(&[&scene.mesh], &prepared.iter().collect::<Vec<_>>())
         .expect("upload");
+    // The frame is close enough that the albedo is magnified: its filter shows.
+    let mut base = FrameDesc {
+        draws: vec![Draw::new(meshes[0], shared[0])],
+        ..FrameDesc::framing(&scene.mesh, 96, 64)
+    };
+    base.camera.eye = base.camera.target + (base.camera.eye - base.camera.target) * 0.35;
     let frame = |material| FrameDesc {
         draws: vec![Draw::new(meshes[0], material)],
-        ..FrameDesc::framing(&scene.mesh, 64, 48)
+        ..base.clone()
     };
-    let before = renderer.render(&frame(materials[1])).expect("render");
-    assert_eq!(
-        before,
-        renderer.render(&frame(materials[0])).expect("render")
+    let mut alone = Vec::new();
+    for (k, desc) in [&plain, &tinted, &nearest].into_iter().enumerate() {
+        let material = renderer.upload_material(desc).expect("material");
+        let own = renderer.render(&frame(material)).expect("render");
+        assert!(
+            own == renderer.render(&frame(shared[k])).expect("render"),
+            "material {k} shared draws otherwise than alone"
+        );
+        alone.push(own);
+    }
+    assert!(
+        alone[0] != alone[1] && alone[0] != alone[2],
+        "the three differ"
     );
-    renderer.destroy_material(materials[0]).expect("destroy");
-    let after = renderer.render(&frame(materials[1])).expect("render");
-    assert!(before == after, "the shared texture changed");
-    renderer.destroy_material(materials[1]).expect("destroy");
+    renderer.destroy_material(shared[0]).expect("destroy");
+    renderer.destroy_material(shared[2]).expect("destroy");
+    let after = renderer.render(&frame(shared[1])).expect("render");
+    assert!(after == alone[1], "the shared set or texture changed");
+    renderer.destroy_material(shared[1]).expect("destroy");
     common::finish(renderer);
 }

@@ -386,7 +386,7 @@ impl Renderer {
                 && cull.is_some());
             records.push(DrawUniforms::new(frame, views, draw.model, &material.desc));
             calls.push(DrawCall {
-                material_set: material.descriptor_set,
+                material_set: material.set.descriptor_set,
                 vertex_buffer: mesh.vertices.raw,
                 index_buffer: mesh.indices.raw,
                 first_index: range.start,

@@ -1,13 +1,16 @@
 //! Uploading meshes and materials (all of a scene in one submission) and destroying them.
 
-use std::sync::Arc;
+use std::{
+    collections::{hash_map::Entry, HashMap},
+    sync::Arc,
+};
 
 use ash::vk;
 use glam::Vec3;
 
 use super::textures::{
-    check_material_chains, material_chains, narrowed_chains, texture_descs, MaterialChains,
-    MaterialTextures,
+    check_material_chains, level_bytes, material_chains, narrowed_chains, texture_descs,
+    MaterialChains, MaterialTextures,
 };
 use super::{desc::live, MaterialHandle, MeshHandle, Renderer};
 use crate::{
@@ -21,8 +24,14 @@ use crate::{
         texture::TextureDesc,
         upload::{upload, BufferContents, Uploaded},
     },
-    scene::{ClosedPieces, MaterialDesc, Mesh, PreparedMaterial, Texels, Vertex},
+    scene::{ClosedPieces, MaterialDesc, Mesh, PreparedMaterial, Vertex},
 };
+
+/// What a material's set binds: the upload's texture in each slot, and the samplers.
+type MaterialBinds = (
+    [Option<usize>; MATERIAL_TEXTURES as usize],
+    [vk::Sampler; MATERIAL_TEXTURES as usize],
+);
 
 /// What the renderer keeps of a mesh besides its buffers.
 struct MeshShape {
@@ -59,24 +68,35 @@ impl GpuMesh {
     }
 }
 
-/// A material's textures and descriptor set on the device.
+/// A material on the device: its constants (which reach the shaders through the draw's
+/// record) and the set of textures and samplers its draws bind.
 pub(super) struct GpuMaterial {
     pub(super) desc: MaterialDesc,
-    /// Shared with the materials of the same upload that have the same chain; the last
-    /// material destroyed destroys the image.
-    pub(super) textures: Vec<Arc<Image>>,
+    /// Shared by the materials of one upload that bind the same textures and samplers (props
+    /// of one texture atlas in colours of their own): consecutive draws of them bind it once.
+    pub(super) set: Arc<MaterialSet>,
+}
+
+/// A material descriptor set and the textures it binds.
+pub(super) struct MaterialSet {
     pub(super) descriptor_set: vk::DescriptorSet,
+    /// Shared with the sets of the same upload that bind the same chain; the last set freed
+    /// destroys the image.
+    textures: Vec<Arc<Image>>,
 }
 
 impl GpuMaterial {
     /// # Safety
     /// No frame in flight may use the material.
     pub(super) unsafe fn destroy(self, context: &mut Context, pipeline: &MeshPipeline) {
+        let Ok(set) = Arc::try_unwrap(self.set) else {
+            return; // another material binds the set
+        };
         // SAFETY: the caller's promise: no command buffer uses the set.
-        unsafe { descriptor::free(context, pipeline, self.descriptor_set) };
-        for image in self.textures {
+        unsafe { descriptor::free(context, pipeline, set.descriptor_set) };
+        for image in set.textures {
             if let Ok(image) = Arc::try_unwrap(image) {
-                // SAFETY: as above; no other material holds the image.
+                // SAFETY: as above; no other set holds the image.
                 unsafe { image.destroy(context) };
             }
         }
@@ -178,13 +198,7 @@ impl Renderer {
                 std::array::from_fn(|k| narrowed[k].as_ref().or(own[k]))
             })
             .collect();
-        // Borrowed where the texels are already the bytes the GPU reads (8 bits a channel).
-        let level_bytes: Vec<Vec<std::borrow::Cow<'_, [u8]>>> = chains
-            .iter()
-            .flatten()
-            .flatten()
-            .map(|chain| chain.iter().map(Texels::bytes).collect())
-            .collect();
+        let level_bytes = level_bytes(&chains);
         let (textures, slots) = texture_descs(&chains, &level_bytes)?;
         let uploaded = upload(
             &mut self.context,
@@ -261,6 +275,7 @@ impl Renderer {
             });
         }
         let mut material_handles = Vec::with_capacity(materials.len());
+        let mut sets: HashMap<MaterialBinds, Arc<MaterialSet>> = HashMap::new();
         for (material, slot) in materials.iter().zip(slots) {
             let images = slot
                 .slots
@@ -281,23 +296,22 @@ impl Renderer {
             ]) {
                 *sampler = self.samplers.get(&self.context, &want)?;
             }
-            let set = self.material_set(&images, samplers);
-            let gpu = GpuMaterial {
-                desc: material.desc.clone(),
-                textures: images.into_iter().flatten().collect(),
-                descriptor_set: vk::DescriptorSet::null(),
-            };
-            match set {
-                Ok(set) => self.materials.push(Some(GpuMaterial {
-                    descriptor_set: set,
-                    ..gpu
-                })),
-                Err(e) => {
-                    // SAFETY: the upload was waited on; no frame uses the new material.
-                    unsafe { gpu.destroy(&mut self.context, &self.pipeline) };
-                    return Err(e);
+            let set = match sets.entry((slot.slots, samplers)) {
+                Entry::Occupied(shared) => shared.get().clone(),
+                Entry::Vacant(new) => {
+                    // On failure the images go back to the upload, which destroys them.
+                    let descriptor_set = self.material_set(&images, samplers)?;
+                    let set = MaterialSet {
+                        descriptor_set,
+                        textures: images.into_iter().flatten().collect(),
+                    };
+                    new.insert(Arc::new(set)).clone()
                 }
-            }
+            };
+            self.materials.push(Some(GpuMaterial {
+                desc: material.desc.clone(),
+                set,
+            }));
             material_handles.push(MaterialHandle {
                 renderer: self.id,
                 index: self.materials.len() - 1,

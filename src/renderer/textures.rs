@@ -2,7 +2,7 @@
 //! other texels, and one image for each distinct chain (an OBJ's materials often share
 //! their maps: each copy would be read from memory of its own every frame).
 
-use std::collections::HashMap;
+use std::{borrow::Cow, collections::HashMap};
 
 use ash::vk;
 
@@ -110,11 +110,22 @@ pub(super) fn material_chains(m: &PreparedMaterial) -> MaterialChains<'_> {
     ]
 }
 
+/// Every chain's levels as the GPU reads them, in `texture_descs`' order: borrowed where the
+/// texels are already those bytes (8 bits a channel).
+pub(super) fn level_bytes<'a>(chains: &[MaterialChains<'a>]) -> Vec<Vec<Cow<'a, [u8]>>> {
+    chains
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|chain| chain.iter().map(Texels::bytes).collect())
+        .collect()
+}
+
 /// One texture per distinct chain that the materials have, and where each material's
 /// textures are: a chain with the same format and bytes as an earlier one is that texture.
 pub(super) fn texture_descs<'a>(
     chains: &[MaterialChains<'_>],
-    level_bytes: &'a [Vec<std::borrow::Cow<'_, [u8]>>],
+    level_bytes: &'a [Vec<Cow<'_, [u8]>>],
 ) -> Result<(Vec<TextureDesc<'a>>, Vec<MaterialTextures>)> {
     let mut textures: Vec<TextureDesc<'a>> = Vec::new();
     // The textures so far by a sample of their bytes; equal bytes are compared in full.
@@ -198,12 +209,7 @@ mod tests {
             [None, Some(&b), None, None, None],
             [Some(&c), None, None, None, None],
         ];
-        let level_bytes: Vec<Vec<std::borrow::Cow<'_, [u8]>>> = chains
-            .iter()
-            .flatten()
-            .flatten()
-            .map(|chain| chain.iter().map(Texels::bytes).collect())
-            .collect();
+        let level_bytes = level_bytes(&chains);
         let (textures, slots) = texture_descs(&chains, &level_bytes).expect("descs");
         let albedo = |m: usize| slots[m].slots[0];
         let normal = |m: usize| slots[m].slots[1];
