@@ -91,6 +91,39 @@ fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
 }
 
 #[test]
+fn a_closed_mesh_seen_through_its_material_is_not_culled() {
+    // Through a masked or blended surface the far side of a closed mesh shows: its inward
+    // faces must be drawn, and the frame differs from one without them.
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    for alpha in [
+        relief::scene::AlphaMode::Blend,
+        relief::scene::AlphaMode::Mask { cutoff: 0.5 },
+    ] {
+        let material = renderer
+            .upload_material(&relief::MaterialDesc {
+                alpha,
+                base_alpha: 0.4,
+                ..scene.materials[0].clone()
+            })
+            .expect("material");
+        let frame = FrameDesc {
+            draws: vec![Draw::new(mesh, material)],
+            ..FrameDesc::framing(&scene.mesh, 64, 48)
+        };
+        renderer.render(&frame).expect("render");
+        let path = renderer.last_frame_path().expect("a path").clone();
+        assert_eq!(
+            path.draws[0].faces,
+            Faces::BothSeeThrough,
+            "{alpha:?}: {path}"
+        );
+    }
+    common::finish(renderer);
+}
+
+#[test]
 fn materials_sharing_textures_draw_as_their_own_and_outlive_each_other() {
     // Materials of one upload with the same maps share one image, and those that also bind
     // the same samplers one descriptor set: each must still draw what it draws uploaded on

@@ -348,9 +348,8 @@ impl Renderer {
             let material = self.material(draw.material)?;
             let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
             let whole = range.start == 0 && range.end == mesh.index_count;
-            // Whole closed pieces, all wound one way: the whole mesh or a part of it (an OBJ
-            // material's), whatever else the frame draws.
-            let closed = mesh.closed.closed(range.start / 3..range.end / 3);
+            let alpha = AlphaPass::of(material.desc.alpha);
+            let masked = alpha != AlphaPass::Opaque;
             let (cull, faces) = if !material.desc.double_sided {
                 // glTF's doubleSided: false. The front face is counter-clockwise, and a
                 // mirroring model matrix reverses the winding (glTF's rule as well).
@@ -359,8 +358,13 @@ impl Renderer {
                     true => vk::CullModeFlags::FRONT,
                 };
                 (Some(back), Faces::BackCulled)
+            } else if masked {
+                // Through a masked or blended surface its inside shows, closed or not.
+                (None, Faces::BothSeeThrough)
             } else {
-                match closed {
+                // Whole closed pieces, all wound one way: the whole mesh or a part of it (an
+                // OBJ material's), whatever else the frame draws.
+                match mesh.closed.closed(range.start / 3..range.end / 3) {
                     Some((winding, bounds)) if self.cull_closed => {
                         match inward_faces(winding, draw.model, bounds, &frame.camera) {
                             Some(inward) => (Some(inward), Faces::InwardCulled),
@@ -374,8 +378,6 @@ impl Renderer {
             };
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
-            let alpha = AlphaPass::of(material.desc.alpha);
-            let masked = alpha != AlphaPass::Opaque;
             let depth_test = !(self.convex_without_depth
                 && own_depth
                 && !self.depth_prepass
@@ -394,7 +396,8 @@ impl Renderer {
                 draw_index: i as u32,
                 cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
-                fronts_first: self.fronts_first && faces == Faces::BothOpen && !masked,
+                fronts_first: self.fronts_first
+                    && matches!(faces, Faces::BothOpen | Faces::BothPartial),
                 alpha,
             });
             paths.push(DrawPath {
@@ -486,9 +489,9 @@ pub(super) struct FramePipelines {
     pub sky: Option<vk::Pipeline>,
 }
 
-/// The faces to cull (the inward ones) when a closed mesh is drawn whole in front of the
-/// near plane: every corner of its world-space bounds is further along the view than the
-/// near plane. Then every ray from the eye enters the mesh through an outward face first,
+/// The faces to cull (the inward ones) when closed pieces (a whole closed mesh, or a part of
+/// one made of whole closed pieces) with these bounds are in front of the near plane: every
+/// corner of their world-space bounds is further along the view than the near plane. Then every ray from the eye enters the mesh through an outward face first,
 /// which is drawn (or lies past the far plane with all that is behind it), so the inward
 /// faces are never seen; a near plane that cut the mesh open would show them. `None` draws
 /// both sides.

@@ -19,8 +19,11 @@ pub enum Faces {
     /// Both sides drawn: a closed mesh the near plane may cut open.
     BothNearPlane,
     /// Both sides drawn: part of a mesh (an index range) that is not whole closed pieces
-    /// wound one way.
+    /// wound one way (open, or closed pieces wound opposite ways).
     BothPartial,
+    /// Both sides drawn: a masked or blended material, through which a closed mesh's inside
+    /// shows.
+    BothSeeThrough,
     /// Both sides drawn: culling of closed meshes switched off (`Measure`).
     BothCullingOff,
 }
@@ -32,7 +35,8 @@ impl Faces {
             Faces::BackCulled => "back faces culled (single-sided material)",
             Faces::BothOpen => "both sides drawn (open mesh)",
             Faces::BothNearPlane => "both sides drawn (closed, but the near plane may cut it)",
-            Faces::BothPartial => "both sides drawn (an open part of a mesh)",
+            Faces::BothPartial => "both sides drawn (a part of a mesh not closed one way)",
+            Faces::BothSeeThrough => "both sides drawn (masked or blended)",
             Faces::BothCullingOff => "both sides drawn (closed-mesh culling off)",
         }
     }

@@ -444,7 +444,8 @@ impl Renderer {
         Ok(())
     }
 
-    /// Frees a material's textures and descriptor set now rather than at drop. Waits for
+    /// Frees a material's textures and descriptor set now rather than at drop (those it
+    /// shares with other materials of its upload when the last of them goes). Waits for
     /// the frames in flight first (and, as for [`Renderer::destroy_mesh`], the engine's
     /// command buffers that `record` wrote into must have finished).
     ///

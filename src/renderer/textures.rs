@@ -193,15 +193,22 @@ mod tests {
 
     #[test]
     fn materials_with_the_same_chain_share_one_texture() {
-        let chain = |shade: u8| {
-            let mut image = image::RgbaImage::from_pixel(64, 32, image::Rgba([shade, 9, 9, 255]));
-            // A difference no byte sampled by the hash sees: the full compare must find it.
-            if shade == 2 {
-                image.put_pixel(1, 0, image::Rgba([1, 9, 9, 255]));
+        let chain = |odd_texel: bool| {
+            let mut image = image::RgbaImage::from_pixel(64, 32, image::Rgba([1, 9, 9, 255]));
+            // A difference no byte the hash samples sees, in any level (it averages away in
+            // the mips): only the full compare tells the chains apart.
+            if odd_texel {
+                image.put_pixel(1, 0, image::Rgba([2, 9, 9, 255]));
             }
             Texels::Rgba8(image).mip_chain(true)
         };
-        let (a, b, c) = (chain(1), chain(1), chain(2));
+        let (a, b, c) = (chain(false), chain(false), chain(true));
+        let hash = |chain: &[Texels]| {
+            let bytes: Vec<Cow<'_, [u8]>> = chain.iter().map(Texels::bytes).collect();
+            sample_hash(&bytes.iter().map(|l| l.as_ref()).collect::<Vec<_>>())
+        };
+        assert_eq!(hash(&a), hash(&c), "the hash does not see the odd texel");
+        assert_ne!(a, c);
         let chains: Vec<MaterialChains<'_>> = vec![
             [Some(&a), Some(&c), None, None, None],
             [Some(&b), None, None, None, None],

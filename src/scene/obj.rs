@@ -11,14 +11,18 @@ use std::{
     path::{Path, PathBuf},
 };
 
+use materials::{distinct_materials, parts_by_material};
+
 use super::{
     files::{looks_like, read_capped, shown, InputKind, InputLimits},
-    material::{MaterialDesc, PbrFactors, TextureSource},
+    material::{MaterialDesc, TextureSource},
     mesh::{Mesh, Triangles},
-    mtl::{parse_mtl, MtlMaterial, TextureRef},
+    mtl::{parse_mtl, MtlMaterial},
     obj_text::{normalize, MATERIALS_LIBRARY},
 };
 use crate::error::{Error, Result};
+
+mod materials;
 
 /// A loaded OBJ: its geometry merged into one mesh with one index range per material, its
 /// materials, and what was skipped.
@@ -217,18 +221,20 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
     let models = parse_normalized(path, &normalized.text, &all)?;
     // Group the faces by material (tobj starts a model at each `usemtl`), so that each
     // material is one range of indices and one draw.
-    let mut ids: Vec<Option<usize>> = models.iter().map(|m| m.mesh.material_id).collect();
+    let mut ids: Vec<Option<usize>> = models
+        .iter()
+        .filter(|m| !m.mesh.indices.is_empty())
+        .map(|m| m.mesh.material_id)
+        .collect();
     ids.sort_unstable_by_key(|id| id.map_or(usize::MAX, |i| i));
     ids.dedup();
-    let groups: Vec<Vec<&tobj::Model>> = ids
-        .iter()
-        .map(|id| {
-            models
-                .iter()
-                .filter(|m| m.mesh.material_id == *id)
-                .collect()
-        })
-        .collect();
+    let (descs, group_of) = distinct_materials(&ids, &all, files)?;
+    let mut groups: Vec<Vec<&tobj::Model>> = vec![Vec::new(); descs.len()];
+    for model in &models {
+        if let Some(&group) = group_of.get(&model.mesh.material_id) {
+            groups[group].push(model);
+        }
+    }
     let (mesh, group_sizes, dropped) = merge_models(&groups).map_err(mesh_error)?;
     check_bounds(&mesh).map_err(mesh_error)?;
     if dropped.duplicates + dropped.degenerate > 0 {
@@ -239,7 +245,7 @@ pub(crate) fn load_obj_from(path: &Path, files: &dyn FileSource) -> Result<Loade
             dropped.degenerate
         ));
     }
-    let (materials, parts) = parts_by_material(path, &ids, &group_sizes, &all, files)?;
+    let (materials, parts) = parts_by_material(path, descs, &group_sizes)?;
     Ok(LoadedObj {
         mesh,
         materials,
@@ -326,39 +332,6 @@ fn parse_normalized(
         message: format!("malformed OBJ: {e}"),
     })?;
     Ok(models)
-}
-
-/// One part (a range of indices) and one material per material group that has faces.
-fn parts_by_material(
-    path: &Path,
-    ids: &[Option<usize>],
-    group_sizes: &[usize],
-    all: &[(&Library, &MtlMaterial)],
-    files: &dyn FileSource,
-) -> Result<(Vec<MaterialDesc>, Vec<MeshPart>)> {
-    let mut parts = Vec::with_capacity(ids.len());
-    let mut materials = Vec::with_capacity(ids.len());
-    let mut start = 0u32;
-    for (id, &size) in ids.iter().zip(group_sizes) {
-        let size = u32::try_from(size).map_err(|_| Error::Mesh {
-            path: shown(path),
-            message: "over 2^32 face corners".into(),
-        })?;
-        if size == 0 {
-            continue;
-        }
-        let material = match id.and_then(|id| all.get(id)) {
-            Some((library, mtl)) => material_from_mtl(mtl, &library.path, files)?,
-            None => MaterialDesc::default(),
-        };
-        parts.push(MeshPart {
-            material: materials.len(),
-            indices: start..start + size,
-        });
-        materials.push(material);
-        start += size;
-    }
-    Ok((materials, parts))
 }
 
 /// The mesh must fit the camera's arithmetic: its coordinates squared stay finite in f32.
@@ -462,98 +435,4 @@ fn merge_models(
 
 fn triple(values: &[f32], i: usize) -> Option<[f32; 3]> {
     values.get(3 * i..3 * i + 3).map(|v| [v[0], v[1], v[2]])
-}
-
-fn material_from_mtl(
-    mtl: &MtlMaterial,
-    mtl_path: &Path,
-    files: &dyn FileSource,
-) -> Result<MaterialDesc> {
-    let dir = mtl_path.parent().unwrap_or(Path::new(""));
-    let texture =
-        |reference: Option<&TextureRef>, keyword: &str| -> Result<Option<TextureSource>> {
-            let Some(reference) = reference else {
-                return Ok(None);
-            };
-            let path = dir.join(&reference.file);
-            if !files.has_texture(&path) {
-                return Err(Error::Texture {
-                    path: shown(&path),
-                    message: format!(
-                        "not found (named by {} line {}, {keyword})",
-                        shown(mtl_path).display(),
-                        reference.line
-                    ),
-                });
-            }
-            Ok(Some(files.texture(path)))
-        };
-    let defaults = MaterialDesc::default();
-    let (pbr, pbr_maps) = if mtl.uses_pbr() {
-        pbr_from_mtl(mtl, &texture)?
-    } else {
-        (None, crate::scene::PbrMaps::default())
-    };
-    // `norm` is a normal map; `bump`/`map_Bump` may be one or a height map (decided by the
-    // image when it is decoded).
-    let (normal_map, bump_multiplier) = match (&mtl.normal_texture, &mtl.bump_texture) {
-        (Some(norm), _) => (texture(Some(norm), "norm")?, None),
-        (None, Some(bump)) => (texture(Some(bump), "map_Bump")?, Some(bump.bump_multiplier)),
-        (None, None) => (None, None),
-    };
-    Ok(MaterialDesc {
-        albedo: texture(mtl.diffuse_texture.as_ref(), "map_Kd")?,
-        normal_map,
-        bump_multiplier,
-        base_color: mtl.diffuse.unwrap_or(defaults.base_color),
-        specular: mtl.specular.unwrap_or(defaults.specular),
-        shininess: mtl
-            .shininess
-            .filter(|s| *s > 0.0)
-            .unwrap_or(defaults.shininess),
-        pbr,
-        pbr_maps,
-        ..defaults
-    })
-}
-
-/// Finds an MTL texture statement's file: `None` for no statement.
-type TextureLookup<'a> = dyn Fn(Option<&TextureRef>, &str) -> Result<Option<TextureSource>> + 'a;
-
-/// The MTL PBR extension's factors and maps: `Pr` and `Pm` (1 where only a map is given;
-/// else roughness from `Ns`, metallic 0), `map_Pr` and `map_Pm` packed into one map, `Ke`
-/// times `map_Ke` (white where only the map is given).
-fn pbr_from_mtl(
-    mtl: &MtlMaterial,
-    texture: &TextureLookup<'_>,
-) -> Result<(Option<PbrFactors>, crate::scene::PbrMaps)> {
-    let map = |reference: Option<&TextureRef>, keyword: &str| {
-        Ok::<_, Error>(texture(reference, keyword)?.map(crate::scene::MapRef::new))
-    };
-    let maps = crate::scene::PbrMaps {
-        roughness: map(mtl.roughness_texture.as_ref(), "map_Pr")?,
-        metallic: map(mtl.metallic_texture.as_ref(), "map_Pm")?,
-        emissive: map(mtl.emissive_texture.as_ref(), "map_Ke")?,
-        ..crate::scene::PbrMaps::default()
-    };
-    let shininess = mtl
-        .shininess
-        .filter(|s| *s > 0.0)
-        .unwrap_or(MaterialDesc::default().shininess);
-    let factors = PbrFactors {
-        metallic: mtl
-            .metallic
-            .unwrap_or(if maps.metallic.is_some() { 1.0 } else { 0.0 }),
-        roughness: mtl.roughness.unwrap_or(if maps.roughness.is_some() {
-            1.0
-        } else {
-            PbrFactors::from_blinn_phong(shininess).roughness
-        }),
-        emissive: mtl.emissive.unwrap_or(if maps.emissive.is_some() {
-            [1.0; 3]
-        } else {
-            [0.0; 3]
-        }),
-    };
-    Ok((Some(factors), maps))
 }

@@ -17,6 +17,8 @@ pub(crate) struct ClosedPieces {
     cuts: Vec<u32>,
     /// The triangles between each cut and the next: whole pieces.
     runs: Vec<Run>,
+    /// `closed` of every triangle, asked of each whole-mesh draw every frame.
+    whole: Option<(Winding, (Vec3, Vec3))>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,7 +81,7 @@ impl ClosedPieces {
                 None => RunWinding::Open,
             };
         }
-        let runs = cuts
+        let runs: Vec<Run> = cuts
             .windows(2)
             .map(|cut| {
                 let triangles = cut[0] as usize..cut[1] as usize;
@@ -95,19 +97,37 @@ impl ClosedPieces {
                 }
             })
             .collect();
-        ClosedPieces { cuts, runs }
+        let mut pieces = ClosedPieces {
+            cuts,
+            runs,
+            whole: None,
+        };
+        pieces.whole = pieces.closed_runs(0..count);
+        pieces
     }
 
     /// The winding and bounds of the triangles `triangles` (positions in the mesh's order)
     /// when they are whole closed pieces, all wound one way: seen from outside, each
     /// piece's inward faces are hidden behind its outward ones, whatever else is drawn.
     pub(crate) fn closed(&self, triangles: Range<u32>) -> Option<(Winding, (Vec3, Vec3))> {
+        match self.cuts.last() {
+            Some(&count) if triangles == (0..count) => self.whole,
+            _ => self.closed_runs(triangles),
+        }
+    }
+
+    /// [`ClosedPieces::closed`], from the runs.
+    fn closed_runs(&self, triangles: Range<u32>) -> Option<(Winding, (Vec3, Vec3))> {
         let first = self.cuts.binary_search(&triangles.start).ok()?;
         let last = self.cuts.binary_search(&triangles.end).ok()?;
         let runs = self.runs.get(first..last)?;
-        let winding = runs
-            .iter()
-            .fold(RunWinding::Empty, |all, r| all.and(r.winding));
+        let mut winding = RunWinding::Empty;
+        for run in runs {
+            winding = winding.and(run.winding);
+            if winding == RunWinding::Open {
+                return None;
+            }
+        }
         let RunWinding::Closed(winding) = winding else {
             return None;
         };
@@ -167,10 +187,14 @@ fn pieces(welded: &Welded) -> (Vec<u32>, Vec<Option<Winding>>) {
             closed[piece_of[t as usize] as usize] = false;
         }
     }
+    // Each piece's volume (six times it) from a point of its own: a small piece far from
+    // the origin would lose its sign to rounding if measured from the origin.
     let mut volume = vec![0.0f64; count as usize];
+    let mut origin = vec![None; count as usize];
     for (c, &piece) in corners.iter().zip(&piece_of) {
         let [a, b, c] = c.map(|i| welded.points[i as usize]);
-        volume[piece as usize] += a.dot(b.cross(c));
+        let o = *origin[piece as usize].get_or_insert(a);
+        volume[piece as usize] += (a - o).dot((b - o).cross(c - o));
     }
     let windings = closed
         .iter()
