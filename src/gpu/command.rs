@@ -171,6 +171,26 @@ impl Commands {
     }
 }
 
+/// A pipeline stage and the accesses in it: one side of a barrier.
+pub type Scope = (vk::PipelineStageFlags2, vk::AccessFlags2);
+
+/// A barrier over the whole of `buffer`, from one scope to another, on one queue family.
+pub fn buffer_barrier(
+    buffer: vk::Buffer,
+    (src_stage, src_access): Scope,
+    (dst_stage, dst_access): Scope,
+) -> vk::BufferMemoryBarrier2<'static> {
+    vk::BufferMemoryBarrier2::default()
+        .buffer(buffer)
+        .size(vk::WHOLE_SIZE)
+        .src_stage_mask(src_stage)
+        .src_access_mask(src_access)
+        .dst_stage_mask(dst_stage)
+        .dst_access_mask(dst_access)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+}
+
 /// One image layout transition with its synchronisation scope.
 pub struct ImageBarrier {
     pub image: vk::Image,

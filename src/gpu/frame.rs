@@ -9,7 +9,7 @@ pub use super::target::{
     DEPTH_FORMATS, LINEAR_FORMAT,
 };
 use super::{
-    command::{barrier, ImageBarrier},
+    command::{barrier, buffer_barrier, ImageBarrier},
     image::Image,
 };
 
@@ -257,18 +257,11 @@ fn record_readback(device: &ash::Device, cmd: vk::CommandBuffer, target: &Render
                 &[region],
             )
         };
-        to_host.push(
-            vk::BufferMemoryBarrier2::default()
-                .buffer(readback.raw)
-                .offset(0)
-                .size(vk::WHOLE_SIZE)
-                .src_stage_mask(S::COPY)
-                .src_access_mask(A::TRANSFER_WRITE)
-                .dst_stage_mask(S::HOST)
-                .dst_access_mask(A::HOST_READ)
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
-        );
+        to_host.push(buffer_barrier(
+            readback.raw,
+            (S::COPY, A::TRANSFER_WRITE),
+            (S::HOST, A::HOST_READ),
+        ));
     }
     if !to_host.is_empty() {
         barrier(device, cmd, &[], &to_host);

@@ -6,7 +6,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::{
     buffer::{Buffer, BufferDesc},
-    command::{barrier, Commands, SubmitWaitError},
+    command::{barrier, buffer_barrier, Commands, SubmitWaitError},
     compute::ComputePipeline,
     context::Context,
     image::Image,
@@ -199,19 +199,17 @@ fn record_copies(
         };
         // SAFETY: both buffers are live; the region lies inside each.
         unsafe { device.cmd_copy_buffer(cmd, staging, buffer.raw, &[region]) };
-        to_vertex_input.push(
-            vk::BufferMemoryBarrier2::default()
-                .buffer(buffer.raw)
-                .size(vk::WHOLE_SIZE)
-                .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                .dst_stage_mask(vk::PipelineStageFlags2::VERTEX_INPUT)
-                .dst_access_mask(
-                    vk::AccessFlags2::VERTEX_ATTRIBUTE_READ | vk::AccessFlags2::INDEX_READ,
-                )
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED),
-        );
+        to_vertex_input.push(buffer_barrier(
+            buffer.raw,
+            (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::VERTEX_INPUT,
+                vk::AccessFlags2::VERTEX_ATTRIBUTE_READ | vk::AccessFlags2::INDEX_READ,
+            ),
+        ));
     }
     if !to_vertex_input.is_empty() {
         barrier(device, cmd, &[], &to_vertex_input);

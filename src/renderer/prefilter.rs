@@ -12,7 +12,7 @@ use crate::{
     error::{Error, Result},
     gpu::{
         buffer::{Buffer, BufferDesc},
-        command::{barrier, SubmitWaitError},
+        command::{barrier, buffer_barrier, Scope, SubmitWaitError},
         compute::{ComputeDesc, ComputePipeline},
         context::Context,
         shader::compute::{IRRADIANCE, PREFILTER},
@@ -91,22 +91,21 @@ impl PrefilterPipelines {
     }
 }
 
-/// Where level k's texels start in the cube buffer (in texels), and the total.
-fn level_offsets() -> (Vec<u32>, u32) {
-    let mut offsets = Vec::new();
-    let mut total = 0;
+/// Where each level's texels start in the cube buffer (in texels), and after the last level
+/// where they end: level k is `offsets[k]..offsets[k + 1]`.
+fn level_offsets() -> Vec<u32> {
+    let mut offsets = vec![0];
     for level in 0..SPECULAR_LEVELS {
-        offsets.push(total);
         let size = SPECULAR_FACE_SIZE >> level;
-        total += 6 * size * size;
+        offsets.push(offsets[level as usize] + 6 * size * size);
     }
-    (offsets, total)
+    offsets
 }
 
 impl Renderer {
     /// Prefilters an environment on this renderer's device: the same specular cube as
     /// [`Environment::prefilter`] (the same samples, sums and chain; the two agree to float
-    /// rounding, tests/environment.rs), made by a compute shader, and the same irradiance.
+    /// rounding, tests/prefilter.rs), made by a compute shader, and the same irradiance.
     /// Returns what [`Renderer::upload_environment`] takes, so that a caller can cache it.
     ///
     /// # Errors
@@ -131,8 +130,9 @@ impl Renderer {
                 range >> 20
             )));
         }
-        let (offsets, total) = level_offsets();
+        let offsets = level_offsets();
         let (width, height) = (environment.width(), environment.height());
+        let total = offsets[SPECULAR_LEVELS as usize];
         let buffers = self.prefilter_buffers(&chain, total, height)?;
         let pipelines = match PrefilterPipelines::create(&self.context) {
             Ok(pipelines) => pipelines,
@@ -156,7 +156,7 @@ impl Renderer {
                 let params = LevelParams::new(width, height, level);
                 push_constants(&params, offsets[level as usize], chain_count)
             };
-            let panorama_push = words_bytes([width, height]);
+            let panorama_push = [width, height];
             let pushes = (level_push, panorama_push);
             record_prefilter(
                 device,
@@ -164,6 +164,7 @@ impl Renderer {
                 &pipelines,
                 &buffers,
                 (chain_bytes, height),
+                &offsets,
                 pushes,
             );
         };
@@ -210,8 +211,6 @@ impl Renderer {
         cube_texels: u32,
         rows: u32,
     ) -> Result<PrefilterBuffers> {
-        let chain_words = chain.texels.iter().map(|t| t.to_bits());
-        let level_words = chain.levels.iter().flatten().copied();
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let descs = [
             (
@@ -274,8 +273,8 @@ impl Renderer {
             cube,
             rows,
         };
-        let filled =
-            fill(&mut buffers.staging, chain_words) && fill(&mut buffers.levels, level_words);
+        let filled = fill(&mut buffers.staging, bytemuck::cast_slice(&chain.texels))
+            && fill(&mut buffers.levels, bytemuck::cast_slice(&chain.levels));
         if !filled {
             destroy_buffers(&mut self.context, buffers);
             return Err(Error::Internal(
@@ -286,14 +285,11 @@ impl Renderer {
     }
 }
 
-/// Writes 4-byte words into a mapped buffer, in order (straight into the mapping: a 4k
-/// panorama's chain is 128 MiB); false when it is not mapped.
-fn fill(buffer: &mut Buffer, words: impl Iterator<Item = u32>) -> bool {
-    match buffer.mapped_mut() {
+/// Copies bytes to the start of a mapped buffer; false when it is not mapped (or smaller).
+fn fill(buffer: &mut Buffer, bytes: &[u8]) -> bool {
+    match buffer.mapped_mut().and_then(|m| m.get_mut(..bytes.len())) {
         Some(mapped) => {
-            for (chunk, word) in mapped.chunks_exact_mut(4).zip(words) {
-                chunk.copy_from_slice(&word.to_ne_bytes());
-            }
+            mapped.copy_from_slice(bytes);
             true
         }
         None => false,
@@ -308,8 +304,8 @@ fn destroy_buffers(context: &mut Context, buffers: PrefilterBuffers) {
 }
 
 /// The shader's `Level` block for one specular level.
-fn push_constants(params: &LevelParams, first_texel: u32, chain_count: u32) -> [u8; 32] {
-    let words = [
+fn push_constants(params: &LevelParams, first_texel: u32, chain_count: u32) -> [u32; 8] {
+    [
         params.size,
         first_texel,
         chain_count,
@@ -318,42 +314,14 @@ fn push_constants(params: &LevelParams, first_texel: u32, chain_count: u32) -> [
         params.texel_angle.to_bits(),
         params.mirror_lod.to_bits(),
         PREFILTER_SAMPLES,
-    ];
-    words_bytes(words)
+    ]
 }
 
-/// Words as a push-constant block's bytes.
-fn words_bytes<const N: usize, const B: usize>(words: [u32; N]) -> [u8; B] {
-    let mut bytes = [0u8; B];
-    for (chunk, word) in bytes.chunks_exact_mut(4).zip(words) {
-        chunk.copy_from_slice(&word.to_ne_bytes());
-    }
-    bytes
-}
-
-/// A buffer barrier over the whole buffer, from one (stage, access) scope to another.
-fn buffer_barrier(
-    buffer: vk::Buffer,
-    (src_stage, src_access): (vk::PipelineStageFlags2, vk::AccessFlags2),
-    (dst_stage, dst_access): (vk::PipelineStageFlags2, vk::AccessFlags2),
-) -> vk::BufferMemoryBarrier2<'static> {
-    vk::BufferMemoryBarrier2::default()
-        .buffer(buffer)
-        .size(vk::WHOLE_SIZE)
-        .src_stage_mask(src_stage)
-        .src_access_mask(src_access)
-        .dst_stage_mask(dst_stage)
-        .dst_access_mask(dst_access)
-        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-}
-
-const COMPUTE_WRITE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
+const COMPUTE_WRITE: Scope = (
     vk::PipelineStageFlags2::COMPUTE_SHADER,
     vk::AccessFlags2::SHADER_STORAGE_WRITE,
 );
-const HOST_READ: (vk::PipelineStageFlags2, vk::AccessFlags2) =
-    (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ);
+const HOST_READ: Scope = (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ);
 
 /// The copy of the chain; one dispatch per cube level (each after the last: they write one
 /// buffer) and the harmonics' dispatch; then both outputs made visible to the host.
@@ -364,7 +332,8 @@ fn record_prefilter(
     pipelines: &PrefilterPipelines,
     buffers: &PrefilterBuffers,
     (chain_bytes, rows): (u64, u32),
-    (level_push, panorama_push): (impl Fn(u32) -> [u8; 32], [u8; 8]),
+    offsets: &[u32],
+    (level_push, panorama_push): (impl Fn(u32) -> [u32; 8], [u32; 2]),
 ) {
     let region = vk::BufferCopy::default().size(chain_bytes);
     // SAFETY: the command buffer is recording; both buffers are live and large enough.
@@ -381,23 +350,23 @@ fn record_prefilter(
     barrier(device, cmd, &[], &[chain_ready]);
     // SAFETY: recording; the pipelines' sets point at live buffers (and below).
     unsafe {
-        pipelines
-            .irradiance
-            .record_dispatch(device, cmd, &panorama_push, rows.div_ceil(GROUP_SIZE))
+        pipelines.irradiance.record_dispatch(
+            device,
+            cmd,
+            bytemuck::bytes_of(&panorama_push),
+            rows.div_ceil(GROUP_SIZE),
+        )
     };
     for level in 0..SPECULAR_LEVELS {
         if level > 0 {
             let previous = buffer_barrier(buffers.cube.raw, COMPUTE_WRITE, COMPUTE_WRITE);
             barrier(device, cmd, &[], &[previous]);
         }
-        let size = SPECULAR_FACE_SIZE >> level;
-        let groups = (6 * size * size).div_ceil(GROUP_SIZE);
+        let level = level as usize;
+        let groups = (offsets[level + 1] - offsets[level]).div_ceil(GROUP_SIZE);
+        let push = level_push(level as u32);
         // SAFETY: as above.
-        unsafe {
-            pipelines
-                .cube
-                .record_dispatch(device, cmd, &level_push(level), groups)
-        };
+        unsafe { (pipelines.cube).record_dispatch(device, cmd, bytemuck::bytes_of(&push), groups) };
     }
     let done = [
         buffer_barrier(buffers.cube.raw, COMPUTE_WRITE, HOST_READ),
@@ -408,14 +377,7 @@ fn record_prefilter(
 
 /// The rows buffer: per row, nine RGB sums.
 fn read_rows(rows: &Buffer, height: u32) -> Result<Vec<[[f32; 3]; 9]>> {
-    let bytes = rows
-        .mapped()
-        .ok_or_else(|| Error::Internal("the irradiance rows are not mapped".into()))?;
-    let float = |b: &[u8]| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
-    let rows: Vec<[[f32; 3]; 9]> = bytes
-        .chunks_exact(27 * 4)
-        .map(|row| std::array::from_fn(|i| std::array::from_fn(|c| float(&row[4 * (3 * i + c)..]))))
-        .collect();
+    let rows: Vec<[[f32; 3]; 9]> = mapped_floats(rows, "the irradiance rows")?;
     if rows.len() != height as usize {
         return Err(Error::Internal("the irradiance rows' count".into()));
     }
@@ -424,26 +386,17 @@ fn read_rows(rows: &Buffer, height: u32) -> Result<Vec<[[f32; 3]; 9]>> {
 
 /// The cube buffer's levels as `PrefilteredEnvironment::specular` holds them.
 fn read_levels(cube: &Buffer, offsets: &[u32]) -> Result<Vec<Vec<[f32; 4]>>> {
-    let bytes = cube
-        .mapped()
-        .ok_or_else(|| Error::Internal("the prefiltered cube is not mapped".into()))?;
-    let float = |b: &[u8]| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
-    let texels: Vec<[f32; 4]> = bytes
-        .chunks_exact(16)
-        .map(|t| {
-            [
-                float(&t[0..4]),
-                float(&t[4..8]),
-                float(&t[8..12]),
-                float(&t[12..16]),
-            ]
-        })
-        .collect();
-    Ok((0..SPECULAR_LEVELS)
-        .map(|level| {
-            let size = (SPECULAR_FACE_SIZE >> level) as usize;
-            let first = offsets[level as usize] as usize;
-            texels[first..first + 6 * size * size].to_vec()
-        })
+    let texels: Vec<[f32; 4]> = mapped_floats(cube, "the prefiltered cube")?;
+    Ok(offsets
+        .windows(2)
+        .map(|level| texels[level[0] as usize..level[1] as usize].to_vec())
         .collect())
+}
+
+/// A host-visible buffer's contents as plain values (copied: the mapping need not be aligned
+/// for them).
+fn mapped_floats<T: bytemuck::Pod>(buffer: &Buffer, what: &str) -> Result<Vec<T>> {
+    let bytes =
+        (buffer.mapped()).ok_or_else(|| Error::Internal(format!("{what} are not mapped")))?;
+    Ok(bytemuck::pod_collect_to_vec(bytes))
 }

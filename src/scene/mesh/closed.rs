@@ -24,7 +24,8 @@ pub(crate) struct ClosedPieces {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Run {
     winding: RunWinding,
-    /// The bounds (min, max) of the run's positions.
+    /// The bounds (min, max) of the run's positions (empty, min above max, for an `Empty`
+    /// run).
     bounds: (Vec3, Vec3),
 }
 
@@ -50,9 +51,8 @@ impl RunWinding {
 }
 
 impl ClosedPieces {
-    /// The pieces of `welded`, the surface of a mesh of `count` triangles whose corners are
-    /// at `corners` (three a triangle, in the mesh's order).
-    pub(super) fn new(welded: &Welded, count: u32, corners: &[Vec3]) -> Self {
+    /// The pieces of `welded`, the surface of a mesh of `count` triangles.
+    pub(super) fn new(welded: &Welded, count: u32) -> Self {
         let triangles = &welded.triangles;
         let (piece_of, windings) = pieces(welded);
         // A cut at p where no piece has triangles both before and at or after p.
@@ -74,29 +74,30 @@ impl ClosedPieces {
                 cuts.push(p);
             }
         }
-        let mut winding_of = vec![RunWinding::Empty; count as usize];
-        for (&piece, &t) in piece_of.iter().zip(triangles) {
-            winding_of[t as usize] = match windings[piece as usize] {
-                Some(winding) => RunWinding::Closed(winding),
-                None => RunWinding::Open,
+        // Each run's winding and bounds from the triangles welding kept (in the mesh's
+        // order): the left-out ones cover nothing.
+        let mut runs = vec![
+            Run {
+                winding: RunWinding::Empty,
+                bounds: (Vec3::INFINITY, Vec3::NEG_INFINITY),
             };
+            cuts.len().saturating_sub(1)
+        ];
+        let mut run = 0;
+        for ((&piece, &t), corners) in piece_of.iter().zip(triangles).zip(&welded.corners) {
+            while cuts[run + 1] <= t {
+                run += 1;
+            }
+            let Run { winding, bounds } = &mut runs[run];
+            *winding = winding.and(match windings[piece as usize] {
+                Some(w) => RunWinding::Closed(w),
+                None => RunWinding::Open,
+            });
+            for &corner in corners {
+                let p = welded.points[corner as usize].as_vec3();
+                *bounds = (bounds.0.min(p), bounds.1.max(p));
+            }
         }
-        let runs: Vec<Run> = cuts
-            .windows(2)
-            .map(|cut| {
-                let triangles = cut[0] as usize..cut[1] as usize;
-                let points = &corners[3 * triangles.start..3 * triangles.end];
-                let first = points.first().copied().unwrap_or(Vec3::ZERO);
-                Run {
-                    winding: winding_of[triangles]
-                        .iter()
-                        .fold(RunWinding::Empty, |all, &w| all.and(w)),
-                    bounds: points
-                        .iter()
-                        .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
-                }
-            })
-            .collect();
         let mut pieces = ClosedPieces {
             cuts,
             runs,

@@ -150,16 +150,8 @@ impl Mesh {
     pub fn closed_winding(&self) -> Option<Winding> {
         let welded = self.welded()?;
         let count = (self.indices.len() / 3) as u32;
-        let pieces = ClosedPieces::new(&welded, count, &self.corner_positions());
+        let pieces = ClosedPieces::new(&welded, count);
         pieces.closed(0..count).map(|(winding, _)| winding)
-    }
-
-    /// Each triangle's corner positions, three a triangle (of a mesh [`Mesh::welded`]
-    /// accepts: every index in range).
-    fn corner_positions(&self) -> Vec<Vec3> {
-        (self.indices.chunks_exact(3).flatten())
-            .map(|&i| Vec3::from(self.vertices[i as usize].position))
-            .collect()
     }
 
     /// Whether the mesh is a closed convex surface: closed and consistently wound
@@ -183,7 +175,7 @@ impl Mesh {
             return (ClosedPieces::default(), false);
         };
         let count = (self.indices.len() / 3) as u32;
-        let pieces = ClosedPieces::new(&welded, count, &self.corner_positions());
+        let pieces = ClosedPieces::new(&welded, count);
         let (low, high) = self.bounds();
         let tolerance = 1e-6 * f64::from((high - low).length());
         let convex = pieces
