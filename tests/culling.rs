@@ -1,7 +1,8 @@
 //! Culling the inward faces of closed pieces: a draw of a mesh's part (an OBJ material's
 //! index range) made of whole closed pieces is culled as a closed mesh is, and a mesh whose
 //! pieces are wound opposite ways (a part turned inside out) is not culled one way, with
-//! the pixels of the frame drawn double-sided either way. Validation on, as everywhere.
+//! the pixels of the frame drawn double-sided either way; an open mesh's closed parts are
+//! culled on their own, its open ones not. Validation on, as everywhere.
 
 mod common;
 
@@ -86,6 +87,118 @@ fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
                 "inside out {inside_out}, {what}: culling changed the picture"
             );
         }
+    }
+    common::finish(renderer);
+}
+
+/// A closed UV sphere of `segments` × 10 rings (its poles shared: 18·segments triangles)
+/// and an open sheet beside it that faces away from the camera,
+/// the sheet first or last in the file.
+fn sphere_and_sheet(segments: usize, sheet_first: bool) -> Mesh {
+    let rings = 10;
+    let mut text = String::new();
+    let mut sphere = Vec::new();
+    text += "v 0 0.5 0\n";
+    for ring in 1..rings {
+        let polar = std::f32::consts::PI * ring as f32 / rings as f32;
+        for s in 0..segments {
+            let azimuth = std::f32::consts::TAU * s as f32 / segments as f32;
+            let (x, z) = (polar.sin() * azimuth.cos(), polar.sin() * azimuth.sin());
+            text += &format!("v {} {} {}\n", 0.5 * x, 0.5 * polar.cos(), 0.5 * z);
+        }
+    }
+    text += "v 0 -0.5 0\n";
+    let at = |ring: usize, s: usize| 2 + (ring - 1) * segments + s % segments;
+    let bottom = 2 + (rings - 1) * segments;
+    for s in 0..segments {
+        sphere.push([1, at(1, s + 1), at(1, s)]);
+        for ring in 1..rings - 1 {
+            let (a, b) = (at(ring, s), at(ring, s + 1));
+            let (c, d) = (at(ring + 1, s + 1), at(ring + 1, s));
+            sphere.push([a, b, c]);
+            sphere.push([a, c, d]);
+        }
+        sphere.push([bottom, at(rings - 1, s), at(rings - 1, s + 1)]);
+    }
+    // The sheet in the plane z = 0 beside the sphere, counter-clockwise seen from -z.
+    let first = bottom + 1;
+    for (x, y) in [(0.8, -0.5), (1.8, -0.5), (1.8, 0.5), (0.8, 0.5)] {
+        text += &format!("v {x} {y} 0\n");
+    }
+    let sheet = [[first, first + 2, first + 1], [first, first + 3, first + 2]];
+    let faces: Vec<[usize; 3]> = match sheet_first {
+        true => sheet.iter().chain(&sphere).copied().collect(),
+        false => sphere.iter().chain(&sheet).copied().collect(),
+    };
+    for [a, b, c] in faces {
+        text += &format!("f {a} {b} {c}\n");
+    }
+    relief::scene::load_obj_bytes(
+        std::path::Path::new("sphere-and-sheet.obj"),
+        text.as_bytes(),
+    )
+    .expect("sphere and sheet load")
+    .mesh
+}
+
+#[test]
+fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
+    // The sheet faces away from the camera: its back is what the frame shows, so culling
+    // it as the sphere is culled would leave it out. 16 segments make the sphere 288
+    // triangles, a part of its own; 6 make 108, fewer than a split pays for.
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    for (segments, sheet_first, expected) in [
+        (16, false, Faces::ClosedPartsCulled),
+        (16, true, Faces::ClosedPartsCulled),
+        (6, false, Faces::BothOpen),
+    ] {
+        let mesh = sphere_and_sheet(segments, sheet_first);
+        let handle = renderer.upload_mesh(&mesh).expect("mesh");
+        let frame = FrameDesc {
+            draws: vec![Draw::new(handle, material)],
+            ..FrameDesc::framing(&mesh, 128, 72)
+        };
+        renderer.use_closed_mesh_culling(true);
+        let culled = renderer.render(&frame).expect("culled");
+        let path = renderer.last_frame_path().expect("a path").clone();
+        renderer.use_closed_mesh_culling(false);
+        let double_sided = renderer.render(&frame).expect("double-sided");
+        let what = format!("{segments} segments, sheet first {sheet_first}");
+        assert_eq!(path.draws[0].faces, expected, "{what}: {path}");
+        let background = image::Rgba(frame.background);
+        let sheet = culled
+            .enumerate_pixels()
+            .filter(|(x, _, p)| *x >= 64 && **p != background)
+            .count();
+        assert!(
+            sheet > 600,
+            "{what}: the sheet's back covers {sheet} pixels"
+        );
+        assert!(
+            culled == double_sided,
+            "{what}: culling the closed part changed the picture"
+        );
+        // From inside the sphere its inward faces are all there is to see.
+        let mut inside = frame.clone();
+        inside.camera.eye = glam::Vec3::new(0.0, 0.1, 0.2);
+        inside.camera.target = glam::Vec3::new(1.3, 0.0, 0.0);
+        inside.camera.near = 0.01;
+        renderer.use_closed_mesh_culling(true);
+        let culled = renderer.render(&inside).expect("culled");
+        let path = renderer.last_frame_path().expect("a path").clone();
+        renderer.use_closed_mesh_culling(false);
+        let double_sided = renderer.render(&inside).expect("double-sided");
+        assert!(culled == double_sided, "{what}: the inside was culled");
+        assert_eq!(
+            path.draws[0].faces,
+            Faces::BothOpen,
+            "{what}, inside: {path}"
+        );
+        renderer.destroy_mesh(handle).expect("destroy");
     }
     common::finish(renderer);
 }

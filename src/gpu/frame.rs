@@ -13,28 +13,33 @@ use super::{
     image::Image,
 };
 
-/// One indexed draw: its material's set, its buffers, its index range, and its slot in the
-/// frame's draw buffer (drawn as its first instance: mesh.vert's DRAW).
+/// One draw: its material's set, its buffers, its index ranges and the faces each culls, and
+/// its slot in the frame's draw buffer (drawn as its first instance: mesh.vert's DRAW).
 pub struct DrawCall {
     pub material_set: vk::DescriptorSet,
     pub vertex_buffer: vk::Buffer,
     pub index_buffer: vk::Buffer,
-    pub first_index: u32,
-    pub index_count: u32,
+    /// Drawn in this order: one part for most draws; an open mesh's closed pieces, culled,
+    /// apart from its open ones; an open part twice when its faces towards the camera go
+    /// first (`Measure::use_fronts_first`).
+    pub parts: Vec<DrawPart>,
     pub draw_index: u32,
-    /// The faces to cull: the inward ones of a closed mesh seen from outside, else none.
-    pub cull: vk::CullModeFlags,
     /// Whether the draw tests depth (not for a lone convex mesh, whose fragments never meet).
     pub depth_test: bool,
-    /// An opaque double-sided draw of an open mesh, drawn as two: its faces turned towards
-    /// the camera first (back faces culled), then the others (front faces culled), so that
-    /// an inside hidden behind the outside fails the depth test before it is shaded. The same
-    /// fragments win but at exactly equal depths.
-    pub fronts_first: bool,
     /// Opaque, or drawn with `DrawState::mask_pipeline` (glTF's MASK) or
     /// `DrawState::blend_pipeline` (BLEND): after every opaque draw, in that order, and not in
     /// the depth pre-pass (whose vertex-only pipeline would write holes' and glass's depth).
     pub alpha: AlphaPass,
+}
+
+/// One `vkCmdDrawIndexed` of a draw: an index range and the faces it culls.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DrawPart {
+    pub first_index: u32,
+    pub index_count: u32,
+    /// The faces to cull: the inward ones of closed pieces seen from outside, the back ones
+    /// of a single-sided material, else none.
+    pub cull: vk::CullModeFlags,
 }
 
 /// Which pipeline of a frame a draw is drawn with; draws come in this order.
@@ -459,21 +464,17 @@ fn record_draws(
                     device.cmd_bind_index_buffer(cmd, draw.index_buffer, 0, vk::IndexType::UINT32);
                     bound_indices = draw.index_buffer;
                 }
-                let sides: &[vk::CullModeFlags] = match draw.fronts_first {
-                    true => &[vk::CullModeFlags::BACK, vk::CullModeFlags::FRONT],
-                    false => std::slice::from_ref(&draw.cull),
-                };
-                for &cull in sides {
-                    if bound_cull != Some(cull) {
-                        device.cmd_set_cull_mode(cmd, cull);
-                        bound_cull = Some(cull);
+                for part in &draw.parts {
+                    if bound_cull != Some(part.cull) {
+                        device.cmd_set_cull_mode(cmd, part.cull);
+                        bound_cull = Some(part.cull);
                     }
                     // One instance, whose index is the draw's record (mesh.vert's DRAW).
                     device.cmd_draw_indexed(
                         cmd,
-                        draw.index_count,
+                        part.index_count,
                         1,
-                        draw.first_index,
+                        part.first_index,
                         0,
                         draw.draw_index,
                     );

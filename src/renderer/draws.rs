@@ -15,7 +15,7 @@ use super::{
 use crate::{
     error::{Error, Result},
     gpu::{
-        frame::DrawCall,
+        frame::{DrawCall, DrawPart},
         pipeline::{DepthPass, PipelineKey},
         shader::{self, VariantKey},
     },
@@ -346,36 +346,9 @@ impl Renderer {
         for (i, draw) in frame.draws.iter().enumerate() {
             let mesh = self.mesh(draw.mesh)?;
             let material = self.material(draw.material)?;
-            let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
-            let whole = range.start == 0 && range.end == mesh.index_count;
             let alpha = AlphaPass::of(material.desc.alpha);
             let masked = alpha != AlphaPass::Opaque;
-            let (cull, faces) = if !material.desc.double_sided {
-                // glTF's doubleSided: false. The front face is counter-clockwise, and a
-                // mirroring model matrix reverses the winding (glTF's rule as well).
-                let back = match draw.model.determinant() < 0.0 {
-                    false => vk::CullModeFlags::BACK,
-                    true => vk::CullModeFlags::FRONT,
-                };
-                (Some(back), Faces::BackCulled)
-            } else if masked {
-                // Through a masked or blended surface its inside shows, closed or not.
-                (None, Faces::BothSeeThrough)
-            } else {
-                // Whole closed pieces, all wound one way: the whole mesh or a part of it (an
-                // OBJ material's), whatever else the frame draws.
-                match mesh.closed.closed(range.start / 3..range.end / 3) {
-                    Some((winding, bounds)) if self.cull_closed => {
-                        match inward_faces(winding, draw.model, bounds, &frame.camera) {
-                            Some(inward) => (Some(inward), Faces::InwardCulled),
-                            None => (None, Faces::BothNearPlane),
-                        }
-                    }
-                    Some(_) => (None, Faces::BothCullingOff),
-                    None if whole => (None, Faces::BothOpen),
-                    None => (None, Faces::BothPartial),
-                }
-            };
+            let (parts, faces) = self.draw_parts(draw, mesh, &material.desc, &frame.camera);
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
             let depth_test = !(self.convex_without_depth
@@ -385,19 +358,15 @@ impl Renderer {
                 && frame.draws.len() == 1
                 && mesh.convex
                 && material.desc.double_sided
-                && cull.is_some());
+                && faces == Faces::InwardCulled);
             records.push(DrawUniforms::new(frame, views, draw.model, &material.desc));
             calls.push(DrawCall {
                 material_set: material.set.descriptor_set,
                 vertex_buffer: mesh.vertices.raw,
                 index_buffer: mesh.indices.raw,
-                first_index: range.start,
-                index_count: range.end - range.start,
+                parts,
                 draw_index: i as u32,
-                cull: cull.unwrap_or(vk::CullModeFlags::NONE),
                 depth_test,
-                fronts_first: self.fronts_first
-                    && matches!(faces, Faces::BothOpen | Faces::BothPartial),
                 alpha,
             });
             paths.push(DrawPath {
@@ -428,6 +397,102 @@ impl Renderer {
             calls.extend(blended[at].take());
         }
         Ok((records, calls, paths, order))
+    }
+
+    /// A draw's index ranges and the faces each culls, and why (`Faces`). A double-sided
+    /// opaque draw culls the inward faces of whole closed pieces seen from outside: all of
+    /// it, or the closed parts of an open mesh ([`crate::scene::ClosedPieces::parts`]), each
+    /// by its own bounds, in the draw's order.
+    fn draw_parts(
+        &self,
+        draw: &super::Draw,
+        mesh: &super::resources::GpuMesh,
+        material: &crate::scene::MaterialDesc,
+        camera: &crate::Camera,
+    ) -> (Vec<DrawPart>, Faces) {
+        let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
+        let whole = range.start == 0 && range.end == mesh.index_count;
+        let part = |indices: std::ops::Range<u32>, cull| DrawPart {
+            first_index: indices.start,
+            index_count: indices.end - indices.start,
+            cull,
+        };
+        // An open part drawn as two, the faces towards the camera first (a measurement).
+        let both_sides = |indices: std::ops::Range<u32>| match self.fronts_first {
+            true => vec![
+                part(indices.clone(), vk::CullModeFlags::BACK),
+                part(indices, vk::CullModeFlags::FRONT),
+            ],
+            false => vec![part(indices, vk::CullModeFlags::NONE)],
+        };
+        if !material.double_sided {
+            // glTF's doubleSided: false. The front face is counter-clockwise, and a
+            // mirroring model matrix reverses the winding (glTF's rule as well).
+            let back = match draw.model.determinant() < 0.0 {
+                false => vk::CullModeFlags::BACK,
+                true => vk::CullModeFlags::FRONT,
+            };
+            return (vec![part(range, back)], Faces::BackCulled);
+        }
+        if material.alpha != crate::scene::AlphaMode::Opaque {
+            // Through a masked or blended surface its inside shows, closed or not.
+            return (
+                vec![part(range, vk::CullModeFlags::NONE)],
+                Faces::BothSeeThrough,
+            );
+        }
+        let triangles = range.start / 3..range.end / 3;
+        match mesh.closed.closed(triangles.clone()) {
+            // Whole closed pieces, all wound one way: the whole mesh or a part of it (an
+            // OBJ material's), whatever else the frame draws.
+            Some((winding, bounds)) if self.cull_closed => {
+                match inward_faces(winding, draw.model, bounds, camera) {
+                    Some(inward) => (vec![part(range, inward)], Faces::InwardCulled),
+                    None => (both_sides(range), Faces::BothNearPlane),
+                }
+            }
+            Some(_) => (both_sides(range), Faces::BothCullingOff),
+            None => {
+                let open = if whole {
+                    Faces::BothOpen
+                } else {
+                    Faces::BothPartial
+                };
+                if !self.cull_closed {
+                    return (both_sides(range), open);
+                }
+                // The closed parts' inward faces culled where their own bounds are in front
+                // of the near plane; the open parts (and closed ones the near plane may cut)
+                // drawn both sides, merged where they meet.
+                let mut parts: Vec<DrawPart> = Vec::new();
+                let mut open_from: Option<u32> = None;
+                for piece in mesh.closed.parts(triangles) {
+                    let indices = piece.triangles.start * 3..piece.triangles.end * 3;
+                    let inward = piece.closed.and_then(|(winding, bounds)| {
+                        inward_faces(winding, draw.model, bounds, camera)
+                    });
+                    match inward {
+                        Some(cull) => {
+                            if let Some(start) = open_from.take() {
+                                parts.extend(both_sides(start..indices.start));
+                            }
+                            parts.push(part(indices, cull));
+                        }
+                        None => {
+                            open_from.get_or_insert(indices.start);
+                        }
+                    }
+                }
+                let culled = !parts.is_empty();
+                if let Some(start) = open_from {
+                    parts.extend(both_sides(start..range.end));
+                }
+                match culled {
+                    true => (parts, Faces::ClosedPartsCulled),
+                    false => (both_sides(range), open),
+                }
+            }
+        }
     }
 
     /// Puts `calls` nearest first where that cannot change the picture (`draw_order.rs`).

@@ -11,6 +11,10 @@ pub enum Faces {
     /// A closed mesh, or a part of a mesh made of whole closed pieces wound one way, wholly in
     /// front of the near plane: its inward faces are never seen.
     InwardCulled,
+    /// A mesh (or a part of one) that is not closed: the inward faces of its closed pieces
+    /// culled (each run of them by its own bounds, seen from outside), both sides of the
+    /// rest drawn.
+    ClosedPartsCulled,
     /// A single-sided material (glTF's `doubleSided: false`): back faces culled.
     BackCulled,
     /// Both sides drawn: an open (or non-manifold, or inconsistently wound) mesh, or one with
@@ -32,6 +36,9 @@ impl Faces {
     fn describe(self) -> &'static str {
         match self {
             Faces::InwardCulled => "inward faces culled (closed, seen from outside)",
+            Faces::ClosedPartsCulled => {
+                "inward faces of its closed parts culled, both sides of its open ones drawn"
+            }
             Faces::BackCulled => "back faces culled (single-sided material)",
             Faces::BothOpen => "both sides drawn (open mesh)",
             Faces::BothNearPlane => "both sides drawn (closed, but the near plane may cut it)",

@@ -1,7 +1,8 @@
 //! Which of a mesh's triangles make closed surfaces, and which way each is wound: the
 //! renderer culls the inward faces of a draw (the whole mesh, or an index range of it such
 //! as an OBJ material's part) that is made of whole closed pieces all wound one way, seen
-//! from outside.
+//! from outside; a draw that is not is split into its closed and open parts, and the
+//! closed ones are culled on their own.
 
 use std::{collections::HashMap, ops::Range};
 
@@ -19,6 +20,22 @@ pub(crate) struct ClosedPieces {
     runs: Vec<Run>,
     /// `closed` of every triangle, asked of each whole-mesh draw every frame.
     whole: Option<(Winding, (Vec3, Vec3))>,
+    /// The runs grouped into [`Part`]s over the whole mesh, in order: closed ones of at least
+    /// [`MIN_CULLED_PART`] triangles, and open ones (everything else) between them.
+    parts: Vec<Part>,
+}
+
+/// The fewest triangles of whole closed pieces that a draw is split for: each part is a
+/// draw call of its own, which costs more on lavapipe than culling a few triangles saves
+/// (docs/speed.md, "Closed parts of an open mesh").
+pub(crate) const MIN_CULLED_PART: u32 = 128;
+
+/// Consecutive triangles of a mesh, with the winding and bounds of their pieces when they
+/// are whole closed pieces wound one way (`None`: both sides must be drawn).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Part {
+    pub triangles: Range<u32>,
+    pub closed: Option<(Winding, (Vec3, Vec3))>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,9 +119,88 @@ impl ClosedPieces {
             cuts,
             runs,
             whole: None,
+            parts: Vec::new(),
         };
         pieces.whole = pieces.closed_runs(0..count);
+        pieces.parts = pieces.group_runs();
         pieces
+    }
+
+    /// The runs in parts: consecutive runs closed one way (with the empty ones among them)
+    /// make a closed part where they hold [`MIN_CULLED_PART`] triangles or more; the rest,
+    /// merged, open parts.
+    fn group_runs(&self) -> Vec<Part> {
+        let mut parts: Vec<Part> = Vec::new();
+        for (run, span) in self.runs.iter().zip(self.cuts.windows(2)) {
+            let closed = match run.winding {
+                RunWinding::Closed(winding) => Some((winding, run.bounds)),
+                RunWinding::Empty | RunWinding::Open => None,
+            };
+            match parts.last_mut() {
+                Some(last) if run.winding == RunWinding::Empty => last.triangles.end = span[1],
+                Some(last) if last.closed.map(|c| c.0) == closed.map(|c| c.0) => {
+                    last.triangles.end = span[1];
+                    if let (Some(into), Some((_, (lo, hi)))) = (&mut last.closed, closed) {
+                        into.1 = (into.1 .0.min(lo), into.1 .1.max(hi));
+                    }
+                }
+                _ => parts.push(Part {
+                    triangles: span[0]..span[1],
+                    closed,
+                }),
+            }
+        }
+        let mut grouped: Vec<Part> = Vec::with_capacity(parts.len());
+        for mut part in parts {
+            if part.triangles.len() < MIN_CULLED_PART as usize {
+                part.closed = None;
+            }
+            match grouped.last_mut() {
+                Some(last) if last.closed.is_none() && part.closed.is_none() => {
+                    last.triangles.end = part.triangles.end;
+                }
+                _ => grouped.push(part),
+            }
+        }
+        grouped
+    }
+
+    /// The triangles `triangles` in parts, in order: whole closed pieces wound one way where
+    /// they make [`MIN_CULLED_PART`] triangles or more together, and open parts between.
+    /// Empty for an empty range.
+    pub(crate) fn parts(&self, triangles: Range<u32>) -> Vec<Part> {
+        if triangles.is_empty() {
+            return Vec::new();
+        }
+        let first = self
+            .parts
+            .partition_point(|p| p.triangles.end <= triangles.start);
+        let mut out: Vec<Part> = Vec::new();
+        for part in self.parts[first..].iter() {
+            if part.triangles.start >= triangles.end {
+                break;
+            }
+            let within =
+                part.triangles.start.max(triangles.start)..part.triangles.end.min(triangles.end);
+            // A part the range cuts into may still be whole closed pieces where it is cut.
+            let closed = match part.closed {
+                Some(_) if within == part.triangles => part.closed,
+                Some(_) if within.len() >= MIN_CULLED_PART as usize => {
+                    self.closed_runs(within.clone())
+                }
+                _ => None,
+            };
+            match out.last_mut() {
+                Some(last) if last.closed.is_none() && closed.is_none() => {
+                    last.triangles.end = within.end;
+                }
+                _ => out.push(Part {
+                    triangles: within,
+                    closed,
+                }),
+            }
+        }
+        out
     }
 
     /// The winding and bounds of the triangles `triangles` (positions in the mesh's order)

@@ -350,6 +350,73 @@ mod tests {
         assert_eq!(winding(&pieces, one..2 * one), Some(Winding::Clockwise));
     }
 
+    /// Copies of the default cube in a row, one per entry; each `true` one missing a triangle.
+    fn cubes(open: &[bool]) -> Mesh {
+        let cube = crate::scene::default_scene().expect("default scene").mesh;
+        let mut row = Mesh {
+            vertices: Vec::new(),
+            indices: Vec::new(),
+        };
+        for (k, &open) in open.iter().enumerate() {
+            let offset = row.vertices.len() as u32;
+            row.vertices.extend(cube.vertices.iter().map(|v| Vertex {
+                position: [v.position[0] + 3.0 * k as f32, v.position[1], v.position[2]],
+                ..*v
+            }));
+            let keep = cube.indices.len() - if open { 3 } else { 0 };
+            row.indices
+                .extend(cube.indices[..keep].iter().map(|i| i + offset));
+        }
+        row
+    }
+
+    #[test]
+    fn an_open_mesh_splits_into_its_closed_parts_of_enough_triangles() {
+        use super::closed::{Part, MIN_CULLED_PART};
+        // 12 closed cubes (144 triangles, a part), an open one (11), 11 closed (132, a part).
+        let layout: Vec<bool> = (0..24).map(|k| k == 12).collect();
+        let (pieces, _) = cubes(&layout).closed_shape();
+        let kinds = |parts: Vec<Part>| -> Vec<(std::ops::Range<u32>, bool)> {
+            parts
+                .into_iter()
+                .map(|p| (p.triangles, p.closed.is_some()))
+                .collect()
+        };
+        const { assert!(132 >= MIN_CULLED_PART && 120 < MIN_CULLED_PART) };
+        assert_eq!(
+            kinds(pieces.parts(0..287)),
+            vec![(0..144, true), (144..155, false), (155..287, true)]
+        );
+        let (_, bounds) = pieces.parts(0..287)[2].closed.expect("closed");
+        assert!(
+            bounds.0.x > 3.0 * 12.0,
+            "the last part's own bounds: {bounds:?}"
+        );
+        // A range cutting into a part at a cube's edge: the whole cubes left are a part
+        // where there are enough of them (132 are, 120 are not: merged with the open part).
+        assert_eq!(
+            kinds(pieces.parts(12..287)),
+            vec![(12..144, true), (144..155, false), (155..287, true)]
+        );
+        assert_eq!(
+            kinds(pieces.parts(24..287)),
+            vec![(24..155, false), (155..287, true)]
+        );
+        assert_eq!(
+            kinds(pieces.parts(0..275)),
+            vec![(0..144, true), (144..275, false)]
+        );
+        assert_eq!(
+            kinds(pieces.parts(5..150)),
+            vec![(5..150, false)],
+            "cut into a cube: not whole pieces"
+        );
+        assert!(pieces.parts(7..7).is_empty());
+        let small: Vec<bool> = (0..21).map(|k| k == 10).collect();
+        let (pieces, _) = cubes(&small).closed_shape();
+        assert_eq!(kinds(pieces.parts(0..251)), vec![(0..251, false)]);
+    }
+
     fn quad(mirror_u: bool) -> Triangles {
         let u = |x: f32| if mirror_u { 1.0 - x } else { x };
         let positions = vec![
