@@ -152,8 +152,8 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
         .upload_material(&scene.materials[0])
         .expect("material");
     for (segments, sheet_first, expected) in [
-        (16, false, Faces::ClosedPartsCulled),
-        (16, true, Faces::ClosedPartsCulled),
+        (16, false, Faces::HiddenPartsCulled),
+        (16, true, Faces::HiddenPartsCulled),
         (6, false, Faces::BothOpen),
     ] {
         let mesh = sphere_and_sheet(segments, sheet_first);
@@ -200,6 +200,126 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
         );
         renderer.destroy_mesh(handle).expect("destroy");
     }
+    common::finish(renderer);
+}
+
+/// An open tube along y (radius 0.5, from y = -1 to 1) of 16 × 10 quads, wound either way;
+/// `bent`: its upper half turned 90° (an elbow, not convex once capped).
+fn tube(inside_out: bool, bent: bool) -> Mesh {
+    let (segments, rows) = (16, 10);
+    let mut text = String::new();
+    for row in 0..=rows {
+        let y = -1.0 + 2.0 * row as f32 / rows as f32;
+        for s in 0..segments {
+            let a = std::f32::consts::TAU * s as f32 / segments as f32;
+            let (x, z) = (0.5 * a.cos(), 0.5 * a.sin());
+            let (x, y) = match bent && y > 0.0 {
+                true => (y + 0.5, 0.5 - x),
+                false => (x, y),
+            };
+            text += &format!("v {x} {y} {z}\n");
+        }
+    }
+    let at = |row: usize, s: usize| 1 + row * segments + s % segments;
+    for row in 0..rows {
+        for s in 0..segments {
+            let (a, b) = (at(row, s), at(row, s + 1));
+            let (c, d) = (at(row + 1, s + 1), at(row + 1, s));
+            let mut quad = [a, d, c, b];
+            if inside_out {
+                quad.reverse();
+            }
+            let [a, b, c, d] = quad;
+            text += &format!("f {a} {b} {c} {d}\n");
+        }
+    }
+    relief::scene::load_obj_bytes(std::path::Path::new("tube.obj"), text.as_bytes())
+        .expect("tube loads")
+        .mesh
+}
+
+/// Pixels on a mesh's outline that culling its hidden inward faces may change (see below).
+const OUTLINE_TIES: usize = 4;
+
+#[test]
+fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
+    // A tube is convex once its ends are capped: its inside shows only through an end
+    // turned towards the eye. Seen from every side, and along its axis into either end,
+    // the frame must be the double-sided one's, pixel for pixel; from the side the
+    // clusters away from the ends cull their inward faces.
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    let directions = [
+        glam::Vec3::new(1.0, 0.2, 0.3),
+        glam::Vec3::new(-0.4, 0.6, 1.0),
+        glam::Vec3::new(0.2, -0.7, -1.0),
+        glam::Vec3::new(0.05, 1.0, 0.1),
+        glam::Vec3::new(-0.1, -1.0, 0.05),
+        glam::Vec3::new(0.6, 1.0, 0.4),
+        glam::Vec3::new(1.0, 0.0, 0.0),
+    ];
+    for inside_out in [false, true] {
+        let mesh = tube(inside_out, false);
+        let handle = renderer.upload_mesh(&mesh).expect("mesh");
+        let (mut culled_views, mut inside_seen) = (0, false);
+        for direction in directions {
+            let mut frame = FrameDesc {
+                draws: vec![Draw::new(handle, material)],
+                ..FrameDesc::framing(&mesh, 96, 96)
+            };
+            frame.camera.eye = frame.camera.target + direction.normalize() * 4.0;
+            frame.camera.near = 0.5;
+            renderer.use_closed_mesh_culling(true);
+            let culled = renderer.render(&frame).expect("culled");
+            let path = renderer.last_frame_path().expect("a path").clone();
+            renderer.use_closed_mesh_culling(false);
+            let double_sided = renderer.render(&frame).expect("double-sided");
+            renderer.use_fronts_first(true);
+            let fronts = renderer.render(&frame).expect("fronts first");
+            renderer.use_fronts_first(false);
+            renderer.use_closed_mesh_culling(true);
+            let what = format!("inside out {inside_out}, from {direction}");
+            // Where the outside meets the inside at the outline, the two lie within the
+            // depth's rounding of each other, and either may win a pixel there: a few such
+            // pixels may differ. A missed opening differs by hundreds (the inside it shows).
+            let differ = |a: &image::RgbaImage| {
+                a.pixels()
+                    .zip(double_sided.pixels())
+                    .filter(|(p, q)| p != q)
+                    .count()
+            };
+            let (differ_culled, differ_fronts) = (differ(&culled), differ(&fronts));
+            assert!(
+                differ_culled <= OUTLINE_TIES,
+                "{what}: culling changed {differ_culled} pixels ({path})"
+            );
+            assert!(
+                differ_fronts <= OUTLINE_TIES,
+                "{what}: fronts first changed {differ_fronts} pixels"
+            );
+            culled_views += usize::from(path.draws[0].faces == Faces::HiddenPartsCulled);
+            inside_seen |= direction.y.abs() > 0.9;
+        }
+        assert!(inside_seen);
+        assert!(
+            culled_views >= 3,
+            "inside out {inside_out}: {culled_views} views culled"
+        );
+        renderer.destroy_mesh(handle).expect("destroy");
+    }
+    // The elbow is not convex once capped: both sides, whatever the view.
+    let mesh = tube(false, true);
+    let handle = renderer.upload_mesh(&mesh).expect("mesh");
+    let frame = FrameDesc {
+        draws: vec![Draw::new(handle, material)],
+        ..FrameDesc::framing(&mesh, 64, 64)
+    };
+    renderer.render(&frame).expect("render");
+    let path = renderer.last_frame_path().expect("a path").clone();
+    assert_eq!(path.draws[0].faces, Faces::BothOpen, "the elbow: {path}");
     common::finish(renderer);
 }
 

@@ -9,6 +9,7 @@ use crate::gpu::frame::AlphaPass;
 
 use super::{
     path::{DrawOrder, DrawPath, Faces, FramePath},
+    resources::GpuMesh,
     uniforms::DrawUniforms,
     FrameDesc, Renderer,
 };
@@ -348,7 +349,12 @@ impl Renderer {
             let material = self.material(draw.material)?;
             let alpha = AlphaPass::of(material.desc.alpha);
             let masked = alpha != AlphaPass::Opaque;
-            let (parts, faces) = self.draw_parts(draw, mesh, &material.desc, &frame.camera);
+            let (parts, faces) = self.draw_parts(
+                (draw, mesh, &material.desc),
+                &frame.camera,
+                views.0,
+                (frame.width, frame.height),
+            );
             // One convex mesh seen from outside, its inward faces culled: no two fragments
             // meet in a pixel. Not with the pre-pass, whose second pass tests for equality.
             let depth_test = !(self.convex_without_depth
@@ -401,14 +407,14 @@ impl Renderer {
 
     /// A draw's index ranges and the faces each culls, and why (`Faces`). A double-sided
     /// opaque draw culls the inward faces of whole closed pieces seen from outside: all of
-    /// it, or the closed parts of an open mesh ([`crate::scene::ClosedPieces::parts`]), each
-    /// by its own bounds, in the draw's order.
+    /// it, or the hidden parts of an open mesh ([`hidden_parts`]), in the draw's order.
+    /// `clip`: the frame's projection and view; `size`: its width and height.
     fn draw_parts(
         &self,
-        draw: &super::Draw,
-        mesh: &super::resources::GpuMesh,
-        material: &crate::scene::MaterialDesc,
+        (draw, mesh, material): (&super::Draw, &GpuMesh, &crate::scene::MaterialDesc),
         camera: &crate::Camera,
+        clip: glam::DMat4,
+        size: (u32, u32),
     ) -> (Vec<DrawPart>, Faces) {
         let range = draw.indices.clone().unwrap_or(0..mesh.index_count);
         let whole = range.start == 0 && range.end == mesh.index_count;
@@ -442,6 +448,11 @@ impl Renderer {
             );
         }
         let triangles = range.start / 3..range.end / 3;
+        let open = if whole {
+            Faces::BothOpen
+        } else {
+            Faces::BothPartial
+        };
         match mesh.closed.closed(triangles.clone()) {
             // Whole closed pieces, all wound one way: the whole mesh or a part of it (an
             // OBJ material's), whatever else the frame draws.
@@ -452,45 +463,20 @@ impl Renderer {
                 }
             }
             Some(_) => (both_sides(range), Faces::BothCullingOff),
+            None if !self.cull_closed => (both_sides(range), open),
             None => {
-                let open = if whole {
-                    Faces::BothOpen
-                } else {
-                    Faces::BothPartial
-                };
-                if !self.cull_closed {
+                let hidden = hidden_parts(mesh, triangles, draw.model, camera, (clip, size));
+                if hidden.iter().all(|(_, cull)| cull.is_none()) {
                     return (both_sides(range), open);
                 }
-                // The closed parts' inward faces culled where their own bounds are in front
-                // of the near plane; the open parts (and closed ones the near plane may cut)
-                // drawn both sides, merged where they meet.
-                let mut parts: Vec<DrawPart> = Vec::new();
-                let mut open_from: Option<u32> = None;
-                for piece in mesh.closed.parts(triangles) {
-                    let indices = piece.triangles.start * 3..piece.triangles.end * 3;
-                    let inward = piece.closed.and_then(|(winding, bounds)| {
-                        inward_faces(winding, draw.model, bounds, camera)
-                    });
-                    match inward {
-                        Some(cull) => {
-                            if let Some(start) = open_from.take() {
-                                parts.extend(both_sides(start..indices.start));
-                            }
-                            parts.push(part(indices, cull));
-                        }
-                        None => {
-                            open_from.get_or_insert(indices.start);
-                        }
-                    }
-                }
-                let culled = !parts.is_empty();
-                if let Some(start) = open_from {
-                    parts.extend(both_sides(start..range.end));
-                }
-                match culled {
-                    true => (parts, Faces::ClosedPartsCulled),
-                    false => (both_sides(range), open),
-                }
+                let parts = hidden
+                    .into_iter()
+                    .flat_map(|(indices, cull)| match cull {
+                        Some(cull) => vec![part(indices, cull)],
+                        None => both_sides(indices),
+                    })
+                    .collect();
+                (parts, Faces::HiddenPartsCulled)
             }
         }
     }
@@ -552,6 +538,49 @@ pub(super) struct FramePipelines {
     pub blend: Option<vk::Pipeline>,
     /// The environment behind the model, when the frame shows it.
     pub sky: Option<vk::Pipeline>,
+}
+
+/// The triangles `triangles` of an open mesh (or of a part of one) in index ranges, each with
+/// the inward faces it may cull: a closed part's where its bounds are in front of the near
+/// plane (`inward_faces`); a part convex once capped where, in addition, no opening turned
+/// towards the eye covers it on screen (`CappedRun::hidden_inward`, capped.rs). `None`:
+/// both sides are drawn. Neighbours that cull alike are merged.
+fn hidden_parts(
+    mesh: &GpuMesh,
+    triangles: std::ops::Range<u32>,
+    model: glam::DMat4,
+    camera: &crate::Camera,
+    (view_projection, (width, height)): (glam::DMat4, (u32, u32)),
+) -> Vec<(std::ops::Range<u32>, Option<vk::CullModeFlags>)> {
+    let mut out: Vec<(std::ops::Range<u32>, Option<vk::CullModeFlags>)> = Vec::new();
+    let mut push = |triangles: std::ops::Range<u32>, cull| match out.last_mut() {
+        Some(last) if last.1 == cull => last.0.end = triangles.end * 3,
+        _ => out.push((triangles.start * 3..triangles.end * 3, cull)),
+    };
+    // Rasterisation reaches past a triangle's exact outline by its snapping: two pixels of
+    // slack on each side, in normalised device coordinates.
+    let margin = (4.0 / f64::from(width), 4.0 / f64::from(height));
+    for part in mesh.closed.parts(triangles) {
+        let capped = part.capped.and_then(|i| mesh.closed.capped(i));
+        match (part.closed, capped) {
+            (Some((winding, bounds)), _) => {
+                push(part.triangles, inward_faces(winding, model, bounds, camera));
+            }
+            (None, Some(run)) => match inward_faces(run.winding, model, run.bounds, camera) {
+                Some(cull) => {
+                    let eye = model.inverse().transform_point3(camera.eye.as_dvec3());
+                    for (clusters, hidden) in
+                        run.hidden_inward(eye, view_projection * model, margin)
+                    {
+                        push(clusters, hidden.then_some(cull));
+                    }
+                }
+                None => push(part.triangles, None),
+            },
+            (None, None) => push(part.triangles, None),
+        }
+    }
+    out
 }
 
 /// The faces to cull (the inward ones) when closed pieces (a whole closed mesh, or a part of

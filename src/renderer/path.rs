@@ -11,10 +11,11 @@ pub enum Faces {
     /// A closed mesh, or a part of a mesh made of whole closed pieces wound one way, wholly in
     /// front of the near plane: its inward faces are never seen.
     InwardCulled,
-    /// A mesh (or a part of one) that is not closed: the inward faces of its closed pieces
-    /// culled (each run of them by its own bounds, seen from outside), both sides of the
-    /// rest drawn.
-    ClosedPartsCulled,
+    /// A mesh (or a part of one) that is not closed: inward faces culled where they are
+    /// hidden (its closed parts seen from outside, each by its own bounds; its parts that
+    /// are convex once their openings are capped, away from the openings turned towards the
+    /// eye), both sides of the rest drawn.
+    HiddenPartsCulled,
     /// A single-sided material (glTF's `doubleSided: false`): back faces culled.
     BackCulled,
     /// Both sides drawn: an open (or non-manifold, or inconsistently wound) mesh, or one with
@@ -36,8 +37,9 @@ impl Faces {
     fn describe(self) -> &'static str {
         match self {
             Faces::InwardCulled => "inward faces culled (closed, seen from outside)",
-            Faces::ClosedPartsCulled => {
-                "inward faces of its closed parts culled, both sides of its open ones drawn"
+            Faces::HiddenPartsCulled => {
+                "inward faces culled where hidden (closed parts; parts convex once capped, \
+                 away from their openings), both sides of the rest drawn (open mesh)"
             }
             Faces::BackCulled => "back faces culled (single-sided material)",
             Faces::BothOpen => "both sides drawn (open mesh)",

@@ -2,13 +2,18 @@
 //! renderer culls the inward faces of a draw (the whole mesh, or an index range of it such
 //! as an OBJ material's part) that is made of whole closed pieces all wound one way, seen
 //! from outside; a draw that is not is split into its closed and open parts, and the
-//! closed ones are culled on their own.
+//! closed ones are culled on their own (and open ones that are convex once capped, away
+//! from their openings: capped.rs).
 
 use std::{collections::HashMap, ops::Range};
 
 use glam::Vec3;
 
-use super::{shape::Welded, Winding};
+use super::{
+    capped::{capped_run, CappedRun},
+    shape::Welded,
+    Winding,
+};
 
 /// A mesh's surface in pieces (triangles joined along edges; two meeting at a corner only
 /// are two pieces), its triangle order cut wherever no piece has triangles on both sides.
@@ -21,8 +26,11 @@ pub(crate) struct ClosedPieces {
     /// `closed` of every triangle, asked of each whole-mesh draw every frame.
     whole: Option<(Winding, (Vec3, Vec3))>,
     /// The runs grouped into [`Part`]s over the whole mesh, in order: closed ones of at least
-    /// [`MIN_CULLED_PART`] triangles, and open ones (everything else) between them.
+    /// [`MIN_CULLED_PART`] triangles, open runs as many that are convex once capped, and
+    /// open parts (everything else) between them.
     parts: Vec<Part>,
+    /// The capped runs that `Part::capped` names.
+    capped: Vec<CappedRun>,
 }
 
 /// The fewest triangles of whole closed pieces that a draw is split for: each part is a
@@ -31,11 +39,13 @@ pub(crate) struct ClosedPieces {
 pub(crate) const MIN_CULLED_PART: u32 = 128;
 
 /// Consecutive triangles of a mesh, with the winding and bounds of their pieces when they
-/// are whole closed pieces wound one way (`None`: both sides must be drawn).
+/// are whole closed pieces wound one way, or the run they are when they are whole pieces
+/// convex once capped ([`ClosedPieces::capped`]); neither: both sides must be drawn.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Part {
     pub triangles: Range<u32>,
     pub closed: Option<(Winding, (Vec3, Vec3))>,
+    pub capped: Option<u32>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,10 +111,19 @@ impl ClosedPieces {
             cuts.len().saturating_sub(1)
         ];
         let mut run = 0;
-        for ((&piece, &t), corners) in piece_of.iter().zip(triangles).zip(&welded.corners) {
+        // Each run's slice of the welded triangles.
+        let mut entries = vec![0..0; runs.len()];
+        for (e, ((&piece, &t), corners)) in piece_of
+            .iter()
+            .zip(triangles)
+            .zip(&welded.corners)
+            .enumerate()
+        {
             while cuts[run + 1] <= t {
                 run += 1;
+                entries[run] = e..e;
             }
+            entries[run].end = e + 1;
             let Run { winding, bounds } = &mut runs[run];
             *winding = winding.and(match windings[piece as usize] {
                 Some(w) => RunWinding::Closed(w),
@@ -115,28 +134,68 @@ impl ClosedPieces {
                 *bounds = (bounds.0.min(p), bounds.1.max(p));
             }
         }
+        // The open runs large enough to split for that are convex once capped.
+        let size = runs
+            .iter()
+            .filter(|r| r.winding != RunWinding::Empty)
+            .map(|r| r.bounds)
+            .reduce(|(lo, hi), (l, h)| (lo.min(l), hi.max(h)))
+            .map_or(0.0, |(lo, hi)| f64::from((hi - lo).length()));
+        let mut capped = Vec::new();
+        let mut capped_of = vec![None; runs.len()];
+        for (r, run) in runs.iter().enumerate() {
+            let triangles = cuts[r]..cuts[r + 1];
+            if run.winding != RunWinding::Open || triangles.len() < MIN_CULLED_PART as usize {
+                continue;
+            }
+            let entries = entries[r].clone();
+            if let Some(c) = capped_run(
+                welded,
+                &piece_of,
+                entries,
+                triangles,
+                run.bounds,
+                1e-6 * size,
+            ) {
+                capped_of[r] = Some(capped.len() as u32);
+                capped.push(c);
+            }
+        }
         let mut pieces = ClosedPieces {
             cuts,
             runs,
             whole: None,
             parts: Vec::new(),
+            capped,
         };
         pieces.whole = pieces.closed_runs(0..count);
-        pieces.parts = pieces.group_runs();
+        pieces.parts = pieces.group_runs(&capped_of);
         pieces
     }
 
+    /// A capped run that a [`Part`] names.
+    pub(crate) fn capped(&self, index: u32) -> Option<&CappedRun> {
+        self.capped.get(index as usize)
+    }
+
     /// The runs in parts: consecutive runs closed one way (with the empty ones among them)
-    /// make a closed part where they hold [`MIN_CULLED_PART`] triangles or more; the rest,
-    /// merged, open parts.
-    fn group_runs(&self) -> Vec<Part> {
+    /// make a closed part where they hold [`MIN_CULLED_PART`] triangles or more; a capped
+    /// run (`capped_of`) is a part of its own; the rest, merged, open parts.
+    fn group_runs(&self, capped_of: &[Option<u32>]) -> Vec<Part> {
         let mut parts: Vec<Part> = Vec::new();
-        for (run, span) in self.runs.iter().zip(self.cuts.windows(2)) {
+        for ((run, span), &capped) in self.runs.iter().zip(self.cuts.windows(2)).zip(capped_of) {
             let closed = match run.winding {
                 RunWinding::Closed(winding) => Some((winding, run.bounds)),
                 RunWinding::Empty | RunWinding::Open => None,
             };
+            let next = Part {
+                triangles: span[0]..span[1],
+                closed,
+                capped,
+            };
             match parts.last_mut() {
+                _ if capped.is_some() => parts.push(next),
+                Some(last) if last.capped.is_some() => parts.push(next),
                 Some(last) if run.winding == RunWinding::Empty => last.triangles.end = span[1],
                 Some(last) if last.closed.map(|c| c.0) == closed.map(|c| c.0) => {
                     last.triangles.end = span[1];
@@ -144,10 +203,7 @@ impl ClosedPieces {
                         into.1 = (into.1 .0.min(lo), into.1 .1.max(hi));
                     }
                 }
-                _ => parts.push(Part {
-                    triangles: span[0]..span[1],
-                    closed,
-                }),
+                _ => parts.push(next),
             }
         }
         let mut grouped: Vec<Part> = Vec::with_capacity(parts.len());
@@ -155,8 +211,9 @@ impl ClosedPieces {
             if part.triangles.len() < MIN_CULLED_PART as usize {
                 part.closed = None;
             }
+            let open = |p: &Part| p.closed.is_none() && p.capped.is_none();
             match grouped.last_mut() {
-                Some(last) if last.closed.is_none() && part.closed.is_none() => {
+                Some(last) if open(last) && open(&part) => {
                     last.triangles.end = part.triangles.end;
                 }
                 _ => grouped.push(part),
@@ -182,21 +239,30 @@ impl ClosedPieces {
             }
             let within =
                 part.triangles.start.max(triangles.start)..part.triangles.end.min(triangles.end);
-            // A part the range cuts into may still be whole closed pieces where it is cut.
+            // A part the range cuts into may still be whole closed pieces where it is cut; a
+            // capped run must be whole.
+            let whole = within == part.triangles;
             let closed = match part.closed {
-                Some(_) if within == part.triangles => part.closed,
+                Some(_) if whole => part.closed,
                 Some(_) if within.len() >= MIN_CULLED_PART as usize => {
                     self.closed_runs(within.clone())
                 }
                 _ => None,
             };
+            let capped = part.capped.filter(|_| whole);
             match out.last_mut() {
-                Some(last) if last.closed.is_none() && closed.is_none() => {
+                Some(last)
+                    if last.closed.is_none()
+                        && last.capped.is_none()
+                        && closed.is_none()
+                        && capped.is_none() =>
+                {
                     last.triangles.end = within.end;
                 }
                 _ => out.push(Part {
                     triangles: within,
                     closed,
+                    capped,
                 }),
             }
         }

@@ -10,6 +10,7 @@ use glam::Vec3;
 
 use super::material::UvSet;
 
+mod capped;
 mod closed;
 mod order;
 mod shape;

@@ -1,0 +1,267 @@
+//! Open pieces that are convex bodies once their openings are capped (a tube, a box without
+//! a lid, a cup): seen from outside, such a piece's inward faces show only through an
+//! opening. A ray from an eye outside a convex body enters it once, through a face turned
+//! towards the eye; where that face is the piece's own (opaque, drawn), everything of the
+//! piece behind it is hidden. So an inward face is hidden wherever no opening turned towards
+//! the eye covers it on screen, and the renderer culls the inward faces of the piece's
+//! triangles there, cluster by cluster.
+
+use std::{collections::HashMap, ops::Range};
+
+use glam::{DMat4, DVec3, Vec3};
+
+use super::{shape::Welded, Winding};
+
+/// Consecutive triangles culled or drawn both sides together: enough that the draw calls
+/// stay few, few enough that the clusters near an opening do not take the whole piece.
+const CLUSTER: u32 = 32;
+
+/// A run of whole pieces, each convex once capped: their openings and clusters.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct CappedRun {
+    /// The capped bodies' outward winding (all the same).
+    pub winding: Winding,
+    /// The bounds (min, max) of the run's positions.
+    pub bounds: (Vec3, Vec3),
+    caps: Vec<Cap>,
+    /// Consecutive triangles (positions in the mesh's order) and their bounds.
+    clusters: Vec<(Range<u32>, (DVec3, DVec3))>,
+}
+
+/// One opening: the plane it lies in (outward unit normal) and its boundary's points.
+#[derive(Clone, Debug, PartialEq)]
+struct Cap {
+    centre: DVec3,
+    normal: DVec3,
+    points: Vec<DVec3>,
+}
+
+impl CappedRun {
+    /// The run's triangles in order, each range marked `true` where none of its inward faces
+    /// can show: for an eye at `eye` (in the mesh's space) outside the run's bounds, with
+    /// `clip` the mesh's model-view-projection and every point of the bounds in front of the
+    /// near plane (`inward_faces` checks both). `margin`: how far (x, y, in normalised device
+    /// coordinates) rasterisation may reach beyond a triangle's exact outline.
+    pub(crate) fn hidden_inward(
+        &self,
+        eye: DVec3,
+        clip: DMat4,
+        margin: (f64, f64),
+    ) -> Vec<(Range<u32>, bool)> {
+        let screen = |points: &mut dyn Iterator<Item = DVec3>| {
+            let mut bounds = (
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            );
+            for p in points {
+                let c = clip * p.extend(1.0);
+                let (x, y) = (c.x / c.w, c.y / c.w);
+                bounds = (
+                    bounds.0.min(x),
+                    bounds.1.min(y),
+                    bounds.2.max(x),
+                    bounds.3.max(y),
+                );
+            }
+            (
+                bounds.0 - margin.0,
+                bounds.1 - margin.1,
+                bounds.2 + margin.0,
+                bounds.3 + margin.1,
+            )
+        };
+        // An opening shows the inside only when the eye is on its outer side; one that lies
+        // in a plane through the eye shows nothing, but is kept (rounding decides the side).
+        let openings: Vec<_> = self
+            .caps
+            .iter()
+            .filter(|cap| (eye - cap.centre).dot(cap.normal) >= -1e-9 * self.size())
+            .map(|cap| screen(&mut cap.points.iter().copied()))
+            .collect();
+        let mut out: Vec<(Range<u32>, bool)> = Vec::new();
+        for (triangles, (lo, hi)) in &self.clusters {
+            let corners = (0..8).map(|k| {
+                let pick = |bit: u32, a: f64, b: f64| if k & bit == 0 { a } else { b };
+                DVec3::new(
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                )
+            });
+            let (x0, y0, x1, y1) = screen(&mut corners.into_iter());
+            // NaN bounds (nothing finite to project) overlap nothing: never hidden then.
+            let hidden = x0 <= x1
+                && openings
+                    .iter()
+                    .all(|o| x1 < o.0 || o.2 < x0 || y1 < o.1 || o.3 < y0);
+            match out.last_mut() {
+                Some(last) if last.1 == hidden => last.0.end = triangles.end,
+                _ => out.push((triangles.clone(), hidden)),
+            }
+        }
+        out
+    }
+
+    fn size(&self) -> f64 {
+        f64::from((self.bounds.1 - self.bounds.0).length())
+    }
+}
+
+/// The run of triangles `triangles` (whole pieces; `entries` their slice of `welded`, whose
+/// pieces are `piece_of`) as [`CappedRun`] when every piece is a convex body once its
+/// openings are capped, all wound one way; `tolerance` as for [`Welded::is_convex`].
+pub(super) fn capped_run(
+    welded: &Welded,
+    piece_of: &[u32],
+    entries: Range<usize>,
+    triangles: Range<u32>,
+    bounds: (Vec3, Vec3),
+    tolerance: f64,
+) -> Option<CappedRun> {
+    let mut by_piece: HashMap<u32, Vec<usize>> = HashMap::new();
+    for e in entries.clone() {
+        by_piece.entry(piece_of[e]).or_default().push(e);
+    }
+    let mut winding = None;
+    let mut caps = Vec::new();
+    for members in by_piece.values() {
+        let (piece_winding, piece_caps) = capped_piece(welded, members, tolerance)?;
+        if *winding.get_or_insert(piece_winding) != piece_winding {
+            return None;
+        }
+        caps.extend(piece_caps);
+    }
+    let mut clusters: Vec<(Range<u32>, (DVec3, DVec3))> = Vec::new();
+    let mut start = triangles.start;
+    let mut e = entries.start;
+    while start < triangles.end {
+        let end = (start + CLUSTER).min(triangles.end);
+        let mut cluster = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        while e < entries.end && welded.triangles[e] < end {
+            for &corner in &welded.corners[e] {
+                let p = welded.points[corner as usize];
+                cluster = (cluster.0.min(p), cluster.1.max(p));
+            }
+            e += 1;
+        }
+        clusters.push((start..end, cluster));
+        start = end;
+    }
+    Some(CappedRun {
+        winding: winding?,
+        bounds,
+        caps,
+        clusters,
+    })
+}
+
+/// One piece (its entries in `welded`) capped: its winding and its openings, when it is
+/// manifold (each edge run once each way, or once along an opening), its openings are
+/// loops, and capped with a fan from each loop's centre it is a convex body.
+fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(Winding, Vec<Cap>)> {
+    // The piece on its own: its points numbered from 0.
+    let mut local: HashMap<u32, u32> = HashMap::new();
+    let mut points = Vec::new();
+    let mut corners = Vec::with_capacity(members.len());
+    for &e in members {
+        corners.push(welded.corners[e].map(|c| {
+            *local.entry(c).or_insert_with(|| {
+                points.push(welded.points[c as usize]);
+                points.len() as u32 - 1
+            })
+        }));
+    }
+    let mut directed: HashMap<(u32, u32), u32> = HashMap::with_capacity(3 * corners.len());
+    for c in &corners {
+        for k in 0..3 {
+            let count = directed.entry((c[k], c[(k + 1) % 3])).or_insert(0);
+            *count += 1;
+            if *count > 1 {
+                return None;
+            }
+        }
+    }
+    // The openings' edges, each from a point to the next: one leaving each point.
+    let mut next: HashMap<u32, u32> = HashMap::new();
+    for &(a, b) in directed.keys() {
+        if !directed.contains_key(&(b, a)) && next.insert(a, b).is_some() {
+            return None;
+        }
+    }
+    let mut loops: Vec<Vec<u32>> = Vec::new();
+    let mut seen: HashMap<u32, ()> = HashMap::new();
+    let mut starts: Vec<u32> = next.keys().copied().collect();
+    starts.sort_unstable();
+    for start in starts {
+        if seen.contains_key(&start) {
+            continue;
+        }
+        let mut ring = vec![start];
+        seen.insert(start, ());
+        let mut at = *next.get(&start)?;
+        while at != start {
+            if seen.insert(at, ()).is_some() || ring.len() > next.len() {
+                return None;
+            }
+            ring.push(at);
+            at = *next.get(&at)?;
+        }
+        loops.push(ring);
+    }
+    // Each opening capped by a fan from its centre, running its edges the other way.
+    let mut capped = Welded {
+        corners: corners.clone(),
+        points: points.clone(),
+        triangles: Vec::new(),
+    };
+    let mut centres = Vec::with_capacity(loops.len());
+    for ring in &loops {
+        let centre = ring.iter().map(|&i| points[i as usize]).sum::<DVec3>() / ring.len() as f64;
+        let c = capped.points.len() as u32;
+        capped.points.push(centre);
+        for k in 0..ring.len() {
+            let (a, b) = (ring[k], ring[(k + 1) % ring.len()]);
+            capped.corners.push([c, b, a]);
+        }
+        centres.push(centre);
+    }
+    let origin = capped.points[0];
+    let volume: f64 = capped
+        .corners
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| capped.points[i as usize] - origin);
+            a.dot(b.cross(c))
+        })
+        .sum();
+    let winding = match volume {
+        v if v > 0.0 => Winding::CounterClockwise,
+        v if v < 0.0 => Winding::Clockwise,
+        _ => return None,
+    };
+    if !capped.is_convex(winding, tolerance) {
+        return None;
+    }
+    let outward = if winding == Winding::CounterClockwise {
+        1.0
+    } else {
+        -1.0
+    };
+    let caps = loops
+        .iter()
+        .zip(centres)
+        .map(|(ring, centre)| {
+            let at = |k: usize| points[ring[k % ring.len()] as usize] - centre;
+            // Newell's normal of the cap, which runs the loop backwards.
+            let normal: DVec3 = (0..ring.len()).map(|k| at(k + 1).cross(at(k))).sum();
+            Cap {
+                centre,
+                normal: outward * normal.normalize_or_zero(),
+                points: ring.iter().map(|&i| points[i as usize]).collect(),
+            }
+        })
+        .collect();
+    Some((winding, caps))
+}
