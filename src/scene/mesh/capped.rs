@@ -16,6 +16,9 @@ use super::{shape::Welded, Winding};
 /// stay few, few enough that the clusters near an opening do not take the whole piece.
 const CLUSTER: u32 = 32;
 
+/// The most clusters of a run (larger ones for a larger run): each is tested every frame.
+const MOST_CLUSTERS: u32 = 512;
+
 /// A run of whole pieces, each convex once capped: their openings and clusters.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct CappedRun {
@@ -134,10 +137,11 @@ pub(super) fn capped_run(
         caps.extend(piece_caps);
     }
     let mut clusters: Vec<(Range<u32>, (DVec3, DVec3))> = Vec::new();
+    let size = CLUSTER.max((triangles.end - triangles.start).div_ceil(MOST_CLUSTERS));
     let mut start = triangles.start;
     let mut e = entries.start;
     while start < triangles.end {
-        let end = (start + CLUSTER).min(triangles.end);
+        let end = (start + size).min(triangles.end);
         let mut cluster = (DVec3::INFINITY, DVec3::NEG_INFINITY);
         while e < entries.end && welded.triangles[e] < end {
             for &corner in &welded.corners[e] {
