@@ -6,7 +6,10 @@
 //! the eye covers it on screen, and the renderer culls the inward faces of the piece's
 //! triangles there, cluster by cluster.
 
-use std::{collections::HashMap, ops::Range};
+use std::{
+    collections::{HashMap, HashSet},
+    ops::Range,
+};
 
 use glam::{DMat4, DVec3, Vec3};
 
@@ -168,55 +171,21 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
     // The piece on its own: its points numbered from 0.
     let mut local: HashMap<u32, u32> = HashMap::new();
     let mut points = Vec::new();
-    let mut corners = Vec::with_capacity(members.len());
-    for &e in members {
-        corners.push(welded.corners[e].map(|c| {
-            *local.entry(c).or_insert_with(|| {
-                points.push(welded.points[c as usize]);
-                points.len() as u32 - 1
+    let corners: Vec<[u32; 3]> = members
+        .iter()
+        .map(|&e| {
+            welded.corners[e].map(|c| {
+                *local.entry(c).or_insert_with(|| {
+                    points.push(welded.points[c as usize]);
+                    points.len() as u32 - 1
+                })
             })
-        }));
-    }
-    let mut directed: HashMap<(u32, u32), u32> = HashMap::with_capacity(3 * corners.len());
-    for c in &corners {
-        for k in 0..3 {
-            let count = directed.entry((c[k], c[(k + 1) % 3])).or_insert(0);
-            *count += 1;
-            if *count > 1 {
-                return None;
-            }
-        }
-    }
-    // The openings' edges, each from a point to the next: one leaving each point.
-    let mut next: HashMap<u32, u32> = HashMap::new();
-    for &(a, b) in directed.keys() {
-        if !directed.contains_key(&(b, a)) && next.insert(a, b).is_some() {
-            return None;
-        }
-    }
-    let mut loops: Vec<Vec<u32>> = Vec::new();
-    let mut seen: HashMap<u32, ()> = HashMap::new();
-    let mut starts: Vec<u32> = next.keys().copied().collect();
-    starts.sort_unstable();
-    for start in starts {
-        if seen.contains_key(&start) {
-            continue;
-        }
-        let mut ring = vec![start];
-        seen.insert(start, ());
-        let mut at = *next.get(&start)?;
-        while at != start {
-            if seen.insert(at, ()).is_some() || ring.len() > next.len() {
-                return None;
-            }
-            ring.push(at);
-            at = *next.get(&at)?;
-        }
-        loops.push(ring);
-    }
+        })
+        .collect();
+    let loops = opening_loops(&corners)?;
     // Each opening capped by a fan from its centre, running its edges the other way.
     let mut capped = Welded {
-        corners: corners.clone(),
+        corners,
         points: points.clone(),
         triangles: Vec::new(),
     };
@@ -240,25 +209,20 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
             a.dot(b.cross(c))
         })
         .sum();
-    let winding = match volume {
-        v if v > 0.0 => Winding::CounterClockwise,
-        v if v < 0.0 => Winding::Clockwise,
+    let (winding, outward) = match volume {
+        v if v > 0.0 => (Winding::CounterClockwise, 1.0),
+        v if v < 0.0 => (Winding::Clockwise, -1.0),
         _ => return None,
     };
     if !capped.is_convex(winding, tolerance) {
         return None;
     }
-    let outward = if winding == Winding::CounterClockwise {
-        1.0
-    } else {
-        -1.0
-    };
     let caps = loops
         .iter()
         .zip(centres)
         .map(|(ring, centre)| {
             let at = |k: usize| points[ring[k % ring.len()] as usize] - centre;
-            // Newell's normal of the cap, which runs the loop backwards.
+            // Newell's normal of the cap's fan, which runs the loop backwards.
             let normal: DVec3 = (0..ring.len()).map(|k| at(k + 1).cross(at(k))).sum();
             Cap {
                 centre,
@@ -268,4 +232,144 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
         })
         .collect();
     Some((winding, caps))
+}
+
+/// The openings of a piece (triangles of point indices) as loops of points, each in the
+/// direction its triangles run it; `None` unless every directed edge is run once, and every
+/// point on an opening has one opening edge leaving it and one arriving (no two openings
+/// meeting at a point).
+fn opening_loops(corners: &[[u32; 3]]) -> Option<Vec<Vec<u32>>> {
+    let mut directed: HashSet<(u32, u32)> = HashSet::with_capacity(3 * corners.len());
+    for c in corners {
+        for k in 0..3 {
+            if !directed.insert((c[k], c[(k + 1) % 3])) {
+                return None;
+            }
+        }
+    }
+    // The openings' edges, each from a point to the next: one leaving each point.
+    let mut next: HashMap<u32, u32> = HashMap::new();
+    for &(a, b) in &directed {
+        if !directed.contains(&(b, a)) && next.insert(a, b).is_some() {
+            return None;
+        }
+    }
+    let mut loops = Vec::new();
+    let mut seen: HashSet<u32> = HashSet::with_capacity(next.len());
+    let mut starts: Vec<u32> = next.keys().copied().collect();
+    starts.sort_unstable();
+    for start in starts {
+        if !seen.insert(start) {
+            continue;
+        }
+        let mut ring = vec![start];
+        let mut at = *next.get(&start)?;
+        while at != start {
+            if !seen.insert(at) {
+                return None;
+            }
+            ring.push(at);
+            at = *next.get(&at)?;
+        }
+        loops.push(ring);
+    }
+    Some(loops)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An open tube along y (radius 0.5, y from -1 to 1) of `segments` × `rows` quads, wound
+    /// outward; `bend`: its top row's points pushed out along x (no longer convex).
+    fn tube(segments: u32, rows: u32, bend: bool) -> Welded {
+        let mut points = Vec::new();
+        for row in 0..=rows {
+            let y = -1.0 + 2.0 * f64::from(row) / f64::from(rows);
+            for s in 0..segments {
+                let a = std::f64::consts::TAU * f64::from(s) / f64::from(segments);
+                let push = if bend && row == rows { 1.0 } else { 0.0 };
+                points.push(DVec3::new(0.5 * a.cos() + push, y, 0.5 * a.sin()));
+            }
+        }
+        let at = |row: u32, s: u32| row * segments + s % segments;
+        let mut corners = Vec::new();
+        for row in 0..rows {
+            for s in 0..segments {
+                let (a, b) = (at(row, s), at(row, s + 1));
+                let (c, d) = (at(row + 1, s + 1), at(row + 1, s));
+                corners.push([a, d, c]);
+                corners.push([a, c, b]);
+            }
+        }
+        let triangles = (0..corners.len() as u32).collect();
+        Welded {
+            corners,
+            points,
+            triangles,
+        }
+    }
+
+    fn run_of(welded: &Welded) -> Option<CappedRun> {
+        let count = welded.corners.len() as u32;
+        let piece_of = vec![0; count as usize];
+        let bounds = (Vec3::new(-0.5, -1.0, -0.5), Vec3::new(0.5, 1.0, 0.5));
+        capped_run(welded, &piece_of, 0..count as usize, 0..count, bounds, 1e-6)
+    }
+
+    #[test]
+    fn a_tube_is_convex_once_capped_and_its_ends_are_its_openings() {
+        let run = run_of(&tube(16, 8, false)).expect("a tube caps to a convex body");
+        assert_eq!(run.caps.len(), 2);
+        for cap in &run.caps {
+            // Outward: away from the tube's middle, along its axis.
+            let along = cap.normal.dot(DVec3::Y) * cap.centre.y.signum();
+            assert!(
+                along > 0.999,
+                "cap at {} has normal {}",
+                cap.centre,
+                cap.normal
+            );
+            assert_eq!(cap.points.len(), 16);
+        }
+        assert_eq!(run.clusters.len(), 8, "256 triangles in clusters of 32");
+        assert!(run_of(&tube(16, 8, true)).is_none(), "bent: not convex");
+        // One quad alone caps to a body of no volume.
+        let mut sheet = tube(4, 1, false);
+        sheet.corners.truncate(2);
+        assert!(run_of(&sheet).is_none(), "a sheet");
+        // A triangle repeated runs its edges twice the same way: not manifold.
+        let mut doubled = tube(16, 8, false);
+        doubled.corners.push(doubled.corners[0]);
+        assert!(opening_loops(&doubled.corners).is_none());
+    }
+
+    #[test]
+    fn a_tube_hides_its_inside_except_through_an_end_turned_towards_the_eye() {
+        let run = run_of(&tube(16, 8, false)).expect("capped");
+        let view = |eye: DVec3| {
+            let camera = crate::Camera {
+                eye: eye.as_vec3(),
+                target: Vec3::ZERO,
+                up: if eye.x == 0.0 && eye.z == 0.0 {
+                    Vec3::Z
+                } else {
+                    Vec3::Y
+                },
+                fov_y_degrees: 45.0,
+                near: 0.1,
+                far: 100.0,
+            };
+            let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+            run.hidden_inward(eye, clip, (0.01, 0.01))
+        };
+        // From the side, square on: both ends turned away; every cluster hides its inside.
+        assert_eq!(view(DVec3::new(6.0, 0.0, 0.0)), vec![(0..256, true)]);
+        // From above, looking down the tube: the top end shows all of its inside.
+        assert_eq!(view(DVec3::new(0.1, 6.0, 0.2)), vec![(0..256, false)]);
+        // From above and to the side: the clusters near the top end show, the rest do not.
+        let oblique = view(DVec3::new(6.0, 3.0, 0.0));
+        assert_eq!(oblique.len(), 2, "{oblique:?}");
+        assert!(oblique[0].1 && !oblique[1].1, "{oblique:?}");
+    }
 }
