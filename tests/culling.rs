@@ -43,6 +43,20 @@ fn two_cubes(second_inside_out: bool) -> Mesh {
         .mesh
 }
 
+/// `frame` with closed-mesh culling on (its pixels and path), and with it off (the
+/// double-sided pixels); culling is left on.
+fn culled_and_double_sided(
+    renderer: &mut relief::Renderer,
+    frame: &FrameDesc,
+) -> (image::RgbaImage, relief::FramePath, image::RgbaImage) {
+    renderer.use_closed_mesh_culling(true);
+    let culled = renderer.render(frame).expect("culled");
+    let path = renderer.last_frame_path().expect("a path").clone();
+    renderer.use_closed_mesh_culling(false);
+    let double_sided = renderer.render(frame).expect("double-sided");
+    (culled, path, double_sided)
+}
+
 #[test]
 fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
     let mut renderer = common::renderer();
@@ -66,11 +80,7 @@ fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
             })
             .to_vec();
         for (frame, what) in [(&whole, "whole"), (&parts, "parts")] {
-            renderer.use_closed_mesh_culling(true);
-            let culled = renderer.render(frame).expect("culled");
-            let path = renderer.last_frame_path().expect("a path").clone();
-            renderer.use_closed_mesh_culling(false);
-            let double_sided = renderer.render(frame).expect("double-sided");
+            let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, frame);
             let expected = match (inside_out, what) {
                 (true, "whole") => Faces::BothOpen,
                 _ => Faces::InwardCulled,
@@ -162,11 +172,7 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
             draws: vec![Draw::new(handle, material)],
             ..FrameDesc::framing(&mesh, 128, 72)
         };
-        renderer.use_closed_mesh_culling(true);
-        let culled = renderer.render(&frame).expect("culled");
-        let path = renderer.last_frame_path().expect("a path").clone();
-        renderer.use_closed_mesh_culling(false);
-        let double_sided = renderer.render(&frame).expect("double-sided");
+        let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, &frame);
         let what = format!("{segments} segments, sheet first {sheet_first}");
         assert_eq!(path.draws[0].faces, expected, "{what}: {path}");
         let background = image::Rgba(frame.background);
@@ -187,11 +193,7 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
         inside.camera.eye = glam::Vec3::new(0.0, 0.1, 0.2);
         inside.camera.target = glam::Vec3::new(1.3, 0.0, 0.0);
         inside.camera.near = 0.01;
-        renderer.use_closed_mesh_culling(true);
-        let culled = renderer.render(&inside).expect("culled");
-        let path = renderer.last_frame_path().expect("a path").clone();
-        renderer.use_closed_mesh_culling(false);
-        let double_sided = renderer.render(&inside).expect("double-sided");
+        let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, &inside);
         assert!(culled == double_sided, "{what}: the inside was culled");
         assert_eq!(
             path.draws[0].faces,
@@ -272,15 +274,11 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
             };
             frame.camera.eye = frame.camera.target + direction.normalize() * 4.0;
             frame.camera.near = 0.5;
-            renderer.use_closed_mesh_culling(true);
-            let culled = renderer.render(&frame).expect("culled");
-            let path = renderer.last_frame_path().expect("a path").clone();
-            renderer.use_closed_mesh_culling(false);
-            let double_sided = renderer.render(&frame).expect("double-sided");
+            let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, &frame);
+            // Fronts first, with the hidden clusters culled.
             renderer.use_fronts_first(true);
             let fronts = renderer.render(&frame).expect("fronts first");
             renderer.use_fronts_first(false);
-            renderer.use_closed_mesh_culling(true);
             let what = format!("inside out {inside_out}, from {direction}");
             // Where the outside meets the inside at the outline, the two lie within the
             // depth's rounding of each other, and either may win a pixel there: a few such
