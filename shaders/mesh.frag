@@ -11,7 +11,7 @@
 
 #include "frame_block.glsl"
 
-// Per draw: transforms and material constants, indexed by the instance index (mesh.vert).
+// Per draw: transforms and material constants, the draw's own record (mesh.vert's DRAW).
 struct DrawUniforms {
     mat4 modelViewProjection;
     mat4 modelView;

@@ -11,7 +11,7 @@
 
 #include "frame_block.glsl"
 
-// Per draw: transforms and material constants, indexed by the instance index (mesh.vert).
+// Per draw: transforms and material constants: the draw's own record (DRAW, below).
 struct DrawUniforms {
     mat4 modelViewProjection;
     mat4 modelView;
@@ -40,10 +40,13 @@ layout(set = 0, binding = 1, std430) readonly buffer DrawBlock {
     DrawUniforms draws[];
 } drawBlock;
 
-// The draw's index into the draw buffer is its instance index: each draw is one instance
-// whose firstInstance is the index. A push constant would do the same, but lavapipe uploads
-// push constants into a fresh 1 MiB buffer every submit (measured: 150 page faults a frame).
-#define DRAW drawBlock.draws[gl_InstanceIndex]
+// The draw's record is the first of the range it binds: each draw binds the draw buffer at
+// its record's dynamic offset. Indexed by the instance index instead (each draw one
+// instance, firstInstance its index), lavapipe loads every member lane by lane for every
+// vertex: 3.5 of 46.0 million instructions a frame of the character (docs/speed.md). A push
+// constant would carry the index too, but lavapipe uploads push constants into a fresh
+// 1 MiB buffer every submit (measured: 150 page faults a frame).
+#define DRAW drawBlock.draws[0]
 
 #ifdef FIXED_METHOD
 #define METHOD FIXED_METHOD

@@ -1,7 +1,8 @@
 //! The draws' submission order: nearest first where no two draws it swaps can meet at one
 //! depth, so hidden fragments fail the depth test before they are shaded, with the same
 //! pixels as the frame's order; the frame's order kept whole where two draws it would swap
-//! overlap in depth (a tie there goes to the first drawn). Validation on, as everywhere.
+//! overlap in depth (a tie there goes to the first drawn); each draw reads its own record.
+//! Validation on, as everywhere.
 
 mod common;
 
@@ -112,4 +113,49 @@ fn draws_that_may_tie_keep_the_frames_order() {
     // The tie is real: the panels in the other order give another picture.
     let (swapped, _) = render(&[meshes[1].clone(), meshes[0].clone()], false);
     assert!(differing(&swapped, &given) > 500, "the panels never tie");
+}
+
+#[test]
+fn each_draw_reads_its_own_record() {
+    // Each draw binds the draw buffer at its own record's offset: two cubes placed apart and
+    // tinted apart must each be drawn where and as its record says (read at one record,
+    // both would be the first, in its place and colour).
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let mesh = renderer.upload_mesh(&scene.mesh).expect("mesh");
+    let tinted = |rgb| relief::MaterialDesc {
+        base_color: rgb,
+        ..scene.materials[0].clone()
+    };
+    let red = renderer
+        .upload_material(&tinted([1.0, 0.1, 0.1]))
+        .expect("red");
+    let green = renderer
+        .upload_material(&tinted([0.1, 1.0, 0.1]))
+        .expect("green");
+    let (min, max) = scene.mesh.bounds();
+    let shift = Vec3::new(1.5, 0.0, 0.0);
+    let mut frame = relief::FrameDesc::framing_bounds((min - shift, max + shift), 128, 64);
+    frame.camera.eye = frame.camera.target + Vec3::new(0.0, 0.5, 6.0);
+    let placed = |material, x: f64| relief::Draw {
+        model: relief::glam::DMat4::from_translation(relief::glam::DVec3::new(x, 0.0, 0.0)),
+        ..relief::Draw::new(mesh, material)
+    };
+    frame.draws = vec![placed(red, -1.5), placed(green, 1.5)];
+    let image = renderer.render(&frame).expect("render");
+    let count = |left: bool, hue: fn(&image::Rgba<u8>) -> bool| {
+        image
+            .enumerate_pixels()
+            .filter(|(x, _, p)| (*x < 64) == left && hue(p))
+            .count()
+    };
+    let reddish = |p: &image::Rgba<u8>| i32::from(p[0]) > i32::from(p[1]) + 30;
+    let greenish = |p: &image::Rgba<u8>| i32::from(p[1]) > i32::from(p[0]) + 30;
+    let (red_left, green_right) = (count(true, reddish), count(false, greenish));
+    assert!(
+        red_left > 200 && green_right > 200,
+        "red on the left: {red_left} pixels, green on the right: {green_right}"
+    );
+    assert_eq!((count(true, greenish), count(false, reddish)), (0, 0));
+    common::finish(renderer);
 }

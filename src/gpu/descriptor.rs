@@ -59,7 +59,8 @@ pub fn allocate(
         .ok_or_else(|| Error::Internal("vkAllocateDescriptorSets returned no set".into()))
 }
 
-/// Points a frame set at the frame's uniforms and draw records.
+/// Points a frame set at the frame's uniforms and draw records (`record` bytes each, bound
+/// one at a time at a dynamic offset).
 ///
 /// # Safety
 /// No pending submission uses the set.
@@ -68,15 +69,18 @@ pub unsafe fn write_frame_set(
     set: vk::DescriptorSet,
     uniforms: vk::Buffer,
     draws: vk::Buffer,
+    record: u64,
 ) {
-    let info = |buffer| {
+    let info = |buffer, range| {
         [vk::DescriptorBufferInfo {
             buffer,
             offset: 0,
-            range: vk::WHOLE_SIZE,
+            range,
         }]
     };
-    let (uniform_info, draw_info) = (info(uniforms), info(draws));
+    // The draw buffer is bound one record (`record` bytes) at a time, at each draw's dynamic
+    // offset.
+    let (uniform_info, draw_info) = (info(uniforms, vk::WHOLE_SIZE), info(draws, record));
     let writes = [
         vk::WriteDescriptorSet::default()
             .dst_set(set)
@@ -86,7 +90,7 @@ pub unsafe fn write_frame_set(
         vk::WriteDescriptorSet::default()
             .dst_set(set)
             .dst_binding(DRAW_BUFFER_BINDING)
-            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER_DYNAMIC)
             .buffer_info(&draw_info),
     ];
     // SAFETY: the caller's promise: no pending command buffer uses the set.

@@ -76,6 +76,9 @@ pub struct DrawState<'a> {
     pub layout: vk::PipelineLayout,
     /// The frame set: frame uniforms and draw buffer.
     pub frame_set: vk::DescriptorSet,
+    /// Bytes from one draw record to the next: draw k binds the frame set at offset k times
+    /// this (its record is the shaders' `drawBlock.draws[0]`).
+    pub draw_stride: u32,
     /// The environment set, for a variant that samples one or a frame that shows it.
     pub environment_set: Option<vk::DescriptorSet>,
     /// The environment drawn behind the model (`DepthPass::Sky`), before the draws.
@@ -392,7 +395,7 @@ fn record_draws(
             frame.layout,
             crate::gpu::pipeline::FRAME_SET,
             &[frame.frame_set],
-            &[],
+            &[0],
         );
         if let Some(set) = frame.environment_set {
             device.cmd_bind_descriptor_sets(
@@ -409,6 +412,8 @@ fn record_draws(
         record_sky(device, cmd, sky);
     }
     let mut bound_material = vk::DescriptorSet::null();
+    // The frame set was bound above at draw 0's record.
+    let mut bound_record = 0;
     let mut bound_vertices = vk::Buffer::null();
     let mut bound_indices = vk::Buffer::null();
     // Dynamic state, set before the first draw and then when it changes.
@@ -452,6 +457,19 @@ fn record_draws(
                     );
                     bound_material = draw.material_set;
                 }
+                if draw.draw_index != bound_record {
+                    // A dynamic offset the shaders read at a constant index: lavapipe loads a
+                    // record read at the instance index lane by lane, for every vertex.
+                    device.cmd_bind_descriptor_sets(
+                        cmd,
+                        graphics,
+                        frame.layout,
+                        crate::gpu::pipeline::FRAME_SET,
+                        &[frame.frame_set],
+                        &[draw.draw_index * frame.draw_stride],
+                    );
+                    bound_record = draw.draw_index;
+                }
                 if bound_depth_test != Some(draw.depth_test) {
                     device.cmd_set_depth_test_enable(cmd, draw.depth_test);
                     bound_depth_test = Some(draw.depth_test);
@@ -469,15 +487,8 @@ fn record_draws(
                         device.cmd_set_cull_mode(cmd, part.cull);
                         bound_cull = Some(part.cull);
                     }
-                    // One instance, whose index is the draw's record (mesh.vert's DRAW).
-                    device.cmd_draw_indexed(
-                        cmd,
-                        part.index_count,
-                        1,
-                        part.first_index,
-                        0,
-                        draw.draw_index,
-                    );
+                    // One instance; the record is the one bound above.
+                    device.cmd_draw_indexed(cmd, part.index_count, 1, part.first_index, 0, 0);
                 }
             }
         }

@@ -1,5 +1,5 @@
 //! The mesh pipelines: descriptor set layouts (per frame, per material), the pipeline layout
-//! (no push constants: a draw's record is its instance index), one graphics pipeline per
+//! (no push constants: a draw binds its record at a dynamic offset), one graphics pipeline per
 //! (shader variant, sample count), each built on first use and kept, and the descriptor pool
 //! every set comes from.
 
@@ -190,13 +190,14 @@ impl MeshPipeline {
             self.material_set_layout,
             self.environment_set_layout,
         ];
-        // No push constants: the draw's index travels as its instance index (mesh.vert).
+        // No push constants: each draw binds its record at its dynamic offset (mesh.vert).
         let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         // SAFETY: the set layouts are live.
         self.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
             .during("vkCreatePipelineLayout")?;
         let pool_sizes = [
-            (vk::DescriptorType::STORAGE_BUFFER, 2 * FRAME_SETS),
+            (vk::DescriptorType::STORAGE_BUFFER, FRAME_SETS),
+            (vk::DescriptorType::STORAGE_BUFFER_DYNAMIC, FRAME_SETS),
             (
                 vk::DescriptorType::SAMPLER,
                 MATERIAL_TEXTURES * MAX_MATERIALS + MAX_ENVIRONMENTS,
@@ -248,7 +249,7 @@ impl MeshPipeline {
             ),
             (
                 DRAW_BUFFER_BINDING,
-                vk::DescriptorType::STORAGE_BUFFER,
+                vk::DescriptorType::STORAGE_BUFFER_DYNAMIC,
                 both,
             ),
         ])?;

@@ -77,7 +77,8 @@ impl Renderer {
                 frame.tone.exposure
             )));
         }
-        let record = size_of::<DrawUniforms>() as u64;
+        // Every record at its own offset within what one storage buffer may span.
+        let record = super::uniforms::draw_stride(&self.context.limits) as u64;
         let most_draws = u64::from(self.context.limits.max_storage_buffer_range) / record;
         if frame.draws.len() as u64 > most_draws {
             return Err(Error::InvalidInput(format!(

@@ -129,6 +129,7 @@ impl Renderer {
             waiter: Arc::downgrade(&alive),
         };
         let (clear, layout) = (srgb_to_linear(frame.background), self.pipeline.layout);
+        let draw_stride = super::uniforms::draw_stride(&self.context.limits) as u32;
         // SAFETY: the pipelines and the meshes' and materials' buffers, images and sets the
         // frame draws stay alive while it is in flight: pipelines until the renderer drops,
         // meshes and materials are destroyed only with no frame in flight.
@@ -144,6 +145,7 @@ impl Renderer {
                         blend_pipeline: pipelines.blend,
                         layout,
                         frame_set: slot.frame_set,
+                        draw_stride,
                         environment_set: environment,
                         sky_pipeline: pipelines.sky,
                         draws: &calls,

@@ -306,6 +306,7 @@ impl Renderer {
             blend_pipeline: pipelines.blend,
             layout: self.pipeline.layout,
             frame_set: slot.buffers.frame_set,
+            draw_stride: super::uniforms::draw_stride(&self.context.limits) as u32,
             environment_set: environment,
             sky_pipeline: pipelines.sky,
             draws: &calls,

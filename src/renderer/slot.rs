@@ -45,6 +45,8 @@ pub(super) struct FrameBuffers {
     /// `None` only while `create` runs or between dropping a small buffer and making a bigger one.
     draw_buffer: Option<Buffer>,
     draw_capacity: usize,
+    /// Bytes from one record to the next (`uniforms::draw_stride`).
+    draw_stride: usize,
     pub frame_set: vk::DescriptorSet,
 }
 
@@ -63,6 +65,7 @@ impl FrameBuffers {
             frame_uniforms,
             draw_buffer: None,
             draw_capacity: 0,
+            draw_stride: super::uniforms::draw_stride(&context.limits),
             frame_set: vk::DescriptorSet::null(),
         };
         let made = descriptor::allocate(context, pipeline, SetKind::Frame).and_then(|set| {
@@ -98,7 +101,7 @@ impl FrameBuffers {
             context,
             &BufferDesc {
                 name: "draw records",
-                size: (capacity * size_of::<DrawUniforms>()) as u64,
+                size: (capacity * self.draw_stride) as u64,
                 usage: vk::BufferUsageFlags::STORAGE_BUFFER,
                 location: MemoryLocation::CpuToGpu,
             },
@@ -110,6 +113,7 @@ impl FrameBuffers {
                 self.frame_set,
                 self.frame_uniforms.raw,
                 buffer.raw,
+                size_of::<DrawUniforms>() as u64,
             )
         };
         self.draw_buffer = Some(buffer);
@@ -125,18 +129,21 @@ impl FrameBuffers {
         let not_mapped = || Error::Internal("frame buffers are not host-visible".into());
         let uniforms = self.frame_uniforms.mapped_mut().ok_or_else(not_mapped)?;
         uniforms.copy_from_slice(frame.as_bytes());
-        let bytes = super::uniforms::draw_bytes(draws);
+        let stride = self.draw_stride;
         let records = self
             .draw_buffer
             .as_mut()
             .and_then(Buffer::mapped_mut)
             .ok_or_else(not_mapped)?;
-        if bytes.len() > records.len() {
+        if draws.len() * stride > records.len() {
             return Err(Error::Internal(
                 "draw records over the reserved room".into(),
             ));
         }
-        records[..bytes.len()].copy_from_slice(bytes);
+        for (record, room) in draws.iter().zip(records.chunks_exact_mut(stride)) {
+            let bytes = super::uniforms::draw_bytes(std::slice::from_ref(record));
+            room[..bytes.len()].copy_from_slice(bytes);
+        }
         Ok(())
     }
 

@@ -1,5 +1,5 @@
-//! The blocks the shaders read: the frame's lights and one record per draw (the record's index
-//! is the draw's instance index), both storage buffers (mesh.vert says why). Their sizes are
+//! The blocks the shaders read: the frame's lights and one record per draw (each draw binds
+//! its record at a dynamic offset), both storage buffers (mesh.vert says why). Their sizes are
 //! asserted against what naga measured in the GLSL (build.rs), so a field added on one side
 //! only fails the build.
 
@@ -310,7 +310,17 @@ pub(crate) fn map_uv_sets(maps: &crate::scene::PbrMaps) -> u32 {
         .sum()
 }
 
-/// The bytes of a run of draw records, as the storage buffer holds them.
+/// The bytes from one draw record to the next in the draw buffer: a record rounded up to the
+/// device's alignment for a storage buffer's dynamic offset (each draw binds its record
+/// at its own offset; mesh.vert's DRAW).
+pub(super) fn draw_stride(limits: &ash::vk::PhysicalDeviceLimits) -> usize {
+    let align = usize::try_from(limits.min_storage_buffer_offset_alignment)
+        .unwrap_or(usize::MAX)
+        .max(1);
+    size_of::<DrawUniforms>().div_ceil(align) * align
+}
+
+/// The bytes of one draw record, as the storage buffer holds it.
 pub(super) fn draw_bytes(draws: &[DrawUniforms]) -> &[u8] {
     // SAFETY: as for FrameUniforms: repr(C), Copy, no padding (size asserted to naga's std430
     // stride above), so every byte of the slice is initialised.
