@@ -389,14 +389,7 @@ fn record_draws(
     unsafe {
         device.cmd_set_viewport(cmd, 0, &[viewport]);
         device.cmd_set_scissor(cmd, 0, &[extent.into()]);
-        device.cmd_bind_descriptor_sets(
-            cmd,
-            graphics,
-            frame.layout,
-            crate::gpu::pipeline::FRAME_SET,
-            &[frame.frame_set],
-            &[0],
-        );
+        bind_draw_record(device, cmd, frame, 0);
         if let Some(set) = frame.environment_set {
             device.cmd_bind_descriptor_sets(
                 cmd,
@@ -458,16 +451,7 @@ fn record_draws(
                     bound_material = draw.material_set;
                 }
                 if draw.draw_index != bound_record {
-                    // A dynamic offset the shaders read at a constant index: lavapipe loads a
-                    // record read at the instance index lane by lane, for every vertex.
-                    device.cmd_bind_descriptor_sets(
-                        cmd,
-                        graphics,
-                        frame.layout,
-                        crate::gpu::pipeline::FRAME_SET,
-                        &[frame.frame_set],
-                        &[draw.draw_index * frame.draw_stride],
-                    );
+                    bind_draw_record(device, cmd, frame, draw.draw_index);
                     bound_record = draw.draw_index;
                 }
                 if bound_depth_test != Some(draw.depth_test) {
@@ -492,5 +476,30 @@ fn record_draws(
                 }
             }
         }
+    }
+}
+
+/// Binds the frame set with draw `draw_index`'s record at its dynamic offset: the shaders
+/// read the record at a constant index (lavapipe loads one read at the instance index lane
+/// by lane, for every vertex).
+///
+/// # Safety
+/// `cmd` is recording, and the frame set and layout are live until it completes.
+unsafe fn bind_draw_record(
+    device: &ash::Device,
+    cmd: vk::CommandBuffer,
+    frame: &DrawState<'_>,
+    draw_index: u32,
+) {
+    // SAFETY: the caller's promise.
+    unsafe {
+        device.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::GRAPHICS,
+            frame.layout,
+            crate::gpu::pipeline::FRAME_SET,
+            &[frame.frame_set],
+            &[draw_index * frame.draw_stride],
+        );
     }
 }

@@ -561,6 +561,10 @@ fn hidden_parts(
     // Rasterisation reaches past a triangle's exact outline by its snapping: two pixels of
     // slack on each side, in normalised device coordinates.
     let margin = (4.0 / f64::from(width), 4.0 / f64::from(height));
+    let (clip, eye) = (
+        view_projection * model,
+        model.inverse().transform_point3(camera.eye.as_dvec3()),
+    );
     for part in mesh.closed.parts(triangles) {
         let capped = part.capped.and_then(|i| mesh.closed.capped(i));
         match (part.closed, capped) {
@@ -569,10 +573,7 @@ fn hidden_parts(
             }
             (None, Some(run)) => match inward_faces(run.winding, model, run.bounds, camera) {
                 Some(cull) => {
-                    let eye = model.inverse().transform_point3(camera.eye.as_dvec3());
-                    for (clusters, hidden) in
-                        run.hidden_inward(eye, view_projection * model, margin)
-                    {
+                    for (clusters, hidden) in run.hidden_inward(eye, clip, margin) {
                         push(clusters, hidden.then_some(cull));
                     }
                 }

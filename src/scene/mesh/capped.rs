@@ -80,10 +80,11 @@ impl CappedRun {
         };
         // An opening shows the inside only when the eye is on its outer side; one that lies
         // in a plane through the eye shows nothing, but is kept (rounding decides the side).
+        let on_plane = -1e-9 * self.size();
         let openings: Vec<_> = self
             .caps
             .iter()
-            .filter(|cap| (eye - cap.centre).dot(cap.normal) >= -1e-9 * self.size())
+            .filter(|cap| (eye - cap.centre).dot(cap.normal) >= on_plane)
             .map(|cap| screen(&mut cap.points.iter().copied()))
             .collect();
         let mut out: Vec<(Range<u32>, bool)> = Vec::new();
