@@ -206,8 +206,9 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
 }
 
 /// An open tube along y (radius 0.5, from y = -1 to 1) of 16 × 10 quads, wound either way;
-/// `bent`: its upper half turned 90° (an elbow, not convex once capped).
-fn tube(inside_out: bool, bent: bool) -> Mesh {
+/// `bent`: its upper half turned 90° (an elbow, not convex once capped); `row_reversed`: its
+/// fourth row of quads wound the other way (a part modelled facing in).
+fn tube(inside_out: bool, bent: bool, row_reversed: bool) -> Mesh {
     let (segments, rows) = (16, 10);
     let mut text = String::new();
     for row in 0..=rows {
@@ -228,7 +229,7 @@ fn tube(inside_out: bool, bent: bool) -> Mesh {
             let (a, b) = (at(row, s), at(row, s + 1));
             let (c, d) = (at(row + 1, s + 1), at(row + 1, s));
             let mut quad = [a, d, c, b];
-            if inside_out {
+            if inside_out != (row_reversed && row == 3) {
                 quad.reverse();
             }
             let [a, b, c, d] = quad;
@@ -262,14 +263,28 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
         glam::Vec3::new(-0.1, -1.0, 0.05),
         glam::Vec3::new(0.6, 1.0, 0.4),
         glam::Vec3::new(1.0, 0.0, 0.0),
+        // Down the tilted tube's axis, into its upper end.
+        glam::Vec3::new(-0.7, 0.75, 0.1),
     ];
-    for inside_out in [false, true] {
-        let mesh = tube(inside_out, false);
+    // Upright, and tilted 45° about z (across the screen from most sides: the clusters are
+    // told apart from the ends along the screen's diagonals, not only along x and y).
+    let tilts = [
+        glam::DMat4::IDENTITY,
+        glam::DMat4::from_rotation_z(std::f64::consts::FRAC_PI_4),
+    ];
+    // Wound outward, inside out, and with one row inside out.
+    let wound = [(false, false), (true, false), (false, true)];
+    for ((inside_out, row_reversed), model) in wound.into_iter().flat_map(|w| tilts.map(|m| (w, m)))
+    {
+        let mesh = tube(inside_out, false, row_reversed);
         let handle = renderer.upload_mesh(&mesh).expect("mesh");
         let (mut culled_views, mut inside_seen) = (0, false);
         for direction in directions {
             let mut frame = FrameDesc {
-                draws: vec![Draw::new(handle, material)],
+                draws: vec![Draw {
+                    model,
+                    ..Draw::new(handle, material)
+                }],
                 ..FrameDesc::framing(&mesh, 96, 96)
             };
             frame.camera.eye = frame.camera.target + direction.normalize() * 4.0;
@@ -279,7 +294,9 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
             renderer.use_fronts_first(true);
             let fronts = renderer.render(&frame).expect("fronts first");
             renderer.use_fronts_first(false);
-            let what = format!("inside out {inside_out}, from {direction}");
+            let what = format!(
+                "inside out {inside_out}, a row reversed {row_reversed}, model {model}, from {direction}"
+            );
             // Where the outside meets the inside at the outline, the two lie within the
             // depth's rounding of each other, and either may win a pixel there: a few such
             // pixels may differ. A missed opening differs by hundreds (the inside it shows).
@@ -304,12 +321,12 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
         assert!(inside_seen);
         assert!(
             culled_views >= 3,
-            "inside out {inside_out}: {culled_views} views culled"
+            "inside out {inside_out}, a row reversed {row_reversed}: {culled_views} views culled"
         );
         renderer.destroy_mesh(handle).expect("destroy");
     }
     // The elbow is not convex once capped: both sides, whatever the view.
-    let mesh = tube(false, true);
+    let mesh = tube(false, true, false);
     let handle = renderer.upload_mesh(&mesh).expect("mesh");
     let frame = FrameDesc {
         draws: vec![Draw::new(handle, material)],
@@ -318,6 +335,85 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
     renderer.render(&frame).expect("render");
     let path = renderer.last_frame_path().expect("a path").clone();
     assert_eq!(path.draws[0].faces, Faces::BothOpen, "the elbow: {path}");
+    common::finish(renderer);
+}
+
+/// A box open at the top as an OBJ, its floor modelled facing in and cut into fewer cells
+/// across than its side walls (8 × 4 quads each; the floor 8 × 4, as the chest of
+/// scripts/bench_models.py): T-junctions along two of the floor's edges, as where parts of a
+/// model meet, and a winding that turns at the seam.
+fn seamed_box() -> Mesh {
+    let mut text = String::new();
+    let mut count = 0;
+    let mut grid = |origin: glam::Vec3, u: glam::Vec3, v: glam::Vec3, (nu, nv): (u32, u32)| {
+        for j in 0..=nv {
+            for i in 0..=nu {
+                let p = origin + u * (i as f32 / nu as f32) + v * (j as f32 / nv as f32);
+                text += &format!("v {} {} {}\n", p.x, p.y, p.z);
+            }
+        }
+        let at = |i: u32, j: u32| count + 1 + j * (nu + 1) + i;
+        for j in 0..nv {
+            for i in 0..nu {
+                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                text += &format!("f {a} {b} {c} {d}\n");
+            }
+        }
+        count += (nu + 1) * (nv + 1);
+    };
+    let (x, y, z) = (glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z);
+    grid(glam::Vec3::new(-0.5, -0.5, 0.5), x, y, (8, 4));
+    grid(glam::Vec3::new(0.5, -0.5, -0.5), -x, y, (8, 4));
+    grid(glam::Vec3::new(0.5, -0.5, 0.5), -z, y, (8, 4));
+    grid(glam::Vec3::new(-0.5, -0.5, -0.5), z, y, (8, 4));
+    // Facing in: u × v is +y.
+    grid(glam::Vec3::new(-0.5, -0.5, 0.5), x, -z, (8, 4));
+    relief::scene::load_obj_bytes(std::path::Path::new("box.obj"), text.as_bytes())
+        .expect("box loads")
+        .mesh
+}
+
+#[test]
+fn a_box_with_seams_and_a_floor_facing_in_culls_only_what_cannot_show() {
+    // Its floor's cells and winding differ from its walls': oriented, zipped along the
+    // seam and capped it is a convex body, so the walls cull their inward faces away from
+    // the rim and the seam (which may let a pixel through). From every side the frame is
+    // the double-sided one's, pixel for pixel.
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    let mesh = seamed_box();
+    let handle = renderer.upload_mesh(&mesh).expect("mesh");
+    let mut culled_views = 0;
+    for k in 0..12 {
+        let azimuth = std::f32::consts::TAU * k as f32 / 8.0;
+        let elevation = [-0.7f32, 0.15, 0.9][k % 3];
+        let direction = glam::Vec3::new(
+            azimuth.cos() * elevation.cos(),
+            elevation.sin(),
+            azimuth.sin() * elevation.cos(),
+        );
+        let mut frame = FrameDesc {
+            draws: vec![Draw::new(handle, material)],
+            ..FrameDesc::framing(&mesh, 96, 96)
+        };
+        frame.camera.eye = frame.camera.target + direction * 3.0;
+        let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, &frame);
+        let differ = culled
+            .pixels()
+            .zip(double_sided.pixels())
+            .filter(|(p, q)| p != q)
+            .count();
+        assert!(
+            differ <= OUTLINE_TIES,
+            "from {direction}: culling changed {differ} pixels ({path})"
+        );
+        culled_views += usize::from(path.draws[0].faces == Faces::HiddenPartsCulled);
+    }
+    assert!(culled_views >= 6, "{culled_views} of 12 views culled");
+    renderer.destroy_mesh(handle).expect("destroy");
     common::finish(renderer);
 }
 

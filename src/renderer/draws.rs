@@ -571,14 +571,25 @@ fn hidden_parts(
             (Some((winding, bounds)), _) => {
                 push(part.triangles, inward_faces(winding, model, bounds, camera));
             }
-            (None, Some(run)) => match inward_faces(run.winding, model, run.bounds, camera) {
-                Some(cull) => {
-                    for (clusters, hidden) in run.hidden_inward(eye, clip, margin) {
-                        push(clusters, hidden.then_some(cull));
+            (None, Some(run)) => {
+                use crate::scene::Winding::{Clockwise, CounterClockwise};
+                // Each cluster culls by its own triangles' winding (a piece may be wound
+                // inconsistently); the near plane's check is the same for both.
+                let [ccw, cw] = [CounterClockwise, Clockwise]
+                    .map(|w| inward_faces(w, model, run.bounds, camera));
+                match (ccw, cw) {
+                    (Some(ccw), Some(cw)) => {
+                        for (clusters, hidden) in run.hidden_inward(eye, clip, margin) {
+                            let cull = hidden.map(|w| match w {
+                                CounterClockwise => ccw,
+                                Clockwise => cw,
+                            });
+                            push(clusters, cull);
+                        }
                     }
+                    _ => push(part.triangles, None),
                 }
-                None => push(part.triangles, None),
-            },
+            }
             (None, None) => push(part.triangles, None),
         }
     }

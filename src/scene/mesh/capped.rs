@@ -6,14 +6,15 @@
 //! the eye covers it on screen, and the renderer culls the inward faces of the piece's
 //! triangles there, cluster by cluster.
 
-use std::{
-    collections::{HashMap, HashSet},
-    ops::Range,
-};
+use std::{collections::HashMap, ops::Range};
 
 use glam::{DMat4, DVec3, Vec3};
 
-use super::{shape::Welded, Winding};
+use super::{
+    seams::{opening_loops, oriented, zip},
+    shape::Welded,
+    Winding,
+};
 
 /// Consecutive triangles culled or drawn both sides together: enough that the draw calls
 /// stay few, few enough that the clusters near an opening do not take the whole piece.
@@ -22,16 +23,37 @@ const CLUSTER: u32 = 32;
 /// The most clusters of a run (larger ones for a larger run): each is tested every frame.
 const MOST_CLUSTERS: u32 = 512;
 
+/// The most points a cluster is projected by each frame: its own points up to this many
+/// (a 32-triangle row of a tube has 34), its bounds' corners beyond.
+const MOST_CLUSTER_POINTS: usize = 64;
+
+/// On screen, clusters and openings are compared along this many directions, evenly spread
+/// over a half turn (x and y among them): the outlines of a discrete oriented polytope, which
+/// fits a tilted tube's rows and ends far closer than their rectangles do.
+const SCREEN_DIRECTIONS: usize = 8;
+
 /// A run of whole pieces, each convex once capped: their openings and clusters.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct CappedRun {
-    /// The capped bodies' outward winding (all the same).
-    pub winding: Winding,
     /// The bounds (min, max) of the run's positions.
     pub bounds: (Vec3, Vec3),
     caps: Vec<Cap>,
-    /// Consecutive triangles (positions in the mesh's order) and their bounds.
-    clusters: Vec<(Range<u32>, (DVec3, DVec3))>,
+    clusters: Vec<Cluster>,
+}
+
+/// Consecutive triangles (positions in the mesh's order), and what holds them on screen.
+#[derive(Clone, Debug, PartialEq)]
+struct Cluster {
+    triangles: Range<u32>,
+    /// The outward winding of all of them (`None` where they differ: never culled). A piece
+    /// may be wound inconsistently (a box whose floor was modelled facing in, as the chest of
+    /// scripts/bench_models.py): the clusters of each part follow its own triangles.
+    winding: Option<Winding>,
+    /// Their bounds' corners: tested first, eight points whatever the cluster's size.
+    corners: [DVec3; 8],
+    /// Their own points where they are few (empty otherwise): tested where the corners are
+    /// not apart from an opening.
+    points: Vec<DVec3>,
 }
 
 /// One opening: the plane it lies in (outward unit normal) and its boundary's points.
@@ -42,9 +64,12 @@ struct Cap {
     points: Vec<DVec3>,
 }
 
+/// Where points project on screen along each of N directions: (least, most).
+type Outline<const N: usize> = [(f64, f64); N];
+
 impl CappedRun {
-    /// The run's triangles in order, each range marked `true` where none of its inward faces
-    /// can show: for an eye at `eye` (in the mesh's space) outside the run's bounds, with
+    /// The run's triangles in order, each range with its outward winding where none of its
+    /// inward faces can show (`None`: both sides must be drawn): for an eye at `eye` (in the mesh's space) outside the run's bounds, with
     /// `clip` the mesh's model-view-projection and every point of the bounds in front of the
     /// near plane (`inward_faces` checks both). `margin`: how far (x, y, in normalised device
     /// coordinates) rasterisation may reach beyond a triangle's exact outline.
@@ -53,59 +78,74 @@ impl CappedRun {
         eye: DVec3,
         clip: DMat4,
         margin: (f64, f64),
-    ) -> Vec<(Range<u32>, bool)> {
-        let screen = |points: &mut dyn Iterator<Item = DVec3>| {
-            let mut bounds = (
-                f64::INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NEG_INFINITY,
-            );
+    ) -> Vec<(Range<u32>, Option<Winding>)> {
+        self.hidden_along::<SCREEN_DIRECTIONS>(eye, clip, margin)
+    }
+
+    /// [`Self::hidden_inward`], clusters and openings compared along N directions on screen
+    /// (2: their rectangles).
+    fn hidden_along<const N: usize>(
+        &self,
+        eye: DVec3,
+        clip: DMat4,
+        margin: (f64, f64),
+    ) -> Vec<(Range<u32>, Option<Winding>)> {
+        // Screen positions in units of the margin, so that the slack is 1 in every direction.
+        let directions: [(f64, f64); N] = std::array::from_fn(|k| {
+            let angle = std::f64::consts::PI * k as f64 / N as f64;
+            (angle.cos() / margin.0, angle.sin() / margin.1)
+        });
+        let outline = |points: &[DVec3]| -> Outline<N> {
+            let mut out = [(f64::INFINITY, f64::NEG_INFINITY); N];
             for p in points {
                 let c = clip * p.extend(1.0);
                 let (x, y) = (c.x / c.w, c.y / c.w);
-                bounds = (
-                    bounds.0.min(x),
-                    bounds.1.min(y),
-                    bounds.2.max(x),
-                    bounds.3.max(y),
-                );
+                if !(x.is_finite() && y.is_finite()) {
+                    // Nothing finite to project: reaches everywhere, apart from nothing.
+                    return [(f64::NEG_INFINITY, f64::INFINITY); N];
+                }
+                for (range, (dx, dy)) in out.iter_mut().zip(&directions) {
+                    let along = x * dx + y * dy;
+                    *range = (range.0.min(along), range.1.max(along));
+                }
             }
-            (
-                bounds.0 - margin.0,
-                bounds.1 - margin.1,
-                bounds.2 + margin.0,
-                bounds.3 + margin.1,
-            )
+            out
+        };
+        // Apart along one direction by more than the slack of both (the cap's outline is
+        // exact, but each has a margin, as the rectangles had): the opening cannot show the
+        // cluster's inside. An empty outline (no points) is apart from nothing.
+        let apart = |cluster: &Outline<N>, opening: &Outline<N>| {
+            cluster[0].0 <= cluster[0].1
+                && cluster
+                    .iter()
+                    .zip(opening)
+                    .any(|(c, o)| c.0 - o.1 > 2.0 || o.0 - c.1 > 2.0)
         };
         // An opening shows the inside only when the eye is on its outer side; one that lies
         // in a plane through the eye shows nothing, but is kept (rounding decides the side).
         let on_plane = -1e-9 * self.size();
-        let openings: Vec<_> = self
+        let openings: Vec<Outline<N>> = self
             .caps
             .iter()
             .filter(|cap| (eye - cap.centre).dot(cap.normal) >= on_plane)
-            .map(|cap| screen(&mut cap.points.iter().copied()))
+            .map(|cap| outline(&cap.points))
             .collect();
-        let mut out: Vec<(Range<u32>, bool)> = Vec::new();
-        for (triangles, (lo, hi)) in &self.clusters {
-            let corners = (0..8).map(|k| {
-                let pick = |bit: u32, a: f64, b: f64| if k & bit == 0 { a } else { b };
-                DVec3::new(
-                    pick(1, lo.x, hi.x),
-                    pick(2, lo.y, hi.y),
-                    pick(4, lo.z, hi.z),
-                )
+        let mut out: Vec<(Range<u32>, Option<Winding>)> = Vec::new();
+        for cluster in &self.clusters {
+            // The bounds' corners first; the cluster's own points only where those are not
+            // apart from an opening (few clusters: those near one on screen).
+            let corners = outline(&cluster.corners);
+            let mut own = None;
+            let hidden = cluster.winding.filter(|_| {
+                openings.iter().all(|opening| {
+                    apart(&corners, opening)
+                        || (!cluster.points.is_empty()
+                            && apart(own.get_or_insert_with(|| outline(&cluster.points)), opening))
+                })
             });
-            let (x0, y0, x1, y1) = screen(&mut corners.into_iter());
-            // NaN bounds (nothing finite to project) overlap nothing: never hidden then.
-            let hidden = x0 <= x1
-                && openings
-                    .iter()
-                    .all(|o| x1 < o.0 || o.2 < x0 || y1 < o.1 || o.3 < y0);
             match out.last_mut() {
-                Some(last) if last.1 == hidden => last.0.end = triangles.end,
-                _ => out.push((triangles.clone(), hidden)),
+                Some(last) if last.1 == hidden => last.0.end = cluster.triangles.end,
+                _ => out.push((cluster.triangles.clone(), hidden)),
             }
         }
         out
@@ -118,7 +158,7 @@ impl CappedRun {
 
 /// The run of triangles `triangles` (whole pieces; `entries` their slice of `welded`, whose
 /// pieces are `piece_of`) as [`CappedRun`] when every piece is a convex body once its
-/// openings are capped, all wound one way; `tolerance` as for [`Welded::is_convex`].
+/// openings are capped; `tolerance` as for [`Welded::is_convex`].
 pub(super) fn capped_run(
     welded: &Welded,
     piece_of: &[u32],
@@ -131,44 +171,72 @@ pub(super) fn capped_run(
     for e in entries.clone() {
         by_piece.entry(piece_of[e]).or_default().push(e);
     }
-    let mut winding = None;
     let mut caps = Vec::new();
+    // Each entry's outward winding, as its triangle is stored.
+    let mut outward = vec![Winding::CounterClockwise; entries.len()];
     for members in by_piece.values() {
-        let (piece_winding, piece_caps) = capped_piece(welded, members, tolerance)?;
-        if *winding.get_or_insert(piece_winding) != piece_winding {
-            return None;
+        let (piece_winding, piece_caps, flipped) = capped_piece(welded, members, tolerance)?;
+        let other = match piece_winding {
+            Winding::CounterClockwise => Winding::Clockwise,
+            Winding::Clockwise => Winding::CounterClockwise,
+        };
+        for (&e, flip) in members.iter().zip(flipped) {
+            outward[e - entries.start] = if flip { other } else { piece_winding };
         }
         caps.extend(piece_caps);
     }
-    let mut clusters: Vec<(Range<u32>, (DVec3, DVec3))> = Vec::new();
+    let mut clusters = Vec::new();
     let size = CLUSTER.max((triangles.end - triangles.start).div_ceil(MOST_CLUSTERS));
     let mut start = triangles.start;
     let mut e = entries.start;
     while start < triangles.end {
         let end = (start + size).min(triangles.end);
-        let mut cluster = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        let mut corners = Vec::new();
+        let mut winding = None;
+        let mut wound_alike = true;
         while e < entries.end && welded.triangles[e] < end {
-            for &corner in &welded.corners[e] {
-                let p = welded.points[corner as usize];
-                cluster = (cluster.0.min(p), cluster.1.max(p));
-            }
+            corners.extend_from_slice(&welded.corners[e]);
+            let w = outward[e - entries.start];
+            wound_alike &= *winding.get_or_insert(w) == w;
             e += 1;
         }
-        clusters.push((start..end, cluster));
+        corners.sort_unstable();
+        corners.dedup();
+        let mut points: Vec<DVec3> = corners.iter().map(|&c| welded.points[c as usize]).collect();
+        let (lo, hi) = points
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| {
+                (lo.min(p), hi.max(p))
+            });
+        if points.len() > MOST_CLUSTER_POINTS {
+            points.clear();
+        }
+        clusters.push(Cluster {
+            triangles: start..end,
+            winding: winding.filter(|_| wound_alike),
+            corners: std::array::from_fn(|k| {
+                DVec3::select(glam::BVec3::new(k & 1 == 0, k & 2 == 0, k & 4 == 0), lo, hi)
+            }),
+            points,
+        });
         start = end;
     }
     Some(CappedRun {
-        winding: winding?,
         bounds,
         caps,
         clusters,
     })
 }
 
-/// One piece (its entries in `welded`) capped: its winding and its openings, when it is
-/// manifold (each edge run once each way, or once along an opening), its openings are
-/// loops, and capped with a fan from each loop's centre it is a convex body.
-fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(Winding, Vec<Cap>)> {
+/// One piece (its entries in `welded`) capped: the outward winding of its triangles once
+/// oriented, its openings, and which of its triangles orienting turned round; when it is
+/// manifold and orientable (each edge of two triangles or, along an opening, of one), its
+/// openings are loops, and capped with a fan from each loop's centre it is a convex body.
+fn capped_piece(
+    welded: &Welded,
+    members: &[usize],
+    tolerance: f64,
+) -> Option<(Winding, Vec<Cap>, Vec<bool>)> {
     // The piece on its own: its points numbered from 0.
     let mut local: HashMap<u32, u32> = HashMap::new();
     let mut points = Vec::new();
@@ -183,7 +251,16 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
             })
         })
         .collect();
-    let loops = opening_loops(&corners)?;
+    let (mut corners, flipped) = oriented(corners)?;
+    // Where the openings are not loops, T-junctions may be why: zipped, they are closed.
+    let mut slits = Vec::new();
+    let loops = match opening_loops(&corners) {
+        Some(loops) => loops,
+        None => {
+            slits = zip(&mut corners, &mut points, tolerance)?;
+            opening_loops(&corners)?
+        }
+    };
     // Each opening capped by a fan from its centre, running its edges the other way.
     let mut capped = Welded {
         corners,
@@ -193,13 +270,13 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
     let mut centres = Vec::with_capacity(loops.len());
     for ring in &loops {
         let centre = ring.iter().map(|&i| points[i as usize]).sum::<DVec3>() / ring.len() as f64;
+        centres.push(centre);
         let c = capped.points.len() as u32;
         capped.points.push(centre);
         for k in 0..ring.len() {
             let (a, b) = (ring[k], ring[(k + 1) % ring.len()]);
             capped.corners.push([c, b, a]);
         }
-        centres.push(centre);
     }
     let origin = capped.points[0];
     let volume: f64 = capped
@@ -231,50 +308,20 @@ fn capped_piece(welded: &Welded, members: &[usize], tolerance: f64) -> Option<(W
                 points: ring.iter().map(|&i| points[i as usize]).collect(),
             }
         })
+        .chain(slits.iter().map(|slit| slit_cap(slit, &points)))
         .collect();
-    Some((winding, caps))
+    Some((winding, caps, flipped))
 }
 
-/// The openings of a piece (triangles of point indices) as loops of points, each in the
-/// direction its triangles run it; `None` unless every directed edge is run once, and every
-/// point on an opening has one opening edge leaving it and one arriving (no two openings
-/// meeting at a point).
-fn opening_loops(corners: &[[u32; 3]]) -> Option<Vec<Vec<u32>>> {
-    let mut directed: HashSet<(u32, u32)> = HashSet::with_capacity(3 * corners.len());
-    for c in corners {
-        for k in 0..3 {
-            if !directed.insert((c[k], c[(k + 1) % 3])) {
-                return None;
-            }
-        }
+/// A zipped edge (its points in order) as an opening turned towards every eye (no normal):
+/// the rasteriser may leave a pixel open along a T-junction's crack.
+fn slit_cap(slit: &[u32], points: &[DVec3]) -> Cap {
+    let points: Vec<DVec3> = slit.iter().map(|&i| points[i as usize]).collect();
+    Cap {
+        centre: points.iter().sum::<DVec3>() / points.len() as f64,
+        normal: DVec3::ZERO,
+        points,
     }
-    // The openings' edges, each from a point to the next: one leaving each point.
-    let mut next: HashMap<u32, u32> = HashMap::new();
-    for &(a, b) in &directed {
-        if !directed.contains(&(b, a)) && next.insert(a, b).is_some() {
-            return None;
-        }
-    }
-    let mut loops = Vec::new();
-    let mut seen: HashSet<u32> = HashSet::with_capacity(next.len());
-    let mut starts: Vec<u32> = next.keys().copied().collect();
-    starts.sort_unstable();
-    for start in starts {
-        if !seen.insert(start) {
-            continue;
-        }
-        let mut ring = vec![start];
-        let mut at = *next.get(&start)?;
-        while at != start {
-            if !seen.insert(at) {
-                return None;
-            }
-            ring.push(at);
-            at = *next.get(&at)?;
-        }
-        loops.push(ring);
-    }
-    Some(loops)
 }
 
 #[cfg(test)]
@@ -365,12 +412,192 @@ mod tests {
             run.hidden_inward(eye, clip, (0.01, 0.01))
         };
         // From the side, square on: both ends turned away; every cluster hides its inside.
-        assert_eq!(view(DVec3::new(6.0, 0.0, 0.0)), vec![(0..256, true)]);
+        let outward = Some(Winding::CounterClockwise);
+        assert_eq!(view(DVec3::new(6.0, 0.0, 0.0)), vec![(0..256, outward)]);
         // From above, looking down the tube: the top end shows all of its inside.
-        assert_eq!(view(DVec3::new(0.1, 6.0, 0.2)), vec![(0..256, false)]);
+        assert_eq!(view(DVec3::new(0.1, 6.0, 0.2)), vec![(0..256, None)]);
         // From above and to the side: the clusters near the top end show, the rest do not.
         let oblique = view(DVec3::new(6.0, 3.0, 0.0));
         assert_eq!(oblique.len(), 2, "{oblique:?}");
-        assert!(oblique[0].1 && !oblique[1].1, "{oblique:?}");
+        assert!(
+            oblique[0].1 == outward && oblique[1].1.is_none(),
+            "{oblique:?}"
+        );
+    }
+
+    #[test]
+    fn a_tilted_tube_hides_more_than_its_rectangles_tell() {
+        // The tube turned 45° in the screen's plane, its upper end towards the eye: the
+        // rectangles of its rows and of that end overlap far along the tube, their outlines
+        // along the diagonals do not.
+        let mut welded = tube(16, 8, false);
+        let (s, c) = (
+            std::f64::consts::FRAC_1_SQRT_2,
+            std::f64::consts::FRAC_1_SQRT_2,
+        );
+        for p in &mut welded.points {
+            *p = DVec3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
+        }
+        let run = run_of(&welded).expect("capped");
+        let eye = DVec3::new(-1.0, 1.6, 5.0);
+        let camera = crate::Camera {
+            eye: eye.as_vec3(),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 45.0,
+            near: 0.1,
+            far: 100.0,
+        };
+        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let hidden = |ranges: Vec<(Range<u32>, Option<Winding>)>| -> Vec<u32> {
+            ranges
+                .into_iter()
+                .filter(|r| r.1.is_some())
+                .flat_map(|r| r.0)
+                .collect()
+        };
+        let margin = (4.0 / 512.0, 4.0 / 512.0);
+        let outlines = hidden(run.hidden_inward(eye, clip, margin));
+        let rectangles = hidden(run.hidden_along::<2>(eye, clip, margin));
+        // Measured: 224 of the 256 triangles hidden by the outlines, 96 by the rectangles.
+        assert!(rectangles.iter().all(|t| outlines.contains(t)));
+        assert!(
+            outlines.len() >= 6 * 32 && rectangles.len() <= 4 * 32,
+            "{} hidden by the outlines, {} by the rectangles",
+            outlines.len(),
+            rectangles.len()
+        );
+    }
+
+    #[test]
+    fn a_piece_wound_inconsistently_is_oriented_and_its_parts_cull_by_their_own_winding() {
+        // The tube's third row of quads (triangles 64 to 95, one cluster) turned inside out,
+        // as a part modelled facing in: oriented, it caps as before, and from the side the
+        // row culls its own inward faces, which are its counter-clockwise ones.
+        let mut welded = tube(16, 8, false);
+        for c in &mut welded.corners[64..96] {
+            c.swap(1, 2);
+        }
+        assert!(
+            opening_loops(&welded.corners).is_none(),
+            "as stored, not manifold"
+        );
+        let run = run_of(&welded).expect("oriented, it caps");
+        let eye = DVec3::new(6.0, 0.0, 0.0);
+        let camera = crate::Camera {
+            eye: eye.as_vec3(),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 45.0,
+            near: 0.1,
+            far: 100.0,
+        };
+        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let (ccw, cw) = (Some(Winding::CounterClockwise), Some(Winding::Clockwise));
+        assert_eq!(
+            run.hidden_inward(eye, clip, (0.01, 0.01)),
+            vec![(0..64, ccw), (64..96, cw), (96..256, ccw)]
+        );
+        // A cluster of both windings is never culled.
+        let mut straddling = tube(16, 8, false);
+        for c in &mut straddling.corners[80..112] {
+            c.swap(1, 2);
+        }
+        let run = run_of(&straddling).expect("oriented, it caps");
+        assert_eq!(
+            run.hidden_inward(eye, clip, (0.01, 0.01)),
+            vec![(0..64, ccw), (64..128, None), (128..256, ccw)]
+        );
+        // An edge of three triangles has no orientation.
+        let mut fin = tube(16, 8, false);
+        let [a, b, _] = fin.corners[0];
+        fin.points.push(DVec3::new(2.0, 0.0, 0.0));
+        fin.corners.push([a, b, fin.points.len() as u32 - 1]);
+        assert!(oriented(fin.corners.clone()).is_none());
+    }
+
+    /// A unit box open at the top, wound outward: walls of `wall` × 4 quads, a floor of
+    /// `floor` × `floor` (fewer cells than the walls: T-junctions along its edges).
+    fn open_box(wall: u32, floor: u32) -> Welded {
+        let mut index: HashMap<[u64; 3], u32> = HashMap::new();
+        let (mut points, mut corners) = (Vec::new(), Vec::new());
+        let mut grid = |origin: DVec3, u: DVec3, v: DVec3, nu: u32, nv: u32| {
+            let mut at = |i: u32, j: u32| {
+                let p = origin
+                    + u * (f64::from(i) / f64::from(nu))
+                    + v * (f64::from(j) / f64::from(nv));
+                *index
+                    .entry(p.to_array().map(f64::to_bits))
+                    .or_insert_with(|| {
+                        points.push(p);
+                        points.len() as u32 - 1
+                    })
+            };
+            for j in 0..nv {
+                for i in 0..nu {
+                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    corners.push([a, b, c]);
+                    corners.push([a, c, d]);
+                }
+            }
+        };
+        let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
+        grid(DVec3::new(-0.5, -0.5, 0.5), x, y, wall, 4);
+        grid(DVec3::new(0.5, -0.5, -0.5), -x, y, wall, 4);
+        grid(DVec3::new(0.5, -0.5, 0.5), -z, y, wall, 4);
+        grid(DVec3::new(-0.5, -0.5, -0.5), z, y, wall, 4);
+        grid(DVec3::new(-0.5, -0.5, -0.5), x, z, floor, floor);
+        let triangles = (0..corners.len() as u32).collect();
+        Welded {
+            corners,
+            points,
+            triangles,
+        }
+    }
+
+    #[test]
+    fn t_junctions_along_an_opening_are_zipped_and_stay_openings() {
+        // Walls of 8 cells on a floor of 4: the seam is a crack along the floor's four
+        // edges, 16 of its edges cut where a wall's points lie on them.
+        let seamed = open_box(8, 4);
+        let (corners, _) = oriented(seamed.corners.clone()).expect("orientable");
+        assert!(opening_loops(&corners).is_none(), "the crack is no loop");
+        let run = run_of(&seamed).expect("zipped, the box caps");
+        let normal = |cap: &Cap| cap.normal;
+        assert_eq!(run.caps.len(), 17, "the rim and 16 zipped edges");
+        assert_eq!(
+            run.caps.iter().filter(|c| normal(c) == DVec3::ZERO).count(),
+            16
+        );
+        assert!(
+            run.caps.iter().any(|c| normal(c).dot(DVec3::Y) > 0.999),
+            "the rim"
+        );
+        // Without T-junctions, the rim alone.
+        assert_eq!(run_of(&open_box(8, 8)).expect("caps").caps.len(), 1);
+        // Seen from below and to the side the rim is turned away, but the zipped seam counts
+        // as open towards every eye: the clusters on it draw both sides, the others cull.
+        let eye = DVec3::new(3.0, -2.0, 2.5);
+        let camera = crate::Camera {
+            eye: eye.as_vec3(),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 45.0,
+            near: 0.1,
+            far: 100.0,
+        };
+        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let ranges = run.hidden_inward(eye, clip, (0.01, 0.01));
+        assert!(ranges.iter().any(|r| r.1.is_some()), "{ranges:?}");
+        // The floor (its last 32 triangles, a cluster) touches the seam everywhere.
+        assert_eq!(ranges.last().map(|r| r.1), Some(None), "{ranges:?}");
+        // A point off the floor's edge is no T-junction: not zipped, not capped.
+        let mut bent = open_box(8, 4);
+        let off = bent
+            .points
+            .iter()
+            .position(|p| *p == DVec3::new(-0.375, -0.5, 0.5));
+        bent.points[off.expect("a wall point on the floor's edge")].z += 1e-3;
+        assert!(run_of(&bent).is_none());
     }
 }

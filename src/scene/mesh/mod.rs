@@ -13,6 +13,7 @@ use super::material::UvSet;
 mod capped;
 mod closed;
 mod order;
+mod seams;
 mod shape;
 mod tangents;
 
