@@ -358,6 +358,19 @@ mod tests {
         }
     }
 
+    /// The clip transform of a square frame looking at the origin from `eye` (y up).
+    fn clip_from(eye: DVec3) -> DMat4 {
+        let camera = crate::Camera {
+            eye: eye.as_vec3(),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_degrees: 45.0,
+            near: 0.1,
+            far: 100.0,
+        };
+        camera.projection(1.0).as_dmat4() * camera.view_f64()
+    }
+
     fn run_of(welded: &Welded) -> Option<CappedRun> {
         let count = welded.corners.len() as u32;
         let piece_of = vec![0; count as usize];
@@ -396,19 +409,7 @@ mod tests {
     fn a_tube_hides_its_inside_except_through_an_end_turned_towards_the_eye() {
         let run = run_of(&tube(16, 8, false)).expect("capped");
         let view = |eye: DVec3| {
-            let camera = crate::Camera {
-                eye: eye.as_vec3(),
-                target: Vec3::ZERO,
-                up: if eye.x == 0.0 && eye.z == 0.0 {
-                    Vec3::Z
-                } else {
-                    Vec3::Y
-                },
-                fov_y_degrees: 45.0,
-                near: 0.1,
-                far: 100.0,
-            };
-            let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+            let clip = clip_from(eye);
             run.hidden_inward(eye, clip, (0.01, 0.01))
         };
         // From the side, square on: both ends turned away; every cluster hides its inside.
@@ -440,15 +441,7 @@ mod tests {
         }
         let run = run_of(&welded).expect("capped");
         let eye = DVec3::new(-1.0, 1.6, 5.0);
-        let camera = crate::Camera {
-            eye: eye.as_vec3(),
-            target: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y_degrees: 45.0,
-            near: 0.1,
-            far: 100.0,
-        };
-        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let clip = clip_from(eye);
         let hidden = |ranges: Vec<(Range<u32>, Option<Winding>)>| -> Vec<u32> {
             ranges
                 .into_iter()
@@ -484,15 +477,7 @@ mod tests {
         );
         let run = run_of(&welded).expect("oriented, it caps");
         let eye = DVec3::new(6.0, 0.0, 0.0);
-        let camera = crate::Camera {
-            eye: eye.as_vec3(),
-            target: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y_degrees: 45.0,
-            near: 0.1,
-            far: 100.0,
-        };
-        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let clip = clip_from(eye);
         let (ccw, cw) = (Some(Winding::CounterClockwise), Some(Winding::Clockwise));
         assert_eq!(
             run.hidden_inward(eye, clip, (0.01, 0.01)),
@@ -578,15 +563,7 @@ mod tests {
         // Seen from below and to the side the rim is turned away, but the zipped seam counts
         // as open towards every eye: the clusters on it draw both sides, the others cull.
         let eye = DVec3::new(3.0, -2.0, 2.5);
-        let camera = crate::Camera {
-            eye: eye.as_vec3(),
-            target: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y_degrees: 45.0,
-            near: 0.1,
-            far: 100.0,
-        };
-        let clip = camera.projection(1.0).as_dmat4() * camera.view_f64();
+        let clip = clip_from(eye);
         let ranges = run.hidden_inward(eye, clip, (0.01, 0.01));
         assert!(ranges.iter().any(|r| r.1.is_some()), "{ranges:?}");
         // The floor (its last 32 triangles, a cluster) touches the seam everywhere.
