@@ -69,9 +69,9 @@ type Outline<const N: usize> = [(f64, f64); N];
 
 impl CappedRun {
     /// The run's triangles in order, each range with its outward winding where none of its
-    /// inward faces can show (`None`: both sides must be drawn): for an eye at `eye` (in the mesh's space) outside the run's bounds, with
-    /// `clip` the mesh's model-view-projection and every point of the bounds in front of the
-    /// near plane (`inward_faces` checks both). `margin`: how far (x, y, in normalised device
+    /// inward faces can show (`None`: both sides must be drawn): for an eye at `eye` (in the
+    /// mesh's space) outside the run's bounds, with `clip` the mesh's model-view-projection
+    /// and every point of the bounds in front of the near plane (`inward_faces` checks both). `margin`: how far (x, y, in normalised device
     /// coordinates) rasterisation may reach beyond a triangle's exact outline.
     pub(crate) fn hidden_inward(
         &self,
