@@ -251,10 +251,18 @@ fn capped_piece(
             })
         })
         .collect();
-    let (mut corners, flipped) = oriented(corners)?;
-    // Where the openings are not loops, T-junctions may be why: zipped, they are closed.
+    // A piece wound one way, its openings loops, as most are; else oriented, and where the
+    // openings are still not loops, T-junctions may be why: zipped, they are closed.
+    let (mut corners, flipped, loops) = match opening_loops(&corners) {
+        Some(loops) => (corners, vec![false; members.len()], Some(loops)),
+        None => {
+            let (corners, flipped) = oriented(corners)?;
+            let loops = opening_loops(&corners);
+            (corners, flipped, loops)
+        }
+    };
     let mut slits = Vec::new();
-    let loops = match opening_loops(&corners) {
+    let loops = match loops {
         Some(loops) => loops,
         None => {
             slits = zip(&mut corners, &mut points, tolerance)?;

@@ -87,14 +87,17 @@ pub(super) fn zip(
 /// edge of three triangles or more, or a one-sided surface). The first triangle keeps its
 /// winding.
 pub(super) fn oriented(mut corners: Vec<[u32; 3]>) -> Option<(Vec<[u32; 3]>, Vec<bool>)> {
-    let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::with_capacity(3 * corners.len());
+    // The (at most two) triangles along each undirected edge; NONE for none.
+    const NONE: u32 = u32::MAX;
+    let mut by_edge: HashMap<(u32, u32), [u32; 2]> = HashMap::with_capacity(3 * corners.len());
     for (t, c) in corners.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (c[k], c[(k + 1) % 3]);
-            let sharing = by_edge.entry((a.min(b), a.max(b))).or_default();
-            sharing.push(t as u32);
-            if sharing.len() > 2 {
-                return None;
+            let sharing = by_edge.entry((a.min(b), a.max(b))).or_insert([NONE; 2]);
+            match sharing {
+                [NONE, _] => sharing[0] = t as u32,
+                [_, NONE] => sharing[1] = t as u32,
+                _ => return None,
             }
         }
     }
@@ -116,7 +119,7 @@ pub(super) fn oriented(mut corners: Vec<[u32; 3]>) -> Option<(Vec<[u32; 3]>, Vec
                 };
                 for &u in &by_edge[&(a.min(b), a.max(b))] {
                     let u = u as usize;
-                    if u == t {
+                    if u == t || u == NONE as usize {
                         continue;
                     }
                     let turn = runs(&corners[u], (a, b));
