@@ -574,11 +574,10 @@ fn hidden_parts(
             (None, Some(run)) => {
                 use crate::scene::Winding::{Clockwise, CounterClockwise};
                 // Each cluster culls by its own triangles' winding (a piece may be wound
-                // inconsistently); the near plane's check is the same for both.
-                let [ccw, cw] = [CounterClockwise, Clockwise]
-                    .map(|w| inward_faces(w, model, run.bounds, camera));
-                match (ccw, cw) {
-                    (Some(ccw), Some(cw)) => {
+                // inconsistently): a clockwise one the other face of a counter-clockwise one.
+                match inward_faces(CounterClockwise, model, run.bounds, camera) {
+                    Some(ccw) => {
+                        let cw = vk::CullModeFlags::FRONT_AND_BACK ^ ccw;
                         for (clusters, hidden) in run.hidden_inward(eye, clip, margin) {
                             let cull = hidden.map(|w| match w {
                                 CounterClockwise => ccw,
@@ -587,7 +586,7 @@ fn hidden_parts(
                             push(clusters, cull);
                         }
                     }
-                    _ => push(part.triangles, None),
+                    None => push(part.triangles, None),
                 }
             }
             (None, None) => push(part.triangles, None),
