@@ -102,6 +102,11 @@ fn variants() -> Vec<Variant> {
             // method that lights per fragment (the vertex method's Gouraud sums are Blinn-Phong).
             for (one_light, directional, pbr) in variant_flags(row.code) {
                 let mut defines = vec![("FIXED_METHOD".into(), format!("{}u", row.code))];
+                // Only the vertex method's stages pass the Gouraud sums on: the others' vertices
+                // carry two outputs fewer through lavapipe's serial vertex stage and setup.
+                if row.define == "METHOD_VERTEX" {
+                    defines.push(("GOURAUD".into(), "1".into()));
+                }
                 let mut suffix = format!("method{}", row.code);
                 let mut label = format!("mesh, {} method", row.name);
                 if pbr {
@@ -184,7 +189,7 @@ fn variants() -> Vec<Variant> {
         vertex_suffix: "uniform".into(),
         key: "VariantKey::UniformMethod".into(),
         label: "mesh, method from a uniform".into(),
-        defines: vec![],
+        defines: vec![("GOURAUD".into(), "1".into())],
     });
     // The same, also writing the float normal and position targets the study reads.
     variants.push(Variant {
@@ -193,7 +198,10 @@ fn variants() -> Vec<Variant> {
         vertex_suffix: "aux".into(),
         key: "VariantKey::Aux".into(),
         label: "mesh with normal targets".into(),
-        defines: vec![("AUX_TARGETS".into(), "1".into())],
+        defines: vec![
+            ("AUX_TARGETS".into(), "1".into()),
+            ("GOURAUD".into(), "1".into()),
+        ],
     });
     variants.extend(sky_variants());
     let constants: Vec<(String, String)> = METHOD_TABLE

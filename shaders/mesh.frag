@@ -76,8 +76,10 @@ layout(location = 1) in vec4 texcoords;  // xy: the albedo's, zw: the normal map
 layout(location = 2) in vec3 mTbnTangent;
 layout(location = 3) in vec3 mTbnBitangent;
 layout(location = 4) in vec3 mTbnNormal;
+#ifdef GOURAUD
 layout(location = 5) in vec3 vertexDiffuse;
 layout(location = 6) in vec3 vertexSpecular;
+#endif
 layout(location = 7) flat in vec4 drawMaterialColor;
 layout(location = 8) flat in vec4 drawSpecularColor;
 layout(location = 9) flat in vec4 drawFlags;   // see mesh.vert
@@ -89,7 +91,9 @@ layout(location = 11) flat in vec4 frameAmbient;
 #ifdef ONE_LIGHT
 layout(location = 12) flat in vec4 oneLightPosition;
 layout(location = 13) flat in vec4 oneLightRadiance;
+#ifndef DIRECTIONAL_LIGHTS
 layout(location = 16) flat in vec4 oneLightCone;
+#endif
 #endif
 #ifdef PBR
 layout(location = 14) flat in vec4 drawPbr;       // x metallic, y perceptual roughness,
@@ -302,9 +306,12 @@ void main() {
 #else
     vec3 color = frameAmbient.rgb * albedo;
 #endif
+#ifdef GOURAUD
     if (METHOD == METHOD_VERTEX) {
         color += albedo * vertexDiffuse + specularColor.rgb * vertexSpecular;
-    } else {
+    } else
+#endif
+    {
 #ifndef PBR
         vec3 V = normalize(-viewPosition);
 #endif
@@ -319,7 +326,9 @@ void main() {
 #ifdef ONE_LIGHT
             vec4 position = oneLightPosition;
             vec4 radiance = oneLightRadiance;
+#ifndef DIRECTIONAL_LIGHTS
             vec4 cone = oneLightCone;
+#endif
 #else
             vec4 position = frame.lights[i].position;
             vec4 radiance = frame.lights[i].radiance;

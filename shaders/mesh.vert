@@ -65,8 +65,11 @@ layout(location = 1) out vec4 texcoords;   // xy: the albedo's, zw: the normal m
 layout(location = 2) out vec3 mTbnTangent;
 layout(location = 3) out vec3 mTbnBitangent;
 layout(location = 4) out vec3 mTbnNormal;
+#ifdef GOURAUD
+// The vertex method's variants only (build.rs): the others' vertices carry two outputs fewer.
 layout(location = 5) out vec3 vertexDiffuse;    // Gouraud: the lights' diffuse sum at the vertex
 layout(location = 6) out vec3 vertexSpecular;   // Gouraud: their specular sum
+#endif
 // The draw's material constants and flags, constant over the draw: the fragment stage reads
 // them from here rather than from the draw buffer, measured 1.3x faster on lavapipe (its
 // storage-buffer loads are per fragment, flat inputs per triangle).
@@ -86,7 +89,9 @@ layout(location = 11) flat out vec4 frameAmbient;
 #ifdef ONE_LIGHT
 layout(location = 12) flat out vec4 oneLightPosition;
 layout(location = 13) flat out vec4 oneLightRadiance;
-layout(location = 16) flat out vec4 oneLightCone;
+#ifndef DIRECTIONAL_LIGHTS
+layout(location = 16) flat out vec4 oneLightCone;  // a directional light has no cone
+#endif
 #endif
 #ifdef PBR
 // The metallic-roughness factors and the emissive colour, flat like the other constants.
@@ -141,6 +146,7 @@ void main() {
     texcoords = vec4(textureUv(0u, (DRAW.uvSets & 1u) != 0u),
         textureUv(1u, (DRAW.uvSets & 2u) != 0u));
 
+#ifdef GOURAUD
     vertexDiffuse = vec3(0.0);
     vertexSpecular = vec3(0.0);
     if (METHOD == METHOD_VERTEX) {
@@ -174,6 +180,7 @@ void main() {
             vertexSpecular += light * specular;
         }
     }
+#endif
     // The colour's w (alpha) is not shaded: it carries the normal scale instead.
     drawMaterialColor = vec4(DRAW.materialColor.rgb, DRAW.normalScale);
     drawSpecularColor = DRAW.specularColor;
@@ -186,7 +193,9 @@ void main() {
 #ifdef ONE_LIGHT
     oneLightPosition = frame.lights[0].position;
     oneLightRadiance = frame.lights[0].radiance;
+#ifndef DIRECTIONAL_LIGHTS
     oneLightCone = frame.lights[0].cone;
+#endif
 #endif
 #ifdef PBR
     drawPbr = DRAW.pbrFactors;
