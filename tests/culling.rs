@@ -43,6 +43,16 @@ fn two_cubes(second_inside_out: bool) -> Mesh {
         .mesh
 }
 
+/// A renderer with validation on, and the default scene's material uploaded to it.
+fn renderer_and_default_material() -> (relief::Renderer, relief::MaterialHandle) {
+    let mut renderer = common::renderer();
+    let scene = relief::default_scene().expect("default scene");
+    let material = renderer
+        .upload_material(&scene.materials[0])
+        .expect("material");
+    (renderer, material)
+}
+
 /// `frame` with closed-mesh culling on (its pixels and path), and with it off (the
 /// double-sided pixels); culling is left on.
 fn culled_and_double_sided(
@@ -59,11 +69,7 @@ fn culled_and_double_sided(
 
 #[test]
 fn closed_parts_are_culled_and_pieces_wound_both_ways_are_not() {
-    let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
+    let (mut renderer, material) = renderer_and_default_material();
     for inside_out in [false, true] {
         let mesh = two_cubes(inside_out);
         let handle = renderer.upload_mesh(&mesh).expect("mesh");
@@ -156,11 +162,7 @@ fn an_open_mesh_culls_its_closed_parts_and_draws_both_sides_of_the_rest() {
     // The sheet faces away from the camera: its back is what the frame shows, so culling
     // it as the sphere is culled would leave it out. 16 segments make the sphere 288
     // triangles, a part of its own; 6 make 108, fewer than a split pays for.
-    let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
+    let (mut renderer, material) = renderer_and_default_material();
     for (segments, sheet_first, expected) in [
         (16, false, Faces::HiddenPartsCulled),
         (16, true, Faces::HiddenPartsCulled),
@@ -250,11 +252,7 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
     // turned towards the eye. Seen from every side, and along its axis into either end,
     // the frame must be the double-sided one's, pixel for pixel; from the side the
     // clusters away from the ends cull their inward faces.
-    let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
+    let (mut renderer, material) = renderer_and_default_material();
     let directions = [
         glam::Vec3::new(1.0, 0.2, 0.3),
         glam::Vec3::new(-0.4, 0.6, 1.0),
@@ -300,13 +298,10 @@ fn an_open_tube_culls_its_inside_only_where_no_opening_shows_it() {
             // Where the outside meets the inside at the outline, the two lie within the
             // depth's rounding of each other, and either may win a pixel there: a few such
             // pixels may differ. A missed opening differs by hundreds (the inside it shows).
-            let differ = |a: &image::RgbaImage| {
-                a.pixels()
-                    .zip(double_sided.pixels())
-                    .filter(|(p, q)| p != q)
-                    .count()
-            };
-            let (differ_culled, differ_fronts) = (differ(&culled), differ(&fronts));
+            let (differ_culled, differ_fronts) = (
+                common::differing_pixels(&culled, &double_sided),
+                common::differing_pixels(&fronts, &double_sided),
+            );
             assert!(
                 differ_culled <= OUTLINE_TIES,
                 "{what}: culling changed {differ_culled} pixels ({path})"
@@ -379,11 +374,7 @@ fn a_box_with_seams_and_a_floor_facing_in_culls_only_what_cannot_show() {
     // seam and capped it is a convex body, so the walls cull their inward faces away from
     // the rim and the seam (which may let a pixel through). From every side the frame is
     // the double-sided one's, pixel for pixel.
-    let mut renderer = common::renderer();
-    let scene = relief::default_scene().expect("default scene");
-    let material = renderer
-        .upload_material(&scene.materials[0])
-        .expect("material");
+    let (mut renderer, material) = renderer_and_default_material();
     let mesh = seamed_box();
     let handle = renderer.upload_mesh(&mesh).expect("mesh");
     let mut culled_views = 0;
@@ -401,11 +392,7 @@ fn a_box_with_seams_and_a_floor_facing_in_culls_only_what_cannot_show() {
         };
         frame.camera.eye = frame.camera.target + direction * 3.0;
         let (culled, path, double_sided) = culled_and_double_sided(&mut renderer, &frame);
-        let differ = culled
-            .pixels()
-            .zip(double_sided.pixels())
-            .filter(|(p, q)| p != q)
-            .count();
+        let differ = common::differing_pixels(&culled, &double_sided);
         assert!(
             differ <= OUTLINE_TIES,
             "from {direction}: culling changed {differ} pixels ({path})"

@@ -67,10 +67,6 @@ fn render(meshes: &[Mesh], sorted: bool) -> (RgbaImage, DrawOrder) {
     (image, order)
 }
 
-fn differing(a: &RgbaImage, b: &RgbaImage) -> usize {
-    a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
-}
-
 #[test]
 fn panels_given_far_to_near_are_drawn_nearest_first_with_the_same_pixels() {
     // Eight panels, each its own draw, the farthest first, each overlapping the last.
@@ -91,7 +87,7 @@ fn panels_given_far_to_near_are_drawn_nearest_first_with_the_same_pixels() {
     let covered = given.pixels().filter(|&p| p != background).count();
     assert!(covered > 128 * 128 / 4, "{covered} px covered");
     assert_eq!(
-        differing(&sorted, &given),
+        common::differing_pixels(&sorted, &given),
         0,
         "the order changed the picture"
     );
@@ -109,10 +105,13 @@ fn draws_that_may_tie_keep_the_frames_order() {
     let (kept, order) = render(&meshes, true);
     let (given, _) = render(&meshes, false);
     assert_eq!(order, DrawOrder::AsGivenOverlapping);
-    assert_eq!(differing(&kept, &given), 0);
+    assert_eq!(common::differing_pixels(&kept, &given), 0);
     // The tie is real: the panels in the other order give another picture.
     let (swapped, _) = render(&[meshes[1].clone(), meshes[0].clone()], false);
-    assert!(differing(&swapped, &given) > 500, "the panels never tie");
+    assert!(
+        common::differing_pixels(&swapped, &given) > 500,
+        "the panels never tie"
+    );
 }
 
 #[test]

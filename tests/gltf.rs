@@ -153,11 +153,7 @@ fn the_default_cube_as_obj_and_as_glb_renders_the_same_image() {
     let frame = relief::FrameDesc::framing_bounds((min, max), 128, 128);
     let from_obj = render(&obj, frame.clone());
     let from_glb = render(&glb, frame);
-    let differing = from_obj
-        .pixels()
-        .zip(from_glb.pixels())
-        .filter(|(a, b)| a != b)
-        .count();
+    let differing = common::differing_pixels(&from_obj, &from_glb);
     assert_eq!(
         differing, 0,
         "{differing} pixels differ between the OBJ and the glb"

@@ -123,11 +123,7 @@ fn many_layers_are_put_in_overdraw_order_and_render_the_same_pixels() {
     let covered = before.pixels().filter(|&p| p != background).count();
     let pixels = (before.width() * before.height()) as usize;
     assert!(covered > pixels / 4, "{covered} of {pixels} px covered");
-    let differing = before
-        .pixels()
-        .zip(after.pixels())
-        .filter(|(a, b)| a != b)
-        .count();
+    let differing = common::differing_pixels(&before, &after);
     assert_eq!(differing, 0, "{differing} px differ between the two orders");
 }
 
@@ -168,10 +164,6 @@ fn an_open_mesh_drawn_front_faces_first_renders_the_same_pixels() {
     let background = one.get_pixel(0, 0);
     let covered = one.pixels().filter(|&p| p != background).count();
     assert!(covered > 2000, "{covered} px covered");
-    let differing = split
-        .pixels()
-        .zip(one.pixels())
-        .filter(|(a, b)| a != b)
-        .count();
+    let differing = common::differing_pixels(&split, &one);
     assert_eq!(differing, 0, "{differing} px differ");
 }

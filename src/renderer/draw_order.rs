@@ -10,7 +10,7 @@
 //! the frame keeps the file's order whole (a decal drawn after the wall it lies on stays
 //! after it).
 
-use glam::{DMat4, DVec4, Vec3};
+use glam::{DMat4, Vec3};
 
 /// Depth-buffer values closer than this may round to one value (D24 steps by 6e-8, D32's
 /// float by at most that near 1): ranges must be apart by more to be told apart.
@@ -21,15 +21,8 @@ const DEPTH_MARGIN: f64 = 1e-6;
 /// draw is kept where the file put it relative to every other.
 pub(crate) fn depth_range(model_view_projection: DMat4, (min, max): (Vec3, Vec3)) -> (f64, f64) {
     let mut range = (f64::INFINITY, f64::NEG_INFINITY);
-    for k in 0..8u32 {
-        let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
-        let corner = DVec4::new(
-            pick(1, min.x, max.x),
-            pick(2, min.y, max.y),
-            pick(4, min.z, max.z),
-            1.0,
-        );
-        let clip = model_view_projection * corner;
+    for corner in crate::scene::bounds_corners((min.as_dvec3(), max.as_dvec3())) {
+        let clip = model_view_projection * corner.extend(1.0);
         if clip.w.is_nan() || clip.w <= 0.0 {
             return (f64::NEG_INFINITY, f64::INFINITY);
         }

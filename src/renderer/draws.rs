@@ -609,16 +609,9 @@ fn inward_faces(
 ) -> Option<vk::CullModeFlags> {
     let eye = camera.eye.as_dvec3();
     let forward = (camera.target.as_dvec3() - eye).normalize_or_zero();
-    let nearest = (0..8)
-        .map(|k| {
-            let pick = |bit: u32, lo: f32, hi: f32| f64::from(if k & bit == 0 { lo } else { hi });
-            let corner = glam::DVec3::new(
-                pick(1, min.x, max.x),
-                pick(2, min.y, max.y),
-                pick(4, min.z, max.z),
-            );
-            (model.transform_point3(corner) - eye).dot(forward)
-        })
+    let nearest = crate::scene::bounds_corners((min.as_dvec3(), max.as_dvec3()))
+        .into_iter()
+        .map(|corner| (model.transform_point3(corner) - eye).dot(forward))
         .fold(f64::INFINITY, f64::min);
     // A margin for the rounding of the clip-space transform.
     if nearest.is_nan() || nearest <= f64::from(camera.near) * 1.001 {

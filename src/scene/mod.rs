@@ -43,7 +43,7 @@ pub use material::{
     PbrMaps, PreparedMaterial, Rgba16Image, SamplerDesc, Texels, TextureSource, UvSet, UvTransform,
     Wrap, MAX_TEXTURE_SIDE,
 };
-pub(crate) use mesh::ClosedPieces;
+pub(crate) use mesh::{bounds_corners, ClosedPieces};
 pub use mesh::{
     order_for_overdraw, Mesh, Reordered, Triangles, Vertex, Winding, OVERDRAW_KEPT_AT_MOST,
 };

@@ -201,13 +201,7 @@ impl Model {
                 continue;
             }
             let (lo, hi) = mesh.bounds();
-            for k in 0..8 {
-                let pick = |bit: u32, a: f32, b: f32| f64::from(if k & bit == 0 { a } else { b });
-                let corner = DVec3::new(
-                    pick(1, lo.x, hi.x),
-                    pick(2, lo.y, hi.y),
-                    pick(4, lo.z, hi.z),
-                );
+            for corner in super::bounds_corners((lo.as_dvec3(), hi.as_dvec3())) {
                 let world = draw.model.transform_point3(corner);
                 min = min.min(world);
                 max = max.max(world);

@@ -10,6 +10,11 @@ use relief::{
     Camera, FrameDesc, Light, MaterialDesc, Renderer, RendererDesc, ValidationLog,
 };
 
+/// How many pixels of two frames of one size differ at all.
+pub fn differing_pixels(a: &RgbaImage, b: &RgbaImage) -> usize {
+    a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
+}
+
 /// An empty directory for one test: `target/tmp/GROUP/NAME`, emptied first.
 pub fn scratch_dir(group: &str, name: &str) -> std::path::PathBuf {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))

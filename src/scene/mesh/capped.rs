@@ -11,6 +11,7 @@ use std::{collections::HashMap, ops::Range};
 use glam::{DMat4, DVec3, Vec3};
 
 use super::{
+    bounds_corners,
     seams::{opening_loops, oriented, zip},
     shape::Welded,
     Winding,
@@ -133,14 +134,17 @@ impl CappedRun {
         let mut out: Vec<(Range<u32>, Option<Winding>)> = Vec::new();
         for cluster in &self.clusters {
             // The bounds' corners first; the cluster's own points only where those are not
-            // apart from an opening (few clusters: those near one on screen).
-            let corners = outline(&cluster.corners);
-            let mut own = None;
+            // apart from an opening (few clusters: those near one on screen). Neither is
+            // projected for a cluster that is never culled, or where no opening is turned
+            // towards the eye.
+            let (mut corners, mut own) = (None, None);
             let hidden = cluster.winding.filter(|_| {
                 openings.iter().all(|opening| {
-                    apart(&corners, opening)
-                        || (!cluster.points.is_empty()
-                            && apart(own.get_or_insert_with(|| outline(&cluster.points)), opening))
+                    apart(
+                        corners.get_or_insert_with(|| outline(&cluster.corners)),
+                        opening,
+                    ) || (!cluster.points.is_empty()
+                        && apart(own.get_or_insert_with(|| outline(&cluster.points)), opening))
                 })
             });
             match out.last_mut() {
@@ -175,13 +179,9 @@ pub(super) fn capped_run(
     // Each entry's outward winding, as its triangle is stored.
     let mut outward = vec![Winding::CounterClockwise; entries.len()];
     for members in by_piece.values() {
-        let (piece_winding, piece_caps, flipped) = capped_piece(welded, members, tolerance)?;
-        let other = match piece_winding {
-            Winding::CounterClockwise => Winding::Clockwise,
-            Winding::Clockwise => Winding::CounterClockwise,
-        };
-        for (&e, flip) in members.iter().zip(flipped) {
-            outward[e - entries.start] = if flip { other } else { piece_winding };
+        let (piece_caps, windings) = capped_piece(welded, members, tolerance)?;
+        for (&e, winding) in members.iter().zip(windings) {
+            outward[e - entries.start] = winding;
         }
         caps.extend(piece_caps);
     }
@@ -214,9 +214,7 @@ pub(super) fn capped_run(
         clusters.push(Cluster {
             triangles: start..end,
             winding: winding.filter(|_| wound_alike),
-            corners: std::array::from_fn(|k| {
-                DVec3::select(glam::BVec3::new(k & 1 == 0, k & 2 == 0, k & 4 == 0), lo, hi)
-            }),
+            corners: bounds_corners((lo, hi)),
             points,
         });
         start = end;
@@ -228,15 +226,16 @@ pub(super) fn capped_run(
     })
 }
 
-/// One piece (its entries in `welded`) capped: the outward winding of its triangles once
-/// oriented, its openings, and which of its triangles orienting turned round; when it is
-/// manifold and orientable (each edge of two triangles or, along an opening, of one), its
-/// openings are loops, and capped with a fan from each loop's centre it is a convex body.
+/// One piece (its entries in `welded`) capped: its openings, and each member's outward
+/// winding as its triangle is stored (a triangle orienting turned round has the other);
+/// when it is manifold and orientable (each edge of two triangles or, along an opening, of
+/// one), its openings are loops, and capped with a fan from each loop's centre it is a
+/// convex body.
 fn capped_piece(
     welded: &Welded,
     members: &[usize],
     tolerance: f64,
-) -> Option<(Winding, Vec<Cap>, Vec<bool>)> {
+) -> Option<(Vec<Cap>, Vec<Winding>)> {
     // The piece on its own: its points numbered from 0.
     let mut local: HashMap<u32, u32> = HashMap::new();
     let mut points = Vec::new();
@@ -318,7 +317,11 @@ fn capped_piece(
         })
         .chain(slits.iter().map(|slit| slit_cap(slit, &points)))
         .collect();
-    Some((winding, caps, flipped))
+    let windings = flipped
+        .into_iter()
+        .map(|flip| if flip { winding.reversed() } else { winding })
+        .collect();
+    Some((caps, windings))
 }
 
 /// A zipped edge (its points in order) as an opening turned towards every eye (no normal):
@@ -440,12 +443,9 @@ mod tests {
         // rectangles of its rows and of that end overlap far along the tube, their outlines
         // along the diagonals do not.
         let mut welded = tube(16, 8, false);
-        let (s, c) = (
-            std::f64::consts::FRAC_1_SQRT_2,
-            std::f64::consts::FRAC_1_SQRT_2,
-        );
+        let turn = DMat4::from_rotation_z(std::f64::consts::FRAC_PI_4);
         for p in &mut welded.points {
-            *p = DVec3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
+            *p = turn.transform_point3(*p);
         }
         let run = run_of(&welded).expect("capped");
         let eye = DVec3::new(-1.0, 1.6, 5.0);
@@ -556,14 +556,13 @@ mod tests {
         let (corners, _) = oriented(seamed.corners.clone()).expect("orientable");
         assert!(opening_loops(&corners).is_none(), "the crack is no loop");
         let run = run_of(&seamed).expect("zipped, the box caps");
-        let normal = |cap: &Cap| cap.normal;
         assert_eq!(run.caps.len(), 17, "the rim and 16 zipped edges");
         assert_eq!(
-            run.caps.iter().filter(|c| normal(c) == DVec3::ZERO).count(),
+            run.caps.iter().filter(|c| c.normal == DVec3::ZERO).count(),
             16
         );
         assert!(
-            run.caps.iter().any(|c| normal(c).dot(DVec3::Y) > 0.999),
+            run.caps.iter().any(|c| c.normal.dot(DVec3::Y) > 0.999),
             "the rim"
         );
         // Without T-junctions, the rim alone.

@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 
-use glam::Vec3;
+use glam::{BVec3, DVec3, Vec3};
 
 use super::material::UvSet;
 
@@ -44,6 +44,22 @@ pub struct Vertex {
 pub enum Winding {
     CounterClockwise,
     Clockwise,
+}
+
+impl Winding {
+    /// The other way round: the winding of the same triangles turned over.
+    pub(crate) fn reversed(self) -> Self {
+        match self {
+            Winding::CounterClockwise => Winding::Clockwise,
+            Winding::Clockwise => Winding::CounterClockwise,
+        }
+    }
+}
+
+/// The eight corners of the box with bounds (`lo`, `hi`), in f64: corner k takes the high
+/// x, y and z where bits 0, 1 and 2 of k are set.
+pub(crate) fn bounds_corners((lo, hi): (DVec3, DVec3)) -> [DVec3; 8] {
+    std::array::from_fn(|k| DVec3::select(BVec3::new(k & 1 == 0, k & 2 == 0, k & 4 == 0), lo, hi))
 }
 
 /// An indexed triangle mesh.
@@ -264,6 +280,21 @@ fn weld(corners: impl Iterator<Item = Vertex>) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_box_has_eight_corners_each_picking_low_or_high_per_axis() {
+        let (lo, hi) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(1.0, 3.0, 5.0));
+        let corners = bounds_corners((lo, hi));
+        for (k, corner) in corners.iter().enumerate() {
+            let pick = |bit: usize, a: f64, b: f64| if k & bit == 0 { a } else { b };
+            let expected = DVec3::new(
+                pick(1, lo.x, hi.x),
+                pick(2, lo.y, hi.y),
+                pick(4, lo.z, hi.z),
+            );
+            assert_eq!(*corner, expected, "corner {k}");
+        }
+    }
 
     #[test]
     fn closed_meshes_know_their_outward_winding_and_open_ones_are_double_sided() {
